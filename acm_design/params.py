@@ -1,0 +1,435 @@
+"""Arm data: reading and validating model files, rounding, payload lumping.
+
+A model file (``models/puma560.toml``) holds the standard-DH geometry and the
+inertial parameters of every link.  This module turns it into frozen
+dataclasses, checks each field (one-line :class:`~acm_design.errors.InputError`
+naming the field and the value), and provides the two operations that create
+the paper's variants (3.2)-(3.3) from the true data:
+
+* :func:`round_significant` -- the nominal model's rounding rule;
+* :func:`lump_point_mass` -- a point-mass payload merged into the last link.
+
+The runtime parameter vector of the CasADi Functions (see
+:func:`parameter_vector`) is laid out as, for each link ``i`` (base to tip)::
+
+    [m, cx, cy, cz, Ixx, Iyy, Izz, Ixy, Iyz, Ixz]     (10 per link)
+
+with the centre of mass ``c`` in the link frame and the inertia tensor about
+the centre of mass, followed by one reflected armature inertia ``Jm G^2`` per
+active joint.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, replace
+from decimal import ROUND_HALF_UP, Decimal
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from acm_design.errors import InputError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python 3.10 only
+    import tomli as tomllib
+
+PARAMS_PER_LINK = 10
+LINK_PARAM_NAMES = ("m", "cx", "cy", "cz", "Ixx", "Iyy", "Izz", "Ixy", "Iyz", "Ixz")
+
+
+@dataclass(frozen=True)
+class Link:
+    """One link of a standard-DH revolute chain.
+
+    Attributes
+    ----------
+    a, d : float
+        DH link length and offset [m].
+    alpha : float
+        DH link twist [rad].
+    mass : float
+        Link mass [kg].
+    com : tuple of float
+        Centre of mass in the link frame [m].
+    inertia : tuple of tuple of float
+        3x3 inertia tensor about the centre of mass, link-frame axes [kg m^2].
+    motor_inertia : float
+        Motor rotor inertia ``Jm`` [kg m^2].
+    gear_ratio : float
+        Gear ratio ``G`` (its sign is a direction convention).
+    qlim_deg : tuple of float
+        Joint limits [deg].
+    """
+
+    a: float
+    d: float
+    alpha: float
+    mass: float
+    com: tuple[float, float, float]
+    inertia: tuple[tuple[float, float, float], ...]
+    motor_inertia: float
+    gear_ratio: float
+    qlim_deg: tuple[float, float]
+
+    def vector(self) -> np.ndarray:
+        """The link's 10 entries of the runtime parameter vector."""
+        inertia = np.asarray(self.inertia)
+        return np.array(
+            [
+                self.mass,
+                *self.com,
+                inertia[0, 0],
+                inertia[1, 1],
+                inertia[2, 2],
+                inertia[0, 1],
+                inertia[1, 2],
+                inertia[0, 2],
+            ]
+        )
+
+
+@dataclass(frozen=True)
+class ArmData:
+    """Everything a model file says about the arm (geometry and inertia).
+
+    Attributes
+    ----------
+    name, description : str
+        Identification of the arm.
+    links : tuple of Link
+        Links base to tip.
+    gravity : tuple of float
+        Gravitational acceleration in the base frame [m/s^2].
+    active : tuple of int
+        Driven joints, 0-based indices into ``links``.
+    frozen_rad : tuple of float
+        Angles of the remaining (frozen) joints, in joint order [rad].
+    hand_frame : int
+        0-based index of the link whose frame carries the hand point.
+    tool_offset : tuple of float
+        Hand point in that frame [m].
+    payload_mass, payload_offset
+        Default payload of :meth:`~acm_design.robot.RobotModel.with_payload`.
+    armature : bool
+        Whether ``Jm G^2`` is added to D's diagonal by default.
+    source : dict
+        Provenance notes copied from the file.
+    path : str
+        File the data came from.
+    """
+
+    name: str
+    description: str
+    links: tuple[Link, ...]
+    gravity: tuple[float, float, float]
+    active: tuple[int, ...]
+    frozen_rad: tuple[float, ...]
+    hand_frame: int
+    tool_offset: tuple[float, float, float]
+    payload_mass: float
+    payload_offset: tuple[float, float, float]
+    armature: bool
+    source: dict
+    path: str
+
+    @property
+    def n_links(self) -> int:
+        """Number of links in the chain."""
+        return len(self.links)
+
+    @property
+    def n_active(self) -> int:
+        """Number of driven joints (the size of q)."""
+        return len(self.active)
+
+    @property
+    def n_params(self) -> int:
+        """Length of the runtime parameter vector."""
+        return PARAMS_PER_LINK * self.n_links + self.n_active
+
+    def parameter_names(self) -> list[str]:
+        """Names of the entries of the runtime parameter vector, in order."""
+        names = [f"link{i + 1}.{p}" for i in range(self.n_links) for p in LINK_PARAM_NAMES]
+        return names + [f"joint{j + 1}.JmG2" for j in self.active]
+
+    def geometry_key(self) -> tuple:
+        """Everything the symbolic Functions depend on besides the parameters."""
+        return (
+            tuple((lk.a, lk.d, lk.alpha) for lk in self.links),
+            self.gravity,
+            self.active,
+            self.frozen_rad,
+            self.hand_frame,
+            self.tool_offset,
+        )
+
+
+# --------------------------------------------------------------------------- files
+
+
+def model_path(name_or_path: str | Path) -> Path:
+    """Resolve a model name (``"puma560"``) or a file path to a path.
+
+    Raises
+    ------
+    InputError
+        If neither a file of that path nor a shipped model of that name exists.
+    """
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.exists():
+        if not path.is_file():
+            raise InputError(f"model file not found: {path}")
+        return path
+    shipped = resources.files("acm_design.models") / f"{name_or_path}.toml"
+    if not shipped.is_file():
+        known = ", ".join(sorted(available_models()))
+        raise InputError(f"unknown model {str(name_or_path)!r} (known models: {known})")
+    return Path(str(shipped))
+
+
+def available_models() -> list[str]:
+    """Names of the model files shipped in ``models/``."""
+    folder = resources.files("acm_design.models")
+    return sorted(
+        p.name[: -len(".toml")]
+        for p in folder.iterdir()
+        if p.name.endswith(".toml") and _is_arm_file(p)
+    )
+
+
+def _is_arm_file(entry) -> bool:
+    try:
+        return "link" in tomllib.loads(entry.read_text())
+    except (OSError, tomllib.TOMLDecodeError):
+        return False
+
+
+def read_toml(path: Path) -> dict:
+    """Read a TOML file, turning syntax errors into one-line InputErrors."""
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{path.name}: not valid TOML: {exc}") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read: {exc.strerror}") from None
+
+
+class _Fields:
+    """Typed field access into a TOML table with one-line errors."""
+
+    def __init__(self, table: dict, where: str):
+        self.table = table
+        self.where = where
+
+    def get(self, key: str, default=None):
+        if key not in self.table:
+            if default is None:
+                raise InputError(f"{self.where}: missing field '{key}'")
+            return default
+        return self.table[key]
+
+    def number(self, key: str, default=None, minimum=None) -> float:
+        value = self.get(key, default)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise InputError(f"{self.where}.{key} = {value!r}: expected a number")
+        if not math.isfinite(value):
+            raise InputError(f"{self.where}.{key} = {value!r}: must be finite")
+        if minimum is not None and value < minimum:
+            raise InputError(f"{self.where}.{key} = {value!r}: must be >= {minimum}")
+        return float(value)
+
+    def vector(self, key: str, length: int, default=None) -> tuple[float, ...]:
+        value = self.get(key, default)
+        if not isinstance(value, list) or len(value) != length:
+            raise InputError(f"{self.where}.{key} = {value!r}: expected a list of {length} numbers")
+        sub = _Fields({str(i): v for i, v in enumerate(value)}, f"{self.where}.{key}")
+        return tuple(sub.number(str(i)) for i in range(length))
+
+    def matrix3(self, key: str) -> tuple[tuple[float, float, float], ...]:
+        value = self.get(key)
+        if not isinstance(value, list) or len(value) != 3:
+            raise InputError(f"{self.where}.{key} = {value!r}: expected a 3x3 matrix")
+        sub = _Fields({str(i): v for i, v in enumerate(value)}, f"{self.where}.{key}")
+        return tuple(sub.vector(str(i), 3) for i in range(3))
+
+
+def _check_inertia(inertia, where: str) -> None:
+    mat = np.asarray(inertia)
+    if not np.allclose(mat, mat.T, rtol=0.0, atol=1e-12):
+        raise InputError(f"{where}.inertia = {mat.tolist()}: the inertia tensor must be symmetric")
+    eig = np.linalg.eigvalsh(mat)
+    if eig.min() < -1e-12:
+        raise InputError(
+            f"{where}.inertia = {mat.tolist()}: the inertia tensor must be positive "
+            f"semi-definite (eigenvalue {eig.min():.3g})"
+        )
+
+
+def parse_link(table: dict, where: str) -> Link:
+    """Validate one ``[[link]]`` table."""
+    f = _Fields(table, where)
+    mass = f.number("mass")
+    if mass < 0:
+        raise InputError(f"{where}.mass = {mass!r}: a mass must be >= 0")
+    inertia = f.matrix3("inertia")
+    _check_inertia(inertia, where)
+    qlim = f.vector("qlim_deg", 2)
+    if qlim[0] >= qlim[1]:
+        raise InputError(f"{where}.qlim_deg = {list(qlim)}: lower limit must be below upper")
+    return Link(
+        a=f.number("a"),
+        d=f.number("d"),
+        alpha=f.number("alpha"),
+        mass=mass,
+        com=f.vector("com", 3),
+        inertia=inertia,
+        motor_inertia=f.number("Jm", minimum=0.0),
+        gear_ratio=f.number("G"),
+        qlim_deg=qlim,
+    )
+
+
+def parse_arm(data: dict, path: Path) -> ArmData:
+    """Validate a whole model file's content."""
+    where = path.name
+    top = _Fields(data, where)
+    tables = top.get("link")
+    if not isinstance(tables, list) or not tables:
+        raise InputError(f"{where}: 'link' must be a list of [[link]] tables")
+    links = tuple(parse_link(t, f"{where}: link[{i + 1}]") for i, t in enumerate(tables))
+    n = len(links)
+
+    joints = _Fields(top.get("joints"), f"{where}: joints")
+    active_1 = joints.get("active")
+    if (
+        not isinstance(active_1, list)
+        or not active_1
+        or any(isinstance(j, bool) or not isinstance(j, int) or not 1 <= j <= n for j in active_1)
+        or sorted(set(active_1)) != active_1
+    ):
+        raise InputError(
+            f"{where}: joints.active = {active_1!r}: expected increasing joint numbers in 1..{n}"
+        )
+    active = tuple(j - 1 for j in active_1)
+    frozen = joints.vector("frozen_rad", n - len(active))
+
+    hand = _Fields(top.get("hand"), f"{where}: hand")
+    frame = hand.get("frame")
+    if isinstance(frame, bool) or not isinstance(frame, int) or not 1 <= frame <= n:
+        raise InputError(f"{where}: hand.frame = {frame!r}: expected a link number in 1..{n}")
+    payload = _Fields(top.get("payload", {}), f"{where}: payload")
+    options = _Fields(top.get("options", {}), f"{where}: options")
+    armature = options.get("armature", True)
+    if not isinstance(armature, bool):
+        raise InputError(f"{where}: options.armature = {armature!r}: expected true or false")
+    return ArmData(
+        name=str(top.get("name")),
+        description=str(top.get("description", "-")),
+        links=links,
+        gravity=_Fields(top.get("gravity"), f"{where}: gravity").vector("vector", 3),
+        active=active,
+        frozen_rad=frozen,
+        hand_frame=frame - 1,
+        tool_offset=hand.vector("tool_offset", 3, default=[0.0, 0.0, 0.0]),
+        payload_mass=payload.number("mass", default=5.0, minimum=0.0),
+        payload_offset=payload.vector("offset", 3, default=[0.0, 0.0, 0.0]),
+        armature=armature,
+        source=dict(top.get("source", {"note": "-"})),
+        path=str(path),
+    )
+
+
+def load_arm(name_or_path: str | Path) -> ArmData:
+    """Read and validate a model file given by name or path."""
+    path = model_path(name_or_path)
+    return parse_arm(read_toml(path), path)
+
+
+# ----------------------------------------------------------------------- variants
+
+
+def round_significant(value: float, digits: int) -> float:
+    """Round ``value`` to ``digits`` significant decimal digits, half away from zero.
+
+    This is the nominal model's rounding rule (Section 4: "rounding off each
+    value of the true inertial parameters in its second significant digit").
+    It works on the shortest decimal representation of the float, so
+    ``round_significant(0.0125, 2) == 0.013`` (not the binary-rounding 0.012).
+
+    Parameters
+    ----------
+    value : float
+        Number to round; zero stays zero.
+    digits : int
+        Significant digits to keep (>= 1).
+    """
+    if isinstance(digits, bool) or not isinstance(digits, int) or digits < 1:
+        raise InputError(f"digits = {digits!r}: the number of significant digits must be >= 1")
+    if value == 0.0:
+        return 0.0
+    dec = Decimal(repr(float(value)))
+    quantum = Decimal(1).scaleb(dec.adjusted() - digits + 1)
+    return float(dec.quantize(quantum, rounding=ROUND_HALF_UP))
+
+
+def round_link(link: Link, digits: int) -> Link:
+    """Round a link's inertial parameters (mass, com, inertia entries, Jm).
+
+    Geometry (a, d, alpha), the gear ratio and the joint limits are kept.
+    """
+    r = lambda x: round_significant(x, digits)  # noqa: E731
+    return replace(
+        link,
+        mass=r(link.mass),
+        com=tuple(r(c) for c in link.com),
+        inertia=tuple(tuple(r(x) for x in row) for row in link.inertia),
+        motor_inertia=r(link.motor_inertia),
+    )
+
+
+def lump_point_mass(link: Link, mass: float, point) -> Link:
+    """Merge a point mass rigidly into a link (parallel-axis theorem).
+
+    Parameters
+    ----------
+    link : Link
+        The carrying link.
+    mass : float
+        Point mass [kg], >= 0.
+    point : array_like
+        Its position in the link frame [m].
+
+    Returns
+    -------
+    Link
+        The composite body: total mass, combined centre of mass and the
+        inertia about that centre of mass.
+    """
+    if mass == 0.0:
+        return link
+    p = np.asarray(point, dtype=float)
+    c = np.asarray(link.com)
+    total = link.mass + mass
+    com = (link.mass * c + mass * p) / total
+
+    def shift(m, r):
+        return m * (np.dot(r, r) * np.eye(3) - np.outer(r, r))
+
+    inertia = np.asarray(link.inertia) + shift(link.mass, c - com) + shift(mass, p - com)
+    return replace(
+        link,
+        mass=total,
+        com=tuple(float(x) for x in com),
+        inertia=tuple(tuple(float(x) for x in row) for row in inertia),
+    )
+
+
+def parameter_vector(links, active, armature: bool) -> np.ndarray:
+    """The runtime parameter vector of the symbolic Functions (layout in module doc)."""
+    arm = [links[j].motor_inertia * links[j].gear_ratio ** 2 if armature else 0.0 for j in active]
+    return np.concatenate([np.concatenate([lk.vector() for lk in links]), np.asarray(arm)])

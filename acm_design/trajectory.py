@@ -1,0 +1,229 @@
+"""The 4-3-4 joint-interpolated reference trajectory of Section 4.
+
+Each joint follows three polynomial pieces through four points
+``t0 < t1 < t2 < tf`` (start, lift-off, set-down, end):
+
+* h1 on [t0, t1]: quartic (lift-off),
+* h2 on [t1, t2]: cubic (travel),
+* h3 on [t2, tf]: quartic (set-down),
+
+14 coefficients per joint fixed by 14 conditions: the positions at the four
+points (h1, h2 and h3 at their ends: 6), zero velocity and acceleration at t0
+and tf (4), and continuity of velocity and acceleration at t1 and t2 (4).
+Before t0 the trajectory rests at the start point, after tf it holds the end
+point (the paper holds until 2 s).  The data -- points and times -- live in
+``models/paper_trajectory.toml``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from acm_design.errors import InputError
+from acm_design.params import read_toml
+
+# polynomial degree of the three pieces
+DEGREES = (4, 3, 4)
+
+
+def _row(s: float, degree: int, derivative: int) -> np.ndarray:
+    """Coefficients of d^k/ds^k sum_j c_j s^j at s (local time), length degree+1."""
+    row = np.zeros(degree + 1)
+    for j in range(derivative, degree + 1):
+        factor = 1.0
+        for k in range(derivative):
+            factor *= j - k
+        row[j] = factor * s ** (j - derivative)
+    return row
+
+
+def solve_434(times, positions) -> list[np.ndarray]:
+    """Coefficients of the 4-3-4 pieces for every joint.
+
+    Parameters
+    ----------
+    times : array_like, shape (4,)
+        t0 < t1 < t2 < tf [s].
+    positions : array_like, shape (4, n)
+        Joint positions at those times (any unit; the pieces share it).
+
+    Returns
+    -------
+    list of ndarray
+        Per piece an array (n, degree+1) of coefficients in the piece's local
+        time ``s = t - t_start`` (lowest power first).
+    """
+    t = np.asarray(times, dtype=float)
+    pos = np.asarray(positions, dtype=float)
+    durations = np.diff(t)
+    offsets = np.cumsum([0] + [d + 1 for d in DEGREES])  # column offset of each piece
+    A = np.zeros((14, 14))
+    rhs_rows = []  # (row index, which point) for the position conditions
+    r = 0
+
+    def put(piece, s, derivative):
+        nonlocal r
+        A[r, offsets[piece] : offsets[piece + 1]] += _row(s, DEGREES[piece], derivative)
+
+    # positions: each piece at both of its ends (6 conditions)
+    for piece in range(3):
+        for end, point in ((0.0, piece), (durations[piece], piece + 1)):
+            put(piece, end, 0)
+            rhs_rows.append((r, point))
+            r += 1
+    # rest at the start and at the end (4 conditions)
+    for derivative in (1, 2):
+        put(0, 0.0, derivative)
+        r += 1
+        put(2, durations[2], derivative)
+        r += 1
+    # continuity of velocity and acceleration at t1 and t2 (4 conditions)
+    for junction in (0, 1):
+        for derivative in (1, 2):
+            put(junction, durations[junction], derivative)
+            A[r, offsets[junction + 1] : offsets[junction + 2]] -= _row(
+                0.0, DEGREES[junction + 1], derivative
+            )
+            r += 1
+    rhs = np.zeros((14, pos.shape[1]))
+    for row, point in rhs_rows:
+        rhs[row] = pos[point]
+    coeffs = np.linalg.solve(A, rhs).T  # (n, 14)
+    return [coeffs[:, offsets[k] : offsets[k + 1]] for k in range(3)]
+
+
+def _poly(c, s, derivative):
+    """Evaluate the derivative of sum_j c_j s^j symbolically (Horner on derivative coefficients)."""
+    degree = len(c) - 1
+    value = 0
+    for j in range(degree, derivative - 1, -1):
+        factor = 1.0
+        for k in range(derivative):
+            factor *= j - k
+        value = value * s + factor * float(c[j])
+    return value
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A 4-3-4 trajectory for n joints.
+
+    Attributes
+    ----------
+    times : tuple of float
+        t0, t1 (lift-off), t2 (set-down), tf [s].
+    positions : ndarray, shape (4, n)
+        Joint positions at those times [rad].
+    hold_until : float
+        End of the experiment horizon [s]; the end point is held after tf.
+    source : str
+        Where the data came from.
+    """
+
+    times: tuple[float, float, float, float]
+    positions: np.ndarray
+    hold_until: float
+    source: str = "-"
+
+    def __post_init__(self):
+        t = np.asarray(self.times, dtype=float)
+        if t.shape != (4,) or not np.all(np.isfinite(t)):
+            raise InputError(f"trajectory times = {list(self.times)}: expected 4 finite numbers")
+        if np.any(np.diff(t) <= 0):
+            raise InputError(f"trajectory times = {t.tolist()}: must be strictly increasing")
+        pos = np.asarray(self.positions, dtype=float)
+        if pos.ndim != 2 or pos.shape[0] != 4 or not np.all(np.isfinite(pos)):
+            raise InputError(
+                "trajectory positions: expected 4 rows (one per point) of finite numbers"
+            )
+        if not np.isfinite(self.hold_until) or self.hold_until < t[-1]:
+            raise InputError(
+                f"trajectory hold_until = {self.hold_until!r}: must be >= the final time {t[-1]}"
+            )
+        object.__setattr__(self, "positions", pos)
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return self.positions.shape[1]
+
+    @property
+    def coefficients(self) -> list[np.ndarray]:
+        """Per-piece coefficient arrays (see :func:`solve_434`)."""
+        return solve_434(self.times, self.positions)
+
+    def function(self) -> ca.Function:
+        """``trajectory(t) -> (q_d, qdot_d, qddot_d)`` as a named CasADi Function.
+
+        Before t0 it rests at the start point; after tf it holds the end point.
+        """
+        t = ca.SX.sym("t")
+        pieces = self.coefficients
+        t0, t1, t2, tf = self.times
+        starts = (t0, t1, t2)
+        out = []
+        for derivative in (0, 1, 2):
+            rows = []
+            for j in range(self.n):
+                vals = [_poly(pieces[k][j], t - starts[k], derivative) for k in range(3)]
+                rest0 = float(self.positions[0, j]) if derivative == 0 else 0.0
+                restf = float(self.positions[3, j]) if derivative == 0 else 0.0
+                expr = ca.if_else(
+                    t < t0,
+                    rest0,
+                    ca.if_else(
+                        t < t1,
+                        vals[0],
+                        ca.if_else(t < t2, vals[1], ca.if_else(t <= tf, vals[2], restf)),
+                    ),
+                )
+                rows.append(expr)
+            out.append(ca.vertcat(*rows))
+        return ca.Function("trajectory", [t], out, ["t"], ["q_d", "qdot_d", "qddot_d"])
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Numeric q_d(t), qdot_d(t), qddot_d(t) [rad, rad/s, rad/s^2]."""
+        if (
+            isinstance(t, bool)
+            or not isinstance(t, (int, float, np.floating))
+            or not np.isfinite(t)
+        ):
+            raise InputError(f"t = {t!r}: expected a finite time in seconds")
+        return tuple(np.asarray(v).reshape(-1) for v in self._function(float(t)))
+
+    @cached_property
+    def _function(self) -> ca.Function:
+        return self.function()
+
+
+def load_trajectory(name_or_path: str | Path = "paper_trajectory") -> Trajectory:
+    """Read a 4-3-4 trajectory from ``models/NAME.toml`` or a file path.
+
+    The file has a ``[trajectory]`` table with ``times`` [s], ``positions_deg``
+    (one row of joint angles per point, degrees) and ``hold_until`` [s].
+    """
+    from acm_design.params import model_path
+
+    path = model_path(name_or_path)
+    data = read_toml(path)
+    where = path.name
+    table = data.get("trajectory")
+    if not isinstance(table, dict):
+        raise InputError(f"{where}: missing table [trajectory]")
+    for key in ("times", "positions_deg", "hold_until"):
+        if key not in table:
+            raise InputError(f"{where}: trajectory: missing field '{key}'")
+    try:
+        times = tuple(float(x) for x in table["times"])
+        positions = np.radians(np.asarray(table["positions_deg"], dtype=float))
+        hold = float(table["hold_until"])
+    except (TypeError, ValueError):
+        raise InputError(f"{where}: trajectory fields must be numbers") from None
+    if len(times) != 4:
+        raise InputError(f"{where}: trajectory.times = {list(times)}: expected 4 times")
+    return Trajectory(times=times, positions=positions, hold_until=hold, source=str(path))

@@ -1,0 +1,58 @@
+"""Shared fixtures: the roboticstoolbox-python reference arm built independently."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+
+def rtb_round(x: float, digits: int) -> float:
+    """Independent significant-digit rounding (printf-style) for the reference."""
+    return 0.0 if x == 0 else float(f"{x:.{digits - 1}e}")
+
+
+def rtb_puma(payload: float = 0.0, digits: int | None = None, armature: bool = True):
+    """roboticstoolbox-python's Puma560 with friction removed, rebuilt link by link.
+
+    The payload is lumped into link 6 here by hand (about the frame origin, then
+    shifted to the new centre of mass); rounding uses printf-style formatting.
+    A fresh DHRobot is built because roboticstoolbox caches its dynamics
+    parameters after the first call (changing a link afterwards has no effect).
+    """
+    rtb = pytest.importorskip("roboticstoolbox")
+    ref = rtb.models.DH.Puma560()
+    links = []
+    for i, lk in enumerate(ref.links):
+        m, r, inertia, jm = float(lk.m), np.array(lk.r, float), np.array(lk.I, float), lk.Jm
+        if digits is not None:
+            m = rtb_round(m, digits)
+            r = np.array([rtb_round(x, digits) for x in r])
+            inertia = np.array([[rtb_round(x, digits) for x in row] for row in inertia])
+            jm = rtb_round(jm, digits)
+        if i == 5 and payload:
+            # inertia of link and point mass (at the frame-6 origin) about the frame origin
+            about_origin = inertia + m * (r @ r * np.eye(3) - np.outer(r, r))
+            m_new = m + payload
+            r_new = m * r / m_new
+            inertia = about_origin - m_new * (r_new @ r_new * np.eye(3) - np.outer(r_new, r_new))
+            m, r = m_new, r_new
+        links.append(
+            rtb.RevoluteDH(
+                d=lk.d,
+                a=lk.a,
+                alpha=lk.alpha,
+                m=m,
+                r=r,
+                I=inertia,
+                Jm=jm if armature else 0.0,
+                G=lk.G,
+                B=0.0,
+                Tc=[0.0, 0.0],
+            )
+        )
+    return rtb.DHRobot(links, name="reference")
+
+
+@pytest.fixture(scope="session")
+def rng():
+    return np.random.default_rng(20261214)

@@ -1,0 +1,88 @@
+"""cli.py: the inspection commands and their one-line errors."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from acm_design import load_model
+from acm_design.cli import main
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_model_json_matches_api(capsys):
+    code, out, _ = run(
+        capsys, "model", "--q", "10,20,30", "--qdot", "5,-5,5", "--payload", "5", "--json"
+    )
+    assert code == 0
+    data = json.loads(out)
+    model = load_model().with_payload(5)
+    q, qd = np.radians([10, 20, 30]), np.radians([5, -5, 5])
+    np.testing.assert_allclose(data["D"], model.inertia(q), rtol=1e-15)
+    np.testing.assert_allclose(data["N"], model.bias(q, qd), rtol=1e-15)
+    np.testing.assert_allclose(data["hand_position_m"], model.hand_position(q), rtol=1e-15)
+
+
+def test_model_options_change_the_model(capsys):
+    base = json.loads(run(capsys, "model", "--q", "0,45,45", "--json")[1])["D"]
+    no_arm = json.loads(run(capsys, "model", "--q", "0,45,45", "--no-armature", "--json")[1])["D"]
+    nominal = json.loads(run(capsys, "model", "--q", "0,45,45", "--digits", "1", "--json")[1])["D"]
+    assert base[0][0] - no_arm[0][0] == pytest.approx(200e-6 * 62.6111**2)
+    assert abs(nominal[1][1] - base[1][1]) > 1e-3
+
+
+def test_model_table(capsys):
+    code, out, _ = run(capsys, "model", "--q", "0,45,45")
+    assert code == 0 and "D(q)" in out and "hand position" in out and "-0.000000" not in out
+
+
+def test_trajectory_output(capsys):
+    code, out, _ = run(capsys, "trajectory", "--t", "0.2,0.5", "--json")
+    assert code == 0
+    samples = json.loads(out)["samples"]
+    assert samples[0]["qdot_d_deg_s"][0] == pytest.approx(97.5)
+    assert samples[1]["q_d_deg"] == pytest.approx([45.0, 0.0, 90.0], abs=1e-9)
+    code, out, _ = run(capsys, "trajectory")
+    assert code == 0 and "qd1 [deg/s]" in out
+
+
+@pytest.mark.parametrize(
+    "argv,message",
+    [
+        (["model", "--q", "0,45"], "--q = '0,45': expected 3 numbers, got 2"),
+        (["model", "--q", "0,nan,1"], "must be finite"),
+        (["model", "--q", "0,a,1"], "expected comma-separated numbers"),
+        (["model", "--q", "0,1,2", "--digits", "0"], "digits = 0"),
+        (["model", "--q", "0,1,2", "--payload", "-2"], "payload mass = -2.0 kg"),
+        (["model", "--q", "0,1,2", "--model", "nosuch"], "unknown model 'nosuch'"),
+        (["trajectory", "--t", "x"], "--t = 'x'"),
+    ],
+)
+def test_user_errors_exit_2_with_one_line(capsys, argv, message):
+    code, out, err = run(capsys, *argv)
+    assert code == 2
+    assert err.count("\n") == 1 and message in err and err.startswith("acm-design: error: ")
+
+
+def test_console_script_has_no_traceback(tmp_path):
+    exe = shutil.which("acm-design")
+    cmd = [exe] if exe else [sys.executable, "-m", "acm_design.cli"]
+    bad = tmp_path / "bad.toml"
+    bad.write_text("name = 'x'\n[[link]]\na = 1\n")
+    proc = subprocess.run(
+        [*cmd, "model", "--q", "1,2,3", "--model", str(bad)], capture_output=True, text=True
+    )
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr and "missing field" in proc.stderr
+    proc = subprocess.run([*cmd, "model"], capture_output=True, text=True)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr

@@ -1,0 +1,34 @@
+"""README quick start and CI agree, and the advertised commands exist."""
+
+from __future__ import annotations
+
+import re
+import shlex
+from pathlib import Path
+
+from acm_design.cli import build_parser
+
+ROOT = Path(__file__).parents[1]
+
+
+def quick_start_commands() -> list[str]:
+    text = (ROOT / "README.md").read_text()
+    section = text.split("## Quick start", 1)[1].split("\n## ", 1)[0]
+    return re.findall(r"```sh\n(.+?)\n```", section)
+
+
+def test_two_quick_start_commands():
+    assert len(quick_start_commands()) == 2
+
+
+def test_ci_runs_the_readme_test_command():
+    ci_lines = [ln.strip() for ln in (ROOT / ".ci" / "run").read_text().splitlines()]
+    assert quick_start_commands()[1] in ci_lines
+    assert "pytest" in quick_start_commands()[1]
+
+
+def test_main_job_is_a_real_subcommand():
+    words = shlex.split(quick_start_commands()[0].split("&&")[-1])
+    assert words[0].endswith("acm-design")
+    args = build_parser().parse_args(words[1:])
+    assert callable(args.func)

@@ -1,0 +1,204 @@
+"""robot.py / dynamics.py: the symbolic PUMA 560 against independent references."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+from conftest import rtb_puma
+from scipy.integrate import solve_ivp
+
+from acm_design import InputError, load_model
+
+N_STATES = 50
+
+
+def variants():
+    true = load_model("puma560")
+    for armature in (True, False):
+        base = true.with_armature(armature)
+        yield f"true-arm{armature}", base, dict(armature=armature)
+        yield f"payload-arm{armature}", base.with_payload(5.0), dict(payload=5.0, armature=armature)
+        yield f"nominal-arm{armature}", base.rounded(2), dict(digits=2, armature=armature)
+
+
+@pytest.mark.parametrize(
+    "label,model,ref_kw", list(variants()), ids=lambda v: v if isinstance(v, str) else ""
+)
+def test_dynamics_equal_roboticstoolbox(label, model, ref_kw, rng):
+    ref = rtb_puma(**ref_kw)
+    worst_d = worst_n = 0.0
+    for _ in range(N_STATES):
+        q = rng.uniform(-np.pi, np.pi, 3)
+        qd = rng.uniform(-3, 3, 3)
+        Q, QD = np.r_[q, 0, 0, 0], np.r_[qd, 0, 0, 0]
+        D_ref = ref.inertia(Q)[:3, :3]
+        N_ref = ref.rne(Q, QD, np.zeros(6))[:3]
+        D, N = model.inertia(q), model.bias(q, qd)
+        worst_d = max(worst_d, np.abs(D - D_ref).max() / np.abs(D_ref).max())
+        worst_n = max(worst_n, np.abs(N - N_ref).max() / np.abs(N_ref).max())
+        np.testing.assert_allclose(model.gravity(q), ref.gravload(Q)[:3], rtol=1e-9, atol=1e-9)
+    assert worst_d < 1e-9, label
+    assert worst_n < 1e-9, label
+
+
+def test_hand_position_equals_roboticstoolbox(rng):
+    ref, model = rtb_puma(), load_model()
+    for _ in range(N_STATES):
+        q = rng.uniform(-np.pi, np.pi, 3)
+        np.testing.assert_allclose(
+            model.hand_position(q), ref.fkine(np.r_[q, 0, 0, 0]).t, atol=1e-12
+        )
+
+
+def test_payload_adds_point_mass_inertia(rng):
+    """D_p(q) = m J^T J with J the hand point's translational Jacobian (roboticstoolbox)."""
+    ref, model = rtb_puma(), load_model()
+    heavy = model.with_payload(5.0)
+    for _ in range(20):
+        q = rng.uniform(-np.pi, np.pi, 3)
+        J = ref.jacob0(np.r_[q, 0, 0, 0])[:3, :3]
+        np.testing.assert_allclose(heavy.inertia(q) - model.inertia(q), 5.0 * J.T @ J, atol=1e-12)
+        np.testing.assert_allclose(
+            heavy.gravity(q) - model.gravity(q), -5.0 * J.T @ np.array([0, 0, -9.81]), atol=1e-10
+        )
+
+
+def test_rounding_changes_parameters_not_geometry():
+    true, nominal = load_model(), load_model().rounded(2)
+    assert nominal.links()[1].mass == 17.0 and true.links()[1].mass == 17.4
+    assert nominal.links()[1].com == (-0.36, 0.006, 0.23)
+    assert nominal.links()[2].inertia[2][2] == 0.013  # 0.0125 -> half away from zero
+    assert [lk.a for lk in nominal.links()] == [lk.a for lk in true.links()]
+    assert load_model().rounded(1).links()[1].mass == 20.0
+    dD, dN = true.delta(nominal)
+    q = np.array([0.1, 0.2, 0.3])
+    assert np.abs(dD(q)).max() > 1e-3 and np.abs(dN(q, q)).max() > 1e-3
+    zero_dD, zero_dN = true.delta(true)
+    assert np.abs(zero_dD(q)).max() == 0 and np.abs(zero_dN(q, q)).max() == 0
+
+
+@pytest.mark.parametrize("armature", [True, False])
+def test_inertia_symmetric_positive_definite(armature, rng):
+    model = load_model().with_payload(5.0).with_armature(armature)
+    for _ in range(N_STATES):
+        D = model.inertia(rng.uniform(-np.pi, np.pi, 3))
+        assert np.array_equal(D, D.T)
+        assert np.linalg.eigvalsh(D).min() > 1e-3
+
+
+def christoffel_coriolis(model):
+    """C(q, qdot) from Christoffel symbols of the symbolic D, and Ddot (test's own)."""
+    q, qd = ca.SX.sym("q", 3), ca.SX.sym("qd", 3)
+    D = model.inertia(q)
+    dD = [ca.jacobian(D[:, j], q) for j in range(3)]  # dD[j][k, i] = d D_kj / d q_i
+    C = ca.SX.zeros(3, 3)
+    for k in range(3):
+        for j in range(3):
+            for i in range(3):
+                C[k, j] += 0.5 * (dD[j][k, i] + dD[i][k, j] - dD[j][i, k]) * qd[i]
+    Ddot = ca.SX.zeros(3, 3)
+    for j in range(3):
+        Ddot[:, j] = dD[j] @ qd
+    return ca.Function("cc", [q, qd], [C, Ddot])
+
+
+def test_coriolis_from_christoffel_and_skew_symmetry(rng):
+    model = load_model().with_payload(5.0)
+    cc = christoffel_coriolis(model)
+    for _ in range(N_STATES):
+        q, qd = rng.uniform(-np.pi, np.pi, 3), rng.uniform(-3, 3, 3)
+        C, Ddot = (np.asarray(x) for x in cc(q, qd))
+        S = Ddot - 2 * C
+        assert np.abs(S + S.T).max() < 1e-12
+        np.testing.assert_allclose(model.bias(q, qd) - model.gravity(q), C @ qd, atol=1e-11)
+
+
+def dh_potential_energy(q):
+    """Potential energy of the payload-free PUMA written out from the data (test's own)."""
+    from pathlib import Path
+
+    from acm_design.params import tomllib  # tomllib, or tomli on Python 3.10
+
+    data = tomllib.loads((Path(__file__).parents[1] / "models" / "puma560.toml").read_text())
+    T = ca.SX.eye(4)
+    V = 0
+    for i, lk in enumerate(data["link"]):
+        th = q[i] if i < 3 else 0.0
+        a, d, al = lk["a"], lk["d"], lk["alpha"]
+        A = ca.SX(ca.DM([[0, 0, 0, a], [0, 0, 0, 0], [0, np.sin(al), np.cos(al), d], [0, 0, 0, 1]]))
+        A[0, 0], A[0, 1], A[0, 2] = ca.cos(th), -ca.sin(th) * np.cos(al), ca.sin(th) * np.sin(al)
+        A[1, 0], A[1, 1], A[1, 2] = ca.sin(th), ca.cos(th) * np.cos(al), -ca.cos(th) * np.sin(al)
+        A[0, 3], A[1, 3] = a * ca.cos(th), a * ca.sin(th)
+        T = T @ A
+        com = T @ ca.DM([*lk["com"], 1.0])
+        V += lk["mass"] * 9.81 * com[2]
+    return V
+
+
+def test_gravity_is_gradient_of_potential_energy(rng):
+    q = ca.SX.sym("q", 3)
+    V = dh_potential_energy(q)
+    grad = ca.Function("g", [q], [ca.gradient(V, q)])
+    model = load_model()
+    for _ in range(N_STATES):
+        qv = rng.uniform(-np.pi, np.pi, 3)
+        np.testing.assert_allclose(model.gravity(qv), np.asarray(grad(qv)).ravel(), atol=1e-10)
+        assert abs(model.potential_energy(qv) - float(ca.Function("V", [q], [V])(qv))) < 1e-10
+
+
+def test_passive_arm_conserves_energy():
+    """tau = 0 with gravity: total energy constant over 1 s (DOP853, tight tolerances)."""
+    model = load_model()
+    q_sym = ca.SX.sym("q", 3)
+    V = ca.Function("V", [q_sym], [dh_potential_energy(q_sym)])
+
+    def rhs(_t, x):
+        return np.r_[x[3:], model.forward_dynamics(x[:3], x[3:], np.zeros(3))]
+
+    def energy(x):
+        return model.kinetic_energy(x[:3], x[3:]) + float(V(x[:3]))
+
+    x0 = np.r_[0.3, 0.9, -0.4, 1.0, -0.5, 2.0]
+    sol = solve_ivp(rhs, (0, 1), x0, method="DOP853", rtol=1e-12, atol=1e-12, dense_output=True)
+    assert sol.success
+    E = np.array([energy(sol.sol(t)) for t in np.linspace(0, 1, 101)])
+    swing = np.ptp(
+        [model.kinetic_energy(sol.sol(t)[:3], sol.sol(t)[3:]) for t in np.linspace(0, 1, 101)]
+    )
+    assert swing > 1.0  # the arm really moves: kinetic energy changes by > 1 J
+    assert np.ptp(E) < 1e-8 * max(1.0, abs(E[0]))
+
+
+def test_symbolic_inputs_give_expressions():
+    model = load_model()
+    q = ca.SX.sym("q", 3)
+    D = model.inertia(q)
+    assert isinstance(D, ca.SX) and D.shape == (3, 3)
+    fn = model.functions["inertia"]
+    assert fn.name_in() == ["q", "params"] and fn.name_out() == ["D"]
+    assert set(model.functions) >= {
+        "inertia",
+        "bias",
+        "gravity",
+        "forward_dynamics",
+        "hand_position",
+    }
+    # one Function for every variant: only the parameter vector differs
+    assert model.with_payload(5).functions["inertia"] is fn
+    assert model.parameters().shape == (model.arm.n_params,) == (63,)
+
+
+@pytest.mark.parametrize(
+    "call,match",
+    [
+        (lambda m: m.inertia([0.0, 0.1]), "expected 3 entries"),
+        (lambda m: m.bias([0.0, np.nan, 0.0], [0, 0, 0]), "finite"),
+        (lambda m: m.rounded(0), "digits = 0"),
+        (lambda m: m.with_payload(-1.0), "payload mass = -1.0"),
+    ],
+)
+def test_bad_input_one_line(call, match):
+    with pytest.raises(InputError, match=match) as info:
+        call(load_model())
+    assert "\n" not in str(info.value)
