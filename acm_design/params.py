@@ -171,6 +171,18 @@ class ArmData:
 # --------------------------------------------------------------------------- files
 
 
+def models_dir() -> Path:
+    """Folder of the shipped data files.
+
+    In a source checkout this is the repository's ``models/``; in an installed
+    toolkit, the same files shipped as the package ``acm_design.models``.
+    """
+    checkout = Path(__file__).resolve().parents[1] / "models"
+    if (checkout / "puma560.toml").is_file():
+        return checkout
+    return Path(str(resources.files("acm_design.models")))
+
+
 def model_path(name_or_path: str | Path) -> Path:
     """Resolve a model name (``"puma560"``) or a file path to a path.
 
@@ -184,7 +196,7 @@ def model_path(name_or_path: str | Path) -> Path:
         if not path.is_file():
             raise InputError(f"model file not found: {path}")
         return path
-    shipped = resources.files("acm_design.models") / f"{name_or_path}.toml"
+    shipped = models_dir() / f"{name_or_path}.toml"
     if not shipped.is_file():
         known = ", ".join(sorted(available_models()))
         raise InputError(f"unknown model {str(name_or_path)!r} (known models: {known})")
@@ -193,17 +205,12 @@ def model_path(name_or_path: str | Path) -> Path:
 
 def available_models() -> list[str]:
     """Names of the model files shipped in ``models/``."""
-    folder = resources.files("acm_design.models")
-    return sorted(
-        p.name[: -len(".toml")]
-        for p in folder.iterdir()
-        if p.name.endswith(".toml") and _is_arm_file(p)
-    )
+    return sorted(p.stem for p in models_dir().glob("*.toml") if _is_arm_file(p))
 
 
-def _is_arm_file(entry) -> bool:
+def _is_arm_file(path: Path) -> bool:
     try:
-        return "link" in tomllib.loads(entry.read_text())
+        return "link" in tomllib.loads(path.read_text())
     except (OSError, tomllib.TOMLDecodeError):
         return False
 
