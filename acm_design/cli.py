@@ -120,6 +120,80 @@ def cmd_trajectory(args) -> int:
     return 0
 
 
+def parse_matrix(text: str | None, name: str):
+    """A scalar, comma-separated diagonal, or a JSON list of rows; None stays None."""
+    if text is None:
+        return None
+    text = text.strip()
+    if text.startswith("["):
+        try:
+            return json.loads(text)
+        except json.JSONDecodeError:
+            raise InputError(f"{name} = {text!r}: not a valid matrix (JSON list of rows)") from None
+    values = parse_floats(text, name)
+    return float(values[0]) if values.size == 1 else values.tolist()
+
+
+def design_from_args(args):
+    """The Design of the shared design options (defaults from the experiments file)."""
+    from acm_design.design import load_design
+
+    return load_design(
+        args.experiments,
+        design_set=args.design_set,
+        kp=parse_matrix(args.kp, "--kp"),
+        kv=parse_matrix(args.kv, "--kv"),
+        Lambda=parse_matrix(args.Lambda, "--Lambda"),
+        filter_pole=args.filter_pole,
+        beta=args.beta,
+        gamma=args.gamma,
+        eps=args.eps,
+        leakage=args.leakage,
+        L=parse_matrix(args.L, "--L"),
+        Q=parse_matrix(args.Q, "--Q"),
+        payload=args.payload,
+        digits=args.digits,
+        box=args.box,
+        box_margin_deg=args.box_margin,
+        samples=args.samples,
+    )
+
+
+def add_design_options(p: argparse.ArgumentParser) -> None:
+    """The paper's design options (defaults: models/paper_experiments.toml)."""
+    g = p.add_argument_group("design (defaults: the paper's, from the experiments file)")
+    g.add_argument("--experiments", default="paper_experiments", help="experiments file")
+    g.add_argument("--design-set", help="footnote design set of Table 1: '*', '+' or '#'")
+    g.add_argument("--kp", help="Kp: scalar (x I), diagonal a,b,c or JSON rows")
+    g.add_argument("--kv", help="Kv: scalar (x I), diagonal or JSON rows")
+    g.add_argument("--Lambda", help="Theorem 3.1: Kv = 2 Lambda, Kp = Lambda^2 (diagonal)")
+    g.add_argument("--filter-pole", type=float, help="alpha of the filter (3.11)")
+    g.add_argument("--beta", type=float, help="beta of (3.9)")
+    g.add_argument("--gamma", type=float, help="gamma of (3.9)")
+    g.add_argument("--eps", type=float, help="epsilon of (2.9)")
+    g.add_argument("--leakage", type=float, help="lambda of the adaptive law (2.7)")
+    g.add_argument("--L", help="adaptation gain L of (2.7): scalar, diagonal or JSON rows")
+    g.add_argument("--Q", help="Q of the Lyapunov equation (2.5) (paper: unstated; default I)")
+    g.add_argument("--payload", type=float, help="payload of the true arm [kg]")
+    g.add_argument("--digits", help="nominal model's significant digits, or 'none'")
+    g.add_argument("--box", choices=["trajectory", "joint_limits"], help="worst-case search box")
+    g.add_argument("--box-margin", type=float, help="margin around the trajectory box [deg]")
+    g.add_argument("--samples", type=int, help="dense samples per worst-case search")
+
+
+def cmd_analyze(args) -> int:
+    """``acm-design analyze``: every design check and the Theorem 2.1 bounds."""
+    from acm_design.analysis import analyze, format_text
+
+    design = design_from_args(args)
+    result = analyze(design)
+    if args.json:
+        print(json.dumps(result.as_dict(), indent=2))
+    else:
+        print(format_text(result))
+    return 0
+
+
 # ------------------------------------------------------------------------ parser
 
 
@@ -145,6 +219,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--t", help="times [s], comma-separated (default: the via-point times)")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=cmd_trajectory)
+
+    p = sub.add_parser(
+        "analyze", help="poles, Lyapunov P, uncertainty constants, Theorem 2.1 bounds"
+    )
+    add_design_options(p)
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.set_defaults(func=cmd_analyze)
     return parser
 
 

@@ -1,0 +1,383 @@
+"""The design analysis that runs before any simulation.
+
+:func:`analyze` checks every assumption the paper needs for a design and
+computes what Theorem 2.1 guarantees:
+
+1. error system (3.16)-(3.17) and Assumption 2.1 (poles of A), Theorem 3.1;
+2. P of the Lyapunov equation (2.5) with its residual;
+3. the uncertainty constants c, b1-b4, theta (Assumptions 3.1, 3.2, Lemmas 3.1,
+   3.2) between the environment's true arm and the designer's nominal model;
+4. the constants (2.11)-(2.16) of Theorem 2.1 (and (2.19)-(2.20) if they apply);
+5. Remarks 3.4 and 3.5.
+
+Bad input stops with a one-line :class:`~acm_design.errors.InputError` naming
+the assumption that fails.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from acm_design.bounds import TheoremBounds, theorem_bounds
+from acm_design.compensator import Remark34, Remark35, check_remark_3_4, check_remark_3_5
+from acm_design.design import Design
+from acm_design.error_system import (
+    LyapunovSolution,
+    PoleCheck,
+    error_system_matrices,
+    require_hurwitz,
+    solve_lyapunov,
+)
+from acm_design.robot import RobotModel, load_model
+from acm_design.trajectory import load_trajectory
+from acm_design.uncertainty import (
+    UncertaintyConstants,
+    joint_limit_box,
+    trajectory_box,
+    uncertainty_constants,
+)
+
+
+@dataclass(frozen=True)
+class Analysis:
+    """Everything :func:`analyze` found.
+
+    Attributes
+    ----------
+    design : Design
+        The analysed design.
+    true_model, nominal_model : RobotModel
+        The environment's arm and the designer's model.
+    A, B : ndarray
+        (3.17).
+    poles : PoleCheck
+        Assumption 2.1.
+    theorem_3_1 : bool or None
+        Whether K_v = 2 Lambda, K_p = Lambda^2 for a diagonal Lambda > 0 (None: not of that form).
+    lyapunov : LyapunovSolution
+        (2.5).
+    uncertainty : UncertaintyConstants
+        Assumptions 3.1, 3.2, Lemmas 3.1, 3.2.
+    bounds : TheoremBounds
+        Theorem 2.1.
+    remark_3_4, remark_3_5 : Remark34, Remark35 or None
+        The compensator checks (3.5 only for diagonal gains).
+    """
+
+    design: Design
+    true_model: RobotModel
+    nominal_model: RobotModel
+    A: np.ndarray
+    B: np.ndarray
+    poles: PoleCheck
+    theorem_3_1: bool | None
+    lyapunov: LyapunovSolution
+    uncertainty: UncertaintyConstants
+    bounds: TheoremBounds
+    remark_3_4: Remark34
+    remark_3_5: Remark35 | None
+
+    def checks(self) -> list[tuple[str, str, bool, str]]:
+        """(reference, statement, passed, detail) of every check."""
+        u, ly, b = self.uncertainty, self.lyapunov, self.bounds
+        out = [
+            (
+                "Assumption 2.1",
+                "all eigenvalues of A have negative real part",
+                self.poles.holds,
+                f"max Re = {self.poles.max_real:.6g}",
+            ),
+            (
+                "(2.5)",
+                "P = P^T > 0 solves A^T P + P A = -Q",
+                ly.lambda_min_P > 0 and ly.residual < 1e-9,
+                f"residual {ly.residual:.3g}, lambda_m(P) = {ly.lambda_min_P:.6g}",
+            ),
+            (
+                "Assumption 3.1",
+                "c = 1 - max ||D^-1 dD|| in (0, 1)",
+                u.assumption_3_1,
+                f"c = {u.c:.6g}",
+            ),
+            (
+                "Assumption 3.2",
+                "b1 <= ||D^-1|| <= b2, ||dN|| <= b3 ||qdot||^2 + b4",
+                True,
+                f"b1..b4 = {u.b1:.4g}, {u.b2:.4g}, {u.b3:.4g}, {u.b4:.4g}",
+            ),
+            (
+                "Lemma 3.1 / Assumption 2.2",
+                "1 + lambda_m(sym E) >= c",
+                u.assumption_2_2,
+                f"min = {u.lemma_3_1_min:.6g} vs c = {u.c:.6g}",
+            ),
+            (
+                "Remark 3.4",
+                "compensator = K1 s + K2 + K3/(s + alpha)",
+                self.remark_3_4.holds,
+                f"rel. error {self.remark_3_4.max_relative_error:.2g}",
+            ),
+        ]
+        if self.theorem_3_1 is not None:
+            out.insert(
+                1,
+                (
+                    "Theorem 3.1",
+                    "Kv = 2 Lambda, Kp = Lambda^2 => A stable",
+                    self.theorem_3_1 and self.poles.holds,
+                    "gains of that form",
+                ),
+            )
+        if self.remark_3_5 is not None:
+            out.append(
+                (
+                    "Remark 3.5",
+                    "det(sI - A) = prod(s^2 + kv s + kp)(s + gamma) at alpha=0, beta=1",
+                    self.remark_3_5.holds,
+                    f"coef. error {self.remark_3_5.coefficient_error:.2g}",
+                )
+            )
+        if b.simplified:
+            agree = (
+                abs(b.d1 - b.d1_simplified) <= 1e-9 * b.d1
+                and abs(b.d2 - b.d2_simplified) <= 1e-9 * b.d2
+            )
+            out.append(("(2.19)-(2.20)", "simplified bounds equal (2.15)-(2.16)", agree, ""))
+        return out
+
+    def as_dict(self) -> dict:
+        """JSON-ready results with stable keys."""
+        u, ly, g = self.uncertainty, self.lyapunov, self.design.gains
+        r4 = self.remark_3_4
+        return {
+            "design": {
+                "gains": {k: _jsonable(v) for k, v in g.describe().items()},
+                "adaptive": {k: _jsonable(v) for k, v in self.design.adaptive.describe().items()},
+                "true_model": self.true_model.describe(),
+                "nominal_model": self.nominal_model.describe(),
+                "box_deg": u.box_deg.tolist(),
+                "searched_joints": [j + 1 for j in u.searched],
+                "Q_note": "the paper does not state Q; default identity",
+            },
+            "poles": {
+                "values": [[p.real, p.imag] for p in self.poles.poles],
+                "max_real": self.poles.max_real,
+                "assumption_2_1": self.poles.holds,
+            },
+            "theorem_3_1": self.theorem_3_1,
+            "lyapunov": {
+                "residual": ly.residual,
+                "lambda_min_P": ly.lambda_min_P,
+                "lambda_max_P": ly.lambda_max_P,
+                "lambda_min_PinvQ": ly.lambda_min_PinvQ,
+            },
+            "uncertainty": {
+                "c": u.c,
+                "b1": u.b1,
+                "b2": u.b2,
+                "b3": u.b3,
+                "b4": u.b4,
+                "theta": u.theta.tolist(),
+                "theta_norm": float(np.linalg.norm(u.theta)),
+                "lemma_3_1_min": u.lemma_3_1_min,
+                "assumption_3_1": u.assumption_3_1,
+                "assumption_2_2": u.assumption_2_2,
+                "worst": {k: w.as_dict() for k, w in u.worst.items()},
+            },
+            "theorem_2_1": self.bounds.as_dict(),
+            "remark_3_4": {
+                "K1": r4.K1.tolist(),
+                "K2": r4.K2.tolist(),
+                "K3": r4.K3.tolist(),
+                "max_relative_error": r4.max_relative_error,
+                "gains_error": r4.gains_error,
+                "holds": r4.holds,
+                "pid_limit": {k: v.tolist() for k, v in r4.pid_limit.items()},
+                "pd_limit": {k: v.tolist() for k, v in r4.pd_limit.items()},
+            },
+            "remark_3_5": None
+            if self.remark_3_5 is None
+            else {
+                "coefficient_error": self.remark_3_5.coefficient_error,
+                "pole_error": self.remark_3_5.pole_error,
+                "pole_tolerance": self.remark_3_5.pole_tolerance,
+                "holds": self.remark_3_5.holds,
+            },
+            "checks": [
+                {"ref": ref, "statement": s, "passed": bool(ok), "detail": d}
+                for ref, s, ok, d in self.checks()
+            ],
+        }
+
+
+def _jsonable(value):
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return value
+
+
+def environment_models(design: Design) -> tuple[RobotModel, RobotModel]:
+    """The analysed environment's true arm and the designer's nominal model.
+
+    True: the model file's arm with the payload of ``design.settings``;
+    nominal: the same arm without payload, rounded to ``settings.digits``.
+    """
+    base = load_model(design.model)
+    s = design.settings
+    true = base.with_payload(s.payload) if s.payload > 0 else base
+    nominal = base.rounded(s.digits) if s.digits is not None else base
+    return true, nominal
+
+
+def is_theorem_3_1_form(kp: np.ndarray, kv: np.ndarray) -> bool:
+    """Whether Kv = 2 Lambda and Kp = Lambda^2 for a diagonal Lambda > 0."""
+    if np.count_nonzero(kv - np.diag(np.diag(kv))) or np.diag(kv).min() <= 0:
+        return False
+    lam = np.diag(kv) / 2
+    return bool(np.allclose(kp, np.diag(lam**2), rtol=1e-12, atol=0))
+
+
+def analyze(design: Design, progress=None) -> Analysis:
+    """Run the whole design analysis (module doc).
+
+    Parameters
+    ----------
+    design : Design
+        Gains, adaptive parameters and analysis settings.
+    progress : callable, optional
+        ``progress(message)`` is called before each long step.
+
+    Raises
+    ------
+    InputError
+        When an assumption fails (2.1, 3.1) or an input is invalid.
+    """
+    say = progress or (lambda _msg: None)
+    gains, adaptive, s = design.gains, design.adaptive, design.settings
+    say("poles of A (Assumption 2.1)")
+    poles = require_hurwitz(gains)
+    A, B = error_system_matrices(gains)
+    if adaptive.Q.shape != A.shape:
+        raise ValueError(f"Q is {adaptive.Q.shape}, A is {A.shape}")
+    say("Lyapunov equation (2.5)")
+    lyap = solve_lyapunov(A, adaptive.Q)
+    true, nominal = environment_models(design)
+    if s.box == "trajectory":
+        box = trajectory_box(load_trajectory(design.trajectory), s.box_margin_deg)
+    else:
+        box = joint_limit_box(true)
+    say("uncertainty constants (sampling + IPOPT)")
+    unc = uncertainty_constants(
+        true, nominal, box, samples=s.samples, refine_starts=s.refine_starts, seed=s.seed
+    )
+    bounds = theorem_bounds(
+        adaptive.eps,
+        adaptive.leakage,
+        adaptive.L,
+        lyap.lambda_min_P,
+        lyap.lambda_min_PinvQ,
+        unc.c,
+        unc.theta,
+    )
+    diagonal = not (
+        np.count_nonzero(gains.kp - np.diag(np.diag(gains.kp)))
+        or np.count_nonzero(gains.kv - np.diag(np.diag(gains.kv)))
+    )
+    return Analysis(
+        design=design,
+        true_model=true,
+        nominal_model=nominal,
+        A=A,
+        B=B,
+        poles=poles,
+        theorem_3_1=is_theorem_3_1_form(gains.kp, gains.kv) or None,
+        lyapunov=lyap,
+        uncertainty=unc,
+        bounds=bounds,
+        remark_3_4=check_remark_3_4(gains),
+        remark_3_5=check_remark_3_5(gains) if diagonal else None,
+    )
+
+
+def _mat_text(mat: np.ndarray) -> str:
+    n = mat.shape[0]
+    if np.allclose(mat, np.diag(np.diag(mat)), rtol=0, atol=0):
+        d = np.diag(mat)
+        return (
+            f"{d[0]:.6g} I"
+            if np.all(d == d[0])
+            else "diag(" + ", ".join(f"{x:.6g}" for x in d) + ")"
+        )
+    return "[" + "; ".join(" ".join(f"{x:.6g}" for x in mat[i]) for i in range(n)) + "]"
+
+
+def format_text(result: Analysis) -> str:
+    """The analysis as aligned text for a person."""
+    d, u, ly, b = result.design, result.uncertainty, result.lyapunov, result.bounds
+    lines = ["acm-design analyze: design analysis before simulation", ""]
+    lines.append(f"  true arm (environment): {result.true_model.describe()}")
+    lines.append(f"  nominal model (designer): {result.nominal_model.describe()}")
+    g = d.gains.describe()
+    lines.append(
+        f"  gains (3.9)-(3.11): Kp = {g['Kp']}, Kv = {g['Kv']}, alpha (filter pole) = "
+        f"{d.gains.filter_pole:g}, beta = {d.gains.beta:g}, gamma = {d.gains.gamma:g}"
+    )
+    a = d.adaptive
+    lines.append(
+        f"  adaptive law (2.6)-(2.10): design set {a.name}: eps = {a.eps:g}, "
+        f"lambda (leakage) = {a.leakage:g}, L = {_mat_text(a.L)}"
+    )
+    lines.append(
+        f"  Q of (2.5) = {_mat_text(a.Q)}   (the paper does not state Q; default identity)"
+    )
+    lines += ["", "Poles of A (3.17), Assumption 2.1"]
+    for i, p in enumerate(result.poles.poles):
+        lines.append(f"  {i + 1:2d}  {p.real:14.6f} {p.imag:+14.6f}j")
+    lines.append(f"  stability margin: max Re = {result.poles.max_real:.6g}")
+    lines += ["", "Lyapunov equation (2.5): A^T P + P A = -Q"]
+    lines.append(f"  lambda_m(P) = {ly.lambda_min_P:.6g}   lambda_M(P) = {ly.lambda_max_P:.6g}")
+    lines.append(f"  lambda_m(P^-1 Q) = {ly.lambda_min_PinvQ:.6g}   residual = {ly.residual:.3g}")
+    box = "  ".join(
+        f"q{j + 1} in [{u.box_deg[j, 0]:.1f}, {u.box_deg[j, 1]:.1f}]" for j in range(len(u.box_deg))
+    )
+    held = [j + 1 for j in range(len(u.box_deg)) if j not in u.searched]
+    lines += ["", f"Uncertainty constants over {box} deg"]
+    if held:
+        lines.append(f"  (joints {held} do not enter D, N: the search is {len(u.searched)}-D)")
+    labels = {
+        "DinvdD": ("max ||D^-1 dD|| = 1 - c", "(3.4)"),
+        "Dinv_min": ("b1 = min ||D^-1||", "(3.5)"),
+        "Dinv_max": ("b2 = max ||D^-1||", "(3.5)"),
+        "b3": ("b3 (Coriolis part)", "(3.6)"),
+        "b4": ("b4 (gravity part)", "(3.6)"),
+        "lemma_3_1": ("min 1 + lambda_m(sym E)", "(3.18)"),
+    }
+    lines.append(
+        f"  {'quantity':28s} {'eq.':7s} {'value':>12s} {'sampled':>12s}  attained at q [deg]"
+    )
+    for key, (label, eq) in labels.items():
+        w = u.worst[key]
+        where = ", ".join(f"{x:.2f}" for x in np.degrees(w.q))
+        lines.append(f"  {label:28s} {eq:7s} {w.value:12.6g} {w.sampled:12.6g}  [{where}]")
+    lines.append(f"  c = {u.c:.6g}; theta (Lemma 3.2) = [{', '.join(f'{x:.6g}' for x in u.theta)}]")
+    lines += ["", "Theorem 2.1 constants (2.11)-(2.16)"]
+    for key in ("l_min", "l_max", "mu", "eps_bar", "d0", "d1", "d2"):
+        lines.append(f"  {key:8s} = {getattr(b, key):.6g}")
+    if b.simplified:
+        lines.append(f"  (2.19) d1 = {b.d1_simplified:.6g}   (2.20) d2 = {b.d2_simplified:.6g}")
+    else:
+        lines.append("  (2.19)-(2.20) do not apply: lambda_m(P^-1 Q) < lambda")
+    r4 = result.remark_3_4
+    lines += ["", "Remark 3.4: compensator = K1 s + K2 + K3/(s + alpha)   (3.22)-(3.23)"]
+    lines.append(f"  K1 = {_mat_text(r4.K1)}   K2 = {_mat_text(r4.K2)}   K3 = {_mat_text(r4.K3)}")
+    pid = r4.pid_limit
+    lines.append(
+        f"  PID limit (alpha = 0): K_D = {_mat_text(pid['K_D'])}, K_P = {_mat_text(pid['K_P'])}, "
+        f"K_I = {_mat_text(pid['K_I'])};  PD limit (gamma = 0): K_D = Kv, K_P = Kp"
+    )
+    lines += ["", "Checks"]
+    for ref, statement, ok, detail in result.checks():
+        lines.append(f"  [{'PASS' if ok else 'FAIL'}] {ref:27s} {statement}  ({detail})")
+    return "\n".join(lines)

@@ -1,0 +1,153 @@
+"""The error system (3.16)-(3.17), its poles (Assumption 2.1) and P of (2.5).
+
+The tracking-error state is ``x = [e, edot, x_f]`` (3n entries) and
+
+    xdot = A x + B {[I + E] u + v}                                    (3.16)
+
+with A, B of (3.17).  python-control checks A's poles and solves the Lyapunov
+equation ``A^T P + P A = -Q`` (2.5).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import control
+import numpy as np
+
+from acm_design.design import Gains
+from acm_design.errors import InputError
+
+
+def error_system_matrices(gains: Gains) -> tuple[np.ndarray, np.ndarray]:
+    """A and B of (3.17) for the gains of (3.9), (3.11).
+
+    Parameters
+    ----------
+    gains : Gains
+        K_p, K_v, filter pole alpha, beta and gamma.
+
+    Returns
+    -------
+    A : ndarray (3n, 3n)
+        ``[[0, I, 0], [-Kp, -(Kv + gamma I), -beta gamma I], [Kp, Kv, -alpha I]]``.
+    B : ndarray (3n, n)
+        ``[0; I; 0]``.
+    """
+    n = gains.n
+    eye, zero = np.eye(n), np.zeros((n, n))
+    g, b, a = gains.gamma, gains.beta, gains.filter_pole
+    A = np.block(
+        [
+            [zero, eye, zero],
+            [-gains.kp, -(gains.kv + g * eye), -b * g * eye],  # (3.17), row of (3.13)
+            [gains.kp, gains.kv, -a * eye],  # (3.17), row of (3.11)
+        ]
+    )
+    B = np.vstack([zero, eye, zero])  # (3.17)
+    return A, B
+
+
+def error_system(gains: Gains) -> control.StateSpace:
+    """(3.16) as a ``control.StateSpace`` from u to the full state x."""
+    A, B = error_system_matrices(gains)
+    return control.ss(A, B, np.eye(A.shape[0]), np.zeros(B.shape))
+
+
+@dataclass(frozen=True)
+class PoleCheck:
+    """Assumption 2.1: every eigenvalue of A has a negative real part.
+
+    Attributes
+    ----------
+    poles : ndarray
+        Eigenvalues of A, sorted by real part then imaginary part.
+    max_real : float
+        Stability margin: the largest real part (negative when it holds).
+    holds : bool
+        Whether Assumption 2.1 holds.
+    """
+
+    poles: np.ndarray
+    max_real: float
+    holds: bool
+
+
+def check_poles(gains: Gains) -> PoleCheck:
+    """Poles of A with ``control.poles`` and the check of Assumption 2.1."""
+    poles = np.asarray(control.poles(error_system(gains)))
+    poles = poles[np.lexsort((poles.imag, poles.real))]
+    max_real = float(poles.real.max())
+    return PoleCheck(poles=poles, max_real=max_real, holds=max_real < 0)
+
+
+def require_hurwitz(gains: Gains) -> PoleCheck:
+    """:func:`check_poles`, raising a one-line InputError if Assumption 2.1 fails."""
+    result = check_poles(gains)
+    if not result.holds:
+        hints = []
+        for name, mat in (("Kp", gains.kp), ("Kv", gains.kv)):
+            sym = 0.5 * (mat + mat.T)
+            if np.linalg.eigvalsh(sym).min() <= 0:
+                hints.append(f"{name} must be positive definite")
+        if gains.filter_pole == 0 and gains.beta * gains.gamma == 0:
+            hints.append("alpha + beta*gamma must be > 0")
+        hint = f" ({'; '.join(hints)})" if hints else ""
+        raise InputError(
+            f"Assumption 2.1 fails: A has an eigenvalue with real part {result.max_real:+.4g}{hint}"
+        )
+    gains.check_positive_definite()
+    return result
+
+
+@dataclass(frozen=True)
+class LyapunovSolution:
+    """P of the Lyapunov equation (2.5) and the eigenvalues Theorem 2.1 uses.
+
+    Attributes
+    ----------
+    P : ndarray
+        Symmetric positive-definite solution of ``A^T P + P A = -Q``.
+    residual : float
+        ``||A^T P + P A + Q||`` (spectral norm).
+    lambda_min_P, lambda_max_P : float
+        lambda_m(P), lambda_M(P).
+    lambda_min_PinvQ : float
+        lambda_m(P^-1 Q) (smallest real part).
+    """
+
+    P: np.ndarray
+    residual: float
+    lambda_min_P: float
+    lambda_max_P: float
+    lambda_min_PinvQ: float
+
+
+def solve_lyapunov(A: np.ndarray, Q: np.ndarray) -> LyapunovSolution:
+    """Solve (2.5) ``A^T P + P A = -Q`` with ``control.lyap``.
+
+    ``control.lyap(A, Q)`` solves MATLAB's ``A X + X A^T + Q = 0``; called
+    with ``A^T`` it gives (2.5).  The residual is checked.
+
+    Raises
+    ------
+    InputError
+        If the solution is not symmetric positive definite (A not Hurwitz).
+    """
+    P = np.asarray(control.lyap(A.T, Q))  # (2.5): A^T P + P A = -Q
+    P = 0.5 * (P + P.T)
+    residual = float(np.linalg.norm(A.T @ P + P @ A + Q, 2))
+    eig = np.linalg.eigvalsh(P)
+    if eig.min() <= 0:
+        raise InputError(
+            f"(2.5): the Lyapunov solution P is not positive definite (eigenvalue {eig.min():.3g})"
+            " -- Assumption 2.1 must hold"
+        )
+    pq = np.linalg.eigvals(np.linalg.solve(P, Q))
+    return LyapunovSolution(
+        P=P,
+        residual=residual,
+        lambda_min_P=float(eig.min()),
+        lambda_max_P=float(eig.max()),
+        lambda_min_PinvQ=float(pq.real.min()),
+    )
