@@ -1,0 +1,135 @@
+"""analysis.py and `acm-design analyze`: the assembled checks and their errors."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from acm_design.analysis import analyze, format_text
+from acm_design.cli import main
+from acm_design.design import load_design
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return analyze(load_design(samples=3000))
+
+
+def test_paper_design_passes_every_check(paper):
+    checks = paper.checks()
+    assert all(ok for _, _, ok, _ in checks), [c for c in checks if not c[2]]
+    refs = {c[0] for c in checks}
+    assert {
+        "Assumption 2.1",
+        "Theorem 3.1",
+        "(2.5)",
+        "Assumption 3.1",
+        "Remark 3.4",
+        "Remark 3.5",
+    } <= refs
+
+
+def test_paper_design_numbers(paper):
+    assert paper.lyapunov.residual < 1e-9
+    assert paper.theorem_3_1 is True
+    u, b = paper.uncertainty, paper.bounds
+    assert 0.4 < u.c < 0.5  # 5 kg payload + rounding: ||D^-1 dD|| about 0.54
+    assert not b.simplified  # lambda_m(P^-1 Q) ~ 0.099 < lambda = 1
+    assert b.mu == pytest.approx(0.5 * paper.lyapunov.lambda_min_PinvQ)
+    assert b.d2 >= np.linalg.norm(u.theta)
+
+
+def test_json_keys_stable(capsys):
+    assert main(["analyze", "--samples", "500", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert set(data) == {
+        "design",
+        "poles",
+        "theorem_3_1",
+        "lyapunov",
+        "uncertainty",
+        "theorem_2_1",
+        "remark_3_4",
+        "remark_3_5",
+        "checks",
+    }
+    assert len(data["poles"]["values"]) == 9
+    assert set(data["theorem_2_1"]) >= {"mu", "eps_bar", "d0", "d1", "d2"}
+    assert set(data["uncertainty"]["worst"]) == {
+        "DinvdD",
+        "Dinv_min",
+        "Dinv_max",
+        "b3",
+        "b4",
+        "lemma_3_1",
+    }
+    assert all(c["passed"] for c in data["checks"])
+
+
+def test_text_output(paper):
+    text = format_text(paper)
+    for needle in (
+        "Poles of A (3.17)",
+        "Lyapunov equation (2.5)",
+        "Theorem 2.1",
+        "Remark 3.4",
+        "[PASS] Assumption 2.1",
+        "does not state Q",
+        "search is 2-D",
+    ):
+        assert needle in text
+
+
+def test_design_options_reach_the_analysis(capsys):
+    assert (
+        main(
+            [
+                "analyze",
+                "--samples",
+                "500",
+                "--Lambda",
+                "10",
+                "--gamma",
+                "50",
+                "--L",
+                "100",
+                "--eps",
+                "1",
+                "--leakage",
+                "2.5",
+                "--json",
+            ]
+        )
+        == 0
+    )
+    data = json.loads(capsys.readouterr().out)
+    assert data["design"]["gains"]["Kp"] == "100 I" and data["design"]["gains"]["Kv"] == "20 I"
+    assert data["theorem_2_1"]["l_min"] == 100.0
+
+
+@pytest.mark.parametrize(
+    "argv,message",
+    [
+        (["--kp", "-400"], "Assumption 2.1 fails: A has an eigenvalue with real part +"),
+        (["--Q", "-1"], "Q has eigenvalue -1: must be positive definite ((2.5)"),
+        (["--Q", "[[1, 2], [3, 4]]"], "Q = [[1, 2], [3, 4]]: expected a scalar"),
+        (["--L", "1,0,-3"], "L has eigenvalue -3: must be positive definite"),
+        (["--eps", "0"], "eps = 0.0: must be > 0"),
+        (["--leakage", "-1"], "leakage = -1.0: must be > 0"),
+        (["--payload", "-5"], "payload = -5.0 kg: must be >= 0"),
+        (
+            ["--payload", "50", "--box", "joint_limits"],
+            "Assumption 3.1 fails: ||D^-1 dD|| reaches 1.3",
+        ),
+        (["--digits", "0"], "digits = 0"),
+        (["--design-set", "x"], "design set 'x' unknown"),
+        (["--Lambda", "10", "--kp", "3"], "do not also give --kp/--kv"),
+    ],
+)
+def test_bad_design_input_exits_2_with_one_line(capsys, argv, message):
+    code = main(["analyze", "--samples", "500", *argv])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.count("\n") == 1 and message in err, err
