@@ -112,3 +112,20 @@ def test_remark_3_5_needs_diagonal_gains():
     kp = np.array([[400.0, 1.0], [1.0, 400.0]])
     with pytest.raises(ValueError, match="diagonal"):
         check_remark_3_5(Gains(kp=kp, kv=40 * np.eye(2), filter_pole=0, beta=1, gamma=1))
+
+
+def test_remarks_symbolically():
+    """Remarks 3.4 and 3.5 as identities in SymPy (one joint, all gains symbolic)."""
+    sp = pytest.importorskip("sympy")
+    s, kp, kv, a, b, g = sp.symbols("s k_p k_v alpha beta gamma")
+    # Remark 3.4: Laplace transform of (3.9) with u = 0 and (3.11), per joint
+    Xf = (s * kv + kp) / (s + a)  # X_f(s) / E(s) from (3.11)
+    G = s * kv + kp + g * (s + b * Xf)  # (Ū(s) - s^2 Q_d(s)) / E(s) from (3.9)
+    K1, K2, K3 = kv + g, kp + b * g * kv, b * g * (kp - a * kv)
+    assert sp.simplify(G - (K1 * s + K2 + K3 / (s + a))) == 0
+    # Remark 3.5: the joint's 3x3 block of (3.17) with alpha = 0, beta = 1
+    A = sp.Matrix([[0, 1, 0], [-kp, -(kv + g), -b * g], [kp, kv, -a]])
+    char = (s * sp.eye(3) - A).det().subs({a: 0, b: 1})
+    assert sp.expand(char - (s**2 + kv * s + kp) * (s + g)) == 0
+    # and the identity needs alpha = 0, beta = 1 (the check can fail)
+    assert sp.expand((s * sp.eye(3) - A).det() - (s**2 + kv * s + kp) * (s + g)) != 0
