@@ -194,6 +194,127 @@ def cmd_analyze(args) -> int:
     return 0
 
 
+def simulator_from_args(args, progress=None):
+    """A Simulator for the simulation options (design set, step, horizon, delay)."""
+    from dataclasses import replace
+
+    from acm_design.design import load_design
+    from acm_design.experiments import load_experiments
+    from acm_design.simulate import SimSettings, Simulator
+
+    design = load_design(args.experiments, design_set=args.design_set)
+    suite = load_experiments(args.experiments)
+    if args.delay is not None:
+        if not args.delay > 0:
+            raise InputError(f"--delay = {args.delay!r} s: must be > 0")
+        suite = replace(suite, delay_seconds=args.delay)
+    settings = SimSettings(step=args.step, horizon=args.horizon, delay_mode=args.delay_mode)
+    return Simulator(design=design, suite=suite, settings=settings, progress=progress)
+
+
+def add_sim_options(p: argparse.ArgumentParser) -> None:
+    """Options shared by ``simulate`` and ``table``."""
+    g = p.add_argument_group("simulation")
+    g.add_argument("--experiments", default="paper_experiments", help="experiments file")
+    g.add_argument("--design-set", help="footnote design set of Table 1: '*', '+' or '#'")
+    g.add_argument(
+        "--delay-mode",
+        default="model",
+        help="how the delay acts: model (N_o, D_o late; default), loop (torque late), none",
+    )
+    g.add_argument("--delay", type=float, help="computational delay T [s] (default: the file's)")
+    g.add_argument("--step", type=float, default=0.0005, help="RK4 step h [s] (default 0.0005)")
+    g.add_argument("--horizon", type=float, default=2.0, help="final time [s] (default 2)")
+
+
+def _stderr_progress(message: str) -> None:
+    if sys.stderr.isatty():
+        print(f"... {message}", file=sys.stderr, flush=True)
+
+
+def cmd_simulate(args) -> int:
+    """``acm-design simulate ACM/L``: one experiment, its metrics and signals."""
+    sim = simulator_from_args(args, progress=_stderr_progress)
+    experiment = sim.suite.get(args.experiment)
+    for path, what in ((args.csv, "--csv"), (args.plot, "--plot")):
+        if path is not None and not path.strip():
+            raise InputError(f"{what}: empty file name")
+    result = sim.run(experiment)
+    paper = sim.suite.paper_value(experiment)
+    if args.csv:
+        from acm_design.plots import write_csv
+
+        write_csv(result, args.csv)
+    if args.plot:
+        from acm_design.plots import plot_run
+
+        plot_run(result, args.plot)
+    summary = {
+        "experiment": result.name,
+        "status": result.status,
+        "delay_mode": result.delay_mode,
+        "metrics": result.metrics,
+        "paper": paper,
+        "step": sim.settings.step,
+        "horizon": sim.settings.horizon,
+        "design_set": sim.design.adaptive.name,
+    }
+    if args.json:
+        print(json.dumps(summary, indent=2))
+        return 0
+    print(
+        f"{result.name}: {result.status} (delay mode: {result.delay_mode}, "
+        f"h = {sim.settings.step:g} s, design set {sim.design.adaptive.name})"
+    )
+    if result.metrics:
+        m = result.metrics
+        for key, label, pkey in (
+            ("max_pe", "max P_e [mm]", "max"),
+            ("pe_1", "P_e(1) [mm]", "at1"),
+            ("pe_2", "P_e(2) [mm]", "at2"),
+        ):
+            ref = f"   (paper {paper[pkey]:.4g})" if paper else ""
+            print(f"  {label:14s} {m[key]:12.6g}{ref}")
+        print("  peak |tau| [N m] " + ", ".join(f"{x:.3f}" for x in m["tau_max"]))
+        print("  RMS tau [N m]    " + ", ".join(f"{x:.3f}" for x in m["tau_rms"]))
+        print("  final theta_hat  " + ", ".join(f"{x:.5g}" for x in m["theta_hat_final"]))
+    return 0
+
+
+def cmd_table(args) -> int:
+    """``acm-design table``: all twelve experiments beside the paper's Table 2."""
+    from acm_design.table import format_table, method_ratios, table_rows
+
+    sim = simulator_from_args(args, progress=_stderr_progress)
+    results = sim.run_all()
+    rows = table_rows(sim, results)
+    ratios = method_ratios(rows)
+    if args.json:
+        print(
+            json.dumps(
+                {
+                    "rows": rows,
+                    "acm_ctm_ratio": ratios,
+                    "delay_mode": sim.settings.delay_mode,
+                    "design_set": sim.design.adaptive.name,
+                },
+                indent=2,
+            )
+        )
+    else:
+        print(format_table(rows, ratios))
+    return 0
+
+
+def cmd_bench(args) -> int:
+    """``acm-design bench``: compiled vs VM vs a plain NumPy loop."""
+    from acm_design.bench import format_bench, run_bench
+
+    result = run_bench(repeats=args.repeats, progress=_stderr_progress)
+    print(json.dumps(result, indent=2) if args.json else format_bench(result))
+    return 0
+
+
 # ------------------------------------------------------------------------ parser
 
 
@@ -226,6 +347,24 @@ def build_parser() -> argparse.ArgumentParser:
     add_design_options(p)
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=cmd_analyze)
+
+    p = sub.add_parser("simulate", help="simulate one experiment of Table 1 (e.g. ACM/L)")
+    p.add_argument("experiment", help="METHOD/ENV: ACM or CTM / P, PD, L, LD, LP, LPD")
+    add_sim_options(p)
+    p.add_argument("--json", action="store_true", help="machine-readable summary")
+    p.add_argument("--csv", help="write every step's signals to this CSV file")
+    p.add_argument("--plot", help="write a figure (hand error, joint errors, estimates) to a PNG")
+    p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("table", help="all 12 experiments: Table 2 reproduced beside the paper")
+    add_sim_options(p)
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.set_defaults(func=cmd_table)
+
+    p = sub.add_parser("bench", help="benchmark: compiled integrator vs VM vs NumPy loop")
+    p.add_argument("--repeats", type=int, default=5, help="timed runs per variant (median)")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.set_defaults(func=cmd_bench)
     return parser
 
 

@@ -24,10 +24,23 @@ import casadi as ca
 from acm_design.params import PARAMS_PER_LINK
 
 
+def _clean(value: float) -> float:
+    """Exact 0/+-1 for the cosines and sines of twists like pi/2 (6e-17 -> 0).
+
+    Deliberate: the float ``cos(pi/2)`` is 6.1e-17, not 0; keeping it would
+    change nothing measurable but would stop CasADi from dropping the zero
+    terms, making every generated expression larger.
+    """
+    for exact in (0.0, 1.0, -1.0):
+        if abs(value - exact) < 1e-12:
+            return exact
+    return value
+
+
 def dh_transform(a: float, d: float, alpha: float, theta) -> ca.SX:
     """Standard DH link transform ``Rz(theta) Tz(d) Tx(a) Rx(alpha)`` (4x4)."""
     ct, st = ca.cos(theta), ca.sin(theta)
-    cal, sal = math.cos(alpha), math.sin(alpha)
+    cal, sal = _clean(math.cos(alpha)), _clean(math.sin(alpha))
     return ca.vertcat(
         ca.horzcat(ct, -st * cal, st * sal, a * ct),
         ca.horzcat(st, ct * cal, -ct * sal, a * st),
@@ -68,19 +81,73 @@ def link_frames(dh, q_all):
     return frames
 
 
-def _link_inertia(p):
-    """Split one link's 10 parameters into mass, com and inertia tensor."""
+def _skew_inertia_shift(m, h, o):
+    """Inertia change when the reference point moves from o to the origin.
+
+    For a body of mass m with first moment h about o (both in the same axes),
+    J_origin = J_o + m (|o|^2 I - o o^T) + 2 (o . h) I - o h^T - h o^T.
+    """
+    eye = ca.SX.eye(3)
+    return m * (ca.dot(o, o) * eye - o @ o.T) + 2 * ca.dot(o, h) * eye - o @ h.T - h @ o.T
+
+
+def standard_body(p):
+    """One link's 10 runtime parameters -> (m, h = m c, J about the frame origin).
+
+    The runtime layout is (m, c, I about the centre of mass); the recursion uses
+    the standard form, which is linear in the parameters and needs no division.
+    """
     m, cx, cy, cz, ixx, iyy, izz, ixy, iyz, ixz = (p[k] for k in range(PARAMS_PER_LINK))
-    inertia = ca.vertcat(
+    c = ca.vertcat(cx, cy, cz)
+    inertia_c = ca.vertcat(
         ca.horzcat(ixx, ixy, ixz),
         ca.horzcat(ixy, iyy, iyz),
         ca.horzcat(ixz, iyz, izz),
     )
-    return m, ca.vertcat(cx, cy, cz), inertia
+    return m, m * c, inertia_c + m * (ca.dot(c, c) * ca.SX.eye(3) - c @ c.T)
+
+
+def lumped_bodies(dh, active, frozen, params):
+    """Standard parameters of the moving bodies, the frozen tail lumped rigidly.
+
+    Links after the last active joint do not move relative to it (their joints
+    are frozen), so they form one rigid body with it: their mass, first
+    moment and inertia are transformed into its frame and added.  Frozen
+    joints between active joints are kept as separate bodies.
+
+    Returns
+    -------
+    list of (link index, m, h, J)
+        One entry per body in the recursion, in frame-of-link coordinates.
+    """
+    n = len(dh)
+    last = max(active)
+    bodies = []
+    for i in range(last + 1):
+        m, h, J = standard_body(params[PARAMS_PER_LINK * i :])
+        bodies.append([i, m, h, J])
+    frozen_of = dict(zip([j for j in range(n) if j not in active], frozen, strict=True))
+    T = ca.SX.eye(4)
+    for i in range(last + 1, n):
+        T = T @ dh_transform(*dh[i], frozen_of[i])
+        R, o = T[:3, :3], T[:3, 3]
+        m, h, J = standard_body(params[PARAMS_PER_LINK * i :])
+        h_in = R @ h  # first moment about frame-i origin, in last-active axes
+        body = bodies[last]
+        body[1] = body[1] + m
+        body[2] = body[2] + m * o + h_in
+        body[3] = body[3] + R @ J @ R.T + _skew_inertia_shift(m, h_in, o)
+    return bodies
 
 
 def rne(dh, active, frozen, gravity, q, qd, qdd, params):
     """Recursive Newton-Euler inverse dynamics, tau = D(q) qdd + N(q, qd) of (3.1).
+
+    Runs in base-frame coordinates over the moving bodies (the frozen tail
+    lumped onto the last active link by :func:`lumped_bodies`), with the
+    standard parameters (m, h = m c, J about the frame origin):
+    force ``f = m a_o + dw x h + w x (w x h)`` and moment about the frame
+    origin ``n_o = J dw + w x (J w) + h x a_o``.
 
     Parameters
     ----------
@@ -103,44 +170,40 @@ def rne(dh, active, frozen, gravity, q, qd, qdd, params):
         Joint torques of the active joints.
     """
     n = len(dh)
+    last = max(active)
     q_all = full_joint_vector(q, active, frozen, n)
     qd_all = full_joint_vector(qd, active, [0.0] * len(frozen), n)
     qdd_all = full_joint_vector(qdd, active, [0.0] * len(frozen), n)
-    frames = link_frames(dh, q_all)
+    frames = link_frames(dh[: last + 1], q_all[: last + 1])
+    bodies = lumped_bodies(dh, active, frozen, params)
 
-    # Forward recursion: angular velocity/acceleration, linear acceleration.
+    # Forward recursion: angular velocity/acceleration, acceleration of each origin.
     w = ca.SX.zeros(3)
     dw = ca.SX.zeros(3)
-    acc = -ca.DM(gravity)  # base accelerates upwards: gravity enters as -g
-    forces, moments, coms = [], [], []
-    for i in range(n):
+    acc = -ca.DM(gravity)  # the base accelerates upwards: gravity enters as -g
+    forces, moments = [], []
+    for i, m, h_local, J_local in bodies:
         z_prev = frames[i][0][:, 2]
         o_prev, (R, o) = frames[i][1], frames[i + 1]
         dw = dw + z_prev * qdd_all[i] + ca.cross(w, z_prev * qd_all[i])
         w = w + z_prev * qd_all[i]
         r = o - o_prev
         acc = acc + ca.cross(dw, r) + ca.cross(w, ca.cross(w, r))
-        m, c_local, inertia_local = _link_inertia(params[PARAMS_PER_LINK * i :])
-        rc = R @ c_local
-        acc_c = acc + ca.cross(dw, rc) + ca.cross(w, ca.cross(w, rc))
-        inertia = R @ inertia_local @ R.T
-        forces.append(m * acc_c)
-        moments.append(inertia @ dw + ca.cross(w, inertia @ w))
-        coms.append(o + rc)
+        h = R @ h_local
+        J = R @ J_local @ R.T
+        forces.append(m * acc + ca.cross(dw, h) + ca.cross(w, ca.cross(w, h)))
+        moments.append(J @ dw + ca.cross(w, J @ w) + ca.cross(h, acc))
 
     # Backward recursion: force and moment (about o_{i-1}) transmitted by joint i.
     f_next = ca.SX.zeros(3)
     n_next = ca.SX.zeros(3)
-    tau_all = [None] * n
-    for i in reversed(range(n)):
+    tau_all = [None] * (last + 1)
+    for k in reversed(range(len(bodies))):
+        i = bodies[k][0]
         o_prev, o = frames[i][1], frames[i + 1][1]
-        n_i = (
-            moments[i]
-            + n_next
-            + ca.cross(coms[i] - o_prev, forces[i])
-            + ca.cross(o - o_prev, f_next)
-        )
-        f_next = forces[i] + f_next
+        r = o - o_prev
+        n_i = moments[k] + ca.cross(r, forces[k]) + n_next + ca.cross(r, f_next)
+        f_next = forces[k] + f_next
         n_next = n_i
         tau_all[i] = ca.dot(n_i, frames[i][0][:, 2])
 
@@ -155,9 +218,9 @@ def potential_energy(dh, active, frozen, gravity, q, params):
     g = ca.DM(gravity)
     energy = 0
     for i in range(n):
-        m, c_local, _ = _link_inertia(params[PARAMS_PER_LINK * i :])
+        m, h, _ = standard_body(params[PARAMS_PER_LINK * i :])
         R, o = frames[i + 1]
-        energy = energy - m * ca.dot(g, o + R @ c_local)
+        energy = energy - ca.dot(g, m * o + R @ h)  # -m g^T c
     return energy
 
 

@@ -53,6 +53,20 @@ def rtb_puma(payload: float = 0.0, digits: int | None = None, armature: bool = T
     return rtb.DHRobot(links, name="reference")
 
 
+@pytest.fixture(scope="session", autouse=True)
+def private_cache(tmp_path_factory):
+    """Compiled libraries go to a cache of this test session (hermetic, built once)."""
+    import os
+
+    old = os.environ.get("ACM_DESIGN_CACHE")
+    os.environ["ACM_DESIGN_CACHE"] = str(tmp_path_factory.mktemp("acm-cache"))
+    yield
+    if old is None:
+        os.environ.pop("ACM_DESIGN_CACHE", None)
+    else:
+        os.environ["ACM_DESIGN_CACHE"] = old
+
+
 @pytest.fixture(scope="session")
 def rng():
     return np.random.default_rng(20261214)

@@ -86,3 +86,55 @@ def test_console_script_has_no_traceback(tmp_path):
     assert "Traceback" not in proc.stderr and "missing field" in proc.stderr
     proc = subprocess.run([*cmd, "model"], capture_output=True, text=True)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize(
+    "argv,message",
+    [
+        (["simulate", "ACM/X"], "unknown experiment 'ACM/X'"),
+        (["simulate", "ACM/LD", "--delay", "0.0503"], "not a multiple of the step"),
+        (["simulate", "ACM/L", "--step", "0"], "step h = 0.0 s: must be > 0"),
+        (["simulate", "ACM/L", "--step", "-0.001"], "must be > 0"),
+        (["simulate", "ACM/L", "--horizon", "0"], "horizon = 0.0 s: must be > 0"),
+        (["simulate", "ACM/LD", "--delay-mode", "soon"], "delay mode 'soon' unknown"),
+        (["table", "--design-set", "?"], "design set '?' unknown"),
+    ],
+)
+def test_simulation_errors_exit_2(capsys, argv, message):
+    code, _, err = run(capsys, *argv)
+    assert code == 2 and err.count("\n") == 1 and message in err, err
+
+
+def test_simulate_outputs(capsys, tmp_path):
+    csv_path, png = tmp_path / "run.csv", tmp_path / "run.png"
+    code, out, _ = run(
+        capsys, "simulate", "ACM/L", "--json", "--csv", str(csv_path), "--plot", str(png)
+    )
+    assert code == 0
+    data = json.loads(out)
+    assert data["status"] == "stable" and data["metrics"]["max_pe"] > 0
+    header = csv_path.read_text().splitlines()[0].split(",")
+    assert header[:3] == ["t", "q1", "q2"] and "hand_error" in header
+    assert len(csv_path.read_text().splitlines()) == 4002
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_simulate_unstable_is_reported_not_nan(capsys):
+    code, out, _ = run(capsys, "simulate", "ACM/LD", "--delay-mode", "loop")
+    assert code == 0 and "unstable at t = " in out and "nan" not in out.lower()
+
+
+def test_table_json(capsys):
+    code, out, _ = run(capsys, "table", "--json")
+    assert code == 0
+    data = json.loads(out)
+    assert len(data["rows"]) == 12 and set(data["acm_ctm_ratio"]) == {
+        "P",
+        "PD",
+        "L",
+        "LD",
+        "LP",
+        "LPD",
+    }
+    code, out, _ = run(capsys, "table", "--delay-mode", "loop")
+    assert code == 0 and "unstable at t = " in out and "nan" not in out.lower()

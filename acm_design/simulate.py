@@ -1,0 +1,373 @@
+"""Closed-loop simulation of the experiments of Section 4 and their metrics.
+
+:class:`Simulator` compiles the closed-loop chunk Function of
+:mod:`acm_design.closed_loop` once (cached on disk by :mod:`acm_design.codegen`)
+and runs any experiment with it: the environment's true arm, the designer's
+nominal model, the gains and the design parameters are runtime inputs.  The
+ACM uses P of the Lyapunov equation (2.5) from :mod:`acm_design.error_system`;
+the CTM is the same compiled code with gamma = 0, L = 0 and theta_hat(t0) = 0
+(then u = 0).
+
+A diverging run (NaN/inf, |qdot| > 100 rad/s or |e| > pi) is reported as
+``unstable at t = ...``; its metrics are None, never NaN.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from acm_design.closed_loop import DELAY_MODES, SIGNALS, LoopLayout, chunk_function
+from acm_design.codegen import Artifact, compiled
+from acm_design.design import Design, load_design
+from acm_design.error_system import error_system_matrices, solve_lyapunov
+from acm_design.errors import InputError
+from acm_design.experiments import Experiment, ExperimentSuite, load_experiments
+from acm_design.robot import RobotModel, load_model
+from acm_design.trajectory import Trajectory, load_trajectory
+
+MAX_JOINT_SPEED = 100.0  # rad/s: beyond this a run is declared unstable
+MAX_ERROR = math.pi  # rad
+
+
+@dataclass(frozen=True)
+class SimSettings:
+    """Integration settings (defaults: Section 4's horizon, a 0.5 ms step).
+
+    Attributes
+    ----------
+    step : float
+        RK4 step h [s].
+    horizon : float
+        Final time [s] (the trajectory is held after its last point).
+    delay_mode : str
+        ``none``, ``model`` or ``loop`` (used in the delay environments).
+    chunk : int
+        Steps per call of the compiled Function.
+    """
+
+    step: float = 0.0005
+    horizon: float = 2.0
+    delay_mode: str = "model"
+    chunk: int = 50
+
+    def __post_init__(self):
+        if not np.isfinite(self.step) or self.step <= 0:
+            raise InputError(f"step h = {self.step!r} s: must be > 0")
+        if not np.isfinite(self.horizon) or self.horizon <= 0:
+            raise InputError(f"horizon = {self.horizon!r} s: must be > 0")
+        if self.delay_mode not in DELAY_MODES:
+            raise InputError(
+                f"delay mode {self.delay_mode!r} unknown (known: {', '.join(DELAY_MODES)})"
+            )
+        if abs(self.horizon / self.step - round(self.horizon / self.step)) > 1e-9:
+            raise InputError(
+                f"horizon = {self.horizon} s is not a multiple of the step h = {self.step} s"
+            )
+
+    @property
+    def n_steps(self) -> int:
+        """Steps to the horizon."""
+        return int(round(self.horizon / self.step))
+
+    def delay_steps(self, delay: float) -> int:
+        """M = T / h, checked to be a whole number >= 2."""
+        m = delay / self.step
+        if abs(m - round(m)) > 1e-9:
+            raise InputError(
+                f"delay T = {delay} s is not a multiple of the step h = {self.step} s "
+                "(the delay is simulated exactly on the integration grid)"
+            )
+        if round(m) < 2:
+            raise InputError(f"delay T = {delay} s: must be at least 2 steps of h = {self.step} s")
+        return int(round(m))
+
+
+@dataclass
+class SimResult:
+    """One simulated experiment.
+
+    Attributes
+    ----------
+    name : str
+        Experiment name (``ACM/L``).
+    signals : dict of str to ndarray
+        Per-step rows: t, q, qdot, e, edot, xf, theta_hat, tau, u, rho,
+        hand_error (mm); arrays of shape (size, steps + 1).
+    unstable_at : float or None
+        Time the run diverged, or None.
+    metrics : dict or None
+        See :func:`metrics`; None when unstable.
+    delay_mode : str
+        Delay mode used ("none" without delay).
+    """
+
+    name: str
+    signals: dict
+    unstable_at: float | None
+    metrics: dict | None
+    delay_mode: str
+    info: dict = field(default_factory=dict)
+
+    @property
+    def status(self) -> str:
+        """``stable`` or ``unstable at t = ... s``."""
+        return "stable" if self.unstable_at is None else f"unstable at t = {self.unstable_at:.4f} s"
+
+
+def _value_at(t: np.ndarray, values: np.ndarray, when: float) -> float:
+    i = int(np.argmin(np.abs(t - when)))
+    return float(values[i])
+
+
+def metrics(signals: dict) -> dict:
+    """Table 2 figures and torque statistics of a stable run.
+
+    Returns
+    -------
+    dict
+        ``max_pe``, ``pe_1``, ``pe_2`` [mm] (P_e = |hand(q_d) - hand(q)|);
+        ``tau_max``, ``tau_rms`` per joint [N m]; ``theta_hat_final``.
+    """
+    t, pe, tau = signals["t"][0], signals["hand_error"][0], signals["tau"]
+    return {
+        "max_pe": float(pe.max()),
+        "pe_1": _value_at(t, pe, 1.0),
+        "pe_2": _value_at(t, pe, 2.0),
+        "tau_max": np.abs(tau).max(axis=1).tolist(),
+        "tau_rms": np.sqrt((tau**2).mean(axis=1)).tolist(),
+        "theta_hat_final": signals["theta_hat"][:, -1].tolist(),
+    }
+
+
+def find_divergence(signals: dict) -> int | None:
+    """Index of the first diverged sample, or None."""
+    bad = np.zeros(signals["t"].shape[1], dtype=bool)
+    for rows in signals.values():
+        bad |= ~np.all(np.isfinite(rows), axis=0)
+    bad |= np.abs(signals["qdot"]).max(axis=0) > MAX_JOINT_SPEED
+    bad |= np.abs(signals["e"]).max(axis=0) > MAX_ERROR
+    hits = np.flatnonzero(bad)
+    return int(hits[0]) if hits.size else None
+
+
+def _split_signals(rows: np.ndarray) -> dict:
+    out, i = {}, 0
+    for name, size in SIGNALS:
+        out[name] = rows[i : i + size]
+        i += size
+    return out
+
+
+class _Caller:
+    """Calls the chunk Function through CasADi's zero-copy buffer interface.
+
+    Inputs and outputs are numpy arrays bound once (column-major, as CasADi
+    stores matrices); each call only copies the accumulator and the delayed
+    states in.  Falls back to an ordinary call where ``Function.buffer`` is
+    missing (CasADi < 3.6).
+    """
+
+    def __init__(self, fn, fixed, layout: LoopLayout, chunk: int):
+        self.fn = fn
+        self.fixed = fixed
+        self.acc = np.zeros(layout.n_accum)
+        self.delayed = np.zeros((chunk, 4 * layout.nx))  # C-order (K, r) = column-major (r, K)
+        self.out_acc = np.zeros(layout.n_accum)
+        self.out_sig = np.zeros((chunk, layout.n_signals))
+        self.out_his = np.zeros((chunk, 2 * layout.nx))
+        self.buffer = None
+        if hasattr(fn, "buffer"):
+            self._keep = [
+                np.ascontiguousarray(np.atleast_1d(np.asarray(v, dtype=float))) for v in fixed
+            ]
+            self.buffer, self.trigger = fn.buffer()
+            self.buffer.set_arg(0, memoryview(self.acc))
+            self.buffer.set_arg(1, memoryview(self.delayed))
+            for i, arr in enumerate(self._keep):
+                self.buffer.set_arg(2 + i, memoryview(arr))
+            self.buffer.set_res(0, memoryview(self.out_acc))
+            self.buffer.set_res(1, memoryview(self.out_sig))
+            self.buffer.set_res(2, memoryview(self.out_his))
+
+    def __call__(self, acc, delayed):
+        if self.buffer is None:
+            a, s, h = self.fn(acc, delayed, *self.fixed)
+            return np.asarray(a).ravel(), np.asarray(s), np.asarray(h)
+        self.acc[:] = acc
+        self.delayed[:] = delayed.T
+        self.trigger()
+        return self.out_acc.copy(), self.out_sig.T, self.out_his.T
+
+
+class Simulator:
+    """Runs experiments with one compiled closed-loop artifact.
+
+    Parameters
+    ----------
+    design : Design, optional
+        Gains and adaptive parameters (default: the paper's, design set "*").
+    suite : ExperimentSuite, optional
+        Environments and delay (default: ``models/paper_experiments.toml``).
+    settings : SimSettings, optional
+        Step, horizon, delay mode.
+    compile : bool
+        Generate C and compile (default); False runs CasADi's VM.
+    progress : callable, optional
+        ``progress(message)`` before long steps.
+    """
+
+    def __init__(
+        self,
+        design: Design | None = None,
+        suite: ExperimentSuite | None = None,
+        settings: SimSettings | None = None,
+        compile: bool = True,
+        progress=None,
+    ):
+        self.design = design or load_design()
+        self.suite = suite or load_experiments(self.design.source)
+        self.settings = settings or SimSettings()
+        self.model: RobotModel = load_model(self.design.model)
+        self.trajectory: Trajectory = load_trajectory(self.design.trajectory)
+        self.layout = LoopLayout(self.model.n, self.model.arm.n_params, self.settings.chunk)
+        self._progress = progress
+        self._compile = compile
+        self._artifacts: dict[int, Artifact] = {}
+        A, _ = error_system_matrices(self.design.gains)
+        self.P = solve_lyapunov(A, self.design.adaptive.Q).P  # (2.5), the analysis' code path
+
+    # ---------------------------------------------------------------- artifacts
+    def artifact(self, chunk: int | None = None) -> Artifact:
+        """The compiled chunk Function (built or loaded once per chunk length)."""
+        chunk = chunk or self.settings.chunk
+        if chunk not in self._artifacts:
+            tr = self.trajectory
+            key = (tr.times, tuple(map(tuple, tr.positions.tolist())), tr.hold_until)
+            fn = chunk_function(self.model.arm.geometry_key(), self.model.arm.n_params, key, chunk)
+            if self._compile:
+                self._artifacts[chunk] = compiled(fn, progress=self._progress)
+            else:
+                self._artifacts[chunk] = Artifact(
+                    fn, compiled=False, built=False, library=None, key="vm"
+                )
+        return self._artifacts[chunk]
+
+    # ------------------------------------------------------------------ models
+    def models(self, experiment: Experiment) -> tuple[RobotModel, RobotModel]:
+        """True arm of the environment and the designer's nominal model."""
+        s, env = self.design.settings, experiment.environment
+        true = self.model.with_payload(s.payload) if env.payload else self.model
+        nominal = self.model.rounded(s.digits or 2) if env.rounded else self.model
+        return true, nominal
+
+    def inputs(self, experiment: Experiment, adaptive=None) -> dict:
+        """Runtime inputs of the compiled Function for an experiment."""
+        g = self.design.gains
+        a = adaptive or self.design.adaptive
+        acm = experiment.method == "ACM"
+        gamma = g.gamma if acm else 0.0  # CTM: (3.9) with gamma = 0 ...
+        L = a.L if acm else np.zeros_like(a.L)  # ... and u = 0 (theta_hat stays 0)
+        true, nominal = self.models(experiment)
+        gains = np.r_[g.kp.ravel(order="F"), g.kv.ravel(order="F"), g.filter_pole, g.beta, gamma]
+        adapt = np.r_[a.eps, a.leakage, L.ravel(order="F"), self.P.ravel(order="F")]
+        q0 = self.trajectory(self.trajectory.times[0])[0]
+        theta0 = a.theta0 if acm else np.zeros_like(a.theta0)
+        x0 = np.r_[q0, np.zeros(self.model.n), np.zeros(self.model.n), theta0]
+        return {
+            "x0": x0,
+            "p_true": true.parameters(),
+            "p_nom": nominal.parameters(),
+            "gains": gains,
+            "adaptive": adapt,
+        }
+
+    # --------------------------------------------------------------------- run
+    def run(
+        self,
+        experiment: Experiment | str,
+        adaptive=None,
+        delay_mode: str | None = None,
+        step: float | None = None,
+    ) -> SimResult:
+        """Simulate one experiment.
+
+        Parameters
+        ----------
+        experiment : Experiment or str
+            E.g. ``"ACM/L"``.
+        adaptive : AdaptiveParameters, optional
+            Another design set for the ACM.
+        delay_mode : str, optional
+            Override the settings' delay mode (delay environments only).
+        step : float, optional
+            Override the step size h (same artifact).
+        """
+        if isinstance(experiment, str):
+            experiment = self.suite.get(experiment)
+        s = self.settings
+        if step is not None or delay_mode is not None:
+            s = SimSettings(
+                step=step or s.step,
+                horizon=s.horizon,
+                delay_mode=delay_mode or s.delay_mode,
+                chunk=s.chunk,
+            )
+        mode = s.delay_mode if experiment.environment.delay else "none"
+        delay = self.suite.delay_seconds if mode != "none" else 0.0
+        M = s.delay_steps(delay) if mode != "none" else 0
+        chunk = s.chunk if M == 0 or M > s.chunk else M - 1
+        fn = self.artifact(chunk).function
+        ins = self.inputs(experiment, adaptive)
+        steps = s.n_steps + 1  # samples t_0 .. t_N
+        nx = self.layout.nx
+        n_chunks = -(-steps // chunk)
+        # history [x_j; f_j] of every step, after M columns of rest before t0
+        hist = np.zeros((2 * nx, M + n_chunks * chunk))
+        hist[:nx, :M] = ins["x0"][:, None]
+        signals = np.zeros((self.layout.n_signals, n_chunks * chunk))
+        acc = np.r_[0.0, ins["x0"]]
+        fixed = [
+            0.0,
+            s.step,
+            delay,
+            float(DELAY_MODES[mode]),
+            ins["p_true"],
+            ins["p_nom"],
+            ins["gains"],
+            ins["adaptive"],
+        ]
+        call = _Caller(fn, fixed, self.layout, chunk)
+        delayed = np.zeros((4 * nx, chunk))
+        for c in range(n_chunks):
+            j0 = c * chunk
+            if M:  # grid values at t_j - T and t_j + h - T (column j of hist is step j - M)
+                now, nxt = hist[:, j0 : j0 + chunk], hist[:, j0 + 1 : j0 + chunk + 1]
+                delayed = np.vstack([now[:nx], nxt[:nx], now[nx:], nxt[nx:]])
+            acc, sig, his = call(acc, delayed)
+            signals[:, j0 : j0 + chunk] = sig
+            hist[:, M + j0 : M + j0 + chunk] = his
+            if not np.all(np.isfinite(acc)):
+                signals[:, j0 + chunk :] = np.nan
+                break
+        rows = _split_signals(signals[:, :steps])
+        bad = find_divergence(rows)
+        unstable_at = None if bad is None else float(rows["t"][0, bad])
+        return SimResult(
+            name=experiment.name,
+            signals=rows,
+            unstable_at=unstable_at,
+            metrics=None if bad is not None else metrics(rows),
+            delay_mode=mode,
+        )
+
+    def run_all(self, adaptive=None, delay_mode: str | None = None) -> list[SimResult]:
+        """All twelve experiments (ACM rows, then CTM)."""
+        out = []
+        for exp in self.suite.experiments():
+            if self._progress:
+                self._progress(f"simulating {exp.name}")
+            out.append(self.run(exp, adaptive=adaptive, delay_mode=delay_mode))
+        return out
