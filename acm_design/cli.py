@@ -315,6 +315,38 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def cmd_report(args) -> int:
+    """``acm-design report``: the complete design report."""
+    import shlex
+    import time
+
+    from acm_design.report import parse_formats, prepare_out, write_report
+
+    start = time.perf_counter()
+    formats = parse_formats(args.format)
+    design = design_from_args(args)  # every option is checked before any computation
+    out = prepare_out(args.out)
+    command = "acm-design " + " ".join(shlex.quote(a) for a in (args.argv or []))
+    results = write_report(design, out, formats, progress=_stderr_progress, command=command)
+    total = time.perf_counter() - start
+    t = results["run"]["timings"]
+    compile_s = t.get("compile_s", 0.0)
+    written = [f"design-report.{f}" for f in formats] + ["results.json"] + results["figures"]
+    print(f"report written to {out}/: {', '.join(written)}")
+    verdicts = [c for c in results["analysis"]["checks"] if not c["passed"]]
+    print(
+        f"checks: {len(results['analysis']['checks']) - len(verdicts)} of "
+        f"{len(results['analysis']['checks'])} pass; claims confirmed: "
+        f"{sum(c['confirmed'] for c in results['claims'])} of {len(results['claims'])}"
+    )
+    cache = "compiled now" if results["run"]["cache"]["built_now"] else "cached artifact reused"
+    print(
+        f"time: {total:.1f} s cold ({cache}, compile {compile_s:.1f} s); "
+        f"warm (without compiling) {total - compile_s:.1f} s"
+    )
+    return 0
+
+
 # ------------------------------------------------------------------------ parser
 
 
@@ -361,6 +393,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=cmd_table)
 
+    p = sub.add_parser("report", help="the complete design report (Markdown, HTML, PNG, JSON)")
+    p.add_argument("--out", default="reports", help="output folder (default reports/)")
+    p.add_argument("--format", default="md,html", help="md, html or md,html (default)")
+    add_design_options(p)
+    p.set_defaults(func=cmd_report)
+
     p = sub.add_parser("bench", help="benchmark: compiled integrator vs VM vs NumPy loop")
     p.add_argument("--repeats", type=int, default=5, help="timed runs per variant (median)")
     p.add_argument("--json", action="store_true", help="machine-readable output")
@@ -372,6 +410,7 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``acm-design`` console script."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
     try:
         return args.func(args)
     except InputError as exc:

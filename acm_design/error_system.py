@@ -75,7 +75,10 @@ class PoleCheck:
 
 def check_poles(gains: Gains) -> PoleCheck:
     """Poles of A with ``control.poles`` and the check of Assumption 2.1."""
-    poles = np.asarray(control.poles(error_system(gains)))
+    poles = np.asarray(control.poles(error_system(gains)), dtype=complex)
+    # round-off imaginary parts of real poles (1e-13 for repeated roots) are noise
+    noise = np.abs(poles.imag) <= 1e-9 * np.maximum(1.0, np.abs(poles.real))
+    poles = np.where(noise, poles.real + 0j, poles)
     poles = poles[np.lexsort((poles.imag, poles.real))]
     max_real = float(poles.real.max())
     return PoleCheck(poles=poles, max_real=max_real, holds=max_real < 0)

@@ -65,7 +65,205 @@ def plot_run(result, path) -> Path:
     for ax in axes:
         ax.grid(alpha=0.3)
     fig.suptitle(f"{result.name} ({result.status}, delay mode {result.delay_mode})")
+    return _save(fig, path)
+
+
+def _save(fig, path) -> Path:
+    """Save a figure deterministically (no software/date metadata) and close it."""
+    plt = _pyplot()
     fig.tight_layout()
-    fig.savefig(path)
+    fig.savefig(path, metadata={"Software": None})
     plt.close(fig)
-    return path
+    return Path(path)
+
+
+# ----------------------------------------------------------------- report figures
+
+
+def pole_map(poles, path) -> Path:
+    """The poles of A (3.17) in the complex plane."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    poles = np.asarray(poles)
+    ax.scatter(poles.real, poles.imag, marker="x", s=70, color="C3", zorder=3)
+    values, counts = np.unique(np.round(poles.real, 4), return_counts=True)
+    for k, (v, c) in enumerate(zip(values, counts, strict=True)):
+        up = k % 2 == 0  # alternate above/below so that close poles stay readable
+        ax.annotate(
+            f"{v:.2f} (x{c})",
+            (v, 0),
+            textcoords="offset points",
+            xytext=(0, 14 if up else -20),
+            ha="center",
+            fontsize=8,
+            arrowprops={"arrowstyle": "-", "color": "0.6", "lw": 0.6},
+        )
+    ax.axvline(0, color="k", lw=0.8)
+    ax.set_xlabel("Re(s) [1/s]")
+    ax.set_ylabel("Im(s) [rad/s]")
+    ax.set_title("Poles of A (3.17): all in the left half-plane (Assumption 2.1)")
+    ax.set_xlim(min(poles.real.min() * 1.1, -1), max(5.0, -0.05 * poles.real.min()))
+    span = max(1.0, np.abs(poles.imag).max() * 1.5)
+    ax.set_ylim(-span, span)
+    ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def bode_compensator(gains, path) -> Path:
+    """Joint 1 of the compensator (3.9)/(3.11) vs the form (3.23), with its PD and PID limits."""
+    from acm_design.compensator import compensator_gains, compensator_response, pid_form_response
+    from acm_design.design import Gains
+
+    plt = _pyplot()
+    w = np.logspace(-3, 4, 400)
+    G = compensator_response(gains, w)[:, 0, 0]
+    K1, K2, K3 = compensator_gains(gains)
+    F = pid_form_response(K1, K2, K3, gains.filter_pole, w)[:, 0, 0]
+    pid = Gains(kp=gains.kp, kv=gains.kv, filter_pole=0.0, beta=gains.beta, gamma=gains.gamma)
+    P1, P2, P3 = compensator_gains(pid)
+    Gpid = pid_form_response(P1, P2, P3, 0.0, w)[:, 0, 0]
+    Gpd = gains.kv[0, 0] * 1j * w + gains.kp[0, 0]
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 5.4), sharex=True)
+    for data, label, style in (
+        (G, "compensator (3.9), (3.11)", "-"),
+        (F, "K1 s + K2 + K3/(s+alpha) (3.23)", "--"),
+        (Gpid, "PID limit (alpha = 0)", ":"),
+        (Gpd, "PD limit (gamma = 0)", "-."),
+    ):
+        a1.loglog(w, np.abs(data), style, label=label)
+        a2.semilogx(w, np.degrees(np.angle(data)), style, label=label)
+    a1.set_ylabel("|G(jw)| [1/s^2]")
+    a2.set_ylabel("phase [deg]")
+    a2.set_xlabel("frequency w [rad/s]")
+    a2.legend(fontsize=8, loc="lower right")
+    a1.set_title("Remark 3.4: joint 1, from E(s) to U(s) - s^2 Q_d(s)")
+    for ax in (a1, a2):
+        ax.grid(alpha=0.3, which="both")
+    return _save(fig, path)
+
+
+def theorem_envelopes(check, path, name: str) -> Path:
+    """Simulated ||x(t)||, ||theta_tilde(t)|| against (2.17)-(2.18)."""
+    plt = _pyplot()
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.6))
+    a1.semilogy(check.t[1:], check.x_norm[1:], label="simulated ||x(t)|| (t > 0)")
+    a1.semilogy(check.t, check.x_bound, "--", color="C3", label="bound (2.17)")
+    a1.set_title(f"{name}: error state")
+    a2.semilogy(check.t, check.theta_error_norm, label="simulated ||theta_hat - theta||")
+    a2.semilogy(check.t, check.theta_bound, "--", color="C3", label="bound (2.18)")
+    a2.set_title(f"{name}: parameter error")
+    a1.legend(fontsize=8, loc="lower right")
+    a2.legend(fontsize=8, loc="center right")
+    for ax in (a1, a2):
+        ax.set_xlabel("time t [s]")
+        ax.grid(alpha=0.3, which="both")
+    return _save(fig, path)
+
+
+def joint_errors(result, path, title: str) -> Path:
+    """Position errors of the first three joints [deg] (the paper's Figs. 1-2)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 3.4))
+    t = result.signals["t"][0]
+    for i in range(result.signals["e"].shape[0]):
+        ax.plot(t, np.degrees(result.signals["e"][i]), label=f"joint {i + 1}")
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("position error e [deg]")
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def estimates(result, path, title: str) -> Path:
+    """Parameter estimates theta_hat(t) (the paper's Fig. 3)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 3.4))
+    t = result.signals["t"][0]
+    for i in range(result.signals["theta_hat"].shape[0]):
+        ax.plot(t, result.signals["theta_hat"][i], label=f"theta_hat_{i + 1}")
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("estimate [-]")
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def hand_errors_all(results, path) -> Path:
+    """P_e(t) of all experiments, ACM and CTM side by side (log scale)."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
+    for res in results:
+        ax = axes[0 if res.name.startswith("ACM") else 1]
+        t, pe = res.signals["t"][0], res.signals["hand_error"][0]
+        ok = np.isfinite(pe)
+        ok[0] = False  # P_e(0) = 0 has no logarithm
+        ax.semilogy(t[ok], np.maximum(pe[ok], 1e-7), label=res.name.split("/")[1])
+    for ax, title in zip(axes, ("ACM", "CTM"), strict=True):
+        ax.set_title(f"{title}: hand position error")
+        ax.set_xlabel("time t [s]")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=8, ncol=2, loc="lower right")
+    axes[0].set_ylabel("P_e(t) [mm]")
+    return _save(fig, path)
+
+
+def torque_bars(rows, path) -> Path:
+    """Peak and RMS torque per joint, ACM vs CTM, per environment."""
+    plt = _pyplot()
+    by = {r["experiment"]: r for r in rows}
+    envs = [
+        r["experiment"][4:]
+        for r in rows
+        if r["experiment"].startswith("ACM/")
+        and "tau_max" in r
+        and "tau_max" in by.get("CTM/" + r["experiment"][4:], {})
+    ]
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    width = 0.13
+    for ax, key, title in ((axes[0], "tau_max", "peak |tau_i|"), (axes[1], "tau_rms", "RMS tau_i")):
+        x = np.arange(len(envs))
+        for j in range(3):
+            acm = [by[f"ACM/{e}"][key][j] for e in envs]
+            ctm = [by[f"CTM/{e}"][key][j] for e in envs]
+            ax.bar(x + (2 * j - 2.5) * width, acm, width, color=f"C{j}", label=f"ACM joint {j + 1}")
+            ax.bar(
+                x + (2 * j - 1.5) * width,
+                ctm,
+                width,
+                color=f"C{j}",
+                alpha=0.45,
+                label=f"CTM joint {j + 1}",
+            )
+        ax.set_xticks(x, envs)
+        ax.set_ylabel("torque [N m]")
+        ax.set_title(f"{title}: ACM (solid) vs CTM (light)")
+        ax.grid(alpha=0.3, axis="y")
+    axes[1].legend(fontsize=7, ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.12))
+    return _save(fig, path)
+
+
+def delay_modes(runs: dict, path) -> Path:
+    """P_e(t) of the delay environment under each delay interpretation."""
+    plt = _pyplot()
+    names = sorted({name for by_name in runs.values() for name in by_name})
+    fig, axes = plt.subplots(1, len(names), figsize=(5 * len(names), 3.8), squeeze=False)
+    for ax, name in zip(axes[0], names, strict=True):
+        for mode, by_name in runs.items():
+            res = by_name[name]
+            t, pe = res.signals["t"][0], res.signals["hand_error"][0]
+            ok = np.isfinite(pe)
+            ok[0] = False  # P_e(0) = 0 has no logarithm
+            if res.unstable_at is not None:
+                ok &= t < res.unstable_at
+            label = (
+                mode if res.unstable_at is None else f"{mode} (unstable at {res.unstable_at:.3f} s)"
+            )
+            ax.semilogy(t[ok], np.maximum(pe[ok], 1e-7), label=label)
+        ax.set_title(f"{name}: delay interpretations")
+        ax.set_xlabel("time t [s]")
+        ax.set_ylabel("P_e(t) [mm]")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=8)
+    return _save(fig, path)

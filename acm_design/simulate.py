@@ -217,6 +217,9 @@ class Simulator:
         Generate C and compile (default); False runs CasADi's VM.
     progress : callable, optional
         ``progress(message)`` before long steps.
+    model : RobotModel, optional
+        The true arm without payload (default: the design's model file); e.g.
+        ``load_model().with_armature(False)`` for a what-if study.
     """
 
     def __init__(
@@ -226,11 +229,12 @@ class Simulator:
         settings: SimSettings | None = None,
         compile: bool = True,
         progress=None,
+        model: RobotModel | None = None,
     ):
         self.design = design or load_design()
         self.suite = suite or load_experiments(self.design.source)
         self.settings = settings or SimSettings()
-        self.model: RobotModel = load_model(self.design.model)
+        self.model: RobotModel = model or load_model(self.design.model)
         self.trajectory: Trajectory = load_trajectory(self.design.trajectory)
         self.layout = LoopLayout(self.model.n, self.model.arm.n_params, self.settings.chunk)
         self._progress = progress
@@ -260,7 +264,7 @@ class Simulator:
         """True arm of the environment and the designer's nominal model."""
         s, env = self.design.settings, experiment.environment
         true = self.model.with_payload(s.payload) if env.payload else self.model
-        nominal = self.model.rounded(s.digits or 2) if env.rounded else self.model
+        nominal = self.model.rounded(s.digits) if env.rounded and s.digits else self.model
         return true, nominal
 
     def inputs(self, experiment: Experiment, adaptive=None) -> dict:

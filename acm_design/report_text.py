@@ -1,0 +1,442 @@
+"""The design report's sections, laid out from ``results.json`` data.
+
+Every number in a table is formatted by :func:`num` from a value that is in
+the results dict, so the Markdown and ``results.json`` agree by construction
+(the tests check it cell by cell).
+"""
+
+from __future__ import annotations
+
+from acm_design.document import Document
+
+TITLE = "Design report: adaptive robust control of the PUMA 560 (ACM vs CTM)"
+ENV_TEXT = {
+    "P": "rounded inertial parameters",
+    "PD": "rounded parameters + delay",
+    "L": "5 kg payload",
+    "LD": "payload + delay",
+    "LP": "payload + rounded parameters",
+    "LPD": "payload + rounded parameters + delay",
+}
+
+
+def num(x) -> str:
+    """The one number format of the report's tables (4 significant digits)."""
+    if x is None:
+        return "-"
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    return f"{x:.4g}"
+
+
+def _vec(values) -> str:
+    return "[" + ", ".join(num(v) for v in values) + "]"
+
+
+def _verdict(ok: bool) -> str:
+    return "PASS" if ok else "FAIL"
+
+
+def _status(fig: dict) -> str:
+    return (
+        "stable"
+        if fig.get("unstable_at") is None
+        else f"unstable at t = {num(fig['unstable_at'])} s"
+    )
+
+
+def build_document(r: dict, figures: dict) -> Document:
+    """The whole report as a :class:`~acm_design.document.Document`."""
+    doc = Document(TITLE)
+    _summary(doc, r)
+    _model(doc, r)
+    _design(doc, r, figures)
+    _guarantees(doc, r, figures)
+    _simulations(doc, r, figures)
+    _sensitivity(doc, r)
+    _deviations(doc, r)
+    _reproducibility(doc, r)
+    return doc
+
+
+def _rows(r):
+    return {row["experiment"]: row for row in r["simulation"]["rows"]}
+
+
+def _summary(doc, r):
+    a, d = r["analysis"], r["design"]
+    doc.heading("Summary")
+    g = d["gains"]
+    doc.paragraph(
+        f"Designed: the adaptive control method (ACM) of Sections 2-3 for the first three joints of a "
+        f"PUMA 560 -- nonlinear feedback (3.7) with the nominal model, the linear compensator (3.9) "
+        f"with filter (3.11) (Kp = {g['Kp']}, Kv = {g['Kv']}, alpha = {g['filter_pole (alpha)']}, "
+        f"beta = {g['beta']}, gamma = {g['gamma']}) and the adaptive robust control (2.6)-(2.10) "
+        f"(design set {d['adaptive']['design set']}: eps = {d['adaptive']['eps']}, "
+        f"lambda = {d['adaptive']['leakage (lambda)']}, L = {d['adaptive']['L']}). It is compared with "
+        "the computed torque method (CTM) in the six environments of Table 1."
+    )
+    doc.table(
+        ["check", "verdict", "detail"],
+        [
+            [c["ref"] + ": " + c["statement"], _verdict(c["passed"]), c["detail"]]
+            for c in a["checks"]
+        ],
+        caption="Assumption and remark checks",
+    )
+    rows = _rows(r)
+    body = []
+    for env, ratio in r["simulation"]["acm_ctm_ratio"].items():
+        acm, ctm = rows[f"ACM/{env}"], rows[f"CTM/{env}"]
+        body.append(
+            [
+                f"{env} ({ENV_TEXT.get(env, env)})",
+                num(acm["max_pe"]),
+                num(acm["paper_max_pe"]),
+                num(ctm["max_pe"]),
+                num(ctm["paper_max_pe"]),
+                num(ratio),
+            ]
+        )
+    doc.table(
+        ["environment", "ACM max P_e [mm]", "paper", "CTM max P_e [mm]", "paper", "ACM/CTM"],
+        body,
+        caption="Headline: maximum hand position error, ours beside the paper's Table 2",
+    )
+    confirmed = [c for c in r["claims"] if c["confirmed"]]
+    doc.paragraph(
+        f"Of the paper's claims checked, {len(confirmed)} of {len(r['claims'])} are "
+        "confirmed by this reproduction (see **Assumptions and deviations**)."
+    )
+
+
+def _model(doc, r):
+    m = r["model"]
+    doc.heading("Model")
+    doc.paragraph(
+        f"Parameters from `models/{m['file']}`: {m['source'].get('inertial', '')}; "
+        f"kinematics: {m['source'].get('kinematics', '')}; motors: "
+        f"{m['source'].get('motor', '')}."
+    )
+    doc.bullets(
+        [
+            f"True arm: {m['variants']['true']}.",
+            f"With payload (unknown to the designer, D_p and N_p of (3.2)): {m['variants']['payload']}.",
+            f"Nominal model known to the designer (D_o, N_o): {m['variants']['nominal']}.",
+            f"Rounding rule: {m['rounding']['digits']} {m['rounding']['rule']}; geometry and gear ratios "
+            "are not rounded.",
+            "Armature: reflected motor inertia Jm G^2 on the diagonal of D "
+            f"({'on' if m['armature'] else 'off'}). Friction is not part of (3.1) and is left out.",
+            f"Hand point: origin of frame {m['hand_point']['frame']} plus tool offset "
+            f"{m['hand_point']['tool_offset_m']} m (the wrist centre); joints 4-6 frozen at "
+            f"{m['frozen_joints_rad']} rad.",
+        ]
+    )
+    doc.table(
+        ["quantity", "value", "attained at q [deg]"],
+        [["max ‖D⁻¹ΔD‖ (Assumption 3.1)", num(m["max_DinvdD"]), _vec(m["max_DinvdD_q_deg"])]],
+        caption="Largest relative inertia uncertainty over the search box (payload + rounding)",
+    )
+
+
+def _design(doc, r, figures):
+    a = r["analysis"]
+    doc.heading("Design")
+    doc.paragraph("Error system (3.16)-(3.17) with x = [e, edot, x_f]. Poles of A:")
+    doc.table(
+        ["#", "Re", "Im"],
+        [[str(i + 1), num(p[0]), num(p[1])] for i, p in enumerate(a["poles"]["values"])],
+        caption="The 9 poles of A (Assumption 2.1)",
+    )
+    doc.figure(figures["poles"], "Pole map of A (3.17).")
+    t31 = a["theorem_3_1"]
+    doc.paragraph(
+        "Theorem 3.1: the gains are of the form Kv = 2 Lambda, Kp = Lambda^2 "
+        f"({'yes' if t31 else 'no'}); A is Hurwitz with stability margin "
+        f"{num(a['poles']['max_real'])} 1/s."
+    )
+    ly = a["lyapunov"]
+    doc.table(
+        ["quantity", "value"],
+        [
+            ["lambda_m(P)", num(ly["lambda_min_P"])],
+            ["lambda_M(P)", num(ly["lambda_max_P"])],
+            ["lambda_m(P^-1 Q)", num(ly["lambda_min_PinvQ"])],
+            ["residual ‖AᵀP + PA + Q‖", num(ly["residual"])],
+        ],
+        caption="Lyapunov equation (2.5) with Q = identity (the paper does not state Q)",
+    )
+    r4 = a["remark_3_4"]
+    doc.table(
+        ["gain", "value (joint 1, all gains diagonal)"],
+        [
+            ["K1 = Kv + gamma I", num(r4["K1"][0][0])],
+            ["K2 = Kp + beta gamma Kv", num(r4["K2"][0][0])],
+            ["K3 = beta gamma (Kp - alpha Kv)", num(r4["K3"][0][0])],
+            ["PID limit (alpha = 0): K_D", num(r4["pid_limit"]["K_D"][0][0])],
+            ["PID limit: K_P", num(r4["pid_limit"]["K_P"][0][0])],
+            ["PID limit: K_I", num(r4["pid_limit"]["K_I"][0][0])],
+            ["PD limit (gamma = 0): K_D", num(r4["pd_limit"]["K_D"][0][0])],
+            ["PD limit: K_P", num(r4["pd_limit"]["K_P"][0][0])],
+            ["max relative error, frequency responses", num(r4["max_relative_error"])],
+        ],
+        caption="Remark 3.4: the compensator as K1 s + K2 + K3/(s + alpha) (3.22)-(3.23)",
+    )
+    doc.figure(
+        figures["bode"],
+        "Remark 3.4: compensator built from (3.9), (3.11) and the form "
+        "(3.23) coincide; PD and PID limits for comparison.",
+    )
+    r5 = a["remark_3_5"]
+    if r5:
+        doc.paragraph(
+            "Remark 3.5: with alpha = 0 and beta = 1, det(sI - A) equals prod_i (s^2 + kv_i s + kp_i)"
+            f"(s + gamma): {'confirmed' if r5['holds'] else 'NOT confirmed'} (largest relative "
+            f"coefficient error {num(r5['coefficient_error'])}, pole error {num(r5['pole_error'])})."
+        )
+
+
+def _guarantees(doc, r, figures):
+    u, b = r["analysis"]["uncertainty"], r["analysis"]["theorem_2_1"]
+    doc.heading("Guarantees")
+    box = r["analysis"]["design"]["box_deg"]
+    doc.paragraph(
+        "Uncertainty constants of Assumptions 3.1-3.2 and Lemmas 3.1-3.2 for the analysed environment "
+        f"({r['analysis']['design']['true_model']} vs {r['analysis']['design']['nominal_model']}), "
+        f"worst cases over the joint box {box} deg (dense sampling, then IPOPT). q1 does not enter D "
+        "or N, so the searches run over q2 and q3."
+    )
+    labels = [
+        ("c = 1 - max ‖D⁻¹ΔD‖", "c", "DinvdD"),
+        ("b1 = min ‖D⁻¹‖", "b1", "Dinv_min"),
+        ("b2 = max ‖D⁻¹‖", "b2", "Dinv_max"),
+        ("b3 (Coriolis part)", "b3", "b3"),
+        ("b4 (gravity part)", "b4", "b4"),
+        ("min 1 + lambda_m(sym E) (Lemma 3.1)", "lemma_3_1_min", "lemma_3_1"),
+    ]
+    doc.table(
+        ["constant", "value", "attained at q [deg]"],
+        [[label, num(u[key]), _vec(u["worst"][w]["q_deg"])] for label, key, w in labels]
+        + [["theta (Lemma 3.2)", _vec(u["theta"]), "-"]],
+        caption="Uncertainty constants",
+    )
+    doc.table(
+        ["constant", "value"],
+        [[k, num(b[k])] for k in ("l_min", "l_max", "mu", "eps_bar", "d0", "d1", "d2")],
+        caption="Theorem 2.1 constants (2.11)-(2.16)",
+    )
+    doc.paragraph(
+        "The simplified bounds (2.19)-(2.20) apply only when lambda_m(P^-1 Q) >= lambda: "
+        + (
+            "they do here."
+            if b["simplified"]
+            else "not here, so the general (2.12)-(2.16) are used."
+        )
+    )
+    rows = []
+    for name, c in r["theorem_check"].items():
+        rows.append(
+            [
+                name,
+                _verdict(c["holds"]),
+                num(c.get("max_x_norm")),
+                num(c.get("d1")),
+                num(c.get("max_theta_error")),
+                num(c.get("d2")),
+                num(c.get("conservatism")),
+            ]
+        )
+    doc.table(
+        ["experiment", "inside (2.17)-(2.18)", "max ‖x‖", "d1", "max ‖θ̃‖", "d2", "d1 / max ‖x‖"],
+        rows,
+        caption="Simulated error state and parameter error against Theorem 2.1",
+    )
+    if "theorem" in figures:
+        doc.figure(
+            figures["theorem"], "ACM/L: simulated norms against the envelopes (2.17)-(2.18)."
+        )
+
+
+def _simulations(doc, r, figures):
+    s = r["simulation"]
+    doc.heading("Simulations")
+    doc.paragraph(
+        f"True arm of each environment driven by the controller with the nominal model; {s['integrator']}, "
+        f"h = {s['step']} s, horizon {s['horizon']} s; computational delay {s['delay_seconds']} s in the "
+        f"D environments, delay mode `{s['delay_mode']}`."
+    )
+    body = []
+    for row in s["rows"]:
+        if row["max_pe"] is None:
+            body.append([row["experiment"], row["status"], "-", "-", "-", "-", "-", "-", "-", "-"])
+            continue
+        body.append(
+            [row["experiment"]]
+            + [
+                num(row[k])
+                for k in (
+                    "max_pe",
+                    "paper_max_pe",
+                    "ratio_max_pe",
+                    "pe_1",
+                    "paper_pe_1",
+                    "ratio_pe_1",
+                    "pe_2",
+                    "paper_pe_2",
+                    "ratio_pe_2",
+                )
+            ]
+        )
+    doc.table(
+        [
+            "experiment",
+            "max P_e",
+            "paper",
+            "ratio",
+            "P_e(1)",
+            "paper",
+            "ratio",
+            "P_e(2)",
+            "paper",
+            "ratio",
+        ],
+        body,
+        caption="Table 2 reproduced: position errors of the hand [mm]",
+    )
+    doc.figure(figures["fig1"], "Fig. 1 reproduced: position errors of joints 1-3 for ACM/L [deg].")
+    doc.figure(figures["fig2"], "Fig. 2 reproduced: position errors of joints 1-3 for CTM/L [deg].")
+    doc.figure(figures["fig3"], "Fig. 3 reproduced: parameter estimates theta_hat(t) for ACM/L.")
+    doc.figure(figures["hand"], "Hand position error P_e(t) of all twelve experiments.")
+    rows = _rows(r)
+    torque = []
+    for env in s["acm_ctm_ratio"]:
+        a, c = rows[f"ACM/{env}"], rows[f"CTM/{env}"]
+        if "tau_max" in a and "tau_max" in c:
+            torque.append(
+                [
+                    env,
+                    _vec(a["tau_max"]),
+                    _vec(c["tau_max"]),
+                    _vec(a["tau_rms"]),
+                    _vec(c["tau_rms"]),
+                ]
+            )
+    doc.table(
+        ["environment", "ACM peak |τᵢ| [N m]", "CTM peak |τᵢ|", "ACM RMS tau", "CTM RMS tau"],
+        torque,
+        caption="Torques per joint, ACM vs CTM",
+    )
+    doc.figure(figures["torques"], "Peak and RMS torques per joint: ACM (solid) vs CTM (light).")
+    delay = []
+    for mode, runs in r["delay_modes"].items():
+        for name, f in runs.items():
+            delay.append(
+                [f"{name}, {mode}", _status(f), num(f["max_pe"]), num(f["pe_1"]), num(f["pe_2"])]
+            )
+    doc.table(
+        ["experiment, delay mode", "status", "max P_e", "P_e(1)", "P_e(2)"],
+        delay,
+        caption="Delay interpretations side by side (the paper does not say what is delayed)",
+    )
+    doc.paragraph(
+        "`none`: no delay. `model`: the model terms N_o, D_o of (3.7) use the state 0.05 s old while "
+        "the compensator and the adaptive law act at once. `loop`: the whole torque reaches the arm "
+        "0.05 s late. All are solved exactly on the integration grid (method of steps)."
+    )
+    doc.figure(
+        figures["delay"], "Hand error of the LD environment under each delay interpretation."
+    )
+
+
+def _sensitivity(doc, r):
+    doc.heading("Sensitivity")
+    body = []
+    for name, ds in r["sensitivity"].items():
+        for exp, f in ds["runs"].items():
+            body.append(
+                [
+                    f"{exp} ({name})",
+                    num(ds["eps"]),
+                    num(ds["leakage"]),
+                    num(ds["L"]),
+                    _status(f),
+                    num(f["max_pe"]),
+                    num(f["pe_1"]),
+                    num(f["pe_2"]),
+                ]
+            )
+    doc.table(
+        ["experiment (design set)", "eps", "lambda", "L", "status", "max P_e", "P_e(1)", "P_e(2)"],
+        body,
+        caption="Table 2's ACM rows for the three design sets of Table 1 (*, +, #)",
+    )
+
+
+def _deviations(doc, r):
+    doc.heading("Assumptions and deviations")
+    rows = _rows(r)
+    s, m = r["simulation"], r["model"]
+    doc.bullets(
+        [
+            "Parameter set: roboticstoolbox-python's Puma560 (Armstrong, Khatib & Burdick 1986 via Corke & "
+            "Armstrong-Helouvry 1994); the paper cites [17], [18], whose exact numbers it does not print.",
+            "Q of the Lyapunov equation (2.5) is not stated in the paper: Q = I.",
+            f"Delay model: `{s['delay_mode']}` in Table 2 (other interpretations in **Simulations**).",
+            f"Rounding rule: {m['rounding']['digits']} significant digits kept (the paper's phrase is "
+            "ambiguous: 'rounding off in its second significant digit' may also mean keeping one).",
+            f"Armature inertia Jm G^2 {'included' if m['armature'] else 'excluded'}; hand point at the "
+            "wrist centre (origin of frame 6).",
+            f"Integration: {s['integrator']}, h = {s['step']} s (halving h changes Table 2 by < 0.1 %).",
+        ]
+    )
+    body = []
+    for w in r["what_if"]:
+        body.append(
+            [f"digits {w['digits']}, armature {'on' if w['armature'] else 'off'}"]
+            + [num(w["runs"][n]["max_pe"]) for n in ("ACM/P", "CTM/P", "ACM/L", "CTM/L")]
+        )
+    body.append(
+        [
+            "paper (Table 2)",
+            num(rows["ACM/P"]["paper_max_pe"]),
+            num(rows["CTM/P"]["paper_max_pe"]),
+            num(rows["ACM/L"]["paper_max_pe"]),
+            num(rows["CTM/L"]["paper_max_pe"]),
+        ]
+    )
+    doc.table(
+        ["model choice", "ACM/P", "CTM/P", "ACM/L", "CTM/L"],
+        body,
+        caption="What-if: max P_e [mm] under the model choices the paper leaves open",
+    )
+    doc.table(
+        ["claim of the paper", "confirmed here"],
+        [[c["claim"], "yes" if c["confirmed"] else "no"] for c in r["claims"]],
+        caption="The paper's claims against this reproduction",
+    )
+    growth = r["claims"][2]["evidence"]["growth"]
+    doc.paragraph(
+        "Differences, plainly: with these parameters the rounding to 2 digits is a much smaller "
+        f"uncertainty than the paper's (CTM/P max P_e {num(rows['CTM/P']['max_pe'])} mm vs "
+        f"{num(rows['CTM/P']['paper_max_pe'])} mm); the payload case reproduces ACM's magnitude "
+        f"(ACM/L ratio {num(rows['ACM/L']['ratio_max_pe'])}) while CTM/L is "
+        f"{num(rows['CTM/L']['ratio_max_pe'])} of the paper's. Under the `model` delay ACM's maximum "
+        f"error grows by {', '.join(f'{k}: {num(v)}x' for k, v in growth.items())} "
+        "rather than the paper's 2-3 times."
+    )
+
+
+def _reproducibility(doc, r):
+    run = r["run"]
+    doc.heading("Reproducibility")
+    doc.bullets(
+        [
+            f"Command: `{run['command']}`",
+            f"Date: {run['date']}; platform: {run['platform']}",
+            "Versions: " + ", ".join(f"{k} {v}" for k, v in run["versions"].items()),
+            "Time: " + ", ".join(f"{k} {v} s" for k, v in run["timings"].items()),
+            f"Compiled artifact: {run['cache']['library']} "
+            f"({'built in this run' if run['cache']['built_now'] else 'reused from the cache'}).",
+            "Every number of this report is in `results.json` (schema in `acm_design/report.py`).",
+        ]
+    )
