@@ -220,7 +220,8 @@ def add_sim_options(p: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--delay-mode",
         default="model",
-        help="how the delay acts: model (N_o, D_o late; default), loop (torque late), none",
+        help="how the delay acts: model (N_o, D_o late; default), loop (torque late), "
+        "sampled (controller every T, zero-order hold), none",
     )
     g.add_argument("--delay", type=float, help="computational delay T [s] (default: the file's)")
     g.add_argument("--step", type=float, default=0.0005, help="RK4 step h [s] (default 0.0005)")

@@ -27,6 +27,10 @@ chunk).  Before t0 the history is the initial state at rest.  Delay modes (runti
   law (2.6)-(2.7) act on the current state.
 * ``loop`` (2): the whole torque reaches the arm T late: tau(t) is the
   controller's output for the state and reference at t - T.
+* ``sampled`` (3): sampled-data control with sampling period T: the
+  controller is evaluated at t_k = k T from the state sampled then, its
+  torque is held (zero-order hold) until t_k + T and its states x_f,
+  theta_hat advance with the held derivatives (forward Euler over a period).
 """
 
 from __future__ import annotations
@@ -40,7 +44,7 @@ from acm_design.controllers import N_THETA, controller_functions
 from acm_design.dynamics import build_functions
 from acm_design.integrate import rk4_step
 
-DELAY_MODES = {"none": 0, "model": 1, "loop": 2}
+DELAY_MODES = {"none": 0, "model": 1, "loop": 2, "sampled": 3}
 SIGNALS = (
     ("t", 1),
     ("q", 3),
@@ -86,8 +90,9 @@ class LoopLayout:
 
     @property
     def n_delayed(self) -> int:
-        """Per-step delayed input: states and derivatives at t - T and t + h - T."""
-        return 4 * self.nx
+        """Per-step delayed input: states and derivatives at t - T and t + h - T,
+        then the last sampling instant (``sampled`` mode)."""
+        return 4 * self.nx + 1
 
     @property
     def n_gains(self) -> int:
@@ -117,19 +122,25 @@ def _unpack_adaptive(a, n):
     return a[0], a[1], L, P
 
 
-def step_function(geometry_key, n_params: int, trajectory_fn: ca.Function, loop: bool):
+STEP_VARIANTS = ("plain", "loop", "sampled")
+
+
+def step_function(geometry_key, n_params: int, trajectory_fn: ca.Function, variant: str):
     """One RK4 step of the closed loop (SX Function).
 
     Inputs: ``acc`` (step counter, state), ``delayed`` (state and derivative
     at ``t - T`` and at ``t + h - T``), ``t0``, ``h``, ``delay``, ``mode``,
     ``p_true``, ``p_nom``, ``gains``, ``adaptive``.  Outputs: ``acc_next``,
     ``signals`` (rows of :data:`SIGNALS`, at the start of the step) and
-    ``history`` (state and derivative at the start of the step).  With
-    ``loop`` the torque is the controller's output at the delayed state (delay
-    mode ``loop``); without, the model terms use the delayed state when
-    ``mode`` is ``model`` and the current one for ``none``.  Common
-    subexpressions are eliminated.
+    ``history`` (state and derivative at the start of the step).  Variants:
+    ``plain`` (modes ``none`` and ``model``: the model terms use the delayed
+    state when ``mode`` is ``model``), ``loop`` (the torque is the controller's
+    output at the delayed state) and ``sampled`` (the controller at the sampled
+    state ``delayed[:nx]`` and instant ``delayed[-1]``, held over the step).
+    Common subexpressions are eliminated.
     """
+    if variant not in STEP_VARIANTS:
+        raise ValueError(f"step variant {variant!r} unknown")
     dyn = build_functions(geometry_key, n_params)
     ctrl = controller_functions(geometry_key, n_params)["acm"]
     n = len(geometry_key[2])
@@ -146,6 +157,7 @@ def step_function(geometry_key, n_params: int, trajectory_fn: ca.Function, loop:
     k = acc[0]
     x = acc[1 : 1 + nx]
     x_del0, x_del1, f_del0, f_del1 = (delayed_in[i * nx : (i + 1) * nx] for i in range(4))
+    t_sample = delayed_in[4 * nx]
     t = t0 + k * h
 
     def split(z):
@@ -180,9 +192,12 @@ def step_function(geometry_key, n_params: int, trajectory_fn: ca.Function, loop:
 
     def rhs(ts, z, z_delayed):
         q, qd, _, _ = split(z)
-        if loop:
+        if variant == "loop":
             now = controller(ts, z, z)
             tau = controller(ts - delay, z_delayed, z_delayed)[0]  # torque T late
+        elif variant == "sampled":
+            now = controller(t_sample, x_del0, x_del0)  # evaluated at t_k, held (ZOH)
+            tau = now[0]
         else:
             model_state = ca.if_else(mode == DELAY_MODES["model"], z_delayed, z)
             now = controller(ts, z, model_state)
@@ -207,7 +222,7 @@ def step_function(geometry_key, n_params: int, trajectory_fn: ca.Function, loop:
     signals = ca.vertcat(t, q, qd, now[5], now[6], xf, th, tau_now, now[3], now[4], hand_error)
     outputs = ca.cse([acc_next, signals, ca.vertcat(x, f_now)])
     return ca.Function(
-        "closed_loop_step_loop" if loop else "closed_loop_step",
+        f"closed_loop_step_{variant}",
         [acc, delayed_in, t0, h, delay, mode, p_true, p_nom, gains, adaptive],
         outputs,
         ["acc", "delayed", "t0", "h", "delay", "mode", "p_true", "p_nom", "gains", "adaptive"],
@@ -228,13 +243,13 @@ def chunk_function(geometry_key, n_params: int, trajectory_key, chunk: int):
 
     times, positions, hold = trajectory_key
     traj = Trajectory(times=times, positions=positions, hold_until=hold).function()
-    plain = step_function(geometry_key, n_params, traj, loop=False)
-    looped = step_function(geometry_key, n_params, traj, loop=True)
+    plain, looped, sampled = (step_function(geometry_key, n_params, traj, v) for v in STEP_VARIANTS)
     # evaluate only the branch of the delay mode (the loop branch costs twice as much)
-    switch = ca.Function.conditional("closed_loop_switch", [plain, looped], plain)
+    switch = ca.Function.conditional("closed_loop_switch", [plain, looped, sampled], plain)
     ins = [ca.MX.sym(plain.name_in(i), plain.sparsity_in(i)) for i in range(plain.n_in())]
     mode = ins[plain.index_in("mode")]
-    step_out = switch(mode == DELAY_MODES["loop"], *ins)
+    branch = (mode == DELAY_MODES["loop"]) + 2 * (mode == DELAY_MODES["sampled"])
+    step_out = switch(branch, *ins)
     step = ca.Function("closed_loop_step_any", ins, step_out, plain.name_in(), plain.name_out())
     acc_map = step.mapaccum("closed_loop_steps", chunk, [0], [0])
     ins[1] = ca.MX.sym("delayed", plain.sparsity_in(1).size1(), chunk)

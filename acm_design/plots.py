@@ -200,11 +200,11 @@ def hand_errors_all(results, path) -> Path:
         ok = np.isfinite(pe)
         ok[0] = False  # P_e(0) = 0 has no logarithm
         ax.semilogy(t[ok], np.maximum(pe[ok], 1e-7), label=res.name.split("/")[1])
-    for ax, title in zip(axes, ("ACM", "CTM"), strict=True):
+    for ax, title, where in zip(axes, ("ACM", "CTM"), ("upper right", "lower right"), strict=True):
         ax.set_title(f"{title}: hand position error")
         ax.set_xlabel("time t [s]")
         ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=8, ncol=2, loc="lower right")
+        ax.legend(fontsize=8, ncol=2, loc=where)
     axes[0].set_ylabel("P_e(t) [mm]")
     return _save(fig, path)
 

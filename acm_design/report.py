@@ -43,7 +43,7 @@ from acm_design.table import method_ratios, table_rows
 SCHEMA = "acm-design-report/1"
 FORMATS = ("md", "html")
 DESIGN_SETS = ("*", "+", "#")
-DELAY_MODES_SHOWN = ("none", "model", "loop")
+DELAY_MODES_SHOWN = ("none", "model", "loop", "sampled")
 
 
 def parse_formats(text: str) -> tuple[str, ...]:

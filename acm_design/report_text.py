@@ -306,7 +306,10 @@ def _simulations(doc, r, figures):
     doc.figure(figures["fig1"], "Fig. 1 reproduced: position errors of joints 1-3 for ACM/L [deg].")
     doc.figure(figures["fig2"], "Fig. 2 reproduced: position errors of joints 1-3 for CTM/L [deg].")
     doc.figure(figures["fig3"], "Fig. 3 reproduced: parameter estimates theta_hat(t) for ACM/L.")
-    doc.figure(figures["hand"], "Hand position error P_e(t) of all twelve experiments.")
+    doc.figure(
+        figures["hand"],
+        "Hand position error P_e(t) of all twelve experiments (the payload environments L, LD, LP, LPD nearly coincide).",
+    )
     rows = _rows(r)
     torque = []
     for env in s["acm_ctm_ratio"]:
@@ -341,7 +344,7 @@ def _simulations(doc, r, figures):
     doc.paragraph(
         "`none`: no delay. `model`: the model terms N_o, D_o of (3.7) use the state 0.05 s old while "
         "the compensator and the adaptive law act at once. `loop`: the whole torque reaches the arm "
-        "0.05 s late. All are solved exactly on the integration grid (method of steps)."
+        "0.05 s late. `sampled`: sampled-data control, the controller evaluated every 0.05 s from the sampled state with its torque held (zero-order hold). All are solved exactly on the integration grid (method of steps)."
     )
     doc.figure(
         figures["delay"], "Hand error of the LD environment under each delay interpretation."

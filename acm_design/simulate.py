@@ -43,7 +43,7 @@ class SimSettings:
     horizon : float
         Final time [s] (the trajectory is held after its last point).
     delay_mode : str
-        ``none``, ``model`` or ``loop`` (used in the delay environments).
+        ``none``, ``model``, ``loop`` or ``sampled`` (used in the delay environments).
     chunk : int
         Steps per call of the compiled Function.
     """
@@ -174,7 +174,7 @@ class _Caller:
         self.fn = fn
         self.fixed = fixed
         self.acc = np.zeros(layout.n_accum)
-        self.delayed = np.zeros((chunk, 4 * layout.nx))  # C-order (K, r) = column-major (r, K)
+        self.delayed = np.zeros((chunk, layout.n_delayed))  # C-order (K, r) = column-major (r, K)
         self.out_acc = np.zeros(layout.n_accum)
         self.out_sig = np.zeros((chunk, layout.n_signals))
         self.out_his = np.zeros((chunk, 2 * layout.nx))
@@ -322,7 +322,10 @@ class Simulator:
         mode = s.delay_mode if experiment.environment.delay else "none"
         delay = self.suite.delay_seconds if mode != "none" else 0.0
         M = s.delay_steps(delay) if mode != "none" else 0
-        chunk = s.chunk if M == 0 or M > s.chunk else M - 1
+        if mode == "sampled":  # chunks must not cross a sampling instant
+            chunk = math.gcd(M, s.chunk)
+        else:  # a chunk needs the history of K steps back: M > K
+            chunk = s.chunk if M == 0 or M > s.chunk else M - 1
         fn = self.artifact(chunk).function
         ins = self.inputs(experiment, adaptive)
         steps = s.n_steps + 1  # samples t_0 .. t_N
@@ -344,12 +347,15 @@ class Simulator:
             ins["adaptive"],
         ]
         call = _Caller(fn, fixed, self.layout, chunk)
-        delayed = np.zeros((4 * nx, chunk))
+        delayed = np.zeros((4 * nx + 1, chunk))
         for c in range(n_chunks):
             j0 = c * chunk
-            if M:  # grid values at t_j - T and t_j + h - T (column j of hist is step j - M)
+            if mode == "sampled":
+                if j0 % M == 0:  # a sampling instant: sample the state, hold it for T
+                    delayed[:] = np.r_[acc[1:], acc[1:], np.zeros(2 * nx), j0 * s.step][:, None]
+            elif M:  # grid values at t_j - T and t_j + h - T (column j of hist is step j - M)
                 now, nxt = hist[:, j0 : j0 + chunk], hist[:, j0 + 1 : j0 + chunk + 1]
-                delayed = np.vstack([now[:nx], nxt[:nx], now[nx:], nxt[nx:]])
+                delayed = np.vstack([now[:nx], nxt[:nx], now[nx:], nxt[nx:], np.zeros((1, chunk))])
             acc, sig, his = call(acc, delayed)
             signals[:, j0 : j0 + chunk] = sig
             hist[:, M + j0 : M + j0 + chunk] = his

@@ -176,3 +176,22 @@ def test_bad_experiment_and_delay(sim):
         sim.run("ACM/Q")
     with pytest.raises(InputError, match="not a multiple of the step"):
         SimSettings(step=0.0007).delay_steps(0.05)
+
+
+def test_sampled_mode_holds_the_torque(sim):
+    res = sim.run("CTM/LD", delay_mode="sampled")
+    assert res.unstable_at is None and res.delay_mode == "sampled"
+    tau, t = res.signals["tau"], res.signals["t"][0]
+    M = 100  # 0.05 s / 0.5 ms
+    for k in range(0, 3900, M):  # constant within each sampling period, zero-order hold
+        block = tau[:, k : k + M]
+        assert np.abs(block - block[:, :1]).max() == 0.0, t[k]
+    assert np.abs(tau[:, M] - tau[:, M - 1]).max() > 0  # and it changes at the sampling instant
+    acm = sim.run("ACM/LD", delay_mode="sampled")
+    assert acm.unstable_at is not None and acm.metrics is None
+
+
+def test_sampled_mode_compiled_equals_vm(sim):
+    a = sim.run("CTM/PD", delay_mode="sampled")
+    b = Simulator(compile=False).run("CTM/PD", delay_mode="sampled")
+    np.testing.assert_allclose(a.signals["hand_error"], b.signals["hand_error"], rtol=0, atol=1e-12)
