@@ -160,30 +160,32 @@ def theorem_envelopes(check, path, name: str) -> Path:
     return _save(fig, path)
 
 
-def joint_errors(result, path, title: str) -> Path:
-    """Position errors of the first three joints [deg] (the paper's Figs. 1-2)."""
+def time_series(result, key: str, path, title: str, ylabel: str, label: str, degrees=False):
+    """One signal of a run, one line per entry (the paper's Figs. 1-3).
+
+    Parameters
+    ----------
+    result : SimResult
+        The run.
+    key : str
+        Signal name (``"e"`` for the joint errors, ``"theta_hat"`` for the estimates).
+    path : path-like
+        PNG to write.
+    title, ylabel : str
+        Axis texts.
+    label : str
+        Legend entry with ``{i}`` for the 1-based entry number.
+    degrees : bool
+        Convert radians to degrees.
+    """
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 3.4))
     t = result.signals["t"][0]
-    for i in range(result.signals["e"].shape[0]):
-        ax.plot(t, np.degrees(result.signals["e"][i]), label=f"joint {i + 1}")
+    rows = result.signals[key]
+    for i in range(rows.shape[0]):
+        ax.plot(t, np.degrees(rows[i]) if degrees else rows[i], label=label.format(i=i + 1))
     ax.set_xlabel("time t [s]")
-    ax.set_ylabel("position error e [deg]")
-    ax.set_title(title)
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
-    return _save(fig, path)
-
-
-def estimates(result, path, title: str) -> Path:
-    """Parameter estimates theta_hat(t) (the paper's Fig. 3)."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7, 3.4))
-    t = result.signals["t"][0]
-    for i in range(result.signals["theta_hat"].shape[0]):
-        ax.plot(t, result.signals["theta_hat"][i], label=f"theta_hat_{i + 1}")
-    ax.set_xlabel("time t [s]")
-    ax.set_ylabel("estimate [-]")
+    ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)

@@ -333,18 +333,31 @@ def draw_figures(out: Path, results: dict, runs: dict, design: Design) -> dict:
     f = {
         "poles": plots.pole_map(a.poles.poles, out / "poles.png"),
         "bode": plots.bode_compensator(design.gains, out / "bode-compensator.png"),
-        "fig1": plots.joint_errors(
+        "fig1": plots.time_series(
             by["ACM/L"],
+            "e",
             out / "fig1-acm-l-joint-errors.png",
             "Fig. 1: position errors for ACM/L [deg]",
+            "position error e [deg]",
+            "joint {i}",
+            degrees=True,
         ),
-        "fig2": plots.joint_errors(
+        "fig2": plots.time_series(
             by["CTM/L"],
+            "e",
             out / "fig2-ctm-l-joint-errors.png",
             "Fig. 2: position errors for CTM/L [deg]",
+            "position error e [deg]",
+            "joint {i}",
+            degrees=True,
         ),
-        "fig3": plots.estimates(
-            by["ACM/L"], out / "fig3-acm-l-estimates.png", "Fig. 3: parameter estimates for ACM/L"
+        "fig3": plots.time_series(
+            by["ACM/L"],
+            "theta_hat",
+            out / "fig3-acm-l-estimates.png",
+            "Fig. 3: parameter estimates for ACM/L",
+            "estimate [-]",
+            "theta_hat_{i}",
         ),
         "hand": plots.hand_errors_all(list(by.values()), out / "hand-errors-all.png"),
         "torques": plots.torque_bars(results["simulation"]["rows"], out / "torques.png"),
