@@ -22,7 +22,7 @@ import numpy as np
 
 from acm_design.bounds import TheoremBounds, theorem_bounds
 from acm_design.compensator import Remark34, Remark35, check_remark_3_4, check_remark_3_5
-from acm_design.design import Design
+from acm_design.design import Design, is_diagonal
 from acm_design.error_system import (
     LyapunovSolution,
     PoleCheck,
@@ -233,7 +233,7 @@ def environment_models(design: Design) -> tuple[RobotModel, RobotModel]:
 
 def is_theorem_3_1_form(kp: np.ndarray, kv: np.ndarray) -> bool:
     """Whether Kv = 2 Lambda and Kp = Lambda^2 for a diagonal Lambda > 0."""
-    if np.count_nonzero(kv - np.diag(np.diag(kv))) or np.diag(kv).min() <= 0:
+    if not is_diagonal(kv) or np.diag(kv).min() <= 0:
         return False
     lam = np.diag(kv) / 2
     return bool(np.allclose(kp, np.diag(lam**2), rtol=1e-12, atol=0))
@@ -281,10 +281,7 @@ def analyze(design: Design, progress=None) -> Analysis:
         unc.c,
         unc.theta,
     )
-    diagonal = not (
-        np.count_nonzero(gains.kp - np.diag(np.diag(gains.kp)))
-        or np.count_nonzero(gains.kv - np.diag(np.diag(gains.kv)))
-    )
+    diagonal = is_diagonal(gains.kp) and is_diagonal(gains.kv)
     return Analysis(
         design=design,
         true_model=true,
@@ -303,7 +300,7 @@ def analyze(design: Design, progress=None) -> Analysis:
 
 def _mat_text(mat: np.ndarray) -> str:
     n = mat.shape[0]
-    if np.allclose(mat, np.diag(np.diag(mat)), rtol=0, atol=0):
+    if is_diagonal(mat):
         d = np.diag(mat)
         return (
             f"{d[0]:.6g} I"

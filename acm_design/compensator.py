@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import control
 import numpy as np
 
-from acm_design.design import Gains
+from acm_design.design import Gains, is_diagonal
 from acm_design.error_system import error_system_matrices
 
 
@@ -181,7 +181,7 @@ def remark_3_5_polynomial(kv_diag, kp_diag, gamma: float) -> tuple[np.ndarray, n
 def check_remark_3_5(gains: Gains, tol: float = 1e-9) -> Remark35:
     """Verify Remark 3.5 for the diagonal gains, with alpha = 0 and beta = 1 put into A."""
     kp, kv = gains.kp, gains.kv
-    if np.count_nonzero(kp - np.diag(np.diag(kp))) or np.count_nonzero(kv - np.diag(np.diag(kv))):
+    if not (is_diagonal(kp) and is_diagonal(kv)):
         raise ValueError("Remark 3.5 is stated for diagonal Kp and Kv")
     g = Gains(kp=kp, kv=kv, filter_pole=0.0, beta=1.0, gamma=gains.gamma)
     A, _ = error_system_matrices(g)

@@ -54,6 +54,12 @@ def as_matrix(value, n: int, name: str) -> np.ndarray:
     return arr
 
 
+def is_diagonal(mat: np.ndarray) -> bool:
+    """Whether every off-diagonal entry of a square matrix is exactly zero."""
+    mat = np.asarray(mat)
+    return not np.count_nonzero(mat - np.diag(np.diag(mat)))
+
+
 def check_spd(mat: np.ndarray, name: str, why: str) -> None:
     """Raise a one-line InputError unless ``mat`` is symmetric positive definite."""
     if not np.allclose(mat, mat.T, rtol=1e-12, atol=1e-12):
@@ -70,7 +76,7 @@ def _short(mat: np.ndarray) -> str:
     n = mat.shape[0]
     if np.allclose(mat, mat[0, 0] * np.eye(n), rtol=0, atol=0):
         return f"{mat[0, 0]:g} I"
-    if np.count_nonzero(mat - np.diag(np.diag(mat))) == 0:
+    if is_diagonal(mat):
         return "diag(" + ", ".join(f"{x:g}" for x in np.diag(mat)) + ")"
     return str(mat.tolist())
 
@@ -117,7 +123,7 @@ class Gains:
     def from_lambda(cls, Lambda, n: int, filter_pole: float, beta: float, gamma: float) -> Gains:
         """Theorem 3.1: K_v = 2 Lambda, K_p = Lambda^2 with Lambda = diag(lambda_i) > 0."""
         lam = as_matrix(Lambda, n, "Lambda")
-        if np.count_nonzero(lam - np.diag(np.diag(lam))) or np.diag(lam).min() <= 0:
+        if not is_diagonal(lam) or np.diag(lam).min() <= 0:
             raise InputError(
                 f"Lambda = {lam.tolist()}: must be diagonal with positive entries (Theorem 3.1)"
             )
