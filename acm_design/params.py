@@ -194,7 +194,7 @@ def model_path(name_or_path: str | Path) -> Path:
     path = Path(name_or_path)
     if path.suffix == ".toml" or path.exists():
         if not path.is_file():
-            raise InputError(f"model file not found: {path}")
+            raise InputError(f"file not found: {path}")
         return path
     shipped = models_dir() / f"{name_or_path}.toml"
     if not shipped.is_file():

@@ -57,7 +57,7 @@ def test_unknown_model_name():
 
 
 def test_missing_file():
-    with pytest.raises(InputError, match="model file not found"):
+    with pytest.raises(InputError, match="file not found: /nonexistent/arm.toml"):
         load_model("/nonexistent/arm.toml")
 
 
