@@ -125,7 +125,11 @@ class NumpyArm:
 
 
 def numpy_closed_loop(sim: Simulator, experiment=EXPERIMENT) -> np.ndarray:
-    """The ACM closed loop in NumPy with RK4 in a Python loop; returns P_e(t) [mm]."""
+    """The ACM closed loop in NumPy with RK4 in a Python loop; returns P_e(t) [mm].
+
+    The control law is (3.7), (3.9)-(3.11) with u of (2.6), (2.8)-(2.10) and
+    the adaptive law (2.7), phi and zeta of (3.20)-(3.21); the plant is (3.1).
+    """
     exp = sim.suite.get(experiment)
     true_model, nominal_model = sim.models(exp)
     plant, nominal = NumpyArm(true_model), NumpyArm(nominal_model)
@@ -140,20 +144,20 @@ def numpy_closed_loop(sim: Simulator, experiment=EXPERIMENT) -> np.ndarray:
         q_d, qd_d, qdd_d = traj(t)
         e, ed = q_d - q, qd_d - qd
         xs = np.r_[e, ed, xf]
-        av = P[n : 2 * n] @ xs
+        av = P[n : 2 * n] @ xs  # (2.8)
         zeta = qdd_d + (g.kv + g.gamma * np.eye(n)) @ ed + g.kp @ e + g.beta * g.gamma * xf
-        phi = np.array([qd @ qd, np.linalg.norm(zeta), 1.0])
+        phi = np.array([qd @ qd, np.linalg.norm(zeta), 1.0])  # (3.21)
         rho = th @ phi
-        eta = rho * av / a.eps
-        u = -rho * eta / max(1.0, np.linalg.norm(eta))
-        v = qdd_d + g.kv @ ed + g.kp @ e + g.gamma * (ed + g.beta * xf) - u
-        tau = nominal.bias(q, qd) + nominal.inertia(q) @ v
-        qdd = np.linalg.solve(plant.inertia(q), tau - plant.bias(q, qd))
+        eta = rho * av / a.eps  # (2.9)
+        u = -rho * eta / max(1.0, np.linalg.norm(eta))  # (2.6), (2.10)
+        v = qdd_d + g.kv @ ed + g.kp @ e + g.gamma * (ed + g.beta * xf) - u  # (3.9)
+        tau = nominal.bias(q, qd) + nominal.inertia(q) @ v  # (3.7)
+        qdd = np.linalg.solve(plant.inertia(q), tau - plant.bias(q, qd))  # (3.1)
         return np.r_[
             qd,
             qdd,
-            -g.filter_pole * xf + g.kv @ ed + g.kp @ e,
-            -a.leakage * th + a.L @ phi * np.linalg.norm(av),
+            -g.filter_pole * xf + g.kv @ ed + g.kp @ e,  # (3.11)
+            -a.leakage * th + a.L @ phi * np.linalg.norm(av),  # (2.7)
         ]
 
     x = np.r_[traj(0.0)[0], np.zeros(2 * n), a.theta0]

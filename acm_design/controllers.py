@@ -62,8 +62,12 @@ def acm_expressions(
 ):
     """Symbolic ACM control law; returns a dict of named expressions.
 
-    ``q_model, qd_model`` is the state at which the model terms D_o, N_o of
-    (3.7) are evaluated (the current state, or a delayed one).
+    Implements e of (3.10), x of (3.16), alpha_vec = B^T P x (2.8), zeta (3.20),
+    phi (3.21), rho = theta_hat^T phi (2.4), eta (2.9), sat (2.10),
+    u = -rho sat(eta) (2.6), the adaptive law (2.7), the compensator (3.9),
+    the filter (3.11) and the nonlinear feedback (3.7).  ``q_model,
+    qd_model`` is the state at which the model terms D_o, N_o of (3.7) are
+    evaluated (the current state, or a delayed one).
     """
     eye = ca.DM.eye(n)
     e = q_des - q  # (3.10)

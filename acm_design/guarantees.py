@@ -12,7 +12,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from acm_design.bounds import TheoremBounds, envelope, theorem_bounds
-from acm_design.error_system import error_system_matrices, solve_lyapunov
 from acm_design.uncertainty import UncertaintyConstants, trajectory_box, uncertainty_constants
 
 
@@ -70,8 +69,7 @@ def theorem_check(simulator, experiment, result, adaptive=None) -> TheoremCheck:
     unc = uncertainty_constants(
         true, nominal, box, samples=s.samples, refine_starts=s.refine_starts, seed=s.seed
     )
-    A, _ = error_system_matrices(simulator.design.gains)
-    lyap = solve_lyapunov(A, a.Q)
+    lyap = simulator.lyapunov_for(a.Q)  # the P the run used
     b = theorem_bounds(
         a.eps, a.leakage, a.L, lyap.lambda_min_P, lyap.lambda_min_PinvQ, unc.c, unc.theta
     )

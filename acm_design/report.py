@@ -78,7 +78,7 @@ def _figures_of(res) -> dict:
     }
 
 
-def compute_results(design: Design, progress=None, keep_runs: bool = True):
+def compute_results(design: Design, progress=None):
     """Everything the report shows, as (results dict, runs for the figures).
 
     Raises
@@ -93,7 +93,7 @@ def compute_results(design: Design, progress=None, keep_runs: bool = True):
     analysis = analyze(design)
     timings["analysis_s"] = time.perf_counter() - start
 
-    sim = Simulator(design=design, progress=say)
+    sim = Simulator(design=design, progress=say, lyapunov=analysis.lyapunov)
     t0 = time.perf_counter()
     artifact = sim.artifact()
     timings["compile_s"] = artifact.compile_seconds
@@ -161,7 +161,11 @@ def compute_results(design: Design, progress=None, keep_runs: bool = True):
     for digits in (2, 1):
         for armature in (True, False):
             d = replace(design, settings=replace(design.settings, digits=digits))
-            w = Simulator(design=d, model=load_model(design.model).with_armature(armature))
+            w = Simulator(
+                design=d,
+                model=load_model(design.model).with_armature(armature),
+                lyapunov=analysis.lyapunov,
+            )
             what_if.append(
                 {
                     "digits": digits,

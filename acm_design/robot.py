@@ -21,6 +21,7 @@ expressions.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import cached_property
 from pathlib import Path
 
 import casadi as ca
@@ -131,6 +132,11 @@ class RobotModel:
 
     def parameters(self) -> np.ndarray:
         """The runtime parameter vector of this variant (see :mod:`acm_design.params`)."""
+        return self._parameters.copy()
+
+    @cached_property
+    def _parameters(self) -> np.ndarray:
+        # computed once per variant: every dynamics call needs it
         return _params.parameter_vector(self.links(), self.arm.active, self.armature)
 
     @property
@@ -152,7 +158,7 @@ class RobotModel:
     # ------------------------------------------------------------------ dynamics
     def _call(self, name, *args):
         fn = self.functions[name]
-        p = self.parameters()
+        p = self._parameters
         symbolic = any(isinstance(a, (ca.SX, ca.MX)) for a in args)
         out = fn(*args, p) if name != "hand_position" else fn(*args)
         return out if symbolic else _to_numpy(out)

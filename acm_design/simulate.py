@@ -15,14 +15,14 @@ A diverging run (NaN/inf, |qdot| > 100 rad/s or |e| > pi) is reported as
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from acm_design.closed_loop import DELAY_MODES, SIGNALS, LoopLayout, chunk_function
-from acm_design.codegen import Artifact, compiled
+from acm_design.codegen import Artifact, cache_dir, compiled, compiler_flags, find_compiler
 from acm_design.design import Design, load_design
-from acm_design.error_system import error_system_matrices, solve_lyapunov
+from acm_design.error_system import LyapunovSolution, error_system_matrices, solve_lyapunov
 from acm_design.errors import InputError
 from acm_design.experiments import Experiment, ExperimentSuite, load_experiments
 from acm_design.robot import RobotModel, load_model
@@ -30,6 +30,8 @@ from acm_design.trajectory import Trajectory, load_trajectory
 
 MAX_JOINT_SPEED = 100.0  # rad/s: beyond this a run is declared unstable
 MAX_ERROR = math.pi  # rad
+
+_ARTIFACTS: dict[tuple, Artifact] = {}  # loaded closed-loop Functions of this process
 
 
 @dataclass(frozen=True)
@@ -109,7 +111,6 @@ class SimResult:
     unstable_at: float | None
     metrics: dict | None
     delay_mode: str
-    info: dict = field(default_factory=dict)
 
     @property
     def status(self) -> str:
@@ -220,6 +221,8 @@ class Simulator:
     model : RobotModel, optional
         The true arm without payload (default: the design's model file); e.g.
         ``load_model().with_armature(False)`` for a what-if study.
+    lyapunov : LyapunovSolution, optional
+        P of (2.5) already solved by the analysis for the design's Q (else solved here).
     """
 
     def __init__(
@@ -230,6 +233,7 @@ class Simulator:
         compile: bool = True,
         progress=None,
         model: RobotModel | None = None,
+        lyapunov: LyapunovSolution | None = None,
     ):
         self.design = design or load_design()
         self.suite = suite or load_experiments(self.design.source)
@@ -239,25 +243,45 @@ class Simulator:
         self.layout = LoopLayout(self.model.n, self.model.arm.n_params, self.settings.chunk)
         self._progress = progress
         self._compile = compile
-        self._artifacts: dict[int, Artifact] = {}
-        A, _ = error_system_matrices(self.design.gains)
-        self.P = solve_lyapunov(A, self.design.adaptive.Q).P  # (2.5), the analysis' code path
+        self._lyapunov: dict[bytes, LyapunovSolution] = {}
+        if lyapunov is not None:
+            self._lyapunov[np.asarray(self.design.adaptive.Q).tobytes()] = lyapunov
+        self.lyapunov = self.lyapunov_for(self.design.adaptive.Q)
+
+    @property
+    def P(self) -> np.ndarray:
+        """P of (2.5) for the design's Q (what the ACM of every run uses)."""
+        return self.lyapunov.P
+
+    def lyapunov_for(self, Q: np.ndarray) -> LyapunovSolution:
+        """The Lyapunov solution (2.5) for ``Q``, solved once per Q (the analysis' code path)."""
+        key = np.asarray(Q, dtype=float).tobytes()
+        if key not in self._lyapunov:
+            A, _ = error_system_matrices(self.design.gains)
+            self._lyapunov[key] = solve_lyapunov(A, Q)
+        return self._lyapunov[key]
 
     # ---------------------------------------------------------------- artifacts
     def artifact(self, chunk: int | None = None) -> Artifact:
-        """The compiled chunk Function (built or loaded once per chunk length)."""
+        """The compiled chunk Function, loaded once per process and chunk length.
+
+        Simulators of the same geometry and trajectory share it (the report
+        creates several); the memo key includes the compiler, its flags and the
+        cache folder, so changing any of them loads or builds anew.
+        """
         chunk = chunk or self.settings.chunk
-        if chunk not in self._artifacts:
-            tr = self.trajectory
-            key = (tr.times, tuple(map(tuple, tr.positions.tolist())), tr.hold_until)
-            fn = chunk_function(self.model.arm.geometry_key(), self.model.arm.n_params, key, chunk)
+        tr = self.trajectory
+        traj_key = (tr.times, tuple(map(tuple, tr.positions.tolist())), tr.hold_until)
+        geometry = (self.model.arm.geometry_key(), self.model.arm.n_params)
+        setup = (find_compiler(), compiler_flags(), str(cache_dir())) if self._compile else "vm"
+        key = (geometry, traj_key, chunk, setup)
+        if key not in _ARTIFACTS:
+            fn = chunk_function(*geometry, traj_key, chunk)
             if self._compile:
-                self._artifacts[chunk] = compiled(fn, progress=self._progress)
+                _ARTIFACTS[key] = compiled(fn, progress=self._progress)
             else:
-                self._artifacts[chunk] = Artifact(
-                    fn, compiled=False, built=False, library=None, key="vm"
-                )
-        return self._artifacts[chunk]
+                _ARTIFACTS[key] = Artifact(fn, compiled=False, built=False, library=None, key="vm")
+        return _ARTIFACTS[key]
 
     # ------------------------------------------------------------------ models
     def models(self, experiment: Experiment) -> tuple[RobotModel, RobotModel]:
@@ -276,7 +300,8 @@ class Simulator:
         L = a.L if acm else np.zeros_like(a.L)  # ... and u = 0 (theta_hat stays 0)
         true, nominal = self.models(experiment)
         gains = np.r_[g.kp.ravel(order="F"), g.kv.ravel(order="F"), g.filter_pole, g.beta, gamma]
-        adapt = np.r_[a.eps, a.leakage, L.ravel(order="F"), self.P.ravel(order="F")]
+        P = self.lyapunov_for(a.Q).P  # (2.5) for this design set's Q
+        adapt = np.r_[a.eps, a.leakage, L.ravel(order="F"), P.ravel(order="F")]
         q0 = self.trajectory(self.trajectory.times[0])[0]
         theta0 = a.theta0 if acm else np.zeros_like(a.theta0)
         x0 = np.r_[q0, np.zeros(self.model.n), np.zeros(self.model.n), theta0]

@@ -268,7 +268,7 @@ def uncertainty_constants(
         "b3": (lambda qv, uv: np.linalg.norm(at(qv, uv)[3]), np.linalg.norm(dNc_s, axis=1), +1),
         "b4": (lambda qv, uv: np.linalg.norm(at(qv)[2]), np.linalg.norm(dg_s, axis=1), +1),
         "lemma_3_1": (
-            lambda qv, uv: 1 + np.linalg.eigvalsh(-0.5 * (at(qv)[1] + at(qv)[1].T)).min(),
+            lambda qv, uv: 1 + _min_sym_eig(-at(qv)[1]),
             1 + np.linalg.eigvalsh(-0.5 * (M_s + M_s.transpose(0, 2, 1))).min(axis=1),
             -1,
         ),
@@ -376,6 +376,11 @@ def uncertainty_constants(
         box_deg=np.degrees(box),
         searched=searched,
     )
+
+
+def _min_sym_eig(E: np.ndarray) -> float:
+    """lambda_m(0.5 (E + E^T)) of Lemma 3.1 (3.18)."""
+    return float(np.linalg.eigvalsh(0.5 * (E + E.T)).min())
 
 
 def _start_direction(name: str, values) -> np.ndarray:

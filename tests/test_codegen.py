@@ -7,7 +7,6 @@ import subprocess
 import sys
 import warnings
 
-import casadi as ca
 import numpy as np
 import pytest
 
@@ -125,5 +124,5 @@ def test_controller_functions_are_named_and_codegen_ready(name):
     fn = fns["acm" if name.startswith("acm") else "ctm"]
     assert fn.name() == name
     assert "tau" in fn.name_out()
-    assert isinstance(codegen.generate_c(fn), str)
-    assert ca.Function  # CasADi present
+    source = codegen.generate_c(fn)
+    assert f"int {name}(" in source  # the entry point ca.external loads

@@ -35,13 +35,15 @@ gain_strategy = dict(
 )
 
 
+def random_gains(seed, n, alpha, beta, gamma) -> Gains:
+    rng = np.random.default_rng(seed)
+    return Gains(kp=spd(rng, n, 300), kv=spd(rng, n, 30), filter_pole=alpha, beta=beta, gamma=gamma)
+
+
 @settings(max_examples=50, deadline=None)
 @given(**gain_strategy)
 def test_remark_3_4_random_gains(seed, n, alpha, beta, gamma):
-    rng = np.random.default_rng(seed)
-    gains = Gains(
-        kp=spd(rng, n, 300), kv=spd(rng, n, 30), filter_pole=alpha, beta=beta, gamma=gamma
-    )
+    gains = random_gains(seed, n, alpha, beta, gamma)
     result = check_remark_3_4(gains, OMEGA)
     assert result.holds
     assert result.max_relative_error < 1e-9 and result.gains_error < 1e-9
@@ -55,10 +57,7 @@ def test_remark_3_4_random_gains(seed, n, alpha, beta, gamma):
 @settings(max_examples=30, deadline=None)
 @given(**gain_strategy)
 def test_remark_3_4_fails_for_perturbed_gains(seed, n, alpha, beta, gamma):
-    rng = np.random.default_rng(seed)
-    gains = Gains(
-        kp=spd(rng, n, 300), kv=spd(rng, n, 30), filter_pole=alpha, beta=beta, gamma=gamma
-    )
+    gains = random_gains(seed, n, alpha, beta, gamma)
     K1, K2, K3 = compensator_gains(gains)
     assert remark_3_4_mismatch(gains, K1, K2, K3, OMEGA) < 1e-9
     assert remark_3_4_mismatch(gains, K1, K2 * 1.001, K3, OMEGA) > 1e-7
