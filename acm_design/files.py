@@ -1,0 +1,157 @@
+"""Safe output: finite-only JSON, atomic writes and output paths checked up front.
+
+Every file the toolkit writes goes through here:
+
+* :func:`dumps` -- JSON in which a non-finite float (NaN, inf) becomes
+  ``null`` (never the invalid tokens ``NaN``/``Infinity``); numpy scalars and
+  arrays become plain numbers and lists.  Callers that can say *why* a value is
+  missing put a status beside it.
+* :func:`write_text`, :func:`write_bytes` -- write into a temporary file in the
+  target's folder, then rename it into place (``os.replace``, atomic on POSIX),
+  so an error or an interrupt never leaves a half-written file.
+* :func:`check_output_file`, :func:`check_output_dir` -- validate an output
+  path *before* any computation: a folder where a file is expected, a missing
+  or read-only folder, an unknown image format; one-line
+  :class:`~acm_design.errors.InputError` naming the option.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from acm_design.errors import InputError
+
+IMAGE_FORMATS = ("png", "pdf", "svg")
+
+
+def finite(obj):
+    """A JSON-ready copy of ``obj``: numpy to Python, non-finite floats to None."""
+    if isinstance(obj, dict):
+        return {str(k): finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [finite(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return finite(obj.tolist())
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        value = float(obj)
+        return value if math.isfinite(value) else None
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def dumps(obj, **kwargs) -> str:
+    """``json.dumps`` of :func:`finite` ``(obj)``; never emits NaN or Infinity."""
+    return json.dumps(finite(obj), allow_nan=False, **kwargs)
+
+
+def write_bytes(path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically (temporary file in the same folder, then rename)."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:  # an error or an interrupt: leave nothing behind
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    return path
+
+
+def write_text(path, text: str) -> Path:
+    """Write UTF-8 ``text`` to ``path`` atomically (see :func:`write_bytes`)."""
+    return write_bytes(path, text.encode("utf-8"))
+
+
+def _writable_folder(folder: Path, option: str, value: str) -> None:
+    if not folder.exists():
+        raise InputError(f"{option} = {value!r}: folder {str(folder)!r} does not exist")
+    if not folder.is_dir():
+        raise InputError(f"{option} = {value!r}: {str(folder)!r} is not a folder")
+    if not _can_create_in(folder):
+        raise InputError(f"{option} = {value!r}: folder {str(folder)!r} is not writable")
+
+
+def _can_create_in(folder: Path) -> bool:
+    """Whether a file can be created in ``folder`` (tried, not guessed: root ignores modes)."""
+    try:
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=".acm-design-probe-")
+    except OSError:
+        return False
+    os.close(fd)
+    os.unlink(probe)
+    return True
+
+
+def check_output_file(path, option: str, formats: tuple[str, ...] | None = None) -> Path:
+    """Validate a file to be written, before any computation.
+
+    Parameters
+    ----------
+    path : path-like
+        The file.
+    option : str
+        The option's name for the message (``"--csv"``).
+    formats : tuple of str, optional
+        Allowed suffixes (without dot); None allows any.
+
+    Raises
+    ------
+    InputError
+        Empty name, a folder at that path, a missing or unwritable folder, a
+        read-only existing file, or a suffix outside ``formats``.
+    """
+    value = str(path)
+    if not value.strip():
+        raise InputError(f"{option}: empty file name")
+    path = Path(value)
+    if path.is_dir():
+        raise InputError(f"{option} = {value!r}: is a folder, expected a file name")
+    if formats is not None:
+        suffix = path.suffix.lower().lstrip(".")
+        if suffix not in formats:
+            raise InputError(
+                f"{option} = {value!r}: unknown format {suffix or '(none)'!r} "
+                f"(known: {', '.join(formats)})"
+            )
+    _writable_folder(path.parent if str(path.parent) else Path("."), option, value)
+    if path.exists() and not os.access(path, os.W_OK):
+        raise InputError(f"{option} = {value!r}: the file exists and is read-only")
+    return path
+
+
+def check_output_dir(path, option: str) -> Path:
+    """Validate an output folder (it may not exist yet; its nearest parent must be writable)."""
+    value = str(path)
+    if not value.strip():
+        raise InputError(f"{option}: empty folder name")
+    path = Path(value)
+    if path.exists():
+        if not path.is_dir():
+            raise InputError(f"{option} = {value!r}: exists and is not a folder")
+        if not _can_create_in(path):
+            raise InputError(f"{option} = {value!r}: folder is not writable")
+    parent = path.absolute().parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise InputError(f"{option} = {value!r}: {str(parent)!r} is not a folder")
+    if not _can_create_in(parent):
+        raise InputError(
+            f"{option} = {value!r}: cannot create it ({str(parent)!r} is not writable)"
+        )
+    return path
