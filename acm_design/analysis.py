@@ -10,8 +10,14 @@ computes what Theorem 2.1 guarantees:
 4. the constants (2.11)-(2.16) of Theorem 2.1 (and (2.19)-(2.20) if they apply);
 5. Remarks 3.4 and 3.5.
 
-Bad input stops with a one-line :class:`~acm_design.errors.InputError` naming
-the assumption that fails.
+Bad input (a malformed or out-of-range value) stops with a one-line
+:class:`~acm_design.errors.InputError`.  A design that fails an assumption is
+*not* an error of the input: :func:`analyze` still computes every check it can
+and returns them all; a check that cannot be computed because an earlier one
+failed (P when A is not Hurwitz, the bounds when c <= 0) is reported as
+"not computed" with the reason.  :attr:`Analysis.passed` tells whether all
+checks pass and :meth:`Analysis.failure` gives the one-line summary that
+``acm-design`` prints before exiting with status 1.
 """
 
 from __future__ import annotations
@@ -26,10 +32,12 @@ from acm_design.design import Design, is_diagonal
 from acm_design.error_system import (
     LyapunovSolution,
     PoleCheck,
+    check_poles,
     error_system_matrices,
-    require_hurwitz,
+    hurwitz_hints,
     solve_lyapunov,
 )
+from acm_design.errors import InputError
 from acm_design.robot import RobotModel, load_model
 from acm_design.trajectory import load_trajectory
 from acm_design.uncertainty import (
@@ -56,12 +64,14 @@ class Analysis:
         Assumption 2.1.
     theorem_3_1 : bool or None
         Whether K_v = 2 Lambda, K_p = Lambda^2 for a diagonal Lambda > 0 (None: not of that form).
-    lyapunov : LyapunovSolution
-        (2.5).
+    lyapunov : LyapunovSolution or None
+        (2.5); None when A is not Hurwitz (no positive-definite solution).
     uncertainty : UncertaintyConstants
         Assumptions 3.1, 3.2, Lemmas 3.1, 3.2.
-    bounds : TheoremBounds
-        Theorem 2.1.
+    bounds : TheoremBounds or None
+        Theorem 2.1; None when P or c is not available.
+    gains_positive_definite : bool
+        K_p and K_v symmetric positive definite, as (3.11) requires.
     remark_3_4, remark_3_5 : Remark34, Remark35 or None
         The compensator checks (3.5 only for diagonal gains).
     """
@@ -73,33 +83,63 @@ class Analysis:
     B: np.ndarray
     poles: PoleCheck
     theorem_3_1: bool | None
-    lyapunov: LyapunovSolution
+    lyapunov: LyapunovSolution | None
     uncertainty: UncertaintyConstants
-    bounds: TheoremBounds
+    bounds: TheoremBounds | None
     remark_3_4: Remark34
     remark_3_5: Remark35 | None
+    gains_positive_definite: bool = True
+
+    @property
+    def passed(self) -> bool:
+        """Whether every check passes."""
+        return all(ok for _, _, ok, _ in self.checks())
+
+    def failure(self) -> str | None:
+        """One line naming the failing checks with their figures (None if all pass)."""
+        bad = [f"{ref} fails ({detail})" for ref, _, ok, detail in self.checks() if not ok]
+        return "; ".join(bad) if bad else None
 
     def checks(self) -> list[tuple[str, str, bool, str]]:
         """(reference, statement, passed, detail) of every check."""
         u, ly, b = self.uncertainty, self.lyapunov, self.bounds
+        hints = hurwitz_hints(self.design.gains)
+        pole_detail = f"max Re = {self.poles.max_real:.6g}"
+        if not self.poles.holds and hints:
+            pole_detail += "; hint: " + "; ".join(hints)
+        worst = u.worst["DinvdD"]
+        where = ", ".join(f"{x:.1f}" for x in np.degrees(worst.q))
+        c_detail = f"c = {u.c:.6g}, max ||D^-1 dD|| = {worst.value:.4g} at q = [{where}] deg"
+        if not u.assumption_3_1:
+            c_detail += "; hint: a smaller payload, more digits or --box trajectory"
         out = [
+            (
+                "(3.11)",
+                "K_p, K_v symmetric positive definite",
+                self.gains_positive_definite,
+                "Kp, Kv positive definite"
+                if self.gains_positive_definite
+                else "; ".join(h for h in hints if "definite" in h) or "Kp or Kv is not symmetric",
+            ),
             (
                 "Assumption 2.1",
                 "all eigenvalues of A have negative real part",
                 self.poles.holds,
-                f"max Re = {self.poles.max_real:.6g}",
+                pole_detail,
             ),
             (
                 "(2.5)",
                 "P = P^T > 0 solves A^T P + P A = -Q",
-                ly.lambda_min_P > 0 and ly.residual < 1e-9,
-                f"residual {ly.residual:.3g}, lambda_m(P) = {ly.lambda_min_P:.6g}",
+                ly is not None and ly.lambda_min_P > 0 and ly.residual < 1e-9,
+                "not computed: A is not Hurwitz (Assumption 2.1)"
+                if ly is None
+                else f"residual {ly.residual:.3g}, lambda_m(P) = {ly.lambda_min_P:.6g}",
             ),
             (
                 "Assumption 3.1",
                 "c = 1 - max ||D^-1 dD|| in (0, 1)",
                 u.assumption_3_1,
-                f"c = {u.c:.6g}",
+                c_detail,
             ),
             (
                 "Assumption 3.2",
@@ -122,7 +162,7 @@ class Analysis:
         ]
         if self.theorem_3_1 is not None:
             out.insert(
-                1,
+                2,
                 (
                     "Theorem 3.1",
                     "Kv = 2 Lambda, Kp = Lambda^2 => A stable",
@@ -139,13 +179,29 @@ class Analysis:
                     f"coef. error {self.remark_3_5.coefficient_error:.2g}",
                 )
             )
-        if b.simplified:
+        if b is not None and b.simplified:
             agree = (
                 abs(b.d1 - b.d1_simplified) <= 1e-9 * b.d1
                 and abs(b.d2 - b.d2_simplified) <= 1e-9 * b.d2
             )
             out.append(("(2.19)-(2.20)", "simplified bounds equal (2.15)-(2.16)", agree, ""))
+        out.append(
+            (
+                "Theorem 2.1",
+                "ultimate bounds d0, d1, d2 of (2.14)-(2.16) exist",
+                b is not None,
+                f"d1 = {b.d1:.6g}, d2 = {b.d2:.6g}" if b is not None else self._why_no_bounds(),
+            )
+        )
         return out
+
+    def _why_no_bounds(self) -> str:
+        why = []
+        if self.lyapunov is None:
+            why.append("no P (Assumption 2.1)")
+        if not self.uncertainty.assumption_3_1:
+            why.append("c <= 0 (Assumption 3.1)")
+        return "not computed: " + ", ".join(why)
 
     def as_dict(self) -> dict:
         """JSON-ready results with stable keys."""
@@ -167,7 +223,9 @@ class Analysis:
                 "assumption_2_1": self.poles.holds,
             },
             "theorem_3_1": self.theorem_3_1,
-            "lyapunov": {
+            "lyapunov": None
+            if ly is None
+            else {
                 "residual": ly.residual,
                 "lambda_min_P": ly.lambda_min_P,
                 "lambda_max_P": ly.lambda_max_P,
@@ -179,14 +237,16 @@ class Analysis:
                 "b2": u.b2,
                 "b3": u.b3,
                 "b4": u.b4,
-                "theta": u.theta.tolist(),
-                "theta_norm": float(np.linalg.norm(u.theta)),
+                "theta": u.theta.tolist() if u.assumption_3_1 else None,
+                "theta_norm": float(np.linalg.norm(u.theta)) if u.assumption_3_1 else None,
                 "lemma_3_1_min": u.lemma_3_1_min,
                 "assumption_3_1": u.assumption_3_1,
                 "assumption_2_2": u.assumption_2_2,
                 "worst": {k: w.as_dict() for k, w in u.worst.items()},
             },
-            "theorem_2_1": self.bounds.as_dict(),
+            "theorem_2_1": None if self.bounds is None else self.bounds.as_dict(),
+            "passed": self.passed,
+            "status": "all checks pass" if self.passed else self.failure(),
             "remark_3_4": {
                 "K1": r4.K1.tolist(),
                 "K2": r4.K2.tolist(),
@@ -249,20 +309,37 @@ def analyze(design: Design, progress=None) -> Analysis:
     progress : callable, optional
         ``progress(message)`` is called before each long step.
 
+    Returns
+    -------
+    Analysis
+        Every check, passed or not (see :attr:`Analysis.passed`).
+
     Raises
     ------
     InputError
-        When an assumption fails (2.1, 3.1) or an input is invalid.
+        When an input is invalid (a failing assumption is not an error).
     """
     say = progress or (lambda _msg: None)
     gains, adaptive, s = design.gains, design.adaptive, design.settings
     say("poles of A (Assumption 2.1)")
-    poles = require_hurwitz(gains)
+    poles = check_poles(gains)
+    try:
+        gains.check_positive_definite()
+        gains_pd = True
+    except InputError:
+        gains_pd = False
     A, B = error_system_matrices(gains)
     if adaptive.Q.shape != A.shape:
-        raise ValueError(f"Q is {adaptive.Q.shape}, A is {A.shape}")
-    say("Lyapunov equation (2.5)")
-    lyap = solve_lyapunov(A, adaptive.Q)
+        raise InputError(
+            f"Q is {adaptive.Q.shape[0]}x{adaptive.Q.shape[1]}: A is {A.shape[0]}x{A.shape[1]}"
+        )
+    lyap = None
+    if poles.holds:
+        say("Lyapunov equation (2.5)")
+        try:
+            lyap = solve_lyapunov(A, adaptive.Q)
+        except InputError:
+            lyap = None  # (2.5) has no positive-definite solution: reported by the checks
     true, nominal = environment_models(design)
     if s.box == "trajectory":
         box = trajectory_box(load_trajectory(design.trajectory), s.box_margin_deg)
@@ -270,17 +347,25 @@ def analyze(design: Design, progress=None) -> Analysis:
         box = joint_limit_box(true)
     say("uncertainty constants (sampling + IPOPT)")
     unc = uncertainty_constants(
-        true, nominal, box, samples=s.samples, refine_starts=s.refine_starts, seed=s.seed
+        true,
+        nominal,
+        box,
+        samples=s.samples,
+        refine_starts=s.refine_starts,
+        seed=s.seed,
+        strict=False,
     )
-    bounds = theorem_bounds(
-        adaptive.eps,
-        adaptive.leakage,
-        adaptive.L,
-        lyap.lambda_min_P,
-        lyap.lambda_min_PinvQ,
-        unc.c,
-        unc.theta,
-    )
+    bounds = None
+    if lyap is not None and unc.assumption_3_1:
+        bounds = theorem_bounds(
+            adaptive.eps,
+            adaptive.leakage,
+            adaptive.L,
+            lyap.lambda_min_P,
+            lyap.lambda_min_PinvQ,
+            unc.c,
+            unc.theta,
+        )
     diagonal = is_diagonal(gains.kp) and is_diagonal(gains.kv)
     return Analysis(
         design=design,
@@ -295,6 +380,7 @@ def analyze(design: Design, progress=None) -> Analysis:
         bounds=bounds,
         remark_3_4=check_remark_3_4(gains),
         remark_3_5=check_remark_3_5(gains) if diagonal else None,
+        gains_positive_definite=gains_pd,
     )
 
 
@@ -334,8 +420,13 @@ def format_text(result: Analysis) -> str:
         lines.append(f"  {i + 1:2d}  {p.real:14.6f} {p.imag:+14.6f}j")
     lines.append(f"  stability margin: max Re = {result.poles.max_real:.6g}")
     lines += ["", "Lyapunov equation (2.5): A^T P + P A = -Q"]
-    lines.append(f"  lambda_m(P) = {ly.lambda_min_P:.6g}   lambda_M(P) = {ly.lambda_max_P:.6g}")
-    lines.append(f"  lambda_m(P^-1 Q) = {ly.lambda_min_PinvQ:.6g}   residual = {ly.residual:.3g}")
+    if ly is None:
+        lines.append("  not computed: A is not Hurwitz (Assumption 2.1), no positive-definite P")
+    else:
+        lines.append(f"  lambda_m(P) = {ly.lambda_min_P:.6g}   lambda_M(P) = {ly.lambda_max_P:.6g}")
+        lines.append(
+            f"  lambda_m(P^-1 Q) = {ly.lambda_min_PinvQ:.6g}   residual = {ly.residual:.3g}"
+        )
     box = "  ".join(
         f"q{j + 1} in [{u.box_deg[j, 0]:.1f}, {u.box_deg[j, 1]:.1f}]" for j in range(len(u.box_deg))
     )
@@ -358,11 +449,20 @@ def format_text(result: Analysis) -> str:
         w = u.worst[key]
         where = ", ".join(f"{x:.2f}" for x in np.degrees(w.q))
         lines.append(f"  {label:28s} {eq:7s} {w.value:12.6g} {w.sampled:12.6g}  [{where}]")
-    lines.append(f"  c = {u.c:.6g}; theta (Lemma 3.2) = [{', '.join(f'{x:.6g}' for x in u.theta)}]")
+    if u.assumption_3_1:
+        theta = ", ".join(f"{x:.6g}" for x in u.theta)
+        lines.append(f"  c = {u.c:.6g}; theta (Lemma 3.2) = [{theta}]")
+    else:
+        lines.append(f"  c = {u.c:.6g} <= 0: Assumption 3.1 fails, theta (Lemma 3.2) not defined")
     lines += ["", "Theorem 2.1 constants (2.11)-(2.16)"]
-    for key in ("l_min", "l_max", "mu", "eps_bar", "d0", "d1", "d2"):
-        lines.append(f"  {key:8s} = {getattr(b, key):.6g}")
-    if b.simplified:
+    if b is None:
+        lines.append("  " + result._why_no_bounds())
+    else:
+        for key in ("l_min", "l_max", "mu", "eps_bar", "d0", "d1", "d2"):
+            lines.append(f"  {key:8s} = {getattr(b, key):.6g}")
+    if b is None:
+        pass
+    elif b.simplified:
         lines.append(f"  (2.19) d1 = {b.d1_simplified:.6g}   (2.20) d2 = {b.d2_simplified:.6g}")
     else:
         lines.append("  (2.19)-(2.20) do not apply: lambda_m(P^-1 Q) < lambda")
@@ -377,4 +477,8 @@ def format_text(result: Analysis) -> str:
     lines += ["", "Checks"]
     for ref, statement, ok, detail in result.checks():
         lines.append(f"  [{'PASS' if ok else 'FAIL'}] {ref:27s} {statement}  ({detail})")
+    lines.append("")
+    lines.append(
+        "verdict: " + ("all checks pass" if result.passed else "FAIL: " + result.failure())
+    )
     return "\n".join(lines)

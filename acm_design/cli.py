@@ -1,18 +1,32 @@
 """Command-line interface: ``acm-design <command>``.
 
-Every user error (bad option, bad data file, violated assumption) ends with one
-line ``acm-design: error: ...`` on stderr and exit status 2, never a traceback.
+Exit status (README, "Errors and exit codes"):
+
+* 0 -- done;
+* 1 -- a check of the paper's assumptions failed (``analyze`` prints the whole
+  PASS/FAIL table first; ``report`` stops before simulating);
+* 2 -- bad input: an option, a data file or an environment variable; one line
+  ``acm-design: error: ...`` on stderr naming the field and the value, never
+  a traceback (argparse's usage errors too; the usage is shown by ``--help``);
+* 130 -- interrupted (SIGINT), 143 -- terminated (SIGTERM): one line, no
+  partial output files;
+* 141 -- the output pipe was closed (``| head``): quietly.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import signal
 import sys
+import warnings
 
 import numpy as np
 
-from acm_design.errors import InputError
+from acm_design.errors import CheckFailed, InputError
+from acm_design.files import IMAGE_FORMATS, check_output_dir, check_output_file, dumps
+from acm_design.limits import check_entries, check_number
 
 
 def parse_floats(text: str, name: str, count: int | None = None) -> np.ndarray:
@@ -28,6 +42,11 @@ def parse_floats(text: str, name: str, count: int | None = None) -> np.ndarray:
     return values
 
 
+def _print_json(obj) -> None:
+    """JSON on stdout: non-finite numbers are null, never NaN/Infinity."""
+    print(dumps(obj, indent=2))
+
+
 def format_matrix(mat, fmt: str = "{:12.6f}") -> str:
     """Rows of a matrix (or a vector as one row), aligned."""
     arr = np.atleast_2d(np.asarray(mat, dtype=float)) + 0.0  # no "-0.000000"
@@ -41,40 +60,42 @@ def cmd_model(args) -> int:
     """``acm-design model``: D, N, gravity and hand position at one state."""
     from acm_design.robot import load_model
 
+    payload = check_number(args.payload, "payload", "--payload")
+    digits = None if args.digits is None else check_number(args.digits, "digits", "--digits")
     model = load_model(args.model)
+    q_deg = check_entries(parse_floats(args.q, "--q", model.n), "q_deg", "--q")
+    qdot_deg = (
+        check_entries(parse_floats(args.qdot, "--qdot", model.n), "qdot_deg_s", "--qdot")
+        if args.qdot
+        else np.zeros(model.n)
+    )
     if args.no_armature:
         model = model.with_armature(False)
-    if args.payload:
-        model = model.with_payload(args.payload)
-    if args.digits is not None:
-        model = model.rounded(args.digits)
-    q = np.radians(parse_floats(args.q, "--q", model.n))
-    qdot = (
-        np.radians(parse_floats(args.qdot, "--qdot", model.n)) if args.qdot else np.zeros(model.n)
-    )
+    if payload:
+        model = model.with_payload(payload)
+    if digits is not None:
+        model = model.rounded(digits)
+    q, qdot = np.radians(q_deg), np.radians(qdot_deg)
     D = model.inertia(q)
     N = model.bias(q, qdot)
     G = model.gravity(q)
     hand = model.hand_position(q)
     if args.json:
-        print(
-            json.dumps(
-                {
-                    "model": model.describe(),
-                    "q_deg": np.degrees(q).tolist(),
-                    "qdot_deg_s": np.degrees(qdot).tolist(),
-                    "D": D.tolist(),
-                    "N": N.tolist(),
-                    "gravity": G.tolist(),
-                    "hand_position_m": hand.tolist(),
-                },
-                indent=2,
-            )
+        _print_json(
+            {
+                "model": model.describe(),
+                "q_deg": q_deg,
+                "qdot_deg_s": qdot_deg,
+                "D": D,
+                "N": N,
+                "gravity": G,
+                "hand_position_m": hand,
+            }
         )
         return 0
     print(f"model: {model.describe()}")
-    print(f"q    [deg]   = {np.degrees(q).round(6).tolist()}")
-    print(f"qdot [deg/s] = {np.degrees(qdot).round(6).tolist()}")
+    print(f"q    [deg]   = {np.round(q_deg, 6).tolist()}")
+    print(f"qdot [deg/s] = {np.round(qdot_deg, 6).tolist()}")
     print("D(q) [kg m^2]                          (3.1)")
     print(format_matrix(D))
     print("N(q, qdot) [N m]  Coriolis+centrifugal+gravity (3.1)")
@@ -92,7 +113,7 @@ def cmd_trajectory(args) -> int:
 
     traj = load_trajectory(args.file)
     if args.t is not None:
-        times = parse_floats(args.t, "--t")
+        times = check_entries(parse_floats(args.t, "--t"), "t", "--t")
     else:
         times = np.array(sorted(set(traj.times) | {traj.hold_until}))
     rows = []
@@ -107,7 +128,7 @@ def cmd_trajectory(args) -> int:
             }
         )
     if args.json:
-        print(json.dumps({"source": traj.source, "samples": rows}, indent=2))
+        _print_json({"source": traj.source, "samples": rows})
         return 0
     n = traj.n
     head = ["t [s]"] + [f"q{j + 1} [deg]" for j in range(n)]
@@ -128,7 +149,7 @@ def parse_matrix(text: str | None, name: str):
     if text.startswith("["):
         try:
             return json.loads(text)
-        except json.JSONDecodeError:
+        except (json.JSONDecodeError, RecursionError):
             raise InputError(f"{name} = {text!r}: not a valid matrix (JSON list of rows)") from None
     values = parse_floats(text, name)
     return float(values[0]) if values.size == 1 else values.tolist()
@@ -188,14 +209,21 @@ def cmd_analyze(args) -> int:
     design = design_from_args(args)
     result = analyze(design)
     if args.json:
-        print(json.dumps(result.as_dict(), indent=2))
+        _print_json(result.as_dict())
     else:
         print(format_text(result))
+    if not result.passed:  # the whole table is out; then one line and exit 1
+        sys.stdout.flush()
+        raise CheckFailed(result.failure())
     return 0
 
 
-def simulator_from_args(args, progress=None):
-    """A Simulator for the simulation options (design set, step, horizon, delay)."""
+def simulator_from_args(args, progress=None, experiment: str | None = None):
+    """A Simulator for the simulation options (design set, step, horizon, delay).
+
+    With ``experiment``, ``--delay`` and ``--delay-mode`` are refused for an
+    experiment whose environment has no delay (they would be ignored).
+    """
     from dataclasses import replace
 
     from acm_design.design import load_design
@@ -205,10 +233,25 @@ def simulator_from_args(args, progress=None):
     design = load_design(args.experiments, design_set=args.design_set)
     suite = load_experiments(args.experiments)
     if args.delay is not None:
-        if not args.delay > 0:
-            raise InputError(f"--delay = {args.delay!r} s: must be > 0")
-        suite = replace(suite, delay_seconds=args.delay)
-    settings = SimSettings(step=args.step, horizon=args.horizon, delay_mode=args.delay_mode)
+        suite = replace(suite, delay_seconds=check_number(args.delay, "delay", "--delay"))
+    settings = SimSettings(
+        step=check_number(args.step, "step", "--step"),
+        horizon=check_number(args.horizon, "horizon", "--horizon"),
+        delay_mode=args.delay_mode or "model",
+    )
+    if experiment is not None:
+        exp = suite.get(experiment)
+        if not exp.environment.delay:
+            for option, value in (("--delay", args.delay), ("--delay-mode", args.delay_mode)):
+                if value is not None:
+                    with_delay = ", ".join(e for e, env in suite.environments.items() if env.delay)
+                    raise InputError(
+                        f"{option} = {value!r}: {exp.name} has no computational delay "
+                        f"(environment {exp.environment.name}); the delay environments are "
+                        f"{with_delay}"
+                    )
+    if args.delay is not None:
+        settings.delay_steps(suite.delay_seconds)  # a whole number of steps, checked now
     return Simulator(design=design, suite=suite, settings=settings, progress=progress)
 
 
@@ -219,9 +262,8 @@ def add_sim_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--design-set", help="footnote design set of Table 1: '*', '+' or '#'")
     g.add_argument(
         "--delay-mode",
-        default="model",
-        help="how the delay acts: model (N_o, D_o late; default), loop (torque late), "
-        "sampled (controller every T, zero-order hold), none",
+        help="how the delay acts (delay environments only): model (N_o, D_o late; default), "
+        "loop (torque late), sampled (controller every T, zero-order hold), none",
     )
     g.add_argument("--delay", type=float, help="computational delay T [s] (default: the file's)")
     g.add_argument("--step", type=float, default=0.0005, help="RK4 step h [s] (default 0.0005)")
@@ -235,25 +277,27 @@ def _stderr_progress(message: str) -> None:
 
 def cmd_simulate(args) -> int:
     """``acm-design simulate ACM/L``: one experiment, its metrics and signals."""
-    sim = simulator_from_args(args, progress=_stderr_progress)
+    csv_path = None if args.csv is None else check_output_file(args.csv, "--csv")
+    plot_path = (
+        None if args.plot is None else check_output_file(args.plot, "--plot", IMAGE_FORMATS)
+    )
+    sim = simulator_from_args(args, progress=_stderr_progress, experiment=args.experiment)
     experiment = sim.suite.get(args.experiment)
-    for path, what in ((args.csv, "--csv"), (args.plot, "--plot")):
-        if path is not None and not path.strip():
-            raise InputError(f"{what}: empty file name")
     result = sim.run(experiment)
     paper = sim.suite.paper_value(experiment)
-    if args.csv:
+    if csv_path:
         from acm_design.plots import write_csv
 
-        write_csv(result, args.csv)
-    if args.plot:
-        from acm_design.plots import plot_run
+        write_csv(result, csv_path)
+    if plot_path:
+        from acm_design.plots import plot_run, save_figure
 
-        plot_run(result, args.plot)
+        save_figure(plot_run(result), plot_path)
     summary = {
         "experiment": result.name,
         "status": result.status,
         "delay_mode": result.delay_mode,
+        "delay_seconds": sim.suite.delay_seconds if result.delay_mode != "none" else None,
         "metrics": result.metrics,
         "paper": paper,
         "step": sim.settings.step,
@@ -261,24 +305,28 @@ def cmd_simulate(args) -> int:
         "design_set": sim.design.adaptive.name,
     }
     if args.json:
-        print(json.dumps(summary, indent=2))
+        _print_json(summary)
         return 0
+    delay = f", T = {sim.suite.delay_seconds:g} s" if result.delay_mode != "none" else ""
     print(
-        f"{result.name}: {result.status} (delay mode: {result.delay_mode}, "
+        f"{result.name}: {result.status} (delay mode: {result.delay_mode}{delay}, "
         f"h = {sim.settings.step:g} s, design set {sim.design.adaptive.name})"
     )
     if result.metrics:
         m = result.metrics
         for key, label, pkey in (
-            ("max_pe", "max P_e [mm]", "max"),
+            ("max_pe", f"max P_e [mm] over [0, {m['horizon']:g}] s", "max"),
             ("pe_1", "P_e(1) [mm]", "at1"),
             ("pe_2", "P_e(2) [mm]", "at2"),
         ):
             ref = f"   (paper {paper[pkey]:.4g})" if paper else ""
-            print(f"  {label:14s} {m[key]:12.6g}{ref}")
+            value = "not reached" if m[key] is None else f"{m[key]:.6g}"
+            print(f"  {label:28s} {value:>12s}{ref}")
         print("  peak |tau| [N m] " + ", ".join(f"{x:.3f}" for x in m["tau_max"]))
         print("  RMS tau [N m]    " + ", ".join(f"{x:.3f}" for x in m["tau_rms"]))
         print("  final theta_hat  " + ", ".join(f"{x:.5g}" for x in m["theta_hat_final"]))
+        for note in m["notes"]:
+            print(f"  note: {note}")
     return 0
 
 
@@ -291,16 +339,16 @@ def cmd_table(args) -> int:
     rows = table_rows(sim, results)
     ratios = method_ratios(rows)
     if args.json:
-        print(
-            json.dumps(
-                {
-                    "rows": rows,
-                    "acm_ctm_ratio": ratios,
-                    "delay_mode": sim.settings.delay_mode,
-                    "design_set": sim.design.adaptive.name,
-                },
-                indent=2,
-            )
+        _print_json(
+            {
+                "rows": rows,
+                "acm_ctm_ratio": ratios,
+                "delay_mode": sim.settings.delay_mode,
+                "delay_seconds": sim.suite.delay_seconds,
+                "step": sim.settings.step,
+                "horizon": sim.settings.horizon,
+                "design_set": sim.design.adaptive.name,
+            }
         )
     else:
         print(format_table(rows, ratios))
@@ -311,8 +359,12 @@ def cmd_bench(args) -> int:
     """``acm-design bench``: compiled vs VM vs a plain NumPy loop."""
     from acm_design.bench import format_bench, run_bench
 
-    result = run_bench(repeats=args.repeats, progress=_stderr_progress)
-    print(json.dumps(result, indent=2) if args.json else format_bench(result))
+    repeats = check_number(args.repeats, "repeats", "--repeats")
+    result = run_bench(repeats=repeats, progress=_stderr_progress)
+    if args.json:
+        _print_json(result)
+    else:
+        print(format_bench(result))
     return 0
 
 
@@ -321,12 +373,12 @@ def cmd_report(args) -> int:
     import shlex
     import time
 
-    from acm_design.report import parse_formats, prepare_out, write_report
+    from acm_design.report import parse_formats, write_report
 
     start = time.perf_counter()
     formats = parse_formats(args.format)
+    out = check_output_dir(args.out, "--out")
     design = design_from_args(args)  # every option is checked before any computation
-    out = prepare_out(args.out)
     command = "acm-design " + " ".join(shlex.quote(a) for a in (args.argv or []))
     results = write_report(design, out, formats, progress=_stderr_progress, command=command)
     total = time.perf_counter() - start
@@ -351,16 +403,25 @@ def cmd_report(args) -> int:
 # ------------------------------------------------------------------------ parser
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with its usage errors turned into the one-line InputError (exit 2)."""
+
+    def error(self, message):
+        raise InputError(f"{message} (see '{self.prog} --help')")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``acm-design`` argument parser with all subcommands."""
-    parser = argparse.ArgumentParser(prog="acm-design", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="acm-design", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("model", help="inertia matrix, bias torques, gravity and hand position")
     p.add_argument("--model", default="puma560", help="model name in models/ or a TOML path")
     p.add_argument("--q", required=True, help="joint angles [deg], comma-separated")
     p.add_argument("--qdot", help="joint velocities [deg/s], comma-separated (default 0)")
-    p.add_argument("--payload", type=float, default=0.0, help="point-mass payload at the hand [kg]")
+    p.add_argument(
+        "--payload", type=float, default=0.0, help="point-mass payload at the hand [kg]"
+    )
     p.add_argument(
         "--digits", type=int, help="nominal model: round inertial parameters to N digits"
     )
@@ -407,16 +468,91 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the program is so that ``finally`` blocks clean up."""
+
+
+class _Signals:
+    """SIGINT/SIGTERM handlers for one :func:`main` call.
+
+    Each raises at once (KeyboardInterrupt / :class:`Terminated`) so that
+    ``finally`` blocks remove temporary files; it also records the signal,
+    because an exception raised inside a call into CasADi's C++ may come back
+    as another exception type (SWIG reports it as a failed argument
+    conversion).
+    """
+
+    EXIT = {signal.SIGINT: (130, "interrupted"), signal.SIGTERM: (143, "terminated")}
+
+    def __init__(self):
+        self.received = None
+        self.previous = {}
+
+    def __enter__(self):
+        for sig in self.EXIT:
+            try:
+                self.previous[sig] = signal.signal(sig, self._handle)
+            except ValueError:  # not the main thread: leave signals alone
+                pass
+        return self
+
+    def _handle(self, signum, _frame):
+        self.received = signum
+        raise Terminated if signum == signal.SIGTERM else KeyboardInterrupt
+
+    def __exit__(self, *_exc):
+        for sig, handler in self.previous.items():
+            signal.signal(sig, handler)
+        return False
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def _warning_line(message, category, filename, lineno, line=None):
+    return f"acm-design: warning: {_one_line(message)}\n"
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``acm-design`` console script."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    args.argv = list(sys.argv[1:] if argv is None else argv)
+    """Entry point of the ``acm-design`` console script (exit status: module doc)."""
+    old_format = warnings.formatwarning
+    warnings.formatwarning = _warning_line
+    with _Signals() as signals:
+        try:
+            args = build_parser().parse_args(argv)
+            args.argv = list(sys.argv[1:] if argv is None else argv)
+            return args.func(args)
+        except InputError as exc:
+            print(f"acm-design: error: {_one_line(exc)}", file=sys.stderr)
+            return 2
+        except CheckFailed as exc:
+            print(f"acm-design: check failed: {_one_line(exc)}", file=sys.stderr)
+            return 1
+        except BrokenPipeError:
+            _silence_stdout()
+            return 141
+        except (KeyboardInterrupt, Exception):
+            if isinstance(sys.exc_info()[1], Terminated):
+                signals.received = signal.SIGTERM
+            elif isinstance(sys.exc_info()[1], KeyboardInterrupt):
+                signals.received = signals.received or signal.SIGINT
+            if signals.received is None:
+                raise  # a bug: keep its traceback
+            status, word = _Signals.EXIT[signals.received]
+            print(f"acm-design: {word}", file=sys.stderr)
+            return status
+        finally:
+            warnings.formatwarning = old_format
+
+
+def _silence_stdout() -> None:
+    """After a closed pipe: point stdout at /dev/null so the exit flush stays quiet."""
     try:
-        return args.func(args)
-    except InputError as exc:
-        print(f"acm-design: error: {exc}", file=sys.stderr)
-        return 2
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):
+        pass
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -25,17 +25,32 @@ from pathlib import Path
 import numpy as np
 
 from acm_design.errors import InputError
+from acm_design.limits import check_entries, check_number
 from acm_design.params import model_path, read_toml
 
 
-def as_matrix(value, n: int, name: str) -> np.ndarray:
+def as_matrix(value, n: int, name: str, limit: str | None = None) -> np.ndarray:
     """A scalar (times I), a length-n list (diagonal) or an n x n matrix, as n x n.
+
+    Parameters
+    ----------
+    value : number, list or list of rows
+        The matrix as a user writes it.
+    n : int
+        Size.
+    name : str
+        How the field is named in messages.
+    limit : str, optional
+        Key of :data:`acm_design.limits.RANGES` its entries must lie in.
 
     Raises
     ------
     InputError
-        If the value has another shape or non-finite entries.
+        If the value has another shape, non-numeric or non-finite entries, or
+        entries outside the range.
     """
+    if isinstance(value, (str, bool, dict)) or _has_non_number(value):
+        raise InputError(f"{name} = {value!r}: expected a number, a list or a matrix of numbers")
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -51,7 +66,16 @@ def as_matrix(value, n: int, name: str) -> np.ndarray:
         )
     if not np.all(np.isfinite(arr)):
         raise InputError(f"{name} = {arr.tolist()}: entries must be finite")
+    if limit is not None:
+        check_entries(arr, limit, name)
     return arr
+
+
+def _has_non_number(value) -> bool:
+    """Whether a (nested) list holds anything but ints and floats (bools and strings count)."""
+    if isinstance(value, (list, tuple)):
+        return any(_has_non_number(v) for v in value)
+    return isinstance(value, (bool, str, dict)) or not isinstance(value, (int, float, np.number))
 
 
 def is_diagonal(mat: np.ndarray) -> bool:
@@ -103,14 +127,12 @@ class Gains:
 
     def __post_init__(self):
         for name in ("filter_pole", "beta", "gamma"):
-            value = getattr(self, name)
-            if not np.isfinite(value) or value < 0:
-                raise InputError(
-                    f"{name} = {value!r}: must be >= 0 ((3.9)-(3.11): alpha, beta, gamma in R+)"
-                )
+            object.__setattr__(self, name, check_number(getattr(self, name), name))
         kp, kv = np.asarray(self.kp, float), np.asarray(self.kv, float)
         if kp.shape != kv.shape or kp.ndim != 2 or kp.shape[0] != kp.shape[1]:
             raise InputError(f"Kp {kp.shape} and Kv {kv.shape}: expected two n x n matrices")
+        check_entries(kp, "kp", "Kp")
+        check_entries(kv, "kv", "Kv")
         object.__setattr__(self, "kp", kp)
         object.__setattr__(self, "kv", kv)
 
@@ -123,6 +145,9 @@ class Gains:
     def from_lambda(cls, Lambda, n: int, filter_pole: float, beta: float, gamma: float) -> Gains:
         """Theorem 3.1: K_v = 2 Lambda, K_p = Lambda^2 with Lambda = diag(lambda_i) > 0."""
         lam = as_matrix(Lambda, n, "Lambda")
+        if is_diagonal(lam):
+            for x in np.diag(lam):
+                check_number(float(x), "Lambda", "Lambda entry")
         if not is_diagonal(lam) or np.diag(lam).min() <= 0:
             raise InputError(
                 f"Lambda = {lam.tolist()}: must be diagonal with positive entries (Theorem 3.1)"
@@ -173,22 +198,22 @@ class AdaptiveParameters:
     name: str = "custom"
 
     def __post_init__(self):
-        if not np.isfinite(self.eps) or self.eps <= 0:
-            raise InputError(
-                f"eps = {self.eps!r}: must be > 0 (epsilon of (2.9) is a positive design parameter)"
-            )
-        if not np.isfinite(self.leakage) or self.leakage <= 0:
-            raise InputError(
-                f"leakage = {self.leakage!r}: must be > 0 "
-                "(lambda of (2.7) is a positive design parameter)"
-            )
-        L = np.asarray(self.L, float)
+        object.__setattr__(self, "eps", check_number(self.eps, "eps"))
+        object.__setattr__(self, "leakage", check_number(self.leakage, "leakage"))
+        L = check_entries(self.L, "L")
+        if L.ndim != 2 or L.shape[0] != L.shape[1]:
+            raise InputError(f"L has shape {L.shape}: expected a square matrix")
         check_spd(L, "L", "(2.7): L is a positive-definite design matrix")
-        Q = np.asarray(self.Q, float)
+        Q = check_entries(self.Q, "Q")
+        if Q.ndim != 2 or Q.shape[0] != Q.shape[1]:
+            raise InputError(f"Q has shape {Q.shape}: expected a square matrix")
         check_spd(Q, "Q", "(2.5): Q must be positive definite")
         theta0 = np.asarray(self.theta0, float).reshape(-1)
-        if theta0.size != L.shape[0] or not np.all(np.isfinite(theta0)):
-            raise InputError(f"theta0 = {theta0.tolist()}: expected {L.shape[0]} finite numbers")
+        if theta0.size != L.shape[0]:
+            raise InputError(
+                f"theta0 = {theta0.tolist()}: expected {L.shape[0]} numbers (p of Lemma 3.2)"
+            )
+        check_entries(theta0, "theta0")
         object.__setattr__(self, "L", L)
         object.__setattr__(self, "Q", Q)
         object.__setattr__(self, "theta0", theta0)
@@ -203,6 +228,10 @@ class AdaptiveParameters:
             "Q": _short(self.Q),
             "theta0": self.theta0.tolist(),
         }
+
+
+BOXES = ("trajectory", "joint_limits")
+THETA_SIZE = 3  # p of Lemma 3.2: the bounding function phi of (3.21) has three entries
 
 
 @dataclass(frozen=True)
@@ -236,20 +265,13 @@ class AnalysisSettings:
     seed: int
 
     def __post_init__(self):
-        if not np.isfinite(self.payload) or self.payload < 0:
-            raise InputError(f"payload = {self.payload!r} kg: must be >= 0")
-        if self.digits is not None and (isinstance(self.digits, bool) or self.digits < 1):
-            raise InputError(
-                f"digits = {self.digits!r}: the number of significant digits must be >= 1"
-            )
-        if self.box not in ("trajectory", "joint_limits"):
-            raise InputError(f"box = {self.box!r}: expected 'trajectory' or 'joint_limits'")
-        if not np.isfinite(self.box_margin_deg) or self.box_margin_deg < 0:
-            raise InputError(f"box_margin_deg = {self.box_margin_deg!r}: must be >= 0")
-        if self.samples < 10:
-            raise InputError(f"samples = {self.samples!r}: must be >= 10")
-        if self.refine_starts < 0:
-            raise InputError(f"refine_starts = {self.refine_starts!r}: must be >= 0")
+        object.__setattr__(self, "payload", check_number(self.payload, "payload"))
+        if self.digits is not None:
+            object.__setattr__(self, "digits", check_number(self.digits, "digits"))
+        if self.box not in BOXES:
+            raise InputError(f"box = {self.box!r}: expected one of {', '.join(BOXES)}")
+        for name in ("box_margin_deg", "samples", "refine_starts", "seed"):
+            object.__setattr__(self, name, check_number(getattr(self, name), name))
 
 
 @dataclass(frozen=True)
@@ -264,24 +286,115 @@ class Design:
     source: str
 
 
+TOP_LEVEL = (
+    "model",
+    "trajectory",
+    "gains",
+    "design_sets",
+    "analysis",
+    "environments",
+    "delay",
+    "table2",
+)
+GAIN_FIELDS = ("kp", "kv", "filter_pole", "beta", "gamma")
+DESIGN_SET_FIELDS = ("eps", "leakage", "L")
+ANALYSIS_FIELDS = (
+    "design_set",
+    "Q",
+    "theta0",
+    "payload",
+    "digits",
+    "box",
+    "box_margin_deg",
+    "samples",
+    "refine_starts",
+    "seed",
+)
+OVERRIDES = (
+    "kp",
+    "kv",
+    "Lambda",
+    *GAIN_FIELDS[2:],
+    *DESIGN_SET_FIELDS,
+    "Q",
+    "theta0",
+    "payload",
+    "digits",
+    "box",
+    "box_margin_deg",
+    "samples",
+    "refine_starts",
+    "seed",
+)
+# command-line spelling of each override, for messages
+OPTION = {k: "--" + k.replace("_", "-") for k in OVERRIDES} | {"box_margin_deg": "--box-margin"}
+
+
+def table_of(
+    data: dict, key: str, where: str, known=None, required: bool = True, parent: str = ""
+) -> dict:
+    """``data[key]`` as a TOML table (one-line error for a scalar or a missing table).
+
+    ``where`` names the file, ``parent`` the enclosing tables (``"environments."``);
+    ``known`` lists the allowed keys: anything else is refused (a typo would
+    otherwise be silently ignored).
+    """
+    name = f"{parent}{key}"
+    if key not in data:
+        if required:
+            raise InputError(f"{where}: missing table [{name}]")
+        return {}
+    table = data[key]
+    if not isinstance(table, dict):
+        raise InputError(f"{where}: {name} = {table!r}: expected a table [{name}]")
+    if known is not None:
+        unknown = sorted(set(table) - set(known))
+        if unknown:
+            raise InputError(
+                f"{where}: [{name}] has unknown field(s) {', '.join(unknown)} "
+                f"(known: {', '.join(known)})"
+            )
+    return table
+
+
 def read_experiments(name_or_path: str | Path = "paper_experiments") -> tuple[dict, Path]:
-    """Read the experiments file (``models/paper_experiments.toml`` by default)."""
-    path = model_path(name_or_path)
+    """Read the experiments file (``models/paper_experiments.toml`` by default).
+
+    Checks the file's structure: the known top-level keys, and that each of
+    ``[gains]``, ``[design_sets]``, ``[analysis]`` is a table.  The fields are
+    validated where they are used (:func:`load_design`,
+    :func:`acm_design.experiments.load_experiments`).
+    """
+    path = model_path(name_or_path, "experiments")
     data = read_toml(path)
-    for key in ("gains", "design_sets", "analysis"):
-        if key not in data:
-            raise InputError(f"{path.name}: missing table [{key}]")
+    where = path.name
+    unknown = sorted(set(data) - set(TOP_LEVEL))
+    if unknown:
+        raise InputError(
+            f"{where}: unknown top-level key(s) {', '.join(unknown)} "
+            f"(known: {', '.join(TOP_LEVEL)})"
+        )
+    table_of(data, "gains", where, GAIN_FIELDS)
+    sets = table_of(data, "design_sets", where)
+    for name in sets:
+        table_of(sets, name, where, DESIGN_SET_FIELDS, parent="design_sets.")
+    table_of(data, "analysis", where, ANALYSIS_FIELDS)
+    for key in ("model", "trajectory"):
+        if key in data and (not isinstance(data[key], str) or not data[key].strip()):
+            raise InputError(f"{where}: {key} = {data[key]!r}: expected a file name (text)")
     return data, path
 
 
-def _digits(value) -> int | None:
-    """``None``/``"none"``/``"exact"`` (true parameters) or a whole number."""
-    if value is None or (isinstance(value, str) and value.lower() in ("none", "exact")):
+def _digits(value, label: str) -> int | None:
+    """``None``/``"none"``/``"exact"`` (true parameters) or a whole number in range."""
+    if value is None or (isinstance(value, str) and value.strip().lower() in ("none", "exact")):
         return None
-    try:
-        return int(value)
-    except (TypeError, ValueError):
-        raise InputError(f"digits = {value!r}: expected a whole number >= 1 or 'none'") from None
+    if isinstance(value, str):
+        try:
+            value = float(value) if any(c in value for c in ".eE") else int(value)
+        except ValueError:
+            raise InputError(f"{label} = {value!r}: expected a whole number or 'none'") from None
+    return check_number(value, "digits", label)
 
 
 def _need(table: dict, key: str, where: str):
@@ -297,6 +410,11 @@ def load_design(
     **overrides,
 ) -> Design:
     """The paper's design from the experiments file, with optional overrides.
+
+    Every field is validated (type, shape, finiteness, sign, the range of
+    :data:`acm_design.limits.RANGES`) before anything is computed; a message
+    names the file's field (``paper_experiments.toml: gains.kp``) or the
+    option (``--kp``) that is wrong.
 
     Parameters
     ----------
@@ -314,31 +432,29 @@ def load_design(
     data, path = read_experiments(name_or_path)
     where = path.name
     ov = {k: v for k, v in overrides.items() if v is not None}
-    unknown = set(ov) - {
-        "kp",
-        "kv",
-        "Lambda",
-        "filter_pole",
-        "beta",
-        "gamma",
-        "eps",
-        "leakage",
-        "L",
-        "Q",
-        "theta0",
-        "payload",
-        "digits",
-        "box",
-        "box_margin_deg",
-        "samples",
-        "refine_starts",
-        "seed",
-    }
+    unknown = sorted(set(ov) - set(OVERRIDES))
     if unknown:
-        raise InputError(f"unknown design option(s): {', '.join(sorted(unknown))}")
-    g = data["gains"]
-    a = data["analysis"]
-    gval = {k: ov.get(k, _need(g, k, f"{where}: gains")) for k in ("filter_pole", "beta", "gamma")}
+        raise InputError(
+            f"unknown design option(s): {', '.join(unknown)} (known: {', '.join(OVERRIDES)})"
+        )
+    g, a = data["gains"], data["analysis"]
+
+    def pick(table: dict, key: str, twhere: str, default=None):
+        """(value, label) from the overrides, else the file, else the default."""
+        if key in ov:
+            return ov[key], OPTION[key]
+        if key in table:
+            return table[key], f"{twhere}.{key}"
+        if default is None:
+            raise InputError(f"{twhere}: missing field '{key}'")
+        return default, f"{twhere}.{key} (default)"
+
+    def number(table, key, twhere, default=None):
+        value, label = pick(table, key, twhere, default)
+        return check_number(value, key, label)
+
+    gw = f"{where}: gains"
+    gval = {k: number(g, k, gw) for k in ("filter_pole", "beta", "gamma")}
     if "Lambda" in ov:
         if "kp" in ov or "kv" in ov:
             raise InputError(
@@ -346,36 +462,54 @@ def load_design(
             )
         gains = Gains.from_lambda(ov["Lambda"], n, **gval)
     else:
-        kp = as_matrix(ov.get("kp", _need(g, "kp", f"{where}: gains")), n, "Kp")
-        kv = as_matrix(ov.get("kv", _need(g, "kv", f"{where}: gains")), n, "Kv")
-        gains = Gains(kp=kp, kv=kv, **gval)
+        mats = {}
+        for key in ("kp", "kv"):
+            value, label = pick(g, key, gw)
+            mats[key] = as_matrix(value, n, label, limit=key)
+        gains = Gains(**mats, **gval)
 
-    set_name = design_set or a.get("design_set", "*")
+    set_name = design_set if design_set is not None else a.get("design_set", "*")
+    if not isinstance(set_name, str):
+        raise InputError(f"{where}: analysis.design_set = {set_name!r}: expected a name (text)")
     sets = data["design_sets"]
     if set_name not in sets:
-        raise InputError(f"design set {set_name!r} unknown (known: {', '.join(sets)})")
+        known = ", ".join(repr(k) for k in sets)
+        raise InputError(f"design set {set_name!r} unknown (known: {known})")
     ds = sets[set_name]
     dwhere = f"{where}: design_sets.{set_name}"
+    aw = f"{where}: analysis"
     custom = any(k in ov for k in ("eps", "leakage", "L"))
-    L_raw = ov.get("L", _need(ds, "L", dwhere))
-    theta0 = np.asarray(ov.get("theta0", a.get("theta0", [0.0, 0.0, 0.0])), float)
+    theta_raw, theta_label = pick(a, "theta0", aw, [0.0, 0.0, 0.0])
+    if isinstance(theta_raw, (str, bool, dict)) or _has_non_number(theta_raw):
+        raise InputError(f"{theta_label} = {theta_raw!r}: expected a list of numbers")
+    theta0 = check_entries(np.atleast_1d(np.asarray(theta_raw, float)), "theta0", theta_label)
+    if theta0.ndim != 1 or theta0.size != THETA_SIZE:
+        raise InputError(
+            f"{theta_label} = {theta_raw!r}: expected {THETA_SIZE} numbers "
+            "(p = 3 entries of phi in (3.21))"
+        )
+    L_raw, L_label = pick(ds, "L", dwhere)
+    Q_raw, Q_label = pick(a, "Q", aw, 1.0)
     adaptive = AdaptiveParameters(
-        eps=float(ov.get("eps", _need(ds, "eps", dwhere))),
-        leakage=float(ov.get("leakage", _need(ds, "leakage", dwhere))),
-        L=as_matrix(L_raw, theta0.size, "L"),
-        Q=as_matrix(ov.get("Q", a.get("Q", 1.0)), 3 * n, "Q"),
+        eps=number(ds, "eps", dwhere),
+        leakage=number(ds, "leakage", dwhere),
+        L=as_matrix(L_raw, theta0.size, L_label, limit="L"),
+        Q=as_matrix(Q_raw, 3 * n, Q_label, limit="Q"),
         theta0=theta0,
         name=f"{set_name} (modified)" if custom else set_name,
     )
-    digits = ov.get("digits", a.get("digits", 2))
+    digits_raw, digits_label = pick(a, "digits", aw, 2)
+    box, box_label = pick(a, "box", aw, "trajectory")
+    if box not in BOXES:
+        raise InputError(f"{box_label} = {box!r}: expected one of {', '.join(BOXES)}")
     settings = AnalysisSettings(
-        payload=float(ov.get("payload", a.get("payload", 5.0))),
-        digits=_digits(digits),
-        box=str(ov.get("box", a.get("box", "trajectory"))),
-        box_margin_deg=float(ov.get("box_margin_deg", a.get("box_margin_deg", 5.0))),
-        samples=int(ov.get("samples", a.get("samples", 10000))),
-        refine_starts=int(ov.get("refine_starts", a.get("refine_starts", 6))),
-        seed=int(ov.get("seed", a.get("seed", 1))),
+        payload=number(a, "payload", aw, 5.0),
+        digits=_digits(digits_raw, digits_label),
+        box=box,
+        box_margin_deg=number(a, "box_margin_deg", aw, 5.0),
+        samples=number(a, "samples", aw, 10000),
+        refine_starts=number(a, "refine_starts", aw, 6),
+        seed=number(a, "seed", aw, 1),
     )
     return Design(
         gains=gains,

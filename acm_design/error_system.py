@@ -84,17 +84,23 @@ def check_poles(gains: Gains) -> PoleCheck:
     return PoleCheck(poles=poles, max_real=max_real, holds=max_real < 0)
 
 
+def hurwitz_hints(gains: Gains) -> list[str]:
+    """Why A may fail Assumption 2.1: the gain conditions of (3.9)-(3.11) that do not hold."""
+    hints = []
+    for name, mat in (("Kp", gains.kp), ("Kv", gains.kv)):
+        sym = 0.5 * (mat + mat.T)
+        if np.linalg.eigvalsh(sym).min() <= 0:
+            hints.append(f"{name} must be positive definite")
+    if gains.filter_pole == 0 and gains.beta * gains.gamma == 0:
+        hints.append("alpha + beta*gamma must be > 0")
+    return hints
+
+
 def require_hurwitz(gains: Gains) -> PoleCheck:
     """:func:`check_poles`, raising a one-line InputError if Assumption 2.1 fails."""
     result = check_poles(gains)
     if not result.holds:
-        hints = []
-        for name, mat in (("Kp", gains.kp), ("Kv", gains.kv)):
-            sym = 0.5 * (mat + mat.T)
-            if np.linalg.eigvalsh(sym).min() <= 0:
-                hints.append(f"{name} must be positive definite")
-        if gains.filter_pole == 0 and gains.beta * gains.gamma == 0:
-            hints.append("alpha + beta*gamma must be > 0")
+        hints = hurwitz_hints(gains)
         hint = f" ({'; '.join(hints)})" if hints else ""
         raise InputError(
             f"Assumption 2.1 fails: A has an eigenvalue with real part {result.max_real:+.4g}{hint}"

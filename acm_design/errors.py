@@ -9,3 +9,12 @@ anything else that escapes is a bug and keeps its traceback.
 
 class InputError(ValueError):
     """Bad input from a user or a data file (one-line message)."""
+
+
+class CheckFailed(Exception):
+    """A design that fails a check of the paper's assumptions (exit status 1).
+
+    Not bad input: the values are valid, the design they describe does not
+    satisfy an assumption (e.g. Assumption 2.1).  The message is one line
+    naming the failing checks with their figures.
+    """

@@ -9,11 +9,13 @@ values are stored beside them.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from acm_design.design import read_experiments
+from acm_design.design import read_experiments, table_of
 from acm_design.errors import InputError
+from acm_design.limits import check_number
 
 METHODS = ("ACM", "CTM")
 
@@ -92,25 +94,55 @@ class ExperimentSuite:
         return self.table2.get(experiment.method, {}).get(experiment.environment.name)
 
 
+ENVIRONMENT_FLAGS = ("payload", "rounded", "delay")
+TABLE2_FIGURES = ("max", "at1", "at2")
+
+
 def load_experiments(name_or_path: str | Path = "paper_experiments") -> ExperimentSuite:
-    """Read the environments, the delay and Table 2 from the experiments file."""
+    """Read the environments, the delay and Table 2 from the experiments file.
+
+    Every field is validated: environments are tables of three booleans,
+    ``delay.seconds`` a number in the range of ``limits.RANGES["delay"]``,
+    Table 2 a table ``[table2.METHOD]`` of ``ENV = {max, at1, at2}`` positive
+    numbers for known methods and environments.
+    """
     data, path = read_experiments(name_or_path)
     where = path.name
-    envs = data.get("environments")
-    if not isinstance(envs, dict) or not envs:
-        raise InputError(f"{where}: missing table [environments]")
+    envs = table_of(data, "environments", where)
+    if not envs:
+        raise InputError(f"{where}: [environments] is empty")
     environments = {}
-    for name, table in envs.items():
+    for name, _ in envs.items():
+        table = table_of(envs, name, where, ENVIRONMENT_FLAGS, parent="environments.")
         flags = {}
-        for key in ("payload", "rounded", "delay"):
+        for key in ENVIRONMENT_FLAGS:
             value = table.get(key)
             if not isinstance(value, bool):
                 raise InputError(
                     f"{where}: environments.{name}.{key} = {value!r}: expected true/false"
                 )
             flags[key] = value
-        environments[name.upper()] = Environment(name=name.upper(), **flags)
-    delay = data.get("delay", {}).get("seconds")
-    if isinstance(delay, bool) or not isinstance(delay, (int, float)) or delay <= 0:
-        raise InputError(f"{where}: delay.seconds = {delay!r}: expected a positive number")
-    return ExperimentSuite(environments, float(delay), data.get("table2", {}), path)
+        key = name.upper()
+        if key in environments:
+            raise InputError(f"{where}: environments.{name}: defined twice (names ignore case)")
+        environments[key] = Environment(name=key, **flags)
+    delay_table = table_of(data, "delay", where, ("seconds",))
+    if "seconds" not in delay_table:
+        raise InputError(f"{where}: [delay]: missing field 'seconds'")
+    delay = check_number(delay_table["seconds"], "delay", f"{where}: delay.seconds")
+    table2 = {}
+    t2 = table_of(data, "table2", where, METHODS, required=False)
+    for method in t2:
+        rows = table_of(t2, method, where, tuple(environments), parent="table2.")
+        table2[method] = {}
+        for env in rows:
+            fw = f"{where}: table2.{method}.{env}"
+            row = table_of(rows, env, where, TABLE2_FIGURES, parent=f"table2.{method}.")
+            for fig in TABLE2_FIGURES:
+                value = row.get(fig)
+                if isinstance(value, bool) or not isinstance(value, (int, float)):
+                    raise InputError(f"{fw}.{fig} = {value!r}: expected a number [mm]")
+                if not math.isfinite(value) or value <= 0:
+                    raise InputError(f"{fw}.{fig} = {value!r}: must be a finite number > 0 [mm]")
+            table2[method][env.upper()] = {k: float(row[k]) for k in TABLE2_FIGURES}
+    return ExperimentSuite(environments, float(delay), table2, path)

@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from acm_design.errors import InputError
+from acm_design.limits import check_number
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -183,35 +184,61 @@ def models_dir() -> Path:
     return Path(str(resources.files("acm_design.models")))
 
 
-def model_path(name_or_path: str | Path) -> Path:
-    """Resolve a model name (``"puma560"``) or a file path to a path.
+FILE_KINDS = {
+    "model": "link",  # a kind of data file and a top-level key that marks it
+    "experiments": "gains",
+    "trajectory": "trajectory",
+}
+
+
+def model_path(name_or_path: str | Path, kind: str = "model") -> Path:
+    """Resolve a data-file name (``"puma560"``) or a file path to a path.
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        A shipped file's name (``models/<name>.toml``) or a path.
+    kind : str
+        ``"model"``, ``"experiments"`` or ``"trajectory"``: names the file in
+        messages and lists the shipped files of that kind.
 
     Raises
     ------
     InputError
-        If neither a file of that path nor a shipped model of that name exists.
+        If neither a file of that path nor a shipped file of that name exists.
     """
-    path = Path(name_or_path)
-    if path.suffix == ".toml" or path.exists():
+    text = str(name_or_path)
+    if not text.strip():
+        raise InputError(f"{kind} file: empty name")
+    path = Path(text)
+    if path.suffix == ".toml" or path.exists() or "/" in text:
+        if path.is_dir():
+            raise InputError(f"{kind} file {text!r}: is a folder, expected a TOML file")
         if not path.is_file():
-            raise InputError(f"file not found: {path}")
+            raise InputError(f"{kind} file not found: {text}")
         return path
-    shipped = models_dir() / f"{name_or_path}.toml"
+    shipped = models_dir() / f"{text}.toml"
     if not shipped.is_file():
-        known = ", ".join(sorted(available_models()))
-        raise InputError(f"unknown model {str(name_or_path)!r} (known models: {known})")
+        known = ", ".join(available_files(kind))
+        raise InputError(f"unknown {kind} file {text!r} (shipped: {known}; or give a .toml path)")
     return Path(str(shipped))
+
+
+def available_files(kind: str = "model") -> list[str]:
+    """Names of the shipped data files of one kind in ``models/``."""
+    marker = FILE_KINDS[kind]
+    return sorted(p.stem for p in models_dir().glob("*.toml") if _has_key(p, marker))
 
 
 def available_models() -> list[str]:
     """Names of the model files shipped in ``models/``."""
-    return sorted(p.stem for p in models_dir().glob("*.toml") if _is_arm_file(p))
+    return available_files("model")
 
 
-def _is_arm_file(path: Path) -> bool:
+def _has_key(path: Path, key: str) -> bool:
     try:
-        return "link" in tomllib.loads(path.read_text())
-    except (OSError, tomllib.TOMLDecodeError):
+        return key in tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
         return False
 
 
@@ -222,11 +249,16 @@ def read_toml(path: Path) -> dict:
             return tomllib.load(fh)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{path.name}: not valid TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise InputError(
+            f"{path.name}: not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset "
+            f"{exc.start}); TOML files must be UTF-8"
+        ) from None
     except OSError as exc:
         raise InputError(f"{path}: cannot read: {exc.strerror}") from None
 
 
-class _Fields:
+class Fields:
     """Typed field access into a TOML table with one-line errors."""
 
     def __init__(self, table: dict, where: str):
@@ -254,18 +286,26 @@ class _Fields:
         value = self.get(key, default)
         if not isinstance(value, list) or len(value) != length:
             raise InputError(f"{self.where}.{key} = {value!r}: expected a list of {length} numbers")
-        sub = _Fields({str(i): v for i, v in enumerate(value)}, f"{self.where}.{key}")
+        sub = Fields({str(i): v for i, v in enumerate(value)}, f"{self.where}.{key}")
         return tuple(sub.number(str(i)) for i in range(length))
 
     def matrix3(self, key: str) -> tuple[tuple[float, float, float], ...]:
         value = self.get(key)
         if not isinstance(value, list) or len(value) != 3:
             raise InputError(f"{self.where}.{key} = {value!r}: expected a 3x3 matrix")
-        sub = _Fields({str(i): v for i, v in enumerate(value)}, f"{self.where}.{key}")
+        sub = Fields({str(i): v for i, v in enumerate(value)}, f"{self.where}.{key}")
         return tuple(sub.vector(str(i), 3) for i in range(3))
 
 
-def _check_inertia(inertia, where: str) -> None:
+def _check_inertia(inertia, where: str, waiver: str | None = None) -> None:
+    """Symmetric, positive semi-definite and -- unless waived -- physically realisable.
+
+    The principal moments of a rigid body about its centre of mass satisfy the
+    triangle inequality I_a + I_b >= I_c.  Some published parameter sets break
+    it (a link reduced to its rotor inertia; measured values); a link may
+    waive the check with ``inertia_waiver = "reason"``, which is kept with
+    the model's provenance notes.
+    """
     mat = np.asarray(inertia)
     if not np.allclose(mat, mat.T, rtol=0.0, atol=1e-12):
         raise InputError(f"{where}.inertia = {mat.tolist()}: the inertia tensor must be symmetric")
@@ -275,16 +315,35 @@ def _check_inertia(inertia, where: str) -> None:
             f"{where}.inertia = {mat.tolist()}: the inertia tensor must be positive "
             f"semi-definite (eigenvalue {eig.min():.3g})"
         )
+    if waiver is None and eig[0] + eig[1] < eig[2] - 1e-9 * max(eig[2], 1e-300):
+        raise InputError(
+            f"{where}.inertia = {mat.tolist()}: physically impossible -- the principal moments "
+            f"{', '.join(f'{x:.4g}' for x in eig)} violate the triangle inequality "
+            f'I1 + I2 >= I3 (set inertia_waiver = "reason" to keep such published data)'
+        )
+
+
+LINK_FIELDS = ("a", "d", "alpha", "mass", "com", "inertia", "Jm", "G", "qlim_deg", "inertia_waiver")
 
 
 def parse_link(table: dict, where: str) -> Link:
     """Validate one ``[[link]]`` table."""
-    f = _Fields(table, where)
+    if not isinstance(table, dict):
+        raise InputError(f"{where} = {table!r}: expected a [[link]] table")
+    unknown = sorted(set(table) - set(LINK_FIELDS))
+    if unknown:
+        raise InputError(
+            f"{where}: unknown field(s) {', '.join(unknown)} (known: {', '.join(LINK_FIELDS)})"
+        )
+    f = Fields(table, where)
     mass = f.number("mass")
     if mass < 0:
         raise InputError(f"{where}.mass = {mass!r}: a mass must be >= 0")
     inertia = f.matrix3("inertia")
-    _check_inertia(inertia, where)
+    waiver = table.get("inertia_waiver")
+    if waiver is not None and (not isinstance(waiver, str) or not waiver.strip()):
+        raise InputError(f"{where}.inertia_waiver = {waiver!r}: expected a reason (text)")
+    _check_inertia(inertia, where, waiver)
     qlim = f.vector("qlim_deg", 2)
     if qlim[0] >= qlim[1]:
         raise InputError(f"{where}.qlim_deg = {list(qlim)}: lower limit must be below upper")
@@ -304,14 +363,14 @@ def parse_link(table: dict, where: str) -> Link:
 def parse_arm(data: dict, path: Path) -> ArmData:
     """Validate a whole model file's content."""
     where = path.name
-    top = _Fields(data, where)
+    top = Fields(data, where)
     tables = top.get("link")
     if not isinstance(tables, list) or not tables:
         raise InputError(f"{where}: 'link' must be a list of [[link]] tables")
     links = tuple(parse_link(t, f"{where}: link[{i + 1}]") for i, t in enumerate(tables))
     n = len(links)
 
-    joints = _Fields(top.get("joints"), f"{where}: joints")
+    joints = Fields(top.get("joints"), f"{where}: joints")
     active_1 = joints.get("active")
     if (
         not isinstance(active_1, list)
@@ -325,12 +384,12 @@ def parse_arm(data: dict, path: Path) -> ArmData:
     active = tuple(j - 1 for j in active_1)
     frozen = joints.vector("frozen_rad", n - len(active))
 
-    hand = _Fields(top.get("hand"), f"{where}: hand")
+    hand = Fields(top.get("hand"), f"{where}: hand")
     frame = hand.get("frame")
     if isinstance(frame, bool) or not isinstance(frame, int) or not 1 <= frame <= n:
         raise InputError(f"{where}: hand.frame = {frame!r}: expected a link number in 1..{n}")
-    payload = _Fields(top.get("payload", {}), f"{where}: payload")
-    options = _Fields(top.get("options", {}), f"{where}: options")
+    payload = Fields(top.get("payload", {}), f"{where}: payload")
+    options = Fields(top.get("options", {}), f"{where}: options")
     armature = options.get("armature", True)
     if not isinstance(armature, bool):
         raise InputError(f"{where}: options.armature = {armature!r}: expected true or false")
@@ -338,7 +397,7 @@ def parse_arm(data: dict, path: Path) -> ArmData:
         name=str(top.get("name")),
         description=str(top.get("description", "-")),
         links=links,
-        gravity=_Fields(top.get("gravity"), f"{where}: gravity").vector("vector", 3),
+        gravity=Fields(top.get("gravity"), f"{where}: gravity").vector("vector", 3),
         active=active,
         frozen_rad=frozen,
         hand_frame=frame - 1,
@@ -346,14 +405,25 @@ def parse_arm(data: dict, path: Path) -> ArmData:
         payload_mass=payload.number("mass", default=5.0, minimum=0.0),
         payload_offset=payload.vector("offset", 3, default=[0.0, 0.0, 0.0]),
         armature=armature,
-        source=dict(top.get("source", {"note": "-"})),
+        source=_source_notes(top.get("source", {"note": "-"}), tables, where),
         path=str(path),
     )
 
 
+def _source_notes(source, tables, where: str) -> dict:
+    """The file's provenance notes plus every link's inertia waiver."""
+    if not isinstance(source, dict):
+        raise InputError(f"{where}: source = {source!r}: expected a table of notes")
+    notes = dict(source)
+    for i, t in enumerate(tables):
+        if "inertia_waiver" in t:
+            notes[f"link{i + 1}.inertia_waiver"] = t["inertia_waiver"]
+    return notes
+
+
 def load_arm(name_or_path: str | Path) -> ArmData:
     """Read and validate a model file given by name or path."""
-    path = model_path(name_or_path)
+    path = model_path(name_or_path, "model")
     return parse_arm(read_toml(path), path)
 
 
@@ -375,8 +445,9 @@ def round_significant(value: float, digits: int) -> float:
     digits : int
         Significant digits to keep (>= 1).
     """
-    if isinstance(digits, bool) or not isinstance(digits, int) or digits < 1:
-        raise InputError(f"digits = {digits!r}: the number of significant digits must be >= 1")
+    if isinstance(digits, bool) or not isinstance(digits, int):
+        raise InputError(f"digits = {digits!r}: expected a whole number of significant digits")
+    check_number(digits, "digits")
     if value == 0.0:
         return 0.0
     dec = Decimal(repr(float(value)))

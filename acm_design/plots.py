@@ -1,13 +1,34 @@
-"""Figures and CSV export of simulation results (matplotlib, Agg backend)."""
+"""Figures and CSV export of simulation results (matplotlib, Agg backend).
+
+Files are written atomically (:mod:`acm_design.files`): a figure or a CSV is
+complete or absent, never half-written.
+"""
 
 from __future__ import annotations
 
 import csv
+import io
 from pathlib import Path
 
 import numpy as np
 
 from acm_design.errors import InputError
+from acm_design.files import write_bytes, write_text
+
+# units of the simulation signals, for the CSV header (SI; angles in rad)
+SIGNAL_UNITS = {
+    "t": "s",
+    "q": "rad",
+    "qdot": "rad_s",
+    "e": "rad",
+    "edot": "rad_s",
+    "xf": "rad_s",
+    "theta_hat": "",
+    "tau": "Nm",
+    "u": "rad_s2",
+    "rho": "rad_s2",
+    "hand_error": "mm",
+}
 
 
 def _pyplot():
@@ -27,30 +48,56 @@ def _open_for_writing(path) -> Path:
     return path
 
 
-def write_csv(result, path) -> Path:
-    """Every step's signals of a run as CSV (one column per signal entry)."""
-    path = _open_for_writing(path)
-    names, rows = [], []
-    for key, values in result.signals.items():
+def csv_header(signals: dict) -> list[str]:
+    """Column names with units: ``t_s, q1_rad, ..., tau1_Nm, ..., hand_error_mm``."""
+    names = []
+    for key, values in signals.items():
+        unit = SIGNAL_UNITS.get(key, "")
         for i in range(values.shape[0]):
-            names.append(key if values.shape[0] == 1 else f"{key}{i + 1}")
-            rows.append(values[i])
-    data = np.vstack(rows).T
-    with open(path, "w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(names)
-        for line in data:
-            writer.writerow([f"{x + 0.0:.10g}" for x in line])
-    return path
+            base = key if values.shape[0] == 1 else f"{key}{i + 1}"
+            names.append(f"{base}_{unit}" if unit else base)
+    return names
 
 
-def plot_run(result, path) -> Path:
-    """Hand error, joint position errors [deg] and parameter estimates of one run."""
+def write_csv(result, path) -> Path:
+    """Every step's signals of a run as CSV (one column per signal entry, units in the header).
+
+    A diverged run has only its samples before the divergence (see
+    :class:`~acm_design.simulate.SimResult`), so the file holds finite numbers
+    only.  The file is written atomically.
+    """
     path = _open_for_writing(path)
-    plt = _pyplot()
+    data = np.vstack(list(result.signals.values())).T
+    if not np.all(np.isfinite(data)):  # SimResult guarantees it; never write NaN rows
+        data = data[: int(np.argmin(np.all(np.isfinite(data), axis=1)))]
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(csv_header(result.signals))
+    for line in data:
+        writer.writerow([f"{x + 0.0:.10g}" for x in line])
+    return write_text(path, buf.getvalue())
+
+
+def plot_run(result, fig=None):
+    """Hand error, joint position errors [deg] and parameter estimates of one run.
+
+    Parameters
+    ----------
+    result : SimResult
+        The run.
+    fig : matplotlib.figure.Figure, optional
+        Figure to draw into (three axes are added); default a new one.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (save it with :func:`save_figure`).
+    """
     sig = result.signals
     t = sig["t"][0]
-    fig, axes = plt.subplots(3, 1, figsize=(7, 7.5), sharex=True)
+    if fig is None:
+        fig = _pyplot().figure(figsize=(7, 7.5))
+    axes = fig.subplots(3, 1, sharex=True)
     axes[0].plot(t, sig["hand_error"][0], color="C3")
     axes[0].set_ylabel("hand error $P_e$ [mm]")
     for i in range(sig["e"].shape[0]):
@@ -65,16 +112,28 @@ def plot_run(result, path) -> Path:
     for ax in axes:
         ax.grid(alpha=0.3)
     fig.suptitle(f"{result.name} ({result.status}, delay mode {result.delay_mode})")
-    return _save(fig, path)
+    return fig
 
 
-def _save(fig, path) -> Path:
-    """Save a figure deterministically (no software/date metadata) and close it."""
+def save_figure(fig, path) -> Path:
+    """Save a figure atomically and deterministically (no software/date metadata), close it.
+
+    The format follows the suffix (png, pdf, svg).
+    """
     plt = _pyplot()
+    path = Path(path)
+    fmt = path.suffix.lower().lstrip(".") or "png"
+    metadata = {"Software": None} if fmt == "png" else {"Creator": None}
+    if fmt in ("pdf", "svg"):
+        metadata["Date"] = None
     fig.tight_layout()
-    fig.savefig(path, metadata={"Software": None})
+    buf = io.BytesIO()
+    fig.savefig(buf, format=fmt, metadata=metadata)
     plt.close(fig)
-    return Path(path)
+    return write_bytes(path, buf.getvalue())
+
+
+_save = save_figure
 
 
 # ----------------------------------------------------------------- report figures

@@ -25,11 +25,16 @@ from acm_design.design import Design, load_design
 from acm_design.error_system import LyapunovSolution, error_system_matrices, solve_lyapunov
 from acm_design.errors import InputError
 from acm_design.experiments import Experiment, ExperimentSuite, load_experiments
+from acm_design.limits import check_memory, check_number
 from acm_design.robot import RobotModel, load_model
 from acm_design.trajectory import Trajectory, load_trajectory
 
 MAX_JOINT_SPEED = 100.0  # rad/s: beyond this a run is declared unstable
 MAX_ERROR = math.pi  # rad
+# memory of one run per sample, float64: the signals and the [x; f] history (2 nx rows,
+# fewer than the signal rows), so twice the signal rows bounds both
+BYTES_PER_STEP = 8 * 2 * sum(size for _, size in SIGNALS)
+PAPER_TIMES = {"pe_1": 1.0, "pe_2": 2.0}  # Table 2's P_e(1), P_e(2)
 
 _ARTIFACTS: dict[tuple, Artifact] = {}  # loaded closed-loop Functions of this process
 
@@ -56,10 +61,8 @@ class SimSettings:
     chunk: int = 50
 
     def __post_init__(self):
-        if not np.isfinite(self.step) or self.step <= 0:
-            raise InputError(f"step h = {self.step!r} s: must be > 0")
-        if not np.isfinite(self.horizon) or self.horizon <= 0:
-            raise InputError(f"horizon = {self.horizon!r} s: must be > 0")
+        object.__setattr__(self, "step", check_number(self.step, "step", "step h"))
+        object.__setattr__(self, "horizon", check_number(self.horizon, "horizon"))
         if self.delay_mode not in DELAY_MODES:
             raise InputError(
                 f"delay mode {self.delay_mode!r} unknown (known: {', '.join(DELAY_MODES)})"
@@ -69,6 +72,13 @@ class SimSettings:
                 f"horizon = {self.horizon} s is not a multiple of the step h = {self.step} s"
             )
 
+        check_memory(
+            self.n_steps + 1,
+            BYTES_PER_STEP,
+            f"horizon = {self.horizon:g} s at step h = {self.step:g} s "
+            f"({self.n_steps + 1} samples of every signal)",
+        )
+
     @property
     def n_steps(self) -> int:
         """Steps to the horizon."""
@@ -76,6 +86,7 @@ class SimSettings:
 
     def delay_steps(self, delay: float) -> int:
         """M = T / h, checked to be a whole number >= 2."""
+        delay = check_number(delay, "delay", "delay T")
         m = delay / self.step
         if abs(m - round(m)) > 1e-9:
             raise InputError(
@@ -97,7 +108,8 @@ class SimResult:
         Experiment name (``ACM/L``).
     signals : dict of str to ndarray
         Per-step rows: t, q, qdot, e, edot, xf, theta_hat, tau, u, rho,
-        hand_error (mm); arrays of shape (size, steps + 1).
+        hand_error (mm); arrays of shape (size, steps + 1) -- for a diverged
+        run only the samples before ``unstable_at`` (all finite).
     unstable_at : float or None
         Time the run diverged, or None.
     metrics : dict or None
@@ -118,9 +130,11 @@ class SimResult:
         return "stable" if self.unstable_at is None else f"unstable at t = {self.unstable_at:.4f} s"
 
 
-def _value_at(t: np.ndarray, values: np.ndarray, when: float) -> float:
-    i = int(np.argmin(np.abs(t - when)))
-    return float(values[i])
+def _value_at(t: np.ndarray, values: np.ndarray, when: float) -> float | None:
+    """``values`` at time ``when`` (linear between grid points), or None past the run's end."""
+    if when > t[-1] + 1e-9 * max(1.0, abs(when)):
+        return None
+    return float(np.interp(when, t, values))
 
 
 def metrics(signals: dict) -> dict:
@@ -129,18 +143,29 @@ def metrics(signals: dict) -> dict:
     Returns
     -------
     dict
-        ``max_pe``, ``pe_1``, ``pe_2`` [mm] (P_e = |hand(q_d) - hand(q)|);
-        ``tau_max``, ``tau_rms`` per joint [N m]; ``theta_hat_final``.
+        ``max_pe``, ``pe_1``, ``pe_2`` [mm] (P_e = |hand(q_d) - hand(q)|;
+        ``pe_1``/``pe_2`` are None when the run ends before t = 1 s / 2 s);
+        ``horizon`` [s] (``max_pe`` is the maximum over [0, horizon]);
+        ``tau_max``, ``tau_rms`` per joint [N m]; ``theta_hat_final``;
+        ``notes``: why a figure is missing.
     """
     t, pe, tau = signals["t"][0], signals["hand_error"][0], signals["tau"]
-    return {
-        "max_pe": float(pe.max()),
-        "pe_1": _value_at(t, pe, 1.0),
-        "pe_2": _value_at(t, pe, 2.0),
-        "tau_max": np.abs(tau).max(axis=1).tolist(),
-        "tau_rms": np.sqrt((tau**2).mean(axis=1)).tolist(),
-        "theta_hat_final": signals["theta_hat"][:, -1].tolist(),
-    }
+    out = {"max_pe": float(pe.max())}
+    notes = []
+    for key, when in PAPER_TIMES.items():
+        out[key] = _value_at(t, pe, when)
+        if out[key] is None:
+            notes.append(f"P_e({when:g}) not reached: the run ends at t = {t[-1]:g} s")
+    out.update(
+        {
+            "horizon": float(t[-1]),
+            "tau_max": np.abs(tau).max(axis=1).tolist(),
+            "tau_rms": np.sqrt((tau**2).mean(axis=1)).tolist(),
+            "theta_hat_final": signals["theta_hat"][:, -1].tolist(),
+            "notes": notes,
+        }
+    )
+    return out
 
 
 def find_divergence(signals: dict) -> int | None:
@@ -390,6 +415,8 @@ class Simulator:
         rows = _split_signals(signals[:, :steps])
         bad = find_divergence(rows)
         unstable_at = None if bad is None else float(rows["t"][0, bad])
+        if bad is not None:  # keep the samples before the divergence only (no NaN rows)
+            rows = {key: values[:, :bad] for key, values in rows.items()}
         return SimResult(
             name=experiment.name,
             signals=rows,

@@ -25,7 +25,8 @@ import casadi as ca
 import numpy as np
 
 from acm_design.errors import InputError
-from acm_design.params import read_toml
+from acm_design.limits import check_entries
+from acm_design.params import Fields, read_toml
 
 # polynomial degree of the three pieces
 DEGREES = (4, 3, 4)
@@ -209,21 +210,29 @@ def load_trajectory(name_or_path: str | Path = "paper_trajectory") -> Trajectory
     """
     from acm_design.params import model_path
 
-    path = model_path(name_or_path)
+    path = model_path(name_or_path, "trajectory")
     data = read_toml(path)
     where = path.name
     table = data.get("trajectory")
     if not isinstance(table, dict):
         raise InputError(f"{where}: missing table [trajectory]")
-    for key in ("times", "positions_deg", "hold_until"):
-        if key not in table:
-            raise InputError(f"{where}: trajectory: missing field '{key}'")
-    try:
-        times = tuple(float(x) for x in table["times"])
-        positions = np.radians(np.asarray(table["positions_deg"], dtype=float))
-        hold = float(table["hold_until"])
-    except (TypeError, ValueError):
-        raise InputError(f"{where}: trajectory fields must be numbers") from None
-    if len(times) != 4:
-        raise InputError(f"{where}: trajectory.times = {list(times)}: expected 4 times")
+    unknown = sorted(set(table) - {"times", "positions_deg", "hold_until"})
+    if unknown:
+        raise InputError(f"{where}: trajectory: unknown field(s) {', '.join(unknown)}")
+    f = Fields(table, f"{where}: trajectory")
+    times = f.vector("times", 4)
+    check_entries(times, "t", f"{where}: trajectory.times")
+    rows = f.get("positions_deg")
+    if not isinstance(rows, list) or len(rows) != 4 or not all(isinstance(r, list) for r in rows):
+        raise InputError(
+            f"{where}: trajectory.positions_deg = {rows!r}: expected 4 rows of joint angles [deg]"
+        )
+    width = len(rows[0])
+    if width < 1:
+        raise InputError(f"{where}: trajectory.positions_deg: rows must not be empty")
+    pos = Fields({str(i): r for i, r in enumerate(rows)}, f"{where}: trajectory.positions_deg")
+    positions_deg = np.array([pos.vector(str(i), width) for i in range(4)])
+    check_entries(positions_deg, "q_deg", f"{where}: trajectory.positions_deg")
+    positions = np.radians(positions_deg)
+    hold = f.number("hold_until")
     return Trajectory(times=times, positions=positions, hold_until=hold, source=str(path))

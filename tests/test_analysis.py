@@ -54,7 +54,10 @@ def test_json_keys_stable(capsys):
         "remark_3_4",
         "remark_3_5",
         "checks",
+        "passed",
+        "status",
     }
+    assert data["passed"] is True and data["status"] == "all checks pass"
     assert len(data["poles"]["values"]) == 9
     assert set(data["theorem_2_1"]) >= {"mu", "eps_bar", "d0", "d1", "d2"}
     assert set(data["uncertainty"]["worst"]) == {
@@ -107,29 +110,3 @@ def test_design_options_reach_the_analysis(capsys):
     data = json.loads(capsys.readouterr().out)
     assert data["design"]["gains"]["Kp"] == "100 I" and data["design"]["gains"]["Kv"] == "20 I"
     assert data["theorem_2_1"]["l_min"] == 100.0
-
-
-@pytest.mark.parametrize(
-    "argv,message",
-    [
-        (["--kp", "-400"], "Assumption 2.1 fails: A has an eigenvalue with real part +"),
-        (["--Q", "-1"], "Q has eigenvalue -1: must be positive definite ((2.5)"),
-        (["--Q", "[[1, 2], [3, 4]]"], "Q = [[1, 2], [3, 4]]: expected a scalar"),
-        (["--L", "1,0,-3"], "L has eigenvalue -3: must be positive definite"),
-        (["--eps", "0"], "eps = 0.0: must be > 0"),
-        (["--leakage", "-1"], "leakage = -1.0: must be > 0"),
-        (["--payload", "-5"], "payload = -5.0 kg: must be >= 0"),
-        (
-            ["--payload", "50", "--box", "joint_limits"],
-            "Assumption 3.1 fails: ||D^-1 dD|| reaches 1.3",
-        ),
-        (["--digits", "0"], "digits = 0"),
-        (["--design-set", "x"], "design set 'x' unknown"),
-        (["--Lambda", "10", "--kp", "3"], "do not also give --kp/--kv"),
-    ],
-)
-def test_bad_design_input_exits_2_with_one_line(capsys, argv, message):
-    code = main(["analyze", "--samples", "500", *argv])
-    err = capsys.readouterr().err
-    assert code == 2
-    assert err.count("\n") == 1 and message in err, err

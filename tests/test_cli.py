@@ -56,24 +56,6 @@ def test_trajectory_output(capsys):
     assert code == 0 and "qd1 [deg/s]" in out
 
 
-@pytest.mark.parametrize(
-    "argv,message",
-    [
-        (["model", "--q", "0,45"], "--q = '0,45': expected 3 numbers, got 2"),
-        (["model", "--q", "0,nan,1"], "must be finite"),
-        (["model", "--q", "0,a,1"], "expected comma-separated numbers"),
-        (["model", "--q", "0,1,2", "--digits", "0"], "digits = 0"),
-        (["model", "--q", "0,1,2", "--payload", "-2"], "payload mass = -2.0 kg"),
-        (["model", "--q", "0,1,2", "--model", "nosuch"], "unknown model 'nosuch'"),
-        (["trajectory", "--t", "x"], "--t = 'x'"),
-    ],
-)
-def test_user_errors_exit_2_with_one_line(capsys, argv, message):
-    code, out, err = run(capsys, *argv)
-    assert code == 2
-    assert err.count("\n") == 1 and message in err and err.startswith("acm-design: error: ")
-
-
 def test_console_script_has_no_traceback(tmp_path):
     exe = shutil.which("acm-design")
     cmd = [exe] if exe else [sys.executable, "-m", "acm_design.cli"]
@@ -88,23 +70,6 @@ def test_console_script_has_no_traceback(tmp_path):
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
 
 
-@pytest.mark.parametrize(
-    "argv,message",
-    [
-        (["simulate", "ACM/X"], "unknown experiment 'ACM/X'"),
-        (["simulate", "ACM/LD", "--delay", "0.0503"], "not a multiple of the step"),
-        (["simulate", "ACM/L", "--step", "0"], "step h = 0.0 s: must be > 0"),
-        (["simulate", "ACM/L", "--step", "-0.001"], "must be > 0"),
-        (["simulate", "ACM/L", "--horizon", "0"], "horizon = 0.0 s: must be > 0"),
-        (["simulate", "ACM/LD", "--delay-mode", "soon"], "delay mode 'soon' unknown"),
-        (["table", "--design-set", "?"], "design set '?' unknown"),
-    ],
-)
-def test_simulation_errors_exit_2(capsys, argv, message):
-    code, _, err = run(capsys, *argv)
-    assert code == 2 and err.count("\n") == 1 and message in err, err
-
-
 def test_simulate_outputs(capsys, tmp_path):
     csv_path, png = tmp_path / "run.csv", tmp_path / "run.png"
     code, out, _ = run(
@@ -114,7 +79,7 @@ def test_simulate_outputs(capsys, tmp_path):
     data = json.loads(out)
     assert data["status"] == "stable" and data["metrics"]["max_pe"] > 0
     header = csv_path.read_text().splitlines()[0].split(",")
-    assert header[:3] == ["t", "q1", "q2"] and "hand_error" in header
+    assert header[:3] == ["t_s", "q1_rad", "q2_rad"] and header[-1] == "hand_error_mm"
     assert len(csv_path.read_text().splitlines()) == 4002
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 

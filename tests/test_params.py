@@ -52,7 +52,7 @@ def test_bad_model_file(tmp_path, old, new, message):
 
 
 def test_unknown_model_name():
-    with pytest.raises(InputError, match=r"unknown model 'puma999' \(known models: puma560\)"):
+    with pytest.raises(InputError, match=r"unknown model file 'puma999' \(shipped: puma560;"):
         load_model("puma999")
 
 
@@ -81,9 +81,9 @@ def test_round_significant(value, digits, expected):
     assert round_significant(value, digits) == expected
 
 
-@pytest.mark.parametrize("digits", [0, -1, 1.5, True])
+@pytest.mark.parametrize("digits", [0, -1, 1.5, True, 16, 29])
 def test_round_significant_rejects_bad_digits(digits):
-    with pytest.raises(InputError, match="significant digits must be >= 1"):
+    with pytest.raises(InputError, match=r"digits = \S+: (must be in \[1, 15\]|expected a whole)"):
         round_significant(1.0, digits)
 
 

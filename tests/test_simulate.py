@@ -28,13 +28,63 @@ def table(sim):
     return {r.name: r for r in sim.run_all()}
 
 
-def scipy_reference(method: str, payload: float, digits: int | None):
+def scipy_reference(
+    method: str,
+    payload: float,
+    digits: int | None,
+    delay_mode: str = "none",
+    delay: float = 0.05,
+    horizon: float = 2.0,
+    rtol: float = 1e-10,
+):
     """The closed loop from the paper's equations: roboticstoolbox arm, NumPy control law.
 
-    Written independently of acm_design's controller, closed loop and RK4:
-    (3.7), (3.9)-(3.11), (2.6)-(2.10), (3.20)-(3.21), P from SciPy's Lyapunov
-    solver, integrated by solve_ivp (DOP853, rtol 1e-10).
+    Written independently of acm_design's controller, closed loop, delay history
+    and RK4: the nonlinear feedback (3.7) ``tau = N_o(q_m, qdot_m) + D_o(q_m) ubar``,
+    the compensator (3.9) ``ubar = qddot_d + K_v edot + K_p e + gamma (edot + beta x_f) - u``
+    with e of (3.10) and the filter (3.11) ``x_f' = -alpha x_f + K_v edot + K_p e``,
+    the adaptive robust control (2.6)-(2.10) ``u = -rho sat(eta)``,
+    ``eta = rho B^T P x / eps``, ``rho = theta_hat^T phi``, the adaptive law (2.7)
+    ``theta_hat' = -lambda theta_hat + L phi ||B^T P x||`` with zeta, phi of
+    (3.20)-(3.21), P from SciPy's Lyapunov solver (2.5), and the true arm (3.1)
+    ``D(q) qddot + N(q, qdot) = tau``; integrated by solve_ivp (DOP853).
+
+    Parameters
+    ----------
+    method : {"ACM", "CTM"}
+        The CTM is (3.7), (3.9) with gamma = 0 and u = 0.
+    payload : float
+        Payload of the true arm [kg].
+    digits : int or None
+        Significant digits of the nominal model's parameters.
+    delay_mode : {"none", "model", "sampled"}
+        ``none``: q_m = q.  ``model``: N_o, D_o of (3.7) at the state T old,
+        ``(q_m, qdot_m)(t) = (q, qdot)(t - T)``, with the rest state
+        ``(q_d(0), 0)`` for t < T; (3.9)-(3.11) and (2.6)-(2.7) act on the
+        current state.  A delay-differential equation solved by the method of
+        steps: one solve_ivp per interval [k T, (k + 1) T] reading the delayed
+        state from the dense output of the interval before (restarting at every
+        k T also handles the derivative jumps the rest history propagates
+        there).  ``sampled``: sampled-data control with period T: at
+        t_k = k T the controller is evaluated from the state (q, qdot, x_f,
+        theta_hat)(t_k) and q_d(t_k); its torque tau_k is held on
+        [t_k, t_k + T) (zero-order hold) while solve_ivp integrates (3.1) for
+        (q, qdot); x_f and theta_hat advance with the derivatives of (3.11) and
+        (2.7) at t_k, held (forward Euler over the period, linear in between).
+    delay : float
+        T [s].
+    horizon : float
+        Final time [s].
+    rtol : float
+        solve_ivp's relative tolerance (absolute: rtol / 100).
+
+    Returns
+    -------
+    callable
+        ``hand_error(t)``: P_e = |hand(q_d(t)) - hand(q(t))| [mm].
     """
+    if delay_mode not in ("none", "model", "sampled"):
+        raise ValueError(delay_mode)
     plant, nominal = rtb_puma(payload=payload), rtb_puma(digits=digits)
     traj = load_trajectory()
     kp, kv, alpha, beta = 400 * np.eye(3), 40 * np.eye(3), 0.01, 0.9999
@@ -45,15 +95,17 @@ def scipy_reference(method: str, payload: float, digits: int | None):
         [[Z3, I3, Z3], [-kp, -(kv + 100.0 * I3), -beta * 100.0 * I3], [kp, kv, -alpha * I3]]
     )
     P = solve_continuous_lyapunov(A.T, -np.eye(9))  # A^T P + P A = -I
+    zero3 = np.zeros(3)
 
     def full(v):
-        return np.r_[v, 0.0, 0.0, 0.0]
+        return np.concatenate((v, zero3))
 
-    def f(t, x):
+    def control(t, x, x_model):
+        """tau of (3.7), x_f' of (3.11), theta_hat' of (2.7); D_o, N_o at x_model."""
         q, qd, xf, th = x[0:3], x[3:6], x[6:9], x[9:12]
         qr, vr, ar = traj(t)
         e, ed = qr - q, vr - qd
-        z = np.r_[e, ed, xf]
+        z = np.concatenate((e, ed, xf))
         a_vec = (P @ z)[3:6]  # B^T P x
         zeta = ar + (kv + gamma * I3) @ ed + kp @ e + beta * gamma * xf
         phi = np.array([np.sum(qd**2), np.linalg.norm(zeta), 1.0])
@@ -62,23 +114,62 @@ def scipy_reference(method: str, payload: float, digits: int | None):
         norm = np.linalg.norm(eta)
         u = -rho * (eta if norm <= 1 else eta / norm)
         ubar = ar + kv @ ed + kp @ e + gamma * (ed + beta * xf) - u
-        Do = nominal.inertia(full(q))[:3, :3]
-        No = nominal.rne(full(q), full(qd), np.zeros(6))[:3]
-        tau = No + Do @ ubar
-        D = plant.inertia(full(q))[:3, :3]
-        N = plant.rne(full(q), full(qd), np.zeros(6))[:3]
-        qdd = np.linalg.solve(D, tau - N)
-        return np.r_[
-            qd, qdd, -alpha * xf + kv @ ed + kp @ e, -lam * th + L @ phi * np.linalg.norm(a_vec)
-        ]
+        qm, qdm = full(x_model[0:3]), full(x_model[3:6])
+        tau = nominal.rne(qm, qdm, np.zeros(6))[:3] + nominal.inertia(qm)[:3, :3] @ ubar
+        return tau, -alpha * xf + kv @ ed + kp @ e, -lam * th + L @ phi * np.linalg.norm(a_vec)
 
+    def arm(y, tau):
+        """(q, qdot)' of the true arm (3.1) under the torque tau."""
+        q, qd = full(y[0:3]), full(y[3:6])
+        D = plant.inertia(q)[:3, :3]
+        N = plant.rne(q, qd, np.zeros(6))[:3]
+        return np.concatenate((y[3:6], np.linalg.solve(D, tau - N)))
+
+    def closed_loop(t, x, x_model):
+        tau, xf_dot, th_dot = control(t, x, x_model)
+        return np.concatenate((arm(x, tau), xf_dot, th_dot))
+
+    opts = dict(method="DOP853", rtol=rtol, atol=rtol / 100, dense_output=True)
     x0 = np.r_[traj(0.0)[0], np.zeros(9)]
-    sol = solve_ivp(f, (0, 2), x0, method="DOP853", rtol=1e-10, atol=1e-12, dense_output=True)
-    assert sol.success
+    if delay_mode == "none":
+        sol = solve_ivp(lambda t, x: closed_loop(t, x, x), (0, horizon), x0, **opts)
+        assert sol.success
+        starts, pieces = [0.0], [sol.sol]
+    else:
+        starts, pieces = [], []
+
+        def past(s):  # the delayed state before t = T: at rest (model mode)
+            return x0
+
+        x_k = x0
+        for k in range(int(np.ceil(horizon / delay - 1e-9))):
+            t_k, t_next = k * delay, min((k + 1) * delay, horizon)
+            if delay_mode == "model":
+                sol = solve_ivp(
+                    lambda t, x, past=past: closed_loop(t, x, past(t - delay)),
+                    (t_k, t_next),
+                    x_k,
+                    **opts,
+                )
+                assert sol.success
+                piece = past = sol.sol
+                x_k = sol.y[:, -1]
+            else:
+                tau_k, xf_dot_k, th_dot_k = control(t_k, x_k, x_k)
+                sol = solve_ivp(lambda t, y, tau=tau_k: arm(y, tau), (t_k, t_next), x_k[:6], **opts)
+                assert sol.success
+                held = np.concatenate((xf_dot_k, th_dot_k))
+
+                def piece(t, arm_sol=sol.sol, t_k=t_k, x_k=x_k, held=held):
+                    return np.concatenate((arm_sol(t), x_k[6:] + (t - t_k) * held))
+
+                x_k = piece(t_next)
+            starts.append(t_k)
+            pieces.append(piece)
     robot = rtb_puma()
 
     def hand_error(t):
-        q = sol.sol(t)[:3]
+        q = pieces[max(0, np.searchsorted(starts, t, side="right") - 1)](t)[:3]
         return 1000 * np.linalg.norm(robot.fkine(full(traj(t)[0])).t - robot.fkine(full(q)).t)
 
     return hand_error
@@ -92,6 +183,46 @@ def test_agrees_with_scipy_reference(sim, table, name, payload, digits):
     ours = res.signals["hand_error"][0][::10]
     theirs = np.array([ref(ti) for ti in t])
     assert np.abs(ours - theirs).max() < 1e-6  # mm (issue: 1e-4; measured ~4e-8)
+
+
+# name, payload [kg], digits, delay mode, compared horizon [s] (the motion ends at 1 s)
+DELAYED = [
+    ("ACM/PD", 0.0, 2, "model", 2.0),
+    ("ACM/LD", 5.0, None, "model", 1.0),
+    ("CTM/LD", 5.0, None, "sampled", 2.0),
+    ("ACM/LD", 5.0, None, "sampled", 0.1),  # unstable at t = 0.15 s: compared before that
+]
+
+
+@pytest.mark.parametrize("name,payload,digits,mode,horizon", DELAYED)
+def test_delay_modes_agree_with_scipy_reference(sim, name, payload, digits, mode, horizon):
+    assert sim.suite.delay_seconds == 0.05  # the reference's T (Section 4)
+    res = sim.run(name, delay_mode=mode)
+    assert res.delay_mode == mode
+    assert res.unstable_at is None or res.unstable_at > horizon
+    # rtol 1e-9: the same differences as rtol 1e-10 (the simulator's RK4 error), in 2/3 the time
+    ref = scipy_reference(name.split("/")[0], payload, digits, mode, horizon=horizon, rtol=1e-9)
+    t = res.signals["t"][0][::10]
+    keep = t <= horizon + 1e-9
+    ours = res.signals["hand_error"][0][::10][keep]
+    theirs = np.array([ref(ti) for ti in t[keep]])
+    # measured <= 4.4e-8 mm; reading the history one step late (delay T - h) moves P_e of
+    # ACM/PD by 4.3e-4 mm (its max by 0.8 %) and of ACM/LD by 1.4e-4 mm
+    assert np.abs(ours - theirs).max() < 1e-6  # mm
+
+
+def test_sampled_mode_advances_controller_states_with_held_derivatives(sim):
+    M = 100  # 0.05 s / 0.5 ms
+    for name in ("CTM/LD", "ACM/LD"):
+        res = sim.run(name, delay_mode="sampled")
+        for key in ("xf", "theta_hat") if name.startswith("ACM") else ("xf",):
+            v = res.signals[key][:, : 2 * M + 1]  # two periods, before ACM/LD diverges
+            steps = []
+            for k in (0, M):  # affine on each period, continuous at the sampling instant
+                steps.append(v[:, k + 1] - v[:, k])
+                line = v[:, k : k + 1] + np.arange(M + 1) * steps[-1][:, None]
+                assert np.abs(v[:, k : k + M + 1] - line).max() <= 1e-12 * np.abs(v).max()
+            assert np.abs(steps[1] - steps[0]).max() > 0, (name, key)  # new derivative at t_1
 
 
 def test_compiled_equals_vm(sim):
@@ -159,9 +290,9 @@ def test_delay_modes_differ(sim, table):
 @pytest.mark.parametrize(
     "kwargs,match",
     [
-        (dict(step=0.0), r"step h = 0\.0 s: must be > 0"),
-        (dict(step=-1e-3), "must be > 0"),
-        (dict(horizon=0.0), r"horizon = 0\.0 s: must be > 0"),
+        (dict(step=0.0), r"step h = 0\.0 s: must be in \[1e-06, 0\.01\] s"),
+        (dict(step=-1e-3), r"must be in \[1e-06"),
+        (dict(horizon=0.0), r"horizon = 0\.0 s: must be in \(0, 10000\] s"),
         (dict(delay_mode="later"), "delay mode 'later' unknown"),
         (dict(horizon=1.0003), "not a multiple of the step"),
     ],

@@ -1,0 +1,159 @@
+"""Valid ranges of every number a user gives, checked before any computation.
+
+One table, :data:`RANGES`, is the source of truth: the command-line options,
+the experiments file and the Python API all validate through
+:func:`check_number`, and the README's "Valid ranges" table lists the same
+entries (a test keeps the two equal).  The ranges are wide -- well beyond any
+sensible design of this arm -- and exist so that absurd values (1e308, a
+29-digit rounding, a 10^9-step horizon) stop with one line naming the field
+instead of an overflow deep inside a solver.
+
+Memory: a simulation keeps every step's signals; :func:`check_memory` refuses
+a run whose arrays would exceed :data:`MAX_BYTES` before anything is
+allocated, naming the size.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from acm_design.errors import InputError
+
+MAX_BYTES = 2 * 1024**3  # 2 GiB: the largest array set one command may allocate
+
+
+@dataclass(frozen=True)
+class Range:
+    """A closed or half-open interval with a unit and a reason.
+
+    Attributes
+    ----------
+    low, high : float
+        Bounds.
+    low_open : bool
+        ``low`` itself is excluded (``(low, high]``).
+    integer : bool
+        Only whole numbers.
+    unit : str
+        Unit shown in messages (``"s"``, ``"kg"``).
+    why : str
+        The assumption or reason behind the bound, shown in messages.
+    """
+
+    low: float
+    high: float
+    low_open: bool = False
+    integer: bool = False
+    unit: str = ""
+    why: str = ""
+
+    def text(self) -> str:
+        """The interval as text, e.g. ``(0, 1e+06]``."""
+        return f"{'(' if self.low_open else '['}{self.low:g}, {self.high:g}]"
+
+
+RANGES: dict[str, Range] = {
+    # gains of the compensator (3.9)-(3.11): matrix entries
+    "kp": Range(-1e6, 1e6, why="entries of K_p; K_p must also be positive definite (3.11)"),
+    "kv": Range(-1e6, 1e6, why="entries of K_v; K_v must also be positive definite (3.11)"),
+    "Lambda": Range(
+        0, 1e3, low_open=True, why="Theorem 3.1: Lambda = diag(lambda_i), lambda_i > 0"
+    ),
+    "filter_pole": Range(0, 1e4, why="alpha of the filter (3.11), alpha in R+"),
+    "beta": Range(0, 1e4, why="beta of (3.9), beta in R+"),
+    "gamma": Range(0, 1e4, why="gamma of (3.9), gamma in R+"),
+    # adaptive law (2.6)-(2.10) and the Lyapunov equation (2.5)
+    "eps": Range(0, 1e6, low_open=True, why="epsilon of (2.9) is a positive design parameter"),
+    "leakage": Range(0, 1e6, low_open=True, why="lambda of (2.7) is a positive design parameter"),
+    "L": Range(-1e9, 1e9, why="entries of L; L must also be positive definite (2.7)"),
+    "Q": Range(-1e9, 1e9, why="entries of Q; Q must also be positive definite (2.5)"),
+    "theta0": Range(-1e9, 1e9, why="theta_hat(t0) of (2.7)"),
+    # environment and analysis
+    "payload": Range(0, 1e3, unit="kg", why="point-mass payload at the hand (3.2)"),
+    "digits": Range(1, 15, integer=True, why="significant digits of a float64 (1..15)"),
+    "box_margin_deg": Range(0, 180, unit="deg", why="margin around the trajectory's box"),
+    "samples": Range(10, 1e6, integer=True, why="dense samples per worst-case search"),
+    "refine_starts": Range(0, 100, integer=True, why="IPOPT refinements per search"),
+    "seed": Range(0, 2**63 - 1, integer=True, why="seed of the sampling"),
+    # states and times
+    "q_deg": Range(-3600, 3600, unit="deg", why="joint angle (ten turns either way)"),
+    "qdot_deg_s": Range(-1e5, 1e5, unit="deg/s", why="joint velocity"),
+    "t": Range(-1e6, 1e6, unit="s", why="time"),
+    # simulation
+    "step": Range(1e-6, 0.01, unit="s", why="RK4 step h"),
+    "horizon": Range(0, 1e4, low_open=True, unit="s", why="final time"),
+    "delay": Range(0, 1, low_open=True, unit="s", why="computational delay T (Section 4: 0.05 s)"),
+    "repeats": Range(1, 1000, integer=True, why="timed runs per benchmark variant"),
+}
+
+
+def check_number(value, name: str, label: str | None = None) -> float:
+    """``value`` as a float (or int) inside ``RANGES[name]``, else a one-line InputError.
+
+    Parameters
+    ----------
+    value : object
+        What the user gave (a number; bools and strings are refused).
+    name : str
+        Key of :data:`RANGES`.
+    label : str, optional
+        How the field is named in the message (``"--kp"``,
+        ``"paper_experiments.toml: gains.kp"``); default ``name``.
+    """
+    rng = RANGES[name]
+    label = label or name
+    unit = f" {rng.unit}" if rng.unit else ""
+    if isinstance(value, (np.integer, np.floating)):
+        value = value.item()
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        kind = "a whole number" if rng.integer else "a number"
+        raise InputError(f"{label} = {value!r}: expected {kind}")
+    if isinstance(value, float) and not math.isfinite(value):
+        raise InputError(f"{label} = {value!r}: must be finite (no NaN or inf)")
+    if rng.integer and value != int(value):
+        raise InputError(f"{label} = {value!r}: expected a whole number")
+    inside = (value > rng.low if rng.low_open else value >= rng.low) and value <= rng.high
+    if not inside:
+        why = f" ({rng.why})" if rng.why else ""
+        raise InputError(f"{label} = {value!r}{unit}: must be in {rng.text()}{unit}{why}")
+    return int(value) if rng.integer else float(value)
+
+
+def check_entries(values, name: str, label: str | None = None):
+    """Every entry of an array-like inside ``RANGES[name]`` (one-line error on the first bad)."""
+    arr = np.asarray(values, dtype=float)
+    for x in arr.ravel():
+        if not math.isfinite(x) or not RANGES[name].low <= x <= RANGES[name].high:
+            rng = RANGES[name]
+            why = f" ({rng.why})" if rng.why else ""
+            raise InputError(
+                f"{label or name} = {_short(values)}: entries must be finite and in "
+                f"{rng.text()}{why}"
+            )
+    return arr
+
+
+def _short(values) -> str:
+    text = str(np.asarray(values).tolist())
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def check_memory(count: int, bytes_each: int, what: str) -> None:
+    """Refuse before allocating when ``count * bytes_each`` exceeds :data:`MAX_BYTES`."""
+    total = count * bytes_each
+    if total > MAX_BYTES:
+        raise InputError(
+            f"{what}: {count:.4g} x {bytes_each} bytes = {_bytes(total)} would not fit "
+            f"(limit {_bytes(MAX_BYTES)})"
+        )
+
+
+def _bytes(n: float) -> str:
+    for unit in ("bytes", "kB", "MB", "GB", "TB", "PB"):
+        if n < 1024 or unit == "PB":
+            return f"{n:.3g} {unit}"
+        n /= 1024
+    return f"{n:.3g} PB"  # pragma: no cover
