@@ -189,7 +189,7 @@ def run_bench(repeats: int = 5, progress=None) -> dict:
             else:
                 os.environ["ACM_DESIGN_CACHE"] = old
         sim = Simulator(progress=say)
-        sim.artifact()
+        compiled = sim.artifact().compiled
         say("timing the compiled integrator")
         t_compiled, res = _timed(lambda: sim.run(EXPERIMENT), repeats)
         say("timing the CasADi VM")
@@ -202,6 +202,7 @@ def run_bench(repeats: int = 5, progress=None) -> dict:
     pe = res.signals["hand_error"][0]
     return {
         "experiment": EXPERIMENT,
+        "compiled": compiled,
         "steps": sim.settings.n_steps,
         "step_size": sim.settings.step,
         "compiled_s": t_compiled,
@@ -235,7 +236,8 @@ def format_bench(r: dict) -> str:
     agree = r["agreement"]
     lines = [
         f"acm-design bench: {r['experiment']}, {r['steps']} RK4 steps of h = {r['step_size']} s",
-        f"  compiled (generated C)   {r['compiled_s'] * 1e3:10.1f} ms",
+        f"  compiled (generated C)   {r['compiled_s'] * 1e3:10.1f} ms"
+        + ("" if r["compiled"] else "   (NOT compiled: no usable C compiler, this is the VM)"),
         f"  CasADi VM (same graph)   {r['vm_s'] * 1e3:10.1f} ms   "
         f"({r['speedup_vs_vm']:.1f}x slower)",
         f"  NumPy loop (Python RK4)  {r['numpy_s'] * 1e3:10.1f} ms   "

@@ -511,7 +511,8 @@ def _one_line(text: str) -> str:
 
 
 def _warning_line(message, category, filename, lineno, line=None):
-    return f"acm-design: warning: {_one_line(message)}\n"
+    text = _one_line(message).removeprefix("acm-design: ")
+    return f"acm-design: warning: {text}\n"
 
 
 def main(argv: list[str] | None = None) -> int:

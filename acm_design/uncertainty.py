@@ -225,10 +225,20 @@ def uncertainty_constants(
     """
     n = true.n
     box = np.asarray(box, dtype=float)
-    if box.shape != (n, 2) or np.any(box[:, 0] > box[:, 1]):
-        raise InputError(f"box = {np.degrees(box).tolist()} deg: expected {n} rows [low, high]")
+    if box.shape != (n, 2) or not np.all(np.isfinite(box)) or np.any(box[:, 0] > box[:, 1]):
+        raise InputError(
+            f"box = {np.degrees(box).tolist()} deg: expected {n} rows [low, high] of finite angles"
+        )
     q, u, D, Dinv, M, dg, dNc = _symbols(true, nominal)
     searched = entering_joints([true, nominal], box)
+    flat = [j for j in searched if box[j, 1] - box[j, 0] <= 0]
+    if flat:
+        j = flat[0]
+        raise InputError(
+            f"search box is degenerate: q{j + 1} in [{np.degrees(box[j, 0]):.4g}, "
+            f"{np.degrees(box[j, 1]):.4g}] deg has width 0 although q{j + 1} enters D and N "
+            "(widen --box-margin; Assumptions 3.1-3.2 must hold over the joints' range)"
+        )
     mid = box.mean(axis=1)
     rng = np.random.default_rng(seed)
     qs = np.tile(mid, (samples, 1))

@@ -483,6 +483,24 @@ def test_closed_pipe_ends_quietly():
     assert proc.returncode == 141 and err == "", err
 
 
+@pytest.mark.parametrize("cc", ["false"])  # the other faults: tests/test_codegen.py
+def test_unusable_compiler_is_one_warning_and_the_same_numbers(tmp_path, cc):
+    env = dict(_child_env(), CC=cc, ACM_DESIGN_CACHE=str(tmp_path))
+    proc = subprocess.run(
+        [*ACM, "simulate", "CTM/L", "--json"], capture_output=True, text=True, env=env
+    )
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("acm-design: warning: the C compiler ")
+    assert "virtual machine" in lines[0]
+    vm = json.loads(proc.stdout)["metrics"]
+    from acm_design.simulate import Simulator
+
+    ref = Simulator().run("CTM/L").metrics  # compiled (the session's cache)
+    for key in ("max_pe", "pe_1", "pe_2"):
+        assert vm[key] == pytest.approx(ref[key], rel=1e-12), key
+
+
 def test_help_shows_usage_and_exits_0(capsys):
     with pytest.raises(SystemExit) as info:
         main(["simulate", "--help"])
