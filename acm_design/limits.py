@@ -41,6 +41,8 @@ class Range:
         Unit shown in messages (``"s"``, ``"kg"``).
     why : str
         The assumption or reason behind the bound, shown in messages.
+    where : str
+        The options and file fields it applies to (for the README).
     """
 
     low: float
@@ -49,6 +51,7 @@ class Range:
     integer: bool = False
     unit: str = ""
     why: str = ""
+    where: str = ""
 
     def text(self) -> str:
         """The interval as text, e.g. ``(0, 1e+06]``."""
@@ -57,37 +60,129 @@ class Range:
 
 RANGES: dict[str, Range] = {
     # gains of the compensator (3.9)-(3.11): matrix entries
-    "kp": Range(-1e6, 1e6, why="entries of K_p; K_p must also be positive definite (3.11)"),
-    "kv": Range(-1e6, 1e6, why="entries of K_v; K_v must also be positive definite (3.11)"),
-    "Lambda": Range(
-        0, 1e3, low_open=True, why="Theorem 3.1: Lambda = diag(lambda_i), lambda_i > 0"
+    "kp": Range(
+        -1e6,
+        1e6,
+        why="entries of K_p; K_p must also be positive definite (3.11)",
+        where="`--kp`, `gains.kp`",
     ),
-    "filter_pole": Range(0, 1e4, why="alpha of the filter (3.11), alpha in R+"),
-    "beta": Range(0, 1e4, why="beta of (3.9), beta in R+"),
-    "gamma": Range(0, 1e4, why="gamma of (3.9), gamma in R+"),
+    "kv": Range(
+        -1e6,
+        1e6,
+        why="entries of K_v; K_v must also be positive definite (3.11)",
+        where="`--kv`, `gains.kv`",
+    ),
+    "Lambda": Range(
+        0,
+        1e3,
+        low_open=True,
+        why="Theorem 3.1: Lambda = diag(lambda_i), lambda_i > 0",
+        where="`--Lambda`",
+    ),
+    "filter_pole": Range(
+        0,
+        1e4,
+        why="alpha of the filter (3.11), alpha in R+",
+        where="`--filter-pole`, `gains.filter_pole`",
+    ),
+    "beta": Range(0, 1e4, why="beta of (3.9), beta in R+", where="`--beta`, `gains.beta`"),
+    "gamma": Range(0, 1e4, why="gamma of (3.9), gamma in R+", where="`--gamma`, `gains.gamma`"),
     # adaptive law (2.6)-(2.10) and the Lyapunov equation (2.5)
-    "eps": Range(0, 1e6, low_open=True, why="epsilon of (2.9) is a positive design parameter"),
-    "leakage": Range(0, 1e6, low_open=True, why="lambda of (2.7) is a positive design parameter"),
-    "L": Range(-1e9, 1e9, why="entries of L; L must also be positive definite (2.7)"),
-    "Q": Range(-1e9, 1e9, why="entries of Q; Q must also be positive definite (2.5)"),
-    "theta0": Range(-1e9, 1e9, why="theta_hat(t0) of (2.7)"),
+    "eps": Range(
+        0,
+        1e6,
+        low_open=True,
+        why="epsilon of (2.9) is a positive design parameter",
+        where="`--eps`, `design_sets.*.eps`",
+    ),
+    "leakage": Range(
+        0,
+        1e6,
+        low_open=True,
+        why="lambda of (2.7) is a positive design parameter",
+        where="`--leakage`, `design_sets.*.leakage`",
+    ),
+    "L": Range(
+        -1e9,
+        1e9,
+        why="entries of L; L must also be positive definite (2.7)",
+        where="`--L`, `design_sets.*.L`",
+    ),
+    "Q": Range(
+        -1e9,
+        1e9,
+        why="entries of Q; Q must also be positive definite (2.5)",
+        where="`--Q`, `analysis.Q`",
+    ),
+    "theta0": Range(-1e9, 1e9, why="theta_hat(t0) of (2.7)", where="`analysis.theta0` (3 entries)"),
     # environment and analysis
-    "payload": Range(0, 1e3, unit="kg", why="point-mass payload at the hand (3.2)"),
-    "digits": Range(1, 15, integer=True, why="significant digits of a float64 (1..15)"),
-    "box_margin_deg": Range(0, 180, unit="deg", why="margin around the trajectory's box"),
-    "samples": Range(10, 1e6, integer=True, why="dense samples per worst-case search"),
-    "refine_starts": Range(0, 100, integer=True, why="IPOPT refinements per search"),
-    "seed": Range(0, 2**63 - 1, integer=True, why="seed of the sampling"),
+    "payload": Range(
+        0,
+        1e3,
+        unit="kg",
+        why="point-mass payload at the hand (3.2)",
+        where="`--payload`, `analysis.payload`",
+    ),
+    "digits": Range(
+        1,
+        15,
+        integer=True,
+        why="significant digits of a float64 (1..15)",
+        where="`--digits` (or `none`), `analysis.digits`",
+    ),
+    "box_margin_deg": Range(
+        0,
+        180,
+        unit="deg",
+        why="margin around the trajectory's box",
+        where="`--box-margin`, `analysis.box_margin_deg`",
+    ),
+    "samples": Range(
+        10,
+        1e6,
+        integer=True,
+        why="dense samples per worst-case search",
+        where="`--samples`, `analysis.samples`",
+    ),
+    "refine_starts": Range(
+        0, 100, integer=True, why="IPOPT refinements per search", where="`analysis.refine_starts`"
+    ),
+    "seed": Range(0, 2**63 - 1, integer=True, why="seed of the sampling", where="`analysis.seed`"),
     # states and times
-    "q_deg": Range(-3600, 3600, unit="deg", why="joint angle (ten turns either way)"),
-    "qdot_deg_s": Range(-1e5, 1e5, unit="deg/s", why="joint velocity"),
-    "t": Range(-1e6, 1e6, unit="s", why="time"),
+    "q_deg": Range(
+        -3600,
+        3600,
+        unit="deg",
+        why="joint angle (ten turns either way)",
+        where="`model --q`, trajectory `positions_deg`",
+    ),
+    "qdot_deg_s": Range(-1e5, 1e5, unit="deg/s", why="joint velocity", where="`model --qdot`"),
+    "t": Range(-1e6, 1e6, unit="s", why="time", where="`trajectory --t`, trajectory `times`"),
     # simulation
-    "step": Range(1e-6, 0.01, unit="s", why="RK4 step h"),
-    "horizon": Range(0, 1e4, low_open=True, unit="s", why="final time"),
-    "delay": Range(0, 1, low_open=True, unit="s", why="computational delay T (Section 4: 0.05 s)"),
-    "repeats": Range(1, 1000, integer=True, why="timed runs per benchmark variant"),
+    "step": Range(1e-6, 0.01, unit="s", why="RK4 step h", where="`--step`"),
+    "horizon": Range(0, 1e4, low_open=True, unit="s", why="final time", where="`--horizon`"),
+    "delay": Range(
+        0,
+        1,
+        low_open=True,
+        unit="s",
+        why="computational delay T (Section 4: 0.05 s)",
+        where="`--delay`, `delay.seconds`",
+    ),
+    "repeats": Range(
+        1, 1000, integer=True, why="timed runs per benchmark variant", where="`bench --repeats`"
+    ),
 }
+
+
+def ranges_table() -> str:
+    """The README's "Valid ranges" table (Markdown), generated from :data:`RANGES`."""
+    lines = ["| option / file field | valid range | meaning |", "|---|---|---|"]
+    for rng in RANGES.values():
+        unit = f" {rng.unit}" if rng.unit else ""
+        whole = ", whole numbers" if rng.integer else ""
+        lines.append(f"| {rng.where} | {rng.text()}{unit}{whole} | {rng.why} |")
+    return "\n".join(lines)
 
 
 def check_number(value, name: str, label: str | None = None) -> float:

@@ -32,3 +32,19 @@ def test_main_job_is_a_real_subcommand():
     assert words[0].endswith("acm-design")
     args = build_parser().parse_args(words[1:])
     assert callable(args.func)
+
+
+def test_valid_ranges_table_is_the_code_s():
+    from acm_design.limits import ranges_table
+
+    text = (ROOT / "README.md").read_text()
+    section = text.split("### Valid ranges", 1)[1].split("\n#", 1)[0]
+    assert ranges_table() in section
+
+
+def test_commands_table_is_one_table():
+    text = (ROOT / "README.md").read_text()
+    section = text.split("## Commands", 1)[1].split("\n## ", 1)[0]
+    rows = [ln for ln in section.split("\n\n")[1].splitlines() if ln.startswith("| `acm-design")]
+    names = build_parser()._subparsers._group_actions[0].choices  # every subcommand
+    assert {r.split()[2].strip("`") for r in rows} == set(names)

@@ -89,3 +89,12 @@ def test_500kg_over_trajectory_box_keeps_c_positive(box):
     m = load_model()
     u = uncertainty_constants(m.with_payload(500.0), m, box, samples=3000)
     assert 0 < u.c < 0.01
+
+
+def test_degenerate_search_box_is_refused():
+    model = load_model()
+    box = np.radians([[0.0, 90.0], [10.0, 10.0], [40.0, 140.0]])  # q2 enters D, N: width 0
+    with pytest.raises(InputError, match=r"search box is degenerate: q2 in \[10, 10\] deg"):
+        uncertainty_constants(model.with_payload(5.0), model.rounded(2), box, samples=100)
+    with pytest.raises(InputError, match="finite angles"):
+        uncertainty_constants(model, model, np.array([[0, 1], [0, np.inf], [0, 1]]), samples=100)
