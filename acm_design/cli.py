@@ -384,7 +384,8 @@ def cmd_report(args) -> int:
     total = time.perf_counter() - start
     t = results["run"]["timings"]
     compile_s = t.get("compile_s", 0.0)
-    written = [f"design-report.{f}" for f in formats] + ["results.json"] + results["figures"]
+    written = [f"design-report.{f}" for f in formats] + ["results.json", "run.json"]
+    written += results["figures"]
     print(f"report written to {out}/: {', '.join(written)}")
     verdicts = [c for c in results["analysis"]["checks"] if not c["passed"]]
     print(

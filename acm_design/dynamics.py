@@ -107,7 +107,38 @@ def standard_body(p):
     return m, m * c, inertia_c + m * (ca.dot(c, c) * ca.SX.eye(3) - c @ c.T)
 
 
-def lumped_bodies(dh, active, frozen, params):
+def barycentric_body(p):
+    """One link's 10 barycentric parameters -> (m, h, J about the frame origin).
+
+    Layout ``(m, hx, hy, hz, Jxx, Jyy, Jzz, Jxy, Jyz, Jxz)`` with ``h = m c``
+    and ``J`` the inertia about the link-frame origin: the parameters the
+    dynamics are linear in (:func:`barycentric_vector`).
+    """
+    m, hx, hy, hz, jxx, jyy, jzz, jxy, jyz, jxz = (p[k] for k in range(PARAMS_PER_LINK))
+    J = ca.vertcat(
+        ca.horzcat(jxx, jxy, jxz),
+        ca.horzcat(jxy, jyy, jyz),
+        ca.horzcat(jxz, jyz, jzz),
+    )
+    return m, ca.vertcat(hx, hy, hz), J
+
+
+def barycentric_vector(params, n_links: int):
+    """Runtime parameters (m, c, I about the centre of mass) -> barycentric pi.
+
+    Per link ``(m, m c, J_o)`` with ``J_o = I_c + m (|c|^2 I - c c^T)`` about the
+    frame origin (:func:`barycentric_body`'s layout), then the armature
+    entries unchanged.  The RNE torque is linear in pi, so the regressor of
+    Slotine and Li is ``Y = d tau / d pi`` (:func:`regressor_functions`).
+    """
+    out = []
+    for i in range(n_links):
+        m, h, J = standard_body(params[PARAMS_PER_LINK * i :])
+        out += [m, h, J[0, 0], J[1, 1], J[2, 2], J[0, 1], J[1, 2], J[0, 2]]
+    return ca.vertcat(*out, params[PARAMS_PER_LINK * n_links :])
+
+
+def lumped_bodies(dh, active, frozen, params, body=standard_body):
     """Standard parameters of the moving bodies, the frozen tail lumped rigidly.
 
     Links after the last active joint do not move relative to it (their joints
@@ -124,23 +155,23 @@ def lumped_bodies(dh, active, frozen, params):
     last = max(active)
     bodies = []
     for i in range(last + 1):
-        m, h, J = standard_body(params[PARAMS_PER_LINK * i :])
+        m, h, J = body(params[PARAMS_PER_LINK * i :])
         bodies.append([i, m, h, J])
     frozen_of = dict(zip([j for j in range(n) if j not in active], frozen, strict=True))
     T = ca.SX.eye(4)
     for i in range(last + 1, n):
         T = T @ dh_transform(*dh[i], frozen_of[i])
         R, o = T[:3, :3], T[:3, 3]
-        m, h, J = standard_body(params[PARAMS_PER_LINK * i :])
+        m, h, J = body(params[PARAMS_PER_LINK * i :])
         h_in = R @ h  # first moment about frame-i origin, in last-active axes
-        body = bodies[last]
-        body[1] = body[1] + m
-        body[2] = body[2] + m * o + h_in
-        body[3] = body[3] + R @ J @ R.T + _skew_inertia_shift(m, h_in, o)
+        carrier = bodies[last]
+        carrier[1] = carrier[1] + m
+        carrier[2] = carrier[2] + m * o + h_in
+        carrier[3] = carrier[3] + R @ J @ R.T + _skew_inertia_shift(m, h_in, o)
     return bodies
 
 
-def rne(dh, active, frozen, gravity, q, qd, qdd, params):
+def rne(dh, active, frozen, gravity, q, qd, qdd, params, body=standard_body):
     """Recursive Newton-Euler inverse dynamics, tau = D(q) qdd + N(q, qd) of (3.1).
 
     Runs in base-frame coordinates over the moving bodies (the frozen tail
@@ -163,6 +194,10 @@ def rne(dh, active, frozen, gravity, q, qd, qdd, params):
         Active joint positions, velocities, accelerations.
     params : casadi.SX
         Runtime inertial parameters (10 per link, then Jm*G^2 per active joint).
+    body : callable
+        Maps a link's 10 parameters to (m, h, J about the origin):
+        :func:`standard_body` (runtime layout, default) or
+        :func:`barycentric_body` (``params`` is then the barycentric pi).
 
     Returns
     -------
@@ -175,7 +210,7 @@ def rne(dh, active, frozen, gravity, q, qd, qdd, params):
     qd_all = full_joint_vector(qd, active, [0.0] * len(frozen), n)
     qdd_all = full_joint_vector(qdd, active, [0.0] * len(frozen), n)
     frames = link_frames(dh[: last + 1], q_all[: last + 1])
-    bodies = lumped_bodies(dh, active, frozen, params)
+    bodies = lumped_bodies(dh, active, frozen, params, body)
 
     # Forward recursion: angular velocity/acceleration, acceleration of each origin.
     w = ca.SX.zeros(3)
@@ -289,4 +324,53 @@ def build_functions(geometry_key, n_params: int) -> dict[str, ca.Function]:
             "kinetic_energy", [q, qd, p], [T], ["q", "qdot", "params"], ["T"]
         ),
         "hand_position": ca.Function("hand_position", [q], [hand], ["q"], ["p"]),
+    }
+
+
+@lru_cache(maxsize=16)
+def regressor_functions(geometry_key, n_params: int) -> dict[str, ca.Function]:
+    """The linear parametrisation of the dynamics (Slotine and Li, IJRR 1987).
+
+    With D, C (Christoffel symbols of D) and G written in the barycentric
+    parameters pi (:func:`barycentric_vector`),
+    ``D(q) qdd_r + C(q, qdot) qdot_r + G(q) = Y(q, qdot, qdot_r, qdd_r) pi``,
+    and ``Y = d(...)/d pi`` is taken symbolically (never written by hand);
+    with ``qdot_r = qdot``, ``qdd_r = qddot`` it is the RNE torque of (3.1).
+
+    Returns
+    -------
+    dict of str to casadi.Function
+        ``regressor(q, qdot, qdot_r, qddot_r) -> Y`` (n x n_params) and
+        ``barycentric(params) -> pi`` (n_params).
+    """
+    dh, gravity, active, frozen, _, _ = geometry_key
+    n = len(active)
+    q, qd = ca.SX.sym("q", n), ca.SX.sym("qdot", n)
+    qd_r, qdd_r = ca.SX.sym("qdot_r", n), ca.SX.sym("qddot_r", n)
+    pi = ca.SX.sym("pi", n_params)
+    p = ca.SX.sym("params", n_params)
+    zero = ca.SX.zeros(n)
+    qdd = ca.SX.sym("qddot", n)
+    D = ca.jacobian(rne(dh, active, frozen, gravity, q, zero, qdd, pi, barycentric_body), qdd)
+    D = 0.5 * (D + D.T)  # (3.1): D = d tau / d qdd
+    G = rne(dh, active, frozen, gravity, q, zero, zero, pi, barycentric_body)
+    # C(q, qdot) qdot_r from the Christoffel symbols of D:
+    # C_ij = sum_k 1/2 (dD_ij/dq_k + dD_ik/dq_j - dD_jk/dq_i) qdot_k
+    dD = [ca.jacobian(D[:, j], q) for j in range(n)]  # dD[j][i, k] = dD_ij / dq_k
+    C = ca.SX.zeros(n, n)
+    for i in range(n):
+        for j in range(n):
+            C[i, j] = 0.5 * sum(
+                (dD[j][i, k] + dD[k][i, j] - dD[k][j, i]) * qd[k] for k in range(n)
+            )
+    tau_r = D @ qdd_r + C @ qd_r + G
+    Y = ca.jacobian(tau_r, pi)
+    n_links = len(dh)
+    return {
+        "regressor": ca.Function(
+            "regressor", [q, qd, qd_r, qdd_r], [Y], ["q", "qdot", "qdot_r", "qddot_r"], ["Y"]
+        ),
+        "barycentric": ca.Function(
+            "barycentric", [p], [barycentric_vector(p, n_links)], ["params"], ["pi"]
+        ),
     }

@@ -60,6 +60,7 @@ def write_bytes(path, data: bytes) -> Path:
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
     try:
+        os.fchmod(fd, 0o666 & ~_umask())  # as open() would create it, not mkstemp's 0600
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
         os.replace(tmp, path)
@@ -70,6 +71,12 @@ def write_bytes(path, data: bytes) -> Path:
             pass
         raise
     return path
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def write_text(path, text: str) -> Path:
@@ -145,6 +152,7 @@ def check_output_dir(path, option: str) -> Path:
             raise InputError(f"{option} = {value!r}: exists and is not a folder")
         if not _can_create_in(path):
             raise InputError(f"{option} = {value!r}: folder is not writable")
+        return path  # an existing writable folder (its parent need not be writable)
     parent = path.absolute().parent
     while not parent.exists():
         parent = parent.parent

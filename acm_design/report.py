@@ -5,26 +5,83 @@ on a violated assumption before any simulation), then the twelve experiments,
 the delay interpretations, the design-set sensitivity and a what-if study of
 the model choices -- and returns one JSON-ready dict.  :func:`write_report`
 draws the figures, lays the report out (:mod:`acm_design.report_text`) and
-writes ``design-report.md``, ``design-report.html``, the PNGs and
-``results.json``.
+writes ``design-report.md``, ``design-report.html``, the PNGs, ``results.json``
+and ``run.json``.
 
-``results.json`` schema (``"schema": "acm-design-report/1"``); every number the
-report shows is in it.  Keys: ``design`` (gains, adaptive parameters,
-settings), ``model`` (source, variants, choices), ``analysis`` (the output of
-``acm-design analyze --json``), ``theorem_check`` (per no-delay ACM experiment:
-holds, conservatism, d1, d2, peaks), ``simulation`` (settings, ``rows`` of
-Table 2, ``acm_ctm_ratio``), ``delay_modes`` (mode -> experiment -> figures),
-``sensitivity`` (design set -> ACM experiment -> figures), ``what_if``,
-``claims`` (statement, confirmed, evidence), ``figures`` (file names) and
-``run`` (date, command, versions, timings, cache -- the only part that
-changes between two runs of the same command).
+Files
+-----
+``results.json`` (``"schema": "acm-design-report/2"``) holds every number the
+report shows and nothing that changes from one run to the next: two runs of
+the same command on the same machine give byte-identical ``results.json``,
+Markdown, HTML and PNGs.  Keys:
+
+* ``design`` -- gains, adaptive parameters, settings, experiments file;
+* ``model`` -- parameter source, variants, rounding, armature, hand point;
+* ``analysis`` -- the output of ``acm-design analyze --json``;
+* ``theorem_check`` -- per no-delay ACM experiment: holds, conservatism, d0,
+  d1, d2, mu, c, theta, peaks (an unstable run: ``holds`` false and a ``note``);
+* ``simulation`` -- settings, ``rows`` of Table 2 (a figure of an unstable run
+  is null, its ``status`` says why), ``acm_ctm_ratio``;
+* ``delay_modes`` (mode -> experiment -> figures with ``status``),
+  ``sensitivity`` (design set -> eps, leakage, L, ``runs``), ``what_if``;
+* ``claims`` -- statement, confirmed, evidence (a null figure comes with a
+  ``note``);
+* ``figures`` -- the PNG file names;
+* ``environment`` -- ``command``, ``versions``, ``platform`` (system,
+  architecture, C library; not the kernel build) and ``artifact``
+  (``compiled``: compiled C or CasADi's VM, ``library``: its file name, a hash
+  of the code, compiler and flags).  Stable on one machine; it describes the
+  machine, so a comparison across machines leaves it out.
+
+``run.json`` (``"schema": "acm-design-run/1"``) holds what changes with every
+run: ``date``, ``timings`` (seconds per phase), ``wall_s`` and ``cache``
+(``built_now``: whether this run compiled the library).  A report folder that
+is new or holds only a report gets a ``.gitignore`` naming it (an existing
+``.gitignore`` is kept as it is), so a committed report stays clean.
+
+All JSON goes through :func:`acm_design.files.dumps`: a non-finite float is
+written as null, never ``NaN``/``Infinity``.
+
+Schema history: ``acm-design-report/1`` had a ``run`` section with date,
+timings and cache use beside the versions; ``/2`` keeps the stable part as
+``environment`` and moves the rest to ``run.json``.
+
+Output safety
+-------------
+Everything is written into a temporary folder beside ``--out`` (same parent,
+``.<name>.tmp-<pid>``), then moved into place while SIGINT/SIGTERM are held
+back for those few renames (an interrupt meanwhile takes effect once the new
+report is in place); an error or an interrupt before that leaves the previous
+report as it was and removes the temporary folder (and any parent folders this
+run created).
+
+* ``--out`` does not exist: the temporary folder is renamed to it.
+* ``--out`` is empty or holds only files a report writes
+  (``design-report.md``, ``design-report.html``, ``results.json``,
+  ``run.json``, ``.gitignore`` and the PNGs named in its ``results.json``
+  ``figures``): the folder is replaced as a whole (old folder renamed aside,
+  new one renamed into place, old one deleted), so no file of an older report
+  is left among the new ones.  Its ``.gitignore`` and permissions are kept.
+* Otherwise (``--out .``, a home folder, a folder with the user's own files;
+  also the current folder or one of its ancestors, or where renaming the
+  folder is not possible): the new files are moved in one by one
+  (``os.replace``); a previous report's files that this run does not produce
+  (``design-report.md``/``.html``, ``results.json``, ``run.json`` and the PNGs
+  named in the old ``results.json`` if its schema is ``acm-design-report/*``)
+  are removed; nothing else is touched and no ``.gitignore`` is written.  The
+  replaced files are kept aside until the end and put back if a move fails.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import platform
+import shutil
+import signal
+import stat
 import time
+from contextlib import contextmanager
 from dataclasses import replace
 from datetime import datetime, timezone
 from pathlib import Path
@@ -34,13 +91,20 @@ import numpy as np
 from acm_design import plots
 from acm_design.analysis import analyze
 from acm_design.design import Design, load_design
-from acm_design.errors import InputError
+from acm_design.errors import CheckFailed, InputError
+from acm_design.files import check_output_dir, dumps, write_text
 from acm_design.guarantees import theorem_check
 from acm_design.robot import load_model
 from acm_design.simulate import Simulator
 from acm_design.table import method_ratios, table_rows
 
-SCHEMA = "acm-design-report/1"
+SCHEMA = "acm-design-report/2"
+RUN_SCHEMA = "acm-design-run/1"
+# files a report writes under fixed names (the PNGs are listed in results.json "figures")
+REPORT_FILES = ("design-report.md", "design-report.html", "results.json", "run.json")
+GITIGNORE = ".gitignore"
+GITIGNORE_TEXT = "run.json\n"
+_BACKUP = ".previous"  # inside the temporary folder: the files a one-by-one install replaced
 FORMATS = ("md", "html")
 DESIGN_SETS = ("*", "+", "#")
 DELAY_MODES_SHOWN = ("none", "model", "loop", "sampled")
@@ -56,15 +120,13 @@ def parse_formats(text: str) -> tuple[str, ...]:
 
 
 def prepare_out(out) -> Path:
-    """Create the output folder (one-line error if it cannot be)."""
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out = {str(out)!r}: exists and is not a folder")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"--out = {str(out)!r}: cannot create it ({exc.strerror})") from None
-    return out
+    """Validate the output folder before any computation; creates nothing.
+
+    It may not exist yet (its nearest existing parent must be writable);
+    :func:`write_report` creates it at the very end.  One-line
+    :class:`~acm_design.errors.InputError` otherwise.
+    """
+    return check_output_dir(out, "--out")
 
 
 def _figures_of(res) -> dict:
@@ -91,6 +153,8 @@ def compute_results(design: Design, progress=None):
     start = time.perf_counter()
     say("design analysis (poles, Lyapunov, uncertainty constants)")
     analysis = analyze(design)
+    if not analysis.passed:  # a design that fails an assumption is not simulated
+        raise CheckFailed(analysis.failure())
     timings["analysis_s"] = time.perf_counter() - start
 
     sim = Simulator(design=design, progress=say, lyapunov=analysis.lyapunov)
@@ -272,7 +336,7 @@ def claims(r: dict) -> list[dict]:
     delay_ok = all(g is not None and 2 <= g <= 3 for g in growth.values())
     still_smaller = all(ratio.get(f"{b}D") is not None and ratio[f"{b}D"] < 1 for b in growth)
     paper_l = rows["ACM/L"].get("ratio_max_pe")
-    return [
+    out = [
         {
             "claim": "ACM gives much smaller tracking errors than CTM under uncertain environments",
             "confirmed": ok_ratio,
@@ -301,12 +365,32 @@ def claims(r: dict) -> list[dict]:
             "evidence": {"ratio_to_paper": paper_l},
         },
     ]
+    unstable = [name for name, row in rows.items() if row["max_pe"] is None]
+    for claim in out:
+        if _has_none(claim["evidence"]):
+            claim["evidence"]["note"] = (
+                f"null where a run is unstable ({', '.join(unstable) or 'none here'}) "
+                "or the paper gives no value"
+            )
+    return out
+
+
+def _has_none(obj) -> bool:
+    if isinstance(obj, dict):
+        return any(_has_none(v) for v in obj.values())
+    return obj is None
 
 
 def write_report(design: Design, out, formats=FORMATS, progress=None, command: str = "") -> dict:
     """Compute everything and write the report files into ``out``.
 
-    Returns the results dict (as written to ``results.json``).
+    The files are written into a temporary folder beside ``out`` and moved
+    into place at the end (see *Output safety* in the module docstring): an
+    error or an interrupt leaves the previous report intact and no temporary
+    folder behind.
+
+    Returns the results dict as written to ``results.json``, plus ``"run"``:
+    the contents of ``run.json`` (date, timings, wall time, cache use).
     """
     from acm_design.report_text import build_document
 
@@ -314,19 +398,35 @@ def write_report(design: Design, out, formats=FORMATS, progress=None, command: s
     wall = time.perf_counter()
     results, runs = compute_results(design, progress)
     say = progress or (lambda _m: None)
-    say("drawing figures")
-    figures = draw_figures(out, results, runs, design)
-    results["figures"] = [p.name for p in figures.values()]
-    results["run"] = run_section(command, runs, time.perf_counter() - wall)
-    doc = build_document(results, figures)
-    if "md" in formats:
-        (out / "design-report.md").write_text(doc.to_markdown(), encoding="utf-8")
-    if "html" in formats:
-        (out / "design-report.html").write_text(doc.to_html(), encoding="utf-8")
-    (out / "results.json").write_text(
-        json.dumps(results, indent=2, sort_keys=True) + "\n", encoding="utf-8"
-    )
-    results["run"]["total_s"] = time.perf_counter() - wall
+    target = Path(os.path.realpath(out))
+    created = _make_parents(target)
+    try:
+        stage, beside = _make_stage(target)
+        try:
+            say("drawing figures")
+            figures = draw_figures(stage, results, runs, design)
+            results["figures"] = [p.name for p in figures.values()]
+            results["environment"] = environment_section(command, runs)
+            doc = build_document(results, figures)
+            if "md" in formats:
+                write_text(stage / "design-report.md", doc.to_markdown())
+            if "html" in formats:
+                write_text(stage / "design-report.html", doc.to_html())
+            write_text(stage / "results.json", dumps(results, indent=2, sort_keys=True) + "\n")
+            run = run_section(runs, time.perf_counter() - wall)
+            write_text(stage / "run.json", dumps(run, indent=2, sort_keys=True) + "\n")
+            _normal_modes(stage)
+            with _signals_held():
+                if _install(stage, target, beside):
+                    stage = None  # it is the report folder now
+        finally:
+            if stage is not None:
+                with _signals_held():
+                    shutil.rmtree(stage, ignore_errors=True)
+    except BaseException:
+        _remove_empty(created)
+        raise
+    results["run"] = run
     return results
 
 
@@ -373,8 +473,8 @@ def draw_figures(out: Path, results: dict, runs: dict, design: Design) -> dict:
     return f
 
 
-def run_section(command: str, runs: dict, wall: float) -> dict:
-    """Date, command, versions, timings and cache use (changes from run to run)."""
+def environment_section(command: str, runs: dict) -> dict:
+    """Command, versions, platform and compiled artifact: stable on one machine."""
     import casadi
     import control
     import matplotlib
@@ -384,7 +484,6 @@ def run_section(command: str, runs: dict, wall: float) -> dict:
 
     art = runs["artifact"]
     return {
-        "date": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC"),
         "command": command,
         "versions": {
             "acm-design": __version__,
@@ -395,12 +494,204 @@ def run_section(command: str, runs: dict, wall: float) -> dict:
             "scipy": scipy.__version__,
             "matplotlib": matplotlib.__version__,
         },
-        "platform": platform.platform(),
-        "timings": {k: round(v, 3) for k, v in runs["timings"].items()},
-        "cache": {
+        "platform": _platform(),
+        "artifact": {
             "compiled": art.compiled,
-            "built_now": art.built,
             "library": art.library.name if art.library else None,
         },
+    }
+
+
+def _platform() -> str:
+    """Operating system, processor architecture and C library: ``Linux x86_64, glibc 2.36``.
+
+    Not :func:`platform.platform`: its kernel build tag changes with a kernel
+    update that changes no number of the report.
+    """
+    libc = " ".join(x for x in platform.libc_ver() if x)
+    return ", ".join(x for x in (f"{platform.system()} {platform.machine()}", libc) if x)
+
+
+def run_section(runs: dict, wall: float) -> dict:
+    """``run.json``: date, timings, wall time and cache use (changes with every run)."""
+    return {
+        "schema": RUN_SCHEMA,
+        "date": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC"),
+        "timings": {k: round(v, 3) for k, v in runs["timings"].items()},
+        "cache": {"built_now": runs["artifact"].built},
         "wall_s": round(wall, 3),
     }
+
+
+# ------------------------------------------------------------ output safety
+@contextmanager
+def _signals_held():
+    """Hold SIGINT and SIGTERM back (delivered on exit) while files are moved."""
+    if not hasattr(signal, "pthread_sigmask"):  # pragma: no cover - not POSIX
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def _make_parents(target: Path) -> list[Path]:
+    """Create the missing parents of ``target``; returns them, innermost first."""
+    missing = []
+    parent = target.parent
+    while not parent.exists():
+        missing.append(parent)
+        parent = parent.parent
+    if missing:
+        target.parent.mkdir(parents=True, exist_ok=True)
+    return missing
+
+
+def _remove_empty(folders: list[Path]) -> None:
+    for folder in folders:
+        try:
+            folder.rmdir()
+        except OSError:
+            return
+
+
+def _free_name(folder: Path, stem: str) -> Path:
+    """``folder/stem``, or ``stem-1``, ``stem-2``, ... if taken."""
+    candidate, i = folder / stem, 0
+    while os.path.lexists(candidate):
+        i += 1
+        candidate = folder / f"{stem}-{i}"
+    return candidate
+
+
+def _make_stage(target: Path) -> tuple[Path, bool]:
+    """The temporary folder: beside ``target`` if possible, else inside it
+    (``target`` is the root, a mount point, or its parent is not writable).
+
+    Returns (folder, beside).
+    """
+    same_device = not target.is_dir() or target.stat().st_dev == target.parent.stat().st_dev
+    if target.parent != target and same_device:  # not the root, nor a mount point
+        try:
+            stage = _free_name(target.parent, f".{target.name}.tmp-{os.getpid()}")
+            os.mkdir(stage)
+            return stage, True
+        except PermissionError:
+            if not target.is_dir():
+                raise
+    stage = _free_name(target, f".acm-design-report.tmp-{os.getpid()}")
+    os.mkdir(stage)
+    return stage, False
+
+
+def _normal_modes(stage: Path) -> None:
+    """Files as a plain ``open()`` would create them (the umask, no execute bits)."""
+    mode = stat.S_IMODE(stage.stat().st_mode) & 0o666  # the folder was made with 0o777 & ~umask
+    for entry in os.scandir(stage):
+        if entry.is_file(follow_symlinks=False):
+            os.chmod(entry.path, mode)
+
+
+def _previous_figures(target: Path) -> set[str]:
+    """PNG names listed in an earlier report's ``results.json`` (plain names only)."""
+    try:
+        old = json.loads((target / "results.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return set()
+    if not isinstance(old, dict) or not str(old.get("schema", "")).startswith("acm-design-report/"):
+        return set()
+    figures = old.get("figures")
+    if not isinstance(figures, list):
+        return set()
+    return {
+        f
+        for f in figures
+        if isinstance(f, str)
+        and f.endswith(".png")
+        and not f.startswith(".")
+        and Path(f).name == f
+        and "\\" not in f
+    }
+
+
+def _holds_cwd(target: Path) -> bool:
+    try:
+        cwd = Path.cwd().resolve()
+    except OSError:
+        return False
+    return cwd == target or target in cwd.parents
+
+
+def _install(stage: Path, target: Path, beside: bool) -> bool:
+    """Move the finished report from ``stage`` into ``target``.
+
+    Returns True if ``stage`` itself became ``target`` (nothing left to delete).
+    """
+    if not os.path.lexists(target):
+        write_text(stage / GITIGNORE, GITIGNORE_TEXT)
+        _normal_modes(stage)
+        os.rename(stage, target)
+        return True
+    previous = set(REPORT_FILES) | _previous_figures(target)
+    entries = list(os.scandir(target))
+    only_report = all(
+        e.name in previous | {GITIGNORE} and not e.is_dir(follow_symlinks=False) for e in entries
+    )
+    if beside and only_report and not _holds_cwd(target):
+        if (target / GITIGNORE).exists():
+            shutil.copy2(target / GITIGNORE, stage / GITIGNORE)
+        else:
+            write_text(stage / GITIGNORE, GITIGNORE_TEXT)
+            _normal_modes(stage)
+        os.chmod(stage, stat.S_IMODE(target.stat().st_mode))
+        aside = _free_name(target.parent, f".{target.name}.old-{os.getpid()}")
+        try:
+            os.rename(target, aside)
+        except OSError:  # e.g. a folder in use or a sticky parent: one file at a time below
+            (stage / GITIGNORE).unlink()
+        else:
+            try:
+                os.rename(stage, target)
+            except BaseException:
+                os.rename(aside, target)
+                raise
+            shutil.rmtree(aside, ignore_errors=True)
+            return True
+    _install_files(stage, target, previous)
+    return False
+
+
+def _install_files(stage: Path, target: Path, previous: set[str]) -> None:
+    """Move the new files in one by one; remove the previous report's other files.
+
+    Replaced and removed files wait in ``stage/.previous`` and are put back if
+    any move fails.
+    """
+    new = sorted(n for n in os.listdir(stage) if n != _BACKUP)
+    for name in new:
+        if (target / name).is_dir() and not (target / name).is_symlink():
+            raise InputError(f"--out = {str(target)!r}: {name!r} is a folder, not a report file")
+    stale = sorted(
+        n for n in previous - set(new) if os.path.lexists(target / n) and not (target / n).is_dir()
+    )
+    backup = stage / _BACKUP
+    os.mkdir(backup)
+    moved, installed = [], []
+    try:
+        for name in new:
+            if os.path.lexists(target / name):
+                os.replace(target / name, backup / name)
+                moved.append(name)
+            os.replace(stage / name, target / name)
+            installed.append(name)
+        for name in stale:
+            os.replace(target / name, backup / name)
+            moved.append(name)
+    except BaseException:
+        for name in reversed(installed):
+            os.replace(target / name, stage / name)
+        for name in reversed(moved):
+            os.replace(backup / name, target / name)
+        raise

@@ -7,6 +7,8 @@ the results dict, so the Markdown and ``results.json`` agree by construction
 
 from __future__ import annotations
 
+import math
+
 from acm_design.document import Document
 
 TITLE = "Design report: adaptive robust control of the PUMA 560 (ACM vs CTM)"
@@ -21,11 +23,13 @@ ENV_TEXT = {
 
 
 def num(x) -> str:
-    """The one number format of the report's tables (4 significant digits)."""
+    """The one number format of the report's tables (4 significant digits; "-" for no figure)."""
     if x is None:
         return "-"
     if isinstance(x, bool):
         return "yes" if x else "no"
+    if not math.isfinite(x):  # results.json holds null there
+        return "-"
     return f"{x:.4g}"
 
 
@@ -430,16 +434,27 @@ def _deviations(doc, r):
 
 
 def _reproducibility(doc, r):
-    run = r["run"]
+    env = r["environment"]
+    art = env["artifact"]
     doc.heading("Reproducibility")
     doc.bullets(
         [
-            f"Command: `{run['command']}`",
-            f"Date: {run['date']}; platform: {run['platform']}",
-            "Versions: " + ", ".join(f"{k} {v}" for k, v in run["versions"].items()),
-            "Time: " + ", ".join(f"{k} {v} s" for k, v in run["timings"].items()),
-            f"Compiled artifact: {run['cache']['library']} "
-            f"({'built in this run' if run['cache']['built_now'] else 'reused from the cache'}).",
-            "Every number of this report is in `results.json` (schema in `acm_design/report.py`).",
+            f"Command: `{env['command']}`",
+            f"Platform: {env['platform']}",
+            "Versions: " + ", ".join(f"{k} {v}" for k, v in env["versions"].items()),
+            "Closed loop: "
+            + (
+                f"compiled C, `{art['library']}`."
+                if art["compiled"]
+                else "CasADi's virtual machine (no C compiler found)."
+            ),
+            "Every number of this report is in `results.json` (schema in `acm_design/report.py`). "
+            "The date, the timings and whether the compiled library was built in this run are in "
+            "`run.json` beside it, which changes with every run and is meant to stay out of version "
+            "control (the report folder's `.gitignore`).",
+            "Two runs of the same command on the same machine give byte-identical `results.json`, "
+            "Markdown, HTML and figures. On another machine (other BLAS, compiler) the numbers agree "
+            "to about 1e-6 relative, and the round-off diagnostics (Lyapunov residual, Remark 3.4/3.5 "
+            "errors) differ but stay below their tolerances.",
         ]
     )

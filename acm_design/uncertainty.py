@@ -187,6 +187,9 @@ def _refine(objective, g, x, lbx, ubx, lbg, ubg, starts):
     found = []
     for x0 in starts:
         sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        if solver.stats()["return_status"] == "NonIpopt_Exception_Thrown":
+            # CasADi catches a KeyboardInterrupt raised inside IPOPT and returns: re-raise it
+            raise KeyboardInterrupt
         if solver.stats()["success"]:
             found.append(np.asarray(sol["x"]).ravel())
     return found

@@ -1,8 +1,12 @@
-"""report.py: the end-to-end report, its consistency with results.json, and the committed copy."""
+"""report.py: the end-to-end report, its tables against results.json cell by cell, the
+committed copy (to a tolerance across machines), determinism and output safety."""
 
 from __future__ import annotations
 
+import copy
 import json
+import math
+import os
 import re
 from html.parser import HTMLParser
 from pathlib import Path
@@ -10,7 +14,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import acm_design.report as report_mod
+from acm_design import plots
 from acm_design.cli import main
+from acm_design.design import load_design
+from acm_design.errors import InputError
+from acm_design.report_text import ENV_TEXT, _vec, build_document, num
 
 ROOT = Path(__file__).parents[1]
 SECTIONS = [
@@ -27,9 +36,19 @@ SECTIONS = [
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
-    out = tmp_path_factory.mktemp("report")
+    out = tmp_path_factory.mktemp("report") / "report"  # created by the report itself
     assert main(["report", "--out", str(out)]) == 0
     return out
+
+
+@pytest.fixture(scope="module")
+def results(report):
+    return json.loads((report / "results.json").read_text(encoding="utf-8"))
+
+
+@pytest.fixture(scope="module")
+def md(report):
+    return (report / "design-report.md").read_text(encoding="utf-8")
 
 
 def flatten(obj, numbers, strings):
@@ -48,40 +67,40 @@ def flatten(obj, numbers, strings):
 
 
 def markdown_tables(text):
-    """Cells of every Markdown table: list of (header, rows)."""
-    tables, current = [], None
+    """Every Markdown table: list of (caption, header, rows); caption is the *...* line above."""
+    tables, current, caption = [], None, None
     for line in text.splitlines():
         if line.startswith("|"):
-            cells = [c.strip() for c in re.split(r"(?<!\\)\|", line.strip())[1:-1]]
+            cells = [c.strip().replace("\\|", "|") for c in re.split(r"(?<!\\)\|", line)[1:-1]]
             if current is None:
-                current = [cells, []]
+                current = (caption, cells, [])
                 tables.append(current)
             elif not all(set(c) <= {"-"} for c in cells):
-                current[1].append(cells)
+                current[2].append(cells)
         else:
             current = None
+            if line.strip():
+                m = re.fullmatch(r"\*(.+)\*", line.strip())
+                caption = m.group(1) if m else None
     return tables
 
 
 NUMBER = re.compile(r"(?<![\w.^])[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?")
 
 
-def test_every_section_is_present(report):
-    md = (report / "design-report.md").read_text(encoding="utf-8")
+def test_every_section_is_present(md):
     headings = re.findall(r"^## (.+)$", md, flags=re.M)
     assert headings == SECTIONS
 
 
-def test_every_table_number_is_in_results_json(report):
-    results = json.loads((report / "results.json").read_text(encoding="utf-8"))
+def test_every_table_number_is_in_results_json(results, md):
     numbers, strings = set(), []
     flatten(results, numbers, strings)
     text_tokens = {tok for s in strings for tok in NUMBER.findall(s)}
-    md = (report / "design-report.md").read_text(encoding="utf-8")
     tables = markdown_tables(md)
     assert len(tables) >= 15
     checked = 0
-    for header, rows in tables:
+    for _caption, header, rows in tables:
         for row in rows:
             assert len(row) == len(header), row
             for cell in row[1:]:  # the first column holds labels
@@ -91,18 +110,254 @@ def test_every_table_number_is_in_results_json(report):
     assert checked > 300
 
 
-def test_headline_numbers_are_the_simulated_ones(report):
-    results = json.loads((report / "results.json").read_text(encoding="utf-8"))
-    rows = {r["experiment"]: r for r in results["simulation"]["rows"]}
-    md = (report / "design-report.md").read_text(encoding="utf-8")
-    assert f"| {rows['ACM/L']['max_pe']:.4g} |" in md
-    assert f"{rows['CTM/LPD']['pe_2']:.4g}" in md
+# ------------------------------------------------- table cells by (table, row, column)
+def _column_keys(header):
+    """Column names; a repeated name (``paper``, ``ratio``) becomes ``<group>/<name>``,
+    the group being the last name that occurs once (``P_e(1)/paper``)."""
+    keys, group = [], None
+    for h in header:
+        if header.count(h) == 1:
+            group = h
+            keys.append(h)
+        else:
+            keys.append(f"{group}/{h}")
+    assert len(set(keys)) == len(keys), header
+    return keys
 
 
-def test_pngs_are_valid_and_not_blank(report):
+def table_cells(md, caption):
+    """{row label: {column: cell}} of the one table whose caption starts with ``caption``,
+    and the row labels in order."""
+    found = [t for t in markdown_tables(md) if t[0] and t[0].startswith(caption)]
+    assert len(found) == 1, (caption, [t[0] for t in markdown_tables(md)])
+    _, header, rows = found[0]
+    keys = _column_keys(header)
+    labels = [r[0] for r in rows]
+    assert len(set(labels)) == len(labels), labels
+    return {r[0]: dict(zip(keys[1:], r[1:], strict=True)) for r in rows}, labels
+
+
+def _status(f):
+    return "stable" if f["unstable_at"] is None else f"unstable at t = {num(f['unstable_at'])} s"
+
+
+def expected_tables(r):
+    """What each table must show, written from results.json independently of the layout code:
+    {caption prefix: {row label: {column: text}}} (exactly these rows)."""
+    a, m, s = r["analysis"], r["model"], r["simulation"]
+    rows = {row["experiment"]: row for row in s["rows"]}
+    u, ly, r4, b = a["uncertainty"], a["lyapunov"], a["remark_3_4"], a["theorem_2_1"]
+    ex = {}
+    ex["Assumption and remark checks"] = {
+        f"{c['ref']}: {c['statement']}": {
+            "verdict": "PASS" if c["passed"] else "FAIL",
+            "detail": c["detail"],
+        }
+        for c in a["checks"]
+    }
+    ex["Headline"] = {
+        f"{env} ({ENV_TEXT[env]})": {
+            "ACM max P_e [mm]": num(rows[f"ACM/{env}"]["max_pe"]),
+            "ACM max P_e [mm]/paper": num(rows[f"ACM/{env}"]["paper_max_pe"]),
+            "CTM max P_e [mm]": num(rows[f"CTM/{env}"]["max_pe"]),
+            "CTM max P_e [mm]/paper": num(rows[f"CTM/{env}"]["paper_max_pe"]),
+            "ACM/CTM": num(ratio),
+        }
+        for env, ratio in s["acm_ctm_ratio"].items()
+    }
+    ex["Largest relative inertia uncertainty"] = {
+        "max ‖D⁻¹ΔD‖ (Assumption 3.1)": {
+            "value": num(m["max_DinvdD"]),
+            "attained at q [deg]": _vec(m["max_DinvdD_q_deg"]),
+        }
+    }
+    ex["The 9 poles of A"] = {
+        str(i + 1): {"Re": num(p[0]), "Im": num(p[1])} for i, p in enumerate(a["poles"]["values"])
+    }
+    ex["Lyapunov equation (2.5)"] = {
+        "lambda_m(P)": {"value": num(ly["lambda_min_P"])},
+        "lambda_M(P)": {"value": num(ly["lambda_max_P"])},
+        "lambda_m(P^-1 Q)": {"value": num(ly["lambda_min_PinvQ"])},
+        "residual ‖AᵀP + PA + Q‖": {"value": num(ly["residual"])},
+    }
+    col = "value (joint 1, all gains diagonal)"
+    ex["Remark 3.4"] = {
+        "K1 = Kv + gamma I": {col: num(r4["K1"][0][0])},
+        "K2 = Kp + beta gamma Kv": {col: num(r4["K2"][0][0])},
+        "K3 = beta gamma (Kp - alpha Kv)": {col: num(r4["K3"][0][0])},
+        "PID limit (alpha = 0): K_D": {col: num(r4["pid_limit"]["K_D"][0][0])},
+        "PID limit: K_P": {col: num(r4["pid_limit"]["K_P"][0][0])},
+        "PID limit: K_I": {col: num(r4["pid_limit"]["K_I"][0][0])},
+        "PD limit (gamma = 0): K_D": {col: num(r4["pd_limit"]["K_D"][0][0])},
+        "PD limit: K_P": {col: num(r4["pd_limit"]["K_P"][0][0])},
+        "max relative error, frequency responses": {col: num(r4["max_relative_error"])},
+    }
+
+    def const(key, worst):
+        return {"value": num(u[key]), "attained at q [deg]": _vec(u["worst"][worst]["q_deg"])}
+
+    ex["Uncertainty constants"] = {
+        "c = 1 - max ‖D⁻¹ΔD‖": const("c", "DinvdD"),
+        "b1 = min ‖D⁻¹‖": const("b1", "Dinv_min"),
+        "b2 = max ‖D⁻¹‖": const("b2", "Dinv_max"),
+        "b3 (Coriolis part)": const("b3", "b3"),
+        "b4 (gravity part)": const("b4", "b4"),
+        "min 1 + lambda_m(sym E) (Lemma 3.1)": const("lemma_3_1_min", "lemma_3_1"),
+        "theta (Lemma 3.2)": {"value": _vec(u["theta"]), "attained at q [deg]": "-"},
+    }
+    ex["Theorem 2.1 constants"] = {
+        k: {"value": num(b[k])} for k in ("l_min", "l_max", "mu", "eps_bar", "d0", "d1", "d2")
+    }
+    ex["Simulated error state"] = {
+        name: {
+            "inside (2.17)-(2.18)": "PASS" if c["holds"] else "FAIL",
+            "max ‖x‖": num(c.get("max_x_norm")),
+            "d1": num(c.get("d1")),
+            "max ‖θ̃‖": num(c.get("max_theta_error")),
+            "d2": num(c.get("d2")),
+            "d1 / max ‖x‖": num(c.get("conservatism")),
+        }
+        for name, c in r["theorem_check"].items()
+    }
+    table2 = {}
+    for name, row in rows.items():
+        cells = {}
+        for key, head in (("max_pe", "max P_e"), ("pe_1", "P_e(1)"), ("pe_2", "P_e(2)")):
+            cells[head] = num(row[key]) if row[key] is not None else "-"
+            cells[f"{head}/paper"] = num(row[f"paper_{key}"]) if row[key] is not None else "-"
+            cells[f"{head}/ratio"] = num(row[f"ratio_{key}"]) if row[key] is not None else "-"
+        if row["max_pe"] is None:
+            cells["max P_e"] = row["status"]
+        table2[name] = cells
+    ex["Table 2 reproduced"] = table2
+    ex["Torques per joint"] = {
+        env: {
+            "ACM peak |τᵢ| [N m]": _vec(rows[f"ACM/{env}"]["tau_max"]),
+            "CTM peak |τᵢ|": _vec(rows[f"CTM/{env}"]["tau_max"]),
+            "ACM RMS tau": _vec(rows[f"ACM/{env}"]["tau_rms"]),
+            "CTM RMS tau": _vec(rows[f"CTM/{env}"]["tau_rms"]),
+        }
+        for env in s["acm_ctm_ratio"]
+        if "tau_max" in rows[f"ACM/{env}"] and "tau_max" in rows[f"CTM/{env}"]
+    }
+    ex["Delay interpretations"] = {
+        f"{name}, {mode}": {
+            "status": _status(f),
+            "max P_e": num(f["max_pe"]),
+            "P_e(1)": num(f["pe_1"]),
+            "P_e(2)": num(f["pe_2"]),
+        }
+        for mode, runs in r["delay_modes"].items()
+        for name, f in runs.items()
+    }
+    ex["Table 2's ACM rows for the three design sets"] = {
+        f"{exp} ({name})": {
+            "eps": num(ds["eps"]),
+            "lambda": num(ds["leakage"]),
+            "L": num(ds["L"]),
+            "status": _status(f),
+            "max P_e": num(f["max_pe"]),
+            "P_e(1)": num(f["pe_1"]),
+            "P_e(2)": num(f["pe_2"]),
+        }
+        for name, ds in r["sensitivity"].items()
+        for exp, f in ds["runs"].items()
+    }
+    what_if = {
+        f"digits {w['digits']}, armature {'on' if w['armature'] else 'off'}": {
+            n: num(w["runs"][n]["max_pe"]) for n in ("ACM/P", "CTM/P", "ACM/L", "CTM/L")
+        }
+        for w in r["what_if"]
+    }
+    what_if["paper (Table 2)"] = {
+        n: num(rows[n]["paper_max_pe"]) for n in ("ACM/P", "CTM/P", "ACM/L", "CTM/L")
+    }
+    ex["What-if"] = what_if
+    ex["The paper's claims"] = {
+        c["claim"]: {"confirmed here": "yes" if c["confirmed"] else "no"} for c in r["claims"]
+    }
+    return ex
+
+
+def check_tables(md, r):
+    """Every table of the report: its rows and each cell under its column."""
+    expected = expected_tables(r)
+    captions = [t[0] for t in markdown_tables(md)]
+    assert all(any(c and c.startswith(p) for p in expected) for c in captions), captions
+    for caption, want in expected.items():
+        cells, labels = table_cells(md, caption)
+        # results.json sorts its keys, so the order of dict-made rows is not compared
+        assert sorted(labels) == sorted(want), (caption, labels)
+        for label, columns in want.items():
+            for column, text in columns.items():
+                assert cells[label][column] == text, (caption, label, column)
+
+
+def test_table_cells_are_the_right_results(results, md):
+    check_tables(md, results)
+
+
+def _fake_figures(r):
+    keys = ["poles", "bode", "fig1", "fig2", "fig3", "hand", "torques", "delay", "theorem"]
+    return dict(zip(keys, (Path(n) for n in r["figures"]), strict=True))
+
+
+def _swap_columns(doc, caption, i, j):
+    for block in doc.blocks:
+        if block[0] == "table" and block[3].startswith(caption):
+            for row in block[2]:
+                row[i], row[j] = row[j], row[i]
+            return
+    raise AssertionError(caption)
+
+
+def _swap_rows(doc, caption, i, j, column):
+    for block in doc.blocks:
+        if block[0] == "table" and block[3].startswith(caption):
+            rows = block[2]
+            rows[i][column], rows[j][column] = rows[j][column], rows[i][column]
+            return
+    raise AssertionError(caption)
+
+
+@pytest.mark.parametrize(
+    "mutate",
+    [
+        lambda d: _swap_columns(d, "Table 2 reproduced", 4, 7),  # P_e(1) <-> P_e(2)
+        lambda d: _swap_columns(d, "Table 2 reproduced", 2, 5),  # paper max P_e <-> paper P_e(1)
+        lambda d: _swap_rows(d, "Lyapunov equation", 0, 1, 1),  # lambda_m(P) <-> lambda_M(P)
+        lambda d: _swap_rows(d, "Theorem 2.1 constants", 5, 6, 1),  # d1 <-> d2
+        lambda d: _swap_rows(d, "Uncertainty constants", 1, 2, 1),  # b1 <-> b2
+        lambda d: _swap_columns(d, "Headline", 1, 3),  # ACM <-> CTM
+        lambda d: _swap_columns(d, "Delay interpretations", 3, 4),
+        lambda d: _swap_columns(d, "Table 2's ACM rows", 1, 2),  # eps <-> lambda
+        lambda d: _swap_columns(d, "Torques per joint", 1, 2),
+        lambda d: _swap_columns(d, "What-if", 1, 3),
+    ],
+    ids=[
+        "table2-pe1-pe2",
+        "table2-paper-columns",
+        "lyapunov-min-max",
+        "theorem-d1-d2",
+        "uncertainty-b1-b2",
+        "headline-acm-ctm",
+        "delay-columns",
+        "sensitivity-eps-lambda",
+        "torques-acm-ctm",
+        "what-if-columns",
+    ],
+)
+def test_a_swapped_column_or_row_is_caught(results, mutate):
+    doc = build_document(results, _fake_figures(results))
+    check_tables(doc.to_markdown(), results)  # the unchanged layout passes
+    mutate(doc)
+    with pytest.raises(AssertionError):
+        check_tables(doc.to_markdown(), results)
+
+
+def test_pngs_are_valid_and_not_blank(report, results):
     import matplotlib.image as mpimg
 
-    results = json.loads((report / "results.json").read_text(encoding="utf-8"))
     pngs = sorted(report.glob("*.png"))
     assert len(pngs) >= 9 and sorted(p.name for p in pngs) == sorted(results["figures"])
     for png in pngs:
@@ -143,32 +398,491 @@ def test_html_is_self_contained(report):
     assert "url(" not in html
 
 
-def test_committed_report_matches(report):
-    committed = json.loads((ROOT / "reports" / "results.json").read_text(encoding="utf-8"))
-    fresh = json.loads((report / "results.json").read_text(encoding="utf-8"))
-    committed.pop("run")
-    fresh.pop("run")
-    assert committed == fresh
-    for name in fresh["figures"] + ["design-report.md", "design-report.html"]:
+# ------------------------------------------- the committed report, to a tolerance
+# A fresh run on another machine (other BLAS, compiler) differs from the committed
+# results.json at ~1e-10 relative, so numbers are compared to RTOL.  A component that is
+# zero in exact arithmetic (the imaginary part of a real pole, an off-diagonal gain, q1 of
+# a worst case) carries round-off of eps times the size of its neighbours, so the absolute
+# floor is ATOL times the largest magnitude in the same list (at least 1): far above
+# round-off (2e-16) and below 1e-6 of the smallest real figure (P_e(2) of ACM/P, 4.4e-6 mm).
+RTOL = 1e-6
+ATOL = 1e-12
+# Round-off diagnostics, by (parent key, key): their value is round-off itself and differs
+# by tens of percent between machines; both must be below the bound the check itself uses
+# (a number, or the name of the sibling key holding it).
+ROUNDOFF = {
+    ("lyapunov", "residual"): 1e-9,  # analysis: residual < 1e-9
+    ("remark_3_4", "max_relative_error"): 1e-9,  # compensator.check_remark_3_4 tol
+    ("remark_3_4", "gains_error"): 1e-9,
+    ("remark_3_5", "coefficient_error"): 1e-9,  # compensator.check_remark_3_5 tol
+    ("remark_3_5", "pole_error"): "pole_tolerance",  # multiple roots: max(tol, 10 eps^(1/m))
+}
+# A number printed inside a text ("residual 2.32e-13, lambda_m(P) = 0.00407268") agrees to
+# RTOL or one unit of its last printed digit; printed round-off (both below this) is bounded.
+ROUNDOFF_IN_TEXT = 1e-9
+# Sections left out across machines: the machine itself (versions, platform, library hash).
+MACHINE_KEYS = ("environment", "run")
+_TOKEN = re.compile(r"[-+]?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?")
+
+
+def _last_digit(token):
+    mantissa, _, exp = token.lower().partition("e")
+    decimals = len(mantissa.partition(".")[2])
+    return 10.0 ** (int(exp or 0) - decimals)
+
+
+def _texts_agree(a, b):
+    if _TOKEN.split(a) != _TOKEN.split(b):
+        return False
+    ta, tb = _TOKEN.findall(a), _TOKEN.findall(b)
+    if len(ta) != len(tb):
+        return False
+    for x, y in zip(ta, tb, strict=True):
+        if x == y:
+            continue
+        if not any(c in x + y for c in ".eE"):  # integers in text: exact
+            return False
+        fx, fy = float(x), float(y)
+        if abs(fx) < ROUNDOFF_IN_TEXT and abs(fy) < ROUNDOFF_IN_TEXT:
+            continue
+        unit = max(_last_digit(x), _last_digit(y))
+        if abs(fx - fy) > max(RTOL * max(abs(fx), abs(fy)), unit * (1 + 1e-9)):
+            return False
+    return True
+
+
+def _is_number(x):
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def compare_results(committed, fresh, path=(), scale=0.0):
+    """Differences between two results dicts (empty list: they agree), see RTOL etc."""
+    where = "/".join(map(str, path)) or "."
+    if isinstance(committed, dict) and isinstance(fresh, dict):
+        skip = set(MACHINE_KEYS) if not path else set()
+        if set(committed) - skip != set(fresh) - skip:
+            return [f"{where}: keys {sorted((set(committed) ^ set(fresh)) - skip)}"]
+        diffs = []
+        for k in sorted(set(committed) - skip):
+            key = (path[-1] if path else None, k)
+            if key in ROUNDOFF:
+                bound = ROUNDOFF[key]
+                bound = committed[bound] if isinstance(bound, str) else bound
+                a, b = committed[k], fresh[k]
+                if not (_is_number(a) and _is_number(b) and 0 <= a < bound and 0 <= b < bound):
+                    diffs.append(f"{where}/{k}: round-off {a} / {b} not both in [0, {bound})")
+                continue
+            diffs += compare_results(committed[k], fresh[k], (*path, k))
+        return diffs
+    if isinstance(committed, list) and isinstance(fresh, list):
+        if len(committed) != len(fresh):
+            return [f"{where}: length {len(committed)} != {len(fresh)}"]
+        numbers = [abs(x) for x in committed + fresh if _is_number(x) and math.isfinite(x)]
+        scale = max(numbers, default=0.0)
+        diffs = []
+        for i, (a, b) in enumerate(zip(committed, fresh, strict=True)):
+            diffs += compare_results(a, b, (*path, i), scale=scale)
+        return diffs
+    if _is_number(committed) and _is_number(fresh):
+        tol = max(RTOL * max(abs(committed), abs(fresh)), ATOL * max(1.0, scale))
+        ok = abs(committed - fresh) <= tol
+        return [] if ok else [f"{where}: {committed!r} != {fresh!r} (tolerance {tol:.3g})"]
+    if isinstance(committed, str) and isinstance(fresh, str):
+        return [] if _texts_agree(committed, fresh) else [f"{where}: {committed!r} != {fresh!r}"]
+    if type(committed) is not type(fresh) or committed != fresh:  # bool, None, type change
+        return [f"{where}: {committed!r} != {fresh!r}"]
+    return []
+
+
+@pytest.fixture(scope="module")
+def committed():
+    return json.loads((ROOT / "reports" / "results.json").read_text(encoding="utf-8"))
+
+
+def test_committed_report_matches(committed, results):
+    assert committed["schema"] == results["schema"] == report_mod.SCHEMA
+    diffs = compare_results(committed, results)
+    assert not diffs, "\n".join(diffs[:20])
+    for name in results["figures"] + ["design-report.md", "design-report.html", ".gitignore"]:
         assert (ROOT / "reports" / name).is_file(), name
+    assert (ROOT / "reports" / ".gitignore").read_text().split() == ["run.json"]
+
+
+def test_committed_tables_match_committed_results(committed):
+    """The committed Markdown shows the committed numbers, cell by cell (any machine)."""
+    check_tables((ROOT / "reports" / "design-report.md").read_text(encoding="utf-8"), committed)
+
+
+def _perturbed(obj, path, new):
+    """A copy of ``obj`` with ``new(old)`` at ``path``; a str in ``path`` may be a check's
+    ``ref`` (``"(2.5)"``) inside ``analysis/checks``."""
+    obj = copy.deepcopy(obj)
+    node = obj
+    for key in path[:-1]:
+        if isinstance(node, list) and isinstance(key, str):
+            key = next(i for i, c in enumerate(node) if c.get("ref") == key)
+        node = node[key]
+    node[path[-1]] = new(node[path[-1]])
+    return obj
+
+
+_DECIMAL = re.compile(r"[-+]?\d+\.\d+")  # the figures of a text ("D^-1" is not one)
+
+
+def _scale_numbers(factor):
+    """Each figure of a text scaled by ``factor``."""
+    return lambda s: _DECIMAL.sub(lambda m: f"{float(m.group()) * factor:.6g}", s)
+
+
+def _next_digit(s):
+    """Each figure of a text one unit up in its last printed digit."""
+
+    def up(m):
+        tok = m.group()
+        decimals = len(tok.partition(".")[2])
+        return f"{float(tok) + _last_digit(tok):.{decimals}f}"
+
+    return _DECIMAL.sub(up, s)
+
+
+CHECKS = ("analysis", "checks")
+REAL_FIGURES = [
+    ("simulation", "rows", 2, "max_pe"),
+    ("simulation", "rows", 0, "pe_2"),  # the smallest figure, 4.4e-6 mm
+    ("analysis", "lyapunov", "lambda_max_P"),
+    ("analysis", "uncertainty", "theta", 0),
+    ("analysis", "poles", "values", 3, 0),
+    ("analysis", "remark_3_5", "pole_tolerance"),
+    ("theorem_check", "ACM/L", "d2"),
+    ("delay_modes", "sampled", "ACM/LD", "unstable_at"),
+    ("sensitivity", "#", "runs", "ACM/P", "pe_1"),
+]
+
+
+@pytest.mark.parametrize("path", REAL_FIGURES, ids=lambda p: "/".join(map(str, p)))
+def test_comparison_fails_when_a_real_figure_changes(committed, path):
+    assert compare_results(committed, copy.deepcopy(committed)) == []
+    changed = _perturbed(committed, path, lambda x: x * (1 + 1e-4))
+    assert compare_results(committed, changed)
 
 
 @pytest.mark.parametrize(
-    "argv,message",
+    "path,new",
     [
-        (["--eps", "-1"], "eps = -1.0: must be > 0"),
-        (["--kp", "-400"], "Assumption 2.1 fails"),
-        (["--format", "pdf"], "--format = 'pdf'"),
-        (["--payload", "50", "--box", "joint_limits"], "Assumption 3.1 fails"),
+        ((*CHECKS, "Assumption 3.1", "detail"), _scale_numbers(1 + 1e-4)),  # "c = 0.464255"
+        (("analysis", "poles", "values", 0, 1), lambda _x: 1e-8),  # a real pole turned complex
+        (("analysis", "lyapunov", "residual"), lambda _x: 2e-9),  # above its bound
+        (("analysis", "remark_3_5", "pole_error"), lambda _x: 0.03),
+        (("analysis", "remark_3_4", "K3", 0, 1), lambda _x: 1e-6),
+        (("claims", 2, "confirmed"), lambda x: not x),
+        (("simulation", "rows", 0, "status"), lambda _s: "unstable"),
+        (("model", "payload_kg"), lambda _x: 5.0001),
+    ],
+    ids=[
+        "text-figure",
+        "pole-im",
+        "residual-above",
+        "pole-error-above",
+        "zero-gain",
+        "bool",
+        "str",
+        "setting",
     ],
 )
-def test_bad_options_fail_before_simulating(capsys, tmp_path, argv, message, monkeypatch):
+def test_comparison_fails_on_other_changes(committed, path, new):
+    assert compare_results(committed, _perturbed(committed, path, new))
+
+
+@pytest.mark.parametrize(
+    "path,new",
+    [
+        (("analysis", "lyapunov", "residual"), lambda x: 3.7 * x),
+        (("analysis", "lyapunov", "residual"), lambda _x: 9e-10),
+        (("analysis", "remark_3_4", "max_relative_error"), lambda _x: 1.1e-15),
+        (("analysis", "remark_3_4", "gains_error"), lambda _x: 4e-13),
+        (("analysis", "remark_3_5", "coefficient_error"), lambda _x: 6.3e-16),
+        (("analysis", "remark_3_5", "pole_error"), lambda _x: 1e-6),
+        ((*CHECKS, "(2.5)", "detail"), lambda s: re.sub(r"residual \S+,", "residual 7.1e-14,", s)),
+        ((*CHECKS, "Remark 3.4", "detail"), lambda s: re.sub(r"error \S+", "error 1.1e-15", s)),
+        ((*CHECKS, "Remark 3.5", "detail"), lambda s: re.sub(r"error \S+", "error 4e-16", s)),
+        (("analysis", "poles", "values", 0, 1), lambda _x: 2e-13),  # round-off imaginary part
+        (("simulation", "rows", 2, "max_pe"), lambda x: x * (1 + 3e-10)),
+        ((*CHECKS, "Assumption 3.1", "detail"), _next_digit),  # a printed digit flipped
+    ],
+    ids=[
+        "residual-x3.7",
+        "residual-near-bound",
+        "remark-3-4",
+        "gains-error",
+        "remark-3-5",
+        "pole-error",
+        "residual-text",
+        "remark-3-4-text",
+        "remark-3-5-text",
+        "pole-im-roundoff",
+        "figure-3e-10",
+        "text-last-digit",
+    ],
+)
+def test_comparison_passes_within_round_off(committed, path, new):
+    changed = _perturbed(committed, path, new)
+    assert changed != committed
+    assert compare_results(committed, changed) == []
+
+
+# ------------------------------------------------------------ determinism, run.json
+def test_results_json_is_finite_and_has_nothing_volatile(report, results):
+    def refuse(token):
+        raise AssertionError(f"non-finite {token} in results.json")
+
+    json.loads((report / "results.json").read_text(encoding="utf-8"), parse_constant=refuse)
+    assert "run" not in results and set(results["environment"]) == {
+        "command",
+        "versions",
+        "platform",
+        "artifact",
+    }
+    run = json.loads((report / "run.json").read_text(encoding="utf-8"), parse_constant=refuse)
+    assert run["schema"] == report_mod.RUN_SCHEMA
+    assert {"date", "timings", "wall_s", "cache"} <= set(run)
+    md = (report / "design-report.md").read_text(encoding="utf-8")
+    assert run["date"] not in md and "run.json" in md
+    assert (report / ".gitignore").read_text() == "run.json\n"
+
+
+def test_a_second_run_is_byte_identical(report, results, tmp_path):
+    again = tmp_path / "again"
+    out = report_mod.write_report(load_design(), again, command=results["environment"]["command"])
+    assert "timings" in out["run"] and "built_now" in out["run"]["cache"]  # for the CLI
+    names = sorted(p.name for p in report.iterdir())
+    assert names == sorted(p.name for p in again.iterdir())
+    for name in names:
+        if name != "run.json":
+            assert (report / name).read_bytes() == (again / name).read_bytes(), name
+
+
+# --------------------------------------------------------------------- output safety
+@pytest.fixture(scope="module")
+def computed():
+    return report_mod.compute_results(load_design())
+
+
+_PNG = (ROOT / "reports" / "poles.png").read_bytes() if (ROOT / "reports").is_dir() else b""
+
+
+@pytest.fixture
+def fast(monkeypatch, computed):
+    """write_report on precomputed results, figures stubbed (the moves are under test)."""
+    results, runs = computed
+    monkeypatch.setattr(
+        report_mod, "compute_results", lambda _d, _p=None: (copy.deepcopy(results), runs)
+    )
+
+    def stub(*args, **_kw):
+        path = next(a for a in args if isinstance(a, Path))
+        path.write_bytes(_PNG)
+        return path
+
+    for name in (
+        "pole_map",
+        "bode_compensator",
+        "time_series",
+        "hand_errors_all",
+        "torque_bars",
+        "delay_modes",
+        "theorem_envelopes",
+    ):
+        monkeypatch.setattr(plots, name, stub)
+    design = load_design()
+    return lambda out, **kw: report_mod.write_report(design, out, **kw)
+
+
+def snapshot(folder):
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+
+
+def test_prepare_out_creates_nothing(tmp_path):
+    assert report_mod.prepare_out(tmp_path / "a" / "b") == tmp_path / "a" / "b"
+    assert list(tmp_path.iterdir()) == []
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(InputError, match="--out"):
+        report_mod.prepare_out(tmp_path / "file")
+
+
+@pytest.mark.parametrize("error", [KeyboardInterrupt, RuntimeError])
+def test_an_error_midway_leaves_the_previous_report(fast, monkeypatch, tmp_path, error):
+    out = tmp_path / "out"
+    fast(out)
+    before = snapshot(out)
+
+    def boom(*_a, **_k):
+        raise error("fake failure while drawing")
+
+    monkeypatch.setattr(plots, "hand_errors_all", boom)
+    with pytest.raises(error):
+        fast(out)
+    assert snapshot(out) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # no temporary folder
+    with pytest.raises(error):
+        fast(tmp_path / "new" / "deeper" / "out")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # nor created parents
+
+
+def test_a_failed_move_puts_everything_back(fast, monkeypatch, tmp_path):
+    out = tmp_path / "out"
+    fast(out)
+    (out / "notes.txt").write_text("mine")  # one-by-one install
+    before = snapshot(out)
+    real, moves = os.replace, []
+
+    def flaky(src, dst):
+        if Path(dst).parent == out:
+            moves.append(dst)
+            if len(moves) == 4:
+                raise OSError("disk full")
+        return real(src, dst)
+
+    monkeypatch.setattr(os, "replace", flaky)
+    with pytest.raises(OSError, match="disk full"):
+        fast(out)
+    assert len(moves) >= 4
+    assert snapshot(out) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_a_failed_folder_swap_puts_the_old_folder_back(fast, monkeypatch, tmp_path):
+    out = tmp_path / "out"
+    fast(out)
+    before = snapshot(out)
+    real = os.rename
+
+    def flaky(src, dst):
+        if Path(dst) == out and ".tmp-" in Path(src).name:
+            raise OSError("no")
+        return real(src, dst)
+
+    monkeypatch.setattr(os, "rename", flaky)
+    with pytest.raises(OSError):
+        fast(out)
+    assert snapshot(out) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_a_read_only_parent_stages_inside_out(fast, monkeypatch, tmp_path):
+    out = tmp_path / "out"
+    fast(out)
+    (out / "notes.txt").write_text("mine")
+    real = os.mkdir
+
+    def no_write_beside(path, *a, **k):
+        if Path(path).parent == tmp_path:
+            raise PermissionError(13, "read-only", str(path))
+        return real(path, *a, **k)
+
+    monkeypatch.setattr(os, "mkdir", no_write_beside)
+    fast(out)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+    assert not [p for p in out.iterdir() if ".tmp-" in p.name]
+    assert (out / "notes.txt").read_text() == "mine" and (out / "results.json").is_file()
+
+
+def _list_old_figure(out, name="old-figure.png"):
+    (out / name).write_bytes(_PNG)
+    r = json.loads((out / "results.json").read_text(encoding="utf-8"))
+    r["figures"].append(name)
+    (out / "results.json").write_text(json.dumps(r))
+
+
+def test_an_older_reports_files_are_removed(fast, tmp_path):
+    out = tmp_path / "out"
+    fast(out)
+    _list_old_figure(out)
+    (out / ".gitignore").write_text("run.json\n*.bak\n")  # kept as it is
+    fast(out, formats=("md",))
+    names = {p.name for p in out.iterdir()}
+    assert "old-figure.png" not in names and "design-report.html" not in names
+    assert "design-report.md" in names and "run.json" in names
+    assert (out / ".gitignore").read_text() == "run.json\n*.bak\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_unrelated_files_in_out_survive(fast, tmp_path, monkeypatch):
+    out = tmp_path / "home"
+    out.mkdir()
+    (out / "notes.txt").write_text("my notes")
+    (out / "holiday.png").write_bytes(b"not a report figure")
+    (out / "sub").mkdir()
+    (out / "sub" / "f").write_text("x")
+    fast(out)
+    _list_old_figure(out)
+    fast(out, formats=("md",))
+    assert (out / "notes.txt").read_text() == "my notes"
+    assert (out / "holiday.png").read_bytes() == b"not a report figure"
+    assert (out / "sub" / "f").read_text() == "x"
+    assert not (out / "old-figure.png").exists() and not (out / "design-report.html").exists()
+    assert not (out / ".gitignore").exists()  # never written into a folder of the user's
+    assert (out / "results.json").is_file() and (out / "design-report.md").is_file()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["home"]
+    # --out . : the current folder is never renamed, even if it holds only a report
+    report_only = tmp_path / "cwd"
+    fast(report_only)
+    inode = report_only.stat().st_ino
+    monkeypatch.chdir(report_only)
+    fast(Path("."))
+    assert report_only.stat().st_ino == inode and (report_only / "results.json").is_file()
+
+
+def test_a_foreign_results_json_does_not_delete_its_figures(fast, tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "mine.png").write_bytes(b"x")
+    (out / "results.json").write_text(json.dumps({"figures": ["mine.png"]}))  # not a report
+    fast(out)
+    assert (out / "mine.png").read_bytes() == b"x"
+
+
+def test_a_non_finite_figure_is_null(fast, computed, monkeypatch, tmp_path):
+    results, runs = computed
+    bad = copy.deepcopy(results)
+    bad["theorem_check"]["ACM/L"]["conservatism"] = float("inf")
+    bad["simulation"]["rows"][2]["pe_1"] = float("nan")
+    monkeypatch.setattr(report_mod, "compute_results", lambda _d, _p=None: (bad, runs))
+    fast(tmp_path / "out")
+
+    def refuse(token):
+        raise AssertionError(token)
+
+    text = (tmp_path / "out" / "results.json").read_text(encoding="utf-8")
+    written = json.loads(text, parse_constant=refuse)
+    assert written["theorem_check"]["ACM/L"]["conservatism"] is None
+    assert written["simulation"]["rows"][2]["pe_1"] is None
+    md = (tmp_path / "out" / "design-report.md").read_text(encoding="utf-8")
+    assert "nan" not in md.lower().split() and "inf" not in md.lower().split()
+    cells, _ = table_cells(md, "Table 2 reproduced")
+    assert cells["ACM/L"]["P_e(1)"] == "-"
+
+
+@pytest.mark.parametrize(
+    "argv,code,message",
+    [
+        (["--eps", "-1"], 2, "acm-design: error: --eps = -1.0: must be"),
+        (["--kp", "-400"], 1, "acm-design: check failed: (3.11) fails"),
+        (["--format", "pdf"], 2, "acm-design: error: --format = 'pdf'"),
+        (
+            ["--payload", "50", "--box", "joint_limits", "--samples", "500"],
+            1,
+            "acm-design: check failed: Assumption 3.1 fails (c = -0.3",
+        ),
+    ],
+)
+def test_bad_options_fail_before_simulating(capsys, tmp_path, argv, code, message, monkeypatch):
     import acm_design.simulate as simulate
 
     def no_simulation(*_a, **_k):
         raise AssertionError("a simulation ran")
 
     monkeypatch.setattr(simulate.Simulator, "run", no_simulation)
-    code = main(["report", "--out", str(tmp_path / "r"), *argv])
+    status = main(["report", "--out", str(tmp_path / "r"), *argv])
     err = capsys.readouterr().err
-    assert code == 2 and err.count("\n") == 1 and message in err, err
+    assert status == code and err.count("\n") == 1 and err.startswith(message), err
+    assert list(tmp_path.iterdir()) == []  # nothing created
