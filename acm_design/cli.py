@@ -58,7 +58,7 @@ def format_matrix(mat, fmt: str = "{:12.6f}") -> str:
 
 def cmd_model(args) -> int:
     """``acm-design model``: D, N, gravity and hand position at one state."""
-    from acm_design.robot import load_model
+    from acm_design.model.robot import load_model
 
     payload = check_number(args.payload, "payload", "--payload")
     digits = None if args.digits is None else check_number(args.digits, "digits", "--digits")
@@ -109,7 +109,7 @@ def cmd_model(args) -> int:
 
 def cmd_trajectory(args) -> int:
     """``acm-design trajectory``: q_d, qdot_d, qddot_d at given times."""
-    from acm_design.trajectory import load_trajectory
+    from acm_design.model.trajectory import load_trajectory
 
     traj = load_trajectory(args.file)
     if args.t is not None:
@@ -157,7 +157,7 @@ def parse_matrix(text: str | None, name: str):
 
 def design_from_args(args):
     """The Design of the shared design options (defaults from the experiments file)."""
-    from acm_design.design import load_design
+    from acm_design.analysis.design import load_design
 
     return load_design(
         args.experiments,
@@ -226,9 +226,9 @@ def simulator_from_args(args, progress=None, experiment: str | None = None):
     """
     from dataclasses import replace
 
-    from acm_design.design import load_design
-    from acm_design.experiments import load_experiments
-    from acm_design.simulate import SimSettings, Simulator
+    from acm_design.analysis.design import load_design
+    from acm_design.simulation.experiments import load_experiments
+    from acm_design.simulation.simulate import SimSettings, Simulator
 
     design = load_design(args.experiments, design_set=args.design_set)
     suite = load_experiments(args.experiments)
@@ -278,19 +278,17 @@ def _stderr_progress(message: str) -> None:
 def cmd_simulate(args) -> int:
     """``acm-design simulate ACM/L``: one experiment, its metrics and signals."""
     csv_path = None if args.csv is None else check_output_file(args.csv, "--csv")
-    plot_path = (
-        None if args.plot is None else check_output_file(args.plot, "--plot", IMAGE_FORMATS)
-    )
+    plot_path = None if args.plot is None else check_output_file(args.plot, "--plot", IMAGE_FORMATS)
     sim = simulator_from_args(args, progress=_stderr_progress, experiment=args.experiment)
     experiment = sim.suite.get(args.experiment)
     result = sim.run(experiment)
     paper = sim.suite.paper_value(experiment)
     if csv_path:
-        from acm_design.plots import write_csv
+        from acm_design.outputs.plots import write_csv
 
         write_csv(result, csv_path)
     if plot_path:
-        from acm_design.plots import plot_run, save_figure
+        from acm_design.outputs.plots import plot_run, save_figure
 
         save_figure(plot_run(result), plot_path)
     summary = {
@@ -298,7 +296,8 @@ def cmd_simulate(args) -> int:
         "status": result.status,
         "delay_mode": result.delay_mode,
         "delay_seconds": sim.suite.delay_seconds if result.delay_mode != "none" else None,
-        "metrics": result.metrics,
+        "method": result.method,
+        "metrics": None if result.metrics is None else result.metrics.as_dict(),
         "paper": paper,
         "step": sim.settings.step,
         "horizon": sim.settings.horizon,
@@ -312,37 +311,47 @@ def cmd_simulate(args) -> int:
         f"{result.name}: {result.status} (delay mode: {result.delay_mode}{delay}, "
         f"h = {sim.settings.step:g} s, design set {sim.design.adaptive.name})"
     )
-    if result.metrics:
-        m = result.metrics
+    m = result.metrics
+    if m is not None:
         for key, label, pkey in (
-            ("max_pe", f"max P_e [mm] over [0, {m['horizon']:g}] s", "max"),
+            ("max_pe", f"max P_e [mm] over [0, {m.horizon:g}] s", "max"),
             ("pe_1", "P_e(1) [mm]", "at1"),
             ("pe_2", "P_e(2) [mm]", "at2"),
         ):
+            value = getattr(m, key)
             ref = f"   (paper {paper[pkey]:.4g})" if paper else ""
-            value = "not reached" if m[key] is None else f"{m[key]:.6g}"
-            print(f"  {label:28s} {value:>12s}{ref}")
-        print("  peak |tau| [N m] " + ", ".join(f"{x:.3f}" for x in m["tau_max"]))
-        print("  RMS tau [N m]    " + ", ".join(f"{x:.3f}" for x in m["tau_rms"]))
-        print("  final theta_hat  " + ", ".join(f"{x:.5g}" for x in m["theta_hat_final"]))
-        for note in m["notes"]:
+            text = "not reached" if value is None else f"{value:.6g}"
+            print(f"  {label:28s} {text:>12s}{ref}")
+        print("  peak |tau| [N m] " + ", ".join(f"{x:.3f}" for x in m.tau_max))
+        print("  RMS tau [N m]    " + ", ".join(f"{x:.3f}" for x in m.tau_rms))
+        for state, values in m.final_states.items():
+            if len(values) <= 6:
+                print(f"  final {state:10s} " + ", ".join(f"{x:.5g}" for x in values))
+        for note in m.notes:
             print(f"  note: {note}")
     return 0
 
 
 def cmd_table(args) -> int:
     """``acm-design table``: all twelve experiments beside the paper's Table 2."""
-    from acm_design.table import format_table, method_ratios, table_rows
+    from acm_design.outputs.table import format_table, method_ratios, table_rows
 
     sim = simulator_from_args(args, progress=_stderr_progress)
-    results = sim.run_all()
-    rows = table_rows(sim, results)
-    ratios = method_ratios(rows)
+    suite = sim.suite
+    methods = (
+        suite.compared
+        if args.methods is None
+        else suite.check_methods([m for m in args.methods.split(",") if m.strip()] or [""])
+    )
+    results = sim.run_all(methods)
+    rows = table_rows(suite, results)
+    ratios = method_ratios(rows, suite.proposed, suite.baseline)
     if args.json:
         _print_json(
             {
+                "methods": list(methods),
                 "rows": rows,
-                "acm_ctm_ratio": ratios,
+                "ratio": {"of": suite.proposed, "to": suite.baseline, "max_pe": ratios},
                 "delay_mode": sim.settings.delay_mode,
                 "delay_seconds": sim.suite.delay_seconds,
                 "step": sim.settings.step,
@@ -351,13 +360,13 @@ def cmd_table(args) -> int:
             }
         )
     else:
-        print(format_table(rows, ratios))
+        print(format_table(rows, ratios, suite.proposed, suite.baseline))
     return 0
 
 
 def cmd_bench(args) -> int:
     """``acm-design bench``: compiled vs VM vs a plain NumPy loop."""
-    from acm_design.bench import format_bench, run_bench
+    from acm_design.outputs.bench import format_bench, run_bench
 
     repeats = check_number(args.repeats, "repeats", "--repeats")
     result = run_bench(repeats=repeats, progress=_stderr_progress)
@@ -373,7 +382,7 @@ def cmd_report(args) -> int:
     import shlex
     import time
 
-    from acm_design.report import parse_formats, write_report
+    from acm_design.outputs.report import parse_formats, write_report
 
     start = time.perf_counter()
     formats = parse_formats(args.format)
@@ -420,9 +429,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--model", default="puma560", help="model name in models/ or a TOML path")
     p.add_argument("--q", required=True, help="joint angles [deg], comma-separated")
     p.add_argument("--qdot", help="joint velocities [deg/s], comma-separated (default 0)")
-    p.add_argument(
-        "--payload", type=float, default=0.0, help="point-mass payload at the hand [kg]"
-    )
+    p.add_argument("--payload", type=float, default=0.0, help="point-mass payload at the hand [kg]")
     p.add_argument(
         "--digits", type=int, help="nominal model: round inertial parameters to N digits"
     )
@@ -444,15 +451,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_analyze)
 
     p = sub.add_parser("simulate", help="simulate one experiment of Table 1 (e.g. ACM/L)")
-    p.add_argument("experiment", help="METHOD/ENV: ACM or CTM / P, PD, L, LD, LP, LPD")
+    p.add_argument(
+        "experiment", help="METHOD/ENV: ACM, CTM, PID, SL (the experiments file's) / P, PD, ..."
+    )
     add_sim_options(p)
     p.add_argument("--json", action="store_true", help="machine-readable summary")
     p.add_argument("--csv", help="write every step's signals to this CSV file")
     p.add_argument("--plot", help="write a figure (hand error, joint errors, estimates) to a PNG")
     p.set_defaults(func=cmd_simulate)
 
-    p = sub.add_parser("table", help="all 12 experiments: Table 2 reproduced beside the paper")
+    p = sub.add_parser("table", help="Table 2 reproduced beside the paper (any methods)")
     add_sim_options(p)
+    p.add_argument(
+        "--methods",
+        help="comma-separated methods of the experiments file (default: the paper's ACM,CTM)",
+    )
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=cmd_table)
 

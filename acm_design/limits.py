@@ -115,6 +115,13 @@ RANGES: dict[str, Range] = {
         where="`--Q`, `analysis.Q`",
     ),
     "theta0": Range(-1e9, 1e9, why="theta_hat(t0) of (2.7)", where="`analysis.theta0` (3 entries)"),
+    # baselines (experiments file, [methods.*])
+    "sl_gain": Range(
+        -1e4, 1e4, why="entries of Slotine-Li's Lambda, K_D", where="`methods.SL.Lambda`, `.KD`"
+    ),
+    "sl_adaptation": Range(
+        0, 1e6, why="Slotine-Li's adaptation gain Gamma (x I)", where="`methods.SL.Gamma`"
+    ),
     # environment and analysis
     "payload": Range(
         0,

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from acm_design.analysis import analyze, format_text
+from acm_design.analysis.design import load_design
 from acm_design.cli import main
-from acm_design.design import load_design
 
 
 @pytest.fixture(scope="module")

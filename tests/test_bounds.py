@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from acm_design import InputError
-from acm_design.bounds import envelope, theorem_bounds
+from acm_design.analysis.bounds import envelope, theorem_bounds
 
 # eps = 0.4, lambda = 0.5, L = diag(2, 4), lambda_m(P) = 2, c = 0.5, theta = [1, 1]
 EXAMPLE = dict(

@@ -79,7 +79,8 @@ def test_simulate_outputs(capsys, tmp_path):
     data = json.loads(out)
     assert data["status"] == "stable" and data["metrics"]["max_pe"] > 0
     header = csv_path.read_text().splitlines()[0].split(",")
-    assert header[:3] == ["t_s", "q1_rad", "q2_rad"] and header[-1] == "hand_error_mm"
+    assert header[:3] == ["t_s", "q1_rad", "q2_rad"] and "hand_error_mm" in header
+    assert {"xf1_rad_s", "theta_hat1", "tau1_Nm", "u1_rad_s2", "rho_rad_s2"} <= set(header)
     assert len(csv_path.read_text().splitlines()) == 4002
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
@@ -93,13 +94,22 @@ def test_table_json(capsys):
     code, out, _ = run(capsys, "table", "--json")
     assert code == 0
     data = json.loads(out)
-    assert len(data["rows"]) == 12 and set(data["acm_ctm_ratio"]) == {
-        "P",
-        "PD",
-        "L",
-        "LD",
-        "LP",
-        "LPD",
-    }
+    assert data["methods"] == ["ACM", "CTM"] and len(data["rows"]) == 12
+    assert data["ratio"]["of"] == "ACM" and data["ratio"]["to"] == "CTM"
+    assert set(data["ratio"]["max_pe"]) == {"P", "PD", "L", "LD", "LP", "LPD"}
     code, out, _ = run(capsys, "table", "--delay-mode", "loop")
     assert code == 0 and "unstable at t = " in out and "nan" not in out.lower()
+
+
+def test_table_of_every_method(capsys):
+    code, out, _ = run(capsys, "table", "--methods", "acm,PID,sl", "--json")
+    assert code == 0
+    data = json.loads(out)
+    assert data["methods"] == ["ACM", "PID", "SL"] and len(data["rows"]) == 18
+    assert {r["method"] for r in data["rows"]} == {"ACM", "PID", "SL"}
+    sl = {r["environment"]: r for r in data["rows"] if r["method"] == "SL"}
+    assert sl["L"]["paper_max_pe"] is None and sl["L"]["max_pe"] > 0  # not in Table 2
+    code, out, err = run(capsys, "table", "--methods", "ACM,XYZ")
+    assert code == 2 and "unknown method 'XYZ' (known: ACM, CTM, PID, SL)" in err
+    code, out, _ = run(capsys, "simulate", "SL/L")
+    assert code == 0 and "SL/L: stable" in out

@@ -22,7 +22,7 @@ from pathlib import Path
 import pytest
 
 from acm_design.cli import main
-from acm_design.params import models_dir, read_toml
+from acm_design.model.params import models_dir, read_toml
 
 ACM = sys.executable, "-m", "acm_design.cli"
 
@@ -107,15 +107,15 @@ OPTION_CASES = [
 def tripwires(monkeypatch):
     """Fail the test if anything is computed: the analysis, a simulation or a benchmark."""
     import acm_design.analysis
-    import acm_design.bench
-    import acm_design.simulate
+    import acm_design.outputs.bench
+    import acm_design.simulation.simulate
 
     def computed(*_a, **_k):
         raise AssertionError("a computation ran before the input was checked")
 
     monkeypatch.setattr(acm_design.analysis, "analyze", computed)
-    monkeypatch.setattr(acm_design.simulate.Simulator, "run", computed)
-    monkeypatch.setattr(acm_design.bench, "run_bench", computed)
+    monkeypatch.setattr(acm_design.simulation.simulate.Simulator, "run", computed)
+    monkeypatch.setattr(acm_design.outputs.bench, "run_bench", computed)
 
 
 @pytest.fixture
@@ -402,14 +402,14 @@ def test_table_2_times_past_the_horizon_are_absent(capsys):
 def test_table_2_times_between_grid_points_are_interpolated():
     import numpy as np
 
-    from acm_design.simulate import metrics
+    from acm_design.simulation.metrics import metrics
 
     t = np.array([[0.0, 0.7, 1.4, 2.1]])
     pe = np.array([[0.0, 1.0, 3.0, 5.0]])
     z = np.zeros((3, 4))
-    m = metrics({"t": t, "hand_error": pe, "tau": z, "theta_hat": z})
-    assert m["pe_1"] == pytest.approx(1.0 + 2.0 * 0.3 / 0.7)  # not the nearest sample (1.0)
-    assert m["pe_2"] == pytest.approx(3.0 + 2.0 * 0.6 / 0.7)
+    m = metrics({"t": t, "hand_error": pe, "tau": z})
+    assert m.pe_1 == pytest.approx(1.0 + 2.0 * 0.3 / 0.7)  # not the nearest sample (1.0)
+    assert m.pe_2 == pytest.approx(3.0 + 2.0 * 0.6 / 0.7)
 
 
 def test_diverging_run_csv_stops_at_the_divergence(capsys, tmp_path):
@@ -421,7 +421,7 @@ def test_diverging_run_csv_stops_at_the_divergence(capsys, tmp_path):
     text = csv_path.read_text()
     assert "nan" not in text.lower() and "inf" not in text.lower()
     rows = [line.split(",") for line in text.splitlines()]
-    assert rows[0][:2] == ["t_s", "q1_rad"] and rows[0][-1] == "hand_error_mm"
+    assert rows[0][:2] == ["t_s", "q1_rad"] and "hand_error_mm" in rows[0]
     last_t = float(rows[-1][0])
     assert last_t < float(data["status"].split("= ")[1].split()[0])
 
@@ -494,11 +494,11 @@ def test_unusable_compiler_is_one_warning_and_the_same_numbers(tmp_path, cc):
     assert len(lines) == 1 and lines[0].startswith("acm-design: warning: the C compiler ")
     assert "virtual machine" in lines[0]
     vm = json.loads(proc.stdout)["metrics"]
-    from acm_design.simulate import Simulator
+    from acm_design.simulation.simulate import Simulator
 
     ref = Simulator().run("CTM/L").metrics  # compiled (the session's cache)
     for key in ("max_pe", "pe_1", "pe_2"):
-        assert vm[key] == pytest.approx(ref[key], rel=1e-12), key
+        assert vm[key] == pytest.approx(getattr(ref, key), rel=1e-12), key
 
 
 def test_help_shows_usage_and_exits_0(capsys):

@@ -24,8 +24,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from acm_design import codegen, load_model
-from acm_design.simulate import Simulator
+from acm_design import load_model
+from acm_design.simulation import codegen
+from acm_design.simulation.simulate import Simulator
 
 
 def tiny(name="tiny", scale=1.0):
@@ -42,7 +43,7 @@ CHILD = (
     + """
 import json, os, time
 import numpy as np
-from acm_design import codegen
+from acm_design.simulation import codegen
 time.sleep(max(0.0, float(os.environ.get("GO_AT", "0")) - time.time()))
 art = codegen.compiled(tiny())
 y, s = art.function(np.array([0.3, -1.2, 0.7]), np.array([1.5, -0.4]))
@@ -378,14 +379,12 @@ def test_cache_dir_override(monkeypatch, tmp_path):
     assert codegen.cache_dir() == tmp_path / "acm-design"
 
 
-@pytest.mark.parametrize("name", ["acm_controller", "ctm_controller"])
-def test_controller_functions_are_named_and_codegen_ready(name):
-    from acm_design.controllers import controller_functions
+@pytest.mark.parametrize("method", ["ACM", "CTM", "PID", "SL"])
+def test_controller_functions_are_named_and_codegen_ready(method):
+    from acm_design.simulation.simulate import Simulator
 
-    m = load_model()
-    fns = controller_functions(m.arm.geometry_key(), m.arm.n_params)
-    fn = fns["acm" if name.startswith("acm") else "ctm"]
-    assert fn.name() == name
-    assert "tau" in fn.name_out()
+    fn = Simulator(compile=False).controller(method).function
+    name = fn.name()
+    assert name.endswith("_controller") and fn.name_out()[0] == "tau"
     source = codegen.generate_c(fn)
     assert f"int {name}(" in source  # the entry point ca.external loads

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from acm_design.compensator import (
+from acm_design.analysis.compensator import (
     check_remark_3_4,
     check_remark_3_5,
     compare_characteristic,
@@ -15,8 +15,8 @@ from acm_design.compensator import (
     remark_3_4_mismatch,
     remark_3_5_polynomial,
 )
-from acm_design.design import Gains, load_design
-from acm_design.error_system import error_system_matrices
+from acm_design.analysis.design import Gains, load_design
+from acm_design.analysis.error_system import error_system_matrices
 
 OMEGA = np.logspace(-3, 4, 40)
 

@@ -9,8 +9,8 @@ from hypothesis import strategies as st
 from scipy.linalg import solve_continuous_lyapunov
 
 from acm_design import InputError
-from acm_design.design import Gains, load_design
-from acm_design.error_system import (
+from acm_design.analysis.design import Gains, load_design
+from acm_design.analysis.error_system import (
     check_poles,
     error_system,
     error_system_matrices,

@@ -1,4 +1,4 @@
-"""dynamics.regressor_functions: Y(q, qdot, qdot_r, qddot_r) pi, against the RNE and roboticstoolbox.
+"""dynamics.regressor_functions: Y(q, qdot, qdot_r, qddot_r) pi against the RNE and rtb.
 
 The independent reference is roboticstoolbox-python's Puma560 (rebuilt link by
 link in conftest.py): the dynamics are linear in the barycentric parameters pi
@@ -14,7 +14,7 @@ import pytest
 from conftest import rtb_puma
 
 from acm_design import load_model
-from acm_design.dynamics import regressor_functions
+from acm_design.model.dynamics import regressor_functions
 
 
 @pytest.fixture(scope="module")
@@ -37,7 +37,7 @@ def test_regressor_times_parameters_is_the_rne_torque(model, fns, rng):
 
 
 def test_regressor_is_d_qddr_plus_c_qdotr_plus_g(model, fns, rng):
-    """With qdot_r != qdot: Y pi = D qdd_r + C(q, qdot) qdot_r + G, C from D's Christoffel symbols."""
+    """qdot_r != qdot: Y pi = D qdd_r + C(q, qdot) qdot_r + G, C from D's Christoffel symbols."""
     pi = np.asarray(fns["barycentric"](model.parameters())).ravel()
     n, h = model.n, 1e-6
     for _ in range(10):

@@ -14,12 +14,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import acm_design.report as report_mod
-from acm_design import plots
+import acm_design.outputs.report as report_mod
+from acm_design.analysis.design import load_design
 from acm_design.cli import main
-from acm_design.design import load_design
 from acm_design.errors import InputError
-from acm_design.report_text import ENV_TEXT, _vec, build_document, num
+from acm_design.outputs import plots
+from acm_design.outputs.report_text import _vec, build_document, env_text, num
 
 ROOT = Path(__file__).parents[1]
 SECTIONS = [
@@ -28,6 +28,7 @@ SECTIONS = [
     "Design",
     "Guarantees",
     "Simulations",
+    "Baselines",
     "Sensitivity",
     "Assumptions and deviations",
     "Reproducibility",
@@ -156,14 +157,14 @@ def expected_tables(r):
         for c in a["checks"]
     }
     ex["Headline"] = {
-        f"{env} ({ENV_TEXT[env]})": {
+        f"{env} ({env_text(r, env)})": {
             "ACM max P_e [mm]": num(rows[f"ACM/{env}"]["max_pe"]),
             "ACM max P_e [mm]/paper": num(rows[f"ACM/{env}"]["paper_max_pe"]),
             "CTM max P_e [mm]": num(rows[f"CTM/{env}"]["max_pe"]),
             "CTM max P_e [mm]/paper": num(rows[f"CTM/{env}"]["paper_max_pe"]),
             "ACM/CTM": num(ratio),
         }
-        for env, ratio in s["acm_ctm_ratio"].items()
+        for env, ratio in s["ratio"].items()
     }
     ex["Largest relative inertia uncertainty"] = {
         "max ‖D⁻¹ΔD‖ (Assumption 3.1)": {
@@ -237,8 +238,24 @@ def expected_tables(r):
             "ACM RMS tau": _vec(rows[f"ACM/{env}"]["tau_rms"]),
             "CTM RMS tau": _vec(rows[f"CTM/{env}"]["tau_rms"]),
         }
-        for env in s["acm_ctm_ratio"]
+        for env in s["ratio"]
         if "tau_max" in rows[f"ACM/{env}"] and "tau_max" in rows[f"CTM/{env}"]
+    }
+    bl = r["baselines"]
+    ex["Every method on every environment"] = {
+        row["experiment"]: (
+            {"max P_e [mm]": row["status"]}
+            if row["max_pe"] is None
+            else {
+                "max P_e [mm]": num(row["max_pe"]),
+                "/ ACM's": num(bl["relative_max_pe"][row["method"]][row["environment"]]),
+                "P_e(1)": num(row["pe_1"]),
+                "P_e(2)": num(row["pe_2"]),
+                "peak |τᵢ| [N m]": _vec(row["tau_max"]),
+                "RMS τᵢ [N m]": _vec(row["tau_rms"]),
+            }
+        )
+        for row in bl["rows"]
     }
     ex["Delay interpretations"] = {
         f"{name}, {mode}": {
@@ -298,7 +315,18 @@ def test_table_cells_are_the_right_results(results, md):
 
 
 def _fake_figures(r):
-    keys = ["poles", "bode", "fig1", "fig2", "fig3", "hand", "torques", "delay", "theorem"]
+    keys = [
+        "poles",
+        "bode",
+        "fig1",
+        "fig2",
+        "fig3",
+        "hand",
+        "torques",
+        "baselines",
+        "delay",
+        "theorem",
+    ]
     return dict(zip(keys, (Path(n) for n in r["figures"]), strict=True))
 
 
@@ -876,7 +904,7 @@ def test_a_non_finite_figure_is_null(fast, computed, monkeypatch, tmp_path):
     ],
 )
 def test_bad_options_fail_before_simulating(capsys, tmp_path, argv, code, message, monkeypatch):
-    import acm_design.simulate as simulate
+    import acm_design.simulation.simulate as simulate
 
     def no_simulation(*_a, **_k):
         raise AssertionError("a simulation ran")

@@ -9,9 +9,9 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import solve_continuous_lyapunov
 
 from acm_design import InputError, load_trajectory
-from acm_design.guarantees import theorem_check
-from acm_design.simulate import SimSettings, Simulator
-from acm_design.table import method_ratios, table_rows
+from acm_design.outputs.table import method_ratios, table_rows
+from acm_design.simulation.guarantees import theorem_check
+from acm_design.simulation.simulate import SimSettings, Simulator
 
 NO_DELAY = ["ACM/P", "ACM/L", "ACM/LP", "CTM/P", "CTM/L", "CTM/LP"]
 
@@ -213,9 +213,9 @@ def test_delay_modes_agree_with_scipy_reference(sim, name, payload, digits, mode
 
 def test_sampled_mode_advances_controller_states_with_held_derivatives(sim):
     M = 100  # 0.05 s / 0.5 ms
-    for name in ("CTM/LD", "ACM/LD"):
+    for name in ("PID/LD", "ACM/LD"):
         res = sim.run(name, delay_mode="sampled")
-        for key in ("xf", "theta_hat") if name.startswith("ACM") else ("xf",):
+        for key in sim.controller(name.split("/")[0]).states.names:
             v = res.signals[key][:, : 2 * M + 1]  # two periods, before ACM/LD diverges
             steps = []
             for k in (0, M):  # affine on each period, continuous at the sampling instant
@@ -238,7 +238,8 @@ def test_halving_the_step_changes_table_figures_by_less_than_0p1_percent(sim, ta
     fine = sim.run(name, step=sim.settings.step / 2)
     coarse = table[name]
     for key in ("max_pe", "pe_1", "pe_2"):
-        assert fine.metrics[key] == pytest.approx(coarse.metrics[key], rel=1e-3), key
+        ours, halved = getattr(coarse.metrics, key), getattr(fine.metrics, key)
+        assert halved == pytest.approx(ours, rel=1e-3), key
 
 
 @pytest.mark.parametrize("name", ["ACM/P", "ACM/L", "ACM/LP"])
@@ -252,28 +253,31 @@ def test_theorem_2_1_envelopes_hold(sim, table, name):
 
 
 def test_paper_claims_on_reproduced_table(sim, table):
-    rows = table_rows(sim, list(table.values()))
-    ratios = method_ratios(rows)
+    rows = table_rows(sim.suite, list(table.values()))
+    ratios = method_ratios(rows, "ACM", "CTM")
     assert set(ratios) == {"P", "PD", "L", "LD", "LP", "LPD"}
     for env, ratio in ratios.items():
         assert ratio is not None and ratio <= 1 / 5, env  # ACM at least 5x smaller than CTM
-    assert table["ACM/L"].metrics["pe_2"] < 0.05
+    assert table["ACM/L"].metrics.pe_2 < 0.05
     for env in ratios:
         acm, ctm = table[f"ACM/{env}"].metrics, table[f"CTM/{env}"].metrics
-        for a, c in zip(acm["tau_max"], ctm["tau_max"], strict=True):
+        for a, c in zip(acm.tau_max, ctm.tau_max, strict=True):
             assert a <= 1.1 * c, env
 
 
-def test_ctm_has_no_adaptation(table):
+def test_ctm_is_its_own_controller_without_states(sim, table):
     ctm = table["CTM/L"].signals
-    assert not ctm["theta_hat"].any() and not ctm["u"].any() and not ctm["rho"].any()
+    assert set(ctm) == {"t", "q", "qdot", "e", "edot", "tau", "hand_error"}
+    assert sim.controller("CTM").states.names == () and sim.controller("CTM").key == "ctm"
+    acm = table["ACM/L"].signals
+    assert {"xf", "theta_hat", "u", "rho"} <= set(acm)
 
 
 def test_full_loop_delay_is_reported_unstable(sim):
     res = sim.run("ACM/LD", delay_mode="loop")
     assert res.unstable_at is not None and 0 < res.unstable_at < 2
     assert res.metrics is None and res.status.startswith("unstable at t = ")
-    row = table_rows(sim, [res])[0]
+    row = table_rows(sim.suite, [res])[0]
     assert row["max_pe"] is None and row["status"].startswith("unstable")
 
 
@@ -281,8 +285,8 @@ def test_delay_modes_differ(sim, table):
     model = table["ACM/LD"]
     assert model.delay_mode == "model"
     none = sim.run("ACM/LD", delay_mode="none")
-    assert none.metrics["max_pe"] == pytest.approx(table["ACM/L"].metrics["max_pe"], rel=1e-12)
-    assert model.metrics["max_pe"] != none.metrics["max_pe"]
+    assert none.metrics.max_pe == pytest.approx(table["ACM/L"].metrics.max_pe, rel=1e-12)
+    assert model.metrics.max_pe != none.metrics.max_pe
     # delayed model terms: the torque at t < T uses the rest state, so it differs at once
     assert not np.allclose(model.signals["tau"][:, 1:100], none.signals["tau"][:, 1:100])
 

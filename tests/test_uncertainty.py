@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from acm_design import InputError, load_model, load_trajectory
-from acm_design.uncertainty import joint_limit_box, trajectory_box, uncertainty_constants
+from acm_design.analysis.uncertainty import joint_limit_box, trajectory_box, uncertainty_constants
 
 
 @pytest.fixture(scope="module")

@@ -114,7 +114,7 @@ class ArmData:
     tool_offset : tuple of float
         Hand point in that frame [m].
     payload_mass, payload_offset
-        Default payload of :meth:`~acm_design.robot.RobotModel.with_payload`.
+        Default payload of :meth:`~acm_design.model.robot.RobotModel.with_payload`.
     armature : bool
         Whether ``Jm G^2`` is added to D's diagonal by default.
     source : dict
@@ -178,7 +178,7 @@ def models_dir() -> Path:
     In a source checkout this is the repository's ``models/``; in an installed
     toolkit, the same files shipped as the package ``acm_design.models``.
     """
-    checkout = Path(__file__).resolve().parents[1] / "models"
+    checkout = Path(__file__).resolve().parents[2] / "models"
     if (checkout / "puma560.toml").is_file():
         return checkout
     return Path(str(resources.files("acm_design.models")))

@@ -9,17 +9,23 @@ from __future__ import annotations
 
 import math
 
-from acm_design.document import Document
+from acm_design.outputs.claims import claim
+from acm_design.outputs.document import Document
 
-TITLE = "Design report: adaptive robust control of the PUMA 560 (ACM vs CTM)"
-ENV_TEXT = {
-    "P": "rounded inertial parameters",
-    "PD": "rounded parameters + delay",
-    "L": "5 kg payload",
-    "LD": "payload + delay",
-    "LP": "payload + rounded parameters",
-    "LPD": "payload + rounded parameters + delay",
-}
+TITLE = "Design report: adaptive robust control of the PUMA 560"
+
+
+def env_text(r: dict, env: str) -> str:
+    """What an environment has, from its flags: '5 kg payload + rounded parameters'."""
+    flags = r["roles"]["environments"][env]
+    parts = []
+    if flags["payload"]:
+        parts.append(f"{num(r['design']['settings']['payload'])} kg payload")
+    if flags["rounded"]:
+        parts.append("rounded parameters")
+    if flags["delay"]:
+        parts.append("delay")
+    return " + ".join(parts) or "no uncertainty"
 
 
 def num(x) -> str:
@@ -50,13 +56,14 @@ def _status(fig: dict) -> str:
 
 
 def build_document(r: dict, figures: dict) -> Document:
-    """The whole report as a :class:`~acm_design.document.Document`."""
-    doc = Document(TITLE)
+    """The whole report as a :class:`~acm_design.outputs.document.Document`."""
+    doc = Document(f"{TITLE} ({r['roles']['proposed']} vs {r['roles']['baseline']})")
     _summary(doc, r)
     _model(doc, r)
     _design(doc, r, figures)
     _guarantees(doc, r, figures)
     _simulations(doc, r, figures)
+    _baselines(doc, r, figures)
     _sensitivity(doc, r)
     _deviations(doc, r)
     _reproducibility(doc, r)
@@ -64,7 +71,12 @@ def build_document(r: dict, figures: dict) -> Document:
 
 
 def _rows(r):
-    return {row["experiment"]: row for row in r["simulation"]["rows"]}
+    """Table 2's rows by (method, environment)."""
+    return {(row["method"], row["environment"]): row for row in r["simulation"]["rows"]}
+
+
+def _pb(r):
+    return r["roles"]["proposed"], r["roles"]["baseline"]
 
 
 def _summary(doc, r):
@@ -78,7 +90,8 @@ def _summary(doc, r):
         f"beta = {g['beta']}, gamma = {g['gamma']}) and the adaptive robust control (2.6)-(2.10) "
         f"(design set {d['adaptive']['design set']}: eps = {d['adaptive']['eps']}, "
         f"lambda = {d['adaptive']['leakage (lambda)']}, L = {d['adaptive']['L']}). It is compared with "
-        "the computed torque method (CTM) in the six environments of Table 1."
+        f"its baseline {r['roles']['baseline']} in the {len(r['roles']['environments'])} environments of "
+        f"Table 1, and with every method of the experiments file in **Baselines**."
     )
     doc.table(
         ["check", "verdict", "detail"],
@@ -89,21 +102,22 @@ def _summary(doc, r):
         caption="Assumption and remark checks",
     )
     rows = _rows(r)
+    p, b = _pb(r)
     body = []
-    for env, ratio in r["simulation"]["acm_ctm_ratio"].items():
-        acm, ctm = rows[f"ACM/{env}"], rows[f"CTM/{env}"]
+    for env, ratio in r["simulation"]["ratio"].items():
+        ours, theirs = rows[(p, env)], rows[(b, env)]
         body.append(
             [
-                f"{env} ({ENV_TEXT.get(env, env)})",
-                num(acm["max_pe"]),
-                num(acm["paper_max_pe"]),
-                num(ctm["max_pe"]),
-                num(ctm["paper_max_pe"]),
+                f"{env} ({env_text(r, env)})",
+                num(ours["max_pe"]),
+                num(ours["paper_max_pe"]),
+                num(theirs["max_pe"]),
+                num(theirs["paper_max_pe"]),
                 num(ratio),
             ]
         )
     doc.table(
-        ["environment", "ACM max P_e [mm]", "paper", "CTM max P_e [mm]", "paper", "ACM/CTM"],
+        ["environment", f"{p} max P_e [mm]", "paper", f"{b} max P_e [mm]", "paper", f"{p}/{b}"],
         body,
         caption="Headline: maximum hand position error, ours beside the paper's Table 2",
     )
@@ -256,8 +270,9 @@ def _guarantees(doc, r, figures):
         caption="Simulated error state and parameter error against Theorem 2.1",
     )
     if "theorem" in figures:
+        p_run = f"{r['roles']['proposed']}/{r['roles']['payload_env']}"
         doc.figure(
-            figures["theorem"], "ACM/L: simulated norms against the envelopes (2.17)-(2.18)."
+            figures["theorem"], f"{p_run}: simulated norms against the envelopes (2.17)-(2.18)."
         )
 
 
@@ -307,17 +322,28 @@ def _simulations(doc, r, figures):
         body,
         caption="Table 2 reproduced: position errors of the hand [mm]",
     )
-    doc.figure(figures["fig1"], "Fig. 1 reproduced: position errors of joints 1-3 for ACM/L [deg].")
-    doc.figure(figures["fig2"], "Fig. 2 reproduced: position errors of joints 1-3 for CTM/L [deg].")
-    doc.figure(figures["fig3"], "Fig. 3 reproduced: parameter estimates theta_hat(t) for ACM/L.")
+    p, b = _pb(r)
+    env = r["roles"]["payload_env"]
+    doc.figure(
+        figures["fig1"], f"Fig. 1 reproduced: position errors of the joints for {p}/{env} [deg]."
+    )
+    doc.figure(
+        figures["fig2"], f"Fig. 2 reproduced: position errors of the joints for {b}/{env} [deg]."
+    )
+    if "fig3" in figures:
+        doc.figure(
+            figures["fig3"], f"Fig. 3 reproduced: parameter estimates theta_hat(t) for {p}/{env}."
+        )
+    payload_envs = [e for e, f in r["roles"]["environments"].items() if f["payload"]]
     doc.figure(
         figures["hand"],
-        "Hand position error P_e(t) of all twelve experiments (the payload environments L, LD, LP, LPD nearly coincide).",
+        f"Hand position error P_e(t) of all {len(s['rows'])} experiments (the payload environments "
+        f"{', '.join(payload_envs)} nearly coincide).",
     )
     rows = _rows(r)
     torque = []
-    for env in s["acm_ctm_ratio"]:
-        a, c = rows[f"ACM/{env}"], rows[f"CTM/{env}"]
+    for env in s["ratio"]:
+        a, c = rows[(p, env)], rows[(b, env)]
         if "tau_max" in a and "tau_max" in c:
             torque.append(
                 [
@@ -329,11 +355,11 @@ def _simulations(doc, r, figures):
                 ]
             )
     doc.table(
-        ["environment", "ACM peak |τᵢ| [N m]", "CTM peak |τᵢ|", "ACM RMS tau", "CTM RMS tau"],
+        ["environment", f"{p} peak |τᵢ| [N m]", f"{b} peak |τᵢ|", f"{p} RMS tau", f"{b} RMS tau"],
         torque,
-        caption="Torques per joint, ACM vs CTM",
+        caption=f"Torques per joint, {p} vs {b}",
     )
-    doc.figure(figures["torques"], "Peak and RMS torques per joint: ACM (solid) vs CTM (light).")
+    doc.figure(figures["torques"], f"Peak and RMS torques per joint: {p} (solid) vs {b} (light).")
     delay = []
     for mode, runs in r["delay_modes"].items():
         for name, f in runs.items():
@@ -345,14 +371,85 @@ def _simulations(doc, r, figures):
         delay,
         caption="Delay interpretations side by side (the paper does not say what is delayed)",
     )
+    T = num(s["delay_seconds"])
     doc.paragraph(
-        "`none`: no delay. `model`: the model terms N_o, D_o of (3.7) use the state 0.05 s old while "
-        "the compensator and the adaptive law act at once. `loop`: the whole torque reaches the arm "
-        "0.05 s late. `sampled`: sampled-data control, the controller evaluated every 0.05 s from the sampled state with its torque held (zero-order hold). All are solved exactly on the integration grid (method of steps)."
+        f"`none`: no delay. `model`: the model terms N_o, D_o of (3.7) use the state {T} s old while "
+        f"the compensator and the adaptive law act at once. `loop`: the whole torque reaches the arm "
+        f"{T} s late. `sampled`: sampled-data control, the controller evaluated every {T} s from the sampled state with its torque held (zero-order hold). All are solved exactly on the integration grid (method of steps)."
     )
     doc.figure(
-        figures["delay"], "Hand error of the LD environment under each delay interpretation."
+        figures["delay"],
+        f"Hand error of the {r['roles']['delay_env']} environment under each delay interpretation.",
     )
+
+
+def _baselines(doc, r, figures):
+    bl = r["baselines"]
+    p = r["roles"]["proposed"]
+    doc.heading("Baselines")
+    doc.bullets(
+        [
+            f"{m}: {info['description']} (`{info['controller']}`)"
+            for m, info in bl["methods"].items()
+        ]
+    )
+    body = []
+    for row in bl["rows"]:
+        if row["max_pe"] is None:
+            body.append([row["experiment"], row["status"], "-", "-", "-", "-", "-"])
+            continue
+        rel = bl["relative_max_pe"][row["method"]][row["environment"]]
+        body.append(
+            [
+                row["experiment"],
+                num(row["max_pe"]),
+                num(rel),
+                num(row["pe_1"]),
+                num(row["pe_2"]),
+                _vec(row["tau_max"]),
+                _vec(row["tau_rms"]),
+            ]
+        )
+    doc.table(
+        [
+            "experiment",
+            "max P_e [mm]",
+            f"/ {p}'s",
+            "P_e(1)",
+            "P_e(2)",
+            "peak |τᵢ| [N m]",
+            "RMS τᵢ [N m]",
+        ],
+        body,
+        caption="Every method on every environment (same gains where a method shares them)",
+    )
+    doc.figure(
+        figures["baselines"],
+        "Maximum hand error (log scale) and largest peak torque of every method.",
+    )
+    doc.paragraph(baseline_sentence(r))
+
+
+def baseline_sentence(r) -> str:
+    """What the adaptive robust term adds beyond PID, and how the proposed method compares."""
+    bl, p = r["baselines"], r["roles"]["proposed"]
+    parts = []
+    for method, info in bl["methods"].items():
+        if method == p:
+            continue
+        values = [v for v in bl["relative_max_pe"][method].values() if v is not None]
+        unstable = [e for e, v in bl["relative_max_pe"][method].items() if v is None]
+        if not values:
+            parts.append(f"{method} is unstable in every environment")
+            continue
+        lo, hi = min(values), max(values)
+        text = f"{method}'s maximum error is {num(lo)}-{num(hi)} times {p}'s"
+        if info["controller"] == "pid":
+            text += f" (so the adaptive robust term (2.6)-(2.7) lowers the error by a factor {num(lo)}-{num(hi)} over the same linear compensator)"
+        if unstable:
+            text += f", unstable in {', '.join(unstable)}"
+        parts.append(text)
+    return "Across the environments: " + "; ".join(parts) + "."
 
 
 def _sensitivity(doc, r):
@@ -396,23 +493,18 @@ def _deviations(doc, r):
             f"Integration: {s['integrator']}, h = {s['step']} s (halving h changes Table 2 by < 0.1 %).",
         ]
     )
+    names = list(r["what_if"][0]["runs"]) if r["what_if"] else []
     body = []
     for w in r["what_if"]:
         body.append(
             [f"digits {w['digits']}, armature {'on' if w['armature'] else 'off'}"]
-            + [num(w["runs"][n]["max_pe"]) for n in ("ACM/P", "CTM/P", "ACM/L", "CTM/L")]
+            + [num(w["runs"][n]["max_pe"]) for n in names]
         )
     body.append(
-        [
-            "paper (Table 2)",
-            num(rows["ACM/P"]["paper_max_pe"]),
-            num(rows["CTM/P"]["paper_max_pe"]),
-            num(rows["ACM/L"]["paper_max_pe"]),
-            num(rows["CTM/L"]["paper_max_pe"]),
-        ]
+        ["paper (Table 2)"] + [num(rows[tuple(n.split("/"))]["paper_max_pe"]) for n in names]
     )
     doc.table(
-        ["model choice", "ACM/P", "CTM/P", "ACM/L", "CTM/L"],
+        ["model choice", *names],
         body,
         caption="What-if: max P_e [mm] under the model choices the paper leaves open",
     )
@@ -421,13 +513,15 @@ def _deviations(doc, r):
         [[c["claim"], "yes" if c["confirmed"] else "no"] for c in r["claims"]],
         caption="The paper's claims against this reproduction",
     )
-    growth = r["claims"][2]["evidence"]["growth"]
+    growth = claim(r, "delay_growth")["evidence"]["growth"]
+    p, b = _pb(r)
+    rp, lp = r["roles"]["rounded_env"], r["roles"]["payload_env"]
     doc.paragraph(
-        "Differences, plainly: with these parameters the rounding to 2 digits is a much smaller "
-        f"uncertainty than the paper's (CTM/P max P_e {num(rows['CTM/P']['max_pe'])} mm vs "
-        f"{num(rows['CTM/P']['paper_max_pe'])} mm); the payload case reproduces ACM's magnitude "
-        f"(ACM/L ratio {num(rows['ACM/L']['ratio_max_pe'])}) while CTM/L is "
-        f"{num(rows['CTM/L']['ratio_max_pe'])} of the paper's. Under the `model` delay ACM's maximum "
+        f"Differences, plainly: with these parameters the rounding to {m['rounding']['digits']} digits is a much smaller "
+        f"uncertainty than the paper's ({b}/{rp} max P_e {num(rows[(b, rp)]['max_pe'])} mm vs "
+        f"{num(rows[(b, rp)]['paper_max_pe'])} mm); the payload case reproduces {p}'s magnitude "
+        f"({p}/{lp} ratio {num(rows[(p, lp)]['ratio_max_pe'])}) while {b}/{lp} is "
+        f"{num(rows[(b, lp)]['ratio_max_pe'])} of the paper's. Under the `{s['delay_mode']}` delay {p}'s maximum "
         f"error grows by {', '.join(f'{k}: {num(v)}x' for k, v in growth.items())} "
         "rather than the paper's 2-3 times."
     )
@@ -448,7 +542,7 @@ def _reproducibility(doc, r):
                 if art["compiled"]
                 else "CasADi's virtual machine (no C compiler found)."
             ),
-            "Every number of this report is in `results.json` (schema in `acm_design/report.py`). "
+            "Every number of this report is in `results.json` (schema in `acm_design/outputs/report.py`). "
             "The date, the timings and whether the compiled library was built in this run are in "
             "`run.json` beside it, which changes with every run and is meant to stay out of version "
             "control (the report folder's `.gitignore`).",

@@ -21,8 +21,8 @@ from dataclasses import dataclass
 import control
 import numpy as np
 
-from acm_design.design import Gains, is_diagonal
-from acm_design.error_system import error_system_matrices
+from acm_design.analysis.design import Gains, is_diagonal
+from acm_design.analysis.error_system import error_system_matrices
 
 
 def compensator_gains(gains: Gains) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -1,7 +1,7 @@
 """The robot model: variants of the arm and their dynamics (3.1)-(3.3).
 
 :class:`RobotModel` is a thin, immutable wrapper around the arm data of a model
-file and the named CasADi Functions of :mod:`acm_design.dynamics`.  A variant
+file and the named CasADi Functions of :mod:`acm_design.model.dynamics`.  A variant
 is just another parameter vector for the same Functions:
 
 * ``load_model("puma560")`` -- the true arm (no payload);
@@ -27,9 +27,9 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from acm_design import params as _params
-from acm_design.dynamics import build_functions
 from acm_design.errors import InputError
+from acm_design.model import params as _params
+from acm_design.model.dynamics import build_functions
 
 
 def as_joint_vector(value, n: int, name: str):
@@ -131,7 +131,7 @@ class RobotModel:
         return tuple(links)
 
     def parameters(self) -> np.ndarray:
-        """The runtime parameter vector of this variant (see :mod:`acm_design.params`)."""
+        """The runtime parameter vector of this variant (see :mod:`acm_design.model.params`)."""
         return self._parameters.copy()
 
     @cached_property

@@ -29,7 +29,7 @@ import casadi as ca
 import numpy as np
 
 from acm_design.errors import InputError
-from acm_design.robot import RobotModel
+from acm_design.model.robot import RobotModel
 
 IPOPT_OPTIONS = {
     "ipopt.print_level": 0,

@@ -48,11 +48,11 @@ def _open_for_writing(path) -> Path:
     return path
 
 
-def csv_header(signals: dict) -> list[str]:
+def csv_header(signals: dict, units: dict | None = None) -> list[str]:
     """Column names with units: ``t_s, q1_rad, ..., tau1_Nm, ..., hand_error_mm``."""
     names = []
     for key, values in signals.items():
-        unit = SIGNAL_UNITS.get(key, "")
+        unit = (units or {}).get(key, SIGNAL_UNITS.get(key, ""))
         for i in range(values.shape[0]):
             base = key if values.shape[0] == 1 else f"{key}{i + 1}"
             names.append(f"{base}_{unit}" if unit else base)
@@ -63,7 +63,7 @@ def write_csv(result, path) -> Path:
     """Every step's signals of a run as CSV (one column per signal entry, units in the header).
 
     A diverged run has only its samples before the divergence (see
-    :class:`~acm_design.simulate.SimResult`), so the file holds finite numbers
+    :class:`~acm_design.simulation.simulate.SimResult`), so the file holds finite numbers
     only.  The file is written atomically.
     """
     path = _open_for_writing(path)
@@ -72,7 +72,7 @@ def write_csv(result, path) -> Path:
         data = data[: int(np.argmin(np.all(np.isfinite(data), axis=1)))]
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(csv_header(result.signals))
+    writer.writerow(csv_header(result.signals, getattr(result, "units", None)))
     for line in data:
         writer.writerow([f"{x + 0.0:.10g}" for x in line])
     return write_text(path, buf.getvalue())
@@ -170,8 +170,12 @@ def pole_map(poles, path) -> Path:
 
 def bode_compensator(gains, path) -> Path:
     """Joint 1 of the compensator (3.9)/(3.11) vs the form (3.23), with its PD and PID limits."""
-    from acm_design.compensator import compensator_gains, compensator_response, pid_form_response
-    from acm_design.design import Gains
+    from acm_design.analysis.compensator import (
+        compensator_gains,
+        compensator_response,
+        pid_form_response,
+    )
+    from acm_design.analysis.design import Gains
 
     plt = _pyplot()
     w = np.logspace(-3, 4, 400)
@@ -251,57 +255,100 @@ def time_series(result, key: str, path, title: str, ylabel: str, label: str, deg
     return _save(fig, path)
 
 
-def hand_errors_all(results, path) -> Path:
-    """P_e(t) of all experiments, ACM and CTM side by side (log scale)."""
+def hand_errors_all(results, path, methods) -> Path:
+    """P_e(t) of all experiments, one panel per method (log scale).
+
+    Parameters
+    ----------
+    results : list of SimResult
+        The runs (``method`` says which panel).
+    path : path-like
+        File to write.
+    methods : sequence of str
+        The panels, left to right.
+    """
     plt = _pyplot()
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
+    fig, axes = plt.subplots(
+        1, len(methods), figsize=(5 * len(methods), 3.8), sharey=True, squeeze=False
+    )
+    panel = dict(zip(methods, axes[0], strict=True))
     for res in results:
-        ax = axes[0 if res.name.startswith("ACM") else 1]
+        ax = panel[res.method]
         t, pe = res.signals["t"][0], res.signals["hand_error"][0]
         ok = np.isfinite(pe)
         ok[0] = False  # P_e(0) = 0 has no logarithm
         ax.semilogy(t[ok], np.maximum(pe[ok], 1e-7), label=res.name.split("/")[1])
-    for ax, title, where in zip(axes, ("ACM", "CTM"), ("upper right", "lower right"), strict=True):
-        ax.set_title(f"{title}: hand position error")
+    for k, (method, ax) in enumerate(panel.items()):
+        ax.set_title(f"{method}: hand position error")
         ax.set_xlabel("time t [s]")
         ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=8, ncol=2, loc=where)
-    axes[0].set_ylabel("P_e(t) [mm]")
+        ax.legend(fontsize=8, ncol=2, loc="upper right" if k == 0 else "lower right")
+    axes[0][0].set_ylabel("P_e(t) [mm]")
     return _save(fig, path)
 
 
-def torque_bars(rows, path) -> Path:
-    """Peak and RMS torque per joint, ACM vs CTM, per environment."""
+def torque_bars(rows, path, proposed: str, baseline: str) -> Path:
+    """Peak and RMS torque per joint, ``proposed`` vs ``baseline``, per environment."""
     plt = _pyplot()
-    by = {r["experiment"]: r for r in rows}
+    by = {(r["method"], r["environment"]): r for r in rows}
     envs = [
-        r["experiment"][4:]
+        r["environment"]
         for r in rows
-        if r["experiment"].startswith("ACM/")
+        if r["method"] == proposed
         and "tau_max" in r
-        and "tau_max" in by.get("CTM/" + r["experiment"][4:], {})
+        and "tau_max" in by.get((baseline, r["environment"]), {})
     ]
+    n = len(rows[0]["tau_max"]) if rows and "tau_max" in rows[0] else 3
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
-    width = 0.13
+    width = 0.8 / (2 * n)
     for ax, key, title in ((axes[0], "tau_max", "peak |tau_i|"), (axes[1], "tau_rms", "RMS tau_i")):
         x = np.arange(len(envs))
-        for j in range(3):
-            acm = [by[f"ACM/{e}"][key][j] for e in envs]
-            ctm = [by[f"CTM/{e}"][key][j] for e in envs]
-            ax.bar(x + (2 * j - 2.5) * width, acm, width, color=f"C{j}", label=f"ACM joint {j + 1}")
+        for j in range(n):
+            ours = [by[(proposed, e)][key][j] for e in envs]
+            theirs = [by[(baseline, e)][key][j] for e in envs]
+            offset = (2 * j - n + 0.5) * width
+            ax.bar(x + offset, ours, width, color=f"C{j}", label=f"{proposed} joint {j + 1}")
             ax.bar(
-                x + (2 * j - 1.5) * width,
-                ctm,
+                x + offset + width,
+                theirs,
                 width,
                 color=f"C{j}",
                 alpha=0.45,
-                label=f"CTM joint {j + 1}",
+                label=f"{baseline} joint {j + 1}",
             )
         ax.set_xticks(x, envs)
         ax.set_ylabel("torque [N m]")
-        ax.set_title(f"{title}: ACM (solid) vs CTM (light)")
+        ax.set_title(f"{title}: {proposed} (solid) vs {baseline} (light)")
         ax.grid(alpha=0.3, axis="y")
     axes[1].legend(fontsize=7, ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.12))
+    return _save(fig, path)
+
+
+def baseline_bars(rows, methods, environments, path) -> Path:
+    """max P_e of every method on every environment (log scale), and peak torque."""
+    plt = _pyplot()
+    by = {(r["method"], r["environment"]): r for r in rows}
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.9))
+    width = 0.8 / len(methods)
+    x = np.arange(len(environments))
+    for k, method in enumerate(methods):
+        offset = (k - (len(methods) - 1) / 2) * width
+        pe = [by[(method, e)]["max_pe"] for e in environments]
+        peak = [max(by[(method, e)].get("tau_max") or [np.nan]) for e in environments]
+        axes[0].bar(x + offset, [np.nan if v is None else v for v in pe], width, label=method)
+        axes[1].bar(x + offset, peak, width, label=method)
+        for xi, v in zip(x + offset, pe, strict=True):
+            if v is None:  # unstable: say so where the bar would be
+                axes[0].annotate("unstable", (xi, 1e-3), rotation=90, fontsize=7, ha="center")
+    axes[0].set_yscale("log")
+    axes[0].set_ylabel("max P_e [mm]")
+    axes[0].set_title("maximum hand position error")
+    axes[1].set_ylabel("max_i peak |tau_i| [N m]")
+    axes[1].set_title("largest peak joint torque")
+    for ax in axes:
+        ax.set_xticks(x, environments)
+        ax.grid(alpha=0.3, axis="y", which="both")
+    axes[0].legend(fontsize=8, ncol=len(methods), loc="upper left")
     return _save(fig, path)
 
 

@@ -2,7 +2,7 @@
 
 Pure functions: geometry in, CasADi expressions or named ``ca.Function`` s out.
 The inertial parameters are a *runtime input* (``params``, layout in
-:mod:`acm_design.params`), so one Function serves the true, payload and
+:mod:`acm_design.model.params`), so one Function serves the true, payload and
 nominal variants and is compiled once.
 
 The equations of motion (3.1), ``D(q) qdd + N(q, qd) = tau``, are derived by
@@ -21,7 +21,7 @@ from functools import lru_cache
 
 import casadi as ca
 
-from acm_design.params import PARAMS_PER_LINK
+from acm_design.model.params import PARAMS_PER_LINK
 
 
 def _clean(value: float) -> float:
@@ -360,9 +360,7 @@ def regressor_functions(geometry_key, n_params: int) -> dict[str, ca.Function]:
     C = ca.SX.zeros(n, n)
     for i in range(n):
         for j in range(n):
-            C[i, j] = 0.5 * sum(
-                (dD[j][i, k] + dD[k][i, j] - dD[k][j, i]) * qd[k] for k in range(n)
-            )
+            C[i, j] = 0.5 * sum((dD[j][i, k] + dD[k][i, j] - dD[k][j, i]) * qd[k] for k in range(n))
     tau_r = D @ qdd_r + C @ qd_r + G
     Y = ca.jacobian(tau_r, pi)
     n_links = len(dh)

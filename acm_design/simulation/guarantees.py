@@ -11,8 +11,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from acm_design.bounds import TheoremBounds, envelope, theorem_bounds
-from acm_design.uncertainty import UncertaintyConstants, trajectory_box, uncertainty_constants
+from acm_design.analysis.bounds import TheoremBounds, envelope, theorem_bounds
+from acm_design.analysis.environments import UncertaintyStore
+from acm_design.analysis.uncertainty import (
+    UncertaintyConstants,
+)
 
 
 @dataclass(frozen=True)
@@ -48,34 +51,41 @@ class TheoremCheck:
     conservatism: float
 
 
-def theorem_check(simulator, experiment, result, adaptive=None) -> TheoremCheck:
+def theorem_check(simulator, experiment, result, adaptive=None, store=None) -> TheoremCheck:
     """Check a stable ACM run against (2.17)-(2.18).
+
+    The uncertainty constants are those of the run's environment over the
+    design's search box (the same rule as the analysis:
+    :class:`~acm_design.analysis.environments.UncertaintyStore`), and P is the
+    one the run used (its run spec's parameter).
 
     Parameters
     ----------
     simulator : Simulator
         The simulator that ran it (design, models, trajectory).
-    experiment : Experiment
+    experiment : Experiment or str
         The run's experiment (its environment gives theta).
     result : SimResult
         The run.
     adaptive : AdaptiveParameters, optional
         The design set used (default: the simulator's).
+    store : UncertaintyStore, optional
+        Constants already computed (e.g. by the report's analysis).
     """
+    if isinstance(experiment, str):
+        experiment = simulator.suite.get(experiment)
     a = adaptive or simulator.design.adaptive
-    s = simulator.design.settings
+    spec = simulator.spec(experiment, adaptive=a)
     true, nominal = simulator.models(experiment)
-    box = trajectory_box(simulator.trajectory, s.box_margin_deg)
-    unc = uncertainty_constants(
-        true, nominal, box, samples=s.samples, refine_starts=s.refine_starts, seed=s.seed
-    )
-    lyap = simulator.lyapunov_for(a.Q)  # the P the run used
-    b = theorem_bounds(
-        a.eps, a.leakage, a.L, lyap.lambda_min_P, lyap.lambda_min_PinvQ, unc.c, unc.theta
-    )
+    store = store or UncertaintyStore()
+    unc = store.constants(true, nominal, simulator.design.settings, simulator.trajectory)
+    P = np.asarray(spec.parameters["P"])  # the P the run used, (2.5)
+    lambda_min_P = float(np.linalg.eigvalsh(P).min())
+    lambda_min_PinvQ = float(np.linalg.eigvals(np.linalg.solve(P, a.Q)).real.min())
+    b = theorem_bounds(a.eps, a.leakage, a.L, lambda_min_P, lambda_min_PinvQ, unc.c, unc.theta)
     sig = result.signals
     t = sig["t"][0]
-    x = np.vstack([sig["e"], sig["edot"], sig["xf"]])
+    x = np.vstack([sig["e"], sig["edot"], sig["xf"]])  # x of (3.16)
     x_norm = np.linalg.norm(x, axis=0)
     th_err = np.linalg.norm(sig["theta_hat"] - unc.theta[:, None], axis=0)
     z0 = float(np.hypot(x_norm[0], th_err[0]))

@@ -212,7 +212,36 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def compiled(function: ca.Function, cflags=None, progress=None) -> Artifact:
+@dataclass(frozen=True)
+class Toolchain:
+    """How to build: the C compiler, its flags and the cache folder, passed as one object.
+
+    Attributes
+    ----------
+    compiler : str or None
+        Compiler command (None: no usable compiler, run on the VM).
+    cflags : tuple of str
+        Flags (``-fPIC -shared`` always among them).
+    cache : Path
+        Cache folder of compiled libraries.
+    cc_setting : str or None
+        ``$CC`` as given (for the warning when it is unusable).
+    """
+
+    compiler: str | None
+    cflags: tuple
+    cache: Path
+    cc_setting: str | None = None
+
+    @classmethod
+    def from_environment(cls) -> Toolchain:
+        """``$CC`` (else cc, gcc, clang), ``$ACM_DESIGN_CFLAGS``, ``$ACM_DESIGN_CACHE``."""
+        return cls(find_compiler(), compiler_flags(), cache_dir(), os.environ.get("CC"))
+
+
+def compiled(
+    function: ca.Function, cflags=None, progress=None, toolchain: Toolchain | None = None
+) -> Artifact:
     """``function`` compiled to a shared library (cached), or on the VM as a fallback.
 
     Parameters
@@ -224,6 +253,8 @@ def compiled(function: ca.Function, cflags=None, progress=None) -> Artifact:
         added if missing); part of the cache key.
     progress : callable, optional
         ``progress(message)`` before a compilation starts.
+    toolchain : Toolchain, optional
+        Compiler, flags and cache folder (default: :meth:`Toolchain.from_environment`).
 
     Returns
     -------
@@ -232,9 +263,10 @@ def compiled(function: ca.Function, cflags=None, progress=None) -> Artifact:
         cache problem, see the module doc) the original Function on CasADi's VM.
         Compiler and cache faults never raise.
     """
-    cflags = _with_required(cflags) if cflags is not None else compiler_flags()
+    tc = toolchain or Toolchain.from_environment()
+    cflags = _with_required(cflags) if cflags is not None else _with_required(tc.cflags)
     name = function.name()
-    compiler = find_compiler()
+    compiler = tc.compiler
     try:
         source = generate_c(function)
     except OSError as exc:
@@ -244,14 +276,14 @@ def compiled(function: ca.Function, cflags=None, progress=None) -> Artifact:
         "\0".join([source, str(compiler), *cflags, ca.__version__]).encode()
     ).hexdigest()[:24]
     if compiler is None:
-        cc = os.environ.get("CC")
+        cc = tc.cc_setting
         if cc:
             _warn_once(("cc", cc), f"the C compiler CC={cc!r} is not an executable program" + _VM)
         else:
             _warn_once(("cc", None), "no C compiler found (set CC or install gcc)" + _VM)
         return _vm(function, key)
 
-    primary = cache_dir()
+    primary = Path(tc.cache)
     library = primary / f"{name}-{key}.so"
     loaded = _load(name, library)
     if loaded is not None:

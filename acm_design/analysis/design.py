@@ -26,7 +26,7 @@ import numpy as np
 
 from acm_design.errors import InputError
 from acm_design.limits import check_entries, check_number
-from acm_design.params import model_path, read_toml
+from acm_design.model.params import model_path, read_toml
 
 
 def as_matrix(value, n: int, name: str, limit: str | None = None) -> np.ndarray:
@@ -292,6 +292,8 @@ TOP_LEVEL = (
     "gains",
     "design_sets",
     "analysis",
+    "methods",
+    "comparison",
     "environments",
     "delay",
     "table2",
@@ -363,7 +365,7 @@ def read_experiments(name_or_path: str | Path = "paper_experiments") -> tuple[di
     Checks the file's structure: the known top-level keys, and that each of
     ``[gains]``, ``[design_sets]``, ``[analysis]`` is a table.  The fields are
     validated where they are used (:func:`load_design`,
-    :func:`acm_design.experiments.load_experiments`).
+    :func:`acm_design.simulation.experiments.load_experiments`).
     """
     path = model_path(name_or_path, "experiments")
     data = read_toml(path)

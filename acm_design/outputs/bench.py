@@ -2,7 +2,7 @@
 
 On the 2 s ACM/L experiment it times (median of several runs):
 
-* the compiled, code-generated integrator (:class:`~acm_design.simulate.Simulator`);
+* the compiled, code-generated integrator (:class:`~acm_design.simulation.simulate.Simulator`);
 * the same CasADi graph on CasADi's virtual machine (no code generation);
 * a plain NumPy implementation of the same closed loop -- its own recursive
   Newton-Euler in link frames (Corke's formulation), its own ACM and a
@@ -23,8 +23,8 @@ import time
 import casadi as ca
 import numpy as np
 
-from acm_design.integrate import rk4_step
-from acm_design.simulate import Simulator
+from acm_design.simulation.integrate import rk4_step
+from acm_design.simulation.simulate import Simulator
 
 EXPERIMENT = "ACM/L"
 

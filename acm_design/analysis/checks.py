@@ -26,10 +26,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from acm_design.bounds import TheoremBounds, theorem_bounds
-from acm_design.compensator import Remark34, Remark35, check_remark_3_4, check_remark_3_5
-from acm_design.design import Design, is_diagonal
-from acm_design.error_system import (
+from acm_design.analysis.bounds import TheoremBounds, theorem_bounds
+from acm_design.analysis.compensator import Remark34, Remark35, check_remark_3_4, check_remark_3_5
+from acm_design.analysis.design import Design, is_diagonal
+from acm_design.analysis.environments import UncertaintyStore, environment_models
+from acm_design.analysis.error_system import (
     LyapunovSolution,
     PoleCheck,
     check_poles,
@@ -37,15 +38,10 @@ from acm_design.error_system import (
     hurwitz_hints,
     solve_lyapunov,
 )
+from acm_design.analysis.uncertainty import UncertaintyConstants
 from acm_design.errors import InputError
-from acm_design.robot import RobotModel, load_model
-from acm_design.trajectory import load_trajectory
-from acm_design.uncertainty import (
-    UncertaintyConstants,
-    joint_limit_box,
-    trajectory_box,
-    uncertainty_constants,
-)
+from acm_design.model.robot import RobotModel, load_model
+from acm_design.model.trajectory import load_trajectory
 
 
 @dataclass(frozen=True)
@@ -278,17 +274,16 @@ def _jsonable(value):
     return value
 
 
-def environment_models(design: Design) -> tuple[RobotModel, RobotModel]:
-    """The analysed environment's true arm and the designer's nominal model.
+def analysed_models(design: Design, base: RobotModel | None = None):
+    """The analysed environment's (true arm, nominal model): payload and rounding of the design.
 
-    True: the model file's arm with the payload of ``design.settings``;
-    nominal: the same arm without payload, rounded to ``settings.digits``.
+    The environment with every uncertainty the settings name -- the payload of
+    ``design.settings`` on the true arm and the nominal model rounded to its
+    ``digits`` (the paper's "LP") -- through the one rule of
+    :func:`acm_design.analysis.environments.environment_models`.
     """
-    base = load_model(design.model)
-    s = design.settings
-    true = base.with_payload(s.payload) if s.payload > 0 else base
-    nominal = base.rounded(s.digits) if s.digits is not None else base
-    return true, nominal
+    base = base or load_model(design.model)
+    return environment_models(base, payload=True, rounded=True, settings=design.settings)
 
 
 def is_theorem_3_1_form(kp: np.ndarray, kv: np.ndarray) -> bool:
@@ -299,7 +294,7 @@ def is_theorem_3_1_form(kp: np.ndarray, kv: np.ndarray) -> bool:
     return bool(np.allclose(kp, np.diag(lam**2), rtol=1e-12, atol=0))
 
 
-def analyze(design: Design, progress=None) -> Analysis:
+def analyze(design: Design, progress=None, store: UncertaintyStore | None = None) -> Analysis:
     """Run the whole design analysis (module doc).
 
     Parameters
@@ -308,6 +303,9 @@ def analyze(design: Design, progress=None) -> Analysis:
         Gains, adaptive parameters and analysis settings.
     progress : callable, optional
         ``progress(message)`` is called before each long step.
+    store : UncertaintyStore, optional
+        Where the uncertainty constants are computed once and kept for other
+        users of the same environment (the report's Theorem 2.1 checks).
 
     Returns
     -------
@@ -340,21 +338,10 @@ def analyze(design: Design, progress=None) -> Analysis:
             lyap = solve_lyapunov(A, adaptive.Q)
         except InputError:
             lyap = None  # (2.5) has no positive-definite solution: reported by the checks
-    true, nominal = environment_models(design)
-    if s.box == "trajectory":
-        box = trajectory_box(load_trajectory(design.trajectory), s.box_margin_deg)
-    else:
-        box = joint_limit_box(true)
+    true, nominal = analysed_models(design)
     say("uncertainty constants (sampling + IPOPT)")
-    unc = uncertainty_constants(
-        true,
-        nominal,
-        box,
-        samples=s.samples,
-        refine_starts=s.refine_starts,
-        seed=s.seed,
-        strict=False,
-    )
+    store = store or UncertaintyStore()
+    unc = store.constants(true, nominal, s, load_trajectory(design.trajectory))
     bounds = None
     if lyap is not None and unc.assumption_3_1:
         bounds = theorem_bounds(

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import control
 import numpy as np
 
-from acm_design.design import Gains
+from acm_design.analysis.design import Gains
 from acm_design.errors import InputError
 
 

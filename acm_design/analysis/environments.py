@@ -1,0 +1,82 @@
+"""The one source of truth for an environment's arms and its uncertainty constants.
+
+An environment of Table 1 says whether the true arm carries the unknown
+payload and whether the designer's model has rounded parameters (3.2)-(3.3).
+:func:`environment_models` turns that into the pair (true arm, nominal model)
+that the analysis, the simulations and the Theorem 2.1 checks all use, and
+:class:`UncertaintyStore` computes the constants c, b1-b4, theta of a pair
+over the design's search box once and hands the same object to everyone who
+asks (keyed by everything they depend on: both parameter vectors, the box,
+the sampling settings).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from acm_design.analysis.uncertainty import (
+    UncertaintyConstants,
+    joint_limit_box,
+    trajectory_box,
+    uncertainty_constants,
+)
+
+
+def environment_models(base, payload: bool, rounded: bool, settings):
+    """(true arm, nominal model) of an environment (3.2)-(3.3).
+
+    Parameters
+    ----------
+    base : RobotModel
+        The arm of the model file (no payload, exact parameters).
+    payload, rounded : bool
+        The environment's flags: unknown payload on the true arm; nominal
+        parameters rounded.
+    settings : AnalysisSettings
+        ``payload`` [kg] and ``digits`` of the design.
+    """
+    true = base.with_payload(settings.payload) if payload and settings.payload > 0 else base
+    nominal = base.rounded(settings.digits) if rounded and settings.digits is not None else base
+    return true, nominal
+
+
+def search_box(settings, trajectory, true_model) -> np.ndarray:
+    """The joint box [rad] of the worst-case searches the settings ask for."""
+    if settings.box == "trajectory":
+        return trajectory_box(trajectory, settings.box_margin_deg)
+    return joint_limit_box(true_model)
+
+
+class UncertaintyStore:
+    """Uncertainty constants computed once per (true, nominal, box, sampling).
+
+    Create one per task (a report, an explorer session) and pass it to
+    whatever needs the constants; nothing is kept between tasks.
+    """
+
+    def __init__(self):
+        self._done: dict[tuple, UncertaintyConstants] = {}
+
+    def constants(self, true, nominal, settings, trajectory) -> UncertaintyConstants:
+        """c, b1-b4, theta of (true, nominal) over the settings' box (not strict on c)."""
+        box = search_box(settings, trajectory, true)
+        key = (
+            true.parameters().tobytes(),
+            nominal.parameters().tobytes(),
+            true.arm.geometry_key(),
+            np.asarray(box).tobytes(),
+            settings.samples,
+            settings.refine_starts,
+            settings.seed,
+        )
+        if key not in self._done:
+            self._done[key] = uncertainty_constants(
+                true,
+                nominal,
+                box,
+                samples=settings.samples,
+                refine_starts=settings.refine_starts,
+                seed=settings.seed,
+                strict=False,
+            )
+        return self._done[key]

@@ -1,0 +1,30 @@
+"""CTM -- the computed torque method, the paper's baseline.
+
+``tau = N_o(q, qdot) + D_o(q) (qdd_d + K_v edot + K_p e)``: the nonlinear
+feedback (3.7) with the compensator (3.9) at gamma = 0 and u = 0, e of (3.10).
+"""
+
+from __future__ import annotations
+
+from acm_design.controllers.base import Controller, Field
+
+
+class CTM(Controller):
+    """(3.7) with (3.9), gamma = 0, u = 0."""
+
+    key = "ctm"
+    description = "computed torque method: (3.7) with (3.9) at gamma = 0, u = 0"
+
+    def parameter_fields(self):
+        n = self.n
+        return [Field("kp", n, n, doc="K_p of (3.9)"), Field("kv", n, n, doc="K_v of (3.9)")]
+
+    def law(self, x, dyn):
+        e = x["q_d"] - x["q"]  # (3.10)
+        ed = x["qdot_d"] - x["qdot"]
+        v = x["qddot_d"] + x["kv"] @ ed + x["kp"] @ e  # (3.9) with gamma = 0, u = 0
+        q_m, qd_m, p = x["q_model"], x["qdot_model"], x["p_nom"]
+        return {"tau": dyn["bias"](q_m, qd_m, p) + dyn["inertia"](q_m, p) @ v}  # (3.7)
+
+    def parameter_values(self, design, nominal):
+        return {"kp": design.gains.kp, "kv": design.gains.kv}

@@ -1,0 +1,1 @@
+"""Stage 5, outputs: tables, figures, the design report and the benchmark."""

@@ -1,0 +1,237 @@
+"""``acm-design report``: the design report (Markdown, self-contained HTML, PNGs, JSON).
+
+:func:`compute_results` runs everything -- the design analysis first (it stops
+on a violated assumption before any simulation), then the twelve experiments,
+the delay interpretations, the design-set sensitivity and a what-if study of
+the model choices -- and returns one JSON-ready dict.  :func:`write_report`
+draws the figures, lays the report out (:mod:`acm_design.outputs.report_text`) and
+writes ``design-report.md``, ``design-report.html``, the PNGs, ``results.json``
+and ``run.json``.
+
+Files
+-----
+``results.json`` (``"schema": "acm-design-report/2"``) holds every number the
+report shows and nothing that changes from one run to the next: two runs of
+the same command on the same machine give byte-identical ``results.json``,
+Markdown, HTML and PNGs.  Keys:
+
+* ``design`` -- gains, adaptive parameters, settings, experiments file;
+* ``model`` -- parameter source, variants, rounding, armature, hand point;
+* ``analysis`` -- the output of ``acm-design analyze --json``;
+* ``roles`` -- which method and environment plays which part (from the
+  experiments file): ``proposed``, ``baseline``, ``methods``, ``payload_env``,
+  ``rounded_env``, ``delay_env``, ``no_delay``, ``delay_twins``;
+* ``theorem_check`` -- per no-delay experiment of the proposed method: holds,
+  conservatism, d0, d1, d2, mu, c, theta, peaks (an unstable run: ``holds``
+  false and a ``note``);
+* ``simulation`` -- settings, ``rows`` of Table 2 (each with ``method`` and
+  ``environment``; a figure of an unstable run is null, its ``status`` says
+  why), ``ratio`` (per environment: max P_e of the proposed method / of the
+  baseline);
+* ``baselines`` -- every method of the experiments file on every environment:
+  ``methods`` (controller, description), ``rows`` (as above),
+  ``relative_max_pe`` (method -> environment -> max P_e / the proposed's);
+* ``delay_modes`` (mode -> experiment -> figures with ``status``),
+  ``sensitivity`` (design set -> eps, leakage, L, ``runs``), ``what_if``;
+* ``claims`` -- ``id``, statement, confirmed, evidence (a null figure comes
+  with a ``note``);
+* ``figures`` -- the PNG file names;
+* ``environment`` -- ``command``, ``versions``, ``platform`` (system,
+  architecture, C library; not the kernel build) and ``artifact``
+  (``compiled``: compiled C or CasADi's VM, ``library``: its file name, a hash
+  of the code, compiler and flags).  Stable on one machine; it describes the
+  machine, so a comparison across machines leaves it out.
+
+``run.json`` (``"schema": "acm-design-run/1"``) holds what changes with every
+run: ``date``, ``timings`` (seconds per phase), ``wall_s`` and ``cache``
+(``built_now``: whether this run compiled the library).  A report folder that
+is new or holds only a report gets a ``.gitignore`` naming it (an existing
+``.gitignore`` is kept as it is), so a committed report stays clean.
+
+All JSON goes through :func:`acm_design.files.dumps`: a non-finite float is
+written as null, never ``NaN``/``Infinity``.
+
+Schema history: ``acm-design-report/1`` had a ``run`` section with date,
+timings and cache use beside the versions; ``/2`` keeps the stable part as
+``environment`` and moves the rest to ``run.json``; ``/3`` adds ``roles`` and
+``baselines``, names rows by ``method`` and ``environment``, renames
+``simulation.acm_ctm_ratio`` to ``simulation.ratio`` and gives each claim an
+``id``.
+
+Output safety
+-------------
+Everything is written into a temporary folder beside ``--out`` (same parent,
+``.<name>.tmp-<pid>``), then moved into place while SIGINT/SIGTERM are held
+back for those few renames (an interrupt meanwhile takes effect once the new
+report is in place); an error or an interrupt before that leaves the previous
+report as it was and removes the temporary folder (and any parent folders this
+run created).
+
+* ``--out`` does not exist: the temporary folder is renamed to it.
+* ``--out`` is empty or holds only files a report writes
+  (``design-report.md``, ``design-report.html``, ``results.json``,
+  ``run.json``, ``.gitignore`` and the PNGs named in its ``results.json``
+  ``figures``): the folder is replaced as a whole (old folder renamed aside,
+  new one renamed into place, old one deleted), so no file of an older report
+  is left among the new ones.  Its ``.gitignore`` and permissions are kept.
+* Otherwise (``--out .``, a home folder, a folder with the user's own files;
+  also the current folder or one of its ancestors, or where renaming the
+  folder is not possible): the new files are moved in one by one
+  (``os.replace``); a previous report's files that this run does not produce
+  (``design-report.md``/``.html``, ``results.json``, ``run.json`` and the PNGs
+  named in the old ``results.json`` if its schema is ``acm-design-report/*``)
+  are removed; nothing else is touched and no ``.gitignore`` is written.  The
+  replaced files are kept aside until the end and put back if a move fails.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import shutil
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from acm_design.analysis.design import Design
+from acm_design.errors import InputError
+from acm_design.files import check_output_dir, dumps, write_text
+from acm_design.outputs.report_figures import draw_figures
+from acm_design.outputs.report_install import (
+    install,
+    make_parents,
+    make_stage,
+    normal_modes,
+    remove_empty,
+    signals_held,
+)
+from acm_design.outputs.report_results import compute_results
+
+SCHEMA = "acm-design-report/3"
+RUN_SCHEMA = "acm-design-run/1"
+# files a report writes under fixed names (the PNGs are listed in results.json "figures")
+FORMATS = ("md", "html")
+
+
+def parse_formats(text: str) -> tuple[str, ...]:
+    """``"md,html"`` -> ("md", "html"), with a one-line error for anything else."""
+    items = tuple(x.strip().lower() for x in text.split(",") if x.strip())
+    bad = [x for x in items if x not in FORMATS]
+    if not items or bad:
+        raise InputError(f"--format = {text!r}: expected a comma-separated subset of md,html")
+    return items
+
+
+def prepare_out(out) -> Path:
+    """Validate the output folder before any computation; creates nothing.
+
+    It may not exist yet (its nearest existing parent must be writable);
+    :func:`write_report` creates it at the very end.  One-line
+    :class:`~acm_design.errors.InputError` otherwise.
+    """
+    return check_output_dir(out, "--out")
+
+
+def write_report(design: Design, out, formats=FORMATS, progress=None, command: str = "") -> dict:
+    """Compute everything and write the report files into ``out``.
+
+    The files are written into a temporary folder beside ``out`` and moved
+    into place at the end (see *Output safety* in the module docstring): an
+    error or an interrupt leaves the previous report intact and no temporary
+    folder behind.
+
+    Returns the results dict as written to ``results.json``, plus ``"run"``:
+    the contents of ``run.json`` (date, timings, wall time, cache use).
+    """
+    from acm_design.outputs.report_text import build_document
+
+    out = prepare_out(out)
+    wall = time.perf_counter()
+    results, runs = compute_results(design, progress)
+    say = progress or (lambda _m: None)
+    target = Path(os.path.realpath(out))
+    created = make_parents(target)
+    try:
+        stage, beside = make_stage(target)
+        try:
+            say("drawing figures")
+            results["schema"] = SCHEMA
+            figures = draw_figures(stage, results, runs, design)
+            results["figures"] = [p.name for p in figures.values()]
+            results["environment"] = environment_section(command, runs)
+            doc = build_document(results, figures)
+            if "md" in formats:
+                write_text(stage / "design-report.md", doc.to_markdown())
+            if "html" in formats:
+                write_text(stage / "design-report.html", doc.to_html())
+            write_text(stage / "results.json", dumps(results, indent=2, sort_keys=True) + "\n")
+            run = run_section(runs, time.perf_counter() - wall)
+            write_text(stage / "run.json", dumps(run, indent=2, sort_keys=True) + "\n")
+            normal_modes(stage)
+            with signals_held():
+                if install(stage, target, beside):
+                    stage = None  # it is the report folder now
+        finally:
+            if stage is not None:
+                with signals_held():
+                    shutil.rmtree(stage, ignore_errors=True)
+    except BaseException:
+        remove_empty(created)
+        raise
+    results["run"] = run
+    return results
+
+
+def environment_section(command: str, runs: dict) -> dict:
+    """Command, versions, platform and compiled artifact: stable on one machine."""
+    import casadi
+    import control
+    import matplotlib
+    import scipy
+
+    from acm_design import __version__
+
+    art = runs.artifact
+    return {
+        "command": command,
+        "versions": {
+            "acm-design": __version__,
+            "python": platform.python_version(),
+            "casadi": casadi.__version__,
+            "control": control.__version__,
+            "numpy": np.__version__,
+            "scipy": scipy.__version__,
+            "matplotlib": matplotlib.__version__,
+        },
+        "platform": _platform(),
+        "artifact": {
+            "compiled": art.compiled,
+            "library": art.library.name if art.library else None,
+        },
+    }
+
+
+def _platform() -> str:
+    """Operating system, processor architecture and C library: ``Linux x86_64, glibc 2.36``.
+
+    Not :func:`platform.platform`: its kernel build tag changes with a kernel
+    update that changes no number of the report.
+    """
+    libc = " ".join(x for x in platform.libc_ver() if x)
+    return ", ".join(x for x in (f"{platform.system()} {platform.machine()}", libc) if x)
+
+
+def run_section(runs: dict, wall: float) -> dict:
+    """``run.json``: date, timings, wall time and cache use (changes with every run)."""
+    return {
+        "schema": RUN_SCHEMA,
+        "date": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC"),
+        "timings": {k: round(v, 3) for k, v in runs.timings.items()},
+        "cache": {"built_now": runs.artifact.built},
+        "wall_s": round(wall, 3),
+    }
+
+
+# ------------------------------------------------------------ output safety

@@ -1,0 +1,340 @@
+"""Everything the design report shows, computed: :func:`compute_results`.
+
+The design analysis runs first (a design that fails an assumption is not
+simulated), then the paper's comparison on every environment, the baselines,
+Theorem 2.1 along the no-delay runs of the proposed method, the delay
+interpretations, the design-set sensitivity and a what-if study of the model
+choices.  Which experiments play which part -- the proposed method and its
+baseline, the environment of Figs. 1-3 -- comes from the experiments file
+(:class:`Roles`); no experiment name is written here.  The JSON-ready results
+are a dict laid out as documented in :mod:`acm_design.outputs.report`; the
+live objects the figures need are in :class:`ReportRuns`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from acm_design.analysis import analyze
+from acm_design.analysis.design import Design, load_design
+from acm_design.analysis.environments import UncertaintyStore
+from acm_design.errors import CheckFailed
+from acm_design.model.robot import load_model
+from acm_design.outputs.claims import claims
+from acm_design.outputs.table import method_ratios, table_rows
+from acm_design.simulation.guarantees import theorem_check
+from acm_design.simulation.simulate import Simulator
+
+DESIGN_SETS = ("*", "+", "#")
+DELAY_MODES_SHOWN = ("none", "model", "loop", "sampled")
+
+
+@dataclass(frozen=True)
+class Roles:
+    """Which method and environment plays which part of the report.
+
+    Attributes
+    ----------
+    proposed, baseline : str
+        The paper's comparison (``[comparison]``: ACM against CTM).
+    methods : tuple of str
+        Every method of the experiments file (the baselines section).
+    payload_env, rounded_env : str
+        The environment with only the payload (Figs. 1-3: the paper's L) and
+        with only rounded parameters (P).
+    delay_env : str
+        The payload environment with the delay (LD): the delay interpretations.
+    no_delay : tuple of str
+        Environments without delay (Theorem 2.1 along a run).
+    delay_twins : dict of str to str
+        No-delay environment -> the same environment with the delay.
+    """
+
+    proposed: str
+    baseline: str
+    methods: tuple
+    payload_env: str
+    rounded_env: str
+    delay_env: str
+    no_delay: tuple
+    delay_twins: dict
+
+    @classmethod
+    def of(cls, suite) -> Roles:
+        """The roles of an experiments file's methods and environments."""
+        envs = suite.environments.values()
+        twins = {}
+        for e in envs:
+            if not e.delay:
+                for d in envs:
+                    if d.delay and (d.payload, d.rounded) == (e.payload, e.rounded):
+                        twins[e.name] = d.name
+        return cls(
+            proposed=suite.proposed,
+            baseline=suite.baseline,
+            methods=tuple(suite.methods),
+            payload_env=suite.environment(payload=True, rounded=False, delay=False).name,
+            rounded_env=suite.environment(payload=False, rounded=True, delay=False).name,
+            delay_env=suite.environment(payload=True, rounded=False, delay=True).name,
+            no_delay=tuple(e.name for e in envs if not e.delay),
+            delay_twins=twins,
+        )
+
+    def as_dict(self, suite=None) -> dict:
+        """JSON-ready (with ``suite``: each environment's flags too)."""
+        flags = {}
+        if suite is not None:
+            flags = {
+                e.name: {"payload": e.payload, "rounded": e.rounded, "delay": e.delay}
+                for e in suite.environments.values()
+            }
+        return {
+            "environments": flags,
+            "proposed": self.proposed,
+            "baseline": self.baseline,
+            "methods": list(self.methods),
+            "payload_env": self.payload_env,
+            "rounded_env": self.rounded_env,
+            "delay_env": self.delay_env,
+            "no_delay": list(self.no_delay),
+            "delay_twins": dict(self.delay_twins),
+        }
+
+
+@dataclass
+class ReportRuns:
+    """The live objects behind the results (for the figures; never serialised)."""
+
+    results: dict
+    baselines: dict
+    checks: dict
+    delay: dict
+    analysis: object
+    artifact: object
+    timings: dict
+    simulator: Simulator
+    roles: Roles
+
+
+def figures_of(res) -> dict:
+    """Status and Table 2 figures of a run (null figures when unstable)."""
+    m = res.metrics
+    return {
+        "status": "stable" if m else "unstable",
+        "unstable_at": res.unstable_at,
+        "max_pe": m and m.max_pe,
+        "pe_1": m and m.pe_1,
+        "pe_2": m and m.pe_2,
+    }
+
+
+def _theorem_section(chk) -> dict:
+    return {
+        "holds": chk.holds,
+        "conservatism": chk.conservatism,
+        "d0": chk.bounds.d0,
+        "d1": chk.bounds.d1,
+        "d2": chk.bounds.d2,
+        "mu": chk.bounds.mu,
+        "c": chk.constants.c,
+        "theta": chk.constants.theta.tolist(),
+        "theta_norm": float(np.linalg.norm(chk.constants.theta)),
+        "max_x_norm": float(chk.x_norm.max()),
+        "max_theta_error": float(chk.theta_error_norm.max()),
+    }
+
+
+def compute_results(design: Design, progress=None):
+    """Everything the report shows, as (results dict, :class:`ReportRuns`).
+
+    Raises
+    ------
+    CheckFailed
+        Before any simulation, if a check of the paper's assumptions fails.
+    """
+    say = progress or (lambda _m: None)
+    timings = {}
+    start = time.perf_counter()
+    store = UncertaintyStore()  # the analysis' constants, reused by the theorem checks
+    say("design analysis (poles, Lyapunov, uncertainty constants)")
+    analysis = analyze(design, store=store)
+    if not analysis.passed:  # a design that fails an assumption is not simulated
+        raise CheckFailed(analysis.failure())
+    timings["analysis_s"] = time.perf_counter() - start
+
+    sim = Simulator(design=design, progress=say)
+    roles = Roles.of(sim.suite)
+    t0 = time.perf_counter()
+    artifact = sim.artifact(roles.proposed)
+    for method in roles.methods:
+        sim.artifact(method)
+    timings["compile_s"] = sum(sim.artifact(m).compile_seconds for m in roles.methods)
+    timings["build_s"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    every = {}
+    for exp in sim.suite.experiments(roles.methods):
+        say(f"simulating {exp.name}")
+        every[exp.name] = sim.run(exp)
+    compared = [every[e.name] for e in sim.suite.experiments()]
+    by_name = {r.name: r for r in compared}
+    rows = table_rows(sim.suite, compared)
+    baseline_rows = table_rows(sim.suite, list(every.values()))
+    timings["simulations_s"] = time.perf_counter() - t0
+
+    checks, check_objects = {}, {}
+    if sim.controller(roles.proposed).key == "acm":  # Theorem 2.1 is the ACM's guarantee
+        say("Theorem 2.1 along the no-delay runs")
+        for env in roles.no_delay:
+            name = f"{roles.proposed}/{env}"
+            res = by_name[name]
+            if res.metrics is None:
+                checks[name] = {"holds": False, "note": res.status}
+                continue
+            chk = theorem_check(sim, name, res, store=store)
+            check_objects[name] = chk
+            checks[name] = _theorem_section(chk)
+
+    say("delay interpretations")
+    delay_names = [f"{m}/{roles.delay_env}" for m in (roles.proposed, roles.baseline)]
+    delay_runs = {
+        mode: {n: sim.run(n, delay_mode=mode) for n in delay_names} for mode in DELAY_MODES_SHOWN
+    }
+    delay = {mode: {n: figures_of(r) for n, r in runs.items()} for mode, runs in delay_runs.items()}
+
+    say("design-set sensitivity")
+    sensitivity = {}
+    for name in DESIGN_SETS:
+        a = load_design(design.source, design_set=name).adaptive
+        a = replace(a, Q=design.adaptive.Q, theta0=design.adaptive.theta0)
+        sensitivity[name] = {
+            "eps": a.eps,
+            "leakage": a.leakage,
+            "L": float(np.diag(a.L)[0]),
+            "runs": {
+                e.name: figures_of(sim.run(e, adaptive=a))
+                for e in sim.suite.experiments([roles.proposed])
+            },
+        }
+
+    say("what-if: rounding rule and armature inertia")
+    what_if_names = [
+        f"{m}/{env}"
+        for env in (roles.rounded_env, roles.payload_env)
+        for m in (roles.proposed, roles.baseline)
+    ]
+    what_if = []
+    for digits in (2, 1):
+        for armature in (True, False):
+            d = replace(design, settings=replace(design.settings, digits=digits))
+            w = Simulator(design=d, model=load_model(design.model).with_armature(armature))
+            what_if.append(
+                {
+                    "digits": digits,
+                    "armature": armature,
+                    "runs": {n: figures_of(w.run(n)) for n in what_if_names},
+                }
+            )
+
+    ratios = method_ratios(rows, roles.proposed, roles.baseline)
+    results_dict = {
+        "design": {
+            "gains": design.gains.describe(),
+            "adaptive": {
+                k: (v.tolist() if isinstance(v, np.ndarray) else v)
+                for k, v in design.adaptive.describe().items()
+            },
+            "settings": {
+                k: getattr(design.settings, k) for k in design.settings.__dataclass_fields__
+            },
+            "experiments_file": Path(design.source).name,
+        },
+        "roles": roles.as_dict(sim.suite),
+        "model": model_section(sim, analysis),
+        "analysis": analysis.as_dict(),
+        "theorem_check": checks,
+        "simulation": {
+            "step": sim.settings.step,
+            "horizon": sim.settings.horizon,
+            "delay_mode": sim.settings.delay_mode,
+            "delay_seconds": sim.suite.delay_seconds,
+            "integrator": "classical RK4, fixed step",
+            "rows": rows,
+            "ratio": ratios,
+        },
+        "baselines": baselines_section(baseline_rows, roles, sim),
+        "delay_modes": delay,
+        "sensitivity": sensitivity,
+        "what_if": what_if,
+    }
+    results_dict["claims"] = claims(results_dict)
+    timings["total_s"] = time.perf_counter() - start
+    runs = ReportRuns(
+        results=by_name,
+        baselines=every,
+        checks=check_objects,
+        delay=delay_runs,
+        analysis=analysis,
+        artifact=artifact,
+        timings=timings,
+        simulator=sim,
+        roles=roles,
+    )
+    return results_dict, runs
+
+
+def baselines_section(rows: list[dict], roles: Roles, sim: Simulator) -> dict:
+    """Every method on every environment, and each method's max P_e relative to the proposed."""
+    by = {(r["method"], r["environment"]): r for r in rows}
+    relative = {}
+    for method in roles.methods:
+        relative[method] = {}
+        for env in sim.suite.environments:
+            ours, theirs = by[(method, env)]["max_pe"], by[(roles.proposed, env)]["max_pe"]
+            relative[method][env] = None if ours is None or theirs is None else ours / theirs
+    return {
+        "methods": {
+            m: {
+                "controller": sim.suite.methods[m]["controller"],
+                "description": sim.controller(m).description,
+            }
+            for m in roles.methods
+        },
+        "rows": rows,
+        "relative_max_pe": relative,
+    }
+
+
+def model_section(sim: Simulator, analysis) -> dict:
+    """Parameter source, variants and the deliberate choices."""
+    arm = sim.model.arm
+    worst = analysis.uncertainty.worst["DinvdD"]
+    return {
+        "name": arm.name,
+        "file": Path(arm.path).name,
+        "source": arm.source,
+        "variants": {
+            "true": sim.model.describe(),
+            "payload": sim.model.with_payload(sim.design.settings.payload).describe(),
+            "nominal": (
+                sim.model.rounded(sim.design.settings.digits).describe()
+                if sim.design.settings.digits
+                else sim.model.describe()
+            ),
+        },
+        "payload_kg": sim.design.settings.payload,
+        "rounding": {
+            "digits": sim.design.settings.digits,
+            "rule": "significant digits, half away from zero on the decimal value; "
+            "masses, centres of mass, inertia entries, motor inertias",
+        },
+        "armature": sim.model.armature,
+        "hand_point": {"frame": arm.hand_frame + 1, "tool_offset_m": list(arm.tool_offset)},
+        "frozen_joints_rad": list(arm.frozen_rad),
+        "max_DinvdD": worst.value,
+        "max_DinvdD_q_deg": np.degrees(worst.q).tolist(),
+    }

@@ -1,0 +1,8 @@
+"""Stage 4, simulation: the closed loop of any controller, compiled, and its runner.
+
+``integrate`` (RK4), ``closed_loop`` (plant + controller + delay composed
+into one step/chunk Function), ``codegen`` (C generation, compilation, the
+toolchain and the on-disk cache), ``experiments`` (Table 1 as data),
+``runspec`` (what one run needs, built by a pure function), ``simulate``
+(the runner, metrics, divergence), ``guarantees`` (Theorem 2.1 along a run).
+"""

@@ -1,0 +1,244 @@
+"""The closed loop of any controller as one fixed-step CasADi Function: plant + controller + delay.
+
+The environment's true arm (3.1), driven by a controller of
+:mod:`acm_design.controllers` that uses the nominal model, integrated by the
+classical fixed-step RK4 (:func:`acm_design.simulation.integrate.rk4_step`).
+The composer knows a controller only through its interface -- the names and
+shapes of its states, parameters and diagnostics and its named Function,
+called by name -- so every controller composes the same way.  One step is an
+MX Function whose controller, forward dynamics, trajectory and hand position
+are calls of their own (SX) Functions, so the generated C holds each of them
+once however often RK4 and the delay variants call them (ACM: ~130 kB of C,
+~1.5 s to compile; inlining everything into one SX graph gave ~450 kB, ~4.5 s,
+with bit-identical results).  ``K`` steps are chained with ``mapaccum`` into
+the *chunk* Function that is generated to C and compiled
+(:mod:`acm_design.simulation.codegen`).  Step size, delay, delay mode, model
+parameters, the controller's parameters and the initial state are runtime
+inputs; only the controller, the trajectory and the chunk length ``K`` are
+structural, so one artifact per controller serves every experiment.
+
+State ``x = [q, qdot, controller states]`` (:class:`LoopLayout`).
+
+Computational time delay T (Section 4: 0.05 s, one sampling period) is a
+delay-differential equation solved exactly on the integration grid (method of
+steps, T = M h): every step returns its state and derivative, and the runner
+(:mod:`acm_design.simulation.simulate`) keeps that history and feeds each step
+the grid values at ``t - T`` and ``t + h - T``.  The delayed state at the RK4
+stage time ``t + h/2 - T`` is the cubic Hermite interpolant of those two grid
+points (fourth-order accurate, like RK4 itself).  Since a chunk of K steps
+needs the history up to K steps back, M > K is required (a shorter delay uses a
+shorter chunk).  Before t0 the history is the initial state at rest.  Delay
+modes (runtime input ``mode``):
+
+* ``none`` (0): no delay.
+* ``model`` (1): the controller's model-based terms (N_o, D_o of (3.7); the
+  regressor of Slotine-Li) are computed from the state T seconds old; the rest
+  of the law (the compensator (3.9)-(3.11), the adaptive laws) acts on the
+  current state.
+* ``loop`` (2): the whole torque reaches the arm T late: tau(t) is the
+  controller's output for the state and reference at t - T.
+* ``sampled`` (3): sampled-data control with sampling period T: the
+  controller is evaluated at t_k = k T from the state sampled then, its
+  torque is held (zero-order hold) until t_k + T and its states advance with
+  the held derivatives (forward Euler over a period).
+
+Recorded signals (:attr:`LoopLayout.signals`): ``t``, ``q``, ``qdot``,
+``e = q_d - q`` (3.10), ``edot``, ``tau``, ``hand_error`` (P_e [mm]), then the
+controller's states and diagnostics, all at the start of each step.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import casadi as ca
+
+from acm_design.controllers.base import Controller, Field, Layout
+from acm_design.model.dynamics import build_functions
+from acm_design.simulation.integrate import rk4_step
+
+DELAY_MODES = {"none": 0, "model": 1, "loop": 2, "sampled": 3}
+STEP_VARIANTS = ("plain", "loop", "sampled")
+
+
+class LoopLayout:
+    """The packed vectors of one controller's closed loop (each packs and unpacks itself).
+
+    Attributes
+    ----------
+    state : Layout
+        ``x = [q, qdot, controller states]``.
+    signals : Layout
+        The per-step signals (module doc).
+    parameters : Layout
+        The controller's runtime parameters.
+    nx, n_accum, n_delayed : int
+        Sizes of the state, the accumulator ``[step counter, x]`` and the per-step
+        delayed input (state and derivative at t - T and t + h - T, then the last
+        sampling instant).
+    """
+
+    def __init__(self, controller: Controller):
+        n = controller.n
+        self.state = Layout(
+            [Field("q", n, unit="rad"), Field("qdot", n, unit="rad_s"), *controller.states.fields]
+        )
+        self.signals = Layout(
+            [
+                Field("t", 1, unit="s"),
+                Field("q", n, unit="rad"),
+                Field("qdot", n, unit="rad_s"),
+                Field("e", n, unit="rad", doc="e = q_d - q of (3.10)"),
+                Field("edot", n, unit="rad_s"),
+                Field("tau", n, unit="Nm"),
+                Field("hand_error", 1, unit="mm", doc="P_e = |hand(q_d) - hand(q)|"),
+                *controller.states.fields,
+                *controller.diagnostics.fields,
+            ]
+        )
+        self.parameters = controller.parameters
+        self.nx = self.state.size
+        self.n_accum = 1 + self.nx
+        self.n_delayed = 4 * self.nx + 1
+
+
+def step_function(controller: Controller, trajectory_fn: ca.Function, variant: str):
+    """One RK4 step of the closed loop (MX Function calling the controller's Function).
+
+    Inputs (by name): ``acc`` (step counter, state), ``delayed`` (state and
+    derivative at ``t - T`` and at ``t + h - T``, then the sampling instant),
+    ``t0``, ``h``, ``delay``, ``mode``, ``p_true``, ``p_nom``, ``params`` (the
+    controller's, packed by its layout).  Outputs: ``acc_next``, ``signals``
+    (at the start of the step) and ``history`` (state and derivative at the
+    start of the step).  Variants: ``plain`` (modes ``none`` and ``model``),
+    ``loop`` (the torque is the controller's output at the delayed state) and
+    ``sampled`` (the controller at the sampled state and instant, held).
+    """
+    if variant not in STEP_VARIANTS:
+        raise ValueError(f"step variant {variant!r} unknown")
+    dyn = build_functions(controller.geometry_key, controller.n_params)
+    lay = LoopLayout(controller)
+    nx = lay.nx
+    acc = ca.MX.sym("acc", lay.n_accum)
+    delayed_in = ca.MX.sym("delayed", lay.n_delayed)
+    t0, h, delay, mode = ca.MX.sym("t0"), ca.MX.sym("h"), ca.MX.sym("delay"), ca.MX.sym("mode")
+    p_true = ca.MX.sym("p_true", controller.n_params)
+    p_nom = ca.MX.sym("p_nom", controller.n_params)
+    params = ca.MX.sym("params", lay.parameters.size)
+    par = lay.parameters.unpack(params)
+    law = controller.function
+    state_names = controller.states.names
+
+    k = acc[0]
+    x = acc[1 : 1 + nx]
+    x_del0, x_del1, f_del0, f_del1 = (delayed_in[i * nx : (i + 1) * nx] for i in range(4))
+    t_sample = delayed_in[4 * nx]
+    t = t0 + k * h
+
+    def control(ts, z, z_model) -> dict:
+        """The controller's outputs by name at time ts, state z, model state z_model."""
+        now, model = lay.state.unpack(z), lay.state.unpack(z_model)
+        ref = trajectory_fn(t=ts)
+        args = {
+            "t": ts,
+            "q": now["q"],
+            "qdot": now["qdot"],
+            "q_model": model["q"],
+            "qdot_model": model["qdot"],
+            "q_d": ref["q_d"],
+            "qdot_d": ref["qdot_d"],
+            "qddot_d": ref["qddot_d"],
+            "p_nom": p_nom,
+            **{s: now[s] for s in state_names},
+            **par,
+        }
+        return law.call(args)
+
+    def rhs(ts, z, z_delayed):
+        now_state = lay.state.unpack(z)
+        if variant == "loop":
+            out = control(ts, z, z)
+            tau = control(ts - delay, z_delayed, z_delayed)["tau"]  # torque T late
+        elif variant == "sampled":
+            out = control(t_sample, x_del0, x_del0)  # evaluated at t_k, held (ZOH)
+            tau = out["tau"]
+        else:
+            model_state = ca.if_else(mode == DELAY_MODES["model"], z_delayed, z)
+            out = control(ts, z, model_state)
+            tau = out["tau"]
+        qdd = dyn["forward_dynamics"](now_state["q"], now_state["qdot"], tau, p_true)  # (3.1)
+        deriv = {"q": now_state["qdot"], "qdot": qdd}
+        deriv.update({s: out[f"{s}_dot"] for s in state_names})
+        return lay.state.pack_symbolic(deriv), tau, out
+
+    # delayed states at t - T, t + h/2 - T (cubic Hermite midpoint), t + h - T
+    x_delh = 0.5 * (x_del0 + x_del1) + h * (f_del0 - f_del1) / 8
+    delayed = {0.0: x_del0, 0.5: x_delh, 1.0: x_del1}
+    f_now, tau_now, out_now = rhs(t, x, x_del0)
+
+    def stage(c, ts, z):
+        return rhs(ts, z, delayed[c])[0]
+
+    x_next = rk4_step(stage, t, x, h, k1=f_now)
+    acc_next = ca.vertcat(k + 1, x_next)
+
+    now = lay.state.unpack(x)
+    ref = trajectory_fn(t=t)
+    hand = dyn["hand_position"]
+    signals = {
+        "t": t,
+        "q": now["q"],
+        "qdot": now["qdot"],
+        "e": ref["q_d"] - now["q"],  # (3.10)
+        "edot": ref["qdot_d"] - now["qdot"],
+        "tau": tau_now,
+        "hand_error": 1000 * ca.norm_2(hand(ref["q_d"]) - hand(now["q"])),  # mm
+        **{s: now[s] for s in state_names},
+        **{d: out_now[d] for d in controller.diagnostics.names},
+    }
+    outputs = [acc_next, lay.signals.pack_symbolic(signals), ca.vertcat(x, f_now)]
+    names_in = ["acc", "delayed", "t0", "h", "delay", "mode", "p_true", "p_nom", "params"]
+    return ca.Function(
+        f"{controller.key}_step_{variant}",
+        [acc, delayed_in, t0, h, delay, mode, p_true, p_nom, params],
+        outputs,
+        names_in,
+        ["acc_next", "signals", "history"],
+    )
+
+
+@lru_cache(maxsize=16)
+def chunk_function(controller: Controller, trajectory_key, chunk: int) -> ca.Function:
+    """``chunk`` closed-loop steps of one controller as one Function (``mapaccum``).
+
+    ``trajectory_key`` is ``(times, positions tuple, hold_until)`` of the
+    reference; the trajectory is built into the code.  Inputs as
+    :func:`step_function`, with ``delayed`` one column per step; outputs
+    ``acc_next`` (after ``chunk`` steps), ``signals`` and ``history`` (one
+    column per step).  Named ``<controller>_loop_k<chunk>``.
+    """
+    from acm_design.model.trajectory import Trajectory
+
+    times, positions, hold = trajectory_key
+    traj = Trajectory(times=times, positions=positions, hold_until=hold).function()
+    plain, looped, sampled = (step_function(controller, traj, v) for v in STEP_VARIANTS)
+    # evaluate only the branch of the delay mode (the loop branch costs twice as much)
+    switch = ca.Function.conditional(f"{controller.key}_switch", [plain, looped, sampled], plain)
+    ins = [ca.MX.sym(plain.name_in(i), plain.sparsity_in(i)) for i in range(plain.n_in())]
+    mode = ins[plain.index_in("mode")]
+    branch = (mode == DELAY_MODES["loop"]) + 2 * (mode == DELAY_MODES["sampled"])
+    step_out = switch(branch, *ins)
+    step = ca.Function(
+        f"{controller.key}_step_any", ins, step_out, plain.name_in(), plain.name_out()
+    )
+    acc_map = step.mapaccum(f"{controller.key}_steps", chunk, [0], [0])
+    ins[1] = ca.MX.sym("delayed", plain.sparsity_in(1).size1(), chunk)
+    repeated = [ca.repmat(v, 1, chunk) for v in ins[2:]]
+    acc_all, signals, history = acc_map(ins[0], ins[1], *repeated)
+    return ca.Function(
+        f"{controller.key}_loop_k{chunk}",
+        ins,
+        [acc_all[:, -1], signals, history],
+        step.name_in(),
+        ["acc_next", "signals", "history"],
+    )

@@ -1,0 +1,213 @@
+"""The experiments of Section 4 (Tables 1 and 2) as data.
+
+``models/paper_experiments.toml`` names the control methods (``[methods.*]``,
+each with its controller module), six environments -- payload (L), uncertain
+inertial parameters (P), computational delay (D) and their combinations P,
+PD, L, LD, LP, LPD -- and the paper's comparison (``[comparison]``: ACM, the
+proposed method, against CTM, its baseline): experiments are named
+``METHOD/ENV`` (``ACM/L``, ``SL/LPD``).  The paper's Table 2 values are
+stored beside them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from acm_design.analysis.design import read_experiments, table_of
+from acm_design.errors import InputError
+from acm_design.limits import check_number
+
+
+@dataclass(frozen=True)
+class Environment:
+    """One column set of Table 1.
+
+    Attributes
+    ----------
+    name : str
+        "P", "PD", "L", "LD", "LP" or "LPD".
+    payload : bool
+        Unknown payload on the true arm.
+    rounded : bool
+        Designer's model with rounded inertial parameters.
+    delay : bool
+        Computational time delay.
+    """
+
+    name: str
+    payload: bool
+    rounded: bool
+    delay: bool
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """A method in an environment, e.g. ``ACM/L``."""
+
+    method: str
+    environment: Environment
+
+    @property
+    def name(self) -> str:
+        """``METHOD/ENV``."""
+        return f"{self.method}/{self.environment.name}"
+
+
+@dataclass(frozen=True)
+class ExperimentSuite:
+    """Everything the experiments file says about the simulations.
+
+    Attributes
+    ----------
+    environments : dict of str to Environment
+        Table 1's environments, in file order.
+    delay_seconds : float
+        The computational delay T [s].
+    table2 : dict
+        ``table2[method][env] = {"max", "at1", "at2"}`` in mm (the paper's).
+    path : Path
+        The file.
+    """
+
+    environments: dict
+    delay_seconds: float
+    table2: dict
+    path: Path
+    methods: dict
+    compared: tuple
+    proposed: str
+    baseline: str
+
+    def experiments(self, methods=None) -> list[Experiment]:
+        """Experiments of ``methods`` (default: the paper's comparison), method by method."""
+        methods = self.compared if methods is None else self.check_methods(methods)
+        return [Experiment(m, env) for m in methods for env in self.environments.values()]
+
+    def check_methods(self, methods) -> tuple[str, ...]:
+        """Method names normalised (upper case), each one known, or a one-line error."""
+        out = []
+        for m in methods:
+            name = str(m).strip().upper()
+            if name not in self.methods:
+                raise InputError(f"unknown method {m!r} (known: {', '.join(self.methods)})")
+            if name not in out:
+                out.append(name)
+        if not out:
+            raise InputError(f"no method given (known: {', '.join(self.methods)})")
+        return tuple(out)
+
+    def get(self, name: str) -> Experiment:
+        """The experiment called ``name`` (``ACM/L``, ``sl/lp``; case-insensitive)."""
+        method, sep, env = name.strip().partition("/")
+        method, env = method.strip().upper(), env.strip().upper()
+        if not sep or method not in self.methods or env not in self.environments:
+            raise InputError(
+                f"unknown experiment {name!r} (METHOD/ENV with METHOD one of "
+                f"{', '.join(self.methods)} and ENV one of {', '.join(self.environments)})"
+            )
+        return Experiment(method, self.environments[env])
+
+    def environment(self, payload: bool, rounded: bool, delay: bool) -> Environment:
+        """The first environment with these flags (one-line error if there is none)."""
+        for env in self.environments.values():
+            if (env.payload, env.rounded, env.delay) == (payload, rounded, delay):
+                return env
+        raise InputError(
+            f"{self.path.name}: no environment with payload = {str(payload).lower()}, "
+            f"rounded = {str(rounded).lower()}, delay = {str(delay).lower()} "
+            "(the report needs one)"
+        )
+
+    def paper_value(self, experiment: Experiment) -> dict | None:
+        """The paper's Table 2 row of an experiment, or None."""
+        return self.table2.get(experiment.method, {}).get(experiment.environment.name)
+
+
+ENVIRONMENT_FLAGS = ("payload", "rounded", "delay")
+TABLE2_FIGURES = ("max", "at1", "at2")
+
+
+def load_experiments(name_or_path: str | Path = "paper_experiments") -> ExperimentSuite:
+    """Read the environments, the delay and Table 2 from the experiments file.
+
+    Every field is validated: environments are tables of three booleans,
+    ``delay.seconds`` a number in the range of ``limits.RANGES["delay"]``,
+    Table 2 a table ``[table2.METHOD]`` of ``ENV = {max, at1, at2}`` positive
+    numbers for known methods and environments.
+    """
+    data, path = read_experiments(name_or_path)
+    where = path.name
+    envs = table_of(data, "environments", where)
+    if not envs:
+        raise InputError(f"{where}: [environments] is empty")
+    environments = {}
+    for name, _ in envs.items():
+        table = table_of(envs, name, where, ENVIRONMENT_FLAGS, parent="environments.")
+        flags = {}
+        for key in ENVIRONMENT_FLAGS:
+            value = table.get(key)
+            if not isinstance(value, bool):
+                raise InputError(
+                    f"{where}: environments.{name}.{key} = {value!r}: expected true/false"
+                )
+            flags[key] = value
+        key = name.upper()
+        if key in environments:
+            raise InputError(f"{where}: environments.{name}: defined twice (names ignore case)")
+        environments[key] = Environment(name=key, **flags)
+    delay_table = table_of(data, "delay", where, ("seconds",))
+    if "seconds" not in delay_table:
+        raise InputError(f"{where}: [delay]: missing field 'seconds'")
+    delay = check_number(delay_table["seconds"], "delay", f"{where}: delay.seconds")
+    methods = {}
+    for name, _ in table_of(data, "methods", where).items():
+        entry = table_of(data["methods"], name, where, parent="methods.")
+        if not isinstance(entry.get("controller"), str):
+            raise InputError(
+                f"{where}: methods.{name}.controller = {entry.get('controller')!r}: expected "
+                "the name of a module of acm_design/controllers"
+            )
+        methods[name.upper()] = dict(entry)
+    comparison = table_of(data, "comparison", where, ("methods", "proposed", "baseline"))
+    compared = comparison.get("methods")
+    if not isinstance(compared, list) or not all(isinstance(m, str) for m in compared):
+        raise InputError(f"{where}: comparison.methods = {compared!r}: expected a list of names")
+    for key in ("proposed", "baseline"):
+        value = comparison.get(key)
+        if not isinstance(value, str) or value.upper() not in [m.upper() for m in compared]:
+            raise InputError(
+                f"{where}: comparison.{key} = {value!r}: expected one of comparison.methods"
+            )
+    unknown = [m for m in compared if m.upper() not in methods]
+    if unknown:
+        raise InputError(
+            f"{where}: comparison.methods: unknown method(s) {', '.join(unknown)} "
+            f"(known: {', '.join(methods)})"
+        )
+    table2 = {}
+    t2 = table_of(data, "table2", where, tuple(methods), required=False)
+    for method in t2:
+        rows = table_of(t2, method, where, tuple(envs), parent="table2.")
+        table2[method] = {}
+        for env in rows:
+            fw = f"{where}: table2.{method}.{env}"
+            row = table_of(rows, env, where, TABLE2_FIGURES, parent=f"table2.{method}.")
+            for fig in TABLE2_FIGURES:
+                value = row.get(fig)
+                if isinstance(value, bool) or not isinstance(value, (int, float)):
+                    raise InputError(f"{fw}.{fig} = {value!r}: expected a number [mm]")
+                if not math.isfinite(value) or value <= 0:
+                    raise InputError(f"{fw}.{fig} = {value!r}: must be a finite number > 0 [mm]")
+            table2[method][env.upper()] = {k: float(row[k]) for k in TABLE2_FIGURES}
+    return ExperimentSuite(
+        environments,
+        float(delay),
+        table2,
+        path,
+        methods=methods,
+        compared=tuple(m.upper() for m in compared),
+        proposed=comparison["proposed"].upper(),
+        baseline=comparison["baseline"].upper(),
+    )

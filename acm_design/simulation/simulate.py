@@ -1,0 +1,351 @@
+"""Running closed loops: the artifact store, the runner and the thin :class:`Simulator`.
+
+* :data:`ARTIFACTS` -- the one module-level mutable state of the toolkit: the
+  compiled closed-loop Functions loaded in this process, keyed by everything
+  they depend on (controller, arm geometry, trajectory, chunk length and the
+  toolchain: compiler, flags, cache folder).  One artifact per controller
+  serves every experiment, design, step size and delay.
+* :func:`execute` -- runs one :class:`~acm_design.simulation.runspec.RunSpec`
+  on a chunk Function: the method of steps for the delay, divergence
+  detection, :class:`~acm_design.simulation.metrics.Metrics`.
+* :class:`Simulator` -- experiments by name (``"SL/LP"``) on loaded objects:
+  builds each run's spec with the one rule of
+  :func:`acm_design.analysis.environments.environment_models` and runs it.
+
+A diverging run (NaN/inf, |qdot| > 100 rad/s or |e| > pi) is reported as
+``unstable at t = ...``; its signals end before the divergence and its
+metrics are None, never NaN.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from acm_design.analysis.design import Design, load_design
+from acm_design.analysis.environments import environment_models
+from acm_design.controllers import make_controller
+from acm_design.model.robot import RobotModel, load_model
+from acm_design.model.trajectory import Trajectory, load_trajectory
+from acm_design.simulation.closed_loop import DELAY_MODES, chunk_function
+from acm_design.simulation.codegen import Artifact, Toolchain, compiled
+from acm_design.simulation.experiments import Experiment, ExperimentSuite, load_experiments
+from acm_design.simulation.metrics import Metrics, find_divergence, metrics
+from acm_design.simulation.runspec import RunSpec, SimSettings, build_run_spec
+
+__all__ = ["ARTIFACTS", "SimResult", "SimSettings", "Simulator", "execute", "load_artifact"]
+
+#: compiled closed-loop Functions loaded in this process (module doc)
+ARTIFACTS: dict[tuple, Artifact] = {}
+
+
+@dataclass
+class SimResult:
+    """One simulated run.
+
+    Attributes
+    ----------
+    name : str
+        Run name (``ACM/L``).
+    method : str
+        Method name (``ACM``).
+    signals : dict of str to ndarray
+        Per-step rows (``closed_loop.LoopLayout.signals``): t, q, qdot, e, edot,
+        tau, hand_error (mm), the controller's states and diagnostics; arrays of
+        shape (size, steps + 1) -- for a diverged run only the samples before
+        ``unstable_at`` (all finite).
+    unstable_at : float or None
+        Time the run diverged, or None.
+    metrics : Metrics or None
+        None when unstable.
+    delay_mode : str
+        Delay mode used ("none" without delay).
+    units : dict of str to str
+        Unit of each signal (``"rad_s"``, ``"Nm"``; empty when it has none).
+    """
+
+    name: str
+    method: str
+    signals: dict
+    unstable_at: float | None
+    metrics: Metrics | None
+    delay_mode: str
+    units: dict = field(default_factory=dict)
+
+    @property
+    def status(self) -> str:
+        """``stable`` or ``unstable at t = ... s``."""
+        return "stable" if self.unstable_at is None else f"unstable at t = {self.unstable_at:.4f} s"
+
+
+def load_artifact(controller, trajectory: Trajectory, chunk: int, toolchain, progress=None):
+    """The chunk Function of ``controller``, compiled (or on the VM), once per process.
+
+    ``toolchain`` is a :class:`~acm_design.simulation.codegen.Toolchain`, or
+    ``None`` for CasADi's VM (no code generation).
+    """
+    traj_key = (
+        trajectory.times,
+        tuple(map(tuple, trajectory.positions.tolist())),
+        trajectory.hold_until,
+    )
+    setup = (
+        "vm" if toolchain is None else (toolchain.compiler, toolchain.cflags, str(toolchain.cache))
+    )
+    key = (controller, traj_key, chunk, setup)
+    if key not in ARTIFACTS:
+        fn = chunk_function(controller, traj_key, chunk)
+        if toolchain is None:
+            ARTIFACTS[key] = Artifact(fn, compiled=False, built=False, library=None, key="vm")
+        else:
+            ARTIFACTS[key] = compiled(fn, progress=progress, toolchain=toolchain)
+    return ARTIFACTS[key]
+
+
+class _Caller:
+    """Calls a chunk Function through CasADi's zero-copy buffer interface, by input name.
+
+    Inputs and outputs are numpy arrays bound once (column-major, as CasADi
+    stores matrices); each call only copies the accumulator and the delayed
+    states in.  Falls back to an ordinary call where ``Function.buffer`` is
+    missing (CasADi < 3.6).
+    """
+
+    def __init__(self, fn, fixed: dict, nx: int, n_signals: int, chunk: int):
+        self.fn = fn
+        self.fixed = fixed
+        self.acc = np.zeros(1 + nx)
+        self.delayed = np.zeros((chunk, 4 * nx + 1))  # C-order (K, r) = column-major (r, K)
+        self.out = {
+            "acc_next": np.zeros(1 + nx),
+            "signals": np.zeros((chunk, n_signals)),
+            "history": np.zeros((chunk, 2 * nx)),
+        }
+        self.buffer = None
+        if hasattr(fn, "buffer"):
+            self._keep = {
+                k: np.ascontiguousarray(np.atleast_1d(np.asarray(v, dtype=float)))
+                for k, v in fixed.items()
+            }
+            self.buffer, self.trigger = fn.buffer()
+            self.buffer.set_arg(fn.index_in("acc"), memoryview(self.acc))
+            self.buffer.set_arg(fn.index_in("delayed"), memoryview(self.delayed))
+            for name, arr in self._keep.items():
+                self.buffer.set_arg(fn.index_in(name), memoryview(arr))
+            for name, arr in self.out.items():
+                self.buffer.set_res(fn.index_out(name), memoryview(arr))
+
+    def __call__(self, acc, delayed):
+        if self.buffer is None:
+            res = self.fn(acc=acc, delayed=delayed, **self.fixed)
+            return (
+                np.asarray(res["acc_next"]).ravel(),
+                np.asarray(res["signals"]),
+                np.asarray(res["history"]),
+            )
+        self.acc[:] = acc
+        self.delayed[:] = delayed.T
+        self.trigger()
+        return self.out["acc_next"].copy(), self.out["signals"].T, self.out["history"].T
+
+
+def execute(spec: RunSpec, artifact_for) -> SimResult:
+    """Run one spec.
+
+    Parameters
+    ----------
+    spec : RunSpec
+        What to run.
+    artifact_for : callable
+        ``artifact_for(controller, chunk) -> Artifact`` (see :func:`load_artifact`).
+    """
+    s, mode, lay = spec.settings, spec.delay_mode, spec.layout
+    M = spec.delay_steps
+    chunk = s.chunk_for(mode, M)
+    fn = artifact_for(spec.controller, chunk).function
+    steps = s.n_steps + 1  # samples t_0 .. t_N
+    nx = lay.nx
+    x0 = lay.state.pack(spec.initial_state)
+    n_chunks = -(-steps // chunk)
+    # history [x_j; f_j] of every step, after M columns of rest before t0
+    hist = np.zeros((2 * nx, M + n_chunks * chunk))
+    hist[:nx, :M] = x0[:, None]
+    signals = np.zeros((lay.signals.size, n_chunks * chunk))
+    acc = np.r_[0.0, x0]
+    fixed = {
+        "t0": spec.t0,
+        "h": s.step,
+        "delay": spec.delay,
+        "mode": float(DELAY_MODES[mode]),
+        "p_true": spec.p_true,
+        "p_nom": spec.p_nom,
+        "params": lay.parameters.pack(spec.parameters),
+    }
+    call = _Caller(fn, fixed, nx, lay.signals.size, chunk)
+    delayed = np.zeros((4 * nx + 1, chunk))
+    for c in range(n_chunks):
+        j0 = c * chunk
+        if mode == "sampled":
+            if j0 % M == 0:  # a sampling instant: sample the state, hold it for T
+                t_k = spec.t0 + j0 * s.step
+                delayed[:] = np.r_[acc[1:], acc[1:], np.zeros(2 * nx), t_k][:, None]
+        elif M:  # grid values at t_j - T and t_j + h - T (column j of hist is step j - M)
+            now, nxt = hist[:, j0 : j0 + chunk], hist[:, j0 + 1 : j0 + chunk + 1]
+            delayed = np.vstack([now[:nx], nxt[:nx], now[nx:], nxt[nx:], np.zeros((1, chunk))])
+        acc, sig, his = call(acc, delayed)
+        signals[:, j0 : j0 + chunk] = sig
+        hist[:, M + j0 : M + j0 + chunk] = his
+        if not np.all(np.isfinite(acc)):
+            signals[:, j0 + chunk :] = np.nan
+            break
+    rows = lay.signals.unpack(signals[:, :steps])
+    bad = find_divergence(rows)
+    unstable_at = None if bad is None else float(rows["t"][0, bad])
+    if bad is not None:  # keep the samples before the divergence only (no NaN rows)
+        rows = {key: values[:, :bad] for key, values in rows.items()}
+    return SimResult(
+        name=spec.name,
+        method=spec.controller.name,
+        signals=rows,
+        unstable_at=unstable_at,
+        metrics=None if bad is not None else metrics(rows, spec.controller.states.names),
+        delay_mode=mode,
+        units={f.name: f.unit for f in lay.signals.fields},
+    )
+
+
+class Simulator:
+    """Runs experiments by name with one compiled artifact per controller.
+
+    Parameters
+    ----------
+    design : Design, optional
+        Gains, adaptive parameters, settings (default: the paper's, design set "*").
+    suite : ExperimentSuite, optional
+        Methods, environments, delay (default: the design's experiments file).
+    settings : SimSettings, optional
+        Step, horizon, delay mode.
+    compile : bool
+        Generate C and compile (default); False runs CasADi's VM.
+    progress : callable, optional
+        ``progress(message)`` before long steps.
+    model : RobotModel, optional
+        The arm without payload (default: the design's model file); e.g.
+        ``load_model().with_armature(False)`` for a what-if study.
+    toolchain : Toolchain, optional
+        Compiler, flags, cache (default: from the environment variables).
+    """
+
+    def __init__(
+        self,
+        design: Design | None = None,
+        suite: ExperimentSuite | None = None,
+        settings: SimSettings | None = None,
+        compile: bool = True,
+        progress=None,
+        model: RobotModel | None = None,
+        toolchain: Toolchain | None = None,
+    ):
+        self.design = design or load_design()
+        self.suite = suite or load_experiments(self.design.source)
+        self.settings = settings or SimSettings()
+        self.model: RobotModel = model or load_model(self.design.model)
+        self.trajectory: Trajectory = load_trajectory(self.design.trajectory)
+        self.toolchain = (toolchain or Toolchain.from_environment()) if compile else None
+        self._progress = progress
+        self._controllers = {}
+
+    # ------------------------------------------------------------- structure
+    def controller(self, method: str):
+        """The controller of a method of the experiments file."""
+        method = self.suite.check_methods([method])[0]
+        if method not in self._controllers:
+            arm = (self.model.arm.geometry_key(), self.model.arm.n_params)
+            self._controllers[method] = make_controller(method, self.suite.methods[method], arm)
+        return self._controllers[method]
+
+    def artifact(self, method: str | None = None, chunk: int | None = None) -> Artifact:
+        """The compiled chunk Function of a method's controller (default: the proposed one)."""
+        controller = self.controller(method or self.suite.proposed)
+        return self._artifact(controller, chunk or self.settings.chunk)
+
+    def _artifact(self, controller, chunk: int) -> Artifact:
+        return load_artifact(controller, self.trajectory, chunk, self.toolchain, self._progress)
+
+    def models(self, experiment: Experiment) -> tuple[RobotModel, RobotModel]:
+        """True arm of the environment and the designer's nominal model."""
+        env = experiment.environment
+        return environment_models(self.model, env.payload, env.rounded, self.design.settings)
+
+    # ------------------------------------------------------------------ runs
+    def spec(
+        self,
+        experiment: Experiment | str,
+        adaptive=None,
+        delay_mode: str | None = None,
+        step: float | None = None,
+        design: Design | None = None,
+    ) -> RunSpec:
+        """The run spec of an experiment (options as :meth:`run`)."""
+        if isinstance(experiment, str):
+            experiment = self.suite.get(experiment)
+        design = design or self.design
+        if adaptive is not None:
+            design = replace(design, adaptive=adaptive)
+        s = self.settings
+        if step is not None:
+            s = replace(s, step=step)
+        mode = (delay_mode or s.delay_mode) if experiment.environment.delay else "none"
+        true, nominal = self.models(experiment)
+        return build_run_spec(
+            experiment.name,
+            self.controller(experiment.method),
+            design,
+            true,
+            nominal,
+            self.trajectory,
+            s,
+            delay_mode=mode,
+            delay=self.suite.delay_seconds,
+            labels={"environment": experiment.environment.name},
+        )
+
+    def run(
+        self,
+        experiment: Experiment | str | RunSpec,
+        adaptive=None,
+        delay_mode: str | None = None,
+        step: float | None = None,
+        design: Design | None = None,
+    ) -> SimResult:
+        """Simulate one experiment (or a ready :class:`RunSpec`).
+
+        Parameters
+        ----------
+        experiment : Experiment, str or RunSpec
+            E.g. ``"ACM/L"``, ``"SL/LPD"``.
+        adaptive : AdaptiveParameters, optional
+            Another design set (ACM).
+        delay_mode : str, optional
+            Override the settings' delay mode (delay environments only).
+        step : float, optional
+            Override the step size h (same artifact).
+        design : Design, optional
+            Another design (gains, design parameters) for this run.
+        """
+        spec = (
+            experiment
+            if isinstance(experiment, RunSpec)
+            else self.spec(experiment, adaptive, delay_mode, step, design)
+        )
+        return execute(spec, self._artifact)
+
+    def run_all(self, methods=None, adaptive=None, delay_mode: str | None = None) -> list:
+        """Every environment for each method (default: the paper's comparison), method by method."""
+        out = []
+        for exp in self.suite.experiments(methods):
+            if self._progress:
+                self._progress(f"simulating {exp.name}")
+            out.append(self.run(exp, adaptive=adaptive, delay_mode=delay_mode))
+        return out
