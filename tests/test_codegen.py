@@ -89,7 +89,7 @@ def leftovers(folder: Path):
 @pytest.fixture(autouse=True)
 def fresh_warnings(monkeypatch):
     """Each test starts with no warning given yet (they are given once per process)."""
-    monkeypatch.setattr(codegen, "_WARNED", set())
+    monkeypatch.setattr(codegen.STORE, "warned", set())
 
 
 @pytest.fixture

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from acm_design.analysis.uncertainty import P_THETA
 from acm_design.errors import InputError
 from acm_design.limits import check_entries, check_number
 from acm_design.model.params import model_path, read_toml
@@ -231,7 +232,7 @@ class AdaptiveParameters:
 
 
 BOXES = ("trajectory", "joint_limits")
-THETA_SIZE = 3  # p of Lemma 3.2: the bounding function phi of (3.21) has three entries
+THETA_SIZE = P_THETA  # p of Lemma 3.2 (theta, phi of (3.21))
 
 
 @dataclass(frozen=True)

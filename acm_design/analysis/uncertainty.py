@@ -31,6 +31,9 @@ import numpy as np
 from acm_design.errors import InputError
 from acm_design.model.robot import RobotModel
 
+#: p of Lemma 3.2: theta and phi of (3.19)-(3.21) have three entries
+P_THETA = 3
+
 IPOPT_OPTIONS = {
     "ipopt.print_level": 0,
     "ipopt.sb": "yes",

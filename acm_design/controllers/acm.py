@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import casadi as ca
 
+from acm_design.analysis.uncertainty import P_THETA
 from acm_design.controllers.base import Controller, Field
 from acm_design.controllers.compensator_law import (
     compensator_fields,
@@ -21,8 +22,7 @@ from acm_design.controllers.compensator_law import (
     linear_compensator,
 )
 
-#: p of Lemma 3.2: phi of (3.21) has three entries
-N_THETA = 3
+N_THETA = P_THETA  # p of Lemma 3.2: phi of (3.21) has three entries
 
 
 def sat(xi):

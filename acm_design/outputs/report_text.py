@@ -84,7 +84,7 @@ def _summary(doc, r):
     doc.heading("Summary")
     g = d["gains"]
     doc.paragraph(
-        f"Designed: the adaptive control method (ACM) of Sections 2-3 for the first three joints of a "
+        f"Designed: the adaptive control method (ACM) of Sections 2-3 for the first {len(a['poles']['values']) // 3} joints of a "
         f"PUMA 560 -- nonlinear feedback (3.7) with the nominal model, the linear compensator (3.9) "
         f"with filter (3.11) (Kp = {g['Kp']}, Kv = {g['Kv']}, alpha = {g['filter_pole (alpha)']}, "
         f"beta = {g['beta']}, gamma = {g['gamma']}) and the adaptive robust control (2.6)-(2.10) "

@@ -72,7 +72,28 @@ STALE_SECONDS = 3600.0
 _BUILD_PREFIX = ".build-"
 _HOST = hashlib.sha256(socket.gethostname().encode()).hexdigest()[:8]
 _VM = "; running on CasADi's virtual machine instead (same results, slower)"
-_WARNED: set[tuple] = set()
+
+
+class ArtifactStore:
+    """The toolkit's one module-level mutable state (:data:`STORE`).
+
+    Attributes
+    ----------
+    loaded : dict
+        Closed-loop Functions loaded in this process, keyed by everything they
+        depend on (controller, arm geometry, trajectory, chunk length,
+        toolchain); filled by :func:`acm_design.simulation.simulate.load_artifact`.
+    warned : set
+        Compiler and cache problems already warned about (one warning each).
+    """
+
+    def __init__(self):
+        self.loaded: dict = {}
+        self.warned: set = set()
+
+
+#: the one documented artifact store of the process
+STORE = ArtifactStore()
 
 
 def _split(text: str) -> list[str]:
@@ -192,9 +213,9 @@ class _CompilerFault(Exception):
 
 
 def _warn_once(key: tuple, message: str) -> None:
-    if key in _WARNED:
+    if key in STORE.warned:
         return
-    _WARNED.add(key)
+    STORE.warned.add(key)
     warnings.warn(f"acm-design: {message}", RuntimeWarning, stacklevel=3)
 
 

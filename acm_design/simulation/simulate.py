@@ -1,10 +1,10 @@
 """Running closed loops: the artifact store, the runner and the thin :class:`Simulator`.
 
-* :data:`ARTIFACTS` -- the one module-level mutable state of the toolkit: the
-  compiled closed-loop Functions loaded in this process, keyed by everything
-  they depend on (controller, arm geometry, trajectory, chunk length and the
-  toolchain: compiler, flags, cache folder).  One artifact per controller
-  serves every experiment, design, step size and delay.
+* :func:`load_artifact` -- the compiled closed-loop Function of a controller,
+  kept in the toolkit's one artifact store (:data:`acm_design.simulation.codegen.STORE`),
+  keyed by everything it depends on (controller, arm geometry, trajectory,
+  chunk length and the toolchain: compiler, flags, cache folder).  One
+  artifact per controller serves every experiment, design, step size and delay.
 * :func:`execute` -- runs one :class:`~acm_design.simulation.runspec.RunSpec`
   on a chunk Function: the method of steps for the delay, divergence
   detection, :class:`~acm_design.simulation.metrics.Metrics`.
@@ -29,15 +29,12 @@ from acm_design.controllers import make_controller
 from acm_design.model.robot import RobotModel, load_model
 from acm_design.model.trajectory import Trajectory, load_trajectory
 from acm_design.simulation.closed_loop import DELAY_MODES, chunk_function
-from acm_design.simulation.codegen import Artifact, Toolchain, compiled
+from acm_design.simulation.codegen import STORE, Artifact, Toolchain, compiled
 from acm_design.simulation.experiments import Experiment, ExperimentSuite, load_experiments
 from acm_design.simulation.metrics import Metrics, find_divergence, metrics
 from acm_design.simulation.runspec import RunSpec, SimSettings, build_run_spec
 
-__all__ = ["ARTIFACTS", "SimResult", "SimSettings", "Simulator", "execute", "load_artifact"]
-
-#: compiled closed-loop Functions loaded in this process (module doc)
-ARTIFACTS: dict[tuple, Artifact] = {}
+__all__ = ["SimResult", "SimSettings", "Simulator", "execute", "load_artifact"]
 
 
 @dataclass
@@ -94,13 +91,14 @@ def load_artifact(controller, trajectory: Trajectory, chunk: int, toolchain, pro
         "vm" if toolchain is None else (toolchain.compiler, toolchain.cflags, str(toolchain.cache))
     )
     key = (controller, traj_key, chunk, setup)
-    if key not in ARTIFACTS:
+    loaded = STORE.loaded
+    if key not in loaded:
         fn = chunk_function(controller, traj_key, chunk)
         if toolchain is None:
-            ARTIFACTS[key] = Artifact(fn, compiled=False, built=False, library=None, key="vm")
+            loaded[key] = Artifact(fn, compiled=False, built=False, library=None, key="vm")
         else:
-            ARTIFACTS[key] = compiled(fn, progress=progress, toolchain=toolchain)
-    return ARTIFACTS[key]
+            loaded[key] = compiled(fn, progress=progress, toolchain=toolchain)
+    return loaded[key]
 
 
 class _Caller:
