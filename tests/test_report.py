@@ -870,10 +870,13 @@ def test_a_foreign_results_json_does_not_delete_its_figures(fast, tmp_path):
 
 
 def test_a_non_finite_figure_is_null(fast, computed, monkeypatch, tmp_path):
+    from acm_design.outputs.report_results import ReportResults
+
     results, runs = computed
-    bad = copy.deepcopy(results)
+    bad = copy.deepcopy(results.as_dict())
     bad["theorem_check"]["ACM/L"]["conservatism"] = float("inf")
     bad["simulation"]["rows"][2]["pe_1"] = float("nan")
+    bad = ReportResults(**bad)
     monkeypatch.setattr(report_mod, "compute_results", lambda _d, _p=None: (bad, runs))
     fast(tmp_path / "out")
 

@@ -149,7 +149,8 @@ def write_report(design: Design, out, formats=FORMATS, progress=None, command: s
 
     out = prepare_out(out)
     wall = time.perf_counter()
-    results, runs = compute_results(design, progress)
+    report, runs = compute_results(design, progress)
+    results = report.as_dict()
     say = progress or (lambda _m: None)
     target = Path(os.path.realpath(out))
     created = make_parents(target)

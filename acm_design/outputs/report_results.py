@@ -105,6 +105,33 @@ class Roles:
         }
 
 
+@dataclass(frozen=True)
+class ReportResults:
+    """Every number the report shows, section by section (the ``results.json`` schema).
+
+    Each field is one top-level section of ``results.json`` as documented in
+    :mod:`acm_design.outputs.report`, already JSON-ready; :meth:`as_dict`
+    gives the document that is serialised (with ``schema``, ``figures`` and
+    ``environment`` added by the writer).
+    """
+
+    design: dict
+    roles: dict
+    model: dict
+    analysis: dict
+    theorem_check: dict
+    simulation: dict
+    baselines: dict
+    delay_modes: dict
+    sensitivity: dict
+    what_if: list
+    claims: list
+
+    def as_dict(self) -> dict:
+        """The sections as one dict (keys as in ``results.json``)."""
+        return {name: getattr(self, name) for name in self.__dataclass_fields__}
+
+
 @dataclass
 class ReportRuns:
     """The live objects behind the results (for the figures; never serialised)."""
@@ -149,7 +176,7 @@ def _theorem_section(chk) -> dict:
 
 
 def compute_results(design: Design, progress=None):
-    """Everything the report shows, as (results dict, :class:`ReportRuns`).
+    """Everything the report shows, as (:class:`ReportResults`, :class:`ReportRuns`).
 
     Raises
     ------
@@ -272,6 +299,7 @@ def compute_results(design: Design, progress=None):
         "what_if": what_if,
     }
     results_dict["claims"] = claims(results_dict)
+    report = ReportResults(**results_dict)
     timings["total_s"] = time.perf_counter() - start
     runs = ReportRuns(
         results=by_name,
@@ -284,7 +312,7 @@ def compute_results(design: Design, progress=None):
         simulator=sim,
         roles=roles,
     )
-    return results_dict, runs
+    return report, runs
 
 
 def baselines_section(rows: list[dict], roles: Roles, sim: Simulator) -> dict:

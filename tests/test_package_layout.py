@@ -1,0 +1,72 @@
+"""The package layout: sub-packages by pipeline stage, imports pointing down it only."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+PACKAGE = Path(__file__).parents[1] / "acm_design"
+STAGES = {  # top-level module or sub-package -> its stage
+    "errors": 0,
+    "limits": 0,
+    "files": 0,
+    "model": 1,
+    "analysis": 2,
+    "controllers": 3,
+    "simulation": 4,
+    "outputs": 5,
+    "cli": 6,
+    "__init__": 6,
+}
+
+
+def _stage_of(parts: list[str]) -> int:
+    return STAGES[parts[0]]
+
+
+def _imports(path: Path):
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    for node in ast.walk(tree):
+        if (
+            isinstance(node, ast.ImportFrom)
+            and node.module
+            and node.module.startswith("acm_design")
+        ):
+            names = node.module.split(".")[1:]
+            if names:
+                yield names, node.lineno
+            else:  # from acm_design import x
+                for alias in node.names:
+                    yield [alias.name], node.lineno
+        elif isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.name.startswith("acm_design."):
+                    yield alias.name.split(".")[1:], node.lineno
+
+
+def test_every_module_belongs_to_a_stage():
+    for path in PACKAGE.rglob("*.py"):
+        rel = path.relative_to(PACKAGE).with_suffix("").parts
+        assert rel[0] in STAGES, rel
+
+
+def test_imports_point_down_the_pipeline():
+    wrong = []
+    for path in PACKAGE.rglob("*.py"):
+        rel = list(path.relative_to(PACKAGE).with_suffix("").parts)
+        own = _stage_of(rel)
+        for names, line in _imports(path):
+            if names[0] == "__version__":
+                continue
+            if _stage_of(names) > own:
+                wrong.append(f"{'/'.join(rel)}.py:{line} imports acm_design.{'.'.join(names)}")
+    assert not wrong, wrong
+
+
+def test_modules_stay_small():
+    big = [
+        (str(p.relative_to(PACKAGE)), n)
+        for p in PACKAGE.rglob("*.py")
+        if (n := len(p.read_text(encoding="utf-8").splitlines())) > 600
+    ]
+    assert not big, big
