@@ -365,7 +365,7 @@ def cmd_table(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    """``acm-design bench``: compiled vs VM vs a plain NumPy loop."""
+    """``acm-design bench``: compiled vs VM vs a Python RK4 loop over roboticstoolbox-python."""
     from acm_design.outputs.bench import format_bench, run_bench
 
     repeats = check_number(args.repeats, "repeats", "--repeats")
@@ -475,7 +475,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_design_options(p)
     p.set_defaults(func=cmd_report)
 
-    p = sub.add_parser("bench", help="benchmark: compiled integrator vs VM vs NumPy loop")
+    p = sub.add_parser(
+        "bench", help="benchmark: compiled closed loop vs CasADi VM vs a roboticstoolbox RK4 loop"
+    )
     p.add_argument("--repeats", type=int, default=5, help="timed runs per variant (median)")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=cmd_bench)

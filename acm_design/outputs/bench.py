@@ -26,7 +26,6 @@ import platform
 import statistics
 import tempfile
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import casadi as ca
@@ -91,25 +90,366 @@ def rtb_puma(rtb, payload: float = 0.0):
     Returns
     -------
     roboticstoolbox.DHRobot
-        A fresh robot (roboticstoolbox caches dynamics parameters on first use).
+        A fresh robot (roboticstoolbox caches dynamics parameters on first use,
+        so a modified link needs a new robot).
     """
     links = []
     for i, lk in enumerate(rtb.models.DH.Puma560().links):
         m, r, inertia = float(lk.m), np.array(lk.r, float), np.array(lk.I, float)
-        if i == 5 and payload:  # parallel-axis theorem: about the origin, then the new COM
-            pass
-        links.append(
-            rtb.RevoluteDH(
-                d=lk.d,
-                a=lk.a,
-                alpha=lk.alpha,
-                m=m,
-                r=r,
-                I=inertia,
-                Jm=lk.Jm,
-                G=lk.G,
-                B=0.0,
-                Tc=[0.0, 0.0],
-            )
-        )
+        if i == 5 and payload:  # inertia about the frame origin, then about the new COM
+            about_origin = inertia + m * (r @ r * np.eye(3) - np.outer(r, r))
+            m, r = m + payload, m * r / (m + payload)
+            inertia = about_origin - m * (r @ r * np.eye(3) - np.outer(r, r))
+        geometry = {"d": lk.d, "a": lk.a, "alpha": lk.alpha, "Jm": lk.Jm, "G": lk.G}
+        links.append(rtb.RevoluteDH(**geometry, m=m, r=r, I=inertia, B=0.0, Tc=[0.0, 0.0]))
     return rtb.DHRobot(links, name="puma560-bench")
+
+
+def rtb_closed_loop(spec, trajectory, payload: float, steps: int, rtb=None) -> np.ndarray:
+    """The ACM closed loop as a user would write it: NumPy, roboticstoolbox, RK4 in Python.
+
+    The nominal model (D_o, N_o) is roboticstoolbox-python's Puma560 without
+    payload, the true arm the same with ``payload`` lumped at the hand,
+    friction removed, joints 4-6 frozen at 0.  Gains and P of (2.5) are the
+    numbers of ``spec`` (the toolkit's run spec of the experiment); nothing
+    else of the toolkit is used but the reference ``trajectory``.
+
+    Parameters
+    ----------
+    spec : RunSpec
+        The ACM run (``Simulator().spec("ACM/L")``): parameters, initial state, h.
+    trajectory : Trajectory
+        q_d(t), qdot_d(t), qddot_d(t).
+    payload : float
+        Payload of the true arm [kg].
+    steps : int
+        RK4 steps to take.
+    rtb : module, optional
+        roboticstoolbox (default: imported; ImportError if it is missing).
+
+    Returns
+    -------
+    ndarray
+        P_e = |hand(q_d) - hand(q)| [mm] at t0 + k h, k = 0 .. steps (hand
+        position from roboticstoolbox's ``fkine``).
+    """
+    if rtb is None:
+        rtb, why = import_rtb()
+        if rtb is None:
+            raise ImportError(why)
+    nominal, plant = rtb_puma(rtb), rtb_puma(rtb, payload)
+    p = spec.parameters
+    kp, kv, P, L = (np.asarray(p[k], float) for k in ("kp", "kv", "P", "L"))
+    alpha, beta, gamma, eps, lam = (
+        float(p[k]) for k in ("filter_pole", "beta", "gamma", "eps", "leakage")
+    )
+    n, h, t0 = 3, spec.settings.step, spec.t0
+    BtP = P[n : 2 * n]  # B^T P with B = [0; I; 0]
+    kv_gamma = kv + gamma * np.eye(n)
+    frozen, zero6 = np.zeros(3), np.zeros(6)
+
+    def f(t, x):
+        q, qd, xf, th = x[:n], x[n : 2 * n], x[2 * n : 3 * n], x[3 * n :]
+        q_d, qd_d, qdd_d = trajectory(t)
+        e, ed = q_d - q, qd_d - qd  # (3.10)
+        zeta = qdd_d + kv_gamma @ ed + kp @ e + beta * gamma * xf  # (3.20)
+        phi = np.array([qd @ qd, np.linalg.norm(zeta), 1.0])  # (3.21)
+        rho = th @ phi  # (2.4)
+        a_vec = BtP @ np.concatenate((e, ed, xf))  # (2.8)
+        eta = rho * a_vec / eps  # (2.9)
+        u = -rho * eta / max(1.0, np.linalg.norm(eta))  # (2.6), (2.10)
+        v = qdd_d + kv @ ed + kp @ e + gamma * (ed + beta * xf) - u  # (3.9)
+        Q, QD = np.concatenate((q, frozen)), np.concatenate((qd, frozen))
+        tau = nominal.rne(Q, QD, zero6)[:n] + nominal.inertia(Q)[:n, :n] @ v  # (3.7)
+        qdd = np.linalg.solve(plant.inertia(Q)[:n, :n], tau - plant.rne(Q, QD, zero6)[:n])  # (3.1)
+        xf_dot = -alpha * xf + kv @ ed + kp @ e  # (3.11)
+        th_dot = -lam * th + L @ phi * np.linalg.norm(a_vec)  # (2.7)
+        return np.concatenate((qd, qdd, xf_dot, th_dot))
+
+    def hand(q):
+        return plant.fkine(np.concatenate((q, frozen))).t
+
+    s = spec.initial_state
+    x = np.concatenate([np.asarray(s[k], float) for k in ("q", "qdot", "xf", "theta_hat")])
+    pe = np.empty(steps + 1)
+    for k in range(steps + 1):
+        t = t0 + k * h
+        pe[k] = 1000.0 * np.linalg.norm(hand(trajectory(t)[0]) - hand(x[:n]))
+        if k == steps:
+            break
+        k1 = f(t, x)
+        k2 = f(t + h / 2, x + h / 2 * k1)
+        k3 = f(t + h / 2, x + h / 2 * k2)
+        k4 = f(t + h, x + h * k3)
+        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return pe
+
+
+def _rtb_baseline(sim: Simulator, pe_compiled, repeats: int, steps: int, say) -> dict:
+    """Time the roboticstoolbox loop on ``steps`` steps and scale; or say why it is skipped."""
+    total = sim.settings.n_steps
+    steps = max(1, min(int(steps), total))
+    out = {
+        "skipped": None,
+        "steps_measured": steps,
+        "steps_total": total,
+        "measured_s": None,
+        "per_step_s": None,
+        "scaled_s": None,
+        "vs_compiled_max_abs_mm": None,
+        "version": None,
+    }
+    rtb, why = import_rtb()
+    if rtb is None:
+        out["skipped"] = why
+        return out
+    exp = sim.suite.get(EXPERIMENT)
+    spec = sim.spec(exp)
+    true, nominal = sim.models(exp)
+    if nominal.digits is not None or not (true.armature and nominal.armature):
+        raise ValueError(f"the roboticstoolbox loop models {EXPERIMENT} only (exact, armature)")
+    payload = true.payload_mass
+    say(f"timing the roboticstoolbox loop ({steps} of {total} steps, slow)")
+    t, pe = _timed(
+        lambda: rtb_closed_loop(spec, sim.trajectory, payload, steps, rtb=rtb),
+        max(1, min(repeats, 3)),
+        budget=20.0,
+    )
+    out.update(
+        measured_s=t,
+        per_step_s=t / steps,
+        scaled_s=t / steps * total,
+        vs_compiled_max_abs_mm=float(np.abs(pe - pe_compiled[: steps + 1]).max()),
+        version=getattr(rtb, "__version__", None),
+    )
+    return out
+
+
+# ------------------------------------------------------------------ the bench
+def _trajectory_key(trajectory) -> tuple:
+    """The reference as ``chunk_function`` takes it (as ``load_artifact`` builds it)."""
+    positions = tuple(map(tuple, trajectory.positions.tolist()))
+    return trajectory.times, positions, trajectory.hold_until
+
+
+def _method_costs(sim: Simulator, methods, say) -> list[dict]:
+    """Graph, size of the C and compile time of each method's controller, in a fresh cache."""
+    rows = []
+    key, chunk = _trajectory_key(sim.trajectory), sim.settings.chunk
+    env = sim.suite.get(EXPERIMENT).environment.name
+    with tempfile.TemporaryDirectory() as tmp:
+        tc = sim.toolchain
+        fresh = None if tc is None else Toolchain(tc.compiler, tc.cflags, Path(tmp), tc.cc_setting)
+        for method in methods:
+            start = time.perf_counter()
+            fn = chunk_function.__wrapped__(sim.controller(method), key, chunk)  # not lru-cached
+            graph = time.perf_counter() - start
+            start = time.perf_counter()
+            source = generate_c(fn)
+            row = {
+                "method": method,
+                "experiment": f"{method}/{env}",
+                "graph_s": graph,
+                "codegen_s": time.perf_counter() - start,
+                "c_kB": len(source.encode()) / 1024,
+                "compile_s": None,
+                "build_s": None,
+                "compiled": False,
+                "warm_run_s": None,
+            }
+            if fresh is not None:
+                say(f"compiling {method} in a fresh cache ({row['c_kB']:.0f} kB of C)")
+                start = time.perf_counter()
+                art = compiled(fn, toolchain=fresh)  # generates the C again, then compiles
+                if art.compiled:
+                    row.update(
+                        compile_s=art.compile_seconds,
+                        build_s=graph + time.perf_counter() - start,
+                        compiled=True,
+                    )
+            rows.append(row)
+    return rows
+
+
+def run_bench(
+    repeats: int = 5,
+    progress=None,
+    rtb_steps: int = RTB_STEPS,
+    methods=None,
+    horizon: float | None = None,
+    compile: bool = True,
+) -> dict:
+    """All figures of the benchmark (module doc) as a JSON-ready dict.
+
+    Parameters
+    ----------
+    repeats : int
+        Timed runs of the compiled loop (median); the VM, the roboticstoolbox
+        loop, the per-method runs and all experiments use at most 3.
+    progress : callable, optional
+        ``progress(message)`` before each stage.
+    rtb_steps : int
+        Steps of the roboticstoolbox loop actually run (its time is scaled to
+        the horizon; its P_e is compared on these steps).
+    methods : sequence of str, optional
+        Methods whose compile cost and warm run are reported (default: every
+        method of the experiments file).
+    horizon : float, optional
+        A shorter horizon [s] for a quick check (the figures are for 2 s).
+    compile : bool
+        False runs everything on CasADi's VM (as without a C compiler).
+
+    Returns
+    -------
+    dict
+        Timings [s], ratios, agreement [mm], per-method costs, machine;
+        figures that were not measured are None (never NaN).
+    """
+    say = progress or (lambda _m: None)
+    settings = SimSettings() if horizon is None else SimSettings(horizon=horizon)
+    sim = Simulator(settings=settings, compile=compile, progress=say)
+    methods = list(sim.suite.methods) if methods is None else sim.suite.check_methods(methods)
+    rows = _method_costs(sim, methods, say)
+    for m in dict.fromkeys([*methods, *sim.suite.compared, sim.suite.proposed]):
+        sim.artifact(m)  # compiled (or loaded from the cache) before any warm timing
+    is_compiled = all(sim.artifact(m).compiled for m in [*methods, sim.suite.proposed])
+    few = max(1, min(repeats, 3))
+    say("timing the compiled closed loop")
+    sim.run(EXPERIMENT)  # warm-up (first call of the library)
+    t_compiled, res = _timed(lambda: sim.run(EXPERIMENT), repeats)
+    say("timing the CasADi VM")
+    vm = Simulator(settings=settings, compile=False)
+    t_vm, res_vm = _timed(lambda: vm.run(EXPERIMENT), few)
+    pe = res.signals["hand_error"][0]
+    rtb = _rtb_baseline(sim, pe, repeats, rtb_steps, say)
+    say("timing one warm run per method")
+    for row in rows:
+        row["warm_run_s"] = _timed(lambda e=row["experiment"]: sim.run(e), few)[0]
+    say("timing all the paper's experiments warm")
+    t_all, all_runs = _timed(sim.run_all, few)
+    acm = next((row for row in rows if row["method"] == sim.suite.proposed), None)
+    vs_vm = t_vm / t_compiled
+    vs_rtb = None if rtb["scaled_s"] is None else rtb["scaled_s"] / t_compiled
+    tc = sim.toolchain
+    return {
+        "experiment": EXPERIMENT,
+        "compiled": is_compiled,
+        "steps": sim.settings.n_steps,
+        "step_size": sim.settings.step,
+        "repeats": repeats,
+        "compiled_s": t_compiled,
+        "vm_s": t_vm,
+        "rtb": rtb,
+        "ratios": {"vm_vs_compiled": vs_vm, "rtb_vs_compiled": vs_rtb},
+        "compile_s": None if acm is None else acm["compile_s"],
+        "build_total_s": None if acm is None else acm["build_s"],
+        "methods": rows,
+        "all_experiments": len(all_runs),
+        "all_warm_s": t_all,
+        "agreement": {
+            "compiled_vs_vm_max_abs_mm": float(np.abs(pe - res_vm.signals["hand_error"][0]).max()),
+            "compiled_vs_rtb_max_abs_mm": rtb["vs_compiled_max_abs_mm"],
+        },
+        "machine": {
+            "cpus": os.cpu_count(),
+            "platform": platform.platform(),
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+            "casadi": ca.__version__,
+            "roboticstoolbox": rtb["version"],
+            "compiler": None if tc is None else tc.compiler,
+            "cflags": None if tc is None else " ".join(tc.cflags),
+        },
+        "targets": {
+            "rtb/compiled>=100": None if vs_rtb is None else vs_rtb >= 100,
+            "vm/compiled>=10": vs_vm >= 10,
+            "all<1s": t_all < 1.0,
+        },
+    }
+
+
+def _ms(seconds, width: int = 9) -> str:
+    """Seconds as milliseconds, ``--`` for None."""
+    return f"{'--':>{width}}" if seconds is None else f"{seconds * 1e3:{width}.1f}"
+
+
+def _s(seconds, width: int = 7) -> str:
+    """Seconds, ``--`` for None."""
+    return f"{'--':>{width}}" if seconds is None else f"{seconds:{width}.2f}"
+
+
+def format_bench(r: dict) -> str:
+    """The benchmark as text (figures that were not measured show as ``--``).
+
+    Parameters
+    ----------
+    r : dict
+        The result of :func:`run_bench`.
+
+    Returns
+    -------
+    str
+        Lines for a terminal.
+    """
+    rtb, ratios, agree = r["rtb"], r["ratios"], r["agreement"]
+    lines = [
+        f"acm-design bench: {r['experiment']}, {r['steps']} RK4 steps of h = {r['step_size']} s"
+    ]
+    if not r["compiled"]:
+        lines += [
+            "  !! NOT COMPILED: these runs used CasADi's VM (no usable C compiler, see the",
+            "  !! warning above): the 'compiled' figures below are the VM's, not generated C.",
+        ]
+    lines += [
+        f"  compiled (generated C)     {_ms(r['compiled_s'])} ms",
+        f"  CasADi VM (same graph)     {_ms(r['vm_s'])} ms   "
+        f"({ratios['vm_vs_compiled']:.1f}x compiled)",
+    ]
+    if rtb["skipped"]:
+        lines.append(f"  roboticstoolbox loop       skipped: {rtb['skipped']}")
+    else:
+        lines += [
+            f"  roboticstoolbox loop       {_ms(rtb['scaled_s'])} ms   "
+            f"({ratios['rtb_vs_compiled']:.0f}x compiled)",
+            "    NumPy ACM over rtb rne/inertia, RK4 in a Python loop: measured on "
+            f"{rtb['steps_measured']} of {rtb['steps_total']} steps",
+            f"    ({rtb['measured_s']:.2f} s, {rtb['per_step_s'] * 1e3:.2f} ms per step), scaled",
+        ]
+    lines.append(
+        f"  compiled vs VM             max |dP_e| {agree['compiled_vs_vm_max_abs_mm']:.1e} mm"
+    )
+    if agree["compiled_vs_rtb_max_abs_mm"] is not None:
+        lines.append(
+            f"  compiled vs rtb loop       max |dP_e| {agree['compiled_vs_rtb_max_abs_mm']:.1e} mm "
+            f"(first {rtb['steps_measured']} steps)"
+        )
+    if r["compile_s"] is not None:
+        lines.append(
+            f"  one-time compile (ACM)     {_s(r['compile_s'], 9)} s    "
+            f"(with graph and code generation {r['build_total_s']:.2f} s, fresh cache)"
+        )
+    lines.append(
+        f"  all {r['all_experiments']} paper experiments   {_ms(r['all_warm_s'])} ms   (warm)"
+    )
+    lines.append("  per method (fresh cache)     C [kB]  compile [s]  build [s]  warm run [ms]")
+    for row in r["methods"]:
+        label = f"{row['method']} ({row['experiment']})"
+        lines.append(
+            f"    {label:<24} {row['c_kB']:8.0f}  {_s(row['compile_s'], 11)}  "
+            f"{_s(row['build_s'], 9)}  {_ms(row['warm_run_s'], 13)}"
+        )
+    lines.append(
+        "  targets: "
+        + ", ".join(
+            f"{k} {'--' if v is None else 'met' if v else 'NOT met'}"
+            for k, v in r["targets"].items()
+        )
+    )
+    m = r["machine"]
+    lines += [
+        f"  machine: {m['cpus']} CPUs, {m['platform']}",
+        f"    Python {m['python']}, NumPy {m['numpy']}, CasADi {m['casadi']}, "
+        f"roboticstoolbox {m['roboticstoolbox'] or '--'}; "
+        + (f"{m['compiler']} {m['cflags']}" if m["compiler"] else "no C compiler"),
+    ]
+    return "\n".join(lines)

@@ -1,0 +1,95 @@
+"""outputs/bench.py: the roboticstoolbox baseline cross-checks the compiled loop; skip path; JSON.
+
+Speed is measured by ``acm-design bench``, never asserted here: these tests run
+the bench machinery in a reduced mode (a short horizon on CasADi's VM, a few
+steps of the roboticstoolbox loop).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import numpy as np
+import pytest
+
+from acm_design.cli import main
+from acm_design.outputs import bench
+from acm_design.simulation.simulate import Simulator
+
+STEPS = 40  # 20 ms: P_e has grown to about 0.5 mm
+REDUCED = {"repeats": 1, "rtb_steps": 5, "methods": ["ACM"], "horizon": 0.05, "compile": False}
+
+
+def _no_constants(name):
+    raise AssertionError(f"JSON holds {name}")
+
+
+def _parse(text: str) -> dict:
+    return json.loads(text, parse_constant=_no_constants)
+
+
+@pytest.fixture
+def no_rtb(monkeypatch):
+    """``import roboticstoolbox`` raises ImportError, as if it were not installed."""
+    monkeypatch.setitem(sys.modules, "roboticstoolbox", None)
+
+
+@pytest.fixture
+def reduced_cli(monkeypatch):
+    """``acm-design bench`` runs :data:`REDUCED` whatever its options."""
+    original = bench.run_bench
+
+    def quick(repeats=1, progress=None, **_):
+        return original(**{**REDUCED, "repeats": repeats})
+
+    monkeypatch.setattr(bench, "run_bench", quick)
+
+
+def test_rtb_loop_agrees_with_the_compiled_simulator():
+    """An independent implementation (NumPy law, rtb dynamics, hand-written RK4): same P_e."""
+    pytest.importorskip("roboticstoolbox")
+    sim = Simulator()
+    exp = sim.suite.get(bench.EXPERIMENT)
+    payload = sim.models(exp)[0].payload_mass
+    assert payload == 5.0
+    ours = bench.rtb_closed_loop(sim.spec(exp), sim.trajectory, payload, STEPS)
+    res = sim.run(exp)
+    assert res.signals["t"][0][STEPS] == pytest.approx(STEPS * sim.settings.step)
+    compiled = res.signals["hand_error"][0][: STEPS + 1]
+    assert compiled[-1] > 0.1  # mm: a real comparison, not of zeros
+    assert np.abs(ours - compiled).max() < 1e-6  # mm (measured ~1e-13)
+
+
+def test_reduced_bench_json_has_no_nan(capsys, reduced_cli):
+    pytest.importorskip("roboticstoolbox")
+    assert main(["bench", "--repeats", "1", "--json"]) == 0
+    r = _parse(capsys.readouterr().out)
+    assert r["rtb"]["skipped"] is None
+    assert r["rtb"]["steps_measured"] == 5 and r["rtb"]["steps_total"] == 100
+    assert r["agreement"]["compiled_vs_rtb_max_abs_mm"] < 1e-6
+    assert r["agreement"]["compiled_vs_vm_max_abs_mm"] == 0.0
+    assert r["ratios"]["rtb_vs_compiled"] > 0
+    assert r["compiled"] is False  # compile=False: on the VM, which the text says loudly
+    assert [m["method"] for m in r["methods"]] == ["ACM"]
+    assert r["methods"][0]["c_kB"] > 10 and r["methods"][0]["compile_s"] is None
+    text = bench.format_bench(r)
+    assert "NOT COMPILED" in text and "measured on 5 of 100 steps" in text
+
+
+def test_without_roboticstoolbox_the_baseline_is_skipped(capsys, no_rtb, reduced_cli):
+    assert bench.import_rtb() == (None, bench.RTB_MISSING)
+    with pytest.raises(ImportError, match="pip install roboticstoolbox-python"):
+        bench.rtb_closed_loop(None, None, 0.0, 1)
+    assert main(["bench", "--repeats", "1"]) == 0
+    out = capsys.readouterr()
+    assert "roboticstoolbox loop       skipped: " + bench.RTB_MISSING in out.out
+    assert "Traceback" not in out.out + out.err
+    assert main(["bench", "--repeats", "1", "--json"]) == 0
+    r = _parse(capsys.readouterr().out)
+    assert r["rtb"]["skipped"] == bench.RTB_MISSING
+    assert r["rtb"]["scaled_s"] is None and r["rtb"]["per_step_s"] is None
+    assert r["ratios"]["rtb_vs_compiled"] is None
+    assert r["agreement"]["compiled_vs_rtb_max_abs_mm"] is None
+    assert r["targets"]["rtb/compiled>=100"] is None
+    assert r["vm_s"] > 0 and r["compiled_s"] > 0  # compiled and VM still measured
