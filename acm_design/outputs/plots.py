@@ -115,7 +115,7 @@ def plot_run(result, fig=None):
     return fig
 
 
-def save_figure(fig, path) -> Path:
+def save_figure(fig, path, tight: bool = True) -> Path:
     """Save a figure atomically and deterministically (no software/date metadata), close it.
 
     The format follows the suffix (png, pdf, svg).
@@ -126,7 +126,8 @@ def save_figure(fig, path) -> Path:
     metadata = {"Software": None} if fmt == "png" else {"Creator": None}
     if fmt in ("pdf", "svg"):
         metadata["Date"] = None
-    fig.tight_layout()
+    if tight:
+        fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format=fmt, metadata=metadata)
     plt.close(fig)
@@ -348,8 +349,15 @@ def baseline_bars(rows, methods, environments, path) -> Path:
     for ax in axes:
         ax.set_xticks(x, environments)
         ax.grid(alpha=0.3, axis="y", which="both")
-    axes[0].legend(fontsize=8, ncol=len(methods), loc="upper left")
-    return _save(fig, path)
+    fig.legend(
+        *axes[0].get_legend_handles_labels(),
+        fontsize=8,
+        ncol=len(methods),
+        loc="lower center",
+        bbox_to_anchor=(0.5, -0.01),
+    )
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
+    return save_figure(fig, path, tight=False)
 
 
 def delay_modes(runs: dict, path) -> Path:

@@ -443,9 +443,9 @@ def baseline_sentence(r) -> str:
             parts.append(f"{method} is unstable in every environment")
             continue
         lo, hi = min(values), max(values)
-        text = f"{method}'s maximum error is {num(lo)}-{num(hi)} times {p}'s"
+        text = f"{method}'s maximum error is between {num(lo)} and {num(hi)} times {p}'s"
         if info["controller"] == "pid":
-            text += f" (so the adaptive robust term (2.6)-(2.7) lowers the error by a factor {num(lo)}-{num(hi)} over the same linear compensator)"
+            text += f" (what the adaptive robust term (2.6)-(2.7) adds to the same linear compensator: a factor of up to {num(hi)})"
         if unstable:
             text += f", unstable in {', '.join(unstable)}"
         parts.append(text)
