@@ -268,6 +268,35 @@ def add_sim_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--delay", type=float, help="computational delay T [s] (default: the file's)")
     g.add_argument("--step", type=float, default=0.0005, help="RK4 step h [s] (default 0.0005)")
     g.add_argument("--horizon", type=float, default=2.0, help="final time [s] (default 2)")
+    g.add_argument(
+        "--sample-rate",
+        type=float,
+        help="run the controller sampled-data at this rate [Hz] (zero-order hold; what the "
+        "exported C does); its period must be a whole number of steps",
+    )
+    g.add_argument(
+        "--discretization",
+        choices=["euler", "rk4"],
+        default="euler",
+        help="how a sampled-data controller's states advance over a period (default euler)",
+    )
+
+
+def sampling_from_args(args, sim) -> dict:
+    """``sample_rate``/``discretization`` keywords of ``Simulator.run`` (checked now)."""
+    if args.sample_rate is None:
+        if args.discretization != "euler":
+            raise InputError("--discretization: only with --sample-rate")
+        return {}
+    from acm_design.simulation.sampled import sample_steps
+
+    if args.delay_mode is not None:
+        raise InputError(
+            "--delay-mode with --sample-rate: the sampled-data loop is its own delay model "
+            "(the 'sampled' mode is --sample-rate 1/T)"
+        )
+    sample_steps(args.sample_rate, sim.settings.step)  # a whole number of steps, or one line
+    return {"sample_rate": args.sample_rate, "discretization": args.discretization}
 
 
 def _stderr_progress(message: str) -> None:
@@ -281,7 +310,8 @@ def cmd_simulate(args) -> int:
     plot_path = None if args.plot is None else check_output_file(args.plot, "--plot", IMAGE_FORMATS)
     sim = simulator_from_args(args, progress=_stderr_progress, experiment=args.experiment)
     experiment = sim.suite.get(args.experiment)
-    result = sim.run(experiment)
+    sampling = sampling_from_args(args, sim)
+    result = sim.run(experiment, **sampling)
     paper = sim.suite.paper_value(experiment)
     if csv_path:
         from acm_design.outputs.plots import write_csv
@@ -302,11 +332,15 @@ def cmd_simulate(args) -> int:
         "step": sim.settings.step,
         "horizon": sim.settings.horizon,
         "design_set": sim.design.adaptive.name,
+        "sampling": result.sampling,
     }
     if args.json:
         _print_json(summary)
         return 0
     delay = f", T = {sim.suite.delay_seconds:g} s" if result.delay_mode != "none" else ""
+    if result.sampling:
+        sp = result.sampling
+        delay = f", sampled-data at {sp['rate_hz']:g} Hz ({sp['discretization']})"
     print(
         f"{result.name}: {result.status} (delay mode: {result.delay_mode}{delay}, "
         f"h = {sim.settings.step:g} s, design set {sim.design.adaptive.name})"
@@ -343,7 +377,8 @@ def cmd_table(args) -> int:
         if args.methods is None
         else suite.check_methods([m for m in args.methods.split(",") if m.strip()] or [""])
     )
-    results = sim.run_all(methods)
+    sampling = sampling_from_args(args, sim)
+    results = [sim.run(exp, **sampling) for exp in suite.experiments(methods)]
     rows = table_rows(suite, results)
     ratios = method_ratios(rows, suite.proposed, suite.baseline)
     if args.json:
@@ -361,6 +396,37 @@ def cmd_table(args) -> int:
         )
     else:
         print(format_table(rows, ratios, suite.proposed, suite.baseline))
+    return 0
+
+
+def cmd_rate_sweep(args) -> int:
+    """``acm-design rate-sweep``: max P_e and stability against the controller's sampling rate."""
+    from acm_design.outputs.rate_sweep import format_rate_sweep, parse_rates, rate_sweep
+
+    plot_path = None if args.plot is None else check_output_file(args.plot, "--plot", IMAGE_FORMATS)
+    args.delay, args.delay_mode, args.sample_rate = None, None, None
+    sim = simulator_from_args(args, progress=_stderr_progress)
+    suite = sim.suite
+    method, sep, env = args.experiment.strip().partition("/")
+    methods = (
+        suite.check_methods([m for m in args.methods.split(",") if m.strip()] or [""])
+        if args.methods
+        else suite.check_methods([method])
+    )
+    experiment = suite.get(args.experiment if sep else f"{methods[0]}/{args.experiment}")
+    rates = parse_rates(args.rates, sim.settings.step)
+    data = rate_sweep(sim, experiment.environment.name, methods, rates, args.discretization)
+    if plot_path:
+        from acm_design.outputs.plots import _pyplot, save_figure
+        from acm_design.outputs.rate_sweep import plot_rate_sweep
+
+        fig, ax = _pyplot().subplots(figsize=(7, 4))
+        plot_rate_sweep(data, ax)
+        save_figure(fig, plot_path)
+    if args.json:
+        _print_json(data)
+    else:
+        print(format_rate_sweep(data))
     return 0
 
 
@@ -468,6 +534,25 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=cmd_table)
+
+    p = sub.add_parser(
+        "rate-sweep", help="max P_e and stability against the controller's sampling rate"
+    )
+    p.add_argument("--experiment", default="ACM/L", help="METHOD/ENV (default ACM/L)")
+    p.add_argument("--methods", help="comma-separated methods (default: the experiment's)")
+    p.add_argument(
+        "--rates", help="comma-separated rates [Hz] (default 20,50,100,200,500,1000,2000)"
+    )
+    p.add_argument(
+        "--discretization", choices=["euler", "rk4"], default="euler", help="controller states"
+    )
+    p.add_argument("--experiments", default="paper_experiments", help="experiments file")
+    p.add_argument("--design-set", help="footnote design set of Table 1: '*', '+' or '#'")
+    p.add_argument("--step", type=float, default=0.0005, help="RK4 step h [s] (default 0.0005)")
+    p.add_argument("--horizon", type=float, default=2.0, help="final time [s] (default 2)")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.add_argument("--plot", help="write the figure (png, pdf or svg)")
+    p.set_defaults(func=cmd_rate_sweep)
 
     p = sub.add_parser("report", help="the complete design report (Markdown, HTML, PNG, JSON)")
     p.add_argument("--out", default="reports", help="output folder (default reports/)")

@@ -176,6 +176,14 @@ RANGES: dict[str, Range] = {
         why="computational delay T (Section 4: 0.05 s)",
         where="`--delay`, `delay.seconds`",
     ),
+    "sample_rate": Range(
+        0,
+        1e6,
+        low_open=True,
+        unit="Hz",
+        why="controller sampling rate; its period must be a whole number of steps h",
+        where="`--sample-rate`",
+    ),
     "repeats": Range(
         1, 1000, integer=True, why="timed runs per benchmark variant", where="`bench --repeats`"
     ),

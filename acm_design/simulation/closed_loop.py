@@ -40,7 +40,9 @@ modes (runtime input ``mode``):
 * ``sampled`` (3): sampled-data control with sampling period T: the
   controller is evaluated at t_k = k T from the state sampled then, its
   torque is held (zero-order hold) until t_k + T and its states advance with
-  the held derivatives (forward Euler over a period).
+  the held derivatives (forward Euler over a period).  This is not composed
+  here: it is the sampled-data loop of :mod:`acm_design.simulation.sampled`
+  (the exported C controller's) at rate 1 / T.
 
 Recorded signals (:attr:`LoopLayout.signals`): ``t``, ``q``, ``qdot``,
 ``e = q_d - q`` (3.10), ``edot``, ``tau``, ``hand_error`` (P_e [mm]), then the
@@ -58,7 +60,7 @@ from acm_design.model.dynamics import build_functions
 from acm_design.simulation.integrate import rk4_step
 
 DELAY_MODES = {"none": 0, "model": 1, "loop": 2, "sampled": 3}
-STEP_VARIANTS = ("plain", "loop", "sampled")
+STEP_VARIANTS = ("plain", "loop")  # "sampled" runs in acm_design.simulation.sampled
 
 
 class LoopLayout:
@@ -110,9 +112,8 @@ def step_function(controller: Controller, trajectory_fn: ca.Function, variant: s
     ``t0``, ``h``, ``delay``, ``mode``, ``p_true``, ``p_nom``, ``params`` (the
     controller's, packed by its layout).  Outputs: ``acc_next``, ``signals``
     (at the start of the step) and ``history`` (state and derivative at the
-    start of the step).  Variants: ``plain`` (modes ``none`` and ``model``),
-    ``loop`` (the torque is the controller's output at the delayed state) and
-    ``sampled`` (the controller at the sampled state and instant, held).
+    start of the step).  Variants: ``plain`` (modes ``none`` and ``model``) and
+    ``loop`` (the torque is the controller's output at the delayed state).
     """
     if variant not in STEP_VARIANTS:
         raise ValueError(f"step variant {variant!r} unknown")
@@ -132,7 +133,6 @@ def step_function(controller: Controller, trajectory_fn: ca.Function, variant: s
     k = acc[0]
     x = acc[1 : 1 + nx]
     x_del0, x_del1, f_del0, f_del1 = (delayed_in[i * nx : (i + 1) * nx] for i in range(4))
-    t_sample = delayed_in[4 * nx]
     t = t0 + k * h
 
     def control(ts, z, z_model) -> dict:
@@ -159,9 +159,6 @@ def step_function(controller: Controller, trajectory_fn: ca.Function, variant: s
         if variant == "loop":
             out = control(ts, z, z)
             tau = control(ts - delay, z_delayed, z_delayed)["tau"]  # torque T late
-        elif variant == "sampled":
-            out = control(t_sample, x_del0, x_del0)  # evaluated at t_k, held (ZOH)
-            tau = out["tau"]
         else:
             model_state = ca.if_else(mode == DELAY_MODES["model"], z_delayed, z)
             out = control(ts, z, model_state)
@@ -221,12 +218,12 @@ def chunk_function(controller: Controller, trajectory_key, chunk: int) -> ca.Fun
 
     times, positions, hold = trajectory_key
     traj = Trajectory(times=times, positions=positions, hold_until=hold).function()
-    plain, looped, sampled = (step_function(controller, traj, v) for v in STEP_VARIANTS)
+    plain, looped = (step_function(controller, traj, v) for v in STEP_VARIANTS)
     # evaluate only the branch of the delay mode (the loop branch costs twice as much)
-    switch = ca.Function.conditional(f"{controller.key}_switch", [plain, looped, sampled], plain)
+    switch = ca.Function.conditional(f"{controller.key}_switch", [plain, looped], plain)
     ins = [ca.MX.sym(plain.name_in(i), plain.sparsity_in(i)) for i in range(plain.n_in())]
     mode = ins[plain.index_in("mode")]
-    branch = (mode == DELAY_MODES["loop"]) + 2 * (mode == DELAY_MODES["sampled"])
+    branch = mode == DELAY_MODES["loop"]
     step_out = switch(branch, *ins)
     step = ca.Function(
         f"{controller.key}_step_any", ins, step_out, plain.name_in(), plain.name_out()

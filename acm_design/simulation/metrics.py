@@ -1,8 +1,9 @@
 """What a run is judged by: divergence, Table 2's figures, torque statistics.
 
-A run diverges at the first sample where a value is not finite,
-|qdot| > :data:`MAX_JOINT_SPEED` or |e| > :data:`MAX_ERROR`; it is then
-reported as ``unstable at t = ...`` and has no :class:`Metrics` (never NaN).
+:class:`SimResult` is one simulated run.  A run diverges at the first
+sample where a value is not finite, |qdot| > :data:`MAX_JOINT_SPEED` or
+|e| > :data:`MAX_ERROR`; it is then reported as ``unstable at t = ...`` and
+has no :class:`Metrics` (never NaN).
 """
 
 from __future__ import annotations
@@ -92,3 +93,45 @@ def find_divergence(signals: dict) -> int | None:
     bad |= np.abs(signals["e"]).max(axis=0) > MAX_ERROR
     hits = np.flatnonzero(bad)
     return int(hits[0]) if hits.size else None
+
+
+@dataclass
+class SimResult:
+    """One simulated run.
+
+    Attributes
+    ----------
+    name : str
+        Run name (``ACM/L``).
+    method : str
+        Method name (``ACM``).
+    signals : dict of str to ndarray
+        Per-step rows (``closed_loop.LoopLayout.signals``): t, q, qdot, e, edot,
+        tau, hand_error (mm), the controller's states and diagnostics; arrays of
+        shape (size, steps + 1) -- for a diverged run only the samples before
+        ``unstable_at`` (all finite).
+    unstable_at : float or None
+        Time the run diverged, or None.
+    metrics : Metrics or None
+        None when unstable.
+    delay_mode : str
+        Delay mode used ("none" without delay).
+    units : dict of str to str
+        Unit of each signal (``"rad_s"``, ``"Nm"``; empty when it has none).
+    sampling : dict or None
+        Sampled-data runs: ``rate_hz``, ``period_s``, ``discretization``.
+    """
+
+    name: str
+    method: str
+    signals: dict
+    unstable_at: float | None
+    metrics: Metrics | None
+    delay_mode: str
+    units: dict = field(default_factory=dict)
+    sampling: dict | None = None
+
+    @property
+    def status(self) -> str:
+        """``stable`` or ``unstable at t = ... s``."""
+        return "stable" if self.unstable_at is None else f"unstable at t = {self.unstable_at:.4f} s"

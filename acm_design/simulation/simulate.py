@@ -19,7 +19,7 @@ metrics are None, never NaN.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 
 import numpy as np
 
@@ -31,49 +31,11 @@ from acm_design.model.trajectory import Trajectory, load_trajectory
 from acm_design.simulation.closed_loop import DELAY_MODES, chunk_function
 from acm_design.simulation.codegen import STORE, Artifact, Toolchain, compiled
 from acm_design.simulation.experiments import Experiment, ExperimentSuite, load_experiments
-from acm_design.simulation.metrics import Metrics, find_divergence, metrics
+from acm_design.simulation.metrics import SimResult, find_divergence, metrics
 from acm_design.simulation.runspec import RunSpec, SimSettings, build_run_spec
+from acm_design.simulation.sampled import execute_sampled
 
 __all__ = ["SimResult", "SimSettings", "Simulator", "execute", "load_artifact"]
-
-
-@dataclass
-class SimResult:
-    """One simulated run.
-
-    Attributes
-    ----------
-    name : str
-        Run name (``ACM/L``).
-    method : str
-        Method name (``ACM``).
-    signals : dict of str to ndarray
-        Per-step rows (``closed_loop.LoopLayout.signals``): t, q, qdot, e, edot,
-        tau, hand_error (mm), the controller's states and diagnostics; arrays of
-        shape (size, steps + 1) -- for a diverged run only the samples before
-        ``unstable_at`` (all finite).
-    unstable_at : float or None
-        Time the run diverged, or None.
-    metrics : Metrics or None
-        None when unstable.
-    delay_mode : str
-        Delay mode used ("none" without delay).
-    units : dict of str to str
-        Unit of each signal (``"rad_s"``, ``"Nm"``; empty when it has none).
-    """
-
-    name: str
-    method: str
-    signals: dict
-    unstable_at: float | None
-    metrics: Metrics | None
-    delay_mode: str
-    units: dict = field(default_factory=dict)
-
-    @property
-    def status(self) -> str:
-        """``stable`` or ``unstable at t = ... s``."""
-        return "stable" if self.unstable_at is None else f"unstable at t = {self.unstable_at:.4f} s"
 
 
 def load_artifact(controller, trajectory: Trajectory, chunk: int, toolchain, progress=None):
@@ -182,13 +144,11 @@ def execute(spec: RunSpec, artifact_for) -> SimResult:
     }
     call = _Caller(fn, fixed, nx, lay.signals.size, chunk)
     delayed = np.zeros((4 * nx + 1, chunk))
+    if mode == "sampled":
+        raise ValueError("the sampled delay mode runs in acm_design.simulation.sampled")
     for c in range(n_chunks):
         j0 = c * chunk
-        if mode == "sampled":
-            if j0 % M == 0:  # a sampling instant: sample the state, hold it for T
-                t_k = spec.t0 + j0 * s.step
-                delayed[:] = np.r_[acc[1:], acc[1:], np.zeros(2 * nx), t_k][:, None]
-        elif M:  # grid values at t_j - T and t_j + h - T (column j of hist is step j - M)
+        if M:  # grid values at t_j - T and t_j + h - T (column j of hist is step j - M)
             now, nxt = hist[:, j0 : j0 + chunk], hist[:, j0 + 1 : j0 + chunk + 1]
             delayed = np.vstack([now[:nx], nxt[:nx], now[nx:], nxt[nx:], np.zeros((1, chunk))])
         acc, sig, his = call(acc, delayed)
@@ -316,6 +276,8 @@ class Simulator:
         delay_mode: str | None = None,
         step: float | None = None,
         design: Design | None = None,
+        sample_rate: float | None = None,
+        discretization: str = "euler",
     ) -> SimResult:
         """Simulate one experiment (or a ready :class:`RunSpec`).
 
@@ -331,12 +293,24 @@ class Simulator:
             Override the step size h (same artifact).
         design : Design, optional
             Another design (gains, design parameters) for this run.
+        sample_rate : float, optional
+            Run the controller as a sampled-data controller at this rate [Hz]
+            (:mod:`acm_design.simulation.sampled`: what the exported C does);
+            the ``sampled`` delay mode is this at 1 / T with forward Euler.
+        discretization : {"euler", "rk4"}
+            How a sampled-data controller's states advance over a period.
         """
         spec = (
             experiment
             if isinstance(experiment, RunSpec)
             else self.spec(experiment, adaptive, delay_mode, step, design)
         )
+        if sample_rate is not None or spec.delay_mode == "sampled":
+            rate = sample_rate if sample_rate is not None else 1.0 / spec.delay
+            disc = discretization if sample_rate is not None else "euler"
+            return execute_sampled(
+                spec, self.trajectory, rate, disc, self.toolchain, self._progress
+            )
         return execute(spec, self._artifact)
 
     def run_all(self, methods=None, adaptive=None, delay_mode: str | None = None) -> list:

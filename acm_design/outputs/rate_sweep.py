@@ -1,0 +1,162 @@
+"""Which sampling rate a design tolerates: ``acm-design rate-sweep``.
+
+For each method and each rate, the experiment is run as a sampled-data loop
+(:mod:`acm_design.simulation.sampled`: the controller every 1/rate s from the
+sampled state, its torque held) and compared with the continuous-time run:
+max P_e, stability, and the slowest rate at which the method stays stable
+and within :data:`TOLERANCE` of its continuous max P_e.  The paper's
+"computational time-delay ... 0.05-second, which coincides with the sampling
+period" is the rate 20 Hz.
+
+:func:`rate_sweep` computes (data); :func:`plot_rate_sweep` draws it on given
+axes and returns the artists (drawing); nothing here writes files.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from acm_design.errors import InputError
+from acm_design.simulation.sampled import sample_steps
+
+DEFAULT_RATES = (20.0, 50.0, 100.0, 200.0, 500.0, 1000.0, 2000.0)
+TOLERANCE = 0.10  # within 10 % of the continuous design's max P_e
+
+
+def parse_rates(text: str | None, step: float) -> tuple[float, ...]:
+    """``"50,100,1000"`` -> rates [Hz], each period a whole number of steps (one-line errors)."""
+    if text is None:
+        rates = DEFAULT_RATES
+    else:
+        try:
+            rates = tuple(float(x) for x in text.split(",") if x.strip())
+        except ValueError:
+            raise InputError(f"--rates = {text!r}: expected comma-separated rates [Hz]") from None
+        if not rates:
+            raise InputError(f"--rates = {text!r}: expected at least one rate [Hz]")
+    for rate in rates:
+        sample_steps(rate, step, "--rates")
+    return tuple(sorted(set(rates)))
+
+
+def rate_sweep(sim, environment: str, methods, rates, discretization: str = "euler") -> dict:
+    """Max P_e and stability of ``METHOD/environment`` at every rate, beside the continuous run.
+
+    Returns
+    -------
+    dict
+        ``environment``, ``rates``, ``discretization``, ``tolerance`` and per
+        method: ``continuous_max_pe``, ``runs`` (one per rate: ``rate_hz``,
+        ``status``, ``unstable_at``, ``max_pe``, ``relative`` to the
+        continuous), ``slowest_stable_hz``, ``slowest_within_tolerance_hz``
+        (None when no tested rate qualifies).
+    """
+    out = {
+        "environment": environment,
+        "rates": list(rates),
+        "discretization": discretization,
+        "tolerance": TOLERANCE,
+        "methods": {},
+    }
+    for method in sim.suite.check_methods(methods):
+        name = f"{method}/{environment}"
+        continuous = sim.run(name)
+        ref = None if continuous.metrics is None else continuous.metrics.max_pe
+        runs = []
+        for rate in rates:
+            res = sim.run(name, sample_rate=rate, discretization=discretization)
+            pe = None if res.metrics is None else res.metrics.max_pe
+            runs.append(
+                {
+                    "rate_hz": rate,
+                    "status": res.status,
+                    "unstable_at": res.unstable_at,
+                    "max_pe": pe,
+                    "relative": None if pe is None or not ref else pe / ref,
+                }
+            )
+        stable = [r["rate_hz"] for r in runs if r["max_pe"] is not None]
+        close = [
+            r["rate_hz"]
+            for r in runs
+            if r["relative"] is not None and r["relative"] <= 1 + TOLERANCE
+        ]
+        out["methods"][method] = {
+            "continuous_status": continuous.status,
+            "continuous_max_pe": ref,
+            "runs": runs,
+            "slowest_stable_hz": min(stable) if stable else None,
+            "slowest_within_tolerance_hz": _slowest_from_top(runs, close),
+        }
+    return out
+
+
+def _slowest_from_top(runs, close) -> float | None:
+    """The slowest rate from which every faster tested rate is also within tolerance."""
+    best = None
+    for r in sorted(runs, key=lambda r: -r["rate_hz"]):
+        if r["rate_hz"] not in close:
+            break
+        best = r["rate_hz"]
+    return best
+
+
+def format_rate_sweep(data: dict) -> str:
+    """The sweep as aligned text."""
+    rates = data["rates"]
+    lines = [
+        f"sample-rate sweep: {data['environment']} environment, controller states by "
+        f"{data['discretization']}, max P_e [mm] (x continuous)",
+        f"{'method':8s} {'continuous':>11s} " + " ".join(f"{r:>14g}" for r in rates),
+    ]
+    for method, m in data["methods"].items():
+        cells = []
+        for r in m["runs"]:
+            cells.append(
+                f"{'unstable':>14s}"
+                if r["max_pe"] is None
+                else f"{r['max_pe']:8.4g} x{r['relative']:<5.3g}"
+            )
+        cont = "unstable" if m["continuous_max_pe"] is None else f"{m['continuous_max_pe']:.4g}"
+        lines.append(f"{method:8s} {cont:>11s} " + " ".join(cells))
+    lines.append("")
+    for method, m in data["methods"].items():
+        lines.append(
+            f"{method}: slowest stable rate {_hz(m['slowest_stable_hz'])}; slowest rate within "
+            f"{data['tolerance']:.0%} of the continuous design "
+            f"{_hz(m['slowest_within_tolerance_hz'])}"
+        )
+    return "\n".join(lines)
+
+
+def _hz(value) -> str:
+    return "none of the tested" if value is None else f"{value:g} Hz"
+
+
+def plot_rate_sweep(data: dict, ax):
+    """max P_e against the rate per method (log-log), the continuous level dashed.
+
+    Returns the artists drawn on ``ax``.
+    """
+    artists = []
+    for k, (method, m) in enumerate(data["methods"].items()):
+        rates = np.array([r["rate_hz"] for r in m["runs"]])
+        pe = np.array([np.nan if r["max_pe"] is None else r["max_pe"] for r in m["runs"]])
+        (line,) = ax.loglog(rates, pe, "o-", color=f"C{k}", label=method)
+        artists.append(line)
+        unstable = np.isnan(pe)
+        if unstable.any():
+            y = np.nanmin(pe) if np.isfinite(pe).any() else 1.0
+            artists.append(
+                ax.scatter(rates[unstable], np.full(unstable.sum(), y), marker="x", color=f"C{k}")
+            )
+        if m["continuous_max_pe"] is not None:
+            artists.append(ax.axhline(m["continuous_max_pe"], color=f"C{k}", ls="--", lw=0.8))
+    ax.set_xlabel("controller sampling rate [Hz]")
+    ax.set_ylabel("max P_e [mm]")
+    ax.set_title(
+        f"{data['environment']}: sampled-data vs continuous (dashed); x = unstable at that rate"
+    )
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    return artists

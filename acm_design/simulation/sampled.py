@@ -1,0 +1,207 @@
+"""Sampled-data simulation: the controller run as a real-time target (and the exported C) runs it.
+
+Every sampling period T = 1/rate (a whole number M of integration steps h):
+the controller's discrete step (:func:`acm_design.controllers.discrete.discrete_step`,
+the same Function the C export generates) is evaluated at ``t_k`` from the
+sampled arm state; its torque is held (zero-order hold) while the true arm
+(3.1) is integrated by RK4 over the M steps; its states jump to
+``state_next`` at ``t_k + T`` (forward Euler or RK4 over the period).  The
+``sampled`` delay mode of Section 4's delay environments is this with
+T = the delay (0.05 s) and forward Euler.
+
+Recorded signals, at the start of every integration step: ``t``, ``q``,
+``qdot``, ``e``, ``edot``, ``hand_error`` of the arm; ``tau``, the
+controller's states and diagnostics as held since the last sample.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from acm_design.controllers.discrete import discrete_step
+from acm_design.errors import InputError
+from acm_design.limits import check_number
+from acm_design.model.dynamics import build_functions
+from acm_design.simulation.closed_loop import LoopLayout
+from acm_design.simulation.codegen import STORE, Artifact, compiled
+from acm_design.simulation.integrate import rk4_step
+from acm_design.simulation.metrics import SimResult, find_divergence, metrics
+
+ARM_SIGNALS = ("t", "q", "qdot", "e", "edot", "hand_error")
+
+
+def sample_steps(rate_hz: float, step: float, label: str = "--sample-rate") -> int:
+    """M = (1 / rate) / h, checked to be a whole number >= 1 (one-line error naming both)."""
+    rate = check_number(rate_hz, "sample_rate", label)
+    m = 1.0 / (rate * step)
+    if abs(m - round(m)) > 1e-9 * max(1.0, m) or round(m) < 1:
+        raise InputError(
+            f"{label} = {rate_hz!r} Hz: its period {1e3 / rate:.6g} ms is not a whole multiple "
+            f"of the step h = {step * 1e3:g} ms (rates that fit: 1/(k h), e.g. "
+            f"{', '.join(f'{1 / (k * step):g}' for k in (1, 2, 4, 10, 20, 100))} Hz)"
+        )
+    return int(round(m))
+
+
+@lru_cache(maxsize=16)
+def arm_hold_function(geometry_key, n_params: int, trajectory_key, steps: int) -> ca.Function:
+    """``steps`` RK4 steps of the true arm (3.1) under a held torque (``mapaccum``).
+
+    Inputs: ``acc`` ([step counter, q, qdot]), ``t0``, ``h``, ``tau``,
+    ``p_true``; outputs ``acc_next`` and ``signals`` (:data:`ARM_SIGNALS`
+    rows, one column per step, at the start of each step).
+    """
+    from acm_design.model.trajectory import Trajectory
+
+    times, positions, hold = trajectory_key
+    traj = Trajectory(times=times, positions=positions, hold_until=hold).function()
+    dyn = build_functions(geometry_key, n_params)
+    n = len(geometry_key[2])
+    acc = ca.SX.sym("acc", 1 + 2 * n)
+    t0, h, tau, p_true = (
+        ca.SX.sym("t0"),
+        ca.SX.sym("h"),
+        ca.SX.sym("tau", n),
+        ca.SX.sym("p_true", n_params),
+    )
+    k, x = acc[0], acc[1:]
+    t = t0 + k * h
+
+    def stage(_c, _ts, z):
+        q, qd = z[:n], z[n:]
+        return ca.vertcat(qd, dyn["forward_dynamics"](q, qd, tau, p_true))  # (3.1)
+
+    x_next = rk4_step(stage, t, x, h)
+    q, qd = x[:n], x[n:]
+    ref = traj(t=t)
+    hand = dyn["hand_position"]
+    signals = ca.vertcat(
+        t,
+        q,
+        qd,
+        ref["q_d"] - q,  # (3.10)
+        ref["qdot_d"] - qd,
+        1000 * ca.norm_2(hand(ref["q_d"]) - hand(q)),  # P_e [mm]
+    )
+    step_fn = ca.Function(
+        "arm_hold_step",
+        [acc, t0, h, tau, p_true],
+        [ca.vertcat(k + 1, x_next), signals],
+        ["acc", "t0", "h", "tau", "p_true"],
+        ["acc_next", "signals"],
+    )
+    chain = step_fn.mapaccum("arm_hold_steps", steps, [0], [0])
+    ins = [ca.MX.sym(step_fn.name_in(i), step_fn.sparsity_in(i)) for i in range(5)]
+    acc_all, sig = chain(ins[0], *[ca.repmat(v, 1, steps) for v in ins[1:]])
+    return ca.Function(
+        f"arm_hold_k{steps}",
+        ins,
+        [acc_all[:, -1], sig],
+        step_fn.name_in(),
+        ["acc_next", "signals"],
+    )
+
+
+def _load(key: tuple, build, toolchain, progress) -> Artifact:
+    """A Function from the artifact store: compiled with ``toolchain`` (None: the VM)."""
+    if key not in STORE.loaded:
+        fn = build()
+        if toolchain is None:
+            STORE.loaded[key] = Artifact(fn, compiled=False, built=False, library=None, key="vm")
+        else:
+            STORE.loaded[key] = compiled(fn, progress=progress, toolchain=toolchain)
+    return STORE.loaded[key]
+
+
+def execute_sampled(
+    spec, trajectory, rate_hz: float, discretization: str, toolchain, progress=None
+):
+    """Run ``spec`` as a sampled-data loop at ``rate_hz`` (module doc); returns a SimResult.
+
+    Parameters
+    ----------
+    spec : RunSpec
+        What to run (its delay settings are not used: the sampling is the delay).
+    trajectory : Trajectory
+        The reference (built into the discrete step and the arm's signals).
+    rate_hz : float
+        Sampling rate; its period must be a whole number of steps h.
+    discretization : {"euler", "rk4"}
+        How the controller's states advance over a period.
+    toolchain : Toolchain or None
+        Compiler, flags, cache (None: CasADi's VM).
+    """
+    s, controller = spec.settings, spec.controller
+    M = sample_steps(rate_hz, s.step)
+    T = M * s.step
+    traj_key = (
+        trajectory.times,
+        tuple(map(tuple, trajectory.positions.tolist())),
+        trajectory.hold_until,
+    )
+    setup = (
+        "vm" if toolchain is None else (toolchain.compiler, toolchain.cflags, str(toolchain.cache))
+    )
+    disc = _load(
+        ("discrete", controller, traj_key, T, discretization, setup),
+        lambda: discrete_step(controller, trajectory.function(), T, discretization),
+        toolchain,
+        progress,
+    ).function
+    arm = _load(
+        ("arm_hold", controller.geometry_key, controller.n_params, traj_key, M, setup),
+        lambda: arm_hold_function(controller.geometry_key, controller.n_params, traj_key, M),
+        toolchain,
+        progress,
+    ).function
+    lay = LoopLayout(controller)
+    n = controller.n
+    steps = s.n_steps + 1
+    periods = -(-steps // M)
+    signals = np.zeros((lay.signals.size, periods * M))
+    arm_rows = {name: lay.signals.slice(name) for name in ARM_SIGNALS}
+    held_rows = ["tau", *controller.states.names, *controller.diagnostics.names]
+    params = controller.parameters.pack(spec.parameters)
+    x_c = controller.states.pack({k: spec.initial_state[k] for k in controller.states.names})
+    acc = np.r_[0.0, spec.initial_state["q"], spec.initial_state["qdot"]]
+    for k in range(periods):
+        j0 = k * M
+        t_k = spec.t0 + j0 * s.step
+        out = disc(
+            state=x_c, t=t_k, q=acc[1 : 1 + n], qdot=acc[1 + n :], params=params, p_nom=spec.p_nom
+        )
+        held = {"tau": np.asarray(out["tau"]).ravel()}
+        held.update(controller.states.unpack(x_c))
+        held.update({d: np.asarray(out[d]).ravel() for d in controller.diagnostics.names})
+        res = arm(acc=acc, t0=spec.t0, h=s.step, tau=held["tau"], p_true=spec.p_true)
+        sig = np.asarray(res["signals"])
+        i = 0
+        for name in ARM_SIGNALS:
+            size = lay.signals[name].size
+            signals[arm_rows[name], j0 : j0 + M] = sig[i : i + size]
+            i += size
+        for name in held_rows:
+            signals[lay.signals.slice(name), j0 : j0 + M] = np.asarray(held[name]).reshape(-1, 1)
+        acc = np.asarray(res["acc_next"]).ravel()
+        x_c = np.asarray(out["state_next"]).ravel()
+        if not (np.all(np.isfinite(acc)) and np.all(np.isfinite(x_c))):
+            signals[:, j0 + M :] = np.nan
+            break
+    rows = lay.signals.unpack(signals[:, :steps])
+    bad = find_divergence(rows)
+    unstable_at = None if bad is None else float(rows["t"][0, bad])
+    if bad is not None:
+        rows = {key: values[:, :bad] for key, values in rows.items()}
+    return SimResult(
+        name=spec.name,
+        method=controller.name,
+        signals=rows,
+        unstable_at=unstable_at,
+        metrics=None if bad is not None else metrics(rows, controller.states.names),
+        delay_mode="sampled",
+        units={f.name: f.unit for f in lay.signals.fields},
+        sampling={"rate_hz": 1.0 / T, "period_s": T, "discretization": discretization},
+    )
