@@ -16,6 +16,7 @@ STAGES = {  # top-level module or sub-package -> its stage
     "simulation": 4,
     "outputs": 5,
     "cli": 6,
+    "commands": 6,
     "__init__": 6,
 }
 

@@ -23,7 +23,7 @@ from acm_design.errors import InputError
 
 __all__ = ["Controller", "Field", "Layout", "available_controllers", "make_controller"]
 
-_NOT_CONTROLLERS = {"base", "compensator_law"}
+_NOT_CONTROLLERS = {"base", "compensator_law", "discrete"}
 
 
 def available_controllers() -> list[str]:

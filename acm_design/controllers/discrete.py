@@ -80,8 +80,9 @@ def discrete_step(
         ``trajectory(t) -> (q_d, qdot_d, qddot_d)``
         (:meth:`acm_design.model.trajectory.Trajectory.function`); needed with
         ``trajectory="embedded"``, ignored with ``"input"``.
-    sample_time : float
-        Sampling period T [s] (> 0, finite).
+    sample_time : float or None
+        Sampling period T [s] (> 0, finite); None makes ``T`` an input (after
+        the reference inputs), so that one compiled Function serves every rate.
     discretization : {"euler", "rk4"}
         How the controller's states advance over a period (module doc).
     values : dict, optional
@@ -116,7 +117,10 @@ def discrete_step(
         trajectory mode, ``values`` without ``p_nom`` (or the reverse), a
         missing trajectory Function, wrong parameter shapes.
     """
-    T = _check_choice_and_period(sample_time, discretization, trajectory)
+    if sample_time is None:  # T an input (one compiled artifact serves every rate)
+        _check_choice_and_period(1.0, discretization, trajectory)
+    else:
+        T = _check_choice_and_period(sample_time, discretization, trajectory)
     if (values is None) != (p_nom is None):
         raise InputError("discrete step: give both values and p_nom to bake them in, or neither")
     if trajectory == "embedded" and trajectory_fn is None:
@@ -135,6 +139,9 @@ def discrete_step(
     }
     if trajectory == "input":
         ins.update({r: sym(r, n) for r in REFERENCE_NAMES})
+    if sample_time is None:
+        ins["T"] = sym("T")
+        T = ins["T"]
     if values is None:
         ins["params"] = sym("params", controller.parameters.size)
         ins["p_nom"] = sym("p_nom", n_p)

@@ -16,6 +16,7 @@ controller's states and diagnostics as held since the last sample.
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 
 import casadi as ca
@@ -31,6 +32,7 @@ from acm_design.simulation.integrate import rk4_step
 from acm_design.simulation.metrics import SimResult, find_divergence, metrics
 
 ARM_SIGNALS = ("t", "q", "qdot", "e", "edot", "hand_error")
+ARM_CHUNK = 10  # arm steps per compiled call at most (a divisor of the sampling period)
 
 
 def sample_steps(rate_hz: float, step: float, label: str = "--sample-rate") -> int:
@@ -145,15 +147,16 @@ def execute_sampled(
     setup = (
         "vm" if toolchain is None else (toolchain.compiler, toolchain.cflags, str(toolchain.cache))
     )
-    disc = _load(
-        ("discrete", controller, traj_key, T, discretization, setup),
-        lambda: discrete_step(controller, trajectory.function(), T, discretization),
+    disc = _load(  # T is an input: one artifact per controller and discretization
+        ("discrete", controller, traj_key, discretization, setup),
+        lambda: discrete_step(controller, trajectory.function(), None, discretization),
         toolchain,
         progress,
     ).function
+    K = math.gcd(M, ARM_CHUNK)  # arm steps per compiled call: a divisor of the period
     arm = _load(
-        ("arm_hold", controller.geometry_key, controller.n_params, traj_key, M, setup),
-        lambda: arm_hold_function(controller.geometry_key, controller.n_params, traj_key, M),
+        ("arm_hold", controller.geometry_key, controller.n_params, traj_key, K, setup),
+        lambda: arm_hold_function(controller.geometry_key, controller.n_params, traj_key, K),
         toolchain,
         progress,
     ).function
@@ -171,13 +174,23 @@ def execute_sampled(
         j0 = k * M
         t_k = spec.t0 + j0 * s.step
         out = disc(
-            state=x_c, t=t_k, q=acc[1 : 1 + n], qdot=acc[1 + n :], params=params, p_nom=spec.p_nom
+            state=x_c,
+            t=t_k,
+            q=acc[1 : 1 + n],
+            qdot=acc[1 + n :],
+            T=T,
+            params=params,
+            p_nom=spec.p_nom,
         )
         held = {"tau": np.asarray(out["tau"]).ravel()}
         held.update(controller.states.unpack(x_c))
         held.update({d: np.asarray(out[d]).ravel() for d in controller.diagnostics.names})
-        res = arm(acc=acc, t0=spec.t0, h=s.step, tau=held["tau"], p_true=spec.p_true)
-        sig = np.asarray(res["signals"])
+        parts = []
+        for _ in range(M // K):
+            res = arm(acc=acc, t0=spec.t0, h=s.step, tau=held["tau"], p_true=spec.p_true)
+            parts.append(np.asarray(res["signals"]))
+            acc = np.asarray(res["acc_next"]).ravel()
+        sig = np.hstack(parts)
         i = 0
         for name in ARM_SIGNALS:
             size = lay.signals[name].size
@@ -185,7 +198,6 @@ def execute_sampled(
             i += size
         for name in held_rows:
             signals[lay.signals.slice(name), j0 : j0 + M] = np.asarray(held[name]).reshape(-1, 1)
-        acc = np.asarray(res["acc_next"]).ravel()
         x_c = np.asarray(out["state_next"]).ravel()
         if not (np.all(np.isfinite(acc)) and np.all(np.isfinite(x_c))):
             signals[:, j0 + M :] = np.nan

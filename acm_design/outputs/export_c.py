@@ -1,0 +1,563 @@
+"""Export any designed controller as a standalone, allocation-free, sampled-data C library.
+
+:func:`export_c` writes one folder (prefix ``NAME``, default the method's
+name in lower case):
+
+``NAME_discrete.c``, ``NAME_discrete.h``
+    CasADi-generated C of the step Function
+    :func:`acm_design.controllers.discrete.discrete_step` with the design's
+    parameters (gains, P of (2.5)) and the nominal model's parameters baked
+    in as constants; CodeGenerator options ``with_header`` (the size macros
+    ``NAME_discrete_SZ_ARG/RES/IW/W``), ``prefix`` (internal helpers become
+    ``NAME_discrete_i_*``), ``casadi_int = int``; no ``with_mem``.
+``NAME.h``, ``NAME.c``
+    The hand-written-style wrapper (:mod:`.export_c_sources`):
+    ``NAME_initialize``, ``NAME_step``, ``NAME_terminate``, the structs
+    ``NAME_input``, ``NAME_output``, ``NAME_state`` (the work arrays live in
+    the state: reentrant, no globals that change), ``NAME_SAMPLE_TIME``.
+``NAME_reference.c/.h``
+    The 4-3-4 reference trajectory ``NAME_reference(t) -> (q_d, qdot_d,
+    qddot_d)`` (CasADi-generated; with ``trajectory="embedded"`` the step
+    already contains it).
+``NAME_arm.c/.h``
+    The true arm of the chosen environment (ACM/L: 5 kg payload), its
+    parameters baked in: ``NAME_arm_qddot(q, qdot, tau)`` (3.1) and
+    ``NAME_arm_hand(q)``; used by ``example.c`` only.
+``example.c``, ``Makefile``, ``README.md``, ``export.json``
+    The closed loop in C (:mod:`.export_c_example`) printing one JSON line;
+    ``make`` / ``make run`` / ``make clean``; how to call and regenerate; every
+    setting and baked number.
+
+The sampling period must be a whole multiple M of the simulation step h (the
+example and the Python sampled-data simulation evaluate the controller on the
+integration grid); ``NAME_SAMPLE_TIME`` is exactly ``M h``.  Generated code is
+searched for ``malloc``/``calloc``/``realloc``/``free``; finding one is a bug
+(``RuntimeError``).  Bad input (unknown method, a rate that is not positive
+and finite or whose period is not a multiple of h, an unwritable ``out``, an
+existing non-empty ``out`` without ``force``) is a one-line
+:class:`~acm_design.errors.InputError` before anything is written.  The
+folder is written into a temporary folder beside ``out`` and renamed into
+place; with ``force`` an earlier export is replaced as a whole, and in any
+other non-empty folder the files are replaced one by one (files of one's own
+stay).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import shutil
+import subprocess
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from acm_design import __version__
+from acm_design.controllers.discrete import (
+    DISCRETIZATIONS,
+    TRAJECTORY_MODES,
+    discrete_step,
+)
+from acm_design.errors import InputError
+from acm_design.files import check_output_dir, dumps
+from acm_design.outputs.export_c_example import example_source, readme
+from acm_design.outputs.export_c_sources import (
+    CField,
+    CLayout,
+    makefile,
+    wrapper_header,
+    wrapper_source,
+)
+from acm_design.outputs.report_install import make_parents, remove_empty, signals_held
+
+SCHEMA = "acm-design-export-c/1"
+ALLOCATION = re.compile(r"\b(malloc|calloc|realloc|free)\s*\(")
+PREFIX = re.compile(r"^[A-Za-z][A-Za-z0-9_]{0,31}$")
+BUILD_PRODUCTS = ("example", "*.o", "lib*.a")
+
+
+@dataclass(frozen=True)
+class ExportResult:
+    """What :func:`export_c` wrote.
+
+    Attributes
+    ----------
+    out : Path
+        The folder.
+    name : str
+        The symbol prefix NAME.
+    files : dict of str to int
+        File name -> size [bytes].
+    sample_time : float
+        T = M h [s].
+    steps_per_sample : int
+        M = T / h.
+    work : dict of str to int
+        ``sz_arg``, ``sz_res``, ``sz_iw``, ``sz_w`` of the step Function.
+    manifest : dict
+        The content of ``export.json``.
+    """
+
+    out: Path
+    name: str
+    files: dict
+    sample_time: float
+    steps_per_sample: int
+    work: dict
+    manifest: dict
+
+    @property
+    def c_bytes(self) -> int:
+        """Bytes of C (``.c`` and ``.h``) of the controller library alone."""
+        lib = (f"{self.name}.c", f"{self.name}.h", f"{self.name}_discrete.c")
+        return sum(self.files[f] for f in (*lib, f"{self.name}_discrete.h"))
+
+
+def check_rate(rate_hz, step: float) -> tuple[float, int]:
+    """The sampling period T = M h of a rate, M a whole number >= 1 (else one-line InputError).
+
+    Parameters
+    ----------
+    rate_hz : float
+        Sampling rate [Hz].
+    step : float
+        The integration step h [s] of the example and the Python simulation.
+
+    Returns
+    -------
+    (float, int)
+        T [s] (exactly ``M * step``) and M.
+    """
+    if isinstance(rate_hz, bool) or not isinstance(rate_hz, (int, float, np.integer, np.floating)):
+        raise InputError(f"--rate = {rate_hz!r}: expected a number of Hz")
+    rate = float(rate_hz)
+    if not math.isfinite(rate) or rate <= 0:
+        raise InputError(f"--rate = {rate_hz!r} Hz: must be finite and > 0")
+    m = 1.0 / (rate * step)
+    if round(m) < 1 or abs(m - round(m)) > 1e-9 * m:
+        fastest = 1.0 / step
+        hint = ", ".join(f"{fastest / k:g}" for k in (1, 2, 4, 5, 10, 20))
+        raise InputError(
+            f"--rate = {rate_hz!r} Hz: its period {1.0 / rate:.6g} s is not a whole multiple of "
+            f"the step h = {step:g} s (rates {fastest:g}/k Hz work: {hint}, ...)"
+        )
+    return round(m) * step, int(round(m))
+
+
+def check_prefix(prefix: str) -> str:
+    """A C identifier of up to 32 characters that does not start with ``casadi``."""
+    if not isinstance(prefix, str) or not PREFIX.match(prefix):
+        raise InputError(
+            f"--prefix = {prefix!r}: expected a C identifier (a letter, then letters, digits "
+            "or _; at most 32 characters)"
+        )
+    if prefix.lower().startswith("casadi"):
+        raise InputError(f"--prefix = {prefix!r}: must not start with 'casadi' (CasADi's own)")
+    return prefix
+
+
+def find_allocations(text: str) -> list[str]:
+    """The calls of malloc/calloc/realloc/free in C source text (none expected)."""
+    return sorted({m.group(1) for m in ALLOCATION.finditer(text)})
+
+
+def _generate(functions, file_stem: str, prefix: str) -> dict[str, str]:
+    """CasADi C of ``functions`` in one file pair ``file_stem.c/.h`` (module doc)."""
+    opts = {"with_header": True, "prefix": prefix, "casadi_int": "int", "verbose": False}
+    gen = ca.CodeGenerator(f"{file_stem}.c", opts)
+    for fn in functions:
+        gen.add(fn)
+    with tempfile.TemporaryDirectory() as tmp:
+        gen.generate(tmp + os.sep)
+        return {
+            f"{file_stem}{ext}": (Path(tmp) / f"{file_stem}{ext}").read_text()
+            for ext in (".c", ".h")
+        }
+
+
+def _renamed(fn: ca.Function, name: str) -> ca.Function:
+    """The same (SX) Function under another name (no extra call level), outputs dense."""
+    ins = fn.sx_in()
+    outs = [ca.densify(v) for v in fn.call(ins)]
+    return ca.Function(name, ins, outs, fn.name_in(), fn.name_out())
+
+
+def _c_fields(fields, docs=None) -> tuple:
+    return tuple(
+        CField(f.name, f.rows, f.cols, f.unit, f.doc or (docs or {}).get(f.name, f.name))
+        for f in fields
+    )
+
+
+def _environment_text(env, design) -> str:
+    s = design.settings
+    loaded = env.payload and s.payload > 0
+    true = f"true arm with a {s.payload:g} kg payload at the hand" if loaded else "true arm"
+    rounded = (
+        f"parameters rounded to {s.digits} significant digits"
+        if env.rounded and s.digits
+        else "exact parameters"
+    )
+    return f"{true}; nominal model without payload, {rounded}"
+
+
+def export_sources(
+    method: str = "ACM",
+    design=None,
+    rate_hz: float = 1000.0,
+    discretization: str = "euler",
+    trajectory: str = "embedded",
+    prefix: str | None = None,
+    environment: str = "L",
+    simulator=None,
+    out_name: str | None = None,
+) -> tuple[dict, dict]:
+    """Every file of an export as text, nothing written (arguments as :func:`export_c`).
+
+    Returns
+    -------
+    (dict, dict)
+        File name -> text, and the manifest (``export.json``'s content).
+    """
+    from acm_design.simulation.runspec import SimSettings
+    from acm_design.simulation.simulate import Simulator
+
+    # the cheap checks first: nothing is loaded or computed for a bad option
+    if discretization not in DISCRETIZATIONS:
+        raise InputError(
+            f"--discretization = {discretization!r}: unknown (known: {', '.join(DISCRETIZATIONS)})"
+        )
+    if trajectory not in TRAJECTORY_MODES:
+        raise InputError(
+            f"--trajectory = {trajectory!r}: unknown (known: {', '.join(TRAJECTORY_MODES)})"
+        )
+    step = simulator.settings.step if simulator is not None else SimSettings().step
+    T, M = check_rate(rate_hz, step)
+    if prefix is not None:
+        check_prefix(prefix)
+    sim = simulator or Simulator(design=design, compile=False)
+    design = sim.design
+    method = sim.suite.check_methods([method])[0]
+    name = check_prefix(method.lower() if prefix is None else prefix)
+    env_key = str(environment).strip().upper()
+    if env_key not in sim.suite.environments:
+        known = ", ".join(sim.suite.environments)
+        raise InputError(f"--environment = {environment!r}: unknown (known: {known})")
+    env = sim.suite.environments[env_key]
+    if env.delay:
+        plain = [e.name for e in sim.suite.environments.values() if not e.delay]
+        raise InputError(
+            f"--environment = {env_key}: has a computational delay; the export is the "
+            f"sampled-data controller itself (choose one of {', '.join(plain)})"
+        )
+
+    spec = sim.spec(f"{method}/{env_key}")
+    ctrl = spec.controller
+    traj = sim.trajectory.function()
+    step_fn = discrete_step(
+        ctrl, traj, T, discretization, spec.parameters, spec.p_nom, trajectory, f"{name}_discrete"
+    )
+    reference = _renamed(traj, f"{name}_reference")
+    dyn = _arm_functions(ctrl, spec.p_true, name)
+    files = {}
+    files.update(_generate([step_fn], f"{name}_discrete", f"{name}_discrete_i"))
+    files.update(_generate([reference], f"{name}_reference", f"{name}_reference_i"))
+    files.update(_generate(dyn, f"{name}_arm", f"{name}_arm_i"))
+
+    inputs = [
+        CField("t", 1, unit="s", doc="sampling instant t_k"),
+        CField("q", ctrl.n, unit="rad", doc="measured joint angles q(t_k)"),
+        CField("qdot", ctrl.n, unit="rad_s", doc="measured joint velocities qdot(t_k)"),
+    ]
+    if trajectory == "input":
+        inputs += [
+            CField("q_d", ctrl.n, unit="rad", doc="reference q_d(t_k)"),
+            CField("qdot_d", ctrl.n, unit="rad_s", doc="reference velocity qdot_d(t_k)"),
+            CField("qddot_d", ctrl.n, unit="rad_s2", doc="reference acceleration qddot_d(t_k)"),
+        ]
+    outputs = [CField("tau", ctrl.n, unit="Nm", doc="joint torques, held until the next sample")]
+    outputs += list(_c_fields(ctrl.diagnostics.fields))
+    x0 = ctrl.states.pack({s: spec.initial_state[s] for s in ctrl.states.names})
+    generator = f"acm-design {__version__} (CasADi {ca.__version__})"
+    layout = CLayout(
+        name=name,
+        step_fn=f"{name}_discrete",
+        inputs=tuple(step_fn.name_in()),
+        outputs=tuple(step_fn.name_out()),
+        input_fields=tuple(inputs),
+        output_fields=tuple(outputs),
+        state_fields=_c_fields(ctrl.states.fields),
+        x0=tuple(float(v) for v in x0),
+        n=ctrl.n,
+        sample_time=T,
+        rate_hz=float(rate_hz),
+        steps_per_sample=M,
+        step=step,
+        horizon=sim.settings.horizon,
+        t0=spec.t0,
+        method=method,
+        description=ctrl.description[:1].upper() + ctrl.description[1:],
+        environment=env_key,
+        environment_text=_environment_text(env, design),
+        discretization=discretization,
+        trajectory=trajectory,
+        generator=generator,
+        parameters=ctrl.parameters.names,
+    )
+    files[f"{name}.h"] = wrapper_header(layout)
+    files[f"{name}.c"] = wrapper_source(layout)
+    files["example.c"] = example_source(layout)
+    files["Makefile"] = makefile(layout)
+    for fname, text in files.items():
+        found = find_allocations(text)
+        if found:
+            raise RuntimeError(f"{fname}: the generated C calls {', '.join(found)}")
+    command = (
+        f"acm-design export-c --out {out_name or name + '_c'} --method {method} "
+        f"--rate {float(rate_hz):g} --discretization {discretization} --trajectory {trajectory} "
+        f"--prefix {name}" + (f" --environment {env_key}" if env_key != "L" else "")
+    )
+    manifest = {
+        "schema": SCHEMA,
+        "generator": generator,
+        "name": name,
+        "method": method,
+        "controller": ctrl.key,
+        "environment": env_key,
+        "rate_hz": float(rate_hz),
+        "sample_time": T,
+        "steps_per_sample": M,
+        "step": step,
+        "horizon": sim.settings.horizon,
+        "discretization": discretization,
+        "trajectory": trajectory,
+        "work": _work(files[f"{name}_discrete.h"], f"{name}_discrete"),
+        "state": {f.name: list(f.shape) for f in ctrl.states.fields},
+        "initial_state": x0,
+        "parameters": {k: np.asarray(v, float).tolist() for k, v in spec.parameters.items()},
+        "p_nom": spec.p_nom,
+        "p_true": spec.p_true,
+        "command": command,
+        "files": {},
+    }
+    what = _file_roles(name)
+    files["README.md"] = readme(layout, {f: what[f] for f in what}, command)
+    manifest["files"] = {f: len(files[f].encode()) for f in sorted(files)}
+    files["export.json"] = _json_lines(manifest)
+    return files, manifest
+
+
+def _json_lines(manifest: dict) -> str:
+    """JSON with one top-level entry per line (matrices stay on their line)."""
+    rows = [f"  {dumps(key)}: {dumps(value)}" for key, value in manifest.items()]
+    return "{\n" + ",\n".join(rows) + "\n}\n"
+
+
+def _work(header: str, fn_name: str) -> dict:
+    """``sz_arg``, ``sz_res``, ``sz_iw``, ``sz_w`` from the generated header's size macros.
+
+    (The generated code's work sizes are its own: they can differ from the
+    Function's ``sz_w()`` on CasADi's VM.)
+    """
+    out = {}
+    for key in ("ARG", "RES", "IW", "W"):
+        found = re.search(rf"^#define {fn_name}_SZ_{key} (\d+)$", header, re.MULTILINE)
+        if found is None:
+            raise RuntimeError(f"{fn_name}.h: no size macro {fn_name}_SZ_{key}")
+        out[f"sz_{key.lower()}"] = int(found.group(1))
+    return out
+
+
+def _arm_functions(ctrl, p_true, name: str) -> list:
+    """``NAME_arm_qddot(q, qdot, tau)`` (3.1) and ``NAME_arm_hand(q)``, true parameters built in."""
+    from acm_design.model.dynamics import build_functions
+
+    dyn = build_functions(ctrl.geometry_key, ctrl.n_params)
+    q, qd, tau = (ca.SX.sym(s, ctrl.n) for s in ("q", "qdot", "tau"))
+    qdd = ca.densify(dyn["forward_dynamics"](q, qd, tau, ca.DM(np.asarray(p_true, float))))
+    hand = ca.densify(dyn["hand_position"](q))
+    return [
+        ca.Function(f"{name}_arm_qddot", [q, qd, tau], [qdd], ["q", "qdot", "tau"], ["qddot"]),
+        ca.Function(f"{name}_arm_hand", [q], [hand], ["q"], ["p"]),
+    ]
+
+
+def _file_roles(name: str) -> dict:
+    return {
+        f"{name}.h": "the library's interface: structs with units, sizes, the three calls",
+        f"{name}.c": f"`{name}_initialize`, `{name}_step`, `{name}_terminate`",
+        f"{name}_discrete.c": "the step, CasADi-generated, the design's numbers built in",
+        f"{name}_discrete.h": "its declarations and size macros",
+        f"{name}_reference.c": "the 4-3-4 reference trajectory (CasADi-generated)",
+        f"{name}_reference.h": "its declarations",
+        f"{name}_arm.c": "the true arm (example only): forward dynamics (3.1), hand position",
+        f"{name}_arm.h": "its declarations",
+        "example.c": "the closed loop in C, one JSON line",
+        "Makefile": "`make`, `make run`, `make clean`",
+        "export.json": "every setting and baked number of this export",
+        "README.md": "this file",
+    }
+
+
+def export_c(
+    out_dir,
+    method: str = "ACM",
+    design=None,
+    rate_hz: float = 1000.0,
+    discretization: str = "euler",
+    trajectory: str = "embedded",
+    prefix: str | None = None,
+    environment: str = "L",
+    force: bool = False,
+    simulator=None,
+) -> ExportResult:
+    """Write the exported C controller into ``out_dir`` (module doc).
+
+    Parameters
+    ----------
+    out_dir : path-like
+        The folder to create (or an empty one; a non-empty one needs ``force``).
+    method : str
+        A method of the experiments file (``ACM``, ``CTM``, ``PID``, ``SL``).
+    design : Design, optional
+        Gains and design parameters (default: the paper's); ignored with ``simulator``.
+    rate_hz : float
+        Sampling rate [Hz]; its period must be a whole multiple of h (0.5 ms: 2000/k Hz).
+    discretization : {"euler", "rk4"}
+        How the controller's states advance over a period (:func:`discrete_step`).
+    trajectory : {"embedded", "input"}
+        Reference computed inside the step, or given at each sample.
+    prefix : str, optional
+        Symbol prefix NAME (default: the method in lower case).
+    environment : str
+        Environment of Table 1 whose true arm and nominal model are built in (no delay).
+    force : bool
+        Replace an existing non-empty folder (module doc).
+    simulator : Simulator, optional
+        Design, model, settings (h, horizon) to use (default: ``Simulator(design)``).
+
+    Returns
+    -------
+    ExportResult
+    """
+    out = _check_out(out_dir, force)
+    files, manifest = export_sources(
+        method,
+        design,
+        rate_hz,
+        discretization,
+        trajectory,
+        prefix,
+        environment,
+        simulator,
+        out_name=out.name,
+    )
+    _install(files, out)
+    return ExportResult(
+        out=out,
+        name=manifest["name"],
+        files={f: len(text.encode()) for f, text in sorted(files.items())},
+        sample_time=manifest["sample_time"],
+        steps_per_sample=manifest["steps_per_sample"],
+        work=manifest["work"],
+        manifest=manifest,
+    )
+
+
+def _check_out(out_dir, force: bool) -> Path:
+    value = str(out_dir)
+    out = check_output_dir(out_dir, "--out")
+    if out.exists() and any(out.iterdir()) and not force:
+        raise InputError(f"--out = {value!r}: the folder exists and is not empty (use --force)")
+    parent = out.absolute().parent
+    while not parent.exists():
+        parent = parent.parent
+    if not os.access(parent, os.W_OK) or not _probe(parent):
+        raise InputError(f"--out = {value!r}: cannot write beside it ({str(parent)!r})")
+    return out
+
+
+def _probe(folder: Path) -> bool:
+    try:
+        Path(tempfile.mkdtemp(prefix=".acm-design-probe-", dir=folder)).rmdir()
+    except OSError:
+        return False
+    return True
+
+
+def _is_export(folder: Path) -> bool:
+    try:
+        return json.loads((folder / "export.json").read_text()).get("schema") == SCHEMA
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def _install(files: dict, out: Path) -> None:
+    """Write ``files`` into a temporary folder beside ``out``, then move it into place."""
+    created = make_parents(out)
+    try:
+        stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.export-", dir=out.parent))
+    except BaseException:
+        remove_empty(created)
+        raise
+    try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(stage, 0o777 & ~umask)
+        for fname, text in files.items():
+            (stage / fname).write_text(text, encoding="utf-8")
+        with signals_held():
+            if not out.exists() or not any(out.iterdir()):
+                os.rename(stage, out)  # onto a missing or an empty folder: atomic
+            elif _is_export(out):  # an earlier export: swap the folders
+                aside = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
+                os.rename(out, aside / "old")
+                try:
+                    os.rename(stage, out)
+                except BaseException:
+                    os.rename(aside / "old", out)
+                    raise
+                shutil.rmtree(aside, ignore_errors=True)
+            else:  # someone's folder: replace our files one by one, keep the others
+                for fname in files:
+                    os.replace(stage / fname, out / fname)
+                stage.rmdir()
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        remove_empty(created)
+        raise
+
+
+def run_example(folder, cflags: str | None = None, cc: str | None = None, timeout=600) -> dict:
+    """``make run`` in an exported folder; its JSON line as a dict.
+
+    Parameters
+    ----------
+    folder : path-like
+        An :func:`export_c` folder.
+    cflags, cc : str, optional
+        ``CFLAGS``, ``CC`` for make (default: the Makefile's ``-O2 -std=c99`` and make's ``cc``).
+    timeout : float
+        Seconds.
+
+    Raises
+    ------
+    RuntimeError
+        make fails or prints no JSON line (the message quotes its last line).
+    """
+    cmd = ["make", "-s", "-C", str(folder), "run"]
+    if cflags is not None:
+        cmd.append(f"CFLAGS={cflags}")
+    if cc is not None:
+        cmd.append(f"CC={cc}")
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("{")]
+    if proc.returncode != 0 or not lines:
+        tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
+        raise RuntimeError(f"make run in {folder} failed ({proc.returncode}): {tail[0]}")
+    return json.loads(lines[-1])

@@ -1,0 +1,561 @@
+"""The exported C controller (issue 10): strict compilation, C = CasADi, closed loop in C = Python.
+
+* every exported ``.c`` compiles with ``-std=c99 -pedantic -Wall -Wextra -Werror
+  -Wno-unused-parameter`` and with ``-std=c89`` (both pass);
+* the step in C -- the CasADi-generated function and the ``NAME_step`` wrapper,
+  built as a shared library from the exported sources and called with ctypes
+  (not ``ca.external``) -- equals :func:`discrete_step` evaluated by CasADi at
+  1,000 random inputs to 1e-12 relative;
+* ``make run`` prints one JSON line whose max_pe, pe_1, pe_2 and peak torques
+  equal a sampled-data loop written here (NumPy RK4 of the true arm with the
+  held torque, CasADi's step at each sample) to 1e-9 relative, for ACM, CTM,
+  PID, SL and the RK4 / reference-input variant; the Euler export also equals
+  the simulator's ``sampled`` delay mode with T = 1/rate;
+* no allocation (``nm`` and grep), no mutable globals, only prefixed exported symbols;
+* bad input: one-line InputError, nothing written.
+
+Without a C compiler (or make, nm) the compiling tests skip with the reason.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import os
+import shlex
+import shutil
+import subprocess
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from acm_design.controllers.discrete import discrete_step
+from acm_design.errors import InputError
+from acm_design.model.dynamics import build_functions
+from acm_design.outputs.export_c import export_c, export_sources, find_allocations, run_example
+from acm_design.simulation.codegen import find_compiler
+from acm_design.simulation.simulate import Simulator
+
+STRICT = ["-pedantic", "-Wall", "-Wextra", "-Werror", "-Wno-unused-parameter"]
+CASES = {  # id -> (method, discretization, trajectory)
+    "ACM": ("ACM", "euler", "embedded"),
+    "CTM": ("CTM", "euler", "embedded"),
+    "PID": ("PID", "euler", "embedded"),
+    "SL": ("SL", "euler", "embedded"),
+    "ACM-rk4-input": ("ACM", "rk4", "input"),
+}
+RATE = 1000.0
+REFERENCE = ("q_d", "qdot_d", "qddot_d")
+TIMES = ("step_us_mean", "step_us_max")  # differ from run to run
+
+
+def _compiler() -> list[str]:
+    cc = find_compiler()
+    if cc is None:
+        pytest.skip("no C compiler (set CC or install gcc): the exported C is not compiled")
+    return shlex.split(cc)
+
+
+def _tool(name: str) -> str:
+    path = shutil.which(name)
+    if path is None:
+        pytest.skip(f"{name} not found: cannot run this check of the exported C")
+    return path
+
+
+@pytest.fixture(scope="module")
+def sim():
+    return Simulator(compile=False)
+
+
+@pytest.fixture(scope="module")
+def exports(sim, tmp_path_factory):
+    """One export per case, written by :func:`export_c` (no compiler needed)."""
+    root = tmp_path_factory.mktemp("export-c")
+    out = {}
+    for key, (method, disc, traj) in CASES.items():
+        out[key] = export_c(
+            root / key, method, rate_hz=RATE, discretization=disc, trajectory=traj, simulator=sim
+        )
+    return out
+
+
+def _step_function(sim, method, disc, traj, name):
+    """The step Function the export generated, built again in Python (baked constants)."""
+    spec = sim.spec(f"{method}/L")
+    values, p_nom = spec.parameters, spec.p_nom
+    traj_fn = sim.trajectory.function()
+    fn = discrete_step(spec.controller, traj_fn, 1.0 / RATE, disc, values, p_nom, traj, name)
+    return spec.controller, fn
+
+
+# ------------------------------------------------------------------ compiling
+@pytest.mark.parametrize("std", ["c99", "c89"])
+def test_every_exported_c_file_compiles_strictly(exports, std, tmp_path):
+    cc = _compiler()
+    for key in ("ACM", "CTM", "ACM-rk4-input"):  # stateful, stateless, reference as input
+        folder = exports[key].out
+        for source in sorted(folder.glob("*.c")):
+            cmd = [*cc, f"-std={std}", *STRICT, "-fsyntax-only", str(source)]
+            if std == "c99" and key == "ACM":  # and one real compile to an object
+                cmd = [*cc, f"-std={std}", *STRICT, "-c", str(source), "-o", str(tmp_path / "x.o")]
+            proc = subprocess.run(cmd, capture_output=True, text=True, cwd=folder)
+            assert proc.returncode == 0, f"{key}/{source.name} -std={std}: {proc.stderr[:2000]}"
+
+
+# ------------------------------------------------------- C step == CasADi step
+def _shared_library(folder: Path, name: str, build: Path) -> ctypes.CDLL:
+    """The exported library (wrapper + generated step) and a sizeof shim, as one .so."""
+    shim = build / "shim.c"
+    shim.write_text(
+        f'#include <stddef.h>\n#include "{name}.h"\n'
+        f"size_t shim_sizeof(int k) {{ return k == 0 ? sizeof({name}_input) : "
+        f"k == 1 ? sizeof({name}_output) : sizeof({name}_state); }}\n"
+    )
+    lib = build / f"lib{name}.so"
+    sources = [folder / f"{name}.c", folder / f"{name}_discrete.c", shim]
+    cmd = [*_compiler(), "-O1", "-std=c99", "-fPIC", "-shared", f"-I{folder}"]
+    subprocess.run([*cmd, *map(str, sources), "-o", str(lib), "-lm"], check=True)
+    dll = ctypes.CDLL(str(lib))
+    dll.shim_sizeof.restype = ctypes.c_size_t
+    return dll
+
+
+def _struct(name, fields, extra=()):
+    """A ctypes mirror of a struct of doubles (scalars for size 1), then ``extra`` members."""
+    members = [(f, ctypes.c_double * size if size > 1 else ctypes.c_double) for f, size in fields]
+    return type(name, (ctypes.Structure,), {"_fields_": [*members, *extra]})
+
+
+def _set(struct, name, values):
+    if isinstance(getattr(struct, name), ctypes.Array):
+        getattr(struct, name)[:] = [float(v) for v in values]
+    else:
+        setattr(struct, name, float(values[0]))
+
+
+def _get(struct, name) -> list:
+    value = getattr(struct, name)
+    return list(value) if isinstance(value, ctypes.Array) else [value]
+
+
+def _random_inputs(fn, rng, count):
+    scale = {"t": (0.0, 2.2), "q": (-1.5, 1.5), "qdot": (-3.0, 3.0), "q_d": (-1.5, 1.5)}
+    scale.update({"qdot_d": (-3.0, 3.0), "qddot_d": (-10.0, 10.0), "state": (-2.0, 2.0)})
+    return {
+        fn.name_in(i): rng.uniform(*scale[fn.name_in(i)], size=(fn.numel_in(i), count))
+        for i in range(fn.n_in())
+    }
+
+
+def _call_generated(dll, fn, work, inputs, count) -> dict:
+    """The CasADi-generated ``NAME_discrete(arg, res, iw, w, mem)`` at every input column."""
+    raw = getattr(dll, fn.name())
+    raw.restype = ctypes.c_int
+    dp = ctypes.POINTER(ctypes.c_double)
+    iw = (ctypes.c_int * max(work["sz_iw"], 1))()
+    w = (ctypes.c_double * max(work["sz_w"], 1))()
+    got = {fn.name_out(i): np.zeros((fn.numel_out(i), count)) for i in range(fn.n_out())}
+    for j in range(count):
+        ins = [np.ascontiguousarray(inputs[fn.name_in(i)][:, j]) for i in range(fn.n_in())]
+        outs = [np.zeros(fn.numel_out(i)) for i in range(fn.n_out())]
+        arg = (dp * work["sz_arg"])(*[a.ctypes.data_as(dp) for a in ins])
+        res = (dp * work["sz_res"])(*[o.ctypes.data_as(dp) for o in outs])
+        assert raw(arg, res, iw, w, 0) == 0
+        for i, o in enumerate(outs):
+            got[fn.name_out(i)][:, j] = o
+    return got
+
+
+def _call_wrapper(dll, name, fn, controller, work, inputs, count) -> dict:
+    """``NAME_step`` on ctypes mirrors of ``NAME_input``, ``NAME_output``, ``NAME_state``."""
+    sizes_in = [(k, fn.numel_in(k)) for k in fn.name_in() if k != "state"]
+    sizes_out = [(k, fn.numel_out(k)) for k in fn.name_out() if k != "state_next"]
+    states = [(f.name, f.size) for f in controller.states.fields]
+    work_members = [
+        ("iw", ctypes.c_int * max(work["sz_iw"], 1)),
+        ("w", ctypes.c_double * max(work["sz_w"], 1)),
+    ]
+    c_in, c_out = _struct("In", sizes_in), _struct("Out", sizes_out)
+    c_state = _struct("State", states, work_members)
+    mirror = [ctypes.sizeof(c) for c in (c_in, c_out, c_state)]
+    assert [dll.shim_sizeof(k) for k in range(3)] == mirror, "ctypes mirror != the header"
+    step = getattr(dll, f"{name}_step")
+    step.restype = ctypes.c_int
+    got = {k: np.zeros((fn.numel_out(k), count)) for k in fn.name_out()}
+    state = c_state()
+    getattr(dll, f"{name}_initialize")(ctypes.byref(state))
+    for j in range(count):
+        for f in controller.states.fields:
+            _set(state, f.name, inputs["state"][controller.states.slice(f.name), j])
+        cin, cout = c_in(), c_out()
+        for k, _ in sizes_in:
+            _set(cin, k, inputs[k][:, j])
+        assert step(ctypes.byref(state), ctypes.byref(cin), ctypes.byref(cout)) == 0
+        for k, _ in sizes_out:
+            got[k][:, j] = _get(cout, k)
+        got["state_next"][:, j] = [v for k, _ in states for v in _get(state, k)]
+    return got
+
+
+@pytest.mark.parametrize("key", ["ACM", "ACM-rk4-input", "CTM"])
+def test_step_in_c_equals_casadi_at_1000_random_inputs(sim, exports, key, rng, tmp_path):
+    res = exports[key]
+    controller, fn = _step_function(sim, *CASES[key], name=f"{res.name}_discrete")
+    dll = _shared_library(res.out, res.name, tmp_path)
+    count = 1000
+    inputs = _random_inputs(fn, rng, count)
+    expected = fn.map(count)(**inputs)
+    expected = {k: np.asarray(v).reshape(fn.numel_out(k), count) for k, v in expected.items()}
+    work = res.manifest["work"]
+    results = {
+        "generated function": _call_generated(dll, fn, work, inputs, count),
+        "NAME_step": _call_wrapper(dll, res.name, fn, controller, work, inputs, count),
+    }
+    for label, got in results.items():
+        for k, want in expected.items():
+            scale = np.abs(want).max() if want.size else 1.0
+            np.testing.assert_allclose(
+                got[k], want, rtol=1e-12, atol=1e-12 * scale, err_msg=f"{label}: {k}"
+            )
+
+
+# ------------------------------------------------ closed loop in C == Python
+def python_sampled_loop(sim, method, disc, traj_mode, rate=RATE, env="L"):
+    """The sampled-data loop written independently of the exporter and the simulator.
+
+    RK4 (h = 0.5 ms) of the true arm's forward dynamics (3.1) with the torque
+    held; at every M-th grid point the discrete step (CasADi's VM, called from
+    Python) from the sampled state.  P_e on every grid point, P_e(1), P_e(2)
+    by linear interpolation, as the Python metrics do.  The forward dynamics
+    are the symbolic model's Function (:func:`build_functions`) on CasADi's VM.
+    ``_Bound`` calls CasADi's VM through its zero-copy buffer (1e2 times
+    less overhead per call than ``Function.__call__``).
+    """
+    spec = sim.spec(f"{method}/{env}")
+    ctrl = spec.controller
+    h, horizon = sim.settings.step, sim.settings.horizon
+    M = int(round(1.0 / (rate * h)))
+    traj = sim.trajectory.function()
+    step = _Bound(discrete_step(ctrl, traj, M * h, disc, spec.parameters, spec.p_nom, traj_mode))
+    dyn = build_functions(ctrl.geometry_key, ctrl.n_params)
+    fd, hand = _Bound(dyn["forward_dynamics"]), dyn["hand_position"]
+    n, N, t0 = ctrl.n, int(round(horizon / h)), spec.t0
+    ts = t0 + np.arange(N + 1) * h
+    refs = [np.asarray(v) for v in traj.map(N + 1)(ts[None, :])]  # (n, N + 1) each
+
+    def f(z, tau):
+        return np.concatenate(
+            [z[n:], fd(q=z[:n], qdot=z[n:], tau=tau, params=spec.p_true)["qddot"]]
+        )
+
+    z = np.concatenate([refs[0][:, 0], np.zeros(n)])
+    x = ctrl.states.pack({s: spec.initial_state[s] for s in ctrl.states.names})
+    qs, taus = np.zeros((n, N + 1)), np.zeros((n, N + 1))
+    for j in range(N + 1):
+        if j % M == 0:
+            args = {"state": x, "t": ts[j], "q": z[:n], "qdot": z[n:]}
+            if traj_mode == "input":
+                args.update({k: r[:, j] for k, r in zip(REFERENCE, refs, strict=True)})
+            out = step(**args)
+            tau, x = out["tau"], out["state_next"]
+        qs[:, j], taus[:, j] = z[:n], tau
+        if j < N:
+            k1 = f(z, tau)
+            k2 = f(z + h / 2 * k1, tau)
+            k3 = f(z + h / 2 * k2, tau)
+            k4 = f(z + h * k3, tau)
+            z = z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    hands = hand.map(N + 1)
+    e = np.asarray(hands(refs[0])) - np.asarray(hands(qs))
+    pe = 1000.0 * np.sqrt(np.sum(e * e, axis=0))
+    return {
+        "max_pe": float(pe.max()),
+        "pe_1": float(np.interp(1.0, ts, pe)),
+        "pe_2": float(np.interp(2.0, ts, pe)),
+        "tau_max": np.abs(taus).max(axis=1).tolist(),
+    }
+
+
+class _Bound:
+    """A Function called by name through ``Function.buffer`` (copies out)."""
+
+    def __init__(self, fn):
+        self.fn = fn
+        self.buffer, self.trigger = fn.buffer()
+        self.ins = {fn.name_in(i): np.zeros(fn.numel_in(i)) for i in range(fn.n_in())}
+        self.outs = {fn.name_out(i): np.zeros(fn.numel_out(i)) for i in range(fn.n_out())}
+        for name, arr in self.ins.items():
+            self.buffer.set_arg(fn.index_in(name), memoryview(arr))
+        for name, arr in self.outs.items():
+            self.buffer.set_res(fn.index_out(name), memoryview(arr))
+
+    def __call__(self, **args):
+        for name, value in args.items():
+            self.ins[name][:] = value
+        self.trigger()
+        return {name: arr.copy() for name, arr in self.outs.items()}
+
+
+@pytest.fixture(scope="module")
+def python_loops(sim):
+    """The Python loop of each case, computed once."""
+    cache = {}
+
+    def get(key):
+        if key not in cache:
+            cache[key] = python_sampled_loop(sim, *CASES[key])
+        return cache[key]
+
+    return get
+
+
+def _start_make(folder: Path) -> subprocess.Popen:
+    _tool("make")
+    env = dict(os.environ)
+    cc = find_compiler()
+    if cc is None:
+        pytest.skip("no C compiler (set CC or install gcc): make run cannot build the example")
+    env["CC"] = cc
+    env.pop("CFLAGS", None)  # the Makefile's default -O2 -std=c99
+    return subprocess.Popen(
+        ["make", "-s", "run"],
+        cwd=folder,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+@pytest.mark.parametrize("key", list(CASES))
+def test_make_run_equals_the_python_sampled_data_loop(exports, python_loops, key, tmp_path):
+    folder = tmp_path / "copy"
+    shutil.copytree(exports[key].out, folder)  # a fresh temporary folder, as a user would
+    proc = _start_make(folder)  # compiles while Python computes the reference
+    want = python_loops(key)
+    stdout, stderr = proc.communicate(timeout=300)
+    assert proc.returncode == 0, stderr
+    lines = stdout.strip().splitlines()
+    assert len(lines) == 1, stdout
+    got = json.loads(lines[0])
+    assert got["stable"] is True and got["status"] == 0
+    assert got["step_calls"] == 2001 and got["rate_hz"] == RATE
+    assert 0 < got["step_us_mean"] <= got["step_us_max"]
+    for k in ("max_pe", "pe_1", "pe_2"):
+        assert got[k] == pytest.approx(want[k], rel=1e-9), k
+    np.testing.assert_allclose(got["tau_max"], want["tau_max"], rtol=1e-9)
+    if key == "ACM":
+        _check_nm(folder, exports[key].name)
+        again = run_example(folder)  # the API the benchmark uses; only the timings differ
+        assert {k: v for k, v in again.items() if k not in TIMES} == {
+            k: v for k, v in got.items() if k not in TIMES
+        }
+
+
+def test_an_unstable_rate_is_reported_as_the_simulator_does(sim, tmp_path):
+    """ACM at 200 Hz diverges: stable false, figures null, near the simulator's instant.
+
+    Not to the step: once the loop diverges (the torque grows 20-fold per sample)
+    round-off differences of 1e-16 are amplified, and the first sample past
+    |qdot| = 100 rad/s moves by a few steps (0.7165 s in C, 0.7225 s in Python here).
+    """
+    out = export_c(tmp_path / "slow", "ACM", rate_hz=200.0, simulator=sim).out
+    _tool("make")
+    _compiler()
+    got = run_example(out)
+    spec = replace(sim.spec("ACM/LD", delay_mode="sampled"), delay=1.0 / 200.0)
+    want = sim.run(spec)
+    assert got["stable"] is False and want.unstable_at is not None
+    assert got["unstable_at"] == pytest.approx(want.unstable_at, abs=0.05)
+    assert got["max_pe"] is None and got["pe_1"] is None and got["tau_max"] == [None] * 3
+
+
+def test_euler_export_is_the_simulators_sampled_delay_mode(sim, python_loops):
+    """The `sampled` delay mode with T = 1/rate is the Euler discrete step (same numbers)."""
+    spec = replace(sim.spec("ACM/LD", delay_mode="sampled"), delay=1.0 / RATE)
+    got = sim.run(spec).metrics
+    want = python_loops("ACM")
+    for k in ("max_pe", "pe_1", "pe_2"):
+        assert getattr(got, k) == pytest.approx(want[k], rel=1e-9), k
+
+
+def _check_nm(folder: Path, name: str):
+    """No allocation, no mutable globals, every exported symbol prefixed (objects of make)."""
+    nm = _tool("nm")
+    for obj in sorted(folder.glob("*.o")):
+        rows = [
+            ln.split()
+            for ln in subprocess.run(
+                [nm, str(obj)], capture_output=True, text=True, check=True
+            ).stdout.splitlines()
+        ]
+        undefined = {r[-1] for r in rows if r[-2] == "U"}
+        assert not undefined & {"malloc", "calloc", "realloc", "free"}, (obj.name, undefined)
+        kinds = {r[-2] for r in rows if len(r) == 3}
+        assert not kinds & set("DdBbCG"), f"{obj.name}: mutable global data {kinds}"
+        exported = [r[-1] for r in rows if r[-2] == "T"]
+        bad = [s for s in exported if not (s.startswith(f"{name}_") or s == "main")]
+        assert not bad, f"{obj.name}: unprefixed exported symbols {bad}"
+    for source in folder.glob("*.[ch]"):
+        assert find_allocations(source.read_text()) == [], source.name
+
+
+# ------------------------------------------------------------------ bad input
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"method": "XYZ"}, "unknown method 'XYZ'"),
+        ({"rate_hz": 0.0}, "--rate = 0.0 Hz: must be finite and > 0"),
+        ({"rate_hz": -10}, "must be finite and > 0"),
+        ({"rate_hz": float("nan")}, "--rate = nan Hz: must be finite"),
+        ({"rate_hz": float("inf")}, "must be finite"),
+        (
+            {"rate_hz": 3000.0},
+            "period 0.000333333 s is not a whole multiple of the step h = 0.0005",
+        ),
+        ({"rate_hz": 300.0}, "period 0.00333333 s is not a whole multiple"),
+        ({"discretization": "midpoint"}, "--discretization = 'midpoint': unknown"),
+        ({"trajectory": "file"}, "--trajectory = 'file': unknown"),
+        ({"prefix": "1abc"}, "--prefix = '1abc': expected a C identifier"),
+        ({"prefix": "casadi_x"}, "must not start with 'casadi'"),
+        ({"environment": "LD"}, "has a computational delay"),
+    ],
+)
+def test_bad_input_is_one_line_and_writes_nothing(sim, tmp_path, kwargs, message):
+    out = tmp_path / "out"
+    with pytest.raises(InputError) as info:
+        export_c(out, **{"simulator": sim, **kwargs})
+    text = str(info.value)
+    assert message in text and "\n" not in text
+    assert os.listdir(tmp_path) == []
+
+
+def test_bad_out_folders(sim, tmp_path):
+    busy = tmp_path / "busy"
+    busy.mkdir()
+    (busy / "mine.txt").write_text("keep")
+    a_file = tmp_path / "file.txt"
+    a_file.write_text("x")
+    cases = [
+        (busy, "the folder exists and is not empty (use --force)"),
+        ("/proc/acm_c", "not writable"),
+        (a_file, "exists and is not a folder"),
+        (a_file / "sub", "is not a folder"),
+        ("", "empty folder name"),
+    ]
+    for out, message in cases:
+        with pytest.raises(InputError) as info:
+            export_c(out, simulator=sim)
+        assert message in str(info.value) and "\n" not in str(info.value), (out, info.value)
+    assert sorted(os.listdir(tmp_path)) == ["busy", "file.txt"]
+    assert os.listdir(busy) == ["mine.txt"]
+
+
+def test_force_replaces_an_export_and_keeps_ones_own_files(sim, tmp_path):
+    out = tmp_path / "acm_c"
+    first = export_c(out, simulator=sim)
+    (out / "example").write_text("a build product")  # as after make
+    second = export_c(out, simulator=sim, rate_hz=500.0, prefix="ctl", force=True)
+    assert sorted(os.listdir(out)) == sorted(second.files)  # the earlier export as a whole
+    assert second.manifest["sample_time"] == 0.002 and first.name == "acm"
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep")
+    export_c(mine, simulator=sim, force=True)
+    assert (mine / "notes.txt").read_text() == "keep" and (mine / "acm.h").is_file()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["acm_c", "mine"]  # no temporary left
+
+
+# ------------------------------------------------------- the step's semantics
+def test_discrete_step_is_euler_or_rk4_of_the_controller_ode(sim, rng):
+    """Against the controller's own Function: x + T f, and RK4 with the stage references."""
+    spec = sim.spec("ACM/L")
+    ctrl = spec.controller
+    traj = sim.trajectory.function()
+    T = 0.004
+    params = ctrl.parameters.pack(spec.parameters)
+    x0 = rng.normal(size=ctrl.states.size)
+    t, q, qd = 0.3, rng.normal(size=3), rng.normal(size=3)
+
+    def f(ts, x):
+        r = traj(ts)
+        out = ctrl.function.call(
+            {
+                "t": ts,
+                "q": q,
+                "qdot": qd,
+                "q_model": q,
+                "qdot_model": qd,
+                "q_d": r[0],
+                "qdot_d": r[1],
+                "qddot_d": r[2],
+                "p_nom": spec.p_nom,
+                **ctrl.states.unpack(x),
+                **ctrl.parameters.unpack(params),
+            }
+        )
+        rate = np.concatenate([np.asarray(out[f"{s}_dot"]).ravel() for s in ctrl.states.names])
+        return rate, out
+
+    k1, out = f(t, x0)
+    k2 = f(t + T / 2, x0 + T / 2 * k1)[0]
+    k3 = f(t + T / 2, x0 + T / 2 * k2)[0]
+    k4 = f(t + T, x0 + T * k3)[0]
+    want = {"euler": x0 + T * k1, "rk4": x0 + T / 6 * (k1 + 2 * k2 + 2 * k3 + k4)}
+    for disc, x_next in want.items():
+        baked = discrete_step(ctrl, traj, T, disc, spec.parameters, spec.p_nom)
+        free = discrete_step(ctrl, traj, T, disc)
+        assert free.name_in() == ["state", "t", "q", "qdot", "params", "p_nom"]
+        assert baked.name_out() == ["tau", "state_next", "u", "rho"]
+        a = baked(state=x0, t=t, q=q, qdot=qd)
+        b = free(state=x0, t=t, q=q, qdot=qd, params=params, p_nom=spec.p_nom)
+        for res in (a, b):
+            np.testing.assert_allclose(
+                np.asarray(res["state_next"]).ravel(), x_next, rtol=1e-13, atol=1e-13
+            )
+            np.testing.assert_allclose(
+                np.asarray(res["tau"]).ravel(), np.asarray(out["tau"]).ravel(), rtol=1e-13
+            )
+            np.testing.assert_allclose(
+                np.asarray(res["u"]).ravel(), np.asarray(out["u"]).ravel(), rtol=1e-13
+            )
+    with pytest.raises(InputError, match="sample time"):
+        discrete_step(ctrl, traj, float("nan"))
+    with pytest.raises(InputError, match="give both"):
+        discrete_step(ctrl, traj, T, values=spec.parameters)
+
+
+def test_sources_have_no_allocation_and_the_documented_files(sim):
+    files, manifest = export_sources("SL", simulator=sim, prefix="arm1")
+    assert {
+        "arm1.h",
+        "arm1.c",
+        "arm1_discrete.c",
+        "arm1_discrete.h",
+        "arm1_reference.c",
+        "arm1_arm.c",
+        "example.c",
+        "Makefile",
+        "README.md",
+        "export.json",
+    } <= set(files)
+    for name, text in files.items():
+        assert find_allocations(text) == [], name
+    assert "#define ARM1_SAMPLE_TIME 0.001" in files["arm1.h"]
+    assert "with_mem" not in files["arm1_discrete.c"]
+    assert manifest["state"] == {"a_hat": [63, 1]}
+
+
+def test_every_output_of_every_step_is_dense(sim):
+    """C (and buffer) callers index every entry: no structurally sparse output."""
+    traj = sim.trajectory.function()
+    for method in ("ACM", "CTM", "PID", "SL"):
+        ctrl = sim.controller(method)
+        for disc in ("euler", "rk4"):
+            for mode in ("embedded", "input"):
+                fn = discrete_step(ctrl, traj, 0.002, disc, trajectory=mode)
+                dense = [fn.sparsity_out(i).is_dense() for i in range(fn.n_out())]
+                assert all(dense), (method, disc, mode, fn.name_out())
