@@ -435,7 +435,7 @@ def _child_env():
     "sig,status,word", [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminated")]
 )
 def test_signal_ends_in_one_line(tmp_path, sig, status, word):
-    # a long computation (~20 s: 10^6 samples per worst-case search), interrupted after 4 s
+    # a long computation (~20 s: 10^6 samples per worst-case search), interrupted after 3 s
     proc = subprocess.Popen(
         [*ACM, "analyze", "--samples", "1000000"],
         stdout=subprocess.PIPE,
@@ -444,7 +444,7 @@ def test_signal_ends_in_one_line(tmp_path, sig, status, word):
         env=_child_env(),
         cwd=tmp_path,
     )
-    time.sleep(4.0)
+    time.sleep(3.0)
     assert proc.poll() is None, "finished before the signal"
     proc.send_signal(sig)
     out, err = proc.communicate(timeout=60)

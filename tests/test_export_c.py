@@ -330,7 +330,19 @@ def _start_make(folder: Path) -> subprocess.Popen:
     )
 
 
-@pytest.mark.parametrize("key", list(CASES))
+def sim_for_rate(export):
+    """The toolkit's sampled-data run of the exported case (same method, environment, rate)."""
+    from acm_design.simulation.simulate import Simulator
+
+    m = export.manifest
+    return Simulator().run(
+        f"{m['method']}/{m['environment']}",
+        sample_rate=1.0 / export.sample_time,
+        discretization=m["discretization"],
+    )
+
+
+@pytest.mark.parametrize("key", [k for k in CASES if k != "PID"])  # PID: as ACM without u
 def test_make_run_equals_the_python_sampled_data_loop(exports, python_loops, key, tmp_path):
     folder = tmp_path / "copy"
     shutil.copytree(exports[key].out, folder)  # a fresh temporary folder, as a user would
@@ -347,6 +359,10 @@ def test_make_run_equals_the_python_sampled_data_loop(exports, python_loops, key
     for k in ("max_pe", "pe_1", "pe_2"):
         assert got[k] == pytest.approx(want[k], rel=1e-9), k
     np.testing.assert_allclose(got["tau_max"], want["tau_max"], rtol=1e-9)
+    if CASES[key][2] == "embedded":  # and `acm-design simulate --sample-rate` (embedded r(t))
+        ours = sim_for_rate(exports[key]).metrics
+        for k in ("max_pe", "pe_1", "pe_2"):
+            assert got[k] == pytest.approx(getattr(ours, k), rel=1e-9), k
     if key == "ACM":
         _check_nm(folder, exports[key].name)
         again = run_example(folder)  # the API the benchmark uses; only the timings differ

@@ -10,6 +10,7 @@ from scipy.linalg import solve_continuous_lyapunov
 
 from acm_design import InputError, load_trajectory
 from acm_design.outputs.table import method_ratios, table_rows
+from acm_design.simulation.experiments import load_experiments
 from acm_design.simulation.guarantees import theorem_check
 from acm_design.simulation.simulate import SimSettings, Simulator
 
@@ -28,6 +29,95 @@ def table(sim):
     return {r.name: r for r in sim.run_all()}
 
 
+def rtb_barycentric(robot) -> np.ndarray:
+    """Barycentric parameters of a roboticstoolbox arm, in the toolkit's order.
+
+    Per link, all six, ``(m, m r, J)`` in the link frame with
+    ``J = I_c + m (|r|^2 I - r r^T)`` the inertia about the link-frame origin,
+    entries ``(Jxx, Jyy, Jzz, Jxy, Jyz, Jxz)``; then ``Jm G^2`` of joints 1-3
+    (63 entries).  The dynamics are linear in them.
+    """
+    out = []
+    for lk in robot.links:
+        m, r, inertia = float(lk.m), np.asarray(lk.r, float), np.asarray(lk.I, float)
+        J = inertia + m * (r @ r * np.eye(3) - np.outer(r, r))
+        out += [m, *(m * r), J[0, 0], J[1, 1], J[2, 2], J[0, 1], J[1, 2], J[0, 2]]
+    return np.array(out + [lk.Jm * lk.G**2 for lk in robot.links[:3]])
+
+
+def _skew(v):
+    """The matrix of v x ."""
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def _inertia_basis(v):
+    """E_k v for the unit inertia tensors E_k of (Jxx, Jyy, Jzz, Jxy, Jyz, Jxz): 3 x 6."""
+    x, y, z = v
+    return np.array([[x, 0, 0, y, 0, z], [0, y, 0, x, z, 0], [0, 0, z, 0, y, x]])
+
+
+def rtb_regressor(robot, q, qd, qd_r, qdd_r) -> np.ndarray:
+    """Slotine and Li's Y with ``Y pi = D(q) qdd_r + C(q, qd) qd_r + G(q)``, in NumPy (3 x 63).
+
+    Written here, independently of the toolkit's symbolic regressor: the
+    Newton-Euler equations of roboticstoolbox's links (standard DH, all six
+    links, joints 4-6 at rest), whose force ``m a + dw x h + w x (w x h)`` and
+    moment ``J dw + w x (J w) + h x a`` (about the link origin, base axes) are
+    linear in (m, h, J): column by column they give the regressor of
+    :func:`rtb_barycentric`'s parameters.  C of the Christoffel symbols makes
+    ``C(q, a) b`` a symmetric bilinear form B(a, b) and the RNE's velocity term
+    is B(v, v), so by polarisation with the gravity and acceleration of each
+    pass doubled, ``Y = (RNE(qd + qd_r, 2 qdd_r, 2 g) - RNE(qd - qd_r, -2 qdd_r, -2 g)) / 4``.
+    Checked against roboticstoolbox's own RNE in
+    :func:`test_reference_regressor_is_roboticstoolbox_rne`.
+    """
+    links = robot.links
+    n = len(links)
+    rest = np.zeros(n - 3)
+    q_all = np.concatenate((q, rest))
+    rotations, origins, axes = [], [np.zeros(3)], []
+    R, o = np.eye(3), np.zeros(3)
+    for i, lk in enumerate(links):
+        axes.append(R[:, 2])  # joint i turns about z of frame i - 1
+        ct, st, cal, sal = np.cos(q_all[i]), np.sin(q_all[i]), np.cos(lk.alpha), np.sin(lk.alpha)
+        o = o + R @ np.array([lk.a * ct, lk.a * st, lk.d])
+        R = R @ np.array([[ct, -st * cal, st * sal], [st, ct * cal, -ct * sal], [0, sal, cal]])
+        rotations.append(R)
+        origins.append(o)
+    O = np.array(origins)
+    F, M = np.zeros((n, 3, 10)), np.zeros((n, 3, 10))  # force, moment per parameter of each link
+    for sign in (1.0, -1.0):
+        v = np.concatenate((qd + sign * qd_r, rest))
+        dv = np.concatenate((2 * sign * qdd_r, rest))
+        w, dw, acc = np.zeros(3), np.zeros(3), -2 * sign * np.asarray(robot.gravity, float)
+        c = sign / 4
+        for i in range(n):
+            z, R, r = axes[i], rotations[i], O[i + 1] - O[i]
+            dw = dw + z * dv[i] + _skew(w) @ z * v[i]
+            w = w + z * v[i]
+            W, dW = _skew(w), _skew(dw)
+            acc = acc + dW @ r + W @ (W @ r)  # of the origin of frame i
+            F[i, :, 0] += c * acc  # m
+            F[i, :, 1:4] += c * (dW + W @ W) @ R  # h = R e_k
+            M[i, :, 1:4] -= c * _skew(acc) @ R
+            wl, dwl = R.T @ w, R.T @ dw  # J in link axes
+            M[i, :, 4:] += c * R @ (_inertia_basis(dwl) + _skew(wl) @ _inertia_basis(wl))
+    Y = np.zeros((3, 10 * n + 3))
+    for j in range(3):  # torque about joint j's axis of links j..n-1
+        lever = np.cross(axes[j], O[j + 1 :] - O[j])
+        Y[j, 10 * j : 10 * n] = (
+            np.einsum("k,ikl->il", axes[j], M[j:]) + np.einsum("ik,ikl->il", lever, F[j:])
+        ).ravel()
+    Y[:, 10 * n :] = np.diag(qdd_r)  # armature Jm G^2
+    return Y
+
+
+def _gain(value, n=3):
+    """A gain of the experiments file (scalar x I, diagonal or rows) as a matrix."""
+    a = np.asarray(value, dtype=float)
+    return a * np.eye(n) if a.ndim == 0 else np.diag(a) if a.ndim == 1 else a
+
+
 def scipy_reference(
     method: str,
     payload: float,
@@ -40,7 +130,7 @@ def scipy_reference(
     """The closed loop from the paper's equations: roboticstoolbox arm, NumPy control law.
 
     Written independently of acm_design's controller, closed loop, delay history
-    and RK4: the nonlinear feedback (3.7) ``tau = N_o(q_m, qdot_m) + D_o(q_m) ubar``,
+    and RK4.  ACM: the nonlinear feedback (3.7) ``tau = N_o(q_m, qdot_m) + D_o(q_m) ubar``,
     the compensator (3.9) ``ubar = qddot_d + K_v edot + K_p e + gamma (edot + beta x_f) - u``
     with e of (3.10) and the filter (3.11) ``x_f' = -alpha x_f + K_v edot + K_p e``,
     the adaptive robust control (2.6)-(2.10) ``u = -rho sat(eta)``,
@@ -48,11 +138,19 @@ def scipy_reference(
     ``theta_hat' = -lambda theta_hat + L phi ||B^T P x||`` with zeta, phi of
     (3.20)-(3.21), P from SciPy's Lyapunov solver (2.5), and the true arm (3.1)
     ``D(q) qddot + N(q, qdot) = tau``; integrated by solve_ivp (DOP853).
+    SL (Slotine and Li): with ``q~ = q - q_d``, ``s = q~' + Lambda q~``,
+    ``qdot_r = qdot_d - Lambda q~``, ``qddot_r = qddot_d - Lambda q~'``,
+    ``tau = Y a_hat - K_D s`` and ``a_hat' = -Gamma Y^T s``, Y of
+    :func:`rtb_regressor` at (q_m, qdot_m), the gains of ``[methods.SL]`` in
+    the experiments file and ``a_hat(0)`` the nominal arm's
+    :func:`rtb_barycentric`; the 63 entries of a_hat are integrated with the arm.
 
     Parameters
     ----------
-    method : {"ACM", "CTM"}
-        The CTM is (3.7), (3.9) with gamma = 0 and u = 0.
+    method : {"ACM", "CTM", "PID", "SL"}
+        The CTM is (3.7), (3.9) with gamma = 0 and u = 0; the PID (Remark 3.4)
+        is (3.7), (3.9), (3.11) with u = 0 (L = 0 keeps theta_hat at
+        theta_hat(0) = 0, so rho = 0 and u = 0).
     payload : float
         Payload of the true arm [kg].
     digits : int or None
@@ -61,16 +159,18 @@ def scipy_reference(
         ``none``: q_m = q.  ``model``: N_o, D_o of (3.7) at the state T old,
         ``(q_m, qdot_m)(t) = (q, qdot)(t - T)``, with the rest state
         ``(q_d(0), 0)`` for t < T; (3.9)-(3.11) and (2.6)-(2.7) act on the
-        current state.  A delay-differential equation solved by the method of
-        steps: one solve_ivp per interval [k T, (k + 1) T] reading the delayed
-        state from the dense output of the interval before (restarting at every
-        k T also handles the derivative jumps the rest history propagates
-        there).  ``sampled``: sampled-data control with period T: at
-        t_k = k T the controller is evaluated from the state (q, qdot, x_f,
-        theta_hat)(t_k) and q_d(t_k); its torque tau_k is held on
-        [t_k, t_k + T) (zero-order hold) while solve_ivp integrates (3.1) for
-        (q, qdot); x_f and theta_hat advance with the derivatives of (3.11) and
-        (2.7) at t_k, held (forward Euler over the period, linear in between).
+        current state (SL: Y at the state T old, s and qdot_r of now).  A
+        delay-differential equation solved by the method of steps: one
+        solve_ivp per interval [k T, (k + 1) T] reading the delayed state from
+        the dense output of the interval before (restarting at every k T also
+        handles the derivative jumps the rest history propagates there).
+        ``sampled``: sampled-data control with period T: at t_k = k T the
+        controller is evaluated from the state (q, qdot and its own states)
+        at t_k and q_d(t_k); its torque tau_k is held on [t_k, t_k + T)
+        (zero-order hold) while solve_ivp integrates (3.1) for (q, qdot); the
+        controller's states (x_f, theta_hat; SL's a_hat) advance with their
+        derivatives at t_k, held (forward Euler over the period, linear in
+        between).
     delay : float
         T [s].
     horizon : float
@@ -88,7 +188,7 @@ def scipy_reference(
     plant, nominal = rtb_puma(payload=payload), rtb_puma(digits=digits)
     traj = load_trajectory()
     kp, kv, alpha, beta = 400 * np.eye(3), 40 * np.eye(3), 0.01, 0.9999
-    gamma = 100.0 if method == "ACM" else 0.0
+    gamma = 0.0 if method == "CTM" else 100.0
     eps, lam, L = 0.01, 1.0, (1000.0 if method == "ACM" else 0.0) * np.eye(3)
     I3, Z3 = np.eye(3), np.zeros((3, 3))
     A = np.block(
@@ -116,7 +216,28 @@ def scipy_reference(
         ubar = ar + kv @ ed + kp @ e + gamma * (ed + beta * xf) - u
         qm, qdm = full(x_model[0:3]), full(x_model[3:6])
         tau = nominal.rne(qm, qdm, np.zeros(6))[:3] + nominal.inertia(qm)[:3, :3] @ ubar
-        return tau, -alpha * xf + kv @ ed + kp @ e, -lam * th + L @ phi * np.linalg.norm(a_vec)
+        return tau, np.r_[
+            -alpha * xf + kv @ ed + kp @ e, -lam * th + L @ phi * np.linalg.norm(a_vec)
+        ]
+
+    controller_state0 = np.zeros(6)  # x_f(0) = 0, theta_hat(0) = 0 (the design's theta0)
+    if method == "SL":
+        sl = load_experiments().methods["SL"]  # the gains as the file has them now
+        lam_sl, kd_sl, gam_sl = _gain(sl["Lambda"]), _gain(sl["KD"]), float(sl["Gamma"])
+        controller_state0 = rtb_barycentric(nominal)
+
+        def slotine_li(t, x, x_model):
+            """tau = Y a_hat - K_D s and a_hat' = -Gamma Y^T s; Y at x_model."""
+            q, qd, a_hat = x[0:3], x[3:6], x[6:]
+            qr, vr, ar = traj(t)
+            err, err_dot = q - qr, qd - vr
+            s = err_dot + lam_sl @ err
+            Y = rtb_regressor(
+                nominal, x_model[0:3], x_model[3:6], vr - lam_sl @ err, ar - lam_sl @ err_dot
+            )
+            return Y @ a_hat - kd_sl @ s, -gam_sl * (Y.T @ s)
+
+        control = slotine_li
 
     def arm(y, tau):
         """(q, qdot)' of the true arm (3.1) under the torque tau."""
@@ -126,11 +247,11 @@ def scipy_reference(
         return np.concatenate((y[3:6], np.linalg.solve(D, tau - N)))
 
     def closed_loop(t, x, x_model):
-        tau, xf_dot, th_dot = control(t, x, x_model)
-        return np.concatenate((arm(x, tau), xf_dot, th_dot))
+        tau, controller_dot = control(t, x, x_model)
+        return np.concatenate((arm(x, tau), controller_dot))
 
     opts = dict(method="DOP853", rtol=rtol, atol=rtol / 100, dense_output=True)
-    x0 = np.r_[traj(0.0)[0], np.zeros(9)]
+    x0 = np.r_[traj(0.0)[0], np.zeros(3), controller_state0]
     if delay_mode == "none":
         sol = solve_ivp(lambda t, x: closed_loop(t, x, x), (0, horizon), x0, **opts)
         assert sol.success
@@ -155,10 +276,9 @@ def scipy_reference(
                 piece = past = sol.sol
                 x_k = sol.y[:, -1]
             else:
-                tau_k, xf_dot_k, th_dot_k = control(t_k, x_k, x_k)
+                tau_k, held = control(t_k, x_k, x_k)
                 sol = solve_ivp(lambda t, y, tau=tau_k: arm(y, tau), (t_k, t_next), x_k[:6], **opts)
                 assert sol.success
-                held = np.concatenate((xf_dot_k, th_dot_k))
 
                 def piece(t, arm_sol=sol.sol, t_k=t_k, x_k=x_k, held=held):
                     return np.concatenate((arm_sol(t), x_k[6:] + (t - t_k) * held))
@@ -211,18 +331,120 @@ def test_delay_modes_agree_with_scipy_reference(sim, name, payload, digits, mode
     assert np.abs(ours - theirs).max() < 1e-6  # mm
 
 
-def test_sampled_mode_advances_controller_states_with_held_derivatives(sim):
-    M = 100  # 0.05 s / 0.5 ms
+def test_reference_regressor_is_roboticstoolbox_rne():
+    """rtb_regressor: ``Y pi`` = roboticstoolbox's RNE, and = D qdd_r + C qdot_r + G.
+
+    pi is :func:`rtb_barycentric` of the arm; for qdot_r != qdot, C is built
+    from central-difference Christoffel symbols of roboticstoolbox's D,
+    ``C_ij = sum_k 1/2 (dD_ij/dq_k + dD_ik/dq_j - dD_jk/dq_i) qdot_k``.
+    """
+    rng = np.random.default_rng(7)
+    robot = rtb_puma(payload=5.0)
+    pi = rtb_barycentric(robot)
+    rest, h = np.zeros(3), 1e-5
+
+    def inertia(q):
+        return robot.inertia(np.r_[q, rest])[:3, :3]
+
+    for _ in range(5):
+        q, qd, qd_r, qdd_r = rng.uniform(-2, 2, (4, 3))
+        tau = robot.rne(np.r_[q, rest], np.r_[qd, rest], np.r_[qdd_r, rest])[:3]
+        np.testing.assert_allclose(rtb_regressor(robot, q, qd, qd, qdd_r) @ pi, tau, atol=1e-12)
+        dD = [(inertia(q + h * e) - inertia(q - h * e)) / (2 * h) for e in np.eye(3)]
+        C = 0.5 * np.einsum("kij,k->ij", np.array(dD), qd)  # dD_ij/dq_k qdot_k
+        C += 0.5 * np.einsum("jik,k->ij", np.array(dD), qd)  # dD_ik/dq_j qdot_k
+        C -= 0.5 * np.einsum("ijk,k->ij", np.array(dD), qd)  # dD_jk/dq_i qdot_k
+        gravity = robot.gravload(np.r_[q, rest])[:3]
+        expected = inertia(q) @ qdd_r + C @ qd_r + gravity
+        np.testing.assert_allclose(
+            rtb_regressor(robot, q, qd, qd_r, qdd_r) @ pi, expected, atol=1e-7
+        )
+
+
+# name, payload [kg], digits, delay mode, compared horizon [s]: the baselines of the
+# experiments file (PID: Remark 3.4; SL: Slotine-Li) against the same reference, over the
+# motion only (1 s; the largest P_e is at 0.06 s for PID, 0.41 s for SL), which keeps each
+# reference within ~2.5 s (SL's has 69 states and 1.3 ms per right-hand side)
+BASELINES = [
+    ("PID/L", 5.0, None, "none", 1.0),
+    ("PID/LPD", 5.0, 2, "model", 1.0),
+    ("SL/L", 5.0, None, "none", 1.0),
+]
+
+
+@pytest.mark.parametrize("name,payload,digits,mode,horizon", BASELINES)
+def test_baselines_agree_with_scipy_reference(sim, name, payload, digits, mode, horizon):
+    """P_e of PID and SL runs equals the SciPy reference's on every 10th step.
+
+    Measured <= 2.7e-8 mm (SL/L; PID <= 5e-9 mm) against P_e of 1.6 mm (PID)
+    and 4.5 mm (SL); the reference at rtol 1e-10 brings SL/L to 3.6e-9 mm, so
+    the rest is the reference's own error at rtol 1e-9.
+    """
+    res = sim.run(name, delay_mode=mode if mode != "none" else None)
+    assert res.delay_mode == mode and res.unstable_at is None
+    ref = scipy_reference(name.split("/")[0], payload, digits, mode, horizon=horizon, rtol=1e-9)
+    t = res.signals["t"][0][::10]
+    keep = t <= horizon + 1e-9
+    ours = res.signals["hand_error"][0][::10][keep]
+    theirs = np.array([ref(ti) for ti in t[keep]])
+    assert np.abs(ours - theirs).max() < 1e-6  # mm
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "ACM/LD",
+        "PID/LPD",
+        "SL/LD",  # its history has structural zeros: the chunk's outputs are densified
+    ],
+)
+def test_model_mode_evaluates_the_model_terms_at_the_state_T_old(sim, name):
+    """Delay mode ``model``: the recorded tau(t_k) is the controller at (x(t_k), x(t_k - T)).
+
+    The controller's Function is called by name on the recorded signals: q, qdot
+    and its states at step k, q_model, qdot_model at step k - M (the rest state
+    (q_d(0), 0) before t = T), q_d of the trajectory at t_k.
+    """
+    spec = sim.spec(name, delay_mode="model")
+    res = sim.run(spec)
+    controller, M, S = spec.controller, spec.delay_steps, res.signals
+    for k in range(0, S["t"].shape[1], 97):
+        j = k - M
+        q_m, qd_m = (S["q"][:, j], S["qdot"][:, j]) if j >= 0 else (S["q"][:, 0], np.zeros(3))
+        q_d, qdot_d, qddot_d = sim.trajectory(float(S["t"][0, k]))
+        out = controller.function(
+            t=S["t"][0, k],
+            q=S["q"][:, k],
+            qdot=S["qdot"][:, k],
+            q_model=q_m,
+            qdot_model=qd_m,
+            q_d=q_d,
+            qdot_d=qdot_d,
+            qddot_d=qddot_d,
+            p_nom=spec.p_nom,
+            **{s: S[s][:, k] for s in controller.states.names},
+            **spec.parameters,
+        )
+        tau = np.asarray(out["tau"]).ravel()
+        np.testing.assert_allclose(S["tau"][:, k], tau, rtol=1e-9, atol=1e-9, err_msg=str(k))
+
+
+def test_sampled_mode_holds_controller_states_and_steps_them_by_euler(sim):
+    """Sampled data: x_f is held over each period and jumps by T * (3.11) at the sample.
+
+    x_f(t_k + T) = x_f(t_k) + T (-alpha x_f(t_k) + K_v edot(t_k) + K_p e(t_k)), with the
+    arm's errors at the sampling instant -- forward Euler of (3.11) with the arm held.
+    """
+    M, T = 100, 0.05  # 0.05 s / 0.5 ms
+    g = sim.design.gains
     for name in ("PID/LD", "ACM/LD"):
         res = sim.run(name, delay_mode="sampled")
-        for key in sim.controller(name.split("/")[0]).states.names:
-            v = res.signals[key][:, : 2 * M + 1]  # two periods, before ACM/LD diverges
-            steps = []
-            for k in (0, M):  # affine on each period, continuous at the sampling instant
-                steps.append(v[:, k + 1] - v[:, k])
-                line = v[:, k : k + 1] + np.arange(M + 1) * steps[-1][:, None]
-                assert np.abs(v[:, k : k + M + 1] - line).max() <= 1e-12 * np.abs(v).max()
-            assert np.abs(steps[1] - steps[0]).max() > 0, (name, key)  # new derivative at t_1
+        xf, e, ed = res.signals["xf"], res.signals["e"], res.signals["edot"]
+        for k in (0, M):  # two periods, before ACM/LD diverges
+            block = xf[:, k : k + M]
+            assert np.abs(block - block[:, :1]).max() == 0.0, name  # held (zero-order)
+            want = xf[:, k] + T * (-g.filter_pole * xf[:, k] + g.kv @ ed[:, k] + g.kp @ e[:, k])
+            np.testing.assert_allclose(xf[:, k + M], want, rtol=1e-12, atol=1e-12)
 
 
 def test_compiled_equals_vm(sim):

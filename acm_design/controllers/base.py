@@ -126,7 +126,11 @@ class Layout:
         out = np.zeros(self.size)
         for f in self.fields:
             arr = np.asarray(values[f.name], dtype=float)
-            if arr.size != f.size or (arr.ndim == 2 and arr.shape != f.shape):
+            if f.cols > 1:  # a matrix: only as a matrix (a flat vector's order is ambiguous)
+                ok = arr.shape == f.shape
+            else:  # a vector: flat, a column, or a scalar for size 1
+                ok = arr.size == f.size and (arr.ndim <= 1 or arr.shape == f.shape)
+            if not ok:
                 raise ValueError(f"{f.name}: expected shape {f.shape}, got {arr.shape}")
             out[self.slice(f.name)] = arr.reshape(f.shape).ravel(order="F")
         return out
@@ -137,7 +141,9 @@ class Layout:
         for f in self.fields:
             part = vector[self.slice(f.name)]
             if isinstance(part, np.ndarray):
-                out[f.name] = part.reshape(f.shape, order="F") if f.cols > 1 else part.copy()
+                out[f.name] = (
+                    part.reshape(f.shape, order="F").copy() if f.cols > 1 else part.copy()
+                )
             else:
                 out[f.name] = ca.reshape(part, f.rows, f.cols) if f.cols > 1 else part
         return out

@@ -327,6 +327,7 @@ def run_bench(
         row["warm_run_s"] = _timed(lambda e=row["experiment"]: sim.run(e), few)[0]
     say("timing all the paper's experiments warm")
     t_all, all_runs = _timed(sim.run_all, few)
+    c_step = _exported_step(sim, say) if is_compiled else {"skipped": "no C compiler"}
     acm = next((row for row in rows if row["method"] == sim.suite.proposed), None)
     vs_vm = t_vm / t_compiled
     vs_rtb = None if rtb["scaled_s"] is None else rtb["scaled_s"] / t_compiled
@@ -344,6 +345,7 @@ def run_bench(
         "compile_s": None if acm is None else acm["compile_s"],
         "build_total_s": None if acm is None else acm["build_s"],
         "methods": rows,
+        "exported_c": c_step,
         "all_experiments": len(all_runs),
         "all_warm_s": t_all,
         "agreement": {
@@ -365,6 +367,29 @@ def run_bench(
             "vm/compiled>=10": vs_vm >= 10,
             "all<1s": t_all < 1.0,
         },
+    }
+
+
+def _exported_step(sim, say, rate_hz: float = 1000.0) -> dict:
+    """µs per call of the exported C controller (``example.c``) and the 1 kHz budget left."""
+    from acm_design.outputs.export_c import export_c, run_example
+
+    say("exporting the controller to C and running example.c")
+    with tempfile.TemporaryDirectory() as tmp:
+        try:
+            export_c(Path(tmp) / "c", method=sim.suite.proposed, rate_hz=rate_hz, simulator=sim)
+            line = run_example(Path(tmp) / "c")
+        except (OSError, RuntimeError) as exc:  # make or the compiler failed: say so
+            return {"skipped": " ".join(str(exc).split())[:200]}
+    mean_us = line.get("step_us_mean")
+    period_us = 1e6 / rate_hz
+    return {
+        "method": sim.suite.proposed,
+        "rate_hz": rate_hz,
+        "step_us_mean": mean_us,
+        "step_us_max": line.get("step_us_max"),
+        "budget_used": None if mean_us is None else mean_us / period_us,
+        "max_pe": line.get("max_pe"),
     }
 
 
@@ -431,6 +456,14 @@ def format_bench(r: dict) -> str:
     lines.append(
         f"  all {r['all_experiments']} paper experiments   {_ms(r['all_warm_s'])} ms   (warm)"
     )
+    c = r.get("exported_c") or {}
+    if c.get("step_us_mean") is not None:
+        lines.append(
+            f"  exported C step ({c['method']})    {c['step_us_mean']:9.2f} us per call (mean; max "
+            f"{c['step_us_max']:.1f} us): {c['budget_used']:.3%} of a {c['rate_hz']:g} Hz period"
+        )
+    elif c:
+        lines.append(f"  exported C step            skipped: {c.get('skipped')}")
     lines.append("  per method (fresh cache)     C [kB]  compile [s]  build [s]  warm run [ms]")
     for row in r["methods"]:
         label = f"{row['method']} ({row['experiment']})"

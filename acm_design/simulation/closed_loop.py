@@ -232,10 +232,12 @@ def chunk_function(controller: Controller, trajectory_key, chunk: int) -> ca.Fun
     ins[1] = ca.MX.sym("delayed", plain.sparsity_in(1).size1(), chunk)
     repeated = [ca.repmat(v, 1, chunk) for v in ins[2:]]
     acc_all, signals, history = acc_map(ins[0], ins[1], *repeated)
+    # dense outputs: the runner binds them to dense buffers (a structural zero, e.g. a
+    # parameter the dynamics never see, would otherwise shift every later entry)
     return ca.Function(
         f"{controller.key}_loop_k{chunk}",
         ins,
-        [acc_all[:, -1], signals, history],
+        [ca.densify(acc_all[:, -1]), ca.densify(signals), ca.densify(history)],
         step.name_in(),
         ["acc_next", "signals", "history"],
     )

@@ -83,6 +83,9 @@ class _Caller:
             "history": np.zeros((chunk, 2 * nx)),
         }
         self.buffer = None
+        dense = all(fn.sparsity_out(i).is_dense() for i in range(fn.n_out()))
+        if not dense:
+            raise ValueError(f"{fn.name()}: the runner needs dense outputs")
         if hasattr(fn, "buffer"):
             self._keep = {
                 k: np.ascontiguousarray(np.atleast_1d(np.asarray(v, dtype=float)))
