@@ -29,6 +29,7 @@ SECTIONS = [
     "Guarantees",
     "Simulations",
     "Baselines",
+    "Implementation",
     "Sensitivity",
     "Assumptions and deviations",
     "Reproducibility",
@@ -240,6 +241,21 @@ def expected_tables(r):
         }
         for env in s["ratio"]
         if "tau_max" in rows[f"ACM/{env}"] and "tau_max" in rows[f"CTM/{env}"]
+    }
+    sweep = r["implementation"]["rate_sweep"]
+    ex["Sampling-rate study"] = {
+        method: {
+            "continuous": num(m["continuous_max_pe"]),
+            **{
+                f"{num(run['rate_hz'])} Hz": (
+                    "unstable"
+                    if run["max_pe"] is None
+                    else f"{num(run['max_pe'])} (x{num(run['relative'])})"
+                )
+                for run in m["runs"]
+            },
+        }
+        for method, m in sweep["methods"].items()
     }
     bl = r["baselines"]
     ex["Every method on every environment"] = {

@@ -10,6 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from acm_design.outputs import plots
+from acm_design.outputs.rate_sweep import plot_rate_sweep
 
 
 def _slug(name: str) -> str:
@@ -65,6 +66,9 @@ def draw_figures(out: Path, results: dict, runs, design) -> dict:
         out / "baselines.png",
     )
     f["delay"] = plots.delay_modes(runs.delay, out / "delay-modes.png")
+    fig, ax = plots._pyplot().subplots(figsize=(7, 4))
+    plot_rate_sweep(results["implementation"]["rate_sweep"], ax)
+    f["rates"] = plots.save_figure(fig, out / "sample-rates.png")
     chk = runs.checks.get(p_run)
     if chk is not None:
         f["theorem"] = plots.theorem_envelopes(chk, out / f"theorem-2-1-{_slug(p_run)}.png", p_run)

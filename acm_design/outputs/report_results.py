@@ -25,12 +25,14 @@ from acm_design.analysis.environments import UncertaintyStore
 from acm_design.errors import CheckFailed
 from acm_design.model.robot import load_model
 from acm_design.outputs.claims import claims
+from acm_design.outputs.rate_sweep import rate_sweep
 from acm_design.outputs.table import method_ratios, table_rows
 from acm_design.simulation.guarantees import theorem_check
 from acm_design.simulation.simulate import Simulator
 
 DESIGN_SETS = ("*", "+", "#")
 DELAY_MODES_SHOWN = ("none", "model", "loop", "sampled")
+REPORT_RATES = (20.0, 50.0, 100.0, 200.0, 500.0, 1000.0)  # Hz: the paper's 20 Hz up to 1 kHz
 
 
 @dataclass(frozen=True)
@@ -122,6 +124,7 @@ class ReportResults:
     theorem_check: dict
     simulation: dict
     baselines: dict
+    implementation: dict
     delay_modes: dict
     sensitivity: dict
     what_if: list
@@ -267,6 +270,10 @@ def compute_results(design: Design, progress=None):
                 }
             )
 
+    say("sampling-rate study")
+    rates = rate_sweep(
+        sim, roles.payload_env, [roles.proposed, roles.baseline], REPORT_RATES, "euler"
+    )
     ratios = method_ratios(rows, roles.proposed, roles.baseline)
     results_dict = {
         "design": {
@@ -294,6 +301,7 @@ def compute_results(design: Design, progress=None):
             "ratio": ratios,
         },
         "baselines": baselines_section(baseline_rows, roles, sim),
+        "implementation": {"rate_sweep": rates, "paper_sampling_period_s": sim.suite.delay_seconds},
         "delay_modes": delay,
         "sensitivity": sensitivity,
         "what_if": what_if,

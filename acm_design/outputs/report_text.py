@@ -64,6 +64,7 @@ def build_document(r: dict, figures: dict) -> Document:
     _guarantees(doc, r, figures)
     _simulations(doc, r, figures)
     _baselines(doc, r, figures)
+    _implementation(doc, r, figures)
     _sensitivity(doc, r)
     _deviations(doc, r)
     _reproducibility(doc, r)
@@ -428,6 +429,40 @@ def _baselines(doc, r, figures):
         "Maximum hand error (log scale) and largest peak torque of every method.",
     )
     doc.paragraph(baseline_sentence(r))
+
+
+def _implementation(doc, r, figures):
+    imp = r["implementation"]
+    sweep = imp["rate_sweep"]
+    doc.heading("Implementation")
+    doc.paragraph(
+        f"A real-time target runs the controller at a fixed rate from the sampled joint state and holds the torque until the next sample; `acm-design export-c` writes exactly that as C (`acm-design simulate --sample-rate` runs it in Python). Below: the {sweep['environment']} environment with the controller sampled at each rate (states by forward Euler), against the continuous design."
+    )
+    rates = sweep["rates"]
+    body = []
+    for method, m in sweep["methods"].items():
+        cells = [num(m["continuous_max_pe"])]
+        for run in m["runs"]:
+            cells.append("unstable" if run["max_pe"] is None else f"{num(run['max_pe'])} (x{num(run['relative'])})")
+        body.append([method, *cells])
+    doc.table(
+        ["method", "continuous", *[f"{num(x)} Hz" for x in rates]],
+        body,
+        caption="Sampling-rate study: max P_e [mm] (x the continuous design)",
+    )
+    doc.figure(figures["rates"], "max P_e against the controller's sampling rate; dashed: the continuous design.")
+    T = imp["paper_sampling_period_s"]
+    parts = []
+    for method, m in sweep["methods"].items():
+        parts.append(
+            f"{method} is stable from {num(m['slowest_stable_hz'])} Hz and within {sweep['tolerance']:.0%} of its continuous maximum error from {num(m['slowest_within_tolerance_hz'])} Hz"
+            if m["slowest_stable_hz"] is not None
+            else f"{method} is unstable at every tested rate"
+        )
+    doc.paragraph(
+        "; ".join(parts)
+        + f". The paper's computational delay of {num(T)} s 'coincides with the sampling period', i.e. {num(1 / T)} Hz: read as sampled-data control at that rate the table shows which methods survive it."
+    )
 
 
 def baseline_sentence(r) -> str:
