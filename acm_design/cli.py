@@ -21,17 +21,6 @@ import signal
 import sys
 import warnings
 
-from acm_design.commands import (
-    cmd_analyze,
-    cmd_bench,
-    cmd_export_c,
-    cmd_model,
-    cmd_rate_sweep,
-    cmd_report,
-    cmd_simulate,
-    cmd_table,
-    cmd_trajectory,
-)
 from acm_design.errors import CheckFailed, InputError
 
 
@@ -106,20 +95,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--no-armature", action="store_true", help="leave out the motor inertia Jm*G^2")
     p.add_argument("--json", action="store_true", help="machine-readable output")
-    p.set_defaults(func=cmd_model)
+    p.set_defaults(func="cmd_model")
 
     p = sub.add_parser("trajectory", help="the 4-3-4 reference trajectory q_d(t)")
     p.add_argument("--file", default="paper_trajectory", help="trajectory name or TOML path")
     p.add_argument("--t", help="times [s], comma-separated (default: the via-point times)")
     p.add_argument("--json", action="store_true", help="machine-readable output")
-    p.set_defaults(func=cmd_trajectory)
+    p.set_defaults(func="cmd_trajectory")
 
     p = sub.add_parser(
         "analyze", help="poles, Lyapunov P, uncertainty constants, Theorem 2.1 bounds"
     )
     add_design_options(p)
     p.add_argument("--json", action="store_true", help="machine-readable output")
-    p.set_defaults(func=cmd_analyze)
+    p.set_defaults(func="cmd_analyze")
 
     p = sub.add_parser("simulate", help="simulate one experiment of Table 1 (e.g. ACM/L)")
     p.add_argument(
@@ -129,7 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="machine-readable summary")
     p.add_argument("--csv", help="write every step's signals to this CSV file")
     p.add_argument("--plot", help="write a figure (hand error, joint errors, estimates) to a PNG")
-    p.set_defaults(func=cmd_simulate)
+    p.set_defaults(func="cmd_simulate")
 
     p = sub.add_parser("table", help="Table 2 reproduced beside the paper (any methods)")
     add_sim_options(p)
@@ -138,7 +127,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="comma-separated methods of the experiments file (default: the paper's ACM,CTM)",
     )
     p.add_argument("--json", action="store_true", help="machine-readable output")
-    p.set_defaults(func=cmd_table)
+    p.set_defaults(func="cmd_table")
 
     p = sub.add_parser(
         "export-c", help="a designed controller as a standalone sampled-data C99 library"
@@ -162,7 +151,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="replace an existing export")
     add_design_options(p)
     p.add_argument("--json", action="store_true", help="machine-readable summary")
-    p.set_defaults(func=cmd_export_c)
+    p.set_defaults(func="cmd_export_c")
 
     p = sub.add_parser(
         "rate-sweep", help="max P_e and stability against the controller's sampling rate"
@@ -181,20 +170,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--horizon", type=float, default=2.0, help="final time [s] (default 2)")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.add_argument("--plot", help="write the figure (png, pdf or svg)")
-    p.set_defaults(func=cmd_rate_sweep)
+    p.set_defaults(func="cmd_rate_sweep")
 
     p = sub.add_parser("report", help="the complete design report (Markdown, HTML, PNG, JSON)")
     p.add_argument("--out", default="reports", help="output folder (default reports/)")
     p.add_argument("--format", default="md,html", help="md, html or md,html (default)")
     add_design_options(p)
-    p.set_defaults(func=cmd_report)
+    p.set_defaults(func="cmd_report")
 
     p = sub.add_parser(
         "bench", help="benchmark: compiled closed loop vs CasADi VM vs a roboticstoolbox RK4 loop"
     )
     p.add_argument("--repeats", type=int, default=5, help="timed runs per variant (median)")
     p.add_argument("--json", action="store_true", help="machine-readable output")
-    p.set_defaults(func=cmd_bench)
+    p.set_defaults(func="cmd_bench")
     return parser
 
 
@@ -251,9 +240,16 @@ def main(argv: list[str] | None = None) -> int:
     warnings.formatwarning = _warning_line
     with _Signals() as signals:
         try:
+            argv = _join_negative_values(list(sys.argv[1:] if argv is None else argv))
             args = build_parser().parse_args(argv)
-            args.argv = list(sys.argv[1:] if argv is None else argv)
-            return args.func(args)
+            args.argv = argv
+            from acm_design import commands  # the heavy imports, after the signal handlers
+
+            status = getattr(commands, args.func)(args)
+            if signals.received is not None:  # a signal a library swallowed: honour it
+                status, word = _Signals.EXIT[signals.received]
+                print(f"acm-design: {word}", file=sys.stderr)
+            return status
         except InputError as exc:
             print(f"acm-design: error: {_one_line(exc)}", file=sys.stderr)
             return 2
@@ -275,6 +271,36 @@ def main(argv: list[str] | None = None) -> int:
             return status
         finally:
             warnings.formatwarning = old_format
+
+
+def _join_negative_values(argv: list[str]) -> list[str]:
+    """``--q -10,45,45`` -> ``--q=-10,45,45``: a value may start with a minus sign.
+
+    argparse takes ``-10,45,45`` for an option; every option of ``acm-design``
+    that takes a value accepts a negative number, so a token that parses as
+    comma-separated numbers right after an option is that option's value.
+    """
+    out, i = [], 0
+    while i < len(argv):
+        tok = argv[i]
+        nxt = argv[i + 1] if i + 1 < len(argv) else None
+        if tok.startswith("--") and "=" not in tok and nxt is not None and _is_negative(nxt):
+            out.append(f"{tok}={nxt}")
+            i += 2
+            continue
+        out.append(tok)
+        i += 1
+    return out
+
+
+def _is_negative(token: str) -> bool:
+    if not token.startswith("-") or token.startswith("--"):
+        return False
+    try:
+        [float(x) for x in token.split(",")]
+    except ValueError:
+        return False
+    return True
 
 
 def _silence_stdout() -> None:

@@ -13,7 +13,13 @@ import sys
 import numpy as np
 
 from acm_design.errors import CheckFailed, InputError
-from acm_design.files import IMAGE_FORMATS, check_output_dir, check_output_file, dumps
+from acm_design.files import (
+    IMAGE_FORMATS,
+    check_distinct,
+    check_output_dir,
+    check_output_file,
+    dumps,
+)
 from acm_design.limits import check_entries, check_number
 
 
@@ -54,7 +60,7 @@ def cmd_model(args) -> int:
     q_deg = check_entries(parse_floats(args.q, "--q", model.n), "q_deg", "--q")
     qdot_deg = (
         check_entries(parse_floats(args.qdot, "--qdot", model.n), "qdot_deg_s", "--qdot")
-        if args.qdot
+        if args.qdot is not None
         else np.zeros(model.n)
     )
     if args.no_armature:
@@ -147,6 +153,11 @@ def design_from_args(args):
     """The Design of the shared design options (defaults from the experiments file)."""
     from acm_design.analysis.design import load_design
 
+    if args.box == "joint_limits" and args.box_margin is not None:
+        raise InputError(
+            f"--box-margin = {args.box_margin!r} with --box joint_limits: the margin widens the "
+            "trajectory's box only"
+        )
     return load_design(
         args.experiments,
         design_set=args.design_set,
@@ -196,9 +207,15 @@ def simulator_from_args(args, progress=None, experiment: str | None = None):
     from acm_design.simulation.experiments import load_experiments
     from acm_design.simulation.simulate import SimSettings, Simulator
 
+    if getattr(args, "delay_mode", None) == "":
+        raise InputError("--delay-mode: empty (known: none, model, loop, sampled)")
     design = load_design(args.experiments, design_set=args.design_set)
     suite = load_experiments(args.experiments)
     if args.delay is not None:
+        if args.delay_mode == "none":
+            raise InputError(
+                f"--delay = {args.delay!r} with --delay-mode none: it would be ignored"
+            )
         suite = replace(suite, delay_seconds=check_number(args.delay, "delay", "--delay"))
     settings = SimSettings(
         step=check_number(args.step, "step", "--step"),
@@ -248,6 +265,10 @@ def cmd_simulate(args) -> int:
     csv_path = None if args.csv is None else check_output_file(args.csv, "--csv")
     plot_path = None if args.plot is None else check_output_file(args.plot, "--plot", IMAGE_FORMATS)
     sim = simulator_from_args(args, progress=_stderr_progress, experiment=args.experiment)
+    check_distinct(
+        {"--csv": csv_path, "--plot": plot_path},
+        inputs=[sim.suite.path, sim.model.arm.path, sim.trajectory.source],
+    )
     experiment = sim.suite.get(args.experiment)
     sampling = sampling_from_args(args, sim)
     result = sim.run(experiment, **sampling)
@@ -312,9 +333,7 @@ def cmd_table(args) -> int:
     sim = simulator_from_args(args, progress=_stderr_progress)
     suite = sim.suite
     methods = (
-        suite.compared
-        if args.methods is None
-        else suite.check_methods([m for m in args.methods.split(",") if m.strip()] or [""])
+        suite.compared if args.methods is None else suite.check_methods(_method_list(args.methods))
     )
     sampling = sampling_from_args(args, sim)
     results = [sim.run(exp, **sampling) for exp in suite.experiments(methods)]
@@ -334,6 +353,16 @@ def cmd_table(args) -> int:
             }
         )
     else:
+        s = sim.settings
+        how = (
+            f"sampled-data at {sampling['sample_rate']:g} Hz ({sampling['discretization']})"
+            if sampling
+            else f"delay mode {s.delay_mode} (T = {suite.delay_seconds:g} s, delay environments)"
+        )
+        print(
+            f"methods {', '.join(methods)}; {how}; h = {s.step:g} s, horizon {s.horizon:g} s; "
+            f"design set {sim.design.adaptive.name}"
+        )
         print(format_table(rows, ratios, suite.proposed, suite.baseline))
     return 0
 
@@ -348,7 +377,7 @@ def cmd_rate_sweep(args) -> int:
     suite = sim.suite
     method, sep, env = args.experiment.strip().partition("/")
     methods = (
-        suite.check_methods([m for m in args.methods.split(",") if m.strip()] or [""])
+        suite.check_methods(_method_list(args.methods))
         if args.methods
         else suite.check_methods([method])
     )
@@ -455,3 +484,11 @@ def cmd_export_c(args) -> int:
     )
     print(f"  build and run the closed-loop example: make -C {res.out} run")
     return 0
+
+
+def _method_list(text: str) -> list[str]:
+    """``"ACM,SL"`` -> names; an empty entry (``"ACM,,SL"``) is an error."""
+    names = [m.strip() for m in text.split(",")]
+    if not all(names):
+        raise InputError(f"--methods = {text!r}: an empty method name")
+    return names

@@ -56,19 +56,35 @@ def dumps(obj, **kwargs) -> str:
 
 
 def write_bytes(path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically (temporary file in the same folder, then rename)."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
+    """Write ``data`` to ``path`` atomically (temporary file in the same folder, then rename).
+
+    A symbolic link is followed (its target is replaced, the link kept); a
+    path that is not a regular file (``/dev/stdout``, a FIFO) is written in
+    place -- never replaced by a file.  A failing write (a full disk) raises
+    a one-line :class:`~acm_design.errors.InputError` naming the file.
+    """
+    given = Path(path)
+    try:
+        if given.exists() and not given.is_file():  # a device, a FIFO, a pipe: write into it
+            with open(given, "wb") as fh:
+                fh.write(data)
+            return given
+        path = Path(os.path.realpath(given))  # a link to a regular file: replace its target
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
+    except OSError as exc:
+        raise InputError(f"cannot write {path}: {exc.strerror or exc}") from None
     try:
         os.fchmod(fd, 0o666 & ~_umask())  # as open() would create it, not mkstemp's 0600
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
         os.replace(tmp, path)
-    except BaseException:  # an error or an interrupt: leave nothing behind
+    except BaseException as exc:  # an error or an interrupt: leave nothing behind
         try:
             os.unlink(tmp)
         except FileNotFoundError:
             pass
+        if isinstance(exc, OSError):
+            raise InputError(f"cannot write {path}: {exc.strerror or exc}") from None
         raise
     return path
 
@@ -125,7 +141,11 @@ def check_output_file(path, option: str, formats: tuple[str, ...] | None = None)
     value = str(path)
     if not value.strip():
         raise InputError(f"{option}: empty file name")
+    if value.endswith(os.sep):
+        raise InputError(f"{option} = {value!r}: ends with {os.sep!r}, expected a file name")
     path = Path(value)
+    if len(path.name.encode()) > 255:
+        raise InputError(f"{option} = {value[:40]}...: the file name is longer than 255 bytes")
     if path.is_dir():
         raise InputError(f"{option} = {value!r}: is a folder, expected a file name")
     if formats is not None:
@@ -139,6 +159,25 @@ def check_output_file(path, option: str, formats: tuple[str, ...] | None = None)
     if path.exists() and not os.access(path, os.W_OK):
         raise InputError(f"{option} = {value!r}: the file exists and is read-only")
     return path
+
+
+def check_distinct(paths: dict, inputs=()) -> None:
+    """Output files must differ from each other and from the input files (one-line error).
+
+    ``paths`` maps an option (``"--csv"``) to its path or None; ``inputs`` are
+    the data files the command reads.
+    """
+    read = {os.path.realpath(src) for src in inputs if src}
+    seen = {}
+    for option, path in paths.items():
+        if path is None:
+            continue
+        real = os.path.realpath(path)
+        if real in read:
+            raise InputError(f"{option} = {str(path)!r}: is an input file of this command")
+        if real in seen:
+            raise InputError(f"{option} and {seen[real]} name the same file {str(path)!r}")
+        seen[real] = option
 
 
 def check_output_dir(path, option: str) -> Path:

@@ -73,9 +73,9 @@ RANGES: dict[str, Range] = {
         where="`--kv`, `gains.kv`",
     ),
     "Lambda": Range(
-        0,
+        1e-6,
         1e3,
-        low_open=True,
+        low_open=False,
         why="Theorem 3.1: Lambda = diag(lambda_i), lambda_i > 0",
         where="`--Lambda`",
     ),
@@ -89,16 +89,16 @@ RANGES: dict[str, Range] = {
     "gamma": Range(0, 1e4, why="gamma of (3.9), gamma in R+", where="`--gamma`, `gains.gamma`"),
     # adaptive law (2.6)-(2.10) and the Lyapunov equation (2.5)
     "eps": Range(
-        0,
+        1e-9,
         1e6,
-        low_open=True,
+        low_open=False,
         why="epsilon of (2.9) is a positive design parameter",
         where="`--eps`, `design_sets.*.eps`",
     ),
     "leakage": Range(
-        0,
+        1e-9,
         1e6,
-        low_open=True,
+        low_open=False,
         why="lambda of (2.7) is a positive design parameter",
         where="`--leakage`, `design_sets.*.leakage`",
     ),

@@ -65,7 +65,7 @@ def test_console_script_has_no_traceback(tmp_path):
         [*cmd, "model", "--q", "1,2,3", "--model", str(bad)], capture_output=True, text=True
     )
     assert proc.returncode == 2
-    assert "Traceback" not in proc.stderr and "missing field" in proc.stderr
+    assert "Traceback" not in proc.stderr and "missing" in proc.stderr
     proc = subprocess.run([*cmd, "model"], capture_output=True, text=True)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
 

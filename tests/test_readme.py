@@ -31,7 +31,9 @@ def test_main_job_is_a_real_subcommand():
     words = shlex.split(quick_start_commands()[0].split("&&")[-1])
     assert words[0].endswith("acm-design")
     args = build_parser().parse_args(words[1:])
-    assert callable(args.func)
+    from acm_design import commands
+
+    assert callable(getattr(commands, args.func))
 
 
 def test_valid_ranges_table_is_the_code_s():

@@ -341,6 +341,7 @@ def _fake_figures(r):
         "torques",
         "baselines",
         "delay",
+        "rates",
         "theorem",
     ]
     return dict(zip(keys, (Path(n) for n in r["figures"]), strict=True))

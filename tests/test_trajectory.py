@@ -138,7 +138,7 @@ def test_any_joints_and_times():
 @pytest.mark.parametrize(
     "kwargs,match",
     [
-        (dict(times=(0.0, 0.5, 0.4, 1.0)), "strictly increasing"),
+        (dict(times=(0.0, 0.5, 0.4, 1.0)), "must increase by at least"),
         (dict(times=(0.0, 0.5, 1.0)), "expected 4 finite numbers"),
         (dict(hold_until=0.5), "hold_until"),
         (dict(positions=np.zeros((3, 3))), "4 rows"),

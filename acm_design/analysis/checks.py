@@ -28,7 +28,7 @@ import numpy as np
 
 from acm_design.analysis.bounds import TheoremBounds, theorem_bounds
 from acm_design.analysis.compensator import Remark34, Remark35, check_remark_3_4, check_remark_3_5
-from acm_design.analysis.design import Design, is_diagonal
+from acm_design.analysis.design import Design, check_dimensions, is_diagonal
 from acm_design.analysis.environments import UncertaintyStore, environment_models
 from acm_design.analysis.error_system import (
     LyapunovSolution,
@@ -126,7 +126,9 @@ class Analysis:
             (
                 "(2.5)",
                 "P = P^T > 0 solves A^T P + P A = -Q",
-                ly is not None and ly.lambda_min_P > 0 and ly.residual < 1e-9,
+                ly is not None
+                and ly.lambda_min_P > 0
+                and ly.residual < 1e-9 * max(1.0, float(np.linalg.norm(self.design.adaptive.Q, 2))),
                 "not computed: A is not Hurwitz (Assumption 2.1)"
                 if ly is None
                 else f"residual {ly.residual:.3g}, lambda_m(P) = {ly.lambda_min_P:.6g}",
@@ -185,7 +187,7 @@ class Analysis:
             (
                 "Theorem 2.1",
                 "ultimate bounds d0, d1, d2 of (2.14)-(2.16) exist",
-                b is not None,
+                b is not None and all(np.isfinite([b.mu, b.eps_bar, b.d0, b.d1, b.d2])),
                 f"d1 = {b.d1:.6g}, d2 = {b.d2:.6g}" if b is not None else self._why_no_bounds(),
             )
         )
@@ -339,9 +341,11 @@ def analyze(design: Design, progress=None, store: UncertaintyStore | None = None
         except InputError:
             lyap = None  # (2.5) has no positive-definite solution: reported by the checks
     true, nominal = analysed_models(design)
+    trajectory = load_trajectory(design.trajectory)
+    check_dimensions(design, true, trajectory)
     say("uncertainty constants (sampling + IPOPT)")
     store = store or UncertaintyStore()
-    unc = store.constants(true, nominal, s, load_trajectory(design.trajectory))
+    unc = store.constants(true, nominal, s, trajectory)
     bounds = None
     if lyap is not None and unc.assumption_3_1:
         bounds = theorem_bounds(

@@ -85,6 +85,9 @@ def is_diagonal(mat: np.ndarray) -> bool:
     return not np.count_nonzero(mat - np.diag(np.diag(mat)))
 
 
+SPD_FLOOR = 1e-9  # smallest eigenvalue of a positive-definite design matrix, relative
+
+
 def check_spd(mat: np.ndarray, name: str, why: str) -> None:
     """Raise a one-line InputError unless ``mat`` is symmetric positive definite."""
     if not np.allclose(mat, mat.T, rtol=1e-12, atol=1e-12):
@@ -93,6 +96,11 @@ def check_spd(mat: np.ndarray, name: str, why: str) -> None:
     if eig.min() <= 0:
         raise InputError(
             f"{name} has eigenvalue {eig.min():.6g}: must be positive definite ({why})"
+        )
+    if eig.min() < SPD_FLOOR * max(1.0, eig.max()):
+        raise InputError(
+            f"{name} has eigenvalue {eig.min():.6g}: too close to singular for the bounds of "
+            f"Theorem 2.1 (at least {SPD_FLOOR:g} x max(1, largest eigenvalue); {why})"
         )
 
 
@@ -522,3 +530,18 @@ def load_design(
         trajectory=str(data.get("trajectory", "paper_trajectory")),
         source=str(path),
     )
+
+
+def check_dimensions(design: Design, model, trajectory) -> None:
+    """The arm, the trajectory and the gains must agree on the number of joints n."""
+    n = model.n
+    if trajectory.n != n:
+        raise InputError(
+            f"{Path(str(trajectory.source)).name}: the trajectory has {trajectory.n} joints, "
+            f"the model {Path(model.arm.path).name} has {n} driven joints"
+        )
+    if design.gains.n != n:
+        raise InputError(
+            f"{Path(design.source).name}: the gains are {design.gains.n}x{design.gains.n}, "
+            f"the model {Path(model.arm.path).name} has {n} driven joints"
+        )

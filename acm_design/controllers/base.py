@@ -141,9 +141,7 @@ class Layout:
         for f in self.fields:
             part = vector[self.slice(f.name)]
             if isinstance(part, np.ndarray):
-                out[f.name] = (
-                    part.reshape(f.shape, order="F").copy() if f.cols > 1 else part.copy()
-                )
+                out[f.name] = part.reshape(f.shape, order="F").copy() if f.cols > 1 else part.copy()
             else:
                 out[f.name] = ca.reshape(part, f.rows, f.cols) if f.cols > 1 else part
         return out

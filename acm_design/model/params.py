@@ -249,6 +249,8 @@ def read_toml(path: Path) -> dict:
             return tomllib.load(fh)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{path.name}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise InputError(f"{path.name}: not valid TOML: nested too deeply") from None
     except UnicodeDecodeError as exc:
         raise InputError(
             f"{path.name}: not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset "
@@ -323,6 +325,57 @@ def _check_inertia(inertia, where: str, waiver: str | None = None) -> None:
         )
 
 
+# physical bounds of the model file's numbers (far beyond any industrial arm; they stop
+# 1e308 and the like before the dynamics overflow)
+BOUNDS = {
+    "length": 100.0,  # |a|, |d|, |com|, tool and payload offsets [m]
+    "mass": 1e4,  # [kg]
+    "inertia": 1e4,  # |entries| [kg m^2]
+    "Jm": 1.0,  # motor inertia [kg m^2]
+    "G": 1e5,  # |gear ratio|
+    "gravity": 1e3,  # |entries| [m/s^2]
+    "angle_deg": 3600.0,  # |joint limits| [deg]
+}
+SECTIONS = {  # top-level table -> its known fields
+    "source": None,  # free-form provenance notes
+    "gravity": ("vector",),
+    "joints": ("active", "frozen_rad"),
+    "hand": ("frame", "tool_offset"),
+    "payload": ("mass", "offset"),
+    "options": ("armature",),
+}
+TOP_FIELDS = ("name", "description", "link", *SECTIONS)
+
+
+def _bounded(values, bound: float, label: str, unit: str):
+    """Every |value| <= bound, else a one-line InputError naming the field."""
+    arr = np.atleast_1d(np.asarray(values, dtype=float))
+    if np.abs(arr).max() > bound:
+        raise InputError(
+            f"{label} = {np.asarray(values).tolist()}: |entries| must be <= {bound:g} {unit}"
+        )
+    return values
+
+
+def _section(data: dict, key: str, where: str, required: bool) -> dict:
+    """A top-level table of the model file, type- and key-checked."""
+    if key not in data:
+        if required:
+            raise InputError(f"{where}: missing table [{key}]")
+        return {}
+    table = data[key]
+    if not isinstance(table, dict):
+        raise InputError(f"{where}: {key} = {table!r}: expected a table [{key}]")
+    known = SECTIONS[key]
+    unknown = sorted(set(table) - set(known)) if known is not None else []
+    if unknown:
+        raise InputError(
+            f"{where}: [{key}] has unknown field(s) {', '.join(unknown)} "
+            f"(known: {', '.join(known)})"
+        )
+    return table
+
+
 LINK_FIELDS = ("a", "d", "alpha", "mass", "com", "inertia", "Jm", "G", "qlim_deg", "inertia_waiver")
 
 
@@ -339,23 +392,26 @@ def parse_link(table: dict, where: str) -> Link:
     mass = f.number("mass")
     if mass < 0:
         raise InputError(f"{where}.mass = {mass!r}: a mass must be >= 0")
+    _bounded(mass, BOUNDS["mass"], f"{where}.mass", "kg")
     inertia = f.matrix3("inertia")
+    _bounded(inertia, BOUNDS["inertia"], f"{where}.inertia", "kg m^2")
     waiver = table.get("inertia_waiver")
     if waiver is not None and (not isinstance(waiver, str) or not waiver.strip()):
         raise InputError(f"{where}.inertia_waiver = {waiver!r}: expected a reason (text)")
     _check_inertia(inertia, where, waiver)
-    qlim = f.vector("qlim_deg", 2)
+    qlim = _bounded(f.vector("qlim_deg", 2), BOUNDS["angle_deg"], f"{where}.qlim_deg", "deg")
     if qlim[0] >= qlim[1]:
         raise InputError(f"{where}.qlim_deg = {list(qlim)}: lower limit must be below upper")
+    length = BOUNDS["length"]
     return Link(
-        a=f.number("a"),
-        d=f.number("d"),
-        alpha=f.number("alpha"),
+        a=_bounded(f.number("a"), length, f"{where}.a", "m"),
+        d=_bounded(f.number("d"), length, f"{where}.d", "m"),
+        alpha=_bounded(f.number("alpha"), 100.0, f"{where}.alpha", "rad"),
         mass=mass,
-        com=f.vector("com", 3),
+        com=_bounded(f.vector("com", 3), length, f"{where}.com", "m"),
         inertia=inertia,
-        motor_inertia=f.number("Jm", minimum=0.0),
-        gear_ratio=f.number("G"),
+        motor_inertia=_bounded(f.number("Jm", minimum=0.0), BOUNDS["Jm"], f"{where}.Jm", "kg m^2"),
+        gear_ratio=_bounded(f.number("G"), BOUNDS["G"], f"{where}.G", ""),
         qlim_deg=qlim,
     )
 
@@ -363,6 +419,13 @@ def parse_link(table: dict, where: str) -> Link:
 def parse_arm(data: dict, path: Path) -> ArmData:
     """Validate a whole model file's content."""
     where = path.name
+    unknown = sorted(set(data) - set(TOP_FIELDS))
+    if unknown:
+        raise InputError(
+            f"{where}: unknown top-level key(s) {', '.join(unknown)} "
+            f"(known: {', '.join(TOP_FIELDS)})"
+        )
+    sections = {k: _section(data, k, where, k in ("gravity", "joints", "hand")) for k in SECTIONS}
     top = Fields(data, where)
     tables = top.get("link")
     if not isinstance(tables, list) or not tables:
@@ -370,7 +433,7 @@ def parse_arm(data: dict, path: Path) -> ArmData:
     links = tuple(parse_link(t, f"{where}: link[{i + 1}]") for i, t in enumerate(tables))
     n = len(links)
 
-    joints = Fields(top.get("joints"), f"{where}: joints")
+    joints = Fields(sections["joints"], f"{where}: joints")
     active_1 = joints.get("active")
     if (
         not isinstance(active_1, list)
@@ -384,12 +447,12 @@ def parse_arm(data: dict, path: Path) -> ArmData:
     active = tuple(j - 1 for j in active_1)
     frozen = joints.vector("frozen_rad", n - len(active))
 
-    hand = Fields(top.get("hand"), f"{where}: hand")
+    hand = Fields(sections["hand"], f"{where}: hand")
     frame = hand.get("frame")
     if isinstance(frame, bool) or not isinstance(frame, int) or not 1 <= frame <= n:
         raise InputError(f"{where}: hand.frame = {frame!r}: expected a link number in 1..{n}")
-    payload = Fields(top.get("payload", {}), f"{where}: payload")
-    options = Fields(top.get("options", {}), f"{where}: options")
+    payload = Fields(sections["payload"], f"{where}: payload")
+    options = Fields(sections["options"], f"{where}: options")
     armature = options.get("armature", True)
     if not isinstance(armature, bool):
         raise InputError(f"{where}: options.armature = {armature!r}: expected true or false")
@@ -397,15 +460,35 @@ def parse_arm(data: dict, path: Path) -> ArmData:
         name=str(top.get("name")),
         description=str(top.get("description", "-")),
         links=links,
-        gravity=Fields(top.get("gravity"), f"{where}: gravity").vector("vector", 3),
+        gravity=_bounded(
+            Fields(sections["gravity"], f"{where}: gravity").vector("vector", 3),
+            BOUNDS["gravity"],
+            f"{where}: gravity.vector",
+            "m/s^2",
+        ),
         active=active,
         frozen_rad=frozen,
         hand_frame=frame - 1,
-        tool_offset=hand.vector("tool_offset", 3, default=[0.0, 0.0, 0.0]),
-        payload_mass=payload.number("mass", default=5.0, minimum=0.0),
-        payload_offset=payload.vector("offset", 3, default=[0.0, 0.0, 0.0]),
+        tool_offset=_bounded(
+            hand.vector("tool_offset", 3, default=[0.0, 0.0, 0.0]),
+            BOUNDS["length"],
+            f"{where}: hand.tool_offset",
+            "m",
+        ),
+        payload_mass=_bounded(
+            payload.number("mass", default=5.0, minimum=0.0),
+            BOUNDS["mass"],
+            f"{where}: payload.mass",
+            "kg",
+        ),
+        payload_offset=_bounded(
+            payload.vector("offset", 3, default=[0.0, 0.0, 0.0]),
+            BOUNDS["length"],
+            f"{where}: payload.offset",
+            "m",
+        ),
         armature=armature,
-        source=_source_notes(top.get("source", {"note": "-"}), tables, where),
+        source=_source_notes(sections["source"] or {"note": "-"}, tables, where),
         path=str(path),
     )
 

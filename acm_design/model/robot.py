@@ -77,17 +77,19 @@ class RobotModel:
     armature: bool = True
 
     # ------------------------------------------------------------------ variants
-    def with_payload(self, mass: float | None = None, offset=(0.0, 0.0, 0.0)) -> RobotModel:
+    def with_payload(self, mass: float | None = None, offset=None) -> RobotModel:
         """This arm carrying a point mass at the hand point (plus ``offset``).
 
         Parameters
         ----------
         mass : float, optional
-            Payload [kg], >= 0; default: the model file's (5 kg for the PUMA).
-        offset : array_like
-            Offset from the hand point in the hand frame [m].
+            Payload [kg], >= 0; default: the model file's ``[payload] mass`` (5 kg).
+        offset : array_like, optional
+            Offset from the hand point in the hand frame [m]; default: the model
+            file's ``[payload] offset``.
         """
         mass = self.arm.payload_mass if mass is None else mass
+        offset = self.arm.payload_offset if offset is None else offset
         if isinstance(mass, bool) or not isinstance(mass, (int, float)) or not np.isfinite(mass):
             raise InputError(f"payload mass = {mass!r}: expected a number")
         if mass < 0:
@@ -253,4 +255,11 @@ def load_model(name_or_path: str | Path = "puma560") -> RobotModel:
         Unknown name, unreadable file, or a field that is missing or invalid.
     """
     arm = _params.load_arm(name_or_path)
-    return RobotModel(arm=arm, armature=arm.armature)
+    model = RobotModel(arm=arm, armature=arm.armature)
+    D = model.inertia(np.zeros(model.n))
+    if not np.linalg.eigvalsh(0.5 * (D + D.T)).min() > 0:
+        raise InputError(
+            f"{Path(arm.path).name}: D(q) of (3.1) is singular at q = 0 -- the driven joints "
+            "carry no inertia (check the masses, inertias and Jm)"
+        )
+    return model

@@ -30,6 +30,7 @@ from acm_design.model.params import Fields, read_toml
 
 # polynomial degree of the three pieces
 DEGREES = (4, 3, 4)
+MIN_SPACING = 1e-3  # s between via points: closer ones make the 14-condition solve singular
 
 
 def _row(s: float, degree: int, derivative: int) -> np.ndarray:
@@ -135,8 +136,11 @@ class Trajectory:
         t = np.asarray(self.times, dtype=float)
         if t.shape != (4,) or not np.all(np.isfinite(t)):
             raise InputError(f"trajectory times = {list(self.times)}: expected 4 finite numbers")
-        if np.any(np.diff(t) <= 0):
-            raise InputError(f"trajectory times = {t.tolist()}: must be strictly increasing")
+        if np.any(np.diff(t) < MIN_SPACING):
+            raise InputError(
+                f"trajectory times = {t.tolist()}: must increase by at least {MIN_SPACING} s "
+                "from point to point"
+            )
         pos = np.asarray(self.positions, dtype=float)
         if pos.ndim != 2 or pos.shape[0] != 4 or not np.all(np.isfinite(pos)):
             raise InputError(
@@ -213,6 +217,9 @@ def load_trajectory(name_or_path: str | Path = "paper_trajectory") -> Trajectory
     path = model_path(name_or_path, "trajectory")
     data = read_toml(path)
     where = path.name
+    unknown = sorted(set(data) - {"trajectory", "source", "name", "description"})
+    if unknown:
+        raise InputError(f"{where}: unknown top-level key(s) {', '.join(unknown)}")
     table = data.get("trajectory")
     if not isinstance(table, dict):
         raise InputError(f"{where}: missing table [trajectory]")
@@ -235,4 +242,5 @@ def load_trajectory(name_or_path: str | Path = "paper_trajectory") -> Trajectory
     check_entries(positions_deg, "q_deg", f"{where}: trajectory.positions_deg")
     positions = np.radians(positions_deg)
     hold = f.number("hold_until")
+    check_entries([hold], "t", f"{where}: trajectory.hold_until")
     return Trajectory(times=times, positions=positions, hold_until=hold, source=str(path))

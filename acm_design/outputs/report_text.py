@@ -443,14 +443,21 @@ def _implementation(doc, r, figures):
     for method, m in sweep["methods"].items():
         cells = [num(m["continuous_max_pe"])]
         for run in m["runs"]:
-            cells.append("unstable" if run["max_pe"] is None else f"{num(run['max_pe'])} (x{num(run['relative'])})")
+            cells.append(
+                "unstable"
+                if run["max_pe"] is None
+                else f"{num(run['max_pe'])} (x{num(run['relative'])})"
+            )
         body.append([method, *cells])
     doc.table(
         ["method", "continuous", *[f"{num(x)} Hz" for x in rates]],
         body,
         caption="Sampling-rate study: max P_e [mm] (x the continuous design)",
     )
-    doc.figure(figures["rates"], "max P_e against the controller's sampling rate; dashed: the continuous design.")
+    doc.figure(
+        figures["rates"],
+        "max P_e against the controller's sampling rate; dashed: the continuous design.",
+    )
     T = imp["paper_sampling_period_s"]
     parts = []
     for method, m in sweep["methods"].items():

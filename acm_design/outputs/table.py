@@ -64,7 +64,11 @@ def method_ratios(rows: list[dict], proposed: str, baseline: str) -> dict:
 
 
 def _cell(value, fmt="{:.4g}") -> str:
-    return "-" if value is None else fmt.format(value)
+    """A number, or ``-`` right-aligned to the format's width."""
+    if value is None:
+        width = fmt[2:].split(".")[0] if fmt.startswith("{:") else ""
+        return f"{'-':>{width}}" if width.isdigit() else "-"
+    return fmt.format(value)
 
 
 def format_table(rows: list[dict], ratios: dict, proposed: str, baseline: str) -> str:

@@ -52,6 +52,10 @@ class SimSettings:
             raise InputError(
                 f"delay mode {self.delay_mode!r} unknown (known: {', '.join(DELAY_MODES)})"
             )
+        if self.horizon < self.step:
+            raise InputError(
+                f"horizon = {self.horizon!r} s: shorter than one step h = {self.step} s"
+            )
         if abs(self.horizon / self.step - round(self.horizon / self.step)) > 1e-9:
             raise InputError(
                 f"horizon = {self.horizon} s is not a multiple of the step h = {self.step} s"

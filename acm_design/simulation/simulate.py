@@ -23,7 +23,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from acm_design.analysis.design import Design, load_design
+from acm_design.analysis.design import Design, check_dimensions, load_design
 from acm_design.analysis.environments import environment_models
 from acm_design.controllers import make_controller
 from acm_design.model.robot import RobotModel, load_model
@@ -213,6 +213,7 @@ class Simulator:
         self.settings = settings or SimSettings()
         self.model: RobotModel = model or load_model(self.design.model)
         self.trajectory: Trajectory = load_trajectory(self.design.trajectory)
+        check_dimensions(self.design, self.model, self.trajectory)
         self.toolchain = (toolchain or Toolchain.from_environment()) if compile else None
         self._progress = progress
         self._controllers = {}
