@@ -34,16 +34,16 @@ OPTION_CASES = [
     (["analyze", "--kp", "[[1, 2]"], "not a valid matrix"),
     (["analyze", "--kp", '[["a"]]'], "expected a number, a list or a matrix"),
     (["analyze", "--kv", "1e308"], "--kv = [[1e+308"),
-    (["analyze", "--Lambda", "1e308"], "Lambda entry = 1e+308: must be in (0, 1000]"),
+    (["analyze", "--Lambda", "1e308"], "Lambda entry = 1e+308: must be in [1e-06, 1000]"),
     (["analyze", "--Lambda", "10", "--kp", "3"], "do not also give --kp/--kv"),
     (["analyze", "--filter-pole", "1e308"], "--filter-pole = 1e+308: must be in [0, 10000]"),
     (["analyze", "--filter-pole", "-1"], "--filter-pole = -1.0: must be in [0, 10000]"),
     (["analyze", "--beta", "nan"], "--beta = nan: must be finite"),
     (["analyze", "--gamma", "inf"], "--gamma = inf: must be finite"),
-    (["analyze", "--eps", "1e308"], "--eps = 1e+308: must be in (0, 1e+06]"),
-    (["analyze", "--eps", "0"], "--eps = 0.0: must be in (0, 1e+06]"),
-    (["analyze", "--leakage", "1e308"], "--leakage = 1e+308: must be in (0, 1e+06]"),
-    (["analyze", "--leakage", "-1"], "--leakage = -1.0: must be in (0"),
+    (["analyze", "--eps", "1e308"], "--eps = 1e+308: must be in [1e-09, 1e+06]"),
+    (["analyze", "--eps", "0"], "--eps = 0.0: must be in [1e-09, 1e+06]"),
+    (["analyze", "--leakage", "1e308"], "--leakage = 1e+308: must be in [1e-09, 1e+06]"),
+    (["analyze", "--leakage", "-1"], "--leakage = -1.0: must be in [1e-09"),
     (["analyze", "--L", "1e308"], "--L = [[1e+308"),
     (["analyze", "--L", "1,0,-3"], "L has eigenvalue -3: must be positive definite"),
     (["analyze", "--Q", "1e308"], "--Q = [[1e+308"),
@@ -97,8 +97,23 @@ OPTION_CASES = [
     (["bench", "--repeats", "0"], "--repeats = 0: must be in [1, 1000]"),
     (["bench", "--repeats", "-3"], "--repeats = -3: must be in [1, 1000]"),
     (["report", "--format", "pdf"], "--format = 'pdf'"),
-    (["report", "--eps", "-1"], "--eps = -1.0: must be in (0, 1e+06]"),
+    (["report", "--eps", "-1"], "--eps = -1.0: must be in [1e-09, 1e+06]"),
     (["nosuch"], "argument command: invalid choice: 'nosuch'"),
+    # options that would be ignored, empty values
+    (["model", "--q", "0,0,0", "--qdot="], "--qdot = '': expected comma-separated numbers"),
+    (["table", "--methods", "acm,,ctm"], "--methods = 'acm,,ctm': an empty method name"),
+    (["simulate", "ACM/LD", "--delay-mode", "none", "--delay", "0.03"], "it would be ignored"),
+    (["analyze", "--box", "joint_limits", "--box-margin", "9"], "widens the trajectory's box"),
+    (["simulate", "ACM/L", "--delay-mode="], "--delay-mode: empty"),
+    # sampled data, C export, rate sweep
+    (["simulate", "ACM/L", "--sample-rate", "300"], "is not a whole multiple of the step"),
+    (["simulate", "ACM/L", "--sample-rate", "0"], "--sample-rate = 0.0 Hz: must be in (0"),
+    (["simulate", "ACM/L", "--discretization", "rk4"], "--discretization: only with"),
+    (["rate-sweep", "--rates", "100,abc"], "--rates = '100,abc': expected comma-separated"),
+    (["rate-sweep", "--rates", "333"], "is not a whole multiple of the step"),
+    (["export-c", "--out", "x", "--method", "XYZ"], "unknown method 'XYZ'"),
+    (["export-c", "--out", "x", "--rate", "nan"], "--rate = nan: must be finite"),
+    (["export-c", "--out", "x", "--rate", "300"], "is not a whole multiple"),
     ([], "the following arguments are required: command"),
 ]
 
@@ -170,8 +185,12 @@ def toml_text(data: dict) -> str:
         subs = {k: v for k, v in d.items() if k not in plain}
         if prefix and plain:
             lines.append(f"[{prefix}]")
+        def is_array_of_tables(v):
+            return isinstance(v, list) and v and all(isinstance(x, dict) for x in v)
+
+        plain = dict(sorted(plain.items(), key=lambda kv: bool(is_array_of_tables(kv[1]))))
         for k, v in plain.items():
-            if isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
+            if is_array_of_tables(v):
                 for item in v:  # an array of tables ([[link]])
                     lines.append(f"[[{k}]]")
                     lines.extend(f"{kk} = {value(vv)}" for kk, vv in item.items())
@@ -250,6 +269,12 @@ FILE_CASES = [
         "violate the triangle inequality I1 + I2 >= I3",
     ),
     ("puma560", _set(["link", 1, "mass"], -1.0), "model", "link[2].mass = -1.0: a mass must be"),
+    ("puma560", _set(["link", 1, "mass"], 1e308), "model", "link[2].mass = 1e+308: |entries|"),
+    ("puma560", _set(["link", 1, "G"], 1e308), "model", "link[2].G = 1e+308: |entries| must"),
+    ("puma560", _set(["link", 2, "a"], -1e200), "model", "link[3].a = -1e+200: |entries|"),
+    ("puma560", _set(["gravity"], 9.81), "model", "gravity = 9.81: expected a table [gravity]"),
+    ("puma560", _set(["options", "colour"], 1), "model", "[options] has unknown field(s) colour"),
+    ("puma560", _set(["extra"], 1), "model", "unknown top-level key(s) extra"),
     ("puma560", _set(["link", 1, "mass"], "heavy"), "model", "link[2].mass = 'heavy': expected"),
     ("puma560", _set(["link", 1, "colour"], "red"), "model", "link[2]: unknown field(s) colour"),
     ("puma560", _set(["link", 0, "inertia_waiver"], 3), "model", "inertia_waiver = 3: expected"),
@@ -505,3 +530,36 @@ def test_help_shows_usage_and_exits_0(capsys):
     with pytest.raises(SystemExit) as info:
         main(["simulate", "--help"])
     assert info.value.code == 0 and "usage: acm-design simulate" in capsys.readouterr().out
+
+
+def test_outputs_never_replace_devices_fifos_or_links(capsys, tmp_path):
+    import stat
+
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    target = tmp_path / "target.csv"
+    target.write_text("old")
+    link = tmp_path / "link.csv"
+    link.symlink_to(target)
+    reader = subprocess.Popen(["cat", str(fifo)], stdout=subprocess.PIPE)
+    assert main(["simulate", "CTM/L", "--horizon", "0.01", "--csv", str(fifo)]) == 0
+    assert reader.communicate(timeout=30)[0].startswith(b"t_s,")
+    assert stat.S_ISFIFO(os.lstat(fifo).st_mode)  # still a FIFO, written through
+    assert main(["simulate", "CTM/L", "--horizon", "0.01", "--csv", str(link)]) == 0
+    assert link.is_symlink() and target.read_text().startswith("t_s,")  # the target replaced
+    assert main(["simulate", "CTM/L", "--horizon", "0.01", "--csv", "/dev/null"]) == 0
+    assert stat.S_ISCHR(os.stat("/dev/null").st_mode)
+    capsys.readouterr()
+    for argv, message in (
+        (["--csv", str(tmp_path / "a.x"), "--plot", str(tmp_path / "a.x")], "unknown format"),
+        (["--csv", str(tmp_path / "b.png"), "--plot", str(tmp_path / "b.png")], "the same file"),
+        (["--csv", "x" * 300 + ".csv"], "longer than 255 bytes"),
+        (["--csv", "/dev/full"], "cannot write /dev/full: No space left on device"),
+    ):
+        _, err = one_line_error(capsys, ["simulate", "CTM/L", "--horizon", "0.01", *argv])
+        assert message in err, err
+
+
+def test_a_negative_value_right_after_its_option(capsys):
+    assert main(["model", "--q", "-10,45,45", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["q_deg"] == [-10.0, 45.0, 45.0]
