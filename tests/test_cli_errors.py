@@ -185,6 +185,7 @@ def toml_text(data: dict) -> str:
         subs = {k: v for k, v in d.items() if k not in plain}
         if prefix and plain:
             lines.append(f"[{prefix}]")
+
         def is_array_of_tables(v):
             return isinstance(v, list) and v and all(isinstance(x, dict) for x in v)
 
