@@ -152,6 +152,10 @@ class Trajectory:
             )
         object.__setattr__(self, "positions", pos)
 
+    def key(self) -> tuple:
+        """``(times, positions, hold_until)``: everything a compiled reference depends on."""
+        return (self.times, tuple(map(tuple, self.positions.tolist())), self.hold_until)
+
     @property
     def n(self) -> int:
         """Number of joints."""

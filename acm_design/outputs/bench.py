@@ -226,16 +226,10 @@ def _rtb_baseline(sim: Simulator, pe_compiled, repeats: int, steps: int, say) ->
 
 
 # ------------------------------------------------------------------ the bench
-def _trajectory_key(trajectory) -> tuple:
-    """The reference as ``chunk_function`` takes it (as ``load_artifact`` builds it)."""
-    positions = tuple(map(tuple, trajectory.positions.tolist()))
-    return trajectory.times, positions, trajectory.hold_until
-
-
 def _method_costs(sim: Simulator, methods, say) -> list[dict]:
     """Graph, size of the C and compile time of each method's controller, in a fresh cache."""
     rows = []
-    key, chunk = _trajectory_key(sim.trajectory), sim.settings.chunk
+    key, chunk = sim.trajectory.key(), sim.settings.chunk
     env = sim.suite.get(EXPERIMENT).environment.name
     with tempfile.TemporaryDirectory() as tmp:
         tc = sim.toolchain

@@ -91,6 +91,28 @@ class ArtifactStore:
         self.loaded: dict = {}
         self.warned: set = set()
 
+    def load(self, key: tuple, build, toolchain, progress=None) -> Artifact:
+        """The artifact of ``key``: ``build()`` compiled with ``toolchain`` (None: the VM), once.
+
+        ``key`` must name everything the Function depends on; the toolchain is
+        added to it here.
+        """
+        key = (*key, toolchain_key(toolchain))
+        if key not in self.loaded:
+            fn = build()
+            if toolchain is None:
+                self.loaded[key] = Artifact(fn, compiled=False, built=False, library=None, key="vm")
+            else:
+                self.loaded[key] = compiled(fn, progress=progress, toolchain=toolchain)
+        return self.loaded[key]
+
+
+def toolchain_key(toolchain) -> tuple | str:
+    """What of a toolchain a loaded artifact depends on (``"vm"`` without one)."""
+    if toolchain is None:
+        return "vm"
+    return (toolchain.compiler, toolchain.cflags, str(toolchain.cache))
+
 
 #: the one documented artifact store of the process
 STORE = ArtifactStore()

@@ -27,7 +27,7 @@ from acm_design.errors import InputError
 from acm_design.limits import check_number
 from acm_design.model.dynamics import build_functions
 from acm_design.simulation.closed_loop import LoopLayout
-from acm_design.simulation.codegen import STORE, Artifact, compiled
+from acm_design.simulation.codegen import STORE
 from acm_design.simulation.integrate import rk4_step
 from acm_design.simulation.metrics import SimResult, find_divergence, metrics
 
@@ -107,17 +107,6 @@ def arm_hold_function(geometry_key, n_params: int, trajectory_key, steps: int) -
     )
 
 
-def _load(key: tuple, build, toolchain, progress) -> Artifact:
-    """A Function from the artifact store: compiled with ``toolchain`` (None: the VM)."""
-    if key not in STORE.loaded:
-        fn = build()
-        if toolchain is None:
-            STORE.loaded[key] = Artifact(fn, compiled=False, built=False, library=None, key="vm")
-        else:
-            STORE.loaded[key] = compiled(fn, progress=progress, toolchain=toolchain)
-    return STORE.loaded[key]
-
-
 def execute_sampled(
     spec, trajectory, rate_hz: float, discretization: str, toolchain, progress=None
 ):
@@ -139,23 +128,16 @@ def execute_sampled(
     s, controller = spec.settings, spec.controller
     M = sample_steps(rate_hz, s.step)
     T = M * s.step
-    traj_key = (
-        trajectory.times,
-        tuple(map(tuple, trajectory.positions.tolist())),
-        trajectory.hold_until,
-    )
-    setup = (
-        "vm" if toolchain is None else (toolchain.compiler, toolchain.cflags, str(toolchain.cache))
-    )
-    disc = _load(  # T is an input: one artifact per controller and discretization
-        ("discrete", controller, traj_key, discretization, setup),
+    traj_key = trajectory.key()
+    disc = STORE.load(  # T is an input: one artifact per controller and discretization
+        ("discrete", controller, traj_key, discretization),
         lambda: discrete_step(controller, trajectory.function(), None, discretization),
         toolchain,
         progress,
     ).function
     K = math.gcd(M, ARM_CHUNK)  # arm steps per compiled call: a divisor of the period
-    arm = _load(
-        ("arm_hold", controller.geometry_key, controller.n_params, traj_key, K, setup),
+    arm = STORE.load(
+        ("arm_hold", controller.geometry_key, controller.n_params, traj_key, K),
         lambda: arm_hold_function(controller.geometry_key, controller.n_params, traj_key, K),
         toolchain,
         progress,

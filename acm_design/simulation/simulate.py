@@ -29,7 +29,7 @@ from acm_design.controllers import make_controller
 from acm_design.model.robot import RobotModel, load_model
 from acm_design.model.trajectory import Trajectory, load_trajectory
 from acm_design.simulation.closed_loop import DELAY_MODES, chunk_function
-from acm_design.simulation.codegen import STORE, Artifact, Toolchain, compiled
+from acm_design.simulation.codegen import STORE, Artifact, Toolchain
 from acm_design.simulation.experiments import Experiment, ExperimentSuite, load_experiments
 from acm_design.simulation.metrics import SimResult, find_divergence, metrics
 from acm_design.simulation.runspec import RunSpec, SimSettings, build_run_spec
@@ -44,23 +44,13 @@ def load_artifact(controller, trajectory: Trajectory, chunk: int, toolchain, pro
     ``toolchain`` is a :class:`~acm_design.simulation.codegen.Toolchain`, or
     ``None`` for CasADi's VM (no code generation).
     """
-    traj_key = (
-        trajectory.times,
-        tuple(map(tuple, trajectory.positions.tolist())),
-        trajectory.hold_until,
+    traj_key = trajectory.key()
+    return STORE.load(
+        ("loop", controller, traj_key, chunk),
+        lambda: chunk_function(controller, traj_key, chunk),
+        toolchain,
+        progress,
     )
-    setup = (
-        "vm" if toolchain is None else (toolchain.compiler, toolchain.cflags, str(toolchain.cache))
-    )
-    key = (controller, traj_key, chunk, setup)
-    loaded = STORE.loaded
-    if key not in loaded:
-        fn = chunk_function(controller, traj_key, chunk)
-        if toolchain is None:
-            loaded[key] = Artifact(fn, compiled=False, built=False, library=None, key="vm")
-        else:
-            loaded[key] = compiled(fn, progress=progress, toolchain=toolchain)
-    return loaded[key]
 
 
 class _Caller:
