@@ -272,6 +272,7 @@ def cmd_simulate(args) -> int:
     experiment = sim.suite.get(args.experiment)
     sampling = sampling_from_args(args, sim)
     result = sim.run(experiment, **sampling)
+    continuous = sim.run(experiment) if sampling else None  # reported beside the sampled run
     paper = sim.suite.paper_value(experiment)
     if csv_path:
         from acm_design.outputs.plots import write_csv
@@ -293,6 +294,12 @@ def cmd_simulate(args) -> int:
         "horizon": sim.settings.horizon,
         "design_set": sim.design.adaptive.name,
         "sampling": result.sampling,
+        "continuous": None
+        if continuous is None
+        else {
+            "status": continuous.status,
+            "metrics": None if continuous.metrics is None else continuous.metrics.as_dict(),
+        },
     }
     if args.json:
         _print_json(summary)
@@ -323,6 +330,11 @@ def cmd_simulate(args) -> int:
                 print(f"  final {state:10s} " + ", ".join(f"{x:.5g}" for x in values))
         for note in m.notes:
             print(f"  note: {note}")
+    if continuous is not None:
+        c = continuous.metrics
+        ratio = "" if c is None or m is None else f" (sampled/continuous {m.max_pe / c.max_pe:.4g})"
+        cont = continuous.status if c is None else f"max P_e {c.max_pe:.6g} mm"
+        print(f"  continuous design: {cont}{ratio}")
     return 0
 
 

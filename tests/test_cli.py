@@ -113,3 +113,12 @@ def test_table_of_every_method(capsys):
     assert code == 2 and "unknown method 'XYZ' (known: ACM, CTM, PID, SL)" in err
     code, out, _ = run(capsys, "simulate", "SL/L")
     assert code == 0 and "SL/L: stable" in out
+
+
+def test_sampled_data_run_is_reported_beside_the_continuous_design(capsys):
+    code, out, _ = run(capsys, "simulate", "ACM/L", "--sample-rate", "1000", "--json")
+    assert code == 0
+    data = json.loads(out)
+    assert data["sampling"] == {"rate_hz": 1000.0, "period_s": 0.001, "discretization": "euler"}
+    sampled, cont = data["metrics"]["max_pe"], data["continuous"]["metrics"]["max_pe"]
+    assert 1.0 < sampled / cont < 1.1  # 1 kHz tracks within 10 % of the continuous design
