@@ -388,3 +388,31 @@ def test_controller_functions_are_named_and_codegen_ready(method):
     assert name.endswith("_controller") and fn.name_out()[0] == "tau"
     source = codegen.generate_c(fn)
     assert f"int {name}(" in source  # the entry point ca.external loads
+
+
+def test_a_hanging_compiler_is_given_up_with_its_children(cache, tmp_path, monkeypatch, reference):
+    """A compiler past COMPILE_TIMEOUT: one warning, the VM, and its process group killed."""
+    marker = tmp_path / "child.pid"
+    hang = sh_script(tmp_path / "hang-cc", f"sleep 60 &\necho $! > {marker}\nwait\n")
+    monkeypatch.setenv("CC", hang)
+    monkeypatch.setattr(codegen, "COMPILE_TIMEOUT", 1.0)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        art = codegen.compiled(tiny())
+    messages = [str(w.message) for w in caught]
+    assert len(messages) == 1 and "did not finish within 1 s" in messages[0], messages
+    assert not art.compiled
+    child = int(marker.read_text())
+    time.sleep(0.2)
+    assert _gone(child)  # the compiler's child (like cc1) is killed too
+    assert leftovers(cache) == []
+    np.testing.assert_allclose(outputs(art.function), reference, rtol=0, atol=1e-12)
+
+
+def _gone(pid: int) -> bool:
+    """No such process, or only a zombie waiting to be reaped (it no longer runs)."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except FileNotFoundError:
+        return True
+    return "State:\tZ" in status

@@ -53,6 +53,7 @@ import json
 import os
 import shlex
 import shutil
+import signal
 import socket
 import stat
 import subprocess
@@ -377,6 +378,36 @@ def compiled(
     )
 
 
+COMPILE_TIMEOUT = 600.0  # s: a compiler that takes longer is given up (the VM runs instead)
+
+
+def _run_compiler(cmd) -> subprocess.CompletedProcess:
+    """Run the compiler in its own process group; on a timeout or an interrupt kill the group.
+
+    Killing the group also ends the compiler's children (``cc1``, ``as``), which a
+    signal to the driver alone would leave running with their temporary files.
+    """
+    with subprocess.Popen(
+        cmd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        stdin=subprocess.DEVNULL,
+        text=True,
+        errors="replace",
+        start_new_session=True,
+    ) as proc:
+        try:
+            out, err = proc.communicate(timeout=COMPILE_TIMEOUT)
+        except BaseException:  # a timeout, SIGINT, SIGTERM: no compiler left behind
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)
+            except (ProcessLookupError, PermissionError):
+                pass
+            proc.communicate()
+            raise
+    return subprocess.CompletedProcess(cmd, proc.returncode, out, err)
+
+
 def _vm(function: ca.Function, key: str) -> Artifact:
     return Artifact(function, compiled=False, built=False, library=None, key=key)
 
@@ -393,12 +424,14 @@ def _build(name, source, compiler, cflags, key, library: Path, build: Path) -> c
         out = build / library.name
         cmd = [*_split(compiler), *cflags, str(c_file), "-o", str(out), "-lm"]
         try:
-            proc = subprocess.run(
-                cmd, capture_output=True, text=True, errors="replace", stdin=subprocess.DEVNULL
-            )
+            proc = _run_compiler(cmd)
         except OSError as exc:
             raise _CompilerFault(
                 f"cannot run the C compiler {compiler!r} ({_reason(exc)})"
+            ) from None
+        except subprocess.TimeoutExpired:
+            raise _CompilerFault(
+                f"the C compiler {compiler!r} did not finish within {COMPILE_TIMEOUT:g} s"
             ) from None
         if proc.returncode != 0:
             first = _first_line(proc.stderr or proc.stdout, build)
