@@ -7,6 +7,12 @@
 computed once), ``checks`` (:func:`analyze`: all of it, PASS/FAIL).
 """
 
-from acm_design.analysis.checks import Analysis, analyze, format_text
-
 __all__ = ["Analysis", "analyze", "format_text"]
+
+
+def __getattr__(name):  # loaded on first use: importing analysis.design stays cheap
+    if name in __all__:
+        from acm_design.analysis import checks
+
+        return getattr(checks, name)
+    raise AttributeError(f"module 'acm_design.analysis' has no attribute {name!r}")

@@ -20,6 +20,7 @@ from acm_design.controllers.compensator_law import (
     compensator_fields,
     compensator_values,
     linear_compensator,
+    nonlinear_feedback,
 )
 
 N_THETA = P_THETA  # p of Lemma 3.2: phi of (3.21) has three entries
@@ -79,10 +80,7 @@ class ACM(Controller):
         e, ed, v_lin, xf_dot, zeta = linear_compensator(x)  # (3.9)-(3.11), (3.20)
         u, rho, theta_hat_dot = adaptive_robust_control(x, e, ed, x["xf"], zeta)
         v = v_lin - u  # (3.9): ubar_ddot includes -u
-        tau = (
-            dyn["bias"](x["q_model"], x["qdot_model"], x["p_nom"])
-            + dyn["inertia"](x["q_model"], x["p_nom"]) @ v
-        )  # (3.7)
+        tau = nonlinear_feedback(dyn, x, v)  # (3.7)
         return {"tau": tau, "xf_dot": xf_dot, "theta_hat_dot": theta_hat_dot, "u": u, "rho": rho}
 
     def parameter_values(self, design, nominal):

@@ -1,4 +1,6 @@
-"""The linear compensator (3.9) with the filter (3.11), shared by ACM and PID.
+"""The linear compensator (3.9) with the filter (3.11), and the nonlinear feedback (3.7).
+
+Shared by ACM, PID and CTM.
 
 ``ubar_ddot = qdd_d + K_v edot + K_p e + gamma (edot + beta x_f) - u``  (3.9)
 ``x_f_dot = -alpha x_f + K_v edot + K_p e``                              (3.11)
@@ -39,6 +41,17 @@ def linear_compensator(x: dict):
     v_lin = x["qddot_d"] + kv @ ed + kp @ e + gamma * (ed + beta * xf)  # (3.9), u = 0
     xf_dot = -x["filter_pole"] * xf + kv @ ed + kp @ e  # (3.11)
     return e, ed, v_lin, xf_dot, zeta
+
+
+def nonlinear_feedback(dyn: dict, x: dict, v):
+    """(3.7): tau = N_o(q, qdot) + D_o(q) v, as one inverse-dynamics (RNE) pass at qddot = v.
+
+    The model terms use ``q_model``, ``qdot_model`` (the delayed state in the
+    ``model`` delay mode) and the nominal parameters ``p_nom``; one RNE pass
+    costs about half of evaluating D_o and N_o separately (924 against 1,736
+    SX instructions for the PUMA) and gives the same torque to round-off.
+    """
+    return dyn["inverse_dynamics"](x["q_model"], x["qdot_model"], v, x["p_nom"])
 
 
 def compensator_values(design) -> dict:

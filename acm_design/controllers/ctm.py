@@ -7,6 +7,7 @@ feedback (3.7) with the compensator (3.9) at gamma = 0 and u = 0, e of (3.10).
 from __future__ import annotations
 
 from acm_design.controllers.base import Controller, Field
+from acm_design.controllers.compensator_law import nonlinear_feedback
 
 
 class CTM(Controller):
@@ -23,8 +24,7 @@ class CTM(Controller):
         e = x["q_d"] - x["q"]  # (3.10)
         ed = x["qdot_d"] - x["qdot"]
         v = x["qddot_d"] + x["kv"] @ ed + x["kp"] @ e  # (3.9) with gamma = 0, u = 0
-        q_m, qd_m, p = x["q_model"], x["qdot_model"], x["p_nom"]
-        return {"tau": dyn["bias"](q_m, qd_m, p) + dyn["inertia"](q_m, p) @ v}  # (3.7)
+        return {"tau": nonlinear_feedback(dyn, x, v)}  # (3.7)
 
     def parameter_values(self, design, nominal):
         return {"kp": design.gains.kp, "kv": design.gains.kv}

@@ -13,6 +13,7 @@ from acm_design.controllers.compensator_law import (
     compensator_fields,
     compensator_values,
     linear_compensator,
+    nonlinear_feedback,
 )
 
 
@@ -30,9 +31,7 @@ class PID(Controller):
 
     def law(self, x, dyn):
         _, _, v, xf_dot, _ = linear_compensator(x)  # (3.9) with u = 0, (3.11)
-        q_m, qd_m, p = x["q_model"], x["qdot_model"], x["p_nom"]
-        tau = dyn["bias"](q_m, qd_m, p) + dyn["inertia"](q_m, p) @ v  # (3.7)
-        return {"tau": tau, "xf_dot": xf_dot}
+        return {"tau": nonlinear_feedback(dyn, x, v), "xf_dot": xf_dot}  # (3.7)
 
     def parameter_values(self, design, nominal):
         return compensator_values(design)
