@@ -28,6 +28,9 @@ def add_design_options(p: argparse.ArgumentParser) -> None:
     """The paper's design options (defaults: models/paper_experiments.toml)."""
     g = p.add_argument_group("design (defaults: the paper's, from the experiments file)")
     g.add_argument("--experiments", default="paper_experiments", help="experiments file")
+    g.add_argument(
+        "--design", help="design file (TOML, any subset of these options; options override it)"
+    )
     g.add_argument("--design-set", help="footnote design set of Table 1: '*', '+' or '#'")
     g.add_argument("--kp", help="Kp: scalar (x I), diagonal a,b,c or JSON rows")
     g.add_argument("--kv", help="Kv: scalar (x I), diagonal or JSON rows")
@@ -48,9 +51,8 @@ def add_design_options(p: argparse.ArgumentParser) -> None:
 
 def add_sim_options(p: argparse.ArgumentParser) -> None:
     """Options shared by ``simulate`` and ``table``."""
+    add_design_options(p)
     g = p.add_argument_group("simulation")
-    g.add_argument("--experiments", default="paper_experiments", help="experiments file")
-    g.add_argument("--design-set", help="footnote design set of Table 1: '*', '+' or '#'")
     g.add_argument(
         "--delay-mode",
         help="how the delay acts (delay environments only): model (N_o, D_o late; default), "
@@ -164,8 +166,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--discretization", choices=["euler", "rk4"], default="euler", help="controller states"
     )
-    p.add_argument("--experiments", default="paper_experiments", help="experiments file")
-    p.add_argument("--design-set", help="footnote design set of Table 1: '*', '+' or '#'")
+    add_design_options(p)
     p.add_argument("--step", type=float, default=0.0005, help="RK4 step h [s] (default 0.0005)")
     p.add_argument("--horizon", type=float, default=2.0, help="final time [s] (default 2)")
     p.add_argument("--json", action="store_true", help="machine-readable output")

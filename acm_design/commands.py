@@ -158,25 +158,35 @@ def design_from_args(args):
             f"--box-margin = {args.box_margin!r} with --box joint_limits: the margin widens the "
             "trajectory's box only"
         )
-    return load_design(
-        args.experiments,
-        design_set=args.design_set,
-        kp=parse_matrix(args.kp, "--kp"),
-        kv=parse_matrix(args.kv, "--kv"),
-        Lambda=parse_matrix(args.Lambda, "--Lambda"),
-        filter_pole=args.filter_pole,
-        beta=args.beta,
-        gamma=args.gamma,
-        eps=args.eps,
-        leakage=args.leakage,
-        L=parse_matrix(args.L, "--L"),
-        Q=parse_matrix(args.Q, "--Q"),
-        payload=args.payload,
-        digits=args.digits,
-        box=args.box,
-        box_margin_deg=args.box_margin,
-        samples=args.samples,
-    )
+    from acm_design.analysis.design import read_design_file
+
+    options = {
+        "kp": parse_matrix(args.kp, "--kp"),
+        "kv": parse_matrix(args.kv, "--kv"),
+        "Lambda": parse_matrix(args.Lambda, "--Lambda"),
+        "filter_pole": args.filter_pole,
+        "beta": args.beta,
+        "gamma": args.gamma,
+        "eps": args.eps,
+        "leakage": args.leakage,
+        "L": parse_matrix(args.L, "--L"),
+        "Q": parse_matrix(args.Q, "--Q"),
+        "payload": args.payload,
+        "digits": args.digits,
+        "box": args.box,
+        "box_margin_deg": args.box_margin,
+        "samples": args.samples,
+    }
+    given = {k: v for k, v in options.items() if v is not None}
+    from_file = {} if args.design is None else read_design_file(args.design)
+    if "Lambda" in given:  # the command line's Lambda replaces the file's kp/kv
+        from_file = {k: v for k, v in from_file.items() if k not in ("kp", "kv")}
+    if "kp" in given or "kv" in given:
+        from_file.pop("Lambda", None)
+    merged = {**from_file, **given}
+    design_set = args.design_set or merged.pop("design_set", None)
+    merged.pop("design_set", None)
+    return load_design(args.experiments, design_set=design_set, **merged)
 
 
 def cmd_analyze(args) -> int:
@@ -203,13 +213,12 @@ def simulator_from_args(args, progress=None, experiment: str | None = None):
     """
     from dataclasses import replace
 
-    from acm_design.analysis.design import load_design
     from acm_design.simulation.experiments import load_experiments
     from acm_design.simulation.simulate import SimSettings, Simulator
 
     if getattr(args, "delay_mode", None) == "":
         raise InputError("--delay-mode: empty (known: none, model, loop, sampled)")
-    design = load_design(args.experiments, design_set=args.design_set)
+    design = design_from_args(args)
     suite = load_experiments(args.experiments)
     if args.delay is not None:
         if args.delay_mode == "none":

@@ -1,0 +1,57 @@
+"""analysis/design.py: design files (--design FILE) read, validated, written and reused."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from acm_design.analysis.design import design_file_text, load_design, read_design_file
+from acm_design.cli import main
+
+
+def test_a_written_design_file_reproduces_the_design(tmp_path):
+    design = load_design(Lambda=[25.0, 20.0, 20.0], gamma=50.0, eps=0.05, payload=3.0, digits=1)
+    path = tmp_path / "d.toml"
+    path.write_text(design_file_text(design))
+    again = load_design(**read_design_file(path))
+    for a, b in ((design.gains.kp, again.gains.kp), (design.adaptive.Q, again.adaptive.Q)):
+        np.testing.assert_array_equal(a, b)
+    assert again.gains.gamma == 50.0 and again.adaptive.eps == 0.05
+    assert again.settings.payload == 3.0 and again.settings.digits == 1
+
+
+def test_the_file_reaches_every_command_and_options_override_it(capsys, tmp_path):
+    path = tmp_path / "mine.toml"
+    path.write_text("gamma = 50.0\neps = 0.05\n")
+    assert main(["simulate", "ACM/L", "--design", str(path), "--json"]) == 0
+    from_file = json.loads(capsys.readouterr().out)["metrics"]["max_pe"]
+    assert main(["simulate", "ACM/L", "--gamma", "50", "--eps", "0.05", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["metrics"]["max_pe"] == from_file
+    assert main(["table", "--design", str(path), "--json"]) == 0
+    rows = {r["experiment"]: r for r in json.loads(capsys.readouterr().out)["rows"]}
+    assert rows["ACM/L"]["max_pe"] == pytest.approx(from_file, rel=1e-12)
+    assert (
+        main(["analyze", "--design", str(path), "--samples", "500", "--gamma", "60", "--json"]) == 0
+    )
+    gains = json.loads(capsys.readouterr().out)["design"]["gains"]
+    assert gains["gamma"] == 60.0  # the option overrides the file
+
+
+@pytest.mark.parametrize(
+    "text,message",
+    [
+        ("colour = 1\n", "unknown design field(s) colour"),
+        ("Lambda = 10.0\nkp = 100.0\n", "give Lambda or kp/kv, not both"),
+        ("gamma = 'fast'\n", "bad.toml: gamma = 'fast': expected a number"),
+        ("eps = 1e308\n", "bad.toml: eps = 1e+308: must be in"),
+        ("gamma = = 1\n", "not valid TOML"),
+    ],
+)
+def test_bad_design_files(capsys, tmp_path, text, message):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    assert main(["analyze", "--design", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err, err
