@@ -158,7 +158,7 @@ def design_from_args(args):
             f"--box-margin = {args.box_margin!r} with --box joint_limits: the margin widens the "
             "trajectory's box only"
         )
-    from acm_design.analysis.design import read_design_file
+    from acm_design.analysis.design_files import read_design_file
 
     options = {
         "kp": parse_matrix(args.kp, "--kp"),
@@ -406,11 +406,11 @@ def cmd_rate_sweep(args) -> int:
     rates = parse_rates(args.rates, sim.settings.step)
     data = rate_sweep(sim, experiment.environment.name, methods, rates, args.discretization)
     if plot_path:
-        from acm_design.outputs.plots import _pyplot, save_figure
+        from acm_design.outputs.plots import SIZES, new_figure, save_figure, styled
         from acm_design.outputs.rate_sweep import plot_rate_sweep
 
-        fig, ax = _pyplot().subplots(figsize=(7, 4))
-        plot_rate_sweep(data, ax)
+        fig = new_figure(SIZES["rate_sweep"])
+        styled(plot_rate_sweep)(data, fig.subplots())
         save_figure(fig, plot_path)
     if args.json:
         _print_json(data)

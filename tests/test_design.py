@@ -7,7 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from acm_design.analysis.design import design_file_text, load_design, read_design_file
+from acm_design.analysis.design import load_design
+from acm_design.analysis.design_files import design_file_text, read_design_file
 from acm_design.cli import main
 
 

@@ -723,10 +723,12 @@ def fast(monkeypatch, computed):
         report_mod, "compute_results", lambda _d, _p=None: (copy.deepcopy(results), runs)
     )
 
-    def stub(*args, **_kw):
-        path = next(a for a in args if isinstance(a, Path))
-        path.write_bytes(_PNG)
-        return path
+    def draws_nothing(*_args, **_kw):
+        return []
+
+    def stub_save(_fig, path, tight=True):
+        Path(path).write_bytes(_PNG)
+        return Path(path)
 
     for name in (
         "pole_map",
@@ -734,10 +736,12 @@ def fast(monkeypatch, computed):
         "time_series",
         "hand_errors_all",
         "torque_bars",
+        "baseline_bars",
         "delay_modes",
         "theorem_envelopes",
     ):
-        monkeypatch.setattr(plots, name, stub)
+        monkeypatch.setattr(plots, name, draws_nothing)
+    monkeypatch.setattr(plots, "save_figure", stub_save)
     design = load_design()
     return lambda out, **kw: report_mod.write_report(design, out, **kw)
 

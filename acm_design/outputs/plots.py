@@ -1,16 +1,23 @@
-"""Figures and CSV export of simulation results (matplotlib, Agg backend).
+"""Figures and CSV export of simulation results.
 
-Files are written atomically (:mod:`acm_design.files`): a figure or a CSV is
-complete or absent, never half-written.
+Every figure function draws into a figure (or axes) it is given and returns
+the axes it drew; none writes a file, chooses or changes matplotlib's backend,
+or touches global settings (the style is a local ``rc_context``).  Saving is
+at the edge, :func:`save_figure` (atomic, deterministic PNG/PDF/SVG); the
+figures are plain ``matplotlib.figure.Figure`` objects (:func:`new_figure`),
+so they also work in an interactive window or a notebook.
 """
 
 from __future__ import annotations
 
 import csv
+import functools
 import io
 from pathlib import Path
 
+import matplotlib
 import numpy as np
+from matplotlib.figure import Figure
 
 from acm_design.errors import InputError
 from acm_design.files import write_bytes, write_text
@@ -31,14 +38,34 @@ SIGNAL_UNITS = {
 }
 
 
-def _pyplot():
-    import matplotlib
+STYLE = {"font.size": 9}
+DPI = 110
+SIZES = {  # figure sizes [in] of the report's figures
+    "run": (7, 7.5),
+    "pole_map": (6, 3.6),
+    "bode_compensator": (7, 5.4),
+    "theorem_envelopes": (9, 3.6),
+    "time_series": (7, 3.4),
+    "torque_bars": (10, 3.8),
+    "baseline_bars": (11, 3.9),
+    "rate_sweep": (7, 4),
+}
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
-    plt.rcParams.update({"figure.dpi": 110, "savefig.dpi": 110, "font.size": 9})
-    return plt
+def new_figure(size) -> Figure:
+    """A matplotlib Figure not managed by pyplot (no backend is chosen or changed)."""
+    return Figure(figsize=size, dpi=DPI)
+
+
+def styled(draw):
+    """Run a drawing function in the toolkit's style (a local rc context, nothing global)."""
+
+    @functools.wraps(draw)
+    def wrapper(*args, **kwargs):
+        with matplotlib.rc_context(STYLE):
+            return draw(*args, **kwargs)
+
+    return wrapper
 
 
 def _open_for_writing(path) -> Path:
@@ -78,6 +105,7 @@ def write_csv(result, path) -> Path:
     return write_text(path, buf.getvalue())
 
 
+@styled
 def plot_run(result, fig=None):
     """Hand error, joint position errors [deg] and parameter estimates of one run.
 
@@ -96,7 +124,7 @@ def plot_run(result, fig=None):
     sig = result.signals
     t = sig["t"][0]
     if fig is None:
-        fig = _pyplot().figure(figsize=(7, 7.5))
+        fig = new_figure(SIZES["run"])
     axes = fig.subplots(3, 1, sharex=True)
     axes[0].plot(t, sig["hand_error"][0], color="C3")
     axes[0].set_ylabel("hand error $P_e$ [mm]")
@@ -120,7 +148,6 @@ def save_figure(fig, path, tight: bool = True) -> Path:
 
     The format follows the suffix (png, pdf, svg).
     """
-    plt = _pyplot()
     path = Path(path)
     fmt = path.suffix.lower().lstrip(".") or "png"
     metadata = {"Software": None} if fmt == "png" else {"Creator": None}
@@ -129,21 +156,17 @@ def save_figure(fig, path, tight: bool = True) -> Path:
     if tight:
         fig.tight_layout()
     buf = io.BytesIO()
-    fig.savefig(buf, format=fmt, metadata=metadata)
-    plt.close(fig)
+    fig.savefig(buf, format=fmt, metadata=metadata, dpi=DPI)
     return write_bytes(path, buf.getvalue())
-
-
-_save = save_figure
 
 
 # ----------------------------------------------------------------- report figures
 
 
-def pole_map(poles, path) -> Path:
+@styled
+def pole_map(poles, fig):
     """The poles of A (3.17) in the complex plane."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6, 3.6))
+    ax = fig.subplots()
     poles = np.asarray(poles)
     ax.scatter(poles.real, poles.imag, marker="x", s=70, color="C3", zorder=3)
     values, counts = np.unique(np.round(poles.real, 4), return_counts=True)
@@ -166,10 +189,11 @@ def pole_map(poles, path) -> Path:
     span = max(1.0, np.abs(poles.imag).max() * 1.5)
     ax.set_ylim(-span, span)
     ax.grid(alpha=0.3)
-    return _save(fig, path)
+    return fig.axes
 
 
-def bode_compensator(gains, path) -> Path:
+@styled
+def bode_compensator(gains, fig):
     """Joint 1 of the compensator (3.9)/(3.11) vs the form (3.23), with its PD and PID limits."""
     from acm_design.analysis.compensator import (
         compensator_gains,
@@ -178,7 +202,6 @@ def bode_compensator(gains, path) -> Path:
     )
     from acm_design.analysis.design import Gains
 
-    plt = _pyplot()
     w = np.logspace(-3, 4, 400)
     G = compensator_response(gains, w)[:, 0, 0]
     K1, K2, K3 = compensator_gains(gains)
@@ -187,7 +210,7 @@ def bode_compensator(gains, path) -> Path:
     P1, P2, P3 = compensator_gains(pid)
     Gpid = pid_form_response(P1, P2, P3, 0.0, w)[:, 0, 0]
     Gpd = gains.kv[0, 0] * 1j * w + gains.kp[0, 0]
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 5.4), sharex=True)
+    a1, a2 = fig.subplots(2, 1, sharex=True)
     for data, label, style in (
         (G, "compensator (3.9), (3.11)", "-"),
         (F, "K1 s + K2 + K3/(s+alpha) (3.23)", "--"),
@@ -203,13 +226,13 @@ def bode_compensator(gains, path) -> Path:
     a1.set_title("Remark 3.4: joint 1, from E(s) to U(s) - s^2 Q_d(s)")
     for ax in (a1, a2):
         ax.grid(alpha=0.3, which="both")
-    return _save(fig, path)
+    return fig.axes
 
 
-def theorem_envelopes(check, path, name: str) -> Path:
+@styled
+def theorem_envelopes(check, name: str, fig):
     """Simulated ||x(t)||, ||theta_tilde(t)|| against (2.17)-(2.18)."""
-    plt = _pyplot()
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.6))
+    a1, a2 = fig.subplots(1, 2)
     a1.semilogy(check.t[1:], check.x_norm[1:], label="simulated ||x(t)|| (t > 0)")
     a1.semilogy(check.t, check.x_bound, "--", color="C3", label="bound (2.17)")
     a1.set_title(f"{name}: error state")
@@ -221,10 +244,11 @@ def theorem_envelopes(check, path, name: str) -> Path:
     for ax in (a1, a2):
         ax.set_xlabel("time t [s]")
         ax.grid(alpha=0.3, which="both")
-    return _save(fig, path)
+    return fig.axes
 
 
-def time_series(result, key: str, path, title: str, ylabel: str, label: str, degrees=False):
+@styled
+def time_series(result, key: str, title: str, ylabel: str, label: str, ax, degrees=False):
     """One signal of a run, one line per entry (the paper's Figs. 1-3).
 
     Parameters
@@ -233,17 +257,20 @@ def time_series(result, key: str, path, title: str, ylabel: str, label: str, deg
         The run.
     key : str
         Signal name (``"e"`` for the joint errors, ``"theta_hat"`` for the estimates).
-    path : path-like
-        PNG to write.
     title, ylabel : str
         Axis texts.
     label : str
         Legend entry with ``{i}`` for the 1-based entry number.
+    ax : matplotlib.axes.Axes
+        Where to draw.
     degrees : bool
         Convert radians to degrees.
+
+    Returns
+    -------
+    list
+        The lines drawn.
     """
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7, 3.4))
     t = result.signals["t"][0]
     rows = result.signals[key]
     for i in range(rows.shape[0]):
@@ -253,25 +280,23 @@ def time_series(result, key: str, path, title: str, ylabel: str, label: str, deg
     ax.set_title(title)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    return _save(fig, path)
+    return ax.lines
 
 
-def hand_errors_all(results, path, methods) -> Path:
+@styled
+def hand_errors_all(results, methods, fig):
     """P_e(t) of all experiments, one panel per method (log scale).
 
     Parameters
     ----------
     results : list of SimResult
         The runs (``method`` says which panel).
-    path : path-like
-        File to write.
     methods : sequence of str
         The panels, left to right.
+    fig : matplotlib.figure.Figure
+        Where to draw (one axes per method is added).
     """
-    plt = _pyplot()
-    fig, axes = plt.subplots(
-        1, len(methods), figsize=(5 * len(methods), 3.8), sharey=True, squeeze=False
-    )
+    axes = fig.subplots(1, len(methods), sharey=True, squeeze=False)
     panel = dict(zip(methods, axes[0], strict=True))
     for res in results:
         ax = panel[res.method]
@@ -285,12 +310,12 @@ def hand_errors_all(results, path, methods) -> Path:
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=8, ncol=2, loc="upper right" if k == 0 else "lower right")
     axes[0][0].set_ylabel("P_e(t) [mm]")
-    return _save(fig, path)
+    return fig.axes
 
 
-def torque_bars(rows, path, proposed: str, baseline: str) -> Path:
+@styled
+def torque_bars(rows, proposed: str, baseline: str, fig):
     """Peak and RMS torque per joint, ``proposed`` vs ``baseline``, per environment."""
-    plt = _pyplot()
     by = {(r["method"], r["environment"]): r for r in rows}
     envs = [
         r["environment"]
@@ -300,7 +325,7 @@ def torque_bars(rows, path, proposed: str, baseline: str) -> Path:
         and "tau_max" in by.get((baseline, r["environment"]), {})
     ]
     n = len(rows[0]["tau_max"]) if rows and "tau_max" in rows[0] else 3
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    axes = fig.subplots(1, 2)
     width = 0.8 / (2 * n)
     for ax, key, title in ((axes[0], "tau_max", "peak |tau_i|"), (axes[1], "tau_rms", "RMS tau_i")):
         x = np.arange(len(envs))
@@ -322,14 +347,14 @@ def torque_bars(rows, path, proposed: str, baseline: str) -> Path:
         ax.set_title(f"{title}: {proposed} (solid) vs {baseline} (light)")
         ax.grid(alpha=0.3, axis="y")
     axes[1].legend(fontsize=7, ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.12))
-    return _save(fig, path)
+    return fig.axes
 
 
-def baseline_bars(rows, methods, environments, path) -> Path:
+@styled
+def baseline_bars(rows, methods, environments, fig):
     """max P_e of every method on every environment (log scale), and peak torque."""
-    plt = _pyplot()
     by = {(r["method"], r["environment"]): r for r in rows}
-    fig, axes = plt.subplots(1, 2, figsize=(11, 3.9))
+    axes = fig.subplots(1, 2)
     width = 0.8 / len(methods)
     x = np.arange(len(environments))
     for k, method in enumerate(methods):
@@ -357,14 +382,14 @@ def baseline_bars(rows, methods, environments, path) -> Path:
         bbox_to_anchor=(0.5, -0.01),
     )
     fig.tight_layout(rect=(0, 0.06, 1, 1))
-    return save_figure(fig, path, tight=False)
+    return fig.axes
 
 
-def delay_modes(runs: dict, path) -> Path:
+@styled
+def delay_modes(runs: dict, fig):
     """P_e(t) of the delay environment under each delay interpretation."""
-    plt = _pyplot()
     names = sorted({name for by_name in runs.values() for name in by_name})
-    fig, axes = plt.subplots(1, len(names), figsize=(5 * len(names), 3.8), squeeze=False)
+    axes = fig.subplots(1, len(names), squeeze=False)
     for ax, name in zip(axes[0], names, strict=True):
         for mode, by_name in runs.items():
             res = by_name[name]
@@ -382,4 +407,4 @@ def delay_modes(runs: dict, path) -> Path:
         ax.set_ylabel("P_e(t) [mm]")
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=8)
-    return _save(fig, path)
+    return fig.axes
