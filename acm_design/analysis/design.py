@@ -321,22 +321,7 @@ ANALYSIS_FIELDS = (
     "refine_starts",
     "seed",
 )
-OVERRIDES = (
-    "kp",
-    "kv",
-    "Lambda",
-    *GAIN_FIELDS[2:],
-    *DESIGN_SET_FIELDS,
-    "Q",
-    "theta0",
-    "payload",
-    "digits",
-    "box",
-    "box_margin_deg",
-    "samples",
-    "refine_starts",
-    "seed",
-)
+OVERRIDES = ("kp", "kv", "Lambda", *GAIN_FIELDS[2:], *DESIGN_SET_FIELDS, *ANALYSIS_FIELDS[1:])
 # command-line spelling of each override, for messages
 OPTION = {k: "--" + k.replace("_", "-") for k in OVERRIDES} | {"box_margin_deg": "--box-margin"}
 

@@ -12,22 +12,14 @@ from __future__ import annotations
 import textwrap
 from dataclasses import dataclass
 
+from acm_design.controllers.base import Field
+
 UNITS = {"rad": "rad", "rad_s": "rad/s", "rad_s2": "rad/s^2", "Nm": "N m", "mm": "mm", "s": "s"}
 
 
 @dataclass(frozen=True)
-class CField:
-    """One member of a C struct: a named block of doubles."""
-
-    name: str
-    rows: int
-    cols: int = 1
-    unit: str = ""
-    doc: str = ""
-
-    @property
-    def size(self) -> int:
-        return self.rows * self.cols
+class CField(Field):
+    """One member of a C struct: a named block of doubles (a Field with a C declaration)."""
 
     def declaration(self) -> str:
         dims = "" if self.size == 1 else f"[{self.size}]"
