@@ -155,6 +155,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="machine-readable summary")
     p.set_defaults(func="cmd_export_c")
 
+    p = sub.add_parser("sweep", help="the design analysed and simulated over a parameter grid")
+    p.add_argument("ranges", nargs="+", help="NAME=START:STOP:N, e.g. gamma=0:200:21")
+    p.add_argument("--experiment", default="ACM/L", help="METHOD/ENV simulated (default ACM/L)")
+    p.add_argument("--log", action="store_true", help="log-spaced values")
+    add_design_options(p)
+    p.add_argument("--step", type=float, default=0.0005, help="RK4 step h [s] (default 0.0005)")
+    p.add_argument("--horizon", type=float, default=2.0, help="final time [s] (default 2)")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.add_argument("--plot", help="write the figure (png, pdf or svg)")
+    p.set_defaults(func="cmd_sweep")
+
     p = sub.add_parser(
         "rate-sweep", help="max P_e and stability against the controller's sampling rate"
     )

@@ -513,3 +513,30 @@ def _method_list(text: str) -> list[str]:
     if not all(names):
         raise InputError(f"--methods = {text!r}: an empty method name")
     return names
+
+
+def cmd_sweep(args) -> int:
+    """``acm-design sweep NAME=START:STOP:N ...``: the design analysed and simulated on a grid."""
+    from acm_design.outputs.sweep import format_sweep, parse_range, plot_sweep, sweep
+
+    plot_path = None if args.plot is None else check_output_file(args.plot, "--plot", IMAGE_FORMATS)
+    ranges = dict(parse_range(text, args.log) for text in args.ranges)
+    if len(ranges) != len(args.ranges):
+        raise InputError("sweep: a parameter is named twice")
+    args.delay, args.delay_mode, args.sample_rate = None, None, None
+    sim = simulator_from_args(args, progress=_stderr_progress)
+    for name in ranges:
+        if getattr(args, {"box_margin_deg": "box_margin"}.get(name, name), None) is not None:
+            raise InputError(f"sweep {name}: also given as an option")
+    data = sweep(sim, ranges, args.experiment)
+    if plot_path:
+        from acm_design.outputs.plots import new_figure, save_figure, styled
+
+        fig = new_figure((11, 4))
+        styled(plot_sweep)(data, fig)
+        save_figure(fig, plot_path)
+    if args.json:
+        _print_json(data)
+    else:
+        print(format_sweep(data))
+    return 0

@@ -249,7 +249,8 @@ class Simulator:
         if step is not None:
             s = replace(s, step=step)
         mode = (delay_mode or s.delay_mode) if experiment.environment.delay else "none"
-        true, nominal = self.models(experiment)
+        env = experiment.environment  # the models of the design this run belongs to
+        true, nominal = environment_models(self.model, env.payload, env.rounded, design.settings)
         return build_run_spec(
             experiment.name,
             self.controller(experiment.method),

@@ -1,0 +1,183 @@
+"""Parameter sweeps of a design: ``acm-design sweep NAME=START:STOP:N [NAME2=...]``.
+
+For every grid point (the product of the ranges) the design is analysed --
+poles of A (3.17) and the slowest one, lambda_m(P) of (2.5), mu, d0, d1, d2 of
+Theorem 2.1, the verdict of every check -- and one experiment is simulated
+(max P_e, P_e(1), P_e(2), peak torque, stable or not).  The uncertainty
+constants do not depend on the gains, so they are computed once per
+(payload, digits) and reused.
+
+:func:`sweep` computes (data); :func:`plot_sweep` draws on a given figure and
+returns the axes (drawing); nothing here writes files.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+from acm_design.analysis.design import OVERRIDES, load_design
+from acm_design.analysis.environments import UncertaintyStore
+from acm_design.errors import InputError
+from acm_design.limits import check_number
+
+#: parameters a sweep can vary: the scalar design options (matrices as a scalar x I)
+SWEEPABLE = tuple(k for k in OVERRIDES if k not in ("theta0", "box", "refine_starts", "seed"))
+MAX_POINTS = 400
+
+
+def parse_range(text: str, log: bool = False) -> tuple[str, np.ndarray]:
+    """``"gamma=0:100:11"`` -> ("gamma", 11 values from 0 to 100; log-spaced with ``log``)."""
+    name, sep, spec = text.partition("=")
+    name = name.strip()
+    if not sep or name not in SWEEPABLE:
+        raise InputError(
+            f"sweep {text!r}: expected NAME=START:STOP:N with NAME one of {', '.join(SWEEPABLE)}"
+        )
+    parts = spec.split(":")
+    if len(parts) != 3:
+        raise InputError(f"sweep {text!r}: expected NAME=START:STOP:N (e.g. gamma=0:100:11)")
+    try:
+        start, stop, count = float(parts[0]), float(parts[1]), float(parts[2])
+    except ValueError:
+        raise InputError(f"sweep {text!r}: START, STOP and N must be numbers") from None
+    for value, what in ((start, "START"), (stop, "STOP")):
+        if not np.isfinite(value):
+            raise InputError(f"sweep {text!r}: {what} = {value!r} must be finite")
+    if count != int(count) or not 2 <= count <= MAX_POINTS:
+        raise InputError(
+            f"sweep {text!r}: N = {parts[2]!r} must be a whole number in [2, {MAX_POINTS}]"
+        )
+    if log and (start <= 0 or stop <= 0):
+        raise InputError(f"sweep {text!r}: --log needs START and STOP > 0")
+    values = np.geomspace(start, stop, int(count)) if log else np.linspace(start, stop, int(count))
+    if name in ("digits", "samples"):
+        values = np.unique(np.round(values))
+    for v in (values[0], values[-1]):  # the same ranges as the options
+        if name not in ("kp", "kv", "L", "Q"):
+            check_number(
+                int(v) if name in ("digits", "samples") else float(v), name, f"sweep {name}"
+            )
+    return name, values
+
+
+def sweep(sim, ranges: dict, experiment: str, base: dict | None = None) -> dict:
+    """Analyse and simulate every grid point of ``ranges`` ({name: values}).
+
+    Parameters
+    ----------
+    sim : Simulator
+        For the experiments file, the model, the settings.
+    ranges : dict of str to ndarray
+        The swept parameters and their values.
+    experiment : str
+        ``METHOD/ENV`` simulated at every point.
+    base : dict, optional
+        Other design options, fixed.
+    """
+    from acm_design.analysis.checks import analyze
+
+    points = int(np.prod([len(v) for v in ranges.values()]))
+    if points > MAX_POINTS:
+        raise InputError(f"sweep: {points} grid points, more than {MAX_POINTS}")
+    sim.suite.get(experiment)  # a known experiment, or one line
+    store = UncertaintyStore()
+    rows = []
+    for combo in itertools.product(*ranges.values()):
+        values = {
+            k: (int(v) if k in ("digits", "samples") else float(v))
+            for k, v in zip(ranges, combo, strict=True)
+        }
+        design = load_design(sim.design.source, **{**(base or {}), **values})
+        a = analyze(design, store=store)
+        poles = a.poles.poles
+        b = a.bounds
+        row = {
+            "values": values,
+            "poles": [[p.real, p.imag] for p in poles],
+            "slowest_pole": float(poles.real.max()),
+            "lambda_min_P": None if a.lyapunov is None else a.lyapunov.lambda_min_P,
+            "mu": None if b is None else b.mu,
+            "d0": None if b is None else b.d0,
+            "d1": None if b is None else b.d1,
+            "d2": None if b is None else b.d2,
+            "passed": a.passed,
+            "failure": a.failure(),
+        }
+        if a.poles.holds:
+            res = sim.run(experiment, design=design)
+            m = res.metrics
+            row.update(
+                {
+                    "status": res.status,
+                    "max_pe": m and m.max_pe,
+                    "pe_1": m and m.pe_1,
+                    "pe_2": m and m.pe_2,
+                    "tau_max": None if m is None else list(m.tau_max),
+                }
+            )
+        else:
+            row.update(
+                {
+                    "status": "not simulated: A is not Hurwitz (Assumption 2.1)",
+                    "max_pe": None,
+                    "pe_1": None,
+                    "pe_2": None,
+                    "tau_max": None,
+                }
+            )
+        rows.append(row)
+    return {"experiment": experiment, "parameters": list(ranges), "rows": rows}
+
+
+def format_sweep(data: dict) -> str:
+    """The sweep as aligned text."""
+    names = data["parameters"]
+    head = "  ".join(f"{n:>10s}" for n in names)
+    lines = [
+        f"sweep of {', '.join(names)}; simulated: {data['experiment']}",
+        f"{head}  {'slowest pole':>12s} {'lambda_m(P)':>11s} {'d1':>10s} {'d2':>10s} "
+        f"{'checks':>6s} {'max P_e':>10s}  status",
+    ]
+    for r in data["rows"]:
+        vals = "  ".join(f"{r['values'][n]:10.4g}" for n in names)
+
+        def cell(x, w=10):
+            return f"{'-':>{w}}" if x is None else f"{x:{w}.4g}"
+
+        lines.append(
+            f"{vals}  {r['slowest_pole']:12.5g} {cell(r['lambda_min_P'], 11)} {cell(r['d1'])} "
+            f"{cell(r['d2'])} {'PASS' if r['passed'] else 'FAIL':>6s} {cell(r['max_pe'])}  "
+            f"{r['status']}"
+        )
+    return "\n".join(lines)
+
+
+def plot_sweep(data: dict, fig):
+    """Pole paths (root-locus style), and d1 and max P_e against the first parameter.
+
+    Returns the two axes drawn on ``fig``.
+    """
+    a1, a2 = fig.subplots(1, 2)
+    name = data["parameters"][0]
+    x = np.array([r["values"][name] for r in data["rows"]])
+    order = np.argsort(x)
+    colours = (x - x.min()) / (np.ptp(x) or 1.0)
+    for r, c in zip(data["rows"], colours, strict=True):
+        p = np.array(r["poles"])
+        a1.scatter(p[:, 0], p[:, 1], s=10, color=(c, 0.2, 1 - c))
+    a1.axvline(0, color="k", lw=0.8)
+    a1.set_xlabel("Re(s) [1/s]")
+    a1.set_ylabel("Im(s) [rad/s]")
+    a1.set_title(f"poles of A (3.17) as {name} goes {x.min():g} (blue) -> {x.max():g} (red)")
+    a1.grid(alpha=0.3)
+    for key, label in (("d1", "d1 (2.15) bound on ||x||"), ("max_pe", "max P_e [mm]")):
+        y = np.array([np.nan if r[key] is None else r[key] for r in data["rows"]], float)
+        if np.isfinite(y).any():
+            a2.semilogy(x[order], y[order], "o-", label=label)
+    a2.set_xlabel(name)
+    a2.set_title(f"guarantee and tracking of {data['experiment']}")
+    a2.grid(alpha=0.3, which="both")
+    a2.legend(fontsize=8)
+    return [a1, a2]

@@ -1,0 +1,57 @@
+"""outputs/sweep.py: the design over a parameter grid, against closed forms."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from acm_design.cli import main
+
+
+def joint_cubic(kp, kv, alpha, beta, gamma):
+    """det(sI - A_i) of one joint's block of (3.17), expanded by hand."""
+    return [
+        1.0,
+        kv + gamma + alpha,
+        kp + alpha * (kv + gamma) + beta * gamma * kv,
+        kp * (alpha + beta * gamma),
+    ]
+
+
+def test_slowest_pole_follows_the_closed_forms(capsys):
+    code = main(["sweep", "gamma=0:200:5", "--samples", "500", "--experiment", "CTM/L", "--json"])
+    assert code == 0
+    rows = json.loads(capsys.readouterr().out)["rows"]
+    assert [r["values"]["gamma"] for r in rows] == [0.0, 50.0, 100.0, 150.0, 200.0]
+    # gamma = 0: A is block triangular, the filter's pole -alpha is the slowest (Remark 3.5 form)
+    assert rows[0]["slowest_pole"] == pytest.approx(-0.01, rel=1e-9)
+    for r in rows[1:]:
+        roots = np.roots(joint_cubic(400.0, 40.0, 0.01, 0.9999, r["values"]["gamma"]))
+        assert r["slowest_pole"] == pytest.approx(roots.real.max(), rel=1e-9)
+        assert r["passed"] and r["max_pe"] > 0 and r["d1"] > 0
+
+
+def test_a_swept_payload_reaches_the_simulation(capsys):
+    assert main(["sweep", "payload=1:5:2", "--samples", "500", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)["rows"]
+    assert rows[0]["max_pe"] < rows[1]["max_pe"]  # a heavier unknown payload, a larger error
+
+
+@pytest.mark.parametrize(
+    "argv,message",
+    [
+        (["sweep", "colour=0:1:3"], "expected NAME=START:STOP:N with NAME one of"),
+        (["sweep", "gamma=0:1"], "expected NAME=START:STOP:N"),
+        (["sweep", "gamma=0:1:1.5"], "N = '1.5' must be a whole number in [2, 400]"),
+        (["sweep", "gamma=0:1e308:3"], "sweep gamma = 1e+308: must be in [0, 10000]"),
+        (["sweep", "eps=0:1:3", "--log"], "--log needs START and STOP > 0"),
+        (["sweep", "gamma=0:1:30", "beta=0:1:30"], "900 grid points, more than 400"),
+        (["sweep", "gamma=0:1:3", "--gamma", "5"], "sweep gamma: also given as an option"),
+    ],
+)
+def test_bad_sweeps(capsys, argv, message):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err, err
