@@ -155,6 +155,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="machine-readable summary")
     p.set_defaults(func="cmd_export_c")
 
+    p = sub.add_parser("explore", help="a design's poles, guarantee and tracking, as a snapshot")
+    p.add_argument("--set", action="append", help="NAME=VALUE, a design change (repeatable)")
+    p.add_argument("--environment", help="environment simulated (default: the payload one, L)")
+    p.add_argument("--snapshot", help="write the explorer's figure (png, pdf or svg)")
+    p.add_argument("--save-design", help="write the design as a design file (TOML)")
+    add_design_options(p)
+    p.add_argument("--step", type=float, default=0.0005, help="RK4 step h [s] (default 0.0005)")
+    p.add_argument("--horizon", type=float, default=2.0, help="final time [s] (default 2)")
+    p.set_defaults(func="cmd_explore")
+
     p = sub.add_parser("sweep", help="the design analysed and simulated over a parameter grid")
     p.add_argument("ranges", nargs="+", help="NAME=START:STOP:N, e.g. gamma=0:200:21")
     p.add_argument("--experiment", default="ACM/L", help="METHOD/ENV simulated (default ACM/L)")

@@ -540,3 +540,46 @@ def cmd_sweep(args) -> int:
     else:
         print(format_sweep(data))
     return 0
+
+
+def cmd_explore(args) -> int:
+    """``acm-design explore --snapshot FILE [--set NAME=VALUE ...] [--save-design FILE]``."""
+    from acm_design.outputs.explorer import Explorer, parse_set
+
+    snapshot = (
+        None
+        if args.snapshot is None
+        else check_output_file(args.snapshot, "--snapshot", IMAGE_FORMATS)
+    )
+    save = (
+        None if args.save_design is None else check_output_file(args.save_design, "--save-design")
+    )
+    if snapshot is None and save is None:
+        raise InputError(
+            "explore: the interactive window is not built yet; give --snapshot FILE.png "
+            "and/or --save-design FILE.toml"
+        )
+    changes = parse_set(args.set)
+    args.delay, args.delay_mode, args.sample_rate = None, None, None
+    sim = simulator_from_args(args, progress=_stderr_progress)
+    explorer = Explorer(sim, args.environment)
+    state = explorer.set(**changes) if changes else explorer.state
+    if snapshot is not None:
+        from acm_design.outputs.plots import new_figure, save_figure, styled
+
+        fig = new_figure((14, 7.5))
+        styled(explorer.draw)(fig)
+        save_figure(fig, snapshot)
+    if save is not None:
+        from acm_design.files import write_text
+
+        write_text(save, explorer.design_file())
+    m = state["metrics"]
+    summary = ", ".join(
+        f"{k} max P_e {v.max_pe:.4g} mm" if v is not None else f"{k} unstable" for k, v in m.items()
+    )
+    print(
+        f"explore: checks {'pass' if state['passed'] else 'FAIL'}; slowest pole "
+        f"{state['slowest_pole']:.4g}; {summary or 'not simulated (A is not Hurwitz)'}"
+    )
+    return 0
