@@ -36,21 +36,26 @@ def rtb_puma(payload: float = 0.0, digits: int | None = None, armature: bool = T
             r_new = m * r / m_new
             inertia = about_origin - m_new * (r_new @ r_new * np.eye(3) - np.outer(r_new, r_new))
             m, r = m_new, r_new
-        links.append(
-            rtb.RevoluteDH(
-                d=lk.d,
-                a=lk.a,
-                alpha=lk.alpha,
-                m=m,
-                r=r,
-                I=inertia,
-                Jm=jm if armature else 0.0,
-                G=lk.G,
-                B=0.0,
-                Tc=[0.0, 0.0],
-            )
-        )
+        links.append(frictionless_like(lk, m, r, inertia, jm if armature else 0.0))
     return rtb.DHRobot(links, name="reference")
+
+
+def frictionless_like(link, m, r, inertia, jm):
+    """A roboticstoolbox RevoluteDH with ``link``'s geometry and gear, these inertial
+    parameters, and no friction (the paper's model (3.1) has none)."""
+    rtb = pytest.importorskip("roboticstoolbox")
+    return rtb.RevoluteDH(
+        d=link.d,
+        a=link.a,
+        alpha=link.alpha,
+        m=m,
+        r=r,
+        I=inertia,
+        Jm=jm,
+        G=link.G,
+        B=0.0,
+        Tc=[0.0, 0.0],
+    )
 
 
 @pytest.fixture(scope="session", autouse=True)

@@ -16,7 +16,7 @@ import re
 import casadi as ca
 import numpy as np
 import pytest
-from conftest import rtb_puma
+from conftest import frictionless_like, rtb_puma
 from test_simulate import rtb_barycentric
 
 from acm_design import InputError, load_model
@@ -240,20 +240,7 @@ def random_rtb_arm(rng):
         m = float(lk.m) * rng.uniform(0.5, 1.5) if lk.m else rng.uniform(0.5, 2.0)
         r = np.asarray(lk.r, float) + rng.uniform(-0.05, 0.05, 3)
         inertia = np.asarray(lk.I, float) * rng.uniform(0.5, 1.5) + spd(rng, 3, 0.01)
-        links.append(
-            rtb.RevoluteDH(
-                d=lk.d,
-                a=lk.a,
-                alpha=lk.alpha,
-                m=m,
-                r=r,
-                I=inertia,
-                Jm=lk.Jm * rng.uniform(0.5, 1.5),
-                G=lk.G,
-                B=0.0,
-                Tc=[0.0, 0.0],
-            )
-        )
+        links.append(frictionless_like(lk, m, r, inertia, lk.Jm * rng.uniform(0.5, 1.5)))
     return rtb.DHRobot(links, name="random")
 
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import rtb_puma
+from conftest import frictionless_like, rtb_puma
 
 from acm_design import load_model
 from acm_design.model.dynamics import regressor_functions
@@ -66,20 +66,7 @@ def _rtb_torque(pi, q, qd, qdd):
         c = h / m if m else np.zeros(3)
         inertia_c = J - m * (c @ c * np.eye(3) - np.outer(c, c))
         armature = pi[60 + i] / lk.G**2 if i < 3 else lk.Jm
-        links.append(
-            rtb.RevoluteDH(
-                d=lk.d,
-                a=lk.a,
-                alpha=lk.alpha,
-                m=m,
-                r=c,
-                I=inertia_c,
-                Jm=armature,
-                G=lk.G,
-                B=0.0,
-                Tc=[0.0, 0.0],
-            )
-        )
+        links.append(frictionless_like(lk, m, c, inertia_c, armature))
     robot = rtb.DHRobot(links)
     full = [np.r_[v, 0.0, 0.0, 0.0] for v in (q, qd, qdd)]
     return np.asarray(robot.rne(*full))[:3]
