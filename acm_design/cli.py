@@ -49,6 +49,12 @@ def add_design_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--samples", type=int, help="dense samples per worst-case search")
 
 
+def add_run_options(p) -> None:
+    """Step and horizon of the simulations a command runs."""
+    p.add_argument("--step", type=float, default=0.0005, help="RK4 step h [s] (default 0.0005)")
+    p.add_argument("--horizon", type=float, default=2.0, help="final time [s] (default 2)")
+
+
 def add_sim_options(p: argparse.ArgumentParser) -> None:
     """Options shared by ``simulate`` and ``table``."""
     add_design_options(p)
@@ -59,8 +65,7 @@ def add_sim_options(p: argparse.ArgumentParser) -> None:
         "loop (torque late), sampled (controller every T, zero-order hold), none",
     )
     g.add_argument("--delay", type=float, help="computational delay T [s] (default: the file's)")
-    g.add_argument("--step", type=float, default=0.0005, help="RK4 step h [s] (default 0.0005)")
-    g.add_argument("--horizon", type=float, default=2.0, help="final time [s] (default 2)")
+    add_run_options(g)
     g.add_argument(
         "--sample-rate",
         type=float,
@@ -161,8 +166,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--snapshot", help="write the explorer's figure (png, pdf or svg)")
     p.add_argument("--save-design", help="write the design as a design file (TOML)")
     add_design_options(p)
-    p.add_argument("--step", type=float, default=0.0005, help="RK4 step h [s] (default 0.0005)")
-    p.add_argument("--horizon", type=float, default=2.0, help="final time [s] (default 2)")
+    add_run_options(p)
     p.set_defaults(func="cmd_explore")
 
     p = sub.add_parser("sweep", help="the design analysed and simulated over a parameter grid")
@@ -170,8 +174,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--experiment", default="ACM/L", help="METHOD/ENV simulated (default ACM/L)")
     p.add_argument("--log", action="store_true", help="log-spaced values")
     add_design_options(p)
-    p.add_argument("--step", type=float, default=0.0005, help="RK4 step h [s] (default 0.0005)")
-    p.add_argument("--horizon", type=float, default=2.0, help="final time [s] (default 2)")
+    add_run_options(p)
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.add_argument("--plot", help="write the figure (png, pdf or svg)")
     p.set_defaults(func="cmd_sweep")
@@ -188,8 +191,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--discretization", choices=["euler", "rk4"], default="euler", help="controller states"
     )
     add_design_options(p)
-    p.add_argument("--step", type=float, default=0.0005, help="RK4 step h [s] (default 0.0005)")
-    p.add_argument("--horizon", type=float, default=2.0, help="final time [s] (default 2)")
+    add_run_options(p)
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.add_argument("--plot", help="write the figure (png, pdf or svg)")
     p.set_defaults(func="cmd_rate_sweep")

@@ -149,17 +149,19 @@ def parse_matrix(text: str | None, name: str):
     return float(values[0]) if values.size == 1 else values.tolist()
 
 
-def design_from_args(args):
-    """The Design of the shared design options (defaults from the experiments file)."""
-    from acm_design.analysis.design import load_design
+def design_options(args) -> dict:
+    """The design options given (``--design FILE`` merged under the command line's).
+
+    Returns the overrides of :func:`acm_design.analysis.design.load_design`,
+    with ``design_set`` when one is chosen.
+    """
+    from acm_design.analysis.design_files import read_design_file
 
     if args.box == "joint_limits" and args.box_margin is not None:
         raise InputError(
             f"--box-margin = {args.box_margin!r} with --box joint_limits: the margin widens the "
             "trajectory's box only"
         )
-    from acm_design.analysis.design_files import read_design_file
-
     options = {
         "kp": parse_matrix(args.kp, "--kp"),
         "kv": parse_matrix(args.kv, "--kv"),
@@ -176,6 +178,7 @@ def design_from_args(args):
         "box": args.box,
         "box_margin_deg": args.box_margin,
         "samples": args.samples,
+        "design_set": args.design_set,
     }
     given = {k: v for k, v in options.items() if v is not None}
     from_file = {} if args.design is None else read_design_file(args.design)
@@ -183,10 +186,14 @@ def design_from_args(args):
         from_file = {k: v for k, v in from_file.items() if k not in ("kp", "kv")}
     if "kp" in given or "kv" in given:
         from_file.pop("Lambda", None)
-    merged = {**from_file, **given}
-    design_set = args.design_set or merged.pop("design_set", None)
-    merged.pop("design_set", None)
-    return load_design(args.experiments, design_set=design_set, **merged)
+    return {**from_file, **given}
+
+
+def design_from_args(args):
+    """The Design of the shared design options (defaults from the experiments file)."""
+    from acm_design.analysis.design import load_design_options
+
+    return load_design_options(args.experiments, design_options(args))
 
 
 def cmd_analyze(args) -> int:
@@ -216,25 +223,24 @@ def simulator_from_args(args, progress=None, experiment: str | None = None):
     from acm_design.simulation.experiments import load_experiments
     from acm_design.simulation.simulate import SimSettings, Simulator
 
-    if getattr(args, "delay_mode", None) == "":
+    delay, delay_mode = getattr(args, "delay", None), getattr(args, "delay_mode", None)
+    if delay_mode == "":
         raise InputError("--delay-mode: empty (known: none, model, loop, sampled)")
     design = design_from_args(args)
     suite = load_experiments(args.experiments)
-    if args.delay is not None:
-        if args.delay_mode == "none":
-            raise InputError(
-                f"--delay = {args.delay!r} with --delay-mode none: it would be ignored"
-            )
-        suite = replace(suite, delay_seconds=check_number(args.delay, "delay", "--delay"))
+    if delay is not None:
+        if delay_mode == "none":
+            raise InputError(f"--delay = {delay!r} with --delay-mode none: it would be ignored")
+        suite = replace(suite, delay_seconds=check_number(delay, "delay", "--delay"))
     settings = SimSettings(
         step=check_number(args.step, "step", "--step"),
         horizon=check_number(args.horizon, "horizon", "--horizon"),
-        delay_mode=args.delay_mode or "model",
+        delay_mode=delay_mode or "model",
     )
     if experiment is not None:
         exp = suite.get(experiment)
         if not exp.environment.delay:
-            for option, value in (("--delay", args.delay), ("--delay-mode", args.delay_mode)):
+            for option, value in (("--delay", delay), ("--delay-mode", delay_mode)):
                 if value is not None:
                     with_delay = ", ".join(e for e, env in suite.environments.items() if env.delay)
                     raise InputError(
@@ -242,7 +248,7 @@ def simulator_from_args(args, progress=None, experiment: str | None = None):
                         f"(environment {exp.environment.name}); the delay environments are "
                         f"{with_delay}"
                     )
-    if args.delay is not None:
+    if delay is not None:
         settings.delay_steps(suite.delay_seconds)  # a whole number of steps, checked now
     return Simulator(design=design, suite=suite, settings=settings, progress=progress)
 
@@ -393,7 +399,6 @@ def cmd_rate_sweep(args) -> int:
     from acm_design.outputs.rate_sweep import format_rate_sweep, parse_rates, rate_sweep
 
     plot_path = None if args.plot is None else check_output_file(args.plot, "--plot", IMAGE_FORMATS)
-    args.delay, args.delay_mode, args.sample_rate = None, None, None
     sim = simulator_from_args(args, progress=_stderr_progress)
     suite = sim.suite
     method, sep, env = args.experiment.strip().partition("/")
@@ -523,12 +528,12 @@ def cmd_sweep(args) -> int:
     ranges = dict(parse_range(text, args.log) for text in args.ranges)
     if len(ranges) != len(args.ranges):
         raise InputError("sweep: a parameter is named twice")
-    args.delay, args.delay_mode, args.sample_rate = None, None, None
-    sim = simulator_from_args(args, progress=_stderr_progress)
+    base = design_options(args)
     for name in ranges:
-        if getattr(args, {"box_margin_deg": "box_margin"}.get(name, name), None) is not None:
-            raise InputError(f"sweep {name}: also given as an option")
-    data = sweep(sim, ranges, args.experiment)
+        if name in base:
+            raise InputError(f"sweep {name}: also given as an option or in the design file")
+    sim = simulator_from_args(args, progress=_stderr_progress)
+    data = sweep(sim, ranges, args.experiment, base)
     if plot_path:
         from acm_design.outputs.plots import new_figure, save_figure, styled
 
@@ -560,9 +565,8 @@ def cmd_explore(args) -> int:
             "and/or --save-design FILE.toml"
         )
     changes = parse_set(args.set)
-    args.delay, args.delay_mode, args.sample_rate = None, None, None
     sim = simulator_from_args(args, progress=_stderr_progress)
-    explorer = Explorer(sim, args.environment)
+    explorer = Explorer(sim, args.environment, base=design_options(args))
     state = explorer.set(**changes) if changes else explorer.state
     if snapshot is not None:
         from acm_design.outputs.plots import new_figure, save_figure, styled

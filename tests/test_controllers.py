@@ -187,12 +187,16 @@ def test_acm_law_is_the_papers_equations(sim, nominals, rng):
         inside += want.pop("eta_norm") <= 1
         q_m, qd_m = x["q_model"], x["qdot_model"]
         want["tau"] = rne(robot, q_m, qd_m, np.zeros(N)) + mass_matrix(robot, q_m) @ ubar  # (3.7)
-        got = call(fn, x)
-        assert set(got) == set(want)
-        for key, value in want.items():
-            scale = max(1.0, np.abs(value).max())
-            np.testing.assert_allclose(got[key], value, rtol=0, atol=1e-10 * scale, err_msg=key)
+        assert_outputs(call(fn, x), want)
     assert inside == SAMPLES // 2  # both branches of sat (2.10)
+
+
+def assert_outputs(got: dict, want: dict) -> None:
+    """The same outputs, each equal to 1e-10 of its own size (at least 1)."""
+    assert set(got) == set(want)
+    for key, value in want.items():
+        scale = max(1.0, np.abs(value).max())
+        np.testing.assert_allclose(got[key], value, rtol=0, atol=1e-10 * scale, err_msg=key)
 
 
 def test_pid_law_is_the_acm_without_u(sim, nominals, rng):
@@ -204,11 +208,7 @@ def test_pid_law_is_the_acm_without_u(sim, nominals, rng):
         ubar, want = compensator_expected(x, robust=False)
         q_m, qd_m = x["q_model"], x["qdot_model"]
         want["tau"] = rne(robot, q_m, qd_m, np.zeros(N)) + mass_matrix(robot, q_m) @ ubar  # (3.7)
-        got = call(fn, x)
-        assert set(got) == set(want)
-        for key, value in want.items():
-            scale = max(1.0, np.abs(value).max())
-            np.testing.assert_allclose(got[key], value, rtol=0, atol=1e-10 * scale, err_msg=key)
+        assert_outputs(call(fn, x), want)
 
 
 def test_ctm_law_is_computed_torque(sim, nominals, rng):

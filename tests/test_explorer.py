@@ -62,3 +62,11 @@ def test_bad_explore_input(capsys, tmp_path, monkeypatch, argv, message):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and message in err, err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_starting_design_s_options_stay_under_every_change():
+    ex = Explorer(Simulator(), base={"eps": 0.05})
+    state = ex.set(gamma=50.0)
+    assert state["design"].adaptive.eps == 0.05 and state["design"].gains.gamma == 50.0
+    ours = Simulator(design=load_design(eps=0.05, gamma=50.0)).run("ACM/L").metrics
+    assert state["metrics"]["ACM"].max_pe == pytest.approx(ours.max_pe, rel=1e-12)

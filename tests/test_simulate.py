@@ -314,6 +314,15 @@ DELAYED = [
 ]
 
 
+def hand_errors_beside_reference(res, name, payload, digits, mode, horizon):
+    """P_e of a run and of the SciPy reference (rtol 1e-9) every 10th step up to ``horizon``."""
+    ref = scipy_reference(name.split("/")[0], payload, digits, mode, horizon=horizon, rtol=1e-9)
+    t = res.signals["t"][0][::10]
+    keep = t <= horizon + 1e-9
+    ours = res.signals["hand_error"][0][::10][keep]
+    return ours, np.array([ref(ti) for ti in t[keep]])
+
+
 @pytest.mark.parametrize("name,payload,digits,mode,horizon", DELAYED)
 def test_delay_modes_agree_with_scipy_reference(sim, name, payload, digits, mode, horizon):
     assert sim.suite.delay_seconds == 0.05  # the reference's T (Section 4)
@@ -321,11 +330,7 @@ def test_delay_modes_agree_with_scipy_reference(sim, name, payload, digits, mode
     assert res.delay_mode == mode
     assert res.unstable_at is None or res.unstable_at > horizon
     # rtol 1e-9: the same differences as rtol 1e-10 (the simulator's RK4 error), in 2/3 the time
-    ref = scipy_reference(name.split("/")[0], payload, digits, mode, horizon=horizon, rtol=1e-9)
-    t = res.signals["t"][0][::10]
-    keep = t <= horizon + 1e-9
-    ours = res.signals["hand_error"][0][::10][keep]
-    theirs = np.array([ref(ti) for ti in t[keep]])
+    ours, theirs = hand_errors_beside_reference(res, name, payload, digits, mode, horizon)
     # measured <= 4.4e-8 mm; reading the history one step late (delay T - h) moves P_e of
     # ACM/PD by 4.3e-4 mm (its max by 0.8 %) and of ACM/LD by 1.4e-4 mm
     assert np.abs(ours - theirs).max() < 1e-6  # mm
@@ -382,11 +387,7 @@ def test_baselines_agree_with_scipy_reference(sim, name, payload, digits, mode, 
     """
     res = sim.run(name, delay_mode=mode if mode != "none" else None)
     assert res.delay_mode == mode and res.unstable_at is None
-    ref = scipy_reference(name.split("/")[0], payload, digits, mode, horizon=horizon, rtol=1e-9)
-    t = res.signals["t"][0][::10]
-    keep = t <= horizon + 1e-9
-    ours = res.signals["hand_error"][0][::10][keep]
-    theirs = np.array([ref(ti) for ti in t[keep]])
+    ours, theirs = hand_errors_beside_reference(res, name, payload, digits, mode, horizon)
     assert np.abs(ours - theirs).max() < 1e-6  # mm
 
 

@@ -55,3 +55,18 @@ def test_bad_sweeps(capsys, argv, message):
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and message in err, err
+
+
+def test_the_other_design_options_hold_at_every_point(capsys, tmp_path):
+    args = ["sweep", "gamma=50:100:2", "--samples", "500", "--experiment", "CTM/L", "--json"]
+    assert main(args) == 0
+    plain = json.loads(capsys.readouterr().out)["rows"]
+    assert main([*args, "--eps", "0.05"]) == 0
+    with_eps = json.loads(capsys.readouterr().out)["rows"]
+    for a, b in zip(plain, with_eps, strict=True):  # eps enters (2.13): d1 changes
+        assert b["d1"] != pytest.approx(a["d1"], rel=1e-6)
+    design = tmp_path / "d.toml"
+    design.write_text("eps = 0.05\n")
+    assert main([*args, "--design", str(design)]) == 0
+    from_file = json.loads(capsys.readouterr().out)["rows"]
+    assert [r["d1"] for r in from_file] == [r["d1"] for r in with_eps]

@@ -530,3 +530,10 @@ def check_dimensions(design: Design, model, trajectory) -> None:
             f"{Path(design.source).name}: the gains are {design.gains.n}x{design.gains.n}, "
             f"the model {Path(model.arm.path).name} has {n} driven joints"
         )
+
+
+def load_design_options(name_or_path, options: dict) -> Design:
+    """:func:`load_design` with every option in one dict (``design_set`` among them)."""
+    rest = dict(options)
+    design_set = rest.pop("design_set", None)
+    return load_design(name_or_path, design_set=design_set, **rest)

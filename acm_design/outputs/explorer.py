@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from acm_design.analysis.design import load_design
+from acm_design.analysis.design import load_design_options
 from acm_design.analysis.design_files import design_file_text
 from acm_design.analysis.environments import UncertaintyStore
 from acm_design.errors import InputError
@@ -31,10 +31,14 @@ class Explorer:
         Experiments file, model, settings (its design is the starting point).
     environment : str
         The environment simulated (default: the payload one, the paper's L).
+    base : dict, optional
+        Design options of the starting design (command line, design file);
+        :meth:`set` changes are applied on top of them.
     """
 
-    def __init__(self, simulator, environment: str | None = None):
+    def __init__(self, simulator, environment: str | None = None, base: dict | None = None):
         self.sim = simulator
+        self.base = dict(base or {})  # the starting design's options, kept under every change
         suite = simulator.suite
         self.environment = (
             environment or suite.environment(payload=True, rounded=False, delay=False).name
@@ -46,7 +50,7 @@ class Explorer:
         self.changes: dict = {}
         self.history: list[dict] = []
         self.store = UncertaintyStore()
-        self.state = self._compute(simulator.design)
+        self.state = self._compute(self._design({}))
 
     def set(self, **changes) -> dict:
         """Change design options (``gamma=50``, ``payload=3``); returns the new state."""
@@ -57,7 +61,7 @@ class Explorer:
                 f"(known: {', '.join(SWEEPABLE)})"
             )
         merged = {**self.changes, **changes}
-        design = load_design(self.sim.design.source, **merged)  # validated like the options
+        design = self._design(merged)  # validated like the options
         self.history.append(self.changes)
         self.changes = merged
         self.state = self._compute(design)
@@ -67,8 +71,11 @@ class Explorer:
         """Back to the design before the last :meth:`set`."""
         if self.history:
             self.changes = self.history.pop()
-            self.state = self._compute(load_design(self.sim.design.source, **self.changes))
+            self.state = self._compute(self._design(self.changes))
         return self.state
+
+    def _design(self, changes: dict):
+        return load_design_options(self.sim.design.source, {**self.base, **changes})
 
     def design_file(self) -> str:
         """The current design as a design file (``--design FILE``)."""

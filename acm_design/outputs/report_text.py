@@ -63,8 +63,10 @@ def build_document(r: dict, figures: dict) -> Document:
     _design(doc, r, figures)
     _guarantees(doc, r, figures)
     _simulations(doc, r, figures)
-    _baselines(doc, r, figures)
-    _implementation(doc, r, figures)
+    from acm_design.outputs.report_studies import baselines_section, implementation_section
+
+    baselines_section(doc, r, figures)
+    implementation_section(doc, r, figures)
     _sensitivity(doc, r)
     _deviations(doc, r)
     _reproducibility(doc, r)
@@ -382,116 +384,6 @@ def _simulations(doc, r, figures):
         figures["delay"],
         f"Hand error of the {r['roles']['delay_env']} environment under each delay interpretation.",
     )
-
-
-def _baselines(doc, r, figures):
-    bl = r["baselines"]
-    p = r["roles"]["proposed"]
-    doc.heading("Baselines")
-    doc.bullets(
-        [
-            f"{m}: {info['description']} (`{info['controller']}`)"
-            for m, info in bl["methods"].items()
-        ]
-    )
-    body = []
-    for row in bl["rows"]:
-        if row["max_pe"] is None:
-            body.append([row["experiment"], row["status"], "-", "-", "-", "-", "-"])
-            continue
-        rel = bl["relative_max_pe"][row["method"]][row["environment"]]
-        body.append(
-            [
-                row["experiment"],
-                num(row["max_pe"]),
-                num(rel),
-                num(row["pe_1"]),
-                num(row["pe_2"]),
-                _vec(row["tau_max"]),
-                _vec(row["tau_rms"]),
-            ]
-        )
-    doc.table(
-        [
-            "experiment",
-            "max P_e [mm]",
-            f"/ {p}'s",
-            "P_e(1)",
-            "P_e(2)",
-            "peak |τᵢ| [N m]",
-            "RMS τᵢ [N m]",
-        ],
-        body,
-        caption="Every method on every environment (same gains where a method shares them)",
-    )
-    doc.figure(
-        figures["baselines"],
-        "Maximum hand error (log scale) and largest peak torque of every method.",
-    )
-    doc.paragraph(baseline_sentence(r))
-
-
-def _implementation(doc, r, figures):
-    imp = r["implementation"]
-    sweep = imp["rate_sweep"]
-    doc.heading("Implementation")
-    doc.paragraph(
-        f"A real-time target runs the controller at a fixed rate from the sampled joint state and holds the torque until the next sample; `acm-design export-c` writes exactly that as C (`acm-design simulate --sample-rate` runs it in Python). Below: the {sweep['environment']} environment with the controller sampled at each rate (states by forward Euler), against the continuous design."
-    )
-    rates = sweep["rates"]
-    body = []
-    for method, m in sweep["methods"].items():
-        cells = [num(m["continuous_max_pe"])]
-        for run in m["runs"]:
-            cells.append(
-                "unstable"
-                if run["max_pe"] is None
-                else f"{num(run['max_pe'])} (x{num(run['relative'])})"
-            )
-        body.append([method, *cells])
-    doc.table(
-        ["method", "continuous", *[f"{num(x)} Hz" for x in rates]],
-        body,
-        caption="Sampling-rate study: max P_e [mm] (x the continuous design)",
-    )
-    doc.figure(
-        figures["rates"],
-        "max P_e against the controller's sampling rate; dashed: the continuous design.",
-    )
-    T = imp["paper_sampling_period_s"]
-    parts = []
-    for method, m in sweep["methods"].items():
-        parts.append(
-            f"{method} is stable from {num(m['slowest_stable_hz'])} Hz and within {sweep['tolerance']:.0%} of its continuous maximum error from {num(m['slowest_within_tolerance_hz'])} Hz"
-            if m["slowest_stable_hz"] is not None
-            else f"{method} is unstable at every tested rate"
-        )
-    doc.paragraph(
-        "; ".join(parts)
-        + f". The paper's computational delay of {num(T)} s 'coincides with the sampling period', i.e. {num(1 / T)} Hz: read as sampled-data control at that rate the table shows which methods survive it."
-    )
-
-
-def baseline_sentence(r) -> str:
-    """What the adaptive robust term adds beyond PID, and how the proposed method compares."""
-    bl, p = r["baselines"], r["roles"]["proposed"]
-    parts = []
-    for method, info in bl["methods"].items():
-        if method == p:
-            continue
-        values = [v for v in bl["relative_max_pe"][method].values() if v is not None]
-        unstable = [e for e, v in bl["relative_max_pe"][method].items() if v is None]
-        if not values:
-            parts.append(f"{method} is unstable in every environment")
-            continue
-        lo, hi = min(values), max(values)
-        text = f"{method}'s maximum error is between {num(lo)} and {num(hi)} times {p}'s"
-        if info["controller"] == "pid":
-            text += f" (what the adaptive robust term (2.6)-(2.7) adds to the same linear compensator: a factor of up to {num(hi)})"
-        if unstable:
-            text += f", unstable in {', '.join(unstable)}"
-        parts.append(text)
-    return "Across the environments: " + "; ".join(parts) + "."
 
 
 def _sensitivity(doc, r):

@@ -17,7 +17,7 @@ import itertools
 
 import numpy as np
 
-from acm_design.analysis.design import OVERRIDES, load_design
+from acm_design.analysis.design import OVERRIDES, load_design_options
 from acm_design.analysis.environments import UncertaintyStore
 from acm_design.errors import InputError
 from acm_design.limits import check_number
@@ -74,7 +74,8 @@ def sweep(sim, ranges: dict, experiment: str, base: dict | None = None) -> dict:
     experiment : str
         ``METHOD/ENV`` simulated at every point.
     base : dict, optional
-        Other design options, fixed.
+        The other design options, fixed (as given on the command line / in a
+        design file; ``design_set`` among them).
     """
     from acm_design.analysis.checks import analyze
 
@@ -89,7 +90,7 @@ def sweep(sim, ranges: dict, experiment: str, base: dict | None = None) -> dict:
             k: (int(v) if k in ("digits", "samples") else float(v))
             for k, v in zip(ranges, combo, strict=True)
         }
-        design = load_design(sim.design.source, **{**(base or {}), **values})
+        design = load_design_options(sim.design.source, {**(base or {}), **values})
         a = analyze(design, store=store)
         poles = a.poles.poles
         b = a.bounds
