@@ -55,6 +55,22 @@ def add_run_options(p) -> None:
     p.add_argument("--horizon", type=float, default=2.0, help="final time [s] (default 2)")
 
 
+def add_friction_options(p) -> None:
+    """Joint friction of the true arm (never of the controllers' nominal model)."""
+    p.add_argument(
+        "--friction",
+        default="none",
+        help="joint friction of the true arm: none (the paper's (3.1); default), viscous, "
+        "coulomb, full (roboticstoolbox's Puma560 values)",
+    )
+    p.add_argument(
+        "--friction-vs",
+        type=float,
+        help="v_s [rad/s] of the Coulomb term's smooth sign tanh(qdot/v_s) (default: the "
+        "model file's)",
+    )
+
+
 def add_sim_options(p: argparse.ArgumentParser) -> None:
     """Options shared by ``simulate`` and ``table``."""
     add_design_options(p)
@@ -66,6 +82,7 @@ def add_sim_options(p: argparse.ArgumentParser) -> None:
     )
     g.add_argument("--delay", type=float, help="computational delay T [s] (default: the file's)")
     add_run_options(g)
+    add_friction_options(g)
     g.add_argument(
         "--sample-rate",
         type=float,
@@ -160,13 +177,34 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="machine-readable summary")
     p.set_defaults(func="cmd_export_c")
 
-    p = sub.add_parser("explore", help="a design's poles, guarantee and tracking, as a snapshot")
+    p = sub.add_parser(
+        "explore", help="interactive window: sliders, poles, guarantee and tracking of a design"
+    )
     p.add_argument("--set", action="append", help="NAME=VALUE, a design change (repeatable)")
+    p.add_argument(
+        "--experiment", help="METHOD/ENV: the method shown first and the environment (ACM/L)"
+    )
     p.add_argument("--environment", help="environment simulated (default: the payload one, L)")
-    p.add_argument("--snapshot", help="write the explorer's figure (png, pdf or svg)")
-    p.add_argument("--save-design", help="write the design as a design file (TOML)")
+    p.add_argument("--methods", help="methods compared (default: the proposed one and baseline)")
+    p.add_argument(
+        "--delay-mode", help="delay mode of delay environments: model (default), loop, sampled"
+    )
+    p.add_argument(
+        "--snapshot", help="no window: write the explorer's figure (png, pdf or svg) and exit"
+    )
+    p.add_argument(
+        "--save-design",
+        help="write the design as a design file (TOML); in the window, where 'save design' "
+        "writes (default explore_design.toml)",
+    )
+    p.add_argument(
+        "--export-dir",
+        default="explore_export",
+        help="folder the window's 'export C' button writes (default explore_export)",
+    )
     add_design_options(p)
     add_run_options(p)
+    add_friction_options(p)
     p.set_defaults(func="cmd_explore")
 
     p = sub.add_parser("sweep", help="the design analysed and simulated over a parameter grid")
@@ -175,6 +213,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--log", action="store_true", help="log-spaced values")
     add_design_options(p)
     add_run_options(p)
+    add_friction_options(p)
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.add_argument("--plot", help="write the figure (png, pdf or svg)")
     p.set_defaults(func="cmd_sweep")
@@ -200,6 +239,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="reports", help="output folder (default reports/)")
     p.add_argument("--format", default="md,html", help="md, html or md,html (default)")
     add_design_options(p)
+    add_friction_options(p)
     p.set_defaults(func="cmd_report")
 
     p = sub.add_parser(

@@ -184,6 +184,14 @@ RANGES: dict[str, Range] = {
         why="controller sampling rate; its period must be a whole number of steps h",
         where="`--sample-rate`",
     ),
+    "friction_vs": Range(
+        0,
+        10,
+        low_open=True,
+        unit="rad/s",
+        why="velocity scale v_s of the true arm's smooth Coulomb sign tanh(qdot / v_s)",
+        where="`friction.v_s` (model file)",
+    ),
     "repeats": Range(
         1, 1000, integer=True, why="timed runs per benchmark variant", where="`bench --repeats`"
     ),

@@ -56,3 +56,19 @@ def test_bad_design_files(capsys, tmp_path, text, message):
     assert main(["analyze", "--design", str(path)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and message in err, err
+
+
+def test_the_paper_s_design_is_recognised_and_a_design_file_loads_through_the_api(tmp_path):
+    from acm_design.analysis.design_files import (
+        design_file_text,
+        is_papers_design,
+        load_design_file,
+    )
+
+    assert is_papers_design(load_design())
+    assert not is_papers_design(load_design(gamma=50.0))
+    path = tmp_path / "same.toml"
+    path.write_text(design_file_text(load_design()))
+    assert is_papers_design(load_design_file(path))  # the same values written out
+    assert load_design_file(path, gamma=50.0).gains.gamma == 50.0  # options win over the file
+    assert np.array_equal(load_design(Q=2 * np.eye(9)).adaptive.Q, 2 * np.eye(9))  # NumPy input

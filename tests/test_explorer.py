@@ -1,45 +1,134 @@
-"""outputs/explorer.py: the explorer's numbers are the commands' numbers for that design."""
+"""outputs/explorer.py, explorer_window.py: the explorer's numbers are the commands' numbers.
+
+The window is driven the way a user drives it -- ``Slider.set_val``, the radio
+buttons, the buttons' callbacks -- and every figure it shows is compared with
+``analyze`` and ``Simulator.run`` of the same design, computed separately.
+"""
 
 from __future__ import annotations
 
 import json
 
+import matplotlib
 import matplotlib.image as mpimg
 import numpy as np
 import pytest
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 
 from acm_design.analysis.checks import analyze
 from acm_design.analysis.design import load_design
 from acm_design.cli import main
 from acm_design.outputs.explorer import Explorer
+from acm_design.outputs.explorer_window import SIZE, ExplorerWindow, current_values, decimated
+from acm_design.outputs.plots import DPI, new_figure
 from acm_design.simulation.simulate import Simulator
 
 
 @pytest.fixture(scope="module")
-def explorer():
-    return Explorer(Simulator())
+def sim():
+    return Simulator()
+
+
+@pytest.fixture(scope="module")
+def explorer(sim):
+    return Explorer(sim)
+
+
+def _window(explorer):
+    fig = new_figure(SIZE)
+    FigureCanvasAgg(fig)
+    return ExplorerWindow(explorer, fig)
 
 
 def test_a_change_gives_the_numbers_of_analyze_and_simulate(explorer):
     state = explorer.set(gamma=50.0, eps=0.05)
     design = load_design(gamma=50.0, eps=0.05)
     a = analyze(design)
-    assert state["slowest_pole"] == pytest.approx(a.poles.max_real, rel=1e-12)
-    assert state["bounds"]["d1"] == pytest.approx(a.bounds.d1, rel=1e-12)
+    assert state.slowest_pole == pytest.approx(a.poles.max_real, rel=1e-12)
+    assert state.bounds.d1 == pytest.approx(a.bounds.d1, rel=1e-12)
     ours = Simulator(design=design).run("ACM/L").metrics
-    assert state["metrics"]["ACM"].max_pe == pytest.approx(ours.max_pe, rel=1e-12)
+    assert state.metrics["ACM"].max_pe == pytest.approx(ours.max_pe, rel=1e-12)
+    summary = json.loads(json.dumps(state.summary()))  # plain data
+    assert summary["runs"]["ACM"]["max_pe_mm"] == pytest.approx(ours.max_pe, rel=1e-12)
     back = explorer.undo()
-    assert back["changes"] == {} and back["metrics"]["ACM"].max_pe != ours.max_pe
+    assert back.changes == {} and back.metrics["ACM"].max_pe != ours.max_pe
     with pytest.raises(Exception, match="unknown parameter"):
         explorer.set(colour=1.0)
 
 
-def test_snapshot_and_saved_design_round_trip(capsys, tmp_path):
+def test_slider_and_radio_events_give_the_numbers_of_analyze_and_simulate(explorer):
+    w = _window(explorer)
+    w.sliders["gamma"].set_val(50.0)
+    w.sliders["eps"].set_val(np.log10(0.05))  # a log slider moves on log10 of the value
+    state = explorer.state
+    assert state.design.gains.gamma == 50.0 and state.design.adaptive.eps == 0.05
+    design = load_design(gamma=50.0, eps=0.05)
+    a = analyze(design)
+    assert state.slowest_pole == pytest.approx(a.poles.max_real, rel=1e-12)
+    assert state.bounds.d1 == pytest.approx(a.bounds.d1, rel=1e-12)
+    assert w.sliders["eps"].valtext.get_text() == "0.05"  # the value, not its log
+    w.environment.set_active(list(explorer.sim.suite.environments).index("P"))
+    assert explorer.state.environment == "P"
+    ours = Simulator(design=design).run("CTM/P").metrics
+    assert explorer.state.metrics["CTM"].max_pe == pytest.approx(ours.max_pe, rel=1e-12)
+    # undo (the button's callback) goes back to L; reset goes to the paper's design
+    w.buttons["undo"]._observers.process("clicked", None)
+    assert explorer.state.environment == "L"
+    w.buttons["reset"]._observers.process("clicked", None)
+    assert explorer.state.changes == {} and explorer.state.design.gains.gamma == 100.0
+    assert w.sliders["gamma"].val == 100.0  # the controls follow the design
+    assert float(w.sliders["eps"].valtext.get_text()) == load_design().adaptive.eps
+
+
+def test_the_panels_show_the_state(explorer):
+    w = _window(explorer)
+    w.sliders["Lambda"].set_val(np.log10(10.0))
+    state = explorer.state
+    poles, bounds, errors, envelope, torque, checks = w.axes
+    assert "margin" in poles.get_title() and f"{-state.slowest_pole:.4g}" in poles.get_title()
+    heights = [p.get_height() for p in bounds.patches]
+    assert heights[3] == pytest.approx(state.bounds.d1) and heights[-1] == pytest.approx(
+        state.x_max
+    )
+    labels = [t.get_text() for t in errors.get_legend().get_texts()]
+    assert f"ACM: max {state.metrics['ACM'].max_pe:.4g} mm" in labels
+    assert "holds" in envelope.get_title() and state.envelope.holds
+    text = "".join(t.get_text() for t in checks.texts)
+    assert text.count("PASS") == len(state.checks)
+    bar_heights = [p.get_height() for p in torque.patches]
+    assert state.metrics["ACM"].tau_max[0] in bar_heights
+
+
+def test_decimation_keeps_every_peak():
+    t = np.linspace(0, 1, 10001)
+    y = np.abs(np.sin(40 * t)) + (t == t[5003]) * 5.0
+    td, yd = decimated(t, y, 200)
+    assert yd.size <= 400 and yd.max() == y.max() and yd.min() == y.min()
+    assert np.all(np.diff(td) > 0)
+
+
+def test_snapshot_is_the_window_canvas(capsys, tmp_path, sim):
     png, toml = tmp_path / "ex.png", tmp_path / "ex.toml"
     argv = ["explore", "--set", "gamma=50", "--snapshot", str(png), "--save-design", str(toml)]
     assert main(argv) == 0
-    img = mpimg.imread(png)
-    assert img.shape[0] > 400 and np.std(img[..., :3]) > 0.02  # drawn, not blank
+    snap = np.round(mpimg.imread(png) * 255).astype(np.uint8)
+    assert snap.shape[0] > 800 and np.std(snap[..., :3]) > 5  # drawn, not blank
+    import matplotlib.pyplot as plt
+
+    backend = matplotlib.get_backend()
+    plt.switch_backend("agg")
+    try:  # the window as a user has it: a pyplot figure, moved by a slider
+        fig = plt.figure(figsize=SIZE, dpi=DPI)
+        w = ExplorerWindow(Explorer(sim), fig)
+        w.sliders["gamma"].set_val(50.0)
+        fig.canvas.draw()
+        canvas = np.asarray(fig.canvas.buffer_rgba())
+        plt.close(fig)
+    finally:
+        plt.switch_backend(backend)
+    assert canvas.shape == snap.shape
+    assert np.array_equal(canvas, snap)
+    # the saved design reproduces the run in simulate
     capsys.readouterr()
     assert main(["simulate", "ACM/L", "--design", str(toml), "--json"]) == 0
     saved = json.loads(capsys.readouterr().out)["metrics"]["max_pe"]
@@ -53,20 +142,26 @@ def test_snapshot_and_saved_design_round_trip(capsys, tmp_path):
         (["explore", "--set", "gamma=fast", "--snapshot", "x.png"], "the value must be a number"),
         (["explore", "--set", "colour=1", "--snapshot", "x.png"], "expected NAME=VALUE"),
         (["explore", "--set", "gamma=1e308", "--snapshot", "x.png"], "--gamma = 1e+308"),
-        (["explore"], "the interactive window is not built yet"),
+        (["explore", "--experiment", "ACM", "--snapshot", "x.png"], "expected METHOD/ENV"),
+        (["explore", "--environment", "Q", "--snapshot", "x.png"], "environment 'Q' unknown"),
+        (["explore", "--delay-mode", "late", "--snapshot", "x.png"], "delay mode 'late'"),
+        (["explore"], "no display for the window"),
     ],
 )
 def test_bad_explore_input(capsys, tmp_path, monkeypatch, argv, message):
     monkeypatch.chdir(tmp_path)
+    for name in ("DISPLAY", "WAYLAND_DISPLAY", "MPLBACKEND"):
+        monkeypatch.delenv(name, raising=False)
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and message in err, err
     assert list(tmp_path.iterdir()) == []
 
 
-def test_the_starting_design_s_options_stay_under_every_change():
-    ex = Explorer(Simulator(), base={"eps": 0.05})
+def test_the_starting_design_s_options_stay_under_every_change(sim):
+    ex = Explorer(sim, base={"eps": 0.05})
     state = ex.set(gamma=50.0)
-    assert state["design"].adaptive.eps == 0.05 and state["design"].gains.gamma == 50.0
+    assert state.design.adaptive.eps == 0.05 and state.design.gains.gamma == 50.0
     ours = Simulator(design=load_design(eps=0.05, gamma=50.0)).run("ACM/L").metrics
-    assert state["metrics"]["ACM"].max_pe == pytest.approx(ours.max_pe, rel=1e-12)
+    assert state.metrics["ACM"].max_pe == pytest.approx(ours.max_pe, rel=1e-12)
+    assert current_values(state.design)["eps"] == 0.05

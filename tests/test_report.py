@@ -720,7 +720,7 @@ def fast(monkeypatch, computed):
     """write_report on precomputed results, figures stubbed (the moves are under test)."""
     results, runs = computed
     monkeypatch.setattr(
-        report_mod, "compute_results", lambda _d, _p=None: (copy.deepcopy(results), runs)
+        report_mod, "compute_results", lambda _d, _p=None, _s=None: (copy.deepcopy(results), runs)
     )
 
     def draws_nothing(*_args, **_kw):
@@ -898,7 +898,7 @@ def test_a_non_finite_figure_is_null(fast, computed, monkeypatch, tmp_path):
     bad["theorem_check"]["ACM/L"]["conservatism"] = float("inf")
     bad["simulation"]["rows"][2]["pe_1"] = float("nan")
     bad = ReportResults(**bad)
-    monkeypatch.setattr(report_mod, "compute_results", lambda _d, _p=None: (bad, runs))
+    monkeypatch.setattr(report_mod, "compute_results", lambda _d, _p=None, _s=None: (bad, runs))
     fast(tmp_path / "out")
 
     def refuse(token):
@@ -938,3 +938,32 @@ def test_bad_options_fail_before_simulating(capsys, tmp_path, argv, code, messag
     err = capsys.readouterr().err
     assert status == code and err.count("\n") == 1 and err.startswith(message), err
     assert list(tmp_path.iterdir()) == []  # nothing created
+
+
+def test_your_design_is_reported_beside_the_paper_s_design_without_the_paper_s_figures(results):
+    r = copy.deepcopy(results)
+    r["design"]["is_papers_design"] = False
+    r["simulation"]["papers_design"] = {  # made-up figures of the paper's design, to be found
+        row["experiment"]: {
+            "status": "stable",
+            "unstable_at": None,
+            **{k: 7.77 * (i + 1) for k in ("max_pe", "pe_1", "pe_2")},
+        }
+        for i, row in enumerate(r["simulation"]["rows"])
+    }
+    md = build_document(r, _fake_figures(r)).to_markdown()
+    assert md.splitlines()[0].endswith("your design)")
+    headers = [line for line in md.splitlines() if line.startswith("| ")]
+    assert not any("| paper |" in h for h in headers)  # no column of the paper's numbers
+    for row in r["simulation"]["rows"]:
+        assert f"| {num(row['paper_max_pe'])} |" not in md or row["paper_max_pe"] == row["max_pe"]
+    assert num(7.77) in md and "paper's design" in md
+    for gone in (
+        "Table 2 reproduced",
+        "The paper's claims against this reproduction",
+        "Differences, plainly",
+        "Fig. 1 reproduced",
+    ):
+        assert gone not in md
+    papers = build_document(results, _fake_figures(results)).to_markdown()
+    assert "Table 2 reproduced" in papers and "your design" not in papers

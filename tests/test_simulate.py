@@ -126,6 +126,7 @@ def scipy_reference(
     delay: float = 0.05,
     horizon: float = 2.0,
     rtol: float = 1e-10,
+    friction=None,
 ):
     """The closed loop from the paper's equations: roboticstoolbox arm, NumPy control law.
 
@@ -177,6 +178,9 @@ def scipy_reference(
         Final time [s].
     rtol : float
         solve_ivp's relative tolerance (absolute: rtol / 100).
+    friction : callable, optional
+        ``tau_f(qdot)`` of the true arm's joint friction (tests/test_friction.py):
+        the arm is then ``D(q) qddot + N(q, qdot) + tau_f(qdot) = tau``.
 
     Returns
     -------
@@ -244,6 +248,8 @@ def scipy_reference(
         q, qd = full(y[0:3]), full(y[3:6])
         D = plant.inertia(q)[:3, :3]
         N = plant.rne(q, qd, np.zeros(6))[:3]
+        if friction is not None:
+            N = N + friction(y[3:6])
         return np.concatenate((y[3:6], np.linalg.solve(D, tau - N)))
 
     def closed_loop(t, x, x_model):

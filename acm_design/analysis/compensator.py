@@ -54,12 +54,9 @@ def compensator_response(gains: Gains, omega) -> np.ndarray:
     """G(j omega) (n x n each) of the system built from (3.9), (3.11), edot = s e."""
     sys = compensator_system(gains)
     n = gains.n
-    out = []
-    for w in np.atleast_1d(omega):
-        s = 1j * w
-        H = np.asarray(sys(s)).reshape(n, 2 * n)
-        out.append(H[:, :n] + s * H[:, n:])  # E -> [E; sE]
-    return np.array(out)
+    s = 1j * np.atleast_1d(np.asarray(omega, dtype=float))
+    H = np.asarray(sys(s, squeeze=False)).reshape(n, 2 * n, s.size)  # one vectorised evaluation
+    return np.moveaxis(H[:, :n, :] + s * H[:, n:, :], 2, 0)  # E -> [E; sE]
 
 
 def pid_form_response(K1, K2, K3, filter_pole: float, omega) -> np.ndarray:

@@ -50,6 +50,8 @@ def as_matrix(value, n: int, name: str, limit: str | None = None) -> np.ndarray:
         If the value has another shape, non-numeric or non-finite entries, or
         entries outside the range.
     """
+    if isinstance(value, np.ndarray) and value.dtype.kind in "iuf":
+        value = value.tolist()  # a NumPy matrix from the Python API, checked like a list
     if isinstance(value, (str, bool, dict)) or _has_non_number(value):
         raise InputError(f"{name} = {value!r}: expected a number, a list or a matrix of numbers")
     try:

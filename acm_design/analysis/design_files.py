@@ -89,3 +89,27 @@ def design_file_text(design: Design) -> str:
         f"samples = {s.samples!r}",
     ]
     return "\n".join(lines) + "\n"
+
+
+def is_papers_design(design: Design) -> bool:
+    """Whether ``design`` is its experiments file's own design (no option changed it)."""
+    from acm_design.analysis.design import load_design
+
+    return design_file_text(design) == design_file_text(load_design(design.source))
+
+
+def load_design_file(path, experiments="paper_experiments", **options) -> Design:
+    """The design of a design file, with ``options`` (``gamma=50``) overriding it.
+
+    Parameters
+    ----------
+    path : path-like
+        A design file (:func:`read_design_file`).
+    experiments : str or path-like
+        The experiments file the design belongs to (default: the paper's).
+    **options
+        Design options by name, as on the command line; they win over the file.
+    """
+    from acm_design.analysis.design import load_design_options
+
+    return load_design_options(experiments, {**read_design_file(path), **options})

@@ -56,10 +56,20 @@ class UncertaintyStore:
 
     def __init__(self):
         self._done: dict[tuple, UncertaintyConstants] = {}
+        self._boxes: dict[tuple, np.ndarray] = {}
+
+    def box(self, settings, trajectory, true) -> np.ndarray:
+        """:func:`search_box`; the trajectory's box computed once per (trajectory, margin)."""
+        if settings.box != "trajectory":
+            return search_box(settings, trajectory, true)  # the joint limits: nothing to compute
+        key = (settings.box_margin_deg, trajectory.key())
+        if key not in self._boxes:
+            self._boxes[key] = search_box(settings, trajectory, true)
+        return self._boxes[key]
 
     def constants(self, true, nominal, settings, trajectory) -> UncertaintyConstants:
         """c, b1-b4, theta of (true, nominal) over the settings' box (not strict on c)."""
-        box = search_box(settings, trajectory, true)
+        box = self.box(settings, trajectory, true)
         key = (
             true.parameters().tobytes(),
             nominal.parameters().tobytes(),

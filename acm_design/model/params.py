@@ -32,6 +32,7 @@ import numpy as np
 
 from acm_design.errors import InputError
 from acm_design.limits import check_number
+from acm_design.model.friction import FRICTION_FIELDS, FrictionData, parse_friction
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -121,6 +122,8 @@ class ArmData:
         Provenance notes copied from the file.
     path : str
         File the data came from.
+    friction : FrictionData or None
+        The true arm's joint friction, ``[friction]`` (:mod:`acm_design.model.friction`).
     """
 
     name: str
@@ -136,6 +139,7 @@ class ArmData:
     armature: bool
     source: dict
     path: str
+    friction: FrictionData | None = None
 
     @property
     def n_links(self) -> int:
@@ -343,6 +347,7 @@ SECTIONS = {  # top-level table -> its known fields
     "hand": ("frame", "tool_offset"),
     "payload": ("mass", "offset"),
     "options": ("armature",),
+    "friction": FRICTION_FIELDS,
 }
 TOP_FIELDS = ("name", "description", "link", *SECTIONS)
 
@@ -488,15 +493,14 @@ def parse_arm(data: dict, path: Path) -> ArmData:
             "m",
         ),
         armature=armature,
-        source=_source_notes(sections["source"] or {"note": "-"}, tables, where),
+        source=_source_notes(sections["source"] or {"note": "-"}, tables),
         path=str(path),
+        friction=parse_friction(sections["friction"], f"{where}: friction", len(active)),
     )
 
 
-def _source_notes(source, tables, where: str) -> dict:
+def _source_notes(source: dict, tables) -> dict:
     """The file's provenance notes plus every link's inertia waiver."""
-    if not isinstance(source, dict):
-        raise InputError(f"{where}: source = {source!r}: expected a table of notes")
     notes = dict(source)
     for i, t in enumerate(tables):
         if "inertia_waiver" in t:

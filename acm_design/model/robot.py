@@ -30,6 +30,7 @@ import numpy as np
 from acm_design.errors import InputError
 from acm_design.model import params as _params
 from acm_design.model.dynamics import build_functions
+from acm_design.model.friction import friction_function, friction_vector
 
 
 def as_joint_vector(value, n: int, name: str):
@@ -200,6 +201,28 @@ class RobotModel:
             as_joint_vector(qdot, self.n, "qdot"),
             as_joint_vector(tau, self.n, "tau"),
         )
+
+    def gear_ratios(self) -> tuple[float, ...]:
+        """Gear ratios G of the active joints."""
+        return tuple(self.arm.links[j].gear_ratio for j in self.arm.active)
+
+    def friction_input(self, mode: str = "full", v_s: float | None = None) -> np.ndarray:
+        """The runtime friction input of a mode (``friction_vector`` of ``model.friction``).
+
+        Friction belongs to the arm, not to a variant: payload, rounding and
+        armature do not change it.  ``v_s`` [rad/s] defaults to the model file's.
+        """
+        return friction_vector(self.arm.friction, self.gear_ratios(), mode, v_s)
+
+    def friction_torque(self, qdot, mode: str = "full", v_s: float | None = None):
+        """Joint friction tau_f(qdot) of the true arm, link side [N m] (not part of (3.1)).
+
+        ``D qddot + N + tau_f = tau``; roboticstoolbox's ``Link.friction`` is ``-tau_f``
+        (module doc of :mod:`acm_design.model.friction`).
+        """
+        qdot = as_joint_vector(qdot, self.n, "qdot")
+        out = friction_function(self.n)(qdot=qdot, friction=self.friction_input(mode, v_s))
+        return out["tau_f"] if isinstance(qdot, (ca.SX, ca.MX)) else _to_numpy(out["tau_f"])
 
     def hand_position(self, q):
         """Hand point in the base frame [m] (origin of the hand frame + tool offset)."""

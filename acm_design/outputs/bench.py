@@ -16,7 +16,8 @@ On the 2 s ACM/L experiment it times (median of several runs):
 It also reports the ratios of one run, the one-time compile cost of every
 method of the experiments file (in a fresh cache folder: graph, size of the
 generated C, compile time), one warm run per method and all the paper's
-experiments warm.  Speed is measured here, never asserted in tests.
+experiments warm, and the explorer's slider-move latency
+(:mod:`acm_design.outputs.bench_explorer`).  Speed is measured here, never asserted in tests.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from acm_design.outputs.bench_explorer import explorer_latency
 from acm_design.simulation.closed_loop import chunk_function
 from acm_design.simulation.codegen import Toolchain, compiled, generate_c
 from acm_design.simulation.runspec import SimSettings
@@ -322,6 +324,7 @@ def run_bench(
     say("timing all the paper's experiments warm")
     t_all, all_runs = _timed(sim.run_all, few)
     c_step = _exported_step(sim, say) if is_compiled else {"skipped": "no C compiler"}
+    explorer = explorer_latency(sim, say)
     acm = next((row for row in rows if row["method"] == sim.suite.proposed), None)
     vs_vm = t_vm / t_compiled
     vs_rtb = None if rtb["scaled_s"] is None else rtb["scaled_s"] / t_compiled
@@ -340,6 +343,7 @@ def run_bench(
         "build_total_s": None if acm is None else acm["build_s"],
         "methods": rows,
         "exported_c": c_step,
+        "explorer": explorer,
         "all_experiments": len(all_runs),
         "all_warm_s": t_all,
         "agreement": {
@@ -360,6 +364,7 @@ def run_bench(
             "rtb/compiled>=100": None if vs_rtb is None else vs_rtb >= 100,
             "vm/compiled>=10": vs_vm >= 10,
             "all<1s": t_all < 1.0,
+            "explorer update<100ms": explorer["update_median_s"] < 0.1,
         },
     }
 
@@ -458,6 +463,14 @@ def format_bench(r: dict) -> str:
         )
     elif c:
         lines.append(f"  exported C step            skipped: {c.get('skipped')}")
+    e = r.get("explorer")
+    if e:
+        lines.append(
+            f"  explorer slider move       {_ms(e['total_median_s'])} ms   (median of "
+            f"{e['moves']}: update {e['update_median_s'] * 1e3:.0f} ms = analysis + "
+            f"{'/'.join(e['methods'])} runs, redraw {e['redraw_median_s'] * 1e3:.0f} ms)"
+        )
+        lines.append(f"    a payload move (new uncertainty constants) {e['payload_move_s']:.2f} s")
     lines.append("  per method (fresh cache)     C [kB]  compile [s]  build [s]  warm run [ms]")
     for row in r["methods"]:
         label = f"{row['method']} ({row['experiment']})"

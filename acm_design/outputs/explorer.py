@@ -2,16 +2,23 @@
 
 :class:`Explorer` holds a design and recomputes, on every :meth:`Explorer.set`,
 the poles of A (3.17), the Lyapunov solution (2.5), the Theorem 2.1 constants,
-every check, and the simulated hand error and torques of the proposed method
-and its baseline in one environment.  The uncertainty constants depend only
-on the payload and rounding, so they are computed once per pair and reused
-(a change of gains costs one analysis without sampling and two ~15 ms
-simulations).  :meth:`Explorer.draw` lays the state out on a figure (data and
-drawing apart); ``acm-design explore --snapshot`` saves it headless.  The
-interactive window with sliders is not built yet.
+every check, and the simulated hand error and torques of the compared methods
+(the proposed one and its baseline by default) in one environment, with the
+envelopes (2.17)-(2.18) against the proposed method's simulated ||x(t)||.
+The uncertainty constants depend only on the payload, the rounding and the
+search box, so they are computed once per pair and reused: a change of gains
+costs one analysis without sampling and one ~15 ms simulation per method.
+
+The state after each move is an :class:`ExplorerState` (data);
+:mod:`acm_design.outputs.explorer_window` draws it, with the sliders and
+buttons, on a figure (drawing).  ``acm-design explore`` opens that window or,
+with ``--snapshot``, saves it headless.
 """
 
 from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -21,6 +28,100 @@ from acm_design.analysis.environments import UncertaintyStore
 from acm_design.errors import InputError
 from acm_design.outputs.sweep import SWEEPABLE
 
+DELAY_MODES = ("model", "loop", "sampled")
+
+
+@dataclass(frozen=True)
+class ExplorerState:
+    """Everything the explorer shows for one design.
+
+    Attributes
+    ----------
+    design : Design
+        The design (validated like the command-line options).
+    changes : dict
+        The explorer's changes on top of the starting design.
+    environment, delay_mode : str
+        Environment simulated; delay mode (``"none"`` without delay).
+    analysis : Analysis
+        :func:`acm_design.analysis.checks.analyze` of the design.
+    runs : dict of str to SimResult
+        One run per compared method (empty when A is not Hurwitz).
+    envelope : TheoremCheck or None
+        (2.17)-(2.18) against the proposed method's run, when both exist.
+    seconds : float
+        Time the update took (analysis and simulations).
+    """
+
+    design: object
+    changes: dict
+    environment: str
+    delay_mode: str
+    analysis: object
+    runs: dict
+    envelope: object = None
+    seconds: float = 0.0
+    methods: tuple = field(default=())
+
+    @property
+    def poles(self) -> np.ndarray:
+        """Eigenvalues of A (3.17)."""
+        return np.asarray(self.analysis.poles.poles)
+
+    @property
+    def slowest_pole(self) -> float:
+        """max Re of the poles (the stability margin is its negative)."""
+        return float(self.poles.real.max())
+
+    @property
+    def bounds(self):
+        """TheoremBounds of Theorem 2.1, or None."""
+        return self.analysis.bounds
+
+    @property
+    def checks(self) -> list:
+        """(reference, statement, passed, detail) of every check."""
+        return self.analysis.checks()
+
+    @property
+    def passed(self) -> bool:
+        """Every check passes."""
+        return self.analysis.passed
+
+    @property
+    def metrics(self) -> dict:
+        """Metrics of each compared method's run (None: diverged)."""
+        return {m: r.metrics for m, r in self.runs.items()}
+
+    @property
+    def x_max(self) -> float | None:
+        """Simulated max ||x(t)|| of the proposed method (None: not available)."""
+        return None if self.envelope is None else float(self.envelope.x_norm.max())
+
+    def summary(self) -> dict:
+        """The figures as plain data (JSON-able)."""
+        b = self.bounds
+        return {
+            "environment": self.environment,
+            "delay_mode": self.delay_mode,
+            "changes": dict(self.changes),
+            "passed": self.passed,
+            "slowest_pole": self.slowest_pole,
+            "bounds": None
+            if b is None
+            else {k: getattr(b, k) for k in ("mu", "eps_bar", "d0", "d1", "d2")},
+            "x_max": self.x_max,
+            "envelope_holds": None if self.envelope is None else self.envelope.holds,
+            "runs": {
+                m: {
+                    "status": r.status,
+                    "max_pe_mm": None if r.metrics is None else r.metrics.max_pe,
+                    "peak_tau_Nm": None if r.metrics is None else list(r.metrics.tau_max),
+                }
+                for m, r in self.runs.items()
+            },
+        }
+
 
 class Explorer:
     """A design under exploration (module doc).
@@ -29,30 +130,48 @@ class Explorer:
     ----------
     simulator : Simulator
         Experiments file, model, settings (its design is the starting point).
-    environment : str
+    environment : str, optional
         The environment simulated (default: the payload one, the paper's L).
     base : dict, optional
         Design options of the starting design (command line, design file);
         :meth:`set` changes are applied on top of them.
+    methods : sequence of str, optional
+        Methods compared (default: the proposed one and its baseline).
+    delay_mode : str, optional
+        Delay mode of delay environments (default: the simulator's).
+
+    Examples
+    --------
+    >>> ex = Explorer(Simulator())                        # doctest: +SKIP
+    >>> ex.set(gamma=50).metrics["ACM"].max_pe            # doctest: +SKIP
     """
 
-    def __init__(self, simulator, environment: str | None = None, base: dict | None = None):
+    def __init__(
+        self,
+        simulator,
+        environment: str | None = None,
+        base: dict | None = None,
+        methods=None,
+        delay_mode: str | None = None,
+    ):
         self.sim = simulator
-        self.base = dict(base or {})  # the starting design's options, kept under every change
         suite = simulator.suite
-        self.environment = (
+        self.base = dict(base or {})  # the starting design's options, kept under every change
+        self.start = dict(self.base)
+        methods = list(methods or (suite.proposed, suite.baseline))
+        self.methods = tuple(dict.fromkeys(suite.check_methods(methods)))
+        self.environment = self._environment(
             environment or suite.environment(payload=True, rounded=False, delay=False).name
-        ).upper()
-        if self.environment not in suite.environments:
-            raise InputError(
-                f"environment {environment!r} unknown (known: {', '.join(suite.environments)})"
-            )
+        )
+        self.delay_mode = self._delay_mode(delay_mode or simulator.settings.delay_mode)
         self.changes: dict = {}
-        self.history: list[dict] = []
+        self.history: list[tuple] = []
         self.store = UncertaintyStore()
+        self.previous: ExplorerState | None = None
         self.state = self._compute(self._design({}))
 
-    def set(self, **changes) -> dict:
+    # ----------------------------------------------------------------- moves
+    def set(self, **changes) -> ExplorerState:
         """Change design options (``gamma=50``, ``payload=3``); returns the new state."""
         unknown = sorted(set(changes) - set(SWEEPABLE))
         if unknown:
@@ -61,101 +180,106 @@ class Explorer:
                 f"(known: {', '.join(SWEEPABLE)})"
             )
         merged = {**self.changes, **changes}
-        design = self._design(merged)  # validated like the options
-        self.history.append(self.changes)
+        design = self._design(merged)  # validated like the options, before anything changes
+        self._push()
         self.changes = merged
-        self.state = self._compute(design)
+        return self._update(design)
+
+    def select(self, environment: str | None = None, delay_mode: str | None = None):
+        """Simulate another environment and/or delay mode; returns the new state."""
+        env = self._environment(environment) if environment else self.environment
+        mode = self._delay_mode(delay_mode) if delay_mode else self.delay_mode
+        if (env, mode) == (self.environment, self.delay_mode):
+            return self.state  # nothing changes: no move to undo
+        self._push()
+        self.environment, self.delay_mode = env, mode
+        return self._update(self.state.design)
+
+    def reset(self) -> ExplorerState:
+        """Back to the paper's design (the experiments file's, no options); undoable."""
+        self._push()
+        self.base, self.changes = {}, {}
+        return self._update(self._design({}))
+
+    def undo(self) -> ExplorerState:
+        """Back to the design (and environment) before the last move."""
+        if self.history:
+            self.base, self.changes, self.environment, self.delay_mode = self.history.pop()
+            self._update(self._design(self.changes))
         return self.state
 
-    def undo(self) -> dict:
-        """Back to the design before the last :meth:`set`."""
-        if self.history:
-            self.changes = self.history.pop()
-            self.state = self._compute(self._design(self.changes))
-        return self.state
+    def starting_design(self):
+        """The design the explorer started from (the options it was given, no changes)."""
+        return load_design_options(self.sim.design.source, self.start)
+
+    def design_file(self) -> str:
+        """The current design as a design file (``--design FILE``)."""
+        return design_file_text(self.state.design)
+
+    # -------------------------------------------------------------- internals
+    def _push(self):
+        self.history.append(
+            (dict(self.base), dict(self.changes), self.environment, self.delay_mode)
+        )
+
+    def _environment(self, name: str) -> str:
+        name = str(name).upper()
+        if name not in self.sim.suite.environments:
+            raise InputError(
+                f"environment {name!r} unknown (known: {', '.join(self.sim.suite.environments)})"
+            )
+        return name
+
+    @staticmethod
+    def _delay_mode(mode: str) -> str:
+        if mode not in DELAY_MODES:
+            raise InputError(f"delay mode {mode!r} unknown (known: {', '.join(DELAY_MODES)})")
+        return mode
 
     def _design(self, changes: dict):
         return load_design_options(self.sim.design.source, {**self.base, **changes})
 
-    def design_file(self) -> str:
-        """The current design as a design file (``--design FILE``)."""
-        return design_file_text(self.state["design"])
+    def _update(self, design) -> ExplorerState:
+        self.previous = self.state
+        self.state = self._compute(design)
+        return self.state
 
-    def _compute(self, design) -> dict:
+    def _compute(self, design) -> ExplorerState:
         from acm_design.analysis.checks import analyze
+        from acm_design.simulation.guarantees import theorem_check
 
+        start = time.perf_counter()
         a = analyze(design, store=self.store)
         suite = self.sim.suite
+        env = suite.environments[self.environment]
+        mode = self.delay_mode if env.delay else "none"
         runs = {}
         if a.poles.holds:
-            for method in (suite.proposed, suite.baseline):
-                runs[method] = self.sim.run(f"{method}/{self.environment}", design=design)
-        b = a.bounds
-        return {
-            "design": design,
-            "changes": dict(self.changes),
-            "poles": a.poles.poles,
-            "slowest_pole": float(a.poles.poles.real.max()),
-            "bounds": None
-            if b is None
-            else {k: getattr(b, k) for k in ("mu", "eps_bar", "d0", "d1", "d2")},
-            "checks": a.checks(),
-            "passed": a.passed,
-            "runs": runs,
-            "metrics": {m: r.metrics for m, r in runs.items()},
-        }
-
-    def draw(self, fig):
-        """The state on ``fig``: poles, guarantee vs simulation, P_e(t), torques, checks."""
-        s = self.state
-        axes = fig.subplots(2, 3)
-        ax = axes[0][0]
-        p = np.asarray(s["poles"])
-        ax.scatter(p.real, p.imag, marker="x", color="C3")
-        ax.axvline(0, color="k", lw=0.8)
-        ax.set_title(f"poles of A (3.17): slowest {s['slowest_pole']:.4g}")
-        ax.set_xlabel("Re(s)")
-        ax.grid(alpha=0.3)
-        ax = axes[0][1]
-        if s["bounds"]:
-            names = list(s["bounds"])
-            ax.bar(names, [s["bounds"][k] for k in names], color="C0", label="Theorem 2.1")
-            acm = s["runs"].get(self.sim.suite.proposed)
-            if acm is not None and "xf" in acm.signals:
-                sig = acm.signals
-                x = np.linalg.norm(np.vstack([sig["e"], sig["edot"], sig["xf"]]), axis=0)
-                ax.bar(["max ||x||"], [x.max()], color="C1", label="simulated")
-            ax.set_yscale("log")
-            ax.legend(fontsize=7)
-        ax.set_title("guarantee (2.12)-(2.16) beside the simulation")
-        ax = axes[0][2]
-        for k, (method, run) in enumerate(s["runs"].items()):
-            t, pe = run.signals["t"][0], run.signals["hand_error"][0]
-            ax.semilogy(
-                t[1:], np.maximum(pe[1:], 1e-7), color=f"C{k}", label=f"{method}: {run.status}"
-            )
-        ax.set_title(f"P_e(t) [mm], environment {self.environment}")
-        ax.legend(fontsize=7)
-        ax.grid(alpha=0.3, which="both")
-        ax = axes[1][0]
-        for k, (method, m) in enumerate(s["metrics"].items()):
-            if m is not None:
-                joints = np.arange(len(m.tau_max))
-                ax.bar(joints + 0.4 * k, m.tau_max, 0.4, color=f"C{k}", label=method)
-        n = self.sim.model.n
-        ax.set_xticks(np.arange(n) + 0.2, [f"joint {j + 1}" for j in range(n)])
-        ax.set_title("peak |tau_i| [N m]")
-        ax.legend(fontsize=7)
-        ax = axes[1][1]
-        ax.axis("off")
-        lines = [f"[{'PASS' if ok else 'FAIL'}] {ref}" for ref, _, ok, _ in s["checks"]]
-        ax.text(0, 1, "\n".join(lines), va="top", family="monospace", fontsize=7)
-        ax.set_title("checks")
-        ax = axes[1][2]
-        ax.axis("off")
-        changed = ", ".join(f"{k} = {v:g}" for k, v in s["changes"].items()) or "the paper's"
-        ax.text(0, 1, f"design: {changed}", va="top", fontsize=8, wrap=True)
-        return [a for row in axes for a in row]
+            for method in self.methods:
+                name = f"{method}/{self.environment}"
+                runs[method] = self.sim.run(name, design=design, delay_mode=mode)
+        envelope = None
+        proposed = runs.get(suite.proposed)
+        if (
+            proposed is not None
+            and proposed.metrics is not None
+            and a.bounds is not None
+            and not env.delay
+            and "theta_hat" in proposed.signals
+        ):
+            name = f"{suite.proposed}/{self.environment}"
+            envelope = theorem_check(self.sim, name, proposed, store=self.store, design=design)
+        return ExplorerState(
+            design=design,
+            changes=dict(self.changes),
+            environment=self.environment,
+            delay_mode=mode,
+            analysis=a,
+            runs=runs,
+            envelope=envelope,
+            seconds=time.perf_counter() - start,
+            methods=self.methods,
+        )
 
 
 def parse_set(items) -> dict:

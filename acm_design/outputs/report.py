@@ -10,12 +10,14 @@ and ``run.json``.
 
 Files
 -----
-``results.json`` (``"schema": "acm-design-report/2"``) holds every number the
+``results.json`` (``"schema": "acm-design-report/3"``) holds every number the
 report shows and nothing that changes from one run to the next: two runs of
 the same command on the same machine give byte-identical ``results.json``,
 Markdown, HTML and PNGs.  Keys:
 
-* ``design`` -- gains, adaptive parameters, settings, experiments file;
+* ``design`` -- gains, adaptive parameters, settings, experiments file,
+  ``is_papers_design`` (false: a design of your own, reported without the
+  paper's figures and beside the paper's design instead);
 * ``model`` -- parameter source, variants, rounding, armature, hand point;
 * ``analysis`` -- the output of ``acm-design analyze --json``;
 * ``roles`` -- which method and environment plays which part (from the
@@ -27,7 +29,8 @@ Markdown, HTML and PNGs.  Keys:
 * ``simulation`` -- settings, ``rows`` of Table 2 (each with ``method`` and
   ``environment``; a figure of an unstable run is null, its ``status`` says
   why), ``ratio`` (per environment: max P_e of the proposed method / of the
-  baseline);
+  baseline), ``papers_design`` (your design only: experiment -> figures of
+  the paper's design on it; null for the paper's design);
 * ``baselines`` -- every method of the experiments file on every environment:
   ``methods`` (controller, description), ``rows`` (as above),
   ``relative_max_pe`` (method -> environment -> max P_e / the proposed's);
@@ -56,7 +59,8 @@ timings and cache use beside the versions; ``/2`` keeps the stable part as
 ``environment`` and moves the rest to ``run.json``; ``/3`` adds ``roles`` and
 ``baselines``, names rows by ``method`` and ``environment``, renames
 ``simulation.acm_ctm_ratio`` to ``simulation.ratio`` and gives each claim an
-``id``.
+``id``; later additions (``design.is_papers_design``,
+``simulation.papers_design``) only add keys.
 
 Output safety
 -------------
@@ -134,13 +138,18 @@ def prepare_out(out) -> Path:
     return check_output_dir(out, "--out")
 
 
-def write_report(design: Design, out, formats=FORMATS, progress=None, command: str = "") -> dict:
+def write_report(
+    design: Design, out, formats=FORMATS, progress=None, command: str = "", settings=None
+) -> dict:
     """Compute everything and write the report files into ``out``.
 
     The files are written into a temporary folder beside ``out`` and moved
     into place at the end (see *Output safety* in the module docstring): an
     error or an interrupt leaves the previous report intact and no temporary
     folder behind.
+
+    ``settings`` (:class:`~acm_design.simulation.runspec.SimSettings`) sets the
+    true arm's friction (default: none, the paper's model).
 
     Returns the results dict as written to ``results.json``, plus ``"run"``:
     the contents of ``run.json`` (date, timings, wall time, cache use).
@@ -149,7 +158,7 @@ def write_report(design: Design, out, formats=FORMATS, progress=None, command: s
 
     out = prepare_out(out)
     wall = time.perf_counter()
-    report, runs = compute_results(design, progress)
+    report, runs = compute_results(design, progress, settings)
     results = report.as_dict()
     say = progress or (lambda _m: None)
     target = Path(os.path.realpath(out))

@@ -21,6 +21,7 @@ import numpy as np
 
 from acm_design.analysis import analyze
 from acm_design.analysis.design import Design, load_design
+from acm_design.analysis.design_files import is_papers_design
 from acm_design.analysis.environments import UncertaintyStore
 from acm_design.errors import CheckFailed
 from acm_design.model.robot import load_model
@@ -178,7 +179,7 @@ def _theorem_section(chk) -> dict:
     }
 
 
-def compute_results(design: Design, progress=None):
+def compute_results(design: Design, progress=None, settings=None):
     """Everything the report shows, as (:class:`ReportResults`, :class:`ReportRuns`).
 
     Raises
@@ -196,7 +197,7 @@ def compute_results(design: Design, progress=None):
         raise CheckFailed(analysis.failure())
     timings["analysis_s"] = time.perf_counter() - start
 
-    sim = Simulator(design=design, progress=say)
+    sim = Simulator(design=design, settings=settings, progress=say)
     roles = Roles.of(sim.suite)
     t0 = time.perf_counter()
     artifact = sim.artifact(roles.proposed)
@@ -228,6 +229,19 @@ def compute_results(design: Design, progress=None):
             chk = theorem_check(sim, name, res, store=store)
             check_objects[name] = chk
             checks[name] = _theorem_section(chk)
+
+    papers = is_papers_design(design)
+    papers_runs = None
+    if not papers:  # your design: the paper's design beside it, on the same experiments
+        say("the paper's design, for comparison")
+        ref = Simulator(
+            design=load_design(design.source),
+            suite=sim.suite,
+            settings=sim.settings,
+            model=sim.model,
+            toolchain=sim.toolchain,
+        )
+        papers_runs = {e.name: figures_of(ref.run(e)) for e in sim.suite.experiments()}
 
     say("delay interpretations")
     delay_names = [f"{m}/{roles.delay_env}" for m in (roles.proposed, roles.baseline)]
@@ -261,7 +275,11 @@ def compute_results(design: Design, progress=None):
     for digits in (2, 1):
         for armature in (True, False):
             d = replace(design, settings=replace(design.settings, digits=digits))
-            w = Simulator(design=d, model=load_model(design.model).with_armature(armature))
+            w = Simulator(
+                design=d,
+                settings=sim.settings,
+                model=load_model(design.model).with_armature(armature),
+            )
             what_if.append(
                 {
                     "digits": digits,
@@ -286,6 +304,7 @@ def compute_results(design: Design, progress=None):
                 k: getattr(design.settings, k) for k in design.settings.__dataclass_fields__
             },
             "experiments_file": Path(design.source).name,
+            "is_papers_design": papers,
         },
         "roles": roles.as_dict(sim.suite),
         "model": model_section(sim, analysis),
@@ -297,8 +316,10 @@ def compute_results(design: Design, progress=None):
             "delay_mode": sim.settings.delay_mode,
             "delay_seconds": sim.suite.delay_seconds,
             "integrator": "classical RK4, fixed step",
+            "friction": by_name[f"{roles.proposed}/{roles.payload_env}"].friction,
             "rows": rows,
             "ratio": ratios,
+            "papers_design": papers_runs,
         },
         "baselines": baselines_section(baseline_rows, roles, sim),
         "implementation": {"rate_sweep": rates, "paper_sampling_period_s": sim.suite.delay_seconds},

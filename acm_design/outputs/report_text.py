@@ -57,7 +57,8 @@ def _status(fig: dict) -> str:
 
 def build_document(r: dict, figures: dict) -> Document:
     """The whole report as a :class:`~acm_design.outputs.document.Document`."""
-    doc = Document(f"{TITLE} ({r['roles']['proposed']} vs {r['roles']['baseline']})")
+    mine = "" if _papers(r) else ", your design"
+    doc = Document(f"{TITLE} ({r['roles']['proposed']} vs {r['roles']['baseline']}{mine})")
     _summary(doc, r)
     _model(doc, r)
     _design(doc, r, figures)
@@ -71,6 +72,11 @@ def build_document(r: dict, figures: dict) -> Document:
     _deviations(doc, r)
     _reproducibility(doc, r)
     return doc
+
+
+def _papers(r) -> bool:
+    """The experiments file's own design (False: the user's, shown beside the paper's design)."""
+    return r["design"].get("is_papers_design", True)
 
 
 def _rows(r):
@@ -87,7 +93,8 @@ def _summary(doc, r):
     doc.heading("Summary")
     g = d["gains"]
     doc.paragraph(
-        f"Designed: the adaptive control method (ACM) of Sections 2-3 for the first {len(a['poles']['values']) // 3} joints of a "
+        ("Designed" if _papers(r) else "Your design")
+        + f": the adaptive control method (ACM) of Sections 2-3 for the first {len(a['poles']['values']) // 3} joints of a "
         f"PUMA 560 -- nonlinear feedback (3.7) with the nominal model, the linear compensator (3.9) "
         f"with filter (3.11) (Kp = {g['Kp']}, Kv = {g['Kv']}, alpha = {g['filter_pole (alpha)']}, "
         f"beta = {g['beta']}, gamma = {g['gamma']}) and the adaptive robust control (2.6)-(2.10) "
@@ -106,6 +113,9 @@ def _summary(doc, r):
     )
     rows = _rows(r)
     p, b = _pb(r)
+    if not _papers(r):
+        _headline_yours(doc, r)
+        return
     body = []
     for env, ratio in r["simulation"]["ratio"].items():
         ours, theirs = rows[(p, env)], rows[(b, env)]
@@ -128,6 +138,42 @@ def _summary(doc, r):
     doc.paragraph(
         f"Of the paper's claims checked, {len(confirmed)} of {len(r['claims'])} are "
         "confirmed by this reproduction (see **Assumptions and deviations**)."
+    )
+
+
+def _headline_yours(doc, r):
+    """Your design's headline: beside the paper's design, not the paper's numbers."""
+    rows, ref = _rows(r), r["simulation"]["papers_design"]
+    p, b = _pb(r)
+    body = []
+    for env, ratio in r["simulation"]["ratio"].items():
+        ours, theirs = rows[(p, env)], rows[(b, env)]
+        body.append(
+            [
+                f"{env} ({env_text(r, env)})",
+                num(ours["max_pe"]),
+                num(ref[f"{p}/{env}"]["max_pe"]),
+                num(theirs["max_pe"]),
+                num(ref[f"{b}/{env}"]["max_pe"]),
+                num(ratio),
+            ]
+        )
+    doc.table(
+        [
+            "environment",
+            f"{p} max P_e [mm]",
+            f"{p}, paper's design",
+            f"{b} max P_e [mm]",
+            f"{b}, paper's design",
+            f"{p}/{b}",
+        ],
+        body,
+        caption="Headline: maximum hand position error of your design beside the paper's design "
+        "(same arm, same experiments)",
+    )
+    doc.paragraph(
+        "The paper's claims are statements about its own design and are not checked for yours; "
+        "`acm-design report` without `--design` or design options checks them."
     )
 
 
@@ -185,7 +231,8 @@ def _design(doc, r, figures):
             ["lambda_m(P^-1 Q)", num(ly["lambda_min_PinvQ"])],
             ["residual ‖AᵀP + PA + Q‖", num(ly["residual"])],
         ],
-        caption="Lyapunov equation (2.5) with Q = identity (the paper does not state Q)",
+        caption=f"Lyapunov equation (2.5) with Q = {_q_text(r)}"
+        + (" (the paper does not state Q)" if _papers(r) else ""),
     )
     r4 = a["remark_3_4"]
     doc.table(
@@ -285,10 +332,12 @@ def _simulations(doc, r, figures):
     doc.paragraph(
         f"True arm of each environment driven by the controller with the nominal model; {s['integrator']}, "
         f"h = {s['step']} s, horizon {s['horizon']} s; computational delay {s['delay_seconds']} s in the "
-        f"D environments, delay mode `{s['delay_mode']}`."
+        f"D environments, delay mode `{s['delay_mode']}`; {_friction_text(s)}."
     )
+    if not _papers(r):
+        _table_yours(doc, r)
     body = []
-    for row in s["rows"]:
+    for row in s["rows"] if _papers(r) else []:
         if row["max_pe"] is None:
             body.append([row["experiment"], row["status"], "-", "-", "-", "-", "-", "-", "-", "-"])
             continue
@@ -309,33 +358,37 @@ def _simulations(doc, r, figures):
                 )
             ]
         )
-    doc.table(
-        [
-            "experiment",
-            "max P_e",
-            "paper",
-            "ratio",
-            "P_e(1)",
-            "paper",
-            "ratio",
-            "P_e(2)",
-            "paper",
-            "ratio",
-        ],
-        body,
-        caption="Table 2 reproduced: position errors of the hand [mm]",
-    )
+    if body:
+        doc.table(
+            [
+                "experiment",
+                "max P_e",
+                "paper",
+                "ratio",
+                "P_e(1)",
+                "paper",
+                "ratio",
+                "P_e(2)",
+                "paper",
+                "ratio",
+            ],
+            body,
+            caption="Table 2 reproduced: position errors of the hand [mm]",
+        )
     p, b = _pb(r)
     env = r["roles"]["payload_env"]
     doc.figure(
-        figures["fig1"], f"Fig. 1 reproduced: position errors of the joints for {p}/{env} [deg]."
+        figures["fig1"],
+        f"Fig. 1{' reproduced' if _papers(r) else ', your design'}: position errors of the joints for {p}/{env} [deg].",
     )
     doc.figure(
-        figures["fig2"], f"Fig. 2 reproduced: position errors of the joints for {b}/{env} [deg]."
+        figures["fig2"],
+        f"Fig. 2{' reproduced' if _papers(r) else ', your design'}: position errors of the joints for {b}/{env} [deg].",
     )
     if "fig3" in figures:
         doc.figure(
-            figures["fig3"], f"Fig. 3 reproduced: parameter estimates theta_hat(t) for {p}/{env}."
+            figures["fig3"],
+            f"Fig. 3{' reproduced' if _papers(r) else ', your design'}: parameter estimates theta_hat(t) for {p}/{env}.",
         )
     payload_envs = [e for e, f in r["roles"]["environments"].items() if f["payload"]]
     doc.figure(
@@ -386,6 +439,47 @@ def _simulations(doc, r, figures):
     )
 
 
+def _q_text(r) -> str:
+    q = r["design"]["adaptive"]["Q"]
+    return "I" if q == "1 I" else q
+
+
+def _friction_text(s) -> str:
+    f = s.get("friction") or {"mode": "none"}
+    if f["mode"] == "none":
+        return "no joint friction in the true arm (the paper's model (3.1))"
+    vs = f" with smooth sign tanh(qdot / {num(f['v_s'])} rad/s)" if f.get("v_s") else ""
+    return (
+        f"joint friction `{f['mode']}` in the true arm{vs} (roboticstoolbox's Puma560 values; "
+        "the controllers' nominal model has none)"
+    )
+
+
+def _table_yours(doc, r):
+    ref = r["simulation"]["papers_design"]
+    body = []
+    for row in r["simulation"]["rows"]:
+        theirs = ref[row["experiment"]]
+        body.append(
+            [row["experiment"], _status(row)]
+            + [num(x) for k in ("max_pe", "pe_1", "pe_2") for x in (row[k], theirs[k])]
+        )
+    doc.table(
+        [
+            "experiment",
+            "status",
+            "max P_e",
+            "paper's design",
+            "P_e(1)",
+            "paper's design",
+            "P_e(2)",
+            "paper's design",
+        ],
+        body,
+        caption="Position errors of the hand [mm]: your design beside the paper's design",
+    )
+
+
 def _sensitivity(doc, r):
     doc.heading("Sensitivity")
     body = []
@@ -418,13 +512,14 @@ def _deviations(doc, r):
         [
             "Parameter set: roboticstoolbox-python's Puma560 (Armstrong, Khatib & Burdick 1986 via Corke & "
             "Armstrong-Helouvry 1994); the paper cites [17], [18], whose exact numbers it does not print.",
-            "Q of the Lyapunov equation (2.5) is not stated in the paper: Q = I.",
+            f"Q of the Lyapunov equation (2.5) is not stated in the paper: Q = {_q_text(r)}.",
             f"Delay model: `{s['delay_mode']}` in Table 2 (other interpretations in **Simulations**).",
             f"Rounding rule: {m['rounding']['digits']} significant digits kept (the paper's phrase is "
             "ambiguous: 'rounding off in its second significant digit' may also mean keeping one).",
             f"Armature inertia Jm G^2 {'included' if m['armature'] else 'excluded'}; hand point at the "
             "wrist centre (origin of frame 6).",
             f"Integration: {s['integrator']}, h = {s['step']} s (halving h changes Table 2 by < 0.1 %).",
+            f"Friction: {_friction_text(s)}.",
         ]
     )
     names = list(r["what_if"][0]["runs"]) if r["what_if"] else []
@@ -434,6 +529,14 @@ def _deviations(doc, r):
             [f"digits {w['digits']}, armature {'on' if w['armature'] else 'off'}"]
             + [num(w["runs"][n]["max_pe"]) for n in names]
         )
+    if not _papers(r):
+        doc.table(
+            ["model choice", *names],
+            body,
+            caption="What-if: max P_e [mm] of your design under the model choices the paper "
+            "leaves open",
+        )
+        return  # the claims and the differences below are about the paper's design
     body.append(
         ["paper (Table 2)"] + [num(rows[tuple(n.split("/"))]["paper_max_pe"]) for n in names]
     )

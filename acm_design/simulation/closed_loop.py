@@ -17,6 +17,12 @@ parameters, the controller's parameters and the initial state are runtime
 inputs; only the controller, the trajectory and the chunk length ``K`` are
 structural, so one artifact per controller serves every experiment.
 
+The true arm may have joint friction (:mod:`acm_design.model.friction`, not
+part of (3.1); the controllers' nominal model never has it): its
+coefficients are the runtime input ``friction``, and the arm then obeys
+``D(q) qddot + N(q, qdot) + tau_f(qdot) = tau``.  All zeros (mode ``none``)
+gives ``tau_f = 0`` exactly, i.e. the frictionless arm to the last bit.
+
 State ``x = [q, qdot, controller states]`` (:class:`LoopLayout`).
 
 Computational time delay T (Section 4: 0.05 s, one sampling period) is a
@@ -57,6 +63,7 @@ import casadi as ca
 
 from acm_design.controllers.base import Controller, Field, Layout
 from acm_design.model.dynamics import build_functions
+from acm_design.model.friction import friction_function
 from acm_design.simulation.integrate import rk4_step
 
 DELAY_MODES = {"none": 0, "model": 1, "loop": 2, "sampled": 3}
@@ -109,8 +116,9 @@ def step_function(controller: Controller, trajectory_fn: ca.Function, variant: s
 
     Inputs (by name): ``acc`` (step counter, state), ``delayed`` (state and
     derivative at ``t - T`` and at ``t + h - T``, then the sampling instant),
-    ``t0``, ``h``, ``delay``, ``mode``, ``p_true``, ``p_nom``, ``params`` (the
-    controller's, packed by its layout).  Outputs: ``acc_next``, ``signals``
+    ``t0``, ``h``, ``delay``, ``mode``, ``p_true``, ``friction`` (the true arm's,
+    :func:`~acm_design.model.friction.friction_vector`), ``p_nom``, ``params``
+    (the controller's, packed by its layout).  Outputs: ``acc_next``, ``signals``
     (at the start of the step) and ``history`` (state and derivative at the
     start of the step).  Variants: ``plain`` (modes ``none`` and ``model``) and
     ``loop`` (the torque is the controller's output at the delayed state).
@@ -124,6 +132,8 @@ def step_function(controller: Controller, trajectory_fn: ca.Function, variant: s
     delayed_in = ca.MX.sym("delayed", lay.n_delayed)
     t0, h, delay, mode = ca.MX.sym("t0"), ca.MX.sym("h"), ca.MX.sym("delay"), ca.MX.sym("mode")
     p_true = ca.MX.sym("p_true", controller.n_params)
+    friction = ca.MX.sym("friction", 3 * controller.n + 1)
+    tau_friction = friction_function(controller.n)
     p_nom = ca.MX.sym("p_nom", controller.n_params)
     params = ca.MX.sym("params", lay.parameters.size)
     par = lay.parameters.unpack(params)
@@ -163,7 +173,9 @@ def step_function(controller: Controller, trajectory_fn: ca.Function, variant: s
             model_state = ca.if_else(mode == DELAY_MODES["model"], z_delayed, z)
             out = control(ts, z, model_state)
             tau = out["tau"]
-        qdd = dyn["forward_dynamics"](now_state["q"], now_state["qdot"], tau, p_true)  # (3.1)
+        tau_f = tau_friction(qdot=now_state["qdot"], friction=friction)["tau_f"]
+        # (3.1) of the true arm, plus its joint friction (zero in mode none)
+        qdd = dyn["forward_dynamics"](now_state["q"], now_state["qdot"], tau - tau_f, p_true)
         deriv = {"q": now_state["qdot"], "qdot": qdd}
         deriv.update({s: out[f"{s}_dot"] for s in state_names})
         return lay.state.pack_symbolic(deriv), tau, out
@@ -194,12 +206,12 @@ def step_function(controller: Controller, trajectory_fn: ca.Function, variant: s
         **{d: out_now[d] for d in controller.diagnostics.names},
     }
     outputs = [acc_next, lay.signals.pack_symbolic(signals), ca.vertcat(x, f_now)]
-    names_in = ["acc", "delayed", "t0", "h", "delay", "mode", "p_true", "p_nom", "params"]
+    inputs = [acc, delayed_in, t0, h, delay, mode, p_true, friction, p_nom, params]
     return ca.Function(
         f"{controller.key}_step_{variant}",
-        [acc, delayed_in, t0, h, delay, mode, p_true, p_nom, params],
+        inputs,
         outputs,
-        names_in,
+        [v.name() for v in inputs],
         ["acc_next", "signals", "history"],
     )
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from acm_design.analysis.bounds import TheoremBounds, envelope, theorem_bounds
-from acm_design.analysis.environments import UncertaintyStore
+from acm_design.analysis.environments import UncertaintyStore, environment_models
 from acm_design.analysis.uncertainty import (
     UncertaintyConstants,
 )
@@ -51,7 +51,9 @@ class TheoremCheck:
     conservatism: float
 
 
-def theorem_check(simulator, experiment, result, adaptive=None, store=None) -> TheoremCheck:
+def theorem_check(
+    simulator, experiment, result, adaptive=None, store=None, design=None
+) -> TheoremCheck:
     """Check a stable ACM run against (2.17)-(2.18).
 
     The uncertainty constants are those of the run's environment over the
@@ -71,14 +73,18 @@ def theorem_check(simulator, experiment, result, adaptive=None, store=None) -> T
         The design set used (default: the simulator's).
     store : UncertaintyStore, optional
         Constants already computed (e.g. by the report's analysis).
+    design : Design, optional
+        The design the run used (default: the simulator's).
     """
     if isinstance(experiment, str):
         experiment = simulator.suite.get(experiment)
-    a = adaptive or simulator.design.adaptive
-    spec = simulator.spec(experiment, adaptive=a)
-    true, nominal = simulator.models(experiment)
+    design = design or simulator.design
+    a = adaptive or design.adaptive
+    spec = simulator.spec(experiment, adaptive=a, design=design)
+    env = experiment.environment
+    true, nominal = environment_models(simulator.model, env.payload, env.rounded, design.settings)
     store = store or UncertaintyStore()
-    unc = store.constants(true, nominal, simulator.design.settings, simulator.trajectory)
+    unc = store.constants(true, nominal, design.settings, simulator.trajectory)
     P = np.asarray(spec.parameters["P"])  # the P the run used, (2.5)
     lambda_min_P = float(np.linalg.eigvalsh(P).min())
     lambda_min_PinvQ = float(np.linalg.eigvals(np.linalg.solve(P, a.Q)).real.min())

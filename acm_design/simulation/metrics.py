@@ -120,6 +120,10 @@ class SimResult:
         Unit of each signal (``"rad_s"``, ``"Nm"``; empty when it has none).
     sampling : dict or None
         Sampled-data runs: ``rate_hz``, ``period_s``, ``discretization``.
+    friction : dict
+        The true arm's joint friction: ``mode`` (``none``, ``viscous``,
+        ``coulomb``, ``full``) and ``v_s`` [rad/s] of the Coulomb term's smooth
+        sign (None when the Coulomb term is off).
     """
 
     name: str
@@ -130,6 +134,7 @@ class SimResult:
     delay_mode: str
     units: dict = field(default_factory=dict)
     sampling: dict | None = None
+    friction: dict = field(default_factory=lambda: {"mode": "none", "v_s": None})
 
     @property
     def status(self) -> str:

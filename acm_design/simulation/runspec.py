@@ -7,6 +7,10 @@ the controller's parameters (P of (2.5) solved for the design they belong to,
 every time: nothing is cached across designs), the initial state and the
 integration settings.  :func:`build_run_spec` makes one from loaded objects;
 nothing here reads a file.
+
+The true arm's joint friction (:mod:`acm_design.model.friction`; never in the
+nominal model) is a setting of the whole simulation, ``SimSettings.friction``,
+and reaches the compiled loop as the runtime input ``RunSpec.friction``.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ import numpy as np
 
 from acm_design.errors import InputError
 from acm_design.limits import check_memory, check_number
+from acm_design.model.friction import check_mode, check_step
 from acm_design.simulation.closed_loop import DELAY_MODES, LoopLayout
 
 # memory of one sample of the signals and the [x; f] history, per float64 row
@@ -38,12 +43,20 @@ class SimSettings:
         ``none``, ``model``, ``loop`` or ``sampled`` (used in the delay environments).
     chunk : int
         Steps per call of the compiled Function.
+    friction : str
+        Joint friction of the true arm: ``none`` (default: the paper's (3.1)),
+        ``viscous``, ``coulomb`` or ``full`` (:mod:`acm_design.model.friction`).
+    friction_vs : float or None
+        Velocity scale v_s of the Coulomb term's smooth sign ``tanh(qdot / v_s)``
+        [rad/s] (None: the model file's ``friction.v_s``).
     """
 
     step: float = 0.0005
     horizon: float = 2.0
     delay_mode: str = "model"
     chunk: int = 50
+    friction: str = "none"
+    friction_vs: float | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "step", check_number(self.step, "step", "step h"))
@@ -52,6 +65,10 @@ class SimSettings:
             raise InputError(
                 f"delay mode {self.delay_mode!r} unknown (known: {', '.join(DELAY_MODES)})"
             )
+        check_mode(self.friction)
+        if self.friction_vs is not None:
+            vs = check_number(self.friction_vs, "friction_vs", "friction v_s")
+            object.__setattr__(self, "friction_vs", vs)
         if self.horizon < self.step:
             raise InputError(
                 f"horizon = {self.horizon!r} s: shorter than one step h = {self.step} s"
@@ -119,6 +136,14 @@ class RunSpec:
         T [s] (0 with ``none``).
     t0 : float
         Initial time [s].
+    labels : dict
+        Free-form labels (``environment``).
+    friction : ndarray or None
+        The true arm's friction input
+        (:func:`~acm_design.model.friction.friction_vector`; None: no friction).
+    friction_info : dict
+        What friction the run has: ``mode`` and ``v_s`` [rad/s] (None unless
+        the Coulomb term is on); copied into the result.
     """
 
     name: str
@@ -132,11 +157,19 @@ class RunSpec:
     delay: float = 0.0
     t0: float = 0.0
     labels: dict = field(default_factory=dict)
+    friction: np.ndarray | None = None
+    friction_info: dict = field(default_factory=lambda: {"mode": "none", "v_s": None})
 
     @property
     def layout(self) -> LoopLayout:
         """The closed loop's packed vectors."""
         return LoopLayout(self.controller)
+
+    @property
+    def friction_input(self) -> np.ndarray:
+        """The runtime input ``friction`` of the compiled loop (zeros without friction)."""
+        n = self.controller.n
+        return np.zeros(3 * n + 1) if self.friction is None else np.asarray(self.friction, float)
 
     @property
     def delay_steps(self) -> int:
@@ -171,11 +204,17 @@ def build_run_spec(
     trajectory : Trajectory
         The reference (the run starts at rest on its first point).
     settings : SimSettings
-        Step, horizon, chunk.
+        Step, horizon, chunk and the true arm's friction (mode, v_s).
     delay_mode : str
         ``none``, ``model``, ``loop`` or ``sampled``.
     delay : float
         T [s] (ignored with ``none``).
+
+    Raises
+    ------
+    InputError
+        A friction the model file has no data for, or one too stiff for the
+        step (:func:`~acm_design.model.friction.check_step`).
     """
     if delay_mode not in DELAY_MODES:
         raise InputError(f"delay mode {delay_mode!r} unknown (known: {', '.join(DELAY_MODES)})")
@@ -187,6 +226,14 @@ def build_run_spec(
         "qdot": np.zeros(controller.n),
         **controller.initial_state(design, nominal_model),
     }
+    friction = true_model.friction_input(settings.friction, settings.friction_vs)
+    v_s = None
+    if settings.friction in ("coulomb", "full"):
+        v_s = settings.friction_vs or true_model.arm.friction.v_s
+    if settings.friction != "none":  # RK4 must take it where the arm goes (along the reference)
+        times = np.linspace(trajectory.times[0], trajectory.times[-1], 21)
+        inertias = [true_model.inertia(trajectory(t)[0]) for t in times]
+        check_step(friction, inertias, settings.step, v_s)
     spec = RunSpec(
         name=name,
         controller=controller,
@@ -199,6 +246,8 @@ def build_run_spec(
         delay=float(delay) if delay_mode != "none" else 0.0,
         t0=float(t0),
         labels=dict(labels or {}),
+        friction=friction,
+        friction_info={"mode": settings.friction, "v_s": v_s},
     )
     lay = spec.layout
     check_memory(

@@ -26,6 +26,7 @@ from acm_design.controllers.discrete import discrete_step
 from acm_design.errors import InputError
 from acm_design.limits import check_number
 from acm_design.model.dynamics import build_functions
+from acm_design.model.friction import friction_function
 from acm_design.simulation.closed_loop import LoopLayout
 from acm_design.simulation.codegen import STORE
 from acm_design.simulation.integrate import rk4_step
@@ -53,8 +54,10 @@ def arm_hold_function(geometry_key, n_params: int, trajectory_key, steps: int) -
     """``steps`` RK4 steps of the true arm (3.1) under a held torque (``mapaccum``).
 
     Inputs: ``acc`` ([step counter, q, qdot]), ``t0``, ``h``, ``tau``,
-    ``p_true``; outputs ``acc_next`` and ``signals`` (:data:`ARM_SIGNALS`
-    rows, one column per step, at the start of each step).
+    ``p_true``, ``friction`` (the true arm's joint friction,
+    :func:`~acm_design.model.friction.friction_vector`); outputs ``acc_next``
+    and ``signals`` (:data:`ARM_SIGNALS` rows, one column per step, at the
+    start of each step).
     """
     from acm_design.model.trajectory import Trajectory
 
@@ -63,18 +66,21 @@ def arm_hold_function(geometry_key, n_params: int, trajectory_key, steps: int) -
     dyn = build_functions(geometry_key, n_params)
     n = len(geometry_key[2])
     acc = ca.SX.sym("acc", 1 + 2 * n)
-    t0, h, tau, p_true = (
+    t0, h, tau, p_true, friction = (
         ca.SX.sym("t0"),
         ca.SX.sym("h"),
         ca.SX.sym("tau", n),
         ca.SX.sym("p_true", n_params),
+        ca.SX.sym("friction", 3 * n + 1),
     )
+    tau_friction = friction_function(n)
     k, x = acc[0], acc[1:]
     t = t0 + k * h
 
     def stage(_c, _ts, z):
         q, qd = z[:n], z[n:]
-        return ca.vertcat(qd, dyn["forward_dynamics"](q, qd, tau, p_true))  # (3.1)
+        tau_f = tau_friction(qdot=qd, friction=friction)["tau_f"]  # zero in mode none
+        return ca.vertcat(qd, dyn["forward_dynamics"](q, qd, tau - tau_f, p_true))  # (3.1)
 
     x_next = rk4_step(stage, t, x, h)
     q, qd = x[:n], x[n:]
@@ -90,13 +96,13 @@ def arm_hold_function(geometry_key, n_params: int, trajectory_key, steps: int) -
     )
     step_fn = ca.Function(
         "arm_hold_step",
-        [acc, t0, h, tau, p_true],
+        [acc, t0, h, tau, p_true, friction],
         [ca.vertcat(k + 1, x_next), signals],
-        ["acc", "t0", "h", "tau", "p_true"],
+        ["acc", "t0", "h", "tau", "p_true", "friction"],
         ["acc_next", "signals"],
     )
     chain = step_fn.mapaccum("arm_hold_steps", steps, [0], [0])
-    ins = [ca.MX.sym(step_fn.name_in(i), step_fn.sparsity_in(i)) for i in range(5)]
+    ins = [ca.MX.sym(step_fn.name_in(i), step_fn.sparsity_in(i)) for i in range(step_fn.n_in())]
     acc_all, sig = chain(ins[0], *[ca.repmat(v, 1, steps) for v in ins[1:]])
     return ca.Function(
         f"arm_hold_k{steps}",
@@ -152,6 +158,7 @@ def execute_sampled(
     params = controller.parameters.pack(spec.parameters)
     x_c = controller.states.pack({k: spec.initial_state[k] for k in controller.states.names})
     acc = np.r_[0.0, spec.initial_state["q"], spec.initial_state["qdot"]]
+    friction = spec.friction_input
     for k in range(periods):
         j0 = k * M
         t_k = spec.t0 + j0 * s.step
@@ -169,7 +176,14 @@ def execute_sampled(
         held.update({d: np.asarray(out[d]).ravel() for d in controller.diagnostics.names})
         parts = []
         for _ in range(M // K):
-            res = arm(acc=acc, t0=spec.t0, h=s.step, tau=held["tau"], p_true=spec.p_true)
+            res = arm(
+                acc=acc,
+                t0=spec.t0,
+                h=s.step,
+                tau=held["tau"],
+                p_true=spec.p_true,
+                friction=friction,
+            )
             parts.append(np.asarray(res["signals"]))
             acc = np.asarray(res["acc_next"]).ravel()
         sig = np.hstack(parts)
@@ -198,4 +212,5 @@ def execute_sampled(
         delay_mode="sampled",
         units={f.name: f.unit for f in lay.signals.fields},
         sampling={"rate_hz": 1.0 / T, "period_s": T, "discretization": discretization},
+        friction=dict(spec.friction_info),
     )

@@ -132,6 +132,7 @@ def execute(spec: RunSpec, artifact_for) -> SimResult:
         "delay": spec.delay,
         "mode": float(DELAY_MODES[mode]),
         "p_true": spec.p_true,
+        "friction": spec.friction_input,
         "p_nom": spec.p_nom,
         "params": lay.parameters.pack(spec.parameters),
     }
@@ -163,6 +164,7 @@ def execute(spec: RunSpec, artifact_for) -> SimResult:
         metrics=None if bad is not None else metrics(rows, spec.controller.states.names),
         delay_mode=mode,
         units={f.name: f.unit for f in lay.signals.fields},
+        friction=dict(spec.friction_info),
     )
 
 
@@ -176,7 +178,7 @@ class Simulator:
     suite : ExperimentSuite, optional
         Methods, environments, delay (default: the design's experiments file).
     settings : SimSettings, optional
-        Step, horizon, delay mode.
+        Step, horizon, delay mode, the true arm's friction (default: none).
     compile : bool
         Generate C and compile (default); False runs CasADi's VM.
     progress : callable, optional
@@ -238,6 +240,7 @@ class Simulator:
         delay_mode: str | None = None,
         step: float | None = None,
         design: Design | None = None,
+        friction: str | None = None,
     ) -> RunSpec:
         """The run spec of an experiment (options as :meth:`run`)."""
         if isinstance(experiment, str):
@@ -248,6 +251,8 @@ class Simulator:
         s = self.settings
         if step is not None:
             s = replace(s, step=step)
+        if friction is not None:
+            s = replace(s, friction=friction)
         mode = (delay_mode or s.delay_mode) if experiment.environment.delay else "none"
         env = experiment.environment  # the models of the design this run belongs to
         true, nominal = environment_models(self.model, env.payload, env.rounded, design.settings)
@@ -273,6 +278,7 @@ class Simulator:
         design: Design | None = None,
         sample_rate: float | None = None,
         discretization: str = "euler",
+        friction: str | None = None,
     ) -> SimResult:
         """Simulate one experiment (or a ready :class:`RunSpec`).
 
@@ -294,11 +300,13 @@ class Simulator:
             the ``sampled`` delay mode is this at 1 / T with forward Euler.
         discretization : {"euler", "rk4"}
             How a sampled-data controller's states advance over a period.
+        friction : {"none", "viscous", "coulomb", "full"}, optional
+            Override the settings' friction of the true arm (same artifact).
         """
         spec = (
             experiment
             if isinstance(experiment, RunSpec)
-            else self.spec(experiment, adaptive, delay_mode, step, design)
+            else self.spec(experiment, adaptive, delay_mode, step, design, friction)
         )
         if sample_rate is not None or spec.delay_mode == "sampled":
             rate = sample_rate if sample_rate is not None else 1.0 / spec.delay

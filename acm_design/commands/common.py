@@ -1,0 +1,185 @@
+"""Helpers every command uses: option parsing, the design and simulator from the options, output."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import numpy as np
+
+from acm_design.errors import InputError
+from acm_design.files import (
+    dumps,
+)
+from acm_design.limits import check_number
+
+
+def parse_floats(text: str, name: str, count: int | None = None) -> np.ndarray:
+    """Parse ``"1,2,3"`` into floats, with a one-line error naming the option."""
+    try:
+        values = np.array([float(x) for x in text.split(",")], dtype=float)
+    except ValueError:
+        raise InputError(f"{name} = {text!r}: expected comma-separated numbers") from None
+    if count is not None and values.size != count:
+        raise InputError(f"{name} = {text!r}: expected {count} numbers, got {values.size}")
+    if not np.all(np.isfinite(values)):
+        raise InputError(f"{name} = {text!r}: values must be finite (no NaN or inf)")
+    return values
+
+
+def print_json(obj) -> None:
+    """JSON on stdout: non-finite numbers are null, never NaN/Infinity."""
+    print(dumps(obj, indent=2))
+
+
+def format_matrix(mat, fmt: str = "{:12.6f}") -> str:
+    """Rows of a matrix (or a vector as one row), aligned."""
+    arr = np.atleast_2d(np.asarray(mat, dtype=float)) + 0.0  # no "-0.000000"
+    return "\n".join("  " + " ".join(fmt.format(x) for x in row) for row in arr)
+
+
+# ---------------------------------------------------------------------- commands
+
+
+def parse_matrix(text: str | None, name: str):
+    """A scalar, comma-separated diagonal, or a JSON list of rows; None stays None."""
+    if text is None:
+        return None
+    text = text.strip()
+    if text.startswith("["):
+        try:
+            return json.loads(text)
+        except (json.JSONDecodeError, RecursionError):
+            raise InputError(f"{name} = {text!r}: not a valid matrix (JSON list of rows)") from None
+    values = parse_floats(text, name)
+    return float(values[0]) if values.size == 1 else values.tolist()
+
+
+def design_options(args) -> dict:
+    """The design options given (``--design FILE`` merged under the command line's).
+
+    Returns the overrides of :func:`acm_design.analysis.design.load_design`,
+    with ``design_set`` when one is chosen.
+    """
+    from acm_design.analysis.design_files import read_design_file
+
+    if args.box == "joint_limits" and args.box_margin is not None:
+        raise InputError(
+            f"--box-margin = {args.box_margin!r} with --box joint_limits: the margin widens the "
+            "trajectory's box only"
+        )
+    options = {
+        "kp": parse_matrix(args.kp, "--kp"),
+        "kv": parse_matrix(args.kv, "--kv"),
+        "Lambda": parse_matrix(args.Lambda, "--Lambda"),
+        "filter_pole": args.filter_pole,
+        "beta": args.beta,
+        "gamma": args.gamma,
+        "eps": args.eps,
+        "leakage": args.leakage,
+        "L": parse_matrix(args.L, "--L"),
+        "Q": parse_matrix(args.Q, "--Q"),
+        "payload": args.payload,
+        "digits": args.digits,
+        "box": args.box,
+        "box_margin_deg": args.box_margin,
+        "samples": args.samples,
+        "design_set": args.design_set,
+    }
+    given = {k: v for k, v in options.items() if v is not None}
+    from_file = {} if args.design is None else read_design_file(args.design)
+    if "Lambda" in given:  # the command line's Lambda replaces the file's kp/kv
+        from_file = {k: v for k, v in from_file.items() if k not in ("kp", "kv")}
+    if "kp" in given or "kv" in given:
+        from_file.pop("Lambda", None)
+    return {**from_file, **given}
+
+
+def design_from_args(args):
+    """The Design of the shared design options (defaults from the experiments file)."""
+    from acm_design.analysis.design import load_design_options
+
+    return load_design_options(args.experiments, design_options(args))
+
+
+def simulator_from_args(args, progress=None, experiment: str | None = None):
+    """A Simulator for the simulation options (design set, step, horizon, delay).
+
+    With ``experiment``, ``--delay`` and ``--delay-mode`` are refused for an
+    experiment whose environment has no delay (they would be ignored).
+    """
+    from dataclasses import replace
+
+    from acm_design.simulation.experiments import load_experiments
+    from acm_design.simulation.simulate import SimSettings, Simulator
+
+    delay, delay_mode = getattr(args, "delay", None), getattr(args, "delay_mode", None)
+    if delay_mode == "":
+        raise InputError("--delay-mode: empty (known: none, model, loop, sampled)")
+    design = design_from_args(args)
+    suite = load_experiments(args.experiments)
+    if delay is not None:
+        if delay_mode == "none":
+            raise InputError(f"--delay = {delay!r} with --delay-mode none: it would be ignored")
+        suite = replace(suite, delay_seconds=check_number(delay, "delay", "--delay"))
+    settings = SimSettings(
+        step=check_number(args.step, "step", "--step"),
+        horizon=check_number(args.horizon, "horizon", "--horizon"),
+        delay_mode=delay_mode or "model",
+        **friction_from_args(args),
+    )
+    if experiment is not None:
+        exp = suite.get(experiment)
+        if not exp.environment.delay:
+            for option, value in (("--delay", delay), ("--delay-mode", delay_mode)):
+                if value is not None:
+                    with_delay = ", ".join(e for e, env in suite.environments.items() if env.delay)
+                    raise InputError(
+                        f"{option} = {value!r}: {exp.name} has no computational delay "
+                        f"(environment {exp.environment.name}); the delay environments are "
+                        f"{with_delay}"
+                    )
+    if delay is not None:
+        settings.delay_steps(suite.delay_seconds)  # a whole number of steps, checked now
+    return Simulator(design=design, suite=suite, settings=settings, progress=progress)
+
+
+def friction_from_args(args) -> dict:
+    """``friction``/``friction_vs`` keywords of ``SimSettings`` (checked there)."""
+    mode, vs = getattr(args, "friction", None) or "none", getattr(args, "friction_vs", None)
+    if vs is not None and mode in ("none", "viscous"):
+        raise InputError(
+            f"--friction-vs = {vs!r} with --friction {mode}: it would be ignored (it shapes "
+            "the Coulomb term: --friction coulomb or full)"
+        )
+    return {"friction": mode, "friction_vs": vs}
+
+
+def sampling_from_args(args, sim) -> dict:
+    """``sample_rate``/``discretization`` keywords of ``Simulator.run`` (checked now)."""
+    if args.sample_rate is None:
+        if args.discretization != "euler":
+            raise InputError("--discretization: only with --sample-rate")
+        return {}
+    from acm_design.simulation.sampled import sample_steps
+
+    if args.delay_mode is not None:
+        raise InputError(
+            "--delay-mode with --sample-rate: the sampled-data loop is its own delay model "
+            "(the 'sampled' mode is --sample-rate 1/T)"
+        )
+    sample_steps(args.sample_rate, sim.settings.step)  # a whole number of steps, or one line
+    return {"sample_rate": args.sample_rate, "discretization": args.discretization}
+
+
+def stderr_progress(message: str) -> None:
+    if sys.stderr.isatty():
+        print(f"... {message}", file=sys.stderr, flush=True)
+
+
+def method_list(text: str) -> list[str]:
+    """``"ACM,SL"`` -> names; an empty entry (``"ACM,,SL"``) is an error."""
+    names = [m.strip() for m in text.split(",")]
+    if not all(names):
+        raise InputError(f"--methods = {text!r}: an empty method name")
+    return names

@@ -1,0 +1,168 @@
+"""Commands that vary a design: the parameter sweep and the explorer (window or snapshot)."""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+from acm_design.commands.common import (
+    design_options,
+    method_list,
+    print_json,
+    simulator_from_args,
+    stderr_progress,
+)
+from acm_design.errors import InputError
+from acm_design.files import (
+    IMAGE_FORMATS,
+    check_output_dir,
+    check_output_file,
+    write_text,
+)
+
+
+def cmd_sweep(args) -> int:
+    """``acm-design sweep NAME=START:STOP:N ...``: the design analysed and simulated on a grid."""
+    from acm_design.outputs.sweep import format_sweep, parse_range, plot_sweep, sweep
+
+    plot_path = None if args.plot is None else check_output_file(args.plot, "--plot", IMAGE_FORMATS)
+    ranges = dict(parse_range(text, args.log) for text in args.ranges)
+    if len(ranges) != len(args.ranges):
+        raise InputError("sweep: a parameter is named twice")
+    base = design_options(args)
+    for name in ranges:
+        if name in base:
+            raise InputError(f"sweep {name}: also given as an option or in the design file")
+    sim = simulator_from_args(args, progress=stderr_progress)
+    data = sweep(sim, ranges, args.experiment, base)
+    if plot_path:
+        from acm_design.outputs.plots import new_figure, save_figure, styled
+
+        fig = new_figure((11, 4))
+        styled(plot_sweep)(data, fig)
+        save_figure(fig, plot_path)
+    if args.json:
+        print_json(data)
+    else:
+        print(format_sweep(data))
+    return 0
+
+
+def cmd_explore(args) -> int:
+    """``acm-design explore``: the design explorer's window, or its snapshot (headless)."""
+    from acm_design.outputs.explorer import Explorer, parse_set
+
+    snapshot = (
+        None
+        if args.snapshot is None
+        else check_output_file(args.snapshot, "--snapshot", IMAGE_FORMATS)
+    )
+    save = (
+        None if args.save_design is None else check_output_file(args.save_design, "--save-design")
+    )
+    export_dir = check_output_dir(args.export_dir, "--export-dir")
+    changes = parse_set(args.set)
+    environment, methods = args.environment, method_list(args.methods) if args.methods else None
+    if args.experiment:
+        method, _, env = args.experiment.partition("/")
+        if not env:
+            raise InputError(f"--experiment {args.experiment!r}: expected METHOD/ENV, e.g. ACM/L")
+        environment = environment or env
+        methods = methods or [method]
+    pyplot = None if snapshot else _interactive_pyplot()
+    sim = simulator_from_args(args, progress=stderr_progress)
+    if methods is not None and len(methods) == 1:
+        other = (
+            sim.suite.baseline if methods[0].upper() != sim.suite.baseline else sim.suite.proposed
+        )
+        methods = [methods[0], other]
+    explorer = Explorer(
+        sim, environment, base=design_options(args), methods=methods, delay_mode=args.delay_mode
+    )
+    state = explorer.set(**changes) if changes else explorer.state
+    if snapshot is None:
+        return _explore_window(pyplot, explorer, save, export_dir)
+    from acm_design.outputs.explorer_window import SIZE, ExplorerWindow
+    from acm_design.outputs.plots import new_figure, save_figure
+
+    fig = new_figure(SIZE)
+    ExplorerWindow(explorer, fig)
+    save_figure(fig, snapshot, tight=False)
+    if save is not None:
+        write_text(save, explorer.design_file())
+    m = state.metrics
+    summary = ", ".join(
+        f"{k} max P_e {v.max_pe:.4g} mm" if v is not None else f"{k} unstable" for k, v in m.items()
+    )
+    print(
+        f"explore: checks {'pass' if state.passed else 'FAIL'}; slowest pole "
+        f"{state.slowest_pole:.4g}; {summary or 'not simulated (A is not Hurwitz)'}"
+    )
+    return 0
+
+
+def _interactive_pyplot():
+    """pyplot on an interactive backend, or one line saying there is none (exit 2)."""
+    import matplotlib
+
+    if (
+        "MPLBACKEND" not in os.environ
+        and not os.environ.get("DISPLAY")
+        and not os.environ.get("WAYLAND_DISPLAY")
+        and sys.platform.startswith("linux")
+    ):
+        raise InputError(
+            "explore: no display for the window (DISPLAY is not set); give --snapshot FILE.png "
+            "for a headless figure, or run under a display (e.g. xvfb-run)"
+        )
+    import matplotlib.pyplot as plt
+
+    backend = matplotlib.get_backend().lower()
+    if backend in ("agg", "pdf", "svg", "ps", "cairo", "template", "pgf"):
+        raise InputError(
+            f"explore: matplotlib backend {backend!r} cannot open a window; give --snapshot "
+            "FILE.png, or set MPLBACKEND to an interactive one (tkagg, qtagg)"
+        )
+    return plt
+
+
+def _explore_window(plt, explorer, save, export_dir) -> int:
+    """Open the window; save design / export C go to ``save`` / ``export_dir``."""
+    from acm_design.outputs.explorer_window import SIZE, ExplorerWindow
+    from acm_design.outputs.plots import DPI
+
+    def on_save(text):
+        target = save or Path("explore_design.toml")
+        write_text(target, text)
+        return f"saved the design to {target} (use it with --design {target})"
+
+    def on_export(design):
+        from acm_design.outputs.export_c import export_c
+        from acm_design.simulation.simulate import Simulator
+
+        sim = explorer.sim
+        s = Simulator(
+            design=design,
+            suite=sim.suite,
+            settings=sim.settings,
+            model=sim.model,
+            toolchain=sim.toolchain,
+        )
+        res = export_c(
+            export_dir,
+            method=sim.suite.proposed,
+            simulator=s,
+            force=export_dir.exists() and _is_export_dir(export_dir),
+        )
+        return f"exported {res.name}_step() into {res.out}/ (make -C {res.out} run)"
+
+    fig = plt.figure(figsize=SIZE, dpi=DPI)
+    window = ExplorerWindow(explorer, fig, on_save=on_save, on_export=on_export, show_timing=True)
+    fig._acm_design_window = window  # widgets are held weakly: keep them alive with the figure
+    plt.show()
+    return 0
+
+
+def _is_export_dir(folder: Path) -> bool:
+    return (folder / "export.json").is_file()

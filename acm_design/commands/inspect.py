@@ -1,0 +1,157 @@
+"""Commands that inspect the model, the trajectory and a design, and export its controller."""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+
+from acm_design.commands.common import (
+    design_from_args,
+    format_matrix,
+    parse_floats,
+    print_json,
+    stderr_progress,
+)
+from acm_design.errors import CheckFailed
+from acm_design.limits import check_entries, check_number
+
+
+def cmd_model(args) -> int:
+    """``acm-design model``: D, N, gravity and hand position at one state."""
+    from acm_design.model.robot import load_model
+
+    payload = check_number(args.payload, "payload", "--payload")
+    digits = None if args.digits is None else check_number(args.digits, "digits", "--digits")
+    model = load_model(args.model)
+    q_deg = check_entries(parse_floats(args.q, "--q", model.n), "q_deg", "--q")
+    qdot_deg = (
+        check_entries(parse_floats(args.qdot, "--qdot", model.n), "qdot_deg_s", "--qdot")
+        if args.qdot is not None
+        else np.zeros(model.n)
+    )
+    if args.no_armature:
+        model = model.with_armature(False)
+    if payload:
+        model = model.with_payload(payload)
+    if digits is not None:
+        model = model.rounded(digits)
+    q, qdot = np.radians(q_deg), np.radians(qdot_deg)
+    D = model.inertia(q)
+    N = model.bias(q, qdot)
+    G = model.gravity(q)
+    hand = model.hand_position(q)
+    if args.json:
+        print_json(
+            {
+                "model": model.describe(),
+                "q_deg": q_deg,
+                "qdot_deg_s": qdot_deg,
+                "D": D,
+                "N": N,
+                "gravity": G,
+                "hand_position_m": hand,
+            }
+        )
+        return 0
+    print(f"model: {model.describe()}")
+    print(f"q    [deg]   = {np.round(q_deg, 6).tolist()}")
+    print(f"qdot [deg/s] = {np.round(qdot_deg, 6).tolist()}")
+    print("D(q) [kg m^2]                          (3.1)")
+    print(format_matrix(D))
+    print("N(q, qdot) [N m]  Coriolis+centrifugal+gravity (3.1)")
+    print(format_matrix(N))
+    print("gravity N(q, 0) [N m]")
+    print(format_matrix(G))
+    print("hand position [m] (base frame)")
+    print(format_matrix(hand))
+    return 0
+
+
+def cmd_trajectory(args) -> int:
+    """``acm-design trajectory``: q_d, qdot_d, qddot_d at given times."""
+    from acm_design.model.trajectory import load_trajectory
+
+    traj = load_trajectory(args.file)
+    if args.t is not None:
+        times = check_entries(parse_floats(args.t, "--t"), "t", "--t")
+    else:
+        times = np.array(sorted(set(traj.times) | {traj.hold_until}))
+    rows = []
+    for t in times:
+        q, v, a = traj(float(t))
+        rows.append(
+            {
+                "t": float(t),
+                "q_d_deg": np.degrees(q).tolist(),
+                "qdot_d_deg_s": np.degrees(v).tolist(),
+                "qddot_d_deg_s2": np.degrees(a).tolist(),
+            }
+        )
+    if args.json:
+        print_json({"source": traj.source, "samples": rows})
+        return 0
+    n = traj.n
+    head = ["t [s]"] + [f"q{j + 1} [deg]" for j in range(n)]
+    head += [f"qd{j + 1} [deg/s]" for j in range(n)] + [f"qdd{j + 1} [deg/s2]" for j in range(n)]
+    print("4-3-4 reference trajectory (Section 4) from", traj.source)
+    print(" ".join(f"{h:>14}" for h in head))
+    for r in rows:
+        vals = [r["t"], *r["q_d_deg"], *r["qdot_d_deg_s"], *r["qddot_d_deg_s2"]]
+        print(" ".join(f"{x + 0.0:14.6f}" for x in np.round(vals, 9)))
+    return 0
+
+
+def cmd_analyze(args) -> int:
+    """``acm-design analyze``: every design check and the Theorem 2.1 bounds."""
+    from acm_design.analysis import analyze, format_text
+
+    design = design_from_args(args)
+    result = analyze(design)
+    if args.json:
+        print_json(result.as_dict())
+    else:
+        print(format_text(result))
+    if not result.passed:  # the whole table is out; then one line and exit 1
+        sys.stdout.flush()
+        raise CheckFailed(result.failure())
+    return 0
+
+
+def cmd_export_c(args) -> int:
+    """``acm-design export-c``: a designed controller as a standalone sampled-data C99 library."""
+    from acm_design.outputs.export_c import export_c
+    from acm_design.simulation.simulate import Simulator
+
+    design = design_from_args(args)  # every option is checked before anything is written
+    sim = Simulator(design=design, progress=stderr_progress)
+    res = export_c(
+        args.out,
+        method=args.method,
+        rate_hz=check_number(args.rate, "sample_rate", "--rate"),
+        discretization=args.discretization,
+        trajectory=args.trajectory,
+        prefix=args.prefix,
+        environment=args.environment,
+        force=args.force,
+        simulator=sim,
+    )
+    if args.json:
+        print_json(
+            {
+                "out": str(res.out),
+                "name": res.name,
+                "files": res.files,
+                "sample_time": res.sample_time,
+                "steps_per_sample": res.steps_per_sample,
+                "work": res.work,
+            }
+        )
+        return 0
+    total = sum(res.files.values()) / 1024
+    print(
+        f"exported {args.method.upper()} as {res.name}_step() at {1 / res.sample_time:g} Hz "
+        f"({args.discretization}) into {res.out}/: {len(res.files)} files, {total:.0f} kB"
+    )
+    print(f"  build and run the closed-loop example: make -C {res.out} run")
+    return 0

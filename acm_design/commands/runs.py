@@ -1,0 +1,227 @@
+"""Commands that simulate: one run, Table 2, the rate sweep, the benchmark, the report."""
+
+from __future__ import annotations
+
+from acm_design.commands.common import (
+    design_from_args,
+    friction_from_args,
+    method_list,
+    print_json,
+    sampling_from_args,
+    simulator_from_args,
+    stderr_progress,
+)
+from acm_design.files import (
+    IMAGE_FORMATS,
+    check_distinct,
+    check_output_dir,
+    check_output_file,
+)
+from acm_design.limits import check_number
+
+
+def cmd_simulate(args) -> int:
+    """``acm-design simulate ACM/L``: one experiment, its metrics and signals."""
+    csv_path = None if args.csv is None else check_output_file(args.csv, "--csv")
+    plot_path = None if args.plot is None else check_output_file(args.plot, "--plot", IMAGE_FORMATS)
+    sim = simulator_from_args(args, progress=stderr_progress, experiment=args.experiment)
+    check_distinct(
+        {"--csv": csv_path, "--plot": plot_path},
+        inputs=[sim.suite.path, sim.model.arm.path, sim.trajectory.source],
+    )
+    experiment = sim.suite.get(args.experiment)
+    sampling = sampling_from_args(args, sim)
+    result = sim.run(experiment, **sampling)
+    continuous = sim.run(experiment) if sampling else None  # reported beside the sampled run
+    paper = sim.suite.paper_value(experiment)
+    if csv_path:
+        from acm_design.outputs.plots import write_csv
+
+        write_csv(result, csv_path)
+    if plot_path:
+        from acm_design.outputs.plots import plot_run, save_figure
+
+        save_figure(plot_run(result), plot_path)
+    summary = {
+        "experiment": result.name,
+        "status": result.status,
+        "delay_mode": result.delay_mode,
+        "delay_seconds": sim.suite.delay_seconds if result.delay_mode != "none" else None,
+        "method": result.method,
+        "metrics": None if result.metrics is None else result.metrics.as_dict(),
+        "paper": paper,
+        "step": sim.settings.step,
+        "horizon": sim.settings.horizon,
+        "design_set": sim.design.adaptive.name,
+        "friction": result.friction,
+        "sampling": result.sampling,
+        "continuous": None
+        if continuous is None
+        else {
+            "status": continuous.status,
+            "metrics": None if continuous.metrics is None else continuous.metrics.as_dict(),
+        },
+    }
+    if args.json:
+        print_json(summary)
+        return 0
+    delay = f", T = {sim.suite.delay_seconds:g} s" if result.delay_mode != "none" else ""
+    if result.sampling:
+        sp = result.sampling
+        delay = f", sampled-data at {sp['rate_hz']:g} Hz ({sp['discretization']})"
+    fr = "" if result.friction["mode"] == "none" else f", friction {result.friction['mode']}"
+    print(
+        f"{result.name}: {result.status} (delay mode: {result.delay_mode}{delay}, "
+        f"h = {sim.settings.step:g} s, design set {sim.design.adaptive.name}{fr})"
+    )
+    m = result.metrics
+    if m is not None:
+        for key, label, pkey in (
+            ("max_pe", f"max P_e [mm] over [0, {m.horizon:g}] s", "max"),
+            ("pe_1", "P_e(1) [mm]", "at1"),
+            ("pe_2", "P_e(2) [mm]", "at2"),
+        ):
+            value = getattr(m, key)
+            ref = f"   (paper {paper[pkey]:.4g})" if paper else ""
+            text = "not reached" if value is None else f"{value:.6g}"
+            print(f"  {label:28s} {text:>12s}{ref}")
+        print("  peak |tau| [N m] " + ", ".join(f"{x:.3f}" for x in m.tau_max))
+        print("  RMS tau [N m]    " + ", ".join(f"{x:.3f}" for x in m.tau_rms))
+        for state, values in m.final_states.items():
+            if len(values) <= 6:
+                print(f"  final {state:10s} " + ", ".join(f"{x:.5g}" for x in values))
+        for note in m.notes:
+            print(f"  note: {note}")
+    if continuous is not None:
+        c = continuous.metrics
+        ratio = "" if c is None or m is None else f" (sampled/continuous {m.max_pe / c.max_pe:.4g})"
+        cont = continuous.status if c is None else f"max P_e {c.max_pe:.6g} mm"
+        print(f"  continuous design: {cont}{ratio}")
+    return 0
+
+
+def cmd_table(args) -> int:
+    """``acm-design table``: all twelve experiments beside the paper's Table 2."""
+    from acm_design.outputs.table import format_table, method_ratios, table_rows
+
+    sim = simulator_from_args(args, progress=stderr_progress)
+    suite = sim.suite
+    methods = (
+        suite.compared if args.methods is None else suite.check_methods(method_list(args.methods))
+    )
+    sampling = sampling_from_args(args, sim)
+    results = [sim.run(exp, **sampling) for exp in suite.experiments(methods)]
+    rows = table_rows(suite, results)
+    ratios = method_ratios(rows, suite.proposed, suite.baseline)
+    if args.json:
+        print_json(
+            {
+                "methods": list(methods),
+                "rows": rows,
+                "ratio": {"of": suite.proposed, "to": suite.baseline, "max_pe": ratios},
+                "delay_mode": sim.settings.delay_mode,
+                "delay_seconds": sim.suite.delay_seconds,
+                "step": sim.settings.step,
+                "horizon": sim.settings.horizon,
+                "design_set": sim.design.adaptive.name,
+                "friction": {"mode": sim.settings.friction, "v_s": sim.settings.friction_vs},
+            }
+        )
+    else:
+        s = sim.settings
+        how = (
+            f"sampled-data at {sampling['sample_rate']:g} Hz ({sampling['discretization']})"
+            if sampling
+            else f"delay mode {s.delay_mode} (T = {suite.delay_seconds:g} s, delay environments)"
+        )
+        print(
+            f"methods {', '.join(methods)}; {how}; h = {s.step:g} s, horizon {s.horizon:g} s; "
+            f"design set {sim.design.adaptive.name}"
+            + ("" if s.friction == "none" else f"; friction {s.friction} in the true arm")
+        )
+        print(format_table(rows, ratios, suite.proposed, suite.baseline))
+    return 0
+
+
+def cmd_rate_sweep(args) -> int:
+    """``acm-design rate-sweep``: max P_e and stability against the controller's sampling rate."""
+    from acm_design.outputs.rate_sweep import format_rate_sweep, parse_rates, rate_sweep
+
+    plot_path = None if args.plot is None else check_output_file(args.plot, "--plot", IMAGE_FORMATS)
+    sim = simulator_from_args(args, progress=stderr_progress)
+    suite = sim.suite
+    method, sep, env = args.experiment.strip().partition("/")
+    methods = (
+        suite.check_methods(method_list(args.methods))
+        if args.methods
+        else suite.check_methods([method])
+    )
+    experiment = suite.get(args.experiment if sep else f"{methods[0]}/{args.experiment}")
+    rates = parse_rates(args.rates, sim.settings.step)
+    data = rate_sweep(sim, experiment.environment.name, methods, rates, args.discretization)
+    if plot_path:
+        from acm_design.outputs.plots import SIZES, new_figure, save_figure, styled
+        from acm_design.outputs.rate_sweep import plot_rate_sweep
+
+        fig = new_figure(SIZES["rate_sweep"])
+        styled(plot_rate_sweep)(data, fig.subplots())
+        save_figure(fig, plot_path)
+    if args.json:
+        print_json(data)
+    else:
+        print(format_rate_sweep(data))
+    return 0
+
+
+def cmd_bench(args) -> int:
+    """``acm-design bench``: compiled vs VM vs a Python RK4 loop over roboticstoolbox-python."""
+    from acm_design.outputs.bench import format_bench, run_bench
+
+    repeats = check_number(args.repeats, "repeats", "--repeats")
+    result = run_bench(repeats=repeats, progress=stderr_progress)
+    if args.json:
+        print_json(result)
+    else:
+        print(format_bench(result))
+    return 0
+
+
+def cmd_report(args) -> int:
+    """``acm-design report``: the complete design report."""
+    import shlex
+    import time
+
+    from acm_design.outputs.report import parse_formats, write_report
+
+    start = time.perf_counter()
+    formats = parse_formats(args.format)
+    out = check_output_dir(args.out, "--out")
+    design = design_from_args(args)  # every option is checked before any computation
+    from acm_design.simulation.runspec import SimSettings
+
+    settings = SimSettings(**friction_from_args(args))
+    command = "acm-design " + " ".join(shlex.quote(a) for a in (args.argv or []))
+    results = write_report(
+        design, out, formats, progress=stderr_progress, command=command, settings=settings
+    )
+    total = time.perf_counter() - start
+    t = results["run"]["timings"]
+    compile_s = t.get("compile_s", 0.0)
+    written = [f"design-report.{f}" for f in formats] + ["results.json", "run.json"]
+    written += results["figures"]
+    print(f"report written to {out}/: {', '.join(written)}")
+    verdicts = [c for c in results["analysis"]["checks"] if not c["passed"]]
+    print(
+        f"checks: {len(results['analysis']['checks']) - len(verdicts)} of "
+        f"{len(results['analysis']['checks'])} pass; claims confirmed: "
+        f"{sum(c['confirmed'] for c in results['claims'])} of {len(results['claims'])}"
+    )
+    cache = "compiled now" if results["run"]["cache"]["built_now"] else "cached artifact reused"
+    print(
+        f"time: {total:.1f} s cold ({cache}, compile {compile_s:.1f} s); "
+        f"warm (without compiling) {total - compile_s:.1f} s"
+    )
+    return 0
+
+
+# ------------------------------------------------------------------------ parser
