@@ -13,14 +13,23 @@ from acm_design.errors import CheckFailed, InputError
 
 __all__ = [
     "CheckFailed",
+    "Explorer",
+    "ExplorerWindow",
     "InputError",
     "RobotModel",
+    "SimSettings",
     "Simulator",
     "Trajectory",
     "analyze",
+    "design_file_text",
+    "export_c",
     "load_design",
+    "load_design_file",
     "load_model",
     "load_trajectory",
+    "plot_sweep",
+    "sweep",
+    "write_report",
 ]
 __version__ = "0.1.0"
 
@@ -31,13 +40,26 @@ _LAZY = {
     "load_trajectory": "acm_design.model.trajectory",
     "analyze": "acm_design.analysis.checks",
     "load_design": "acm_design.analysis.design",
+    "load_design_file": "acm_design.analysis.design_files",
+    "design_file_text": "acm_design.analysis.design_files",
+    "SimSettings": "acm_design.simulation.runspec",
     "Simulator": "acm_design.simulation.simulate",
+    "sweep": "acm_design.outputs.sweep",
+    "plot_sweep": "acm_design.outputs.sweep",
+    "Explorer": "acm_design.outputs.explorer",
+    "ExplorerWindow": "acm_design.outputs.explorer_window",
+    "write_report": "acm_design.outputs.report",
+    "export_c": "acm_design.outputs.export_c",
 }
 
 
 def __getattr__(name):
-    if name in _LAZY:
+    if name in _LAZY:  # the pipeline: design -> analysis -> simulation -> outputs
         import importlib
 
         return getattr(importlib.import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'acm_design' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(__all__)

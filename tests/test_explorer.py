@@ -34,9 +34,16 @@ def explorer(sim):
     return Explorer(sim)
 
 
+class _IdleCanvas(FigureCanvasAgg):
+    """Draws only when asked (``draw_idle`` deferred, as an interactive backend does)."""
+
+    def draw_idle(self, *args, **kwargs):
+        pass
+
+
 def _window(explorer):
     fig = new_figure(SIZE)
-    FigureCanvasAgg(fig)
+    _IdleCanvas(fig)
     return ExplorerWindow(explorer, fig)
 
 

@@ -50,3 +50,22 @@ def test_commands_table_is_one_table():
     rows = [ln for ln in section.split("\n\n")[1].splitlines() if ln.startswith("| `acm-design")]
     names = build_parser()._subparsers._group_actions[0].choices  # every subcommand
     assert {r.split()[2].strip("`") for r in rows} == set(names)
+
+
+def _python_blocks(after: str) -> list[str]:
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    tail = text[text.index(after) :]
+    return re.findall(r"```python\n(.*?)```", tail, flags=re.S)
+
+
+def test_the_api_example_runs(tmp_path, monkeypatch, capsys):
+    """The README's pipeline example, as written (the report/export block is only imported)."""
+    first, second = _python_blocks("The whole pipeline")[:2]
+    monkeypatch.chdir(tmp_path)
+    exec(compile(first, "README-api", "exec"), {})
+    out = capsys.readouterr().out.split("\n")
+    assert out[0].startswith("True ") and (tmp_path / "mine.toml").is_file()
+    import acm_design
+
+    for name in re.findall(r"acm\.(\w+)\(", second):
+        assert name in acm_design.__all__ and callable(getattr(acm_design, name))

@@ -32,7 +32,7 @@ from matplotlib.widgets import Button, RadioButtons, Slider
 from acm_design.errors import InputError
 from acm_design.outputs.explorer import DELAY_MODES
 
-SIZE = (15.5, 9.6)  # [in]
+SIZE = (14.2, 8.8)  # [in]: 1562 x 968 px at the toolkit's 110 dpi, fits a 1080p screen
 STYLE = {"font.size": 8, "axes.titlesize": 9}
 
 
@@ -441,7 +441,9 @@ class ExplorerWindow:
         if self.on_export is None:
             self._say("export C: not available here", error=True)
             return
-        self._say("exporting C ...")
+        self._say("exporting C ... (code generation takes a few seconds)")
+        self.fig.canvas.draw()  # show the message before the export blocks the event loop
+        self.fig.canvas.flush_events()
         try:
             self._say(self.on_export(self.explorer.state.design))
         except InputError as exc:

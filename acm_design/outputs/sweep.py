@@ -177,6 +177,19 @@ def plot_sweep(data: dict, fig):
         y = np.array([np.nan if r[key] is None else r[key] for r in data["rows"]], float)
         if np.isfinite(y).any():
             a2.semilogy(x[order], y[order], "o-", label=label)
+    bad = [r for r in data["rows"] if r["max_pe"] is None]  # unstable or not simulated
+    if bad:
+        xs = [r["values"][name] for r in bad]
+        a2.scatter(
+            xs,
+            np.full(len(xs), a2.get_ylim()[0]),
+            marker="x",
+            s=60,
+            color="C3",
+            clip_on=False,
+            zorder=3,
+            label=f"unstable or not simulated ({len(bad)})",
+        )
     a2.set_xlabel(name)
     a2.set_title(f"guarantee and tracking of {data['experiment']}")
     a2.grid(alpha=0.3, which="both")
