@@ -131,6 +131,19 @@ def build_parser() -> argparse.ArgumentParser:
         "analyze", help="poles, Lyapunov P, uncertainty constants, Theorem 2.1 bounds"
     )
     add_design_options(p)
+    p.add_argument(
+        "--optimize-Q",
+        dest="optimize_q",
+        choices=["diagonal", "full"],
+        help="also choose Q of (2.5) (lambda_m(Q) = 1) for the smallest d1 of Theorem 2.1 and "
+        "simulate the design with it",
+    )
+    p.add_argument(
+        "--max-condition",
+        type=float,
+        help="with --optimize-Q: bound on kappa(Q) = lambda_M/lambda_m of the Q searched "
+        "(default 1e6; about 10 keeps the ACM loop non-stiff at h = 0.5 ms)",
+    )
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func="cmd_analyze")
 
@@ -234,6 +247,37 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.add_argument("--plot", help="write the figure (png, pdf or svg)")
     p.set_defaults(func="cmd_rate_sweep")
+
+    p = sub.add_parser(
+        "reproduce", help="which modelling choices fit the paper's Table 2, ranked by distance"
+    )
+    p.add_argument("--grid-digits", help="digits kept in the rounded model (default 2,1)")
+    p.add_argument("--grid-armature", help="armature inertia: on, off or on,off (default)")
+    p.add_argument(
+        "--grid-frictions",
+        help="friction modes of the true arm (default none,viscous,coulomb,full)",
+    )
+    p.add_argument("--grid-delay-modes", help="delay modes (default model,loop,sampled)")
+    p.add_argument("--grid-delays", help="delays T [s] (default: the experiments file's, 0.05)")
+    p.add_argument("--top", type=int, default=15, help="rows shown (default 15)")
+    add_design_options(p)
+    add_run_options(p)
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.add_argument("--plot", help="write the figure (png, pdf or svg)")
+    p.set_defaults(func="cmd_reproduce")
+
+    p = sub.add_parser(
+        "delay-sweep", help="the delay claim over T: max P_e against the delay, per delay mode"
+    )
+    p.add_argument("--delays", help="delays T [s] (default 0.001,...,0.05)")
+    p.add_argument("--delay-modes", help="delay modes (default model,loop,sampled)")
+    p.add_argument("--methods", help="methods (default: the proposed one and its baseline)")
+    add_design_options(p)
+    add_run_options(p)
+    add_friction_options(p)
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.add_argument("--plot", help="write the figure (png, pdf or svg)")
+    p.set_defaults(func="cmd_delay_sweep")
 
     p = sub.add_parser("report", help="the complete design report (Markdown, HTML, PNG, JSON)")
     p.add_argument("--out", default="reports", help="output folder (default reports/)")

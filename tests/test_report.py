@@ -31,6 +31,9 @@ SECTIONS = [
     "Baselines",
     "Implementation",
     "Sensitivity",
+    "Which interpretation fits",
+    "The delay claim over T",
+    "The tightest guarantee",
     "Assumptions and deviations",
     "Reproducibility",
 ]
@@ -309,6 +312,65 @@ def expected_tables(r):
     ex["The paper's claims"] = {
         c["claim"]: {"confirmed here": "yes" if c["confirmed"] else "no"} for c in r["claims"]
     }
+    fit = r["interpretations"]
+    d = fit["default"]
+    ranked = {
+        str(t["rank"]): {
+            "interpretation": t["label"] + (" (default)" if t["rank"] == d["rank"] else ""),
+            "distance": num(t["distance"]),
+            "unstable runs": str(len(t["unstable"])),
+            "claims that hold": ", ".join(k for k, v in sorted(t["claims"].items()) if v) or "-",
+        }
+        for t in fit["top"]
+    }
+    if d["rank"] > len(fit["top"]):
+        ranked[str(d["rank"])] = {
+            "interpretation": d["label"] + " (default)",
+            "distance": num(d["distance"]),
+        }
+    ex["Interpretations ranked"] = ranked
+    ex["The closest interpretation found"] = {
+        row["experiment"]: {
+            **{
+                head: num(row[k])
+                for k, head in (("max_pe", "max P_e"), ("pe_1", "P_e(1)"), ("pe_2", "P_e(2)"))
+            },
+            **{
+                f"{head}/paper": num(row[f"paper_{k}"])
+                for k, head in (("max_pe", "max P_e"), ("pe_1", "P_e(1)"), ("pe_2", "P_e(2)"))
+            },
+        }
+        for row in fit["best_rows"]
+    }
+    t = r["tightest_guarantee"]
+    ex["Theorem 2.1 and the simulated"] = {
+        label: {
+            **{
+                head: num(t[key].get(k))
+                for k, head in (
+                    ("d1", "d1"),
+                    ("mu", "mu"),
+                    ("d2", "d2"),
+                    ("max_x_norm", "max ‖x‖"),
+                    ("conservatism", "d1 / max ‖x‖"),
+                    ("max_pe", "max P_e [mm]"),
+                )
+            },
+            "status": t[key]["status"],
+        }
+        for key, label in (("before", "the design's Q"), ("after", "optimised Q"))
+    }
+    ds = r["delay_sweep"]
+    ex[f"max P_e [mm] of the {ds['environment']} environment against the delay T"] = {
+        f"{method}, {mode}": {
+            f"T = {num(x['delay'])} s": "unstable"
+            if x["max_pe"] is None
+            else f"{num(x['max_pe'])} (x{num(x['growth'])})"
+            for x in runs
+        }
+        for method, m in ds["methods"].items()
+        for mode, runs in m["modes"].items()
+    }
     return ex
 
 
@@ -342,6 +404,8 @@ def _fake_figures(r):
         "baselines",
         "delay",
         "rates",
+        "fit",
+        "delay_sweep",
         "theorem",
     ]
     return dict(zip(keys, (Path(n) for n in r["figures"]), strict=True))
@@ -943,6 +1007,7 @@ def test_bad_options_fail_before_simulating(capsys, tmp_path, argv, code, messag
 def test_your_design_is_reported_beside_the_paper_s_design_without_the_paper_s_figures(results):
     r = copy.deepcopy(results)
     r["design"]["is_papers_design"] = False
+    r["interpretations"] = r["delay_sweep"] = None  # not computed for your design
     r["simulation"]["papers_design"] = {  # made-up figures of the paper's design, to be found
         row["experiment"]: {
             "status": "stable",
@@ -951,7 +1016,8 @@ def test_your_design_is_reported_beside_the_paper_s_design_without_the_paper_s_f
         }
         for i, row in enumerate(r["simulation"]["rows"])
     }
-    md = build_document(r, _fake_figures(r)).to_markdown()
+    figures = {k: v for k, v in _fake_figures(results).items() if k not in ("fit", "delay_sweep")}
+    md = build_document(r, figures).to_markdown()
     assert md.splitlines()[0].endswith("your design)")
     headers = [line for line in md.splitlines() if line.startswith("| ")]
     assert not any("| paper |" in h for h in headers)  # no column of the paper's numbers

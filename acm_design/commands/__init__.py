@@ -5,8 +5,9 @@ Each ``cmd_*`` checks every option before any computation (one-line
 parser and the error handling are in :mod:`acm_design.cli`.  The commands are
 grouped by what they do: :mod:`.inspect` (model, trajectory, analyze,
 export-c), :mod:`.runs` (simulate, table, rate-sweep, bench, report),
-:mod:`.explore` (sweep, explore); :mod:`.common` holds the shared option
-handling.  ``getattr(commands, "cmd_x")`` imports only the module it needs.
+:mod:`.explore` (sweep, explore), :mod:`.studies` (reproduce,
+delay-sweep); :mod:`.common` holds the shared option handling.
+``getattr(commands, "cmd_x")`` imports only the module it needs.
 """
 
 from __future__ import annotations
@@ -25,6 +26,8 @@ COMMANDS = {
     "cmd_bench": "runs",
     "cmd_report": "runs",
     "cmd_sweep": "explore",
+    "cmd_reproduce": "studies",
+    "cmd_delay_sweep": "studies",
     "cmd_explore": "explore",
 }
 

@@ -13,7 +13,7 @@ from acm_design.commands.common import (
     print_json,
     stderr_progress,
 )
-from acm_design.errors import CheckFailed
+from acm_design.errors import CheckFailed, InputError
 from acm_design.limits import check_entries, check_number
 
 
@@ -107,11 +107,32 @@ def cmd_analyze(args) -> int:
     from acm_design.analysis import analyze, format_text
 
     design = design_from_args(args)
-    result = analyze(design)
+    if getattr(args, "max_condition", None) is not None and not args.optimize_q:
+        raise InputError(
+            f"--max-condition = {args.max_condition!r} without --optimize-Q: it would be ignored"
+        )
+    from acm_design.analysis.environments import UncertaintyStore
+
+    store = UncertaintyStore()
+    result = analyze(design, store=store)
+    tight = None
+    if getattr(args, "optimize_q", None) and result.passed:
+        from acm_design.outputs.tighten_study import tighten_study
+        from acm_design.simulation.simulate import Simulator
+
+        sim = Simulator(design=design, progress=stderr_progress)
+        tight = tighten_study(sim, args.optimize_q, store=store, max_condition=args.max_condition)
     if args.json:
-        print_json(result.as_dict())
+        out = result.as_dict()
+        if tight is not None:
+            out["optimize_q"] = tight
+        print_json(out)
     else:
         print(format_text(result))
+        if tight is not None:
+            from acm_design.outputs.tighten_study import format_tighten
+
+            print(format_tighten(tight))
     if not result.passed:  # the whole table is out; then one line and exit 1
         sys.stdout.flush()
         raise CheckFailed(result.failure())

@@ -36,6 +36,13 @@ Markdown, HTML and PNGs.  Keys:
   ``relative_max_pe`` (method -> environment -> max P_e / the proposed's);
 * ``delay_modes`` (mode -> experiment -> figures with ``status``),
   ``sensitivity`` (design set -> eps, leakage, L, ``runs``), ``what_if``;
+* ``interpretations`` -- the report's grid of :mod:`acm_design.outputs.reproduce`
+  (``count``, ``top`` rows with ``rank``, ``label``, ``distance``, ``unstable``,
+  ``claims``; ``best_rows``; ``default``: its rank and distance) and
+  ``delay_sweep`` (:mod:`acm_design.outputs.delay_sweep`); both null for a
+  design that is not the paper's; ``tightest_guarantee``
+  (:func:`acm_design.outputs.tighten_study.tighten_study`: the Q optimisation
+  and ``before``/``after`` bounds and runs);
 * ``claims`` -- ``id``, statement, confirmed, evidence (a null figure comes
   with a ``note``);
 * ``figures`` -- the PNG file names;
@@ -60,7 +67,9 @@ timings and cache use beside the versions; ``/2`` keeps the stable part as
 ``baselines``, names rows by ``method`` and ``environment``, renames
 ``simulation.acm_ctm_ratio`` to ``simulation.ratio`` and gives each claim an
 ``id``; later additions (``design.is_papers_design``,
-``simulation.papers_design``) only add keys.
+``simulation.papers_design``, ``interpretations``, ``delay_sweep``,
+``tightest_guarantee``) only add
+keys.
 
 Output safety
 -------------

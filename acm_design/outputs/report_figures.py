@@ -12,7 +12,9 @@ from __future__ import annotations
 from pathlib import Path
 
 from acm_design.outputs import plots
+from acm_design.outputs.delay_sweep import plot_delay_sweep
 from acm_design.outputs.rate_sweep import plot_rate_sweep
+from acm_design.outputs.reproduce import plot_reproduce
 
 
 def _slug(name: str) -> str:
@@ -86,6 +88,14 @@ def draw_figures(out: Path, results: dict, runs, design) -> dict:
         results["implementation"]["rate_sweep"],
         axes=True,
     )
+    if results.get("interpretations"):  # the paper's design only
+        f["fit"] = _save(out / "interpretations.png", (12, 4.6), _fit_figure, results)
+        f["delay_sweep"] = _save(
+            out / "delay-over-t.png",
+            (7, 4),
+            plots.styled(plot_delay_sweep),
+            results["delay_sweep"],
+        )
     chk = runs.checks.get(p_run)
     if chk is not None:
         f["theorem"] = _save(
@@ -96,6 +106,17 @@ def draw_figures(out: Path, results: dict, runs, design) -> dict:
             p_run,
         )
     return f
+
+
+def _fit_figure(results, fig):
+    """The report's grid in the form :func:`plot_reproduce` draws."""
+    fit = results["interpretations"]
+    rows = [{**t, "rows": fit["best_rows"] if t["rank"] == 1 else []} for t in fit["top"]]
+    d = fit["default"]
+    if d is not None and d["rank"] > len(rows):
+        rows.append({**d, "rows": []})  # the default, below the top rows
+    data = {"interpretations": rows, "default": d}
+    return plots.styled(plot_reproduce)(data, fig)
 
 
 def _series(out: Path, key: str, name: str, run, signal: str, title: str) -> Path:

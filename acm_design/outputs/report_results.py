@@ -26,14 +26,20 @@ from acm_design.analysis.environments import UncertaintyStore
 from acm_design.errors import CheckFailed
 from acm_design.model.robot import load_model
 from acm_design.outputs.claims import claims
+from acm_design.outputs.delay_sweep import delay_sweep
 from acm_design.outputs.rate_sweep import rate_sweep
+from acm_design.outputs.reproduce import parse_grid, reproduce
 from acm_design.outputs.table import method_ratios, table_rows
+from acm_design.outputs.tighten_study import tighten_study
 from acm_design.simulation.guarantees import theorem_check
 from acm_design.simulation.simulate import Simulator
 
 DESIGN_SETS = ("*", "+", "#")
 DELAY_MODES_SHOWN = ("none", "model", "loop", "sampled")
 REPORT_RATES = (20.0, 50.0, 100.0, 200.0, 500.0, 1000.0)  # Hz: the paper's 20 Hz up to 1 kHz
+REPORT_DELAYS = (0.002, 0.004, 0.01, 0.02, 0.05)  # s: the delay claim over T
+FIT_TOP = 5  # interpretations listed in the report
+REPORT_MAX_CONDITION = 10.0  # kappa(Q) of the report's optimised Q: the loop stays non-stiff
 
 
 @dataclass(frozen=True)
@@ -130,6 +136,9 @@ class ReportResults:
     sensitivity: dict
     what_if: list
     claims: list
+    interpretations: dict | None
+    delay_sweep: dict | None
+    tightest_guarantee: dict
 
     def as_dict(self) -> dict:
         """The sections as one dict (keys as in ``results.json``)."""
@@ -176,6 +185,21 @@ def _theorem_section(chk) -> dict:
         "theta_norm": float(np.linalg.norm(chk.constants.theta)),
         "max_x_norm": float(chk.x_norm.max()),
         "max_theta_error": float(chk.theta_error_norm.max()),
+    }
+
+
+def fit_section(fit: dict) -> dict:
+    """The report's part of a :func:`~acm_design.outputs.reproduce.reproduce` grid."""
+    rows = fit["interpretations"]
+    keep = ("rank", "label", "distance", "unstable", "claims")
+    return {
+        "count": len(rows),
+        "penalty": fit["penalty"],
+        "figures": fit["figures"],
+        "top": [{k: r[k] for k in keep} for r in rows[:FIT_TOP]],
+        "best_rows": rows[0]["rows"],
+        "default": fit["default"],
+        "grid": sorted({r["label"].split(", delay")[0] for r in rows}),
     }
 
 
@@ -288,6 +312,25 @@ def compute_results(design: Design, progress=None, settings=None):
                 }
             )
 
+    fit = delays = None
+    if papers:  # studies of the paper's own choices: not for your design
+        say("which interpretation of the paper fits Table 2")
+        fit = reproduce(
+            sim,
+            parse_grid(
+                digits=(2, 1),
+                armature=(True, False),
+                delay_modes=(sim.settings.delay_mode,),
+                step=sim.settings.step,
+                default_delay=sim.suite.delay_seconds,
+            ),
+        )
+        say("the delay claim over T")
+        delays = delay_sweep(sim, REPORT_DELAYS)
+    say("the tightest guarantee over Q")
+    tight = tighten_study(sim, "diagonal", store=store, max_condition=REPORT_MAX_CONDITION)
+    timings["tighten_q_s"] = tight["optimization"].pop("seconds")  # volatile: run.json
+
     say("sampling-rate study")
     rates = rate_sweep(
         sim, roles.payload_env, [roles.proposed, roles.baseline], REPORT_RATES, "euler"
@@ -326,6 +369,9 @@ def compute_results(design: Design, progress=None, settings=None):
         "delay_modes": delay,
         "sensitivity": sensitivity,
         "what_if": what_if,
+        "interpretations": None if fit is None else fit_section(fit),
+        "delay_sweep": delays,
+        "tightest_guarantee": tight,
     }
     results_dict["claims"] = claims(results_dict)
     report = ReportResults(**results_dict)

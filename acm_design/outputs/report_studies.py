@@ -1,11 +1,12 @@
-"""The report's sections beyond the paper: Baselines and Implementation.
+"""The report's sections beyond the paper: Baselines and Implementation; the tables of
+a design that is not the paper's (beside the paper's design).
 
 Laid out from ``results.json`` data like :mod:`acm_design.outputs.report_text`.
 """
 
 from __future__ import annotations
 
-from acm_design.outputs.report_text import _vec, num
+from acm_design.outputs.report_text import _pb, _rows, _status, _vec, env_text, num
 
 
 def baselines_section(doc, r, figures):
@@ -128,3 +129,64 @@ def baseline_sentence(r) -> str:
             text += f", unstable in {', '.join(unstable)}"
         parts.append(text)
     return "Across the environments: " + "; ".join(parts) + "."
+
+
+def headline_yours(doc, r):
+    """Your design's headline: beside the paper's design, not the paper's numbers."""
+    rows, ref = _rows(r), r["simulation"]["papers_design"]
+    p, b = _pb(r)
+    body = []
+    for env, ratio in r["simulation"]["ratio"].items():
+        ours, theirs = rows[(p, env)], rows[(b, env)]
+        body.append(
+            [
+                f"{env} ({env_text(r, env)})",
+                num(ours["max_pe"]),
+                num(ref[f"{p}/{env}"]["max_pe"]),
+                num(theirs["max_pe"]),
+                num(ref[f"{b}/{env}"]["max_pe"]),
+                num(ratio),
+            ]
+        )
+    doc.table(
+        [
+            "environment",
+            f"{p} max P_e [mm]",
+            f"{p}, paper's design",
+            f"{b} max P_e [mm]",
+            f"{b}, paper's design",
+            f"{p}/{b}",
+        ],
+        body,
+        caption="Headline: maximum hand position error of your design beside the paper's design "
+        "(same arm, same experiments)",
+    )
+    doc.paragraph(
+        "The paper's claims are statements about its own design and are not checked for yours; "
+        "`acm-design report` without `--design` or design options checks them."
+    )
+
+
+def table_yours(doc, r):
+    ref = r["simulation"]["papers_design"]
+    body = []
+    for row in r["simulation"]["rows"]:
+        theirs = ref[row["experiment"]]
+        body.append(
+            [row["experiment"], _status(row)]
+            + [num(x) for k in ("max_pe", "pe_1", "pe_2") for x in (row[k], theirs[k])]
+        )
+    doc.table(
+        [
+            "experiment",
+            "status",
+            "max P_e",
+            "paper's design",
+            "P_e(1)",
+            "paper's design",
+            "P_e(2)",
+            "paper's design",
+        ],
+        body,
+        caption="Position errors of the hand [mm]: your design beside the paper's design",
+    )

@@ -69,6 +69,16 @@ def build_document(r: dict, figures: dict) -> Document:
     baselines_section(doc, r, figures)
     implementation_section(doc, r, figures)
     _sensitivity(doc, r)
+    from acm_design.outputs.report_fidelity import (
+        delay_section,
+        interpretation_section,
+        tightest_section,
+    )
+
+    if r.get("interpretations"):  # the paper's design: which reading of the paper fits
+        interpretation_section(doc, r, figures)
+        delay_section(doc, r, figures)
+    tightest_section(doc, r)
     _deviations(doc, r)
     _reproducibility(doc, r)
     return doc
@@ -114,7 +124,9 @@ def _summary(doc, r):
     rows = _rows(r)
     p, b = _pb(r)
     if not _papers(r):
-        _headline_yours(doc, r)
+        from acm_design.outputs.report_studies import headline_yours
+
+        headline_yours(doc, r)
         return
     body = []
     for env, ratio in r["simulation"]["ratio"].items():
@@ -138,42 +150,6 @@ def _summary(doc, r):
     doc.paragraph(
         f"Of the paper's claims checked, {len(confirmed)} of {len(r['claims'])} are "
         "confirmed by this reproduction (see **Assumptions and deviations**)."
-    )
-
-
-def _headline_yours(doc, r):
-    """Your design's headline: beside the paper's design, not the paper's numbers."""
-    rows, ref = _rows(r), r["simulation"]["papers_design"]
-    p, b = _pb(r)
-    body = []
-    for env, ratio in r["simulation"]["ratio"].items():
-        ours, theirs = rows[(p, env)], rows[(b, env)]
-        body.append(
-            [
-                f"{env} ({env_text(r, env)})",
-                num(ours["max_pe"]),
-                num(ref[f"{p}/{env}"]["max_pe"]),
-                num(theirs["max_pe"]),
-                num(ref[f"{b}/{env}"]["max_pe"]),
-                num(ratio),
-            ]
-        )
-    doc.table(
-        [
-            "environment",
-            f"{p} max P_e [mm]",
-            f"{p}, paper's design",
-            f"{b} max P_e [mm]",
-            f"{b}, paper's design",
-            f"{p}/{b}",
-        ],
-        body,
-        caption="Headline: maximum hand position error of your design beside the paper's design "
-        "(same arm, same experiments)",
-    )
-    doc.paragraph(
-        "The paper's claims are statements about its own design and are not checked for yours; "
-        "`acm-design report` without `--design` or design options checks them."
     )
 
 
@@ -335,7 +311,9 @@ def _simulations(doc, r, figures):
         f"D environments, delay mode `{s['delay_mode']}`; {_friction_text(s)}."
     )
     if not _papers(r):
-        _table_yours(doc, r)
+        from acm_design.outputs.report_studies import table_yours
+
+        table_yours(doc, r)
     body = []
     for row in s["rows"] if _papers(r) else []:
         if row["max_pe"] is None:
@@ -455,31 +433,6 @@ def _friction_text(s) -> str:
     )
 
 
-def _table_yours(doc, r):
-    ref = r["simulation"]["papers_design"]
-    body = []
-    for row in r["simulation"]["rows"]:
-        theirs = ref[row["experiment"]]
-        body.append(
-            [row["experiment"], _status(row)]
-            + [num(x) for k in ("max_pe", "pe_1", "pe_2") for x in (row[k], theirs[k])]
-        )
-    doc.table(
-        [
-            "experiment",
-            "status",
-            "max P_e",
-            "paper's design",
-            "P_e(1)",
-            "paper's design",
-            "P_e(2)",
-            "paper's design",
-        ],
-        body,
-        caption="Position errors of the hand [mm]: your design beside the paper's design",
-    )
-
-
 def _sensitivity(doc, r):
     doc.heading("Sensitivity")
     body = []
@@ -505,6 +458,8 @@ def _sensitivity(doc, r):
 
 
 def _deviations(doc, r):
+    from acm_design.outputs.report_fidelity import fit_sentence
+
     doc.heading("Assumptions and deviations")
     rows = _rows(r)
     s, m = r["simulation"], r["model"]
@@ -520,6 +475,7 @@ def _deviations(doc, r):
             "wrist centre (origin of frame 6).",
             f"Integration: {s['integrator']}, h = {s['step']} s (halving h changes Table 2 by < 0.1 %).",
             f"Friction: {_friction_text(s)}.",
+            *([fit_sentence(r)] if r.get("interpretations") else []),
         ]
     )
     names = list(r["what_if"][0]["runs"]) if r["what_if"] else []

@@ -1,0 +1,96 @@
+"""Commands that study the paper's open choices: reproduce (which interpretation fits
+Table 2) and delay-sweep (the delay claim over T)."""
+
+from __future__ import annotations
+
+from acm_design.commands.common import (
+    method_list,
+    print_json,
+    simulator_from_args,
+    stderr_progress,
+)
+from acm_design.errors import InputError
+from acm_design.files import IMAGE_FORMATS, check_output_file
+
+
+def _list(text: str | None, name: str, convert=str) -> list | None:
+    """``"a,b"`` -> [a, b] (None stays None; an empty entry is an error)."""
+    if text is None:
+        return None
+    items = [x.strip() for x in text.split(",")]
+    if not all(items):
+        raise InputError(f"{name} = {text!r}: an empty entry")
+    try:
+        return [convert(x) for x in items]
+    except ValueError:
+        raise InputError(
+            f"{name} = {text!r}: expected comma-separated values "
+            f"({'on/off' if convert is _on_off else convert.__name__})"
+        ) from None
+
+
+def _on_off(text: str) -> bool:
+    if text not in ("on", "off"):
+        raise ValueError(text)
+    return text == "on"
+
+
+def cmd_reproduce(args) -> int:
+    """``acm-design reproduce``: interpretations of the paper ranked by distance to Table 2."""
+    from acm_design.outputs.reproduce import format_reproduce, parse_grid, reproduce
+
+    plot_path = None if args.plot is None else check_output_file(args.plot, "--plot", IMAGE_FORMATS)
+    if args.top < 1:
+        raise InputError(f"--top = {args.top}: must be at least 1")
+    armature = _list(args.grid_armature, "--grid-armature", _on_off)
+    sim = simulator_from_args(args, progress=stderr_progress)
+    grid = parse_grid(
+        digits=_list(args.grid_digits, "--grid-digits", int),
+        armature=armature,
+        friction=_list(args.grid_frictions, "--grid-frictions"),
+        delay_modes=_list(args.grid_delay_modes, "--grid-delay-modes"),
+        delays=_list(args.grid_delays, "--grid-delays", float),
+        step=sim.settings.step,
+        default_delay=sim.suite.delay_seconds,
+    )
+    data = reproduce(sim, grid, progress=stderr_progress)
+    if plot_path:
+        from acm_design.outputs.plots import new_figure, save_figure, styled
+        from acm_design.outputs.reproduce import plot_reproduce
+
+        fig = new_figure((12, 5))
+        styled(plot_reproduce)(data, fig)
+        save_figure(fig, plot_path)
+    if args.json:
+        print_json(data)
+    else:
+        print(format_reproduce(data, top=args.top))
+    return 0
+
+
+def cmd_delay_sweep(args) -> int:
+    """``acm-design delay-sweep``: max P_e against the delay T for each delay mode."""
+    from acm_design.outputs.delay_sweep import (
+        MODES,
+        delay_sweep,
+        format_delay_sweep,
+        parse_delays,
+    )
+
+    plot_path = None if args.plot is None else check_output_file(args.plot, "--plot", IMAGE_FORMATS)
+    sim = simulator_from_args(args, progress=stderr_progress)
+    modes = _list(args.delay_modes, "--delay-modes") or list(MODES)
+    methods = method_list(args.methods) if args.methods else None
+    data = delay_sweep(sim, parse_delays(args.delays, sim.settings.step), modes, methods)
+    if plot_path:
+        from acm_design.outputs.delay_sweep import plot_delay_sweep
+        from acm_design.outputs.plots import new_figure, save_figure, styled
+
+        fig = new_figure((7, 4))
+        styled(plot_delay_sweep)(data, fig)
+        save_figure(fig, plot_path)
+    if args.json:
+        print_json(data)
+    else:
+        print(format_delay_sweep(data))
+    return 0

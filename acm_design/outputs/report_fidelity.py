@@ -1,0 +1,145 @@
+"""The report's sections on the paper's open choices: which interpretation fits
+Table 2 (:mod:`acm_design.outputs.reproduce`), the delay claim over T
+(:mod:`acm_design.outputs.delay_sweep`) and the tightest guarantee over Q of (2.5)
+(:mod:`acm_design.outputs.tighten_study`)."""
+
+from __future__ import annotations
+
+from acm_design.outputs.report_text import num
+
+
+def fit_sentence(r) -> str:
+    """One line for *Assumptions and deviations*: the closest interpretation, with numbers."""
+    fit = r["interpretations"]
+    best, d = fit["top"][0], fit["default"]
+    held = [k for k, v in sorted(best["claims"].items()) if v]
+    failed = [k for k, v in sorted(best["claims"].items()) if not v]
+    default = (
+        ""
+        if d is None
+        else f"; the default model ranks {d['rank']} of {fit['count']} (distance {num(d['distance'])})"
+    )
+    return (
+        f"Closest interpretation found of {fit['count']} (see **Which interpretation fits**): "
+        f"{best['label']}, distance {num(best['distance'])} to Table 2 (mean |log10(ours/paper)| over "
+        f"{fit['figures']} figures){default}. Under it the claims {', '.join(held) or 'none'} hold"
+        + (f" and {', '.join(failed)} fail" if failed else "")
+        + ". The default stays the paper's model (3.1) without friction."
+    )
+
+
+def interpretation_section(doc, r, figures):
+    """The ranked grid's top rows, the default's rank, the best one's Table 2 beside the paper's."""
+    fit = r["interpretations"]
+    doc.heading("Which interpretation fits")
+    doc.paragraph(
+        f"The paper leaves open the rounding, the armature, friction and what the delay delays. "
+        f"The report runs {fit['count']} interpretations (digits 2 or 1, armature on or off, friction "
+        f"none, viscous, coulomb or full; the default delay mode) on all {fit['figures'] // 3} "
+        "experiments and ranks them by their distance to Table 2: the mean over the "
+        f"{fit['figures']} figures of |log10(ours / paper)| (0: a perfect match; an unstable run "
+        f"counts {num(fit['penalty'])}, a factor of 100). `acm-design reproduce` runs the full grid "
+        "(also over the delay modes and T)."
+    )
+    d = fit["default"]
+    body = [
+        [
+            str(t["rank"]),
+            t["label"] + (" (default)" if d and t["rank"] == d["rank"] else ""),
+            num(t["distance"]),
+            str(len(t["unstable"])),
+            ", ".join(k for k, v in sorted(t["claims"].items()) if v) or "-",
+        ]
+        for t in fit["top"]
+    ]
+    if d is not None and d["rank"] > len(fit["top"]):
+        body.append([str(d["rank"]), d["label"] + " (default)", num(d["distance"]), "", ""])
+    doc.table(
+        ["rank", "interpretation", "distance", "unstable runs", "claims that hold"],
+        body,
+        caption="Interpretations ranked by their distance to Table 2",
+    )
+    doc.table(
+        ["experiment", "max P_e", "paper", "P_e(1)", "paper", "P_e(2)", "paper"],
+        [
+            [row["experiment"]]
+            + [num(row[k]) for f in ("max_pe", "pe_1", "pe_2") for k in (f, f"paper_{f}")]
+            for row in fit["best_rows"]
+        ],
+        caption=f"The closest interpretation found ({fit['top'][0]['label']}) beside Table 2 [mm]",
+    )
+    if "fit" in figures:
+        doc.figure(
+            figures["fit"],
+            "Distance of each interpretation; the best one's figures against the paper's.",
+        )
+    doc.paragraph(
+        "This is the closest interpretation found on this grid, not the paper's model: the paper's "
+        "exact parameter set is not printed. Friction is physically real on a PUMA 560 but absent "
+        "from the paper's model (3.1), so the default keeps (3.1); `--friction` runs any command "
+        "with it."
+    )
+
+
+def delay_section(doc, r, figures):
+    """max P_e with the delay against T for each delay mode, and what it says about the claim."""
+    ds = r["delay_sweep"]
+    doc.heading("The delay claim over T")
+    doc.paragraph(
+        f"The paper: with the computational delay (T = {num(r['simulation']['delay_seconds'])} s) the "
+        f"maximum error of {r['roles']['proposed']} grows 2-3 times. Below: max P_e of "
+        f"METHOD/{ds['environment']} for each delay mode and T, and its growth over METHOD/"
+        f"{ds['reference']} (no delay)."
+    )
+    body = []
+    for method, m in ds["methods"].items():
+        for mode, runs in m["modes"].items():
+            body.append(
+                [f"{method}, {mode}"]
+                + [
+                    "unstable"
+                    if x["max_pe"] is None
+                    else f"{num(x['max_pe'])} (x{num(x['growth'])})"
+                    for x in runs
+                ]
+            )
+    doc.table(
+        ["method, delay mode", *[f"T = {num(T)} s" for T in ds["delays"]]],
+        body,
+        caption=f"max P_e [mm] of the {ds['environment']} environment against the delay T "
+        f"(x: growth over {ds['reference']})",
+    )
+    if "delay_sweep" in figures:
+        doc.figure(figures["delay_sweep"], "Growth of max P_e with the delay T, per delay mode.")
+    statement = ds["claim"]["statement"]
+    doc.paragraph(statement[0].upper() + statement[1:] + ".")
+
+
+def tightest_section(doc, r):
+    """Theorem 2.1 with the design's Q and with the optimised one, simulated."""
+    t = r["tightest_guarantee"]
+    o = t["optimization"]
+    doc.heading("The tightest guarantee")
+    doc.paragraph(
+        f"Q of (2.5) is free in the paper; through P it sets Theorem 2.1's constants and, through "
+        f"alpha = B^T P x of (2.8), the controller. With Q normalised to {o['normalisation']} and "
+        f"kappa(Q) <= {num(o['max_condition'])}, SciPy's Nelder-Mead over diagonal Q's brings the "
+        f"ultimate bound d1 from {num(o['objective_initial'])} to {num(o['objective_optimal'])} "
+        f"(no Q does better than sqrt(2 eps_bar) = {num(o['d1_floor'])}, which "
+        "`acm-design analyze --optimize-Q full` reaches with kappa(Q) up to 1e6 -- but P is then so "
+        "large that the loop is too stiff for RK4 at this step)."
+    )
+    body = []
+    for key, label in (("before", "the design's Q"), ("after", "optimised Q")):
+        x = t[key]
+        body.append(
+            [label]
+            + [num(x.get(k)) for k in ("d1", "mu", "d2", "max_x_norm", "conservatism", "max_pe")]
+            + [x["status"]]
+        )
+    doc.table(
+        ["Q", "d1", "mu", "d2", "max ‖x‖", "d1 / max ‖x‖", "max P_e [mm]", "status"],
+        body,
+        caption=f"Theorem 2.1 and the simulated {t['experiment']} before and after choosing Q "
+        f"(bounds with the constants of {t['experiment'].split('/')[1]})",
+    )

@@ -1,0 +1,98 @@
+"""The tightest guarantee, simulated: ``acm-design analyze --optimize-Q MODE``.
+
+:func:`~acm_design.analysis.tighten.optimize_q` chooses Q of (2.5) (normalised
+to lambda_m(Q) = 1) for the smallest ultimate bound d1 of Theorem 2.1.  P
+enters the controller through alpha = B^T P x of (2.8), so another Q is another
+closed loop: :func:`tighten_study` simulates the proposed method in the payload
+environment with the design's Q and with the optimised one, and reports for
+both the bound d1, the simulated max ||x||, their ratio (the conservatism of
+the guarantee) and the tracking error.
+"""
+
+from __future__ import annotations
+
+from acm_design.analysis.environments import UncertaintyStore
+
+#: a diverging run is retried once with the step divided by this (a stiff loop, not an unstable one)
+STIFF_RETRY = 5
+
+
+def tighten_study(sim, mode: str = "diagonal", store=None, max_condition=None) -> dict:
+    """Before/after of :func:`optimize_q` on ``sim``'s design (module doc).
+
+    Returns
+    -------
+    dict
+        ``optimization`` (:meth:`QOptimization.as_dict`), ``experiment`` and
+        ``before``/``after``: ``d1``, ``mu``, ``d2``, ``max_x_norm``,
+        ``conservatism`` (d1 / max ||x||), ``envelope_holds``, ``max_pe``,
+        ``pe_2``, ``status``.
+    """
+    from acm_design.analysis.tighten import MAX_CONDITION, optimize_q
+    from acm_design.simulation.guarantees import theorem_check
+
+    store = store or UncertaintyStore()
+    kappa = MAX_CONDITION if max_condition is None else max_condition
+    opt = optimize_q(sim.design, mode=mode, store=store, max_condition=kappa)
+    suite = sim.suite
+    name = f"{suite.proposed}/{suite.environment(payload=True, rounded=False, delay=False).name}"
+    out = {"optimization": opt.as_dict(), "experiment": name}
+    for key, design in (("before", sim.design), ("after", opt.design)):
+        res = sim.run(name, design=design)
+        row = {"status": res.status, "max_pe": None, "pe_2": None, "step": sim.settings.step}
+        if res.metrics is None:  # P of a tight Q is large: B^T P x makes the loop stiff
+            h = sim.settings.step / STIFF_RETRY
+            finer = sim.run(name, design=design, step=h)
+            row["stiff"] = {"step": sim.settings.step, "status": res.status}
+            if finer.metrics is not None:
+                res, row["step"] = finer, h
+            row["status"] = finer.status
+        if res.metrics is not None:
+            chk = theorem_check(sim, name, res, store=store, design=design)
+            x_max = float(chk.x_norm.max())
+            row.update(
+                max_pe=res.metrics.max_pe,
+                pe_2=res.metrics.pe_2,
+                d1=chk.bounds.d1,
+                mu=chk.bounds.mu,
+                d2=chk.bounds.d2,
+                max_x_norm=x_max,
+                conservatism=chk.bounds.d1 / x_max,
+                envelope_holds=chk.holds,
+            )
+        out[key] = row
+    return out
+
+
+def format_tighten(data: dict) -> str:
+    """The before/after as text."""
+    o = data["optimization"]
+    lines = [
+        f"optimize-Q ({o['mode']}, normalised {o['normalisation']}, kappa(Q) <= "
+        f"{o['max_condition']:g}): d1 {o['objective_initial']:.4g} -> {o['objective_optimal']:.4g} "
+        f"(x{o['improvement']:.3g} tighter; floor sqrt(2 eps_bar) = {o['d1_floor']:.4g}); "
+        f"{o['seconds']:.1f} s",
+        f"  {o['message']}",
+        f"  {data['experiment']}:{'':14}{'d1':>10} {'max ||x||':>10} {'d1/max||x||':>12} "
+        f"{'mu':>9} {'d2':>9} {'max P_e':>9}",
+    ]
+    for key, label in (("before", "the design's Q"), ("after", "optimised Q")):
+        r = data[key]
+        stiff = r.get("stiff")
+        if r["max_pe"] is None:
+            lines.append(
+                f"  {label:<28} {stiff['status']} at h = {stiff['step']:g} s and "
+                f"{r['status']} at h = {stiff['step'] / STIFF_RETRY:g} s"
+            )
+            continue
+        lines.append(
+            f"  {label:<28}{r['d1']:>10.4g} {r['max_x_norm']:>10.4g} {r['conservatism']:>12.4g} "
+            f"{r['mu']:>9.3g} {r['d2']:>9.4g} {r['max_pe']:>9.4g}"
+            + (
+                ""
+                if stiff is None
+                else f"  at h = {r['step']:g} s (stiff: {stiff['status']} at h = "
+                f"{stiff['step']:g} s)"
+            )
+        )
+    return "\n".join(lines)

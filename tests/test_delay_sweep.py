@@ -1,0 +1,55 @@
+"""outputs/delay_sweep.py: the delay claim over T, against direct runs."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import pytest
+
+from acm_design.cli import main
+from acm_design.outputs.delay_sweep import delay_claim, delay_sweep
+from acm_design.simulation.simulate import Simulator
+
+
+def test_growth_is_the_delay_run_over_the_no_delay_run():
+    sim = Simulator()
+    data = delay_sweep(sim, delays=(0.002, 0.01), modes=("loop",), methods=["CTM"])
+    ref = sim.run("CTM/L").metrics.max_pe
+    other = Simulator(suite=replace(sim.suite, delay_seconds=0.01))
+    direct = other.run("CTM/LD", delay_mode="loop").metrics.max_pe
+    run = data["methods"]["CTM"]["modes"]["loop"][1]
+    assert run["delay"] == 0.01 and run["max_pe"] == direct
+    assert run["growth"] == pytest.approx(direct / ref, rel=1e-15)
+    assert data["methods"]["CTM"]["reference_max_pe"] == ref
+
+
+def _data(growths):
+    return {
+        "delays": [0.01, 0.05],
+        "methods": {
+            "ACM": {
+                "modes": {
+                    "loop": [
+                        {"delay": T, "growth": g, "max_pe": None if g is None else g}
+                        for T, g in zip((0.01, 0.05), growths, strict=True)
+                    ]
+                }
+            }
+        },
+    }
+
+
+def test_the_claim_is_read_off_the_growths():
+    held = delay_claim(_data([1.2, 2.5]), "ACM")
+    assert held["holds_at"] == [{"mode": "loop", "delay": 0.05, "growth": 2.5}]
+    assert "grows 2-3 times under: loop at T = 0.05 s" in held["statement"]
+    none = delay_claim(_data([1.2, None]), "ACM")
+    assert none["holds_at"] == [] and "largest growth is x1.2" in none["statement"]
+    assert "unstable under loop from T = 0.05 s" in none["statement"]
+
+
+def test_bad_delays_are_refused(capsys):
+    assert main(["delay-sweep", "--delays", "0.0001"]) == 2
+    assert "whole number (>= 2) of steps" in capsys.readouterr().err
+    assert main(["delay-sweep", "--delay-modes", "late"]) == 2
+    assert "delay mode 'late'" in capsys.readouterr().err

@@ -1,0 +1,33 @@
+"""outputs/tighten_study.py: the optimised Q, simulated, and `analyze --optimize-Q`."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from acm_design.analysis.design import load_design
+from acm_design.cli import main
+from acm_design.simulation.simulate import Simulator
+
+
+def test_the_optimised_q_is_simulated_as_its_own_design(capsys):
+    assert main(["analyze", "--optimize-Q", "diagonal", "--max-condition", "10", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    t = out["optimize_q"]
+    Q = np.array(t["optimization"]["Q_optimal"])
+    assert np.linalg.eigvalsh(Q).min() == pytest.approx(1.0, rel=1e-9)  # the normalisation
+    assert np.linalg.cond(Q) <= 10 * (1 + 1e-9)
+    assert t["optimization"]["objective_optimal"] < t["optimization"]["objective_initial"]
+    ours = Simulator(design=load_design(Q=Q.tolist())).run("ACM/L").metrics
+    assert t["after"]["max_pe"] == pytest.approx(ours.max_pe, rel=1e-12)
+    assert t["before"]["max_pe"] == pytest.approx(Simulator().run("ACM/L").metrics.max_pe, 1e-12)
+    for key in ("before", "after"):  # the guarantee holds along both runs, and is looser
+        assert t[key]["envelope_holds"] and t[key]["conservatism"] > 1
+    assert t["after"]["d1"] < t["before"]["d1"]
+
+
+def test_max_condition_needs_optimize_q(capsys):
+    assert main(["analyze", "--max-condition", "10"]) == 2
+    assert "without --optimize-Q" in capsys.readouterr().err
