@@ -259,6 +259,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--grid-delay-modes", help="delay modes (default model,loop,sampled)")
     p.add_argument("--grid-delays", help="delays T [s] (default: the experiments file's, 0.05)")
+    p.add_argument(
+        "--grid-Q", dest="grid_Q", help="scales q of Q = q I in (2.5) (default 1: Q = I)"
+    )
     p.add_argument("--top", type=int, default=15, help="rows shown (default 15)")
     add_design_options(p)
     add_run_options(p)

@@ -65,7 +65,7 @@ def test_a_two_point_grid_equals_two_direct_table_runs(capsys):
 
 
 def test_the_grid_is_checked():
-    assert len(parse_grid()) == 48
+    assert len(parse_grid()) == 48 and len(parse_grid(Q=[1.0, 10.0])) == 96
     assert (
         len(parse_grid(digits=[2], friction=["none"], delay_modes=["model"], delays=[0.01, 0.05]))
         == 4
@@ -75,6 +75,7 @@ def test_the_grid_is_checked():
         ({"friction": ["sticky"]}, "friction 'sticky'"),
         ({"delay_modes": ["late"]}, "delay mode 'late'"),
         ({"delays": [0.0003]}, "delay T = 0.0003"),
+        ({"Q": [0.0]}, "Q scale = 0.0"),
     ):
         with pytest.raises(InputError, match=message):
             parse_grid(**kwargs)

@@ -50,6 +50,7 @@ def cmd_reproduce(args) -> int:
         friction=_list(args.grid_frictions, "--grid-frictions"),
         delay_modes=_list(args.grid_delay_modes, "--grid-delay-modes"),
         delays=_list(args.grid_delays, "--grid-delays", float),
+        Q=_list(args.grid_Q, "--grid-Q", float),
         step=sim.settings.step,
         default_delay=sim.suite.delay_seconds,
     )

@@ -8,7 +8,13 @@ choices open.  An *interpretation* fixes each of them:
 * ``armature`` -- the reflected motor inertia J_m G^2 in the arm (true and
   nominal alike) or not;
 * ``friction`` -- joint friction of the true arm (:mod:`acm_design.model.friction`);
-* ``delay_mode``, ``delay`` -- what the computational delay T delays, and T.
+* ``delay_mode``, ``delay`` -- what the computational delay T delays, and T;
+* ``Q`` -- the scale q of Q = q I in the Lyapunov equation (2.5), which the
+  paper does not state (P, hence B^T P x of (2.8), scales with it).
+
+The rounding *rule* is significant digits throughout (the toolkit's one rule,
+:meth:`RobotModel.rounded`); armature is switched in the true and the nominal
+arm together.
 
 Every interpretation runs all the experiments of the paper's comparison (12:
 ACM and CTM in six environments) on the one compiled artifact per controller
@@ -57,12 +63,14 @@ class Interpretation:
     friction: str
     delay_mode: str
     delay: float
+    Q: float = 1.0
 
     def label(self) -> str:
-        """``digits 2, armature on, friction none, delay model 0.05 s``."""
+        """``digits 2, armature on, friction none, delay model 0.05 s`` (``, Q = 10 I``)."""
         return (
             f"digits {self.digits}, armature {'on' if self.armature else 'off'}, friction "
             f"{self.friction}, delay {self.delay_mode} {self.delay:g} s"
+            + ("" if self.Q == 1.0 else f", Q = {self.Q:g} I")
         )
 
 
@@ -94,6 +102,7 @@ def parse_grid(
     delays=None,
     step: float = 5e-4,
     default_delay: float = 0.05,
+    Q=None,
 ) -> list[Interpretation]:
     """The interpretations of a grid (each axis a sequence; None: the default axis)."""
     axes = {
@@ -102,7 +111,11 @@ def parse_grid(
         "friction": tuple(friction or DEFAULT_GRID["friction"]),
         "delay_mode": tuple(delay_modes or DEFAULT_GRID["delay_mode"]),
         "delay": tuple(delays or (default_delay,)),
+        "Q": tuple(Q or (1.0,)),
     }
+    for q in axes["Q"]:
+        if not (isinstance(q, (int, float)) and 1e-6 <= q <= 1e6):
+            raise InputError(f"reproduce: Q scale = {q!r}: expected a number in [1e-06, 1e+06]")
     for d in axes["digits"]:
         if d not in (1, 2, 3, 4):
             raise InputError(f"reproduce: digits = {d!r}: expected 1, 2, 3 or 4")
@@ -166,10 +179,14 @@ def reproduce(sim, interpretations, progress=None) -> dict:
     steady = {}  # (digits, armature, friction) -> no-delay results
     out = []
     for it in interpretations:
-        key = (it.digits, it.armature, it.friction)
+        key = (it.digits, it.armature, it.friction, it.Q)
         if it.armature not in models:
             models[it.armature] = load_model(sim.design.model).with_armature(it.armature)
-        design = replace(sim.design, settings=replace(sim.design.settings, digits=it.digits))
+        design = replace(
+            sim.design,
+            settings=replace(sim.design.settings, digits=it.digits),
+            adaptive=replace(sim.design.adaptive, Q=it.Q * np.eye(sim.design.adaptive.Q.shape[0])),
+        )
         settings = replace(sim.settings, friction=it.friction, delay_mode=it.delay_mode)
         s = Simulator(
             design=design,
@@ -206,12 +223,15 @@ def reproduce(sim, interpretations, progress=None) -> dict:
     out.sort(key=lambda r: (r["distance"], r["label"]))
     for rank, r in enumerate(out, 1):
         r["rank"] = rank
+    Q0 = sim.design.adaptive.Q
+    q0 = float(Q0[0, 0]) if np.array_equal(Q0, Q0[0, 0] * np.eye(Q0.shape[0])) else None
     here = Interpretation(
         sim.design.settings.digits,
         bool(sim.model.arm.armature),
         sim.settings.friction,
         sim.settings.delay_mode,
         suite.delay_seconds,
+        q0 if q0 is not None else float("nan"),
     )
     default = next((r for r in out if r["label"] == here.label()), None)
     return {
