@@ -67,6 +67,8 @@ def test_the_paper_s_design_is_recognised_and_a_design_file_loads_through_the_ap
 
     assert is_papers_design(load_design())
     assert not is_papers_design(load_design(gamma=50.0))
+    assert not is_papers_design(load_design(payload=3.0))  # other experiments
+    assert is_papers_design(load_design(samples=20000, box="joint_limits"))  # only the search
     path = tmp_path / "same.toml"
     path.write_text(design_file_text(load_design()))
     assert is_papers_design(load_design_file(path))  # the same values written out

@@ -93,10 +93,9 @@ def test_the_panels_show_the_state(explorer):
     state = explorer.state
     poles, bounds, errors, envelope, torque, checks = w.axes
     assert "margin" in poles.get_title() and f"{-state.slowest_pole:.4g}" in poles.get_title()
-    heights = [p.get_height() for p in bounds.patches]
-    assert heights[3] == pytest.approx(state.bounds.d1) and heights[-1] == pytest.approx(
-        state.x_max
-    )
+    heights = [p.get_height() for p in bounds.patches]  # the shown environment's constants
+    assert heights[3] == pytest.approx(state.envelope.bounds.d1)
+    assert heights[-1] == pytest.approx(state.x_max) and "(L)" in bounds.get_title()
     labels = [t.get_text() for t in errors.get_legend().get_texts()]
     assert f"ACM: max {state.metrics['ACM'].max_pe:.4g} mm" in labels
     assert "holds" in envelope.get_title() and state.envelope.holds
@@ -172,3 +171,11 @@ def test_the_starting_design_s_options_stay_under_every_change(sim):
     ours = Simulator(design=load_design(eps=0.05, gamma=50.0)).run("ACM/L").metrics
     assert state.metrics["ACM"].max_pe == pytest.approx(ours.max_pe, rel=1e-12)
     assert current_values(state.design)["eps"] == 0.05
+
+
+def test_lambda_moves_over_a_design_with_kp_and_kv(sim):
+    """A saved design file holds kp/kv; the Lambda slider replaces them (as --Lambda does)."""
+    ex = Explorer(sim, base={"kp": 400.0, "kv": 40.0, "gamma": 50.0})
+    state = ex.set(Lambda=12.0)
+    assert state.design.gains.kv[0, 0] == 24.0 and state.design.gains.gamma == 50.0
+    assert ex.set(kp=100.0, kv=20.0).design.gains.kp[0, 0] == 100.0

@@ -316,7 +316,8 @@ def expected_tables(r):
     d = fit["default"]
     ranked = {
         str(t["rank"]): {
-            "interpretation": t["label"] + (" (default)" if t["rank"] == d["rank"] else ""),
+            "interpretation": t["label"]
+            + (" (this report's model)" if t["rank"] == d["rank"] else ""),
             "distance": num(t["distance"]),
             "unstable runs": str(len(t["unstable"])),
             "claims that hold": ", ".join(k for k, v in sorted(t["claims"].items()) if v) or "-",
@@ -325,7 +326,7 @@ def expected_tables(r):
     }
     if d["rank"] > len(fit["top"]):
         ranked[str(d["rank"])] = {
-            "interpretation": d["label"] + " (default)",
+            "interpretation": d["label"] + " (this report's model)",
             "distance": num(d["distance"]),
         }
     ex["Interpretations ranked"] = ranked

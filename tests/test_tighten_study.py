@@ -31,3 +31,24 @@ def test_the_optimised_q_is_simulated_as_its_own_design(capsys):
 def test_max_condition_needs_optimize_q(capsys):
     assert main(["analyze", "--max-condition", "10"]) == 2
     assert "without --optimize-Q" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "Q,mode",
+    [
+        ([1, 1, 1, 1, 1, 1, 1, 1, 100], "diagonal"),  # kappa(Q) = 100 > the report's 10
+        (np.eye(9) + 0.05 * (np.eye(9, k=1) + np.eye(9, k=-1)), "full"),  # not diagonal
+    ],
+)
+def test_the_report_s_search_starts_from_any_design_s_q(Q, mode):
+    from acm_design.analysis.environments import UncertaintyStore
+    from acm_design.outputs.tighten_study import tightest_for_report
+
+    design = load_design(Q=np.asarray(Q).tolist())
+    t = tightest_for_report(Simulator(design=design), UncertaintyStore(), 10.0)
+    assert "not_applicable" not in t
+    o = t["optimization"]
+    assert o["mode"] == mode and o["max_condition"] >= np.linalg.cond(design.adaptive.Q) * (
+        1 - 1e-9
+    )
+    assert o["objective_optimal"] <= o["objective_initial"]

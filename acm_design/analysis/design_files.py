@@ -92,10 +92,21 @@ def design_file_text(design: Design) -> str:
 
 
 def is_papers_design(design: Design) -> bool:
-    """Whether ``design`` is its experiments file's own design (no option changed it)."""
+    """Whether ``design`` is its experiments file's own design in its own experiments.
+
+    Gains, design parameters (Q, theta_0 included), payload and rounding count;
+    how the analysis searches (box, margin, samples, seed) does not.
+    """
+    from dataclasses import replace
+
     from acm_design.analysis.design import load_design
 
-    return design_file_text(design) == design_file_text(load_design(design.source))
+    paper = load_design(design.source)
+    same = replace(
+        paper.settings,
+        **{k: getattr(design.settings, k) for k in ("box", "box_margin_deg", "samples", "seed")},
+    )
+    return design_file_text(design) == design_file_text(replace(paper, settings=same))
 
 
 def load_design_file(path, experiments="paper_experiments", **options) -> Design:

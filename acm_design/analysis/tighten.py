@@ -535,7 +535,7 @@ def optimize_q(
     if mode == "diagonal" and not is_diagonal(Q_design):
         raise InputError(
             f"Q = {Q_design.tolist()}: not diagonal, the diagonal mode starts from it "
-            "(use mode='full')"
+            "(use mode='full', acm-design analyze --optimize-Q full)"
         )
     kappa0 = _condition(Q_design)
     if kappa0 > max_condition * (1 + 1e-12):

@@ -146,7 +146,11 @@ def simulator_from_args(args, progress=None, experiment: str | None = None):
 
 def friction_from_args(args) -> dict:
     """``friction``/``friction_vs`` keywords of ``SimSettings`` (checked there)."""
-    mode, vs = getattr(args, "friction", None) or "none", getattr(args, "friction_vs", None)
+    mode, vs = getattr(args, "friction", None), getattr(args, "friction_vs", None)
+    if mode is None:
+        mode = "none"
+    elif not mode.strip():
+        raise InputError("--friction: empty (known: none, viscous, coulomb, full)")
     if vs is not None and mode in ("none", "viscous"):
         raise InputError(
             f"--friction-vs = {vs!r} with --friction {mode}: it would be ignored (it shapes "

@@ -61,15 +61,21 @@ def cmd_explore(args) -> int:
     save = (
         None if args.save_design is None else check_output_file(args.save_design, "--save-design")
     )
-    export_dir = check_output_dir(args.export_dir, "--export-dir")
+    if snapshot is None:  # the window's targets, checked before anything runs
+        export_dir = check_output_dir(args.export_dir, "--export-dir")
+        save = save or check_output_file("explore_design.toml", "save design (explore_design.toml)")
     changes = parse_set(args.set)
     environment, methods = args.environment, method_list(args.methods) if args.methods else None
     if args.experiment:
         method, _, env = args.experiment.partition("/")
         if not env:
             raise InputError(f"--experiment {args.experiment!r}: expected METHOD/ENV, e.g. ACM/L")
-        environment = environment or env
-        methods = methods or [method]
+        for option, value in (("--environment", args.environment), ("--methods", args.methods)):
+            if value is not None:
+                raise InputError(
+                    f"{option} = {value!r} with --experiment {args.experiment}: give one of them"
+                )
+        environment, methods = env, [method]
     pyplot = None if snapshot else _interactive_pyplot()
     sim = simulator_from_args(args, progress=stderr_progress)
     if methods is not None and len(methods) == 1:
@@ -77,6 +83,16 @@ def cmd_explore(args) -> int:
             sim.suite.baseline if methods[0].upper() != sim.suite.baseline else sim.suite.proposed
         )
         methods = [methods[0], other]
+    env = sim.suite.environments.get(
+        (
+            environment or sim.suite.environment(payload=True, rounded=False, delay=False).name
+        ).upper()
+    )
+    if snapshot is not None and args.delay_mode is not None and env is not None and not env.delay:
+        raise InputError(
+            f"--delay-mode = {args.delay_mode!r}: environment {env.name} has no delay (the "
+            "snapshot would not use it)"
+        )
     explorer = Explorer(
         sim, environment, base=design_options(args), methods=methods, delay_mode=args.delay_mode
     )
@@ -95,9 +111,11 @@ def cmd_explore(args) -> int:
     summary = ", ".join(
         f"{k} max P_e {v.max_pe:.4g} mm" if v is not None else f"{k} unstable" for k, v in m.items()
     )
+    fr = sim.settings.friction
     print(
         f"explore: checks {'pass' if state.passed else 'FAIL'}; slowest pole "
         f"{state.slowest_pole:.4g}; {summary or 'not simulated (A is not Hurwitz)'}"
+        + ("" if fr == "none" else f" (friction {fr} in the true arm)")
     )
     return 0
 
@@ -133,7 +151,7 @@ def _explore_window(plt, explorer, save, export_dir) -> int:
     from acm_design.outputs.plots import DPI
 
     def on_save(text):
-        target = save or Path("explore_design.toml")
+        target = save
         write_text(target, text)
         return f"saved the design to {target} (use it with --design {target})"
 

@@ -107,10 +107,11 @@ def cmd_analyze(args) -> int:
     from acm_design.analysis import analyze, format_text
 
     design = design_from_args(args)
-    if getattr(args, "max_condition", None) is not None and not args.optimize_q:
-        raise InputError(
-            f"--max-condition = {args.max_condition!r} without --optimize-Q: it would be ignored"
-        )
+    kappa = getattr(args, "max_condition", None)
+    if kappa is not None and not args.optimize_q:
+        raise InputError(f"--max-condition = {kappa!r} without --optimize-Q: it would be ignored")
+    if kappa is not None and not 1.0 <= kappa <= 1e8:  # checked before the analysis runs
+        raise InputError(f"--max-condition = {kappa!r}: expected a number in [1, 1e+08]")
     from acm_design.analysis.environments import UncertaintyStore
 
     store = UncertaintyStore()
@@ -124,8 +125,12 @@ def cmd_analyze(args) -> int:
         tight = tighten_study(sim, args.optimize_q, store=store, max_condition=args.max_condition)
     if args.json:
         out = result.as_dict()
-        if tight is not None:
-            out["optimize_q"] = tight
+        if tight is not None:  # its time goes to stderr: the same design, the same JSON
+            out["optimize_q"] = {
+                **tight,
+                "optimization": {k: v for k, v in tight["optimization"].items() if k != "seconds"},
+            }
+            print(f"optimize-Q: {tight['optimization']['seconds']:.1f} s", file=sys.stderr)
         print_json(out)
     else:
         print(format_text(result))

@@ -124,7 +124,9 @@ def cmd_table(args) -> int:
                 "step": sim.settings.step,
                 "horizon": sim.settings.horizon,
                 "design_set": sim.design.adaptive.name,
-                "friction": {"mode": sim.settings.friction, "v_s": sim.settings.friction_vs},
+                "friction": results[0].friction
+                if results
+                else {"mode": sim.settings.friction, "v_s": sim.settings.friction_vs},
             }
         )
     else:
@@ -211,10 +213,15 @@ def cmd_report(args) -> int:
     written += results["figures"]
     print(f"report written to {out}/: {', '.join(written)}")
     verdicts = [c for c in results["analysis"]["checks"] if not c["passed"]]
+    claims = (
+        f"claims confirmed: {sum(c['confirmed'] for c in results['claims'])} of "
+        f"{len(results['claims'])}"
+        if results["design"]["is_papers_design"]
+        else "the paper's claims: not checked (your design)"
+    )
     print(
         f"checks: {len(results['analysis']['checks']) - len(verdicts)} of "
-        f"{len(results['analysis']['checks'])} pass; claims confirmed: "
-        f"{sum(c['confirmed'] for c in results['claims'])} of {len(results['claims'])}"
+        f"{len(results['analysis']['checks'])} pass; {claims}"
     )
     cache = "compiled now" if results["run"]["cache"]["built_now"] else "cached artifact reused"
     print(

@@ -3,6 +3,8 @@ Table 2) and delay-sweep (the delay claim over T)."""
 
 from __future__ import annotations
 
+import sys
+
 from acm_design.commands.common import (
     method_list,
     print_json,
@@ -42,6 +44,16 @@ def cmd_reproduce(args) -> int:
     plot_path = None if args.plot is None else check_output_file(args.plot, "--plot", IMAGE_FORMATS)
     if args.top < 1:
         raise InputError(f"--top = {args.top}: must be at least 1")
+    for option, value, axis in (
+        ("--digits", args.digits, "--grid-digits"),
+        ("--Q", args.Q, "--grid-Q"),
+    ):
+        if value is not None:
+            raise InputError(f"{option} = {value!r}: reproduce varies it (use {axis})")
+    if args.horizon < 2.0:
+        raise InputError(
+            f"--horizon = {args.horizon!r}: reproduce compares P_e(2) of Table 2 (at least 2 s)"
+        )
     armature = _list(args.grid_armature, "--grid-armature", _on_off)
     sim = simulator_from_args(args, progress=stderr_progress)
     grid = parse_grid(
@@ -60,10 +72,11 @@ def cmd_reproduce(args) -> int:
         from acm_design.outputs.reproduce import plot_reproduce
 
         fig = new_figure((12, 5))
-        styled(plot_reproduce)(data, fig)
+        styled(plot_reproduce)(data, fig, top=args.top)
         save_figure(fig, plot_path)
     if args.json:
-        print_json(data)
+        print_json({k: v for k, v in data.items() if k != "seconds"})  # same input, same JSON
+        print(f"reproduce: {data['seconds']:.1f} s", file=sys.stderr)
     else:
         print(format_reproduce(data, top=args.top))
     return 0

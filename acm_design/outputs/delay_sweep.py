@@ -40,11 +40,12 @@ CLAIM = (2.0, 3.0)  # "grows 2-3 times"
 def parse_delays(text: str | None, step: float) -> tuple[float, ...]:
     """``"0.01,0.05"`` -> delays [s], each a positive whole number of steps h (one-line errors)."""
     if text is None:
-        return DEFAULT_DELAYS
-    try:
-        delays = tuple(float(x) for x in text.split(",") if x.strip())
-    except ValueError:
-        raise InputError(f"--delays = {text!r}: expected comma-separated delays [s]") from None
+        delays = DEFAULT_DELAYS
+    else:
+        try:
+            delays = tuple(float(x) for x in text.split(",") if x.strip())
+        except ValueError:
+            raise InputError(f"--delays = {text!r}: expected comma-separated delays [s]") from None
     if not delays:
         raise InputError(f"--delays = {text!r}: expected at least one delay [s]")
     for T in delays:
@@ -52,7 +53,7 @@ def parse_delays(text: str | None, step: float) -> tuple[float, ...]:
         if not 0 < T <= 1.0 or abs(k - round(k)) > 1e-9 or round(k) < 2:
             raise InputError(
                 f"--delays: T = {T!r} s must be in (0, 1] s and a whole number (>= 2) of "
-                f"steps h = {step:g} s"
+                f"steps h = {step:g} s" + ("" if text else " (the default delays; give --delays)")
             )
     return tuple(sorted(set(delays)))
 
@@ -91,6 +92,7 @@ def delay_sweep(sim, delays=DEFAULT_DELAYS, modes=MODES, methods=None) -> dict:
         "reference": ref_env,
         "delays": list(delays),
         "modes": list(modes),
+        "friction": sim.settings.friction,
         "methods": {},
     }
     for method in methods:
@@ -184,7 +186,11 @@ def delay_claim(data: dict, method: str) -> dict:
 def format_delay_sweep(data: dict) -> str:
     """The sweep as text: max P_e and growth per method, mode and T."""
     env, ref = data["environment"], data["reference"]
-    lines = [f"max P_e [mm] of METHOD/{env} against the delay T; growth = / METHOD/{ref}"]
+    fr = data.get("friction", "none")
+    lines = [
+        f"max P_e [mm] of METHOD/{env} against the delay T; growth = / METHOD/{ref}"
+        + ("" if fr == "none" else f"; friction {fr} in the true arm")
+    ]
     head = "  ".join(f"{T:>14g}" for T in data["delays"])
     for method, m in data["methods"].items():
         lines.append(f"{method} (no delay: {_n(m['reference_max_pe'])} mm)   T [s]: {head}")
@@ -192,7 +198,7 @@ def format_delay_sweep(data: dict) -> str:
             cells = "  ".join(
                 f"{'unstable':>14}"
                 if r["max_pe"] is None
-                else f"{_n(r['max_pe']):>7} (x{r['growth']:.3g})".rjust(14)
+                else f"{_n(r['max_pe']):>7} (x{_n(r['growth'])})".rjust(14)
                 for r in runs
             )
             lines.append(f"  {mode:<8}{' ' * 22}{cells}")
@@ -209,6 +215,7 @@ def plot_delay_sweep(data: dict, fig):
     ax = fig.subplots()
     ax.axhspan(*CLAIM, color="C2", alpha=0.12, label="the paper's claim: x2-3")
     styles = {"model": "-", "loop": "--", "sampled": ":"}
+    unstable = {}
     for k, (method, m) in enumerate(data["methods"].items()):
         for mode, runs in m["modes"].items():
             T = np.array([r["delay"] for r in runs])
@@ -216,13 +223,18 @@ def plot_delay_sweep(data: dict, fig):
             ax.semilogy(
                 T, g, styles.get(mode, "-"), marker="o", color=f"C{k}", label=f"{method}, {mode}"
             )
-            bad = ~np.isfinite(g)
-            if bad.any():
-                ax.scatter(T[bad], np.ones(bad.sum()), marker="x", color=f"C{k}", s=50)
+            bad = np.array([r["max_pe"] is None for r in runs])
+            unstable[(k, mode)] = T[bad]
     ax.axhline(1.0, color="k", lw=0.6)
+    low = ax.get_ylim()[0]
+    for (k, _mode), T in unstable.items():  # at the bottom edge, apart from every growth
+        if T.size:
+            ax.scatter(
+                T, np.full(T.size, low), marker="x", color=f"C{k}", s=50, clip_on=False, zorder=3
+            )
     ax.set_xlabel("computational delay T [s]")
     ax.set_ylabel(f"max P_e({data['environment']}) / max P_e({data['reference']})")
-    ax.set_title("growth of the maximum hand error with the delay (x at 1: unstable)")
+    ax.set_title("growth of the maximum hand error with the delay (x on the axis: unstable)")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7, ncol=2)
     return [ax]

@@ -179,7 +179,7 @@ class Explorer:
                 f"explore: unknown parameter(s) {', '.join(unknown)} "
                 f"(known: {', '.join(SWEEPABLE)})"
             )
-        merged = {**self.changes, **changes}
+        merged = merged_options(self.changes, changes)
         design = self._design(merged)  # validated like the options, before anything changes
         self._push()
         self.changes = merged
@@ -237,7 +237,7 @@ class Explorer:
         return mode
 
     def _design(self, changes: dict):
-        return load_design_options(self.sim.design.source, {**self.base, **changes})
+        return load_design_options(self.sim.design.source, merged_options(self.base, changes))
 
     def _update(self, design) -> ExplorerState:
         self.previous = self.state
@@ -280,6 +280,17 @@ class Explorer:
             seconds=time.perf_counter() - start,
             methods=self.methods,
         )
+
+
+def merged_options(base: dict, changes: dict) -> dict:
+    """``changes`` over ``base``: a changed Lambda replaces the base's kp/kv, and the reverse
+    (as the command line's ``--Lambda`` replaces a design file's kp/kv)."""
+    base = dict(base)
+    if "Lambda" in changes:
+        base = {k: v for k, v in base.items() if k not in ("kp", "kv")}
+    if "kp" in changes or "kv" in changes:
+        base.pop("Lambda", None)
+    return {**base, **changes}
 
 
 def parse_set(items) -> dict:

@@ -137,7 +137,8 @@ def _pole_panel(state, ax):
 
 
 def _bounds_panel(state, ax):
-    b = state.bounds
+    env = state.envelope
+    b = state.bounds if env is None else env.bounds  # the shown environment's constants
     if b is None:
         ax.text(
             0.5,
@@ -156,7 +157,8 @@ def _bounds_panel(state, ax):
     values = [b.mu, b.eps_bar, b.d0, b.d1, b.d2]
     x = np.arange(len(values))
     artists = list(ax.bar(x, values, 0.6, color="C0", label="Theorem 2.1 (2.12)-(2.16)"))
-    title = "Theorem 2.1 constants"
+    where = state.environment if env is not None else "the analysis' environment"
+    title = f"Theorem 2.1 constants ({where})"
     if state.x_max is not None:
         artists += list(
             ax.bar(
@@ -216,6 +218,7 @@ def _status(run) -> str:
 def _envelope_panel(state, ax):
     env = state.envelope
     if env is None:
+        adaptive = [r for r in state.runs.values() if "theta_hat" in r.signals]
         why = (
             "not simulated"
             if not state.runs
@@ -223,6 +226,8 @@ def _envelope_panel(state, ax):
             if state.bounds is None
             else "delay environments are outside Theorem 2.1"
             if state.delay_mode != "none"
+            else "Theorem 2.1 is the proposed method's guarantee; it is not compared"
+            if not adaptive
             else "the run diverged"
         )
         ax.text(0.5, 0.5, f"no envelope: {why}", ha="center", va="center", transform=ax.transAxes)
@@ -232,6 +237,9 @@ def _envelope_panel(state, ax):
     (a2,) = ax.plot(*decimated(env.t, env.x_bound), "--", color="C3", label="bound (2.17)")
     _plain_log(ax)
     verdict = "holds" if env.holds else "VIOLATED"
+    modes = {r.friction.get("mode", "none") for r in state.runs.values()}
+    if modes - {"none"}:  # the constants are of (3.1), without the friction torque
+        verdict += " (friction: outside Theorem 2.1)"
     ax.set_title(
         f"envelope (2.17), {state.environment}: {verdict}, min ratio {env.conservatism:.3g}"
     )
@@ -434,7 +442,10 @@ class ExplorerWindow:
         if self.on_save is None:
             self._say("save design: no file given (start with --save-design FILE)", error=True)
             return
-        self._say(self.on_save(self.explorer.design_file()))
+        try:
+            self._say(self.on_save(self.explorer.design_file()))
+        except (InputError, OSError) as exc:
+            self._say(f"save design: {exc}", error=True)
         self.fig.canvas.draw_idle()
 
     def _on_export(self):
@@ -446,7 +457,7 @@ class ExplorerWindow:
         self.fig.canvas.flush_events()
         try:
             self._say(self.on_export(self.explorer.state.design))
-        except InputError as exc:
+        except (InputError, OSError) as exc:
             self._say(f"export C: {exc}", error=True)
         self.fig.canvas.draw_idle()
 

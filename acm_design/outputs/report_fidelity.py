@@ -17,14 +17,16 @@ def fit_sentence(r) -> str:
     default = (
         ""
         if d is None
-        else f"; the default model ranks {d['rank']} of {fit['count']} (distance {num(d['distance'])})"
+        else f"; this report's model ranks {d['rank']} of {fit['count']} (distance {num(d['distance'])})"
     )
+    plain = (r["simulation"].get("friction") or {}).get("mode", "none") == "none"
     return (
         f"Closest interpretation found of {fit['count']} (see **Which interpretation fits**): "
         f"{best['label']}, distance {num(best['distance'])} to Table 2 (mean |log10(ours/paper)| over "
         f"{fit['figures']} figures){default}. Under it the claims {', '.join(held) or 'none'} hold"
         + (f" and {', '.join(failed)} fail" if failed else "")
-        + ". The default stays the paper's model (3.1) without friction."
+        + "."
+        + (" This report keeps the paper's model (3.1), without friction." if plain else "")
     )
 
 
@@ -45,7 +47,7 @@ def interpretation_section(doc, r, figures):
     body = [
         [
             str(t["rank"]),
-            t["label"] + (" (default)" if d and t["rank"] == d["rank"] else ""),
+            t["label"] + (" (this report's model)" if d and t["rank"] == d["rank"] else ""),
             num(t["distance"]),
             str(len(t["unstable"])),
             ", ".join(k for k, v in sorted(t["claims"].items()) if v) or "-",
@@ -53,7 +55,9 @@ def interpretation_section(doc, r, figures):
         for t in fit["top"]
     ]
     if d is not None and d["rank"] > len(fit["top"]):
-        body.append([str(d["rank"]), d["label"] + " (default)", num(d["distance"]), "", ""])
+        body.append(
+            [str(d["rank"]), d["label"] + " (this report's model)", num(d["distance"]), "", ""]
+        )
     doc.table(
         ["rank", "interpretation", "distance", "unstable runs", "claims that hold"],
         body,
@@ -118,16 +122,21 @@ def delay_section(doc, r, figures):
 def tightest_section(doc, r):
     """Theorem 2.1 with the design's Q and with the optimised one, simulated."""
     t = r["tightest_guarantee"]
-    o = t["optimization"]
     doc.heading("The tightest guarantee")
+    if "not_applicable" in t:
+        doc.paragraph(f"Not computed for this design: {t['not_applicable']}.")
+        return
+    o = t["optimization"]
+    env = t["experiment"].split("/")[1]
     doc.paragraph(
         f"Q of (2.5) is free in the paper; through P it sets Theorem 2.1's constants and, through "
         f"alpha = B^T P x of (2.8), the controller. With Q normalised to {o['normalisation']} and "
-        f"kappa(Q) <= {num(o['max_condition'])}, SciPy's Nelder-Mead over diagonal Q's brings the "
-        f"ultimate bound d1 from {num(o['objective_initial'])} to {num(o['objective_optimal'])} "
-        f"(no Q does better than sqrt(2 eps_bar) = {num(o['d1_floor'])}, which "
-        "`acm-design analyze --optimize-Q full` reaches with kappa(Q) up to 1e6 -- but P is then so "
-        "large that the loop is too stiff for RK4 at this step)."
+        f"kappa(Q) <= {num(o['max_condition'])}, the {o['mode']} search ({o['method']}) brings the "
+        f"ultimate bound d1 of the analysed environment from {num(o['objective_initial'])} to "
+        f"{num(o['objective_optimal'])}; with {env}'s constants, as along the runs below, from "
+        f"{num(t['before'].get('d1'))} to {num(t['after'].get('d1'))}. No Q with lambda_m(Q) = 1 "
+        f"does better than sqrt(2 eps_bar) = {num(o['d1_floor'])}; a larger kappa(Q) gets closer "
+        "(`acm-design analyze --optimize-Q full --max-condition K`), at the price of a larger P."
     )
     body = []
     for key, label in (("before", "the design's Q"), ("after", "optimised Q")):

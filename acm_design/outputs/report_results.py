@@ -30,7 +30,7 @@ from acm_design.outputs.delay_sweep import delay_sweep
 from acm_design.outputs.rate_sweep import rate_sweep
 from acm_design.outputs.reproduce import parse_grid, reproduce
 from acm_design.outputs.table import method_ratios, table_rows
-from acm_design.outputs.tighten_study import tighten_study
+from acm_design.outputs.tighten_study import tightest_for_report
 from acm_design.simulation.guarantees import theorem_check
 from acm_design.simulation.simulate import Simulator
 
@@ -258,8 +258,8 @@ def compute_results(design: Design, progress=None, settings=None):
     papers_runs = None
     if not papers:  # your design: the paper's design beside it, on the same experiments
         say("the paper's design, for comparison")
-        ref = Simulator(
-            design=load_design(design.source),
+        ref = Simulator(  # the paper's gains and design parameters in your experiments
+            design=replace(load_design(design.source), settings=design.settings),
             suite=sim.suite,
             settings=sim.settings,
             model=sim.model,
@@ -328,8 +328,9 @@ def compute_results(design: Design, progress=None, settings=None):
         say("the delay claim over T")
         delays = delay_sweep(sim, REPORT_DELAYS)
     say("the tightest guarantee over Q")
-    tight = tighten_study(sim, "diagonal", store=store, max_condition=REPORT_MAX_CONDITION)
-    timings["tighten_q_s"] = tight["optimization"].pop("seconds")  # volatile: run.json
+    tight = tightest_for_report(sim, store, REPORT_MAX_CONDITION)
+    if "optimization" in tight:
+        timings["tighten_q_s"] = tight["optimization"].pop("seconds")  # volatile: run.json
 
     say("sampling-rate study")
     rates = rate_sweep(
@@ -373,7 +374,7 @@ def compute_results(design: Design, progress=None, settings=None):
         "delay_sweep": delays,
         "tightest_guarantee": tight,
     }
-    results_dict["claims"] = claims(results_dict)
+    results_dict["claims"] = claims(results_dict) if papers else []  # about the paper's design
     report = ReportResults(**results_dict)
     timings["total_s"] = time.perf_counter() - start
     runs = ReportRuns(

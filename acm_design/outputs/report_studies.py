@@ -159,7 +159,7 @@ def headline_yours(doc, r):
         ],
         body,
         caption="Headline: maximum hand position error of your design beside the paper's design "
-        "(same arm, same experiments)",
+        "(its gains and design parameters on the same arms, payload and rounding)",
     )
     doc.paragraph(
         "The paper's claims are statements about its own design and are not checked for yours; "

@@ -169,7 +169,8 @@ def _model(doc, r):
             f"Rounding rule: {m['rounding']['digits']} {m['rounding']['rule']}; geometry and gear ratios "
             "are not rounded.",
             "Armature: reflected motor inertia Jm G^2 on the diagonal of D "
-            f"({'on' if m['armature'] else 'off'}). Friction is not part of (3.1) and is left out.",
+            f"({'on' if m['armature'] else 'off'}). Friction: {_friction_text(r['simulation'])} "
+            "(friction is not part of (3.1)).",
             f"Hand point: origin of frame {m['hand_point']['frame']} plus tool offset "
             f"{m['hand_point']['tool_offset_m']} m (the wrist centre); joints 4-6 frozen at "
             f"{m['frozen_joints_rad']} rad.",
@@ -243,6 +244,12 @@ def _design(doc, r, figures):
 def _guarantees(doc, r, figures):
     u, b = r["analysis"]["uncertainty"], r["analysis"]["theorem_2_1"]
     doc.heading("Guarantees")
+    if (r["simulation"].get("friction") or {}).get("mode", "none") != "none":
+        doc.paragraph(
+            "**Note:** the true arm of these simulations has joint friction, which the uncertainty "
+            "constants below (of the model (3.1)) leave out: the envelopes are checked along the runs, "
+            "but Theorem 2.1 does not cover that arm."
+        )
     box = r["analysis"]["design"]["box_deg"]
     doc.paragraph(
         "Uncertainty constants of Assumptions 3.1-3.2 and Lemmas 3.1-3.2 for the analysed environment "
@@ -428,7 +435,7 @@ def _friction_text(s) -> str:
         return "no joint friction in the true arm (the paper's model (3.1))"
     vs = f" with smooth sign tanh(qdot / {num(f['v_s'])} rad/s)" if f.get("v_s") else ""
     return (
-        f"joint friction `{f['mode']}` in the true arm{vs} (roboticstoolbox's Puma560 values; "
+        f"joint friction `{f['mode']}` in the true arm{vs} (the model file's `[friction]` values; "
         "the controllers' nominal model has none)"
     )
 

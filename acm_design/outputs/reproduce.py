@@ -113,6 +113,7 @@ def parse_grid(
         "delay": tuple(delays or (default_delay,)),
         "Q": tuple(Q or (1.0,)),
     }
+    axes = {k: tuple(dict.fromkeys(v)) for k, v in axes.items()}  # each value once
     for q in axes["Q"]:
         if not (isinstance(q, (int, float)) and 1e-6 <= q <= 1e6):
             raise InputError(f"reproduce: Q scale = {q!r}: expected a number in [1e-06, 1e+06]")

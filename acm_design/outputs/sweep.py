@@ -129,7 +129,12 @@ def sweep(sim, ranges: dict, experiment: str, base: dict | None = None) -> dict:
                 }
             )
         rows.append(row)
-    return {"experiment": experiment, "parameters": list(ranges), "rows": rows}
+    return {
+        "experiment": experiment,
+        "parameters": list(ranges),
+        "friction": sim.settings.friction,
+        "rows": rows,
+    }
 
 
 def format_sweep(data: dict) -> str:
@@ -137,7 +142,12 @@ def format_sweep(data: dict) -> str:
     names = data["parameters"]
     head = "  ".join(f"{n:>10s}" for n in names)
     lines = [
-        f"sweep of {', '.join(names)}; simulated: {data['experiment']}",
+        f"sweep of {', '.join(names)}; simulated: {data['experiment']}"
+        + (
+            ""
+            if data.get("friction", "none") == "none"
+            else f" with friction {data['friction']} in the true arm"
+        ),
         f"{head}  {'slowest pole':>12s} {'lambda_m(P)':>11s} {'d1':>10s} {'d2':>10s} "
         f"{'checks':>6s} {'max P_e':>10s}  status",
     ]

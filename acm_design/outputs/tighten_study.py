@@ -40,13 +40,14 @@ def tighten_study(sim, mode: str = "diagonal", store=None, max_condition=None) -
     for key, design in (("before", sim.design), ("after", opt.design)):
         res = sim.run(name, design=design)
         row = {"status": res.status, "max_pe": None, "pe_2": None, "step": sim.settings.step}
-        if res.metrics is None:  # P of a tight Q is large: B^T P x makes the loop stiff
+        if res.metrics is None and key == "after":  # a large P: B^T P x can make it stiff
             h = sim.settings.step / STIFF_RETRY
             finer = sim.run(name, design=design, step=h)
-            row["stiff"] = {"step": sim.settings.step, "status": res.status}
-            if finer.metrics is not None:
-                res, row["step"] = finer, h
-            row["status"] = finer.status
+            if finer.metrics is not None:  # stable with a finer step: stiff, not unstable
+                row["stiff"] = {"step": sim.settings.step, "status": res.status}
+                res, row["step"], row["status"] = finer, h, finer.status
+            else:
+                row["also_at"] = {"step": h, "status": finer.status}
         if res.metrics is not None:
             chk = theorem_check(sim, name, res, store=store, design=design)
             x_max = float(chk.x_norm.max())
@@ -62,6 +63,30 @@ def tighten_study(sim, mode: str = "diagonal", store=None, max_condition=None) -
             )
         out[key] = row
     return out
+
+
+def tightest_for_report(sim, store, max_condition: float) -> dict:
+    """:func:`tighten_study` for any design: the search starts from the design's own Q.
+
+    A diagonal Q is searched over diagonal Q's, any other over full ones; the
+    bound on kappa(Q) is ``max_condition`` or the design's own kappa(Q) if larger.
+    A design the search cannot start from gives ``{"not_applicable": reason}``.
+    """
+    import numpy as np
+
+    from acm_design.analysis.design import is_diagonal
+    from acm_design.errors import InputError
+
+    Q = sim.design.adaptive.Q
+    try:
+        return tighten_study(
+            sim,
+            "diagonal" if is_diagonal(Q) else "full",
+            store=store,
+            max_condition=max(max_condition, float(np.linalg.cond(Q))),
+        )
+    except InputError as exc:
+        return {"not_applicable": str(exc)}
 
 
 def format_tighten(data: dict) -> str:
@@ -80,9 +105,10 @@ def format_tighten(data: dict) -> str:
         r = data[key]
         stiff = r.get("stiff")
         if r["max_pe"] is None:
+            also = r.get("also_at")
             lines.append(
-                f"  {label:<28} {stiff['status']} at h = {stiff['step']:g} s and "
-                f"{r['status']} at h = {stiff['step'] / STIFF_RETRY:g} s"
+                f"  {label:<28} {r['status']} at h = {r['step']:g} s"
+                + ("" if also is None else f" and {also['status']} at h = {also['step']:g} s")
             )
             continue
         lines.append(
