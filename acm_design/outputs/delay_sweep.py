@@ -19,6 +19,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+from matplotlib.ticker import FuncFormatter
 
 from acm_design.errors import InputError
 
@@ -226,15 +227,28 @@ def plot_delay_sweep(data: dict, fig):
             bad = np.array([r["max_pe"] is None for r in runs])
             unstable[(k, mode)] = T[bad]
     ax.axhline(1.0, color="k", lw=0.6)
-    low = ax.get_ylim()[0]
-    for (k, _mode), T in unstable.items():  # at the bottom edge, apart from every growth
+    low = 0.5  # growths below 1 are round-off-sized here; the unstable marks sit on this edge
+    ax.set_ylim(low, max(4.0, ax.get_ylim()[1]))
+    ax.set_yticks([0.5, 1, 2, 3, 4])
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _p: f"{v:g}"))
+    ax.yaxis.set_minor_formatter(FuncFormatter(lambda v, _p: ""))
+    label = "unstable"
+    for (k, _mode), T in unstable.items():
         if T.size:
             ax.scatter(
-                T, np.full(T.size, low), marker="x", color=f"C{k}", s=50, clip_on=False, zorder=3
+                T,
+                np.full(T.size, low),
+                marker="x",
+                color=f"C{k}",
+                s=50,
+                clip_on=False,
+                zorder=3,
+                label=label,
             )
+            label = None
     ax.set_xlabel("computational delay T [s]")
     ax.set_ylabel(f"max P_e({data['environment']}) / max P_e({data['reference']})")
     ax.set_title("growth of the maximum hand error with the delay (x on the axis: unstable)")
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7, ncol=2)
+    ax.legend(fontsize=7, ncol=2, loc="upper right", bbox_to_anchor=(1.0, 0.9))
     return [ax]
