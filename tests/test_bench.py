@@ -18,7 +18,14 @@ from acm_design.outputs import bench
 from acm_design.simulation.simulate import Simulator
 
 STEPS = 40  # 20 ms: P_e has grown to about 0.5 mm
-REDUCED = {"repeats": 1, "rtb_steps": 5, "methods": ["ACM"], "horizon": 0.05, "compile": False}
+REDUCED = {
+    "repeats": 1,
+    "rtb_steps": 5,
+    "methods": ["ACM"],
+    "horizon": 0.05,
+    "compile": False,
+    "explorer_moves": 1,
+}
 
 
 def _no_constants(name):
@@ -72,6 +79,8 @@ def test_reduced_bench_json_has_no_nan(capsys, reduced_cli):
     assert r["ratios"]["rtb_vs_compiled"] > 0
     assert r["compiled"] is False  # compile=False: on the VM, which the text says loudly
     assert [m["method"] for m in r["methods"]] == ["ACM"]
+    e = r["explorer"]  # one slider move timed: analysis + runs, and the redraw
+    assert e["moves"] == 1 and e["update_median_s"] > 0 and e["redraw_median_s"] > 0
     assert r["methods"][0]["c_kB"] > 10 and r["methods"][0]["compile_s"] is None
     text = bench.format_bench(r)
     assert "NOT COMPILED" in text and "measured on 5 of 100 steps" in text

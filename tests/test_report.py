@@ -39,10 +39,24 @@ SECTIONS = [
 ]
 
 
+_COMPUTED = {}  # what the `report` fixture's run computed, reused by `computed`
+
+
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
     out = tmp_path_factory.mktemp("report") / "report"  # created by the report itself
-    assert main(["report", "--out", str(out)]) == 0
+    original = report_mod.compute_results
+
+    def keep(*args, **kwargs):
+        results, runs = original(*args, **kwargs)
+        _COMPUTED["paper"] = (copy.deepcopy(results), runs)
+        return results, runs
+
+    report_mod.compute_results = keep
+    try:
+        assert main(["report", "--out", str(out)]) == 0
+    finally:
+        report_mod.compute_results = original
     return out
 
 
@@ -773,8 +787,9 @@ def test_a_second_run_is_byte_identical(report, results, tmp_path):
 
 # --------------------------------------------------------------------- output safety
 @pytest.fixture(scope="module")
-def computed():
-    return report_mod.compute_results(load_design())
+def computed(report):
+    """compute_results of the paper's design, as the `report` fixture's run computed it."""
+    return _COMPUTED["paper"]
 
 
 _PNG = (ROOT / "reports" / "poles.png").read_bytes() if (ROOT / "reports").is_dir() else b""

@@ -37,18 +37,33 @@ def test_max_condition_needs_optimize_q(capsys):
     "Q,mode",
     [
         ([1, 1, 1, 1, 1, 1, 1, 1, 100], "diagonal"),  # kappa(Q) = 100 > the report's 10
-        (np.eye(9) + 0.05 * (np.eye(9, k=1) + np.eye(9, k=-1)), "full"),  # not diagonal
+        ((np.eye(9) + 0.05 * (np.eye(9, k=1) + np.eye(9, k=-1))).tolist(), "full"),  # not diagonal
     ],
 )
-def test_the_report_s_search_starts_from_any_design_s_q(Q, mode):
-    from acm_design.analysis.environments import UncertaintyStore
-    from acm_design.outputs.tighten_study import tightest_for_report
+def test_the_report_s_search_starts_from_any_design_s_q(monkeypatch, Q, mode):
+    """The mode and the kappa bound follow the design's Q (the search itself: test_tighten)."""
+    from acm_design.outputs import tighten_study as ts
 
-    design = load_design(Q=np.asarray(Q).tolist())
-    t = tightest_for_report(Simulator(design=design), UncertaintyStore(), 10.0)
-    assert "not_applicable" not in t
-    o = t["optimization"]
-    assert o["mode"] == mode and o["max_condition"] >= np.linalg.cond(design.adaptive.Q) * (
-        1 - 1e-9
-    )
-    assert o["objective_optimal"] <= o["objective_initial"]
+    seen = {}
+
+    def record(sim, mode, store=None, max_condition=None):
+        seen.update(mode=mode, max_condition=max_condition)
+        return {"optimization": {}}
+
+    monkeypatch.setattr(ts, "tighten_study", record)
+    design = load_design(Q=Q)
+    assert "not_applicable" not in ts.tightest_for_report(Simulator(design=design), None, 10.0)
+    assert seen["mode"] == mode
+    assert seen["max_condition"] == pytest.approx(max(10.0, np.linalg.cond(design.adaptive.Q)))
+
+
+def test_a_design_the_search_cannot_start_from_is_said_so(monkeypatch):
+    from acm_design.errors import InputError
+    from acm_design.outputs import tighten_study as ts
+
+    def refuse(*_a, **_k):
+        raise InputError("Assumption 2.1 fails")
+
+    monkeypatch.setattr(ts, "tighten_study", refuse)
+    out = ts.tightest_for_report(Simulator(), None, 10.0)
+    assert out == {"not_applicable": "Assumption 2.1 fails"}

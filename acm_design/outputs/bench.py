@@ -274,6 +274,7 @@ def run_bench(
     methods=None,
     horizon: float | None = None,
     compile: bool = True,
+    explorer_moves: int | None = None,
 ) -> dict:
     """All figures of the benchmark (module doc) as a JSON-ready dict.
 
@@ -294,6 +295,9 @@ def run_bench(
         A shorter horizon [s] for a quick check (the figures are for 2 s).
     compile : bool
         False runs everything on CasADi's VM (as without a C compiler).
+    explorer_moves : int, optional
+        Slider moves timed in the explorer (default: all of
+        :data:`~acm_design.outputs.bench_explorer.MOVES`; 0 skips it).
 
     Returns
     -------
@@ -324,7 +328,7 @@ def run_bench(
     say("timing all the paper's experiments warm")
     t_all, all_runs = _timed(sim.run_all, few)
     c_step = _exported_step(sim, say) if is_compiled else {"skipped": "no C compiler"}
-    explorer = explorer_latency(sim, say)
+    explorer = None if explorer_moves == 0 else explorer_latency(sim, say, explorer_moves)
     acm = next((row for row in rows if row["method"] == sim.suite.proposed), None)
     vs_vm = t_vm / t_compiled
     vs_rtb = None if rtb["scaled_s"] is None else rtb["scaled_s"] / t_compiled
@@ -364,7 +368,9 @@ def run_bench(
             "rtb/compiled>=100": None if vs_rtb is None else vs_rtb >= 100,
             "vm/compiled>=10": vs_vm >= 10,
             "all<1s": t_all < 1.0,
-            "explorer update<100ms": explorer["update_median_s"] < 0.1,
+            "explorer update<100ms": None
+            if explorer is None
+            else explorer["update_median_s"] < 0.1,
         },
     }
 

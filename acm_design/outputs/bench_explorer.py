@@ -32,8 +32,9 @@ class _IdleCanvas(FigureCanvasAgg):
         self.pending = True
 
 
-def explorer_latency(sim, say=lambda _m: None) -> dict:
-    """Median update, redraw and total [s] of :data:`MOVES`, and a payload move's cost."""
+def explorer_latency(sim, say=lambda _m: None, moves: int | None = None) -> dict:
+    """Median update, redraw and total [s] of :data:`MOVES` (the first ``moves``), and a
+    payload move's cost."""
     from acm_design.outputs.explorer import Explorer
     from acm_design.outputs.explorer_window import SIZE, ExplorerWindow
     from acm_design.outputs.plots import new_figure
@@ -45,7 +46,8 @@ def explorer_latency(sim, say=lambda _m: None) -> dict:
     window = ExplorerWindow(explorer, fig)
     canvas.draw()
     update, redraw, total = [], [], []
-    for name, value in MOVES:
+    timed = MOVES if moves is None else MOVES[: max(1, moves)]
+    for name, value in timed:
         start = time.perf_counter()
         window.sliders[name].set_val(value)
         canvas.draw()  # the deferred idle draw
@@ -57,7 +59,7 @@ def explorer_latency(sim, say=lambda _m: None) -> dict:
     canvas.draw()
     payload = time.perf_counter() - start
     return {
-        "moves": len(MOVES),
+        "moves": len(timed),
         "update_median_s": statistics.median(update),
         "redraw_median_s": statistics.median(redraw),
         "total_median_s": statistics.median(total),
