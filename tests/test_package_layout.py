@@ -5,7 +5,8 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-PACKAGE = Path(__file__).parents[1] / "acm_design"
+ROOT = Path(__file__).parents[1]
+PACKAGE = ROOT / "acm_design"
 STAGES = {  # top-level module or sub-package -> its stage
     "errors": 0,
     "limits": 0,
@@ -71,3 +72,20 @@ def test_modules_stay_small():
         if (n := len(p.read_text(encoding="utf-8").splitlines())) > 600
     ]
     assert not big, big
+
+
+def test_every_sub_package_is_installed():
+    """pyproject's package list names every folder of acm_design (a wheel has only those)."""
+    try:
+        import tomllib
+    except ImportError:  # Python 3.10
+        import tomli as tomllib
+
+    listed = set(
+        tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"]
+    )
+    on_disk = {
+        "acm_design" + "".join("." + p for p in init.parent.relative_to(PACKAGE).parts)
+        for init in PACKAGE.rglob("__init__.py")
+    }
+    assert on_disk <= listed, sorted(on_disk - listed)
