@@ -155,6 +155,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="machine-readable summary")
     p.add_argument("--csv", help="write every step's signals to this CSV file")
     p.add_argument("--plot", help="write a figure (hand error, joint errors, estimates) to a PNG")
+    p.add_argument(
+        "--from-sample",
+        help="DIR:INDEX: re-run one sample of a Monte Carlo study folder alone (the experiment "
+        "is then the METHOD, e.g. simulate ACM --from-sample mc:17)",
+    )
     p.set_defaults(func="cmd_simulate")
 
     p = sub.add_parser("table", help="Table 2 reproduced beside the paper (any methods)")
@@ -281,6 +286,38 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.add_argument("--plot", help="write the figure (png, pdf or svg)")
     p.set_defaults(func="cmd_delay_sweep")
+
+    p = sub.add_parser("montecarlo", help="robustness over drawn true arms: failure probability")
+    p.add_argument("--study", help="study file (TOML [montecarlo]; default models/montecarlo.toml)")
+    p.add_argument("--samples", type=int, help="number of samples N (default: the study's)")
+    p.add_argument(
+        "--seed", type=int, help="seed S: sample i draws from SeedSequence(S).spawn(N)[i]"
+    )
+    p.add_argument("--methods", help="comma-separated methods (default: the study's, ACM,CTM)")
+    p.add_argument("--payload", help="payload mass LO:HI [kg], uniform (M alone: fixed)")
+    p.add_argument("--payload-position", help="payload offset R [m]: uniform in [-R, R] per axis")
+    p.add_argument(
+        "--spread", help="every inertial parameter off by FRACTION[:uniform|normal|log-uniform]"
+    )
+    p.add_argument("--friction", help="friction of the true arms: none, viscous, coulomb, full")
+    p.add_argument("--delay", help="computational delay T[:model|loop] [s] (0: none)")
+    p.add_argument("--tolerance", type=float, help="a stable sample fails above this max P_e [mm]")
+    p.add_argument(
+        "--engine", choices=["local", "dask"], default="local", help="local threads or Dask"
+    )
+    p.add_argument("--dask-scheduler", help="address of a running Dask scheduler (tcp://host:8786)")
+    p.add_argument(
+        "--workers", type=int, help="threads (local; default the CPUs) or Dask workers (2)"
+    )
+    p.add_argument("--batch", type=int, default=100, help="samples per task / compiled call (100)")
+    p.add_argument("--step", type=float, help="RK4 step h [s] (default: the study's)")
+    p.add_argument("--horizon", type=float, help="final time [s] (default: the study's)")
+    p.add_argument("--experiments", default="paper_experiments", help="experiments file")
+    p.add_argument("--design", help="design file (TOML)")
+    p.add_argument("--design-set", help="footnote design set of Table 1: '*', '+' or '#'")
+    p.add_argument("--json", action="store_true", help="machine-readable summary")
+    p.add_argument("--out", help="folder: montecarlo.json, samples.csv, figures, study/design TOML")
+    p.set_defaults(func="cmd_montecarlo")
 
     p = sub.add_parser("report", help="the complete design report (Markdown, HTML, PNG, JSON)")
     p.add_argument("--out", default="reports", help="output folder (default reports/)")

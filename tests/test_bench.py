@@ -25,6 +25,7 @@ REDUCED = {
     "horizon": 0.05,
     "compile": False,
     "explorer_moves": 1,
+    "montecarlo_samples": 0,
 }
 
 

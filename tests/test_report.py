@@ -30,6 +30,7 @@ SECTIONS = [
     "Simulations",
     "Baselines",
     "Implementation",
+    "Robustness",
     "Sensitivity",
     "Which interpretation fits",
     "The delay claim over T",
@@ -375,6 +376,21 @@ def expected_tables(r):
         }
         for key, label in (("before", "the design's Q"), ("after", "optimised Q"))
     }
+    rows_rb = {}
+    for method, m in r["robustness"]["methods"].items():
+        q, env, ci = m["quantiles"]["max_pe"] or {}, m["envelope"], m["failure_ci95"]
+        rows_rb[method] = {
+            "failed": f"{m['failures']}/{m['samples']}",
+            "P(failure) [95 % CI]": f"{num(m['failure_probability'])} [{num(ci[0])}, {num(ci[1])}]",
+            "max P_e 50 %": num(q.get("50")),
+            "95 %": num(q.get("95")),
+            "99 %": num(q.get("99")),
+            "worst": num(m["worst"]["max_pe"]),
+            "Theorem 2.1 envelope held": "-"
+            if env is None
+            else f"{env['held']}/{env['checked']} ({env['violated_with_assumptions']} violated)",
+        }
+    ex["Monte Carlo robustness"] = rows_rb
     ds = r["delay_sweep"]
     ex[f"max P_e [mm] of the {ds['environment']} environment against the delay T"] = {
         f"{method}, {mode}": {
@@ -421,6 +437,7 @@ def _fake_figures(r):
         "rates",
         "fit",
         "delay_sweep",
+        "robustness",
         "theorem",
     ]
     return dict(zip(keys, (Path(n) for n in r["figures"]), strict=True))
@@ -1037,8 +1054,14 @@ def test_your_design_is_reported_beside_the_paper_s_design_without_the_paper_s_f
     assert md.splitlines()[0].endswith("your design)")
     headers = [line for line in md.splitlines() if line.startswith("| ")]
     assert not any("| paper |" in h for h in headers)  # no column of the paper's numbers
-    for row in r["simulation"]["rows"]:
-        assert f"| {num(row['paper_max_pe'])} |" not in md or row["paper_max_pe"] == row["max_pe"]
+    compared = "\n".join(
+        str(t) for t in markdown_tables(md) if t[0] and t[0].startswith(("Headline", "Position"))
+    )
+    assert compared.count("paper's design") >= 2  # the two comparison tables are there
+    for row in r["simulation"]["rows"]:  # and hold none of the paper's Table 2 numbers
+        assert (
+            f"'{num(row['paper_max_pe'])}'" not in compared or row["paper_max_pe"] == row["max_pe"]
+        )
     assert num(7.77) in md and "paper's design" in md
     for gone in (
         "Table 2 reproduced",

@@ -27,6 +27,7 @@ COMMANDS = {
     "cmd_report": "runs",
     "cmd_sweep": "explore",
     "cmd_reproduce": "studies",
+    "cmd_montecarlo": "montecarlo",
     "cmd_delay_sweep": "studies",
     "cmd_explore": "explore",
 }

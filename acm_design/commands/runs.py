@@ -11,6 +11,7 @@ from acm_design.commands.common import (
     simulator_from_args,
     stderr_progress,
 )
+from acm_design.errors import InputError
 from acm_design.files import (
     IMAGE_FORMATS,
     check_distinct,
@@ -24,6 +25,8 @@ def cmd_simulate(args) -> int:
     """``acm-design simulate ACM/L``: one experiment, its metrics and signals."""
     csv_path = None if args.csv is None else check_output_file(args.csv, "--csv")
     plot_path = None if args.plot is None else check_output_file(args.plot, "--plot", IMAGE_FORMATS)
+    if args.from_sample is not None:
+        return _simulate_sample(args, csv_path, plot_path)
     sim = simulator_from_args(args, progress=stderr_progress, experiment=args.experiment)
     check_distinct(
         {"--csv": csv_path, "--plot": plot_path},
@@ -97,6 +100,87 @@ def cmd_simulate(args) -> int:
         ratio = "" if c is None or m is None else f" (sampled/continuous {m.max_pe / c.max_pe:.4g})"
         cont = continuous.status if c is None else f"max P_e {c.max_pe:.6g} mm"
         print(f"  continuous design: {cont}{ratio}")
+    return 0
+
+
+#: options ``simulate --from-sample`` refuses: the study folder fixes them
+_SAMPLE_FIXED = (
+    "kp",
+    "kv",
+    "Lambda",
+    "filter_pole",
+    "beta",
+    "gamma",
+    "eps",
+    "leakage",
+    "L",
+    "Q",
+    "payload",
+    "digits",
+    "box",
+    "box_margin",
+    "samples",
+    "design",
+    "design_set",
+    "delay",
+    "delay_mode",
+    "sample_rate",
+    "friction_vs",
+)
+
+
+def _simulate_sample(args, csv_path, plot_path) -> int:
+    """``simulate METHOD --from-sample DIR:INDEX``: one Monte Carlo sample alone, with signals."""
+    import csv
+
+    from acm_design.outputs.montecarlo_stats import parse_sample_ref, rerun_from
+
+    given = [k for k in _SAMPLE_FIXED if getattr(args, k, None) is not None]
+    if args.friction not in (None, "none") or given or args.step != 0.0005 or args.horizon != 2.0:
+        name = "--" + (given[0] if given else "friction").replace("_", "-")
+        raise InputError(f"{name} with --from-sample: the study folder fixes the arm and design")
+    folder, index = parse_sample_ref(args.from_sample)
+    method = args.experiment.partition("/")[0].strip().upper()
+    result = rerun_from(args.from_sample, method or None)
+    recorded = None
+    try:
+        with open(folder / "samples.csv", newline="", encoding="utf-8") as f:
+            for row in csv.DictReader(f):
+                if int(row["sample"]) == index and row["method"] == result.method:
+                    recorded = row
+    except (OSError, KeyError, ValueError):
+        recorded = None
+    if csv_path:
+        from acm_design.outputs.plots import write_csv
+
+        write_csv(result, csv_path)
+    if plot_path:
+        from acm_design.outputs.plots import plot_run, save_figure
+
+        save_figure(plot_run(result), plot_path)
+    m = result.metrics
+    summary = {
+        "sample": index,
+        "folder": str(folder),
+        "method": result.method,
+        "status": result.status,
+        "metrics": None if m is None else m.as_dict(),
+        "recorded_max_pe_mm": None
+        if recorded is None or not recorded.get("max_pe_mm")
+        else float(recorded["max_pe_mm"]),
+    }
+    if args.json:
+        print_json(summary)
+        return 0
+    print(f"sample {index} of {folder} with {result.method}: {result.status}")
+    if m is not None:
+        rec = summary["recorded_max_pe_mm"]
+        print(
+            f"  max P_e {m.max_pe:.6g} mm"
+            + ("" if rec is None else f" (samples.csv: {rec:.6g} mm)")
+            + f", P_e(1) {m.pe_1:.6g} mm, P_e(2) {m.pe_2:.6g} mm"
+        )
+        print("  peak |tau| [N m] " + ", ".join(f"{x:.3f}" for x in m.tau_max))
     return 0
 
 

@@ -32,6 +32,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from acm_design.errors import InputError
 from acm_design.outputs.bench_explorer import explorer_latency
 from acm_design.simulation.closed_loop import chunk_function
 from acm_design.simulation.codegen import Toolchain, compiled, generate_c
@@ -275,6 +276,7 @@ def run_bench(
     horizon: float | None = None,
     compile: bool = True,
     explorer_moves: int | None = None,
+    montecarlo_samples: int = 1000,
 ) -> dict:
     """All figures of the benchmark (module doc) as a JSON-ready dict.
 
@@ -298,6 +300,9 @@ def run_bench(
     explorer_moves : int, optional
         Slider moves timed in the explorer (default: all of
         :data:`~acm_design.outputs.bench_explorer.MOVES`; 0 skips it).
+    montecarlo_samples : int
+        Samples of the timed ACM Monte Carlo study (local and Dask engines),
+        beside one-call batches against sequential runs; 0 skips them.
 
     Returns
     -------
@@ -329,6 +334,11 @@ def run_bench(
     t_all, all_runs = _timed(sim.run_all, few)
     c_step = _exported_step(sim, say) if is_compiled else {"skipped": "no C compiler"}
     explorer = None if explorer_moves == 0 else explorer_latency(sim, say, explorer_moves)
+    montecarlo = (
+        None
+        if montecarlo_samples == 0 or not is_compiled
+        else _montecarlo(sim, montecarlo_samples, t_compiled, say)
+    )
     acm = next((row for row in rows if row["method"] == sim.suite.proposed), None)
     vs_vm = t_vm / t_compiled
     vs_rtb = None if rtb["scaled_s"] is None else rtb["scaled_s"] / t_compiled
@@ -348,6 +358,7 @@ def run_bench(
         "methods": rows,
         "exported_c": c_step,
         "explorer": explorer,
+        "montecarlo": montecarlo,
         "all_experiments": len(all_runs),
         "all_warm_s": t_all,
         "agreement": {
@@ -371,8 +382,38 @@ def run_bench(
             "explorer update<100ms": None
             if explorer is None
             else explorer["update_median_s"] < 0.1,
+            "study per-run<=0.55 single": None
+            if montecarlo is None
+            else montecarlo["local"]["relative_to_single_run"] <= 0.55,
         },
     }
+
+
+def _montecarlo(sim, samples: int, single_s: float, say) -> dict:
+    """Batch vs sequential runs, and a ``samples``-sample ACM study per run (local, Dask)."""
+
+    from acm_design.outputs.montecarlo import make_context
+    from acm_design.outputs.montecarlo_bench import batch_throughput, study_throughput
+    from acm_design.outputs.montecarlo_study import load_study, study_with
+
+    say("timing one-call batches against sequential runs")
+    batch = batch_throughput(sim)
+    study = study_with(load_study(), samples=samples, methods=("ACM",))
+    ctx = make_context(study, sim.design, sim.suite, sim.model, sim.toolchain)
+    out = {"batch": batch, "samples": samples, "single_run_s": single_s}
+    for engine in ("local", "dask"):
+        say(f"timing a {samples}-sample ACM study ({engine})")
+        try:
+            run = study_throughput(ctx, engine=engine, workers=2, batch=100)
+        except ImportError as exc:  # dask is an optional extra
+            out[engine] = {"skipped": f"{exc} (pip install '.[dask]')"}
+            continue
+        except InputError as exc:
+            out[engine] = {"skipped": str(exc)}
+            continue
+        run["relative_to_single_run"] = run["seconds_per_run"] / single_s
+        out[engine] = run
+    return out
 
 
 def _exported_step(sim, say, rate_hz: float = 1000.0) -> dict:
@@ -477,6 +518,24 @@ def format_bench(r: dict) -> str:
             f"{'/'.join(e['methods'])} runs, redraw {e['redraw_median_s'] * 1e3:.0f} ms)"
         )
         lines.append(f"    a payload move (new uncertainty constants) {e['payload_move_s']:.2f} s")
+    mc = r.get("montecarlo")
+    if mc:
+        b = mc["batch"]
+        k = max(b["speedup"], key=lambda x: int(x))
+        lines.append(
+            f"  batch of {b['batch']} runs       {b['batch_s'][k] * 1e3:9.2f} ms per run with "
+            f"{k} threads ({b['speedup'][k]:.2f}x sequential {b['sequential_s'] * 1e3:.2f} ms)"
+        )
+        for engine in ("local", "dask"):
+            e = mc.get(engine) or {}
+            if "skipped" in e:
+                lines.append(f"  Monte Carlo ({engine})        skipped: {e['skipped']}")
+            elif e:
+                lines.append(
+                    f"  Monte Carlo ({engine:5})      {e['seconds_per_run'] * 1e3:9.2f} ms per run "
+                    f"({e['runs_per_second']:.0f} runs/s; {mc['samples']} ACM samples, "
+                    f"{e['relative_to_single_run']:.2f}x one warm single run)"
+                )
     lines.append("  per method (fresh cache)     C [kB]  compile [s]  build [s]  warm run [ms]")
     for row in r["methods"]:
         label = f"{row['method']} ({row['experiment']})"

@@ -96,6 +96,8 @@ def draw_figures(out: Path, results: dict, runs, design) -> dict:
             plots.styled(plot_delay_sweep),
             results["delay_sweep"],
         )
+    if runs.robustness is not None:
+        f["robustness"] = _save(out / "robustness-ecdf.png", (7, 4), _robustness_figure, runs)
     chk = runs.checks.get(p_run)
     if chk is not None:
         f["theorem"] = _save(
@@ -106,6 +108,17 @@ def draw_figures(out: Path, results: dict, runs, design) -> dict:
             p_run,
         )
     return f
+
+
+def _robustness_figure(runs, fig):
+    from acm_design.outputs.montecarlo_plots import draw_ecdf
+
+    res = runs.robustness
+    st = res.context.study
+    ax = fig.subplots()
+    draw_ecdf({m: res.of(m) for m in st.methods}, "max_pe", ax, st.tolerance_mm)
+    ax.set_title(f"Monte Carlo: {st.samples} drawn arms, seed {st.seed}")
+    return [ax]
 
 
 def _fit_figure(results, fig):

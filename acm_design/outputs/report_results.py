@@ -27,6 +27,7 @@ from acm_design.errors import CheckFailed
 from acm_design.model.robot import load_model
 from acm_design.outputs.claims import claims
 from acm_design.outputs.delay_sweep import delay_sweep
+from acm_design.outputs.montecarlo_stats import summary_document
 from acm_design.outputs.rate_sweep import rate_sweep
 from acm_design.outputs.reproduce import parse_grid, reproduce
 from acm_design.outputs.table import method_ratios, table_rows
@@ -39,6 +40,8 @@ DELAY_MODES_SHOWN = ("none", "model", "loop", "sampled")
 REPORT_RATES = (20.0, 50.0, 100.0, 200.0, 500.0, 1000.0)  # Hz: the paper's 20 Hz up to 1 kHz
 REPORT_DELAYS = (0.002, 0.004, 0.01, 0.02, 0.05)  # s: the delay claim over T
 FIT_TOP = 5  # interpretations listed in the report
+#: drawn arms of the report's robustness study: one batch of the command's default size
+REPORT_MC_SAMPLES = 100
 REPORT_MAX_CONDITION = 10.0  # kappa(Q) of the report's optimised Q: the loop stays non-stiff
 
 
@@ -139,6 +142,7 @@ class ReportResults:
     interpretations: dict | None
     delay_sweep: dict | None
     tightest_guarantee: dict
+    robustness: dict
 
     def as_dict(self) -> dict:
         """The sections as one dict (keys as in ``results.json``)."""
@@ -158,6 +162,7 @@ class ReportRuns:
     timings: dict
     simulator: Simulator
     roles: Roles
+    robustness: object = None
 
 
 def figures_of(res) -> dict:
@@ -186,6 +191,18 @@ def _theorem_section(chk) -> dict:
         "max_x_norm": float(chk.x_norm.max()),
         "max_theta_error": float(chk.theta_error_norm.max()),
     }
+
+
+def robustness_study(sim):
+    """The report's Monte Carlo study: the default study file, :data:`REPORT_MC_SAMPLES` arms."""
+    from acm_design.outputs.montecarlo import make_context, run_study
+    from acm_design.outputs.montecarlo_study import load_study, study_with
+
+    study = study_with(
+        load_study(), samples=REPORT_MC_SAMPLES, methods=(sim.suite.proposed, sim.suite.baseline)
+    )
+    ctx = make_context(study, sim.design, sim.suite, sim.model, sim.toolchain)
+    return run_study(ctx, engine="local", batch=REPORT_MC_SAMPLES)
 
 
 def fit_section(fit: dict) -> dict:
@@ -327,6 +344,16 @@ def compute_results(design: Design, progress=None, settings=None):
         )
         say("the delay claim over T")
         delays = delay_sweep(sim, REPORT_DELAYS)
+    say(f"Monte Carlo robustness ({REPORT_MC_SAMPLES} drawn arms)")
+    robust_result = robustness_study(sim)
+    t0 = time.perf_counter()
+    robust = {
+        k: v
+        for k, v in summary_document(robust_result).items()
+        if k in ("study", "checks", "methods")
+    }
+    timings["montecarlo_s"] = robust_result.run["seconds"] + time.perf_counter() - t0
+
     say("the tightest guarantee over Q")
     tight = tightest_for_report(sim, store, REPORT_MAX_CONDITION)
     if "optimization" in tight:
@@ -373,6 +400,7 @@ def compute_results(design: Design, progress=None, settings=None):
         "interpretations": None if fit is None else fit_section(fit),
         "delay_sweep": delays,
         "tightest_guarantee": tight,
+        "robustness": robust,
     }
     results_dict["claims"] = claims(results_dict) if papers else []  # about the paper's design
     report = ReportResults(**results_dict)
@@ -386,6 +414,7 @@ def compute_results(design: Design, progress=None, settings=None):
         artifact=artifact,
         timings=timings,
         simulator=sim,
+        robustness=robust_result,
         roles=roles,
     )
     return report, runs

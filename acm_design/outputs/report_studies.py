@@ -190,3 +190,62 @@ def table_yours(doc, r):
         body,
         caption="Position errors of the hand [mm]: your design beside the paper's design",
     )
+
+
+def robustness_section(doc, r, figures):
+    """The Monte Carlo study: failure probability with its interval, quantiles, the worst arm."""
+    rb = r["robustness"]
+    st = rb["study"]
+    doc.heading("Robustness")
+    doc.paragraph(
+        f"Beyond the six environments of Table 1: {st['samples']} true arms drawn by `acm-design "
+        f"montecarlo` from `models/montecarlo.toml` (seed {st['seed']}): a payload of "
+        f"{_dist(st['payload']['mass'])} kg at a drawn position, every inertial parameter off by a "
+        "drawn factor, the controllers keeping the designer's nominal model. A sample fails when it "
+        f"is unstable or its max P_e exceeds {num(st['tolerance_mm'])} mm. `acm-design montecarlo "
+        "--samples N` runs larger studies, locally or on a Dask cluster."
+    )
+    body = []
+    for method, m in rb["methods"].items():
+        q, env = m["quantiles"]["max_pe"] or {}, m.get("envelope")
+        ci = m["failure_ci95"] or [None, None]
+        body.append(
+            [
+                method,
+                f"{m['failures']}/{m['samples']}",
+                f"{num(m['failure_probability'])} [{num(ci[0])}, {num(ci[1])}]",
+                num(q.get("50")),
+                num(q.get("95")),
+                num(q.get("99")),
+                num((m["worst"] or {}).get("max_pe")),
+                "-"
+                if env is None
+                else f"{env['held']}/{env['checked']} ({env['violated_with_assumptions']} violated)",
+            ]
+        )
+    doc.table(
+        [
+            "method",
+            "failed",
+            "P(failure) [95 % CI]",
+            "max P_e 50 %",
+            "95 %",
+            "99 %",
+            "worst",
+            "Theorem 2.1 envelope held",
+        ],
+        body,
+        caption="Monte Carlo robustness: failure probability (Clopper-Pearson interval) and "
+        "quantiles of max P_e [mm]",
+    )
+    if "robustness" in figures:
+        doc.figure(figures["robustness"], "Empirical CDF of max P_e over the drawn arms.")
+
+
+def _dist(d) -> str:
+    kind = d.get("distribution")
+    if kind == "fixed":
+        return num(d.get("value"))
+    if kind in ("uniform", "log-uniform"):
+        return f"{num(d.get('low'))}-{num(d.get('high'))} ({kind})"
+    return f"{num(d.get('mean'))} +- {num(d.get('std'))} ({kind})"

@@ -64,10 +64,15 @@ def build_document(r: dict, figures: dict) -> Document:
     _design(doc, r, figures)
     _guarantees(doc, r, figures)
     _simulations(doc, r, figures)
-    from acm_design.outputs.report_studies import baselines_section, implementation_section
+    from acm_design.outputs.report_studies import (
+        baselines_section,
+        implementation_section,
+        robustness_section,
+    )
 
     baselines_section(doc, r, figures)
     implementation_section(doc, r, figures)
+    robustness_section(doc, r, figures)
     _sensitivity(doc, r)
     from acm_design.outputs.report_fidelity import (
         delay_section,

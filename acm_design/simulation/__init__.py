@@ -4,5 +4,7 @@
 into one step/chunk Function), ``codegen`` (C generation, compilation, the
 toolchain and the on-disk cache), ``experiments`` (Table 1 as data),
 ``runspec`` (what one run needs, built by a pure function), ``simulate``
-(the runner, metrics, divergence), ``guarantees`` (Theorem 2.1 along a run).
+(the runner, metrics, divergence), ``batch`` (many runs of one controller in
+one compiled, threaded call, metrics only), ``guarantees`` (Theorem 2.1 along
+a run).
 """

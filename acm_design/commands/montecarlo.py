@@ -1,0 +1,252 @@
+"""``acm-design montecarlo``: robustness of the design over drawn true arms."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from acm_design.commands.common import design_from_args, method_list, print_json
+from acm_design.errors import InputError
+from acm_design.files import check_output_dir
+
+#: design options of ``add_design_options`` this command does not offer (its --payload and
+#: --samples mean the study's); they keep the design file's / experiments file's values
+_DESIGN_OPTIONS = (
+    "kp",
+    "kv",
+    "Lambda",
+    "filter_pole",
+    "beta",
+    "gamma",
+    "eps",
+    "leakage",
+    "L",
+    "Q",
+    "payload",
+    "digits",
+    "box",
+    "box_margin",
+    "samples",
+)
+
+
+def _float(text: str, option: str) -> float:
+    try:
+        value = float(text)
+    except (TypeError, ValueError):
+        raise InputError(f"{option} = {text!r}: expected a number") from None
+    if value != value or value in (float("inf"), float("-inf")):
+        raise InputError(f"{option} = {text!r}: must be finite")
+    return value
+
+
+def parse_payload(text: str):
+    """``LO:HI`` [kg] (uniform; ``M`` or ``M:M`` fixed) -> a ValueDistribution."""
+    from acm_design.outputs.montecarlo_study import parse_value
+
+    lo, sep, hi = text.partition(":")
+    low = _float(lo, "--payload")
+    high = _float(hi, "--payload") if sep else low
+    if low > high:
+        raise InputError(f"--payload = {text!r}: LO = {low:g} above HI = {high:g} kg")
+    if low < 0:
+        raise InputError(f"--payload = {text!r}: a payload mass is >= 0 kg")
+    table = (
+        {"distribution": "fixed", "value": low}
+        if low == high
+        else {"distribution": "uniform", "low": low, "high": high}
+    )
+    return parse_value(table, "--payload", 1, nonnegative=True)
+
+
+def parse_position(text: str):
+    """``R`` [m]: the payload uniform in [-R, R] on each axis of the hand frame (0: fixed)."""
+    from acm_design.outputs.montecarlo_study import parse_value
+
+    r = _float(text, "--payload-position")
+    if r < 0:
+        raise InputError(f"--payload-position = {text!r}: expected a half-width R >= 0 [m]")
+    table = {"distribution": "uniform", "low": -r, "high": r} if r > 0 else {"value": 0.0}
+    return parse_value(table, "--payload-position", 3)
+
+
+def parse_spread(text: str, study) -> dict:
+    """``FRACTION[:DISTRIBUTION]`` -> every parameter group's factor distribution."""
+    from acm_design.outputs.montecarlo_study import DISTRIBUTIONS, GROUPS, parse_factor
+
+    frac, sep, kind = text.partition(":")
+    spread = _float(frac, "--spread")
+    if sep and kind.strip() not in DISTRIBUTIONS:
+        raise InputError(
+            f"--spread = {text!r}: distribution {kind.strip()!r} unknown "
+            f"(known: {', '.join(DISTRIBUTIONS)})"
+        )
+    out = {}
+    for g in GROUPS:
+        own = study.parameters[g].kind
+        dist = kind.strip() if sep else (own if own != "fixed" else "uniform")
+        try:
+            out[g] = parse_factor({"distribution": dist, "spread": spread}, "spread")
+        except InputError as exc:
+            raise InputError(f"--spread = {text!r}: {str(exc).partition(': ')[2]}") from None
+    return out
+
+
+def parse_delay(text: str) -> tuple[float, str]:
+    """``T[:MODE]`` -> (T [s], mode); T = 0 turns the delay off."""
+    from acm_design.limits import check_number
+    from acm_design.outputs.montecarlo_study import STUDY_DELAY_MODES
+
+    t, sep, mode = text.partition(":")
+    seconds = _float(t, "--delay")
+    mode = mode.strip() if sep else "model"
+    if mode not in STUDY_DELAY_MODES:
+        raise InputError(f"--delay = {text!r}: mode {mode!r} unknown (known: model, loop)")
+    if seconds != 0:
+        seconds = check_number(seconds, "delay", "--delay")
+    return seconds, mode
+
+
+def study_from_args(args):
+    """The study file (``--study``, default the shipped one) with the options applied."""
+    from acm_design.model.friction import FRICTION_MODES
+    from acm_design.outputs.montecarlo_study import MAX_SAMPLES, load_study, study_with
+    from acm_design.simulation.batch import whole_number
+
+    study = load_study(args.study or "montecarlo")
+    changes = {}
+    if args.samples is not None:
+        changes["samples"] = whole_number(args.samples, "--samples", 1, MAX_SAMPLES)
+    if args.seed is not None:
+        changes["seed"] = whole_number(args.seed, "--seed", 0, 2**63 - 1)
+    if args.methods is not None:
+        changes["methods"] = tuple(method_list(args.methods))
+    if args.payload is not None:
+        changes["payload_mass"] = parse_payload(args.payload)
+    if args.payload_position is not None:
+        changes["payload_position"] = parse_position(args.payload_position)
+    if args.spread is not None:
+        changes["parameters"] = parse_spread(args.spread, study)
+    if args.friction is not None:
+        if args.friction not in FRICTION_MODES:
+            raise InputError(
+                f"--friction = {args.friction!r}: unknown (known: {', '.join(FRICTION_MODES)})"
+            )
+        changes["friction"] = args.friction
+    if args.delay is not None:
+        changes["delay"], changes["delay_mode"] = parse_delay(args.delay)
+    if args.tolerance is not None:
+        tol = _float(str(args.tolerance), "--tolerance")
+        if tol <= 0:
+            raise InputError(f"--tolerance = {args.tolerance!r}: must be > 0 mm")
+        changes["tolerance_mm"] = tol
+    for key in ("step", "horizon"):
+        if getattr(args, key, None) is not None:
+            changes[key] = _float(str(getattr(args, key)), f"--{key}")
+    return study_with(study, **changes)
+
+
+def _design(args):
+    ns = argparse.Namespace(**{k: None for k in _DESIGN_OPTIONS})
+    ns.experiments = getattr(args, "experiments", None) or "paper_experiments"
+    ns.design = getattr(args, "design", None)
+    ns.design_set = getattr(args, "design_set", None)
+    return design_from_args(ns)
+
+
+def _progress():
+    if not sys.stderr.isatty():
+        return None
+
+    def show(p):
+        end = "\n" if p.done >= p.total else ""
+        print(f"\r... {p.text()}   ", end=end, file=sys.stderr, flush=True)
+
+    return show
+
+
+def _fmt(x, unit="") -> str:
+    return "-" if x is None else f"{x:.4g}{unit}"
+
+
+def _print_text(doc: dict, run: dict) -> None:
+    st = doc["study"]
+    print(
+        f"Monte Carlo: {st['samples']} samples (seed {st['seed']}), methods "
+        f"{', '.join(doc['methods'])}, tolerance {st['tolerance_mm']:g} mm, horizon "
+        f"{st['horizon']:g} s"
+    )
+    for method, s in doc["methods"].items():
+        lo, hi = s["failure_ci95"]
+        print(
+            f"\n{method}: {s['failures']}/{s['samples']} failed (unstable {s['unstable']}): "
+            f"P(failure) = {s['failure_probability']:.4g}, 95 % CI [{lo:.4g}, {hi:.4g}]"
+        )
+        for key, label, unit in (("max_pe", "max P_e", " mm"), ("peak_tau", "peak |tau|", " N m")):
+            q = s["quantiles"][key]
+            if q:
+                text = ", ".join(f"{p}%: {_fmt(v)}" for p, v in q.items())
+                print(f"  {label} quantiles ({unit.strip()}): {text}")
+        w = s["worst"]
+        if w:
+            what = (
+                f"unstable at t = {w['unstable_at']:.4f} s"
+                if w["unstable_at"] is not None
+                else f"max P_e {_fmt(w['max_pe'], ' mm')}"
+            )
+            print(f"  worst sample: {w['index']} ({what})")
+        print(f"  Assumptions 3.1/2.2 held (sampled): {s['assumptions_held']}/{s['samples']}")
+        env = s["envelope"]
+        if env:
+            print(
+                f"  Theorem 2.1 envelope held: {env['held']}/{env['checked']} checked; held "
+                f"assumptions but not the envelope: {env['violated_with_assumptions']}"
+            )
+    rate = run.get("runs_per_second")
+    print(
+        f"\n{run['runs']} runs in {run['seconds']:.2f} s ({_fmt(rate)} runs/s, engine "
+        f"{run['engine']}, {run['workers']} workers, batch {run['batch']})"
+    )
+
+
+def cmd_montecarlo(args) -> int:
+    """``acm-design montecarlo``: every option checked, the study run, summary printed/written."""
+    from acm_design.outputs.montecarlo import ENGINES, make_context, run_study
+    from acm_design.outputs.montecarlo_stats import summary_document, write_study
+
+    out = None if getattr(args, "out", None) is None else check_output_dir(args.out, "--out")
+    engine = getattr(args, "engine", None) or "local"
+    if engine not in ENGINES:
+        raise InputError(f"--engine = {engine!r}: expected one of {', '.join(ENGINES)}")
+    scheduler = getattr(args, "dask_scheduler", None)
+    if scheduler is not None and engine != "dask":
+        raise InputError(f"--dask-scheduler = {scheduler!r}: only with --engine dask")
+    if engine == "dask":
+        from acm_design.outputs.montecarlo_dask import _dask
+
+        _dask()  # Dask installed, or one line now
+    study = study_from_args(args)
+    ctx = make_context(study, _design(args))
+    batch = getattr(args, "batch", None)
+    result = run_study(
+        ctx,
+        engine=engine,
+        workers=getattr(args, "workers", None),
+        batch=100 if batch is None else batch,
+        scheduler=scheduler,
+        progress=_progress(),
+    )
+    doc = summary_document(result)
+    if out is not None:
+        write_study(result, out)
+    if getattr(args, "json", False):  # the same study, the same JSON: timings go to stderr
+        print_json(doc)
+        r = result.run
+        print(
+            f"montecarlo: {r['runs']} runs in {r['seconds']:.2f} s ({r['runs_per_second']:.1f} "
+            f"runs/s, engine {r['engine']}, {r['workers']} workers, batch {r['batch']})",
+            file=sys.stderr,
+        )
+    else:
+        _print_text(doc, result.run)
+    return 0

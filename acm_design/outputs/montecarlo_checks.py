@@ -1,0 +1,148 @@
+"""The sampled check of Assumptions 3.1 and 2.2 for a Monte Carlo sample's arm.
+
+:func:`check_function` evaluates, at fixed (q, u) points of the design's
+search box (:func:`check_points`: q uniform over the joints that enter D and
+N, u a unit direction, drawn once from ``default_rng(CHECK_SEED)``), the
+uncertainty terms of one true arm against the nominal model and reduces them
+over the points inside one compiled call: max ``||D^-1 dD||``, max
+``||D^-1||``, max ``||dN(q, u) - dN(q, 0)||``, max ``||dg||`` and min
+``1 + lambda_m(sym(-D^-1 dD))`` -- the 2-norms and eigenvalues of the 3 x 3
+matrices in closed form (:func:`symmetric_eigen_range`).
+:func:`sampled_constants` turns them into c, b2-b4 and theta of Lemma 3.2
+(:class:`SampledConstants`).  These are maxima over the points, not the
+guaranteed worst cases of ``analyze`` (no IPOPT refinement): a cheap check
+per sample, documented as sampled.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from acm_design.errors import InputError
+from acm_design.model.dynamics import build_functions
+
+CHECK_SEED = 0  # the fixed (q, u) points of the sampled assumption check
+
+
+def symmetric_eigen_range(A):
+    """(smallest, largest) eigenvalue of a symmetric SX matrix of size 1-3, in closed form.
+
+    Size 3: the trigonometric solution of the characteristic cubic
+    (O. K. Smith, CACM 4(4), 1961), exact to a few ulps of the matrix's norm.
+    """
+    n = A.size1()
+    if n == 1:
+        return A[0, 0], A[0, 0]
+    if n == 2:
+        m, d = 0.5 * (A[0, 0] + A[1, 1]), 0.5 * (A[0, 0] - A[1, 1])
+        r = ca.sqrt(d * d + A[0, 1] ** 2)
+        return m - r, m + r
+    if n != 3:
+        raise InputError(f"the sampled assumption check supports 1-3 driven joints, not {n}")
+    q = (A[0, 0] + A[1, 1] + A[2, 2]) / 3
+    off = A[0, 1] ** 2 + A[0, 2] ** 2 + A[1, 2] ** 2
+    p = ca.sqrt(((A[0, 0] - q) ** 2 + (A[1, 1] - q) ** 2 + (A[2, 2] - q) ** 2 + 2 * off) / 6)
+    safe = ca.if_else(p > 0, p, 1)
+    r = ca.fmin(1, ca.fmax(-1, ca.det((A - q * ca.SX.eye(3)) / safe) / 2))
+    phi = ca.acos(r) / 3
+    high = ca.if_else(p > 0, q + 2 * p * ca.cos(phi), q)
+    low = ca.if_else(p > 0, q + 2 * p * ca.cos(phi + 2 * np.pi / 3), q)
+    return low, high
+
+
+CHECK_OUTPUTS = ("DinvdD", "Dinv", "dNc", "dg", "lemma_3_1")
+
+
+def check_function(geometry_key, n_params: int, points: int) -> ca.Function:
+    """``mc_check_p<points>``: the sampled uncertainty constants of one arm at ``points`` pairs.
+
+    Inputs ``q``, ``u`` (n x points), ``p_true``, ``p_nom``; outputs (scalars,
+    over the points) ``DinvdD`` = max ||D^-1 dD|| (2-norm), ``Dinv`` = max
+    ||D^-1||, ``dNc`` = max ||dN(q, u) - dN(q, 0)||, ``dg`` = max ||dg||,
+    ``lemma_3_1`` = min 1 + lambda_m(sym(-D^-1 dD)) (3.18).
+    """
+    dyn = build_functions(geometry_key, n_params)
+    n = len(geometry_key[2])
+    q, u = ca.SX.sym("q", n), ca.SX.sym("u", n)
+    pt, pn = ca.SX.sym("p_true", n_params), ca.SX.sym("p_nom", n_params)
+    D = dyn["inertia"](q, pt)
+    M = ca.solve(D, D - dyn["inertia"](q, pn))  # D^-1 dD
+    dg = dyn["gravity"](q, pt) - dyn["gravity"](q, pn)
+    dNc = dyn["bias"](q, u, pt) - dyn["bias"](q, u, pn) - dg
+    Dinv = ca.inv(D)
+    values = [
+        ca.sqrt(ca.fmax(0, symmetric_eigen_range(M.T @ M)[1])),
+        symmetric_eigen_range(0.5 * (Dinv + Dinv.T))[1],
+        ca.norm_2(dNc),
+        ca.norm_2(dg),
+        1 + symmetric_eigen_range(-0.5 * (M + M.T))[0],
+    ]
+    one = ca.Function(
+        "mc_check", [q, u, pt, pn], values, ["q", "u", "p_true", "p_nom"], list(CHECK_OUTPUTS)
+    )
+    mapped = one.map(points)
+    ins = [ca.MX.sym("q", n, points), ca.MX.sym("u", n, points)]
+    ins += [ca.MX.sym("p_true", n_params), ca.MX.sym("p_nom", n_params)]
+    rows = mapped.call(ins)
+    outs = [
+        ca.mmin(r) if name == "lemma_3_1" else ca.mmax(r)
+        for name, r in zip(CHECK_OUTPUTS, rows, strict=True)
+    ]
+    return ca.Function(
+        f"mc_check_p{points}", ins, outs, ["q", "u", "p_true", "p_nom"], list(CHECK_OUTPUTS)
+    )
+
+
+def check_points(box: np.ndarray, searched, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """The fixed (q, u) points (n x count each): q uniform over ``searched`` joints of ``box``."""
+    n = box.shape[0]
+    rng = np.random.default_rng(CHECK_SEED)
+    q = np.tile(box.mean(axis=1)[:, None], (1, count))
+    for j in searched:
+        q[j] = rng.uniform(box[j, 0], box[j, 1], count)
+    u = rng.standard_normal((n, count))
+    return q, u / np.linalg.norm(u, axis=0, keepdims=True)
+
+
+@dataclass(frozen=True)
+class SampledConstants:
+    """c, b2, b3, b4, theta and the Lemma 3.1 minimum over the check points."""
+
+    c: float
+    b2: float
+    b3: float
+    b4: float
+    theta: np.ndarray
+    lemma_3_1_min: float
+
+    def as_dict(self) -> dict:
+        """JSON-ready form."""
+        return {
+            "c": self.c,
+            "b2": self.b2,
+            "b3": self.b3,
+            "b4": self.b4,
+            "theta": self.theta.tolist(),
+            "lemma_3_1_min": self.lemma_3_1_min,
+        }
+
+    @property
+    def assumption_3_1(self) -> bool:
+        """c > 0 (3.4)."""
+        return self.c > 0
+
+    @property
+    def assumption_2_2(self) -> bool:
+        """1 + lambda_m(sym E) >= c at every point (Lemma 3.1)."""
+        return self.lemma_3_1_min >= self.c - 1e-12
+
+
+def sampled_constants(values: dict) -> SampledConstants:
+    """:class:`SampledConstants` from the outputs of :func:`check_function` (by name)."""
+    v = {k: float(np.asarray(x).reshape(())) for k, x in values.items()}
+    c, b2, b3, b4 = 1.0 - v["DinvdD"], v["Dinv"], v["dNc"], v["dg"]
+    theta = np.array([b2 * b3 / c, (1 - c) / c, b2 * b4 / c]) if c > 0 else np.full(3, np.inf)
+    return SampledConstants(c, b2, b3, b4, theta, v["lemma_3_1"])

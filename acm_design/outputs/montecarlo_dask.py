@@ -1,0 +1,101 @@
+"""The Dask engine of a Monte Carlo study (``--engine dask``): optional, ``pip install ".[dask]"``.
+
+Dask is imported here only.  :func:`run_dask` starts a
+``dask.distributed.LocalCluster`` of ``workers`` processes (one thread each)
+unless ``scheduler`` names a running scheduler, submits one task per batch of
+consecutive samples (:func:`~acm_design.outputs.montecarlo.evaluate_samples`:
+``batch`` samples, every method, one compiled call of ``batch`` runs per
+method) and yields each task's results as it finishes (``as_completed``).
+
+Compiled artifacts: before submitting, this process builds (or loads) every
+method's batch artifact for one thread per worker in the on-disk cache
+(:func:`~acm_design.simulation.codegen.cache_dir`).  Workers on this machine,
+or on machines that share the cache folder (``$ACM_DESIGN_CACHE`` on a shared
+file system), load it from there -- each worker process once, through its own
+artifact store; a worker that cannot see the cache compiles it itself on its
+first task (same code, same results).  A sample's results do not depend on
+the engine: the per-run code is the same, only the number of threads of the
+compiled map differs.
+"""
+
+from __future__ import annotations
+
+from acm_design.errors import InputError
+
+CONNECT_TIMEOUT = "5s"
+
+
+def _dask():
+    try:
+        from dask import distributed
+    except ImportError:
+        raise InputError(
+            '--engine dask needs Dask: pip install ".[dask]" (dask[distributed]); '
+            "or use --engine local"
+        ) from None
+    return distributed
+
+
+def prepare_artifacts(ctx, batch: int) -> None:
+    """Build or load the one-thread batch artifacts of every method (the shared cache)."""
+    if ctx.toolchain is None:
+        return
+    from acm_design.outputs.montecarlo import StudyEvaluator
+
+    ev = StudyEvaluator(ctx, 1, batch)
+    ev.runner.prepare(ev.specs.values())
+
+
+def connect(scheduler: str | None, workers: int):
+    """A ``Client`` of a new local cluster, or of the scheduler at ``scheduler``.
+
+    Returns
+    -------
+    (Client, LocalCluster or None)
+
+    Raises
+    ------
+    InputError
+        Dask missing, or no scheduler reachable at ``scheduler`` (one line).
+    """
+    distributed = _dask()
+    if scheduler is not None:
+        if not isinstance(scheduler, str) or not scheduler.strip():
+            raise InputError(
+                f"--dask-scheduler = {scheduler!r}: expected an address (tcp://host:port)"
+            )
+        try:
+            client = distributed.Client(scheduler, timeout=CONNECT_TIMEOUT)
+        except Exception as exc:  # OSError, TimeoutError, ValueError of a bad address...
+            reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise InputError(
+                f"--dask-scheduler = {scheduler!r}: no scheduler reachable ({reason[:160]})"
+            ) from None
+        return client, None
+    cluster = distributed.LocalCluster(
+        n_workers=workers,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        silence_logs=40,
+    )
+    return distributed.Client(cluster), cluster
+
+
+def run_dask(ctx, tasks, workers: int, batch: int, scheduler: str | None = None):
+    """Yield the results of each task (a list of SampleResult) as it finishes (module doc)."""
+    distributed = _dask()
+    from acm_design.outputs.montecarlo import evaluate_samples
+
+    client, cluster = connect(scheduler, workers)
+    try:
+        prepare_artifacts(ctx, batch)
+        futures = [
+            client.submit(evaluate_samples, ctx, list(task), 1, batch, pure=False) for task in tasks
+        ]
+        for future in distributed.as_completed(futures):
+            yield future.result()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()

@@ -1,0 +1,595 @@
+"""A Monte Carlo study's uncertainty description and every sample's true arm.
+
+The study is the ``[montecarlo]`` table of a TOML file (``models/montecarlo.toml``
+holds the documented default); each field is checked (one-line
+:class:`~acm_design.errors.InputError` naming the field and the value; unknown
+keys refused) and the command line overrides any of them
+(:func:`study_with`).
+
+Distributions
+    A drawn *value* (payload mass [kg], payload position [m]) is a table
+    ``{distribution = ..., ...}``:
+
+    * ``fixed``: ``value``;
+    * ``uniform``: ``low``, ``high``;
+    * ``log-uniform``: ``low > 0``, ``high`` (log of the value uniform);
+    * ``normal``: ``mean``, ``std`` -- truncated at ``mean +- 3 std`` (clipped).
+
+    The position's fields are a number (every axis) or a list of 3 (per axis of
+    the hand frame); it is the payload's offset from the hand point.  A mass
+    must stay >= 0 (a normal mass needs ``mean >= 3 std``).
+
+    A parameter *factor* (groups ``mass``, ``com``, ``inertia``, ``armature``
+    of ``[montecarlo.parameters]``; ``[montecarlo.friction] spread``) is
+    ``{distribution = ..., spread = s}``; every parameter of the group gets its
+    own factor f (the true value is the model file's times f):
+
+    * ``fixed``: f = 1 (no uncertainty);
+    * ``uniform``: f uniform in [1 - s, 1 + s] (s < 1);
+    * ``normal``: f = 1 + s z, z standard normal clipped to +-3 (s < 1/3);
+    * ``log-uniform``: log f uniform in [-log(1 + s), log(1 + s)] (s <= 9).
+
+    Per link: the mass, each centre-of-mass coordinate (a zero stays zero),
+    and three factors for the inertia tensor about the centre of mass,
+    ``I' = S I S`` with ``S = diag(sqrt(f_x), sqrt(f_y), sqrt(f_z))`` (diagonal
+    entries times f, products of inertia times sqrt(f_i f_j): the tensor stays
+    positive semi-definite); per active joint the motor inertia Jm and, with
+    friction on, its B, Tc+ and Tc- at the motor.
+
+Samples
+    Sample ``i`` draws from ``numpy.random.SeedSequence(seed, spawn_key=(i,))``
+    -- the i-th child of ``SeedSequence(seed).spawn(N)`` -- a fixed count of
+    uniform numbers in a fixed order (:func:`draw_layout`), whatever the
+    distributions: so sample i is the same for any N, batch size, engine or
+    worker count, a changed distribution of one group leaves the others'
+    draws alone, and :func:`sample_arm` rebuilds any sample alone.  The
+    payload is lumped into the hand link as
+    :meth:`~acm_design.model.robot.RobotModel.with_payload` does.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+from scipy.special import ndtri
+
+from acm_design.errors import InputError
+from acm_design.limits import check_number
+from acm_design.model.friction import FRICTION_MODES
+from acm_design.model.params import models_dir, read_toml
+from acm_design.model.robot import RobotModel
+from acm_design.simulation.batch import whole_number
+
+DISTRIBUTIONS = ("fixed", "uniform", "normal", "log-uniform")
+GROUPS = ("mass", "com", "inertia", "armature")
+NOMINALS = ("rounded", "exact")
+STUDY_DELAY_MODES = ("model", "loop")
+CLIP = 3.0  # normal draws are clipped to +- CLIP standard deviations
+MAX_SAMPLES = 10_000_000
+MAX_SEED = 2**63 - 1
+MAX_LOG_SPREAD = 9.0
+KNOWN = {
+    "montecarlo": (
+        "samples",
+        "seed",
+        "methods",
+        "tolerance_mm",
+        "nominal",
+        "step",
+        "horizon",
+        "check_points",
+        "payload",
+        "parameters",
+        "friction",
+        "delay",
+    ),
+    "payload": ("mass", "position"),
+    "parameters": GROUPS,
+    "friction": ("mode", "spread"),
+    "delay": ("seconds", "mode"),
+}
+VALUE_FIELDS = {
+    "fixed": ("value",),
+    "uniform": ("low", "high"),
+    "log-uniform": ("low", "high"),
+    "normal": ("mean", "std"),
+}
+
+
+def _number(value, label: str, low=-math.inf, high=math.inf, low_open=False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError(f"{label} = {value!r}: expected a number")
+    if not math.isfinite(value):
+        raise InputError(f"{label} = {value!r}: must be finite")
+    if (value <= low if low_open else value < low) or value > high:
+        lb = "(" if low_open else "["
+        raise InputError(f"{label} = {value!r}: must be in {lb}{low:g}, {high:g}]")
+    return float(value)
+
+
+def _table(value, label: str, known) -> dict:
+    if not isinstance(value, dict):
+        raise InputError(f"{label} = {value!r}: expected a table")
+    unknown = sorted(set(value) - set(known))
+    if unknown:
+        raise InputError(
+            f"{label}: unknown field(s) {', '.join(unknown)} (known: {', '.join(known)})"
+        )
+    return value
+
+
+@dataclass(frozen=True)
+class ValueDistribution:
+    """A drawn value or 3-vector (module doc): ``kind`` and its parameters (tuples of ``size``).
+
+    Attributes
+    ----------
+    kind : str
+        One of :data:`DISTRIBUTIONS`.
+    a, b : tuple of float
+        ``value`` (fixed; ``b`` unused), ``low, high``, or ``mean, std``.
+    """
+
+    kind: str
+    a: tuple
+    b: tuple
+
+    def draw(self, u: np.ndarray) -> np.ndarray:
+        """The values for uniform numbers ``u`` in [0, 1) (one per entry)."""
+        a, b = np.asarray(self.a), np.asarray(self.b)
+        if self.kind == "fixed":
+            return a.copy()
+        if self.kind == "uniform":
+            return a + (b - a) * u
+        if self.kind == "log-uniform":
+            return np.exp(np.log(a) + (np.log(b) - np.log(a)) * u)
+        return a + b * np.clip(ndtri(u), -CLIP, CLIP)
+
+    @property
+    def low(self) -> np.ndarray:
+        """Smallest value it can take."""
+        a, b = np.asarray(self.a), np.asarray(self.b)
+        return a if self.kind in ("fixed", "uniform", "log-uniform") else a - CLIP * b
+
+    def as_dict(self) -> dict:
+        """The TOML table of this distribution."""
+        names = VALUE_FIELDS[self.kind]
+        values = (self.a,) if self.kind == "fixed" else (self.a, self.b)
+        out = {"distribution": self.kind}
+        for name, v in zip(names, values, strict=False):
+            out[name] = float(v[0]) if len(set(v)) == 1 else [float(x) for x in v]
+        return out
+
+
+def parse_value(table, label: str, size: int, nonnegative: bool = False) -> ValueDistribution:
+    """A :class:`ValueDistribution` from its TOML table (one-line errors naming ``label``)."""
+    if isinstance(table, (int, float)) and not isinstance(table, bool):
+        table = {"distribution": "fixed", "value": table}
+    if not isinstance(table, dict):
+        raise InputError(f"{label} = {table!r}: expected a table {{distribution = ...}}")
+    kind = table.get("distribution", "fixed")
+    if kind not in DISTRIBUTIONS:
+        raise InputError(
+            f"{label}.distribution = {kind!r}: unknown (known: {', '.join(DISTRIBUTIONS)})"
+        )
+    names = VALUE_FIELDS[kind]
+    _table(table, label, ("distribution", *names))
+    values = []
+    for name in names:
+        if name not in table:
+            raise InputError(f"{label}: missing field '{name}' of a {kind} distribution")
+        raw = table[name]
+        entries = raw if isinstance(raw, list) else [raw] * size
+        if len(entries) != size:
+            raise InputError(f"{label}.{name} = {raw!r}: expected a number or {size} numbers")
+        values.append(tuple(_number(x, f"{label}.{name}", -1e3, 1e3) for x in entries))
+    a, b = values[0], values[1] if len(values) > 1 else values[0]
+    if kind in ("uniform", "log-uniform") and any(lo > hi for lo, hi in zip(a, b, strict=True)):
+        raise InputError(f"{label}: low = {list(a)} above high = {list(b)}")
+    if kind == "log-uniform" and min(a) <= 0:
+        raise InputError(f"{label}.low = {list(a)}: a log-uniform value needs low > 0")
+    if kind == "normal" and min(b) < 0:
+        raise InputError(f"{label}.std = {list(b)}: must be >= 0")
+    dist = ValueDistribution(kind, a, b)
+    if nonnegative and dist.low.min() < 0:
+        raise InputError(
+            f"{label} = {dist.as_dict()}: can draw {dist.low.min():g} < 0 (a mass is >= 0; "
+            f"a normal one is clipped at mean - {CLIP:g} std)"
+        )
+    return dist
+
+
+@dataclass(frozen=True)
+class FactorDistribution:
+    """Factors f of a parameter group (module doc).
+
+    Attributes
+    ----------
+    kind : str
+        One of :data:`DISTRIBUTIONS`.
+    spread : float
+        s (ignored for ``fixed``).
+    """
+
+    kind: str = "fixed"
+    spread: float = 0.0
+
+    def draw(self, u: np.ndarray) -> np.ndarray:
+        """Factors for uniform numbers ``u`` in [0, 1)."""
+        s = self.spread
+        if self.kind == "fixed" or s == 0:
+            return np.ones_like(u)
+        if self.kind == "uniform":
+            return 1 + s * (2 * u - 1)
+        if self.kind == "normal":
+            return 1 + s * np.clip(ndtri(u), -CLIP, CLIP)
+        return (1 + s) ** (2 * u - 1)
+
+    @property
+    def active(self) -> bool:
+        """Whether it draws anything but 1."""
+        return self.kind != "fixed" and self.spread > 0
+
+    def as_dict(self) -> dict:
+        """The TOML table of this distribution."""
+        return {"distribution": self.kind, "spread": self.spread}
+
+
+def parse_factor(table, label: str) -> FactorDistribution:
+    """A :class:`FactorDistribution` (a bare number: a uniform spread)."""
+    if isinstance(table, (int, float)) and not isinstance(table, bool):
+        table = {"distribution": "uniform", "spread": table}
+    table = _table(table, label, ("distribution", "spread"))
+    kind = table.get("distribution", "uniform")
+    if kind not in DISTRIBUTIONS:
+        raise InputError(
+            f"{label}.distribution = {kind!r}: unknown (known: {', '.join(DISTRIBUTIONS)})"
+        )
+    spread = _number(table.get("spread", 0.0), f"{label}.spread", 0.0, MAX_LOG_SPREAD)
+    limit = {"uniform": 1.0, "normal": 1.0 / CLIP}.get(kind)
+    if limit is not None and spread >= limit:
+        raise InputError(
+            f"{label}.spread = {spread!r}: a {kind} factor needs spread < {limit:.4g} "
+            "(factors must stay > 0)"
+        )
+    return FactorDistribution(kind, spread)
+
+
+@dataclass(frozen=True)
+class Study:
+    """A Monte Carlo study: what is drawn, what is run, what counts as a failure.
+
+    Attributes
+    ----------
+    samples, seed : int
+        N and S of ``SeedSequence(S).spawn(N)``.
+    methods : tuple of str
+        Methods of the experiments file to run on every sample.
+    tolerance_mm : float
+        A stable sample fails when its max P_e exceeds this [mm].
+    nominal : str
+        The controllers' model: ``rounded`` (the design's ``digits``) or ``exact``
+        (the model file's parameters).
+    step, horizon : float
+        RK4 step h and final time [s].
+    check_points : int
+        (q, u) points of the sampled assumption check (module doc of
+        :mod:`acm_design.outputs.montecarlo`).
+    payload_mass, payload_position : ValueDistribution
+        [kg] and the offset from the hand point in the hand frame [m].
+    parameters : dict of str to FactorDistribution
+        ``mass``, ``com``, ``inertia``, ``armature``.
+    friction : str
+        Friction mode of the true arms (:data:`~acm_design.model.friction.FRICTION_MODES`).
+    friction_spread : FactorDistribution
+        Factors of every friction coefficient.
+    delay : float
+        Computational delay T [s] (0: none).
+    delay_mode : str
+        ``model`` or ``loop`` (how the delay acts, as ``simulate``'s).
+    source : str
+        The file the study came from (and ``+ command line`` when overridden).
+    """
+
+    samples: int = 200
+    seed: int = 0
+    methods: tuple = ("ACM", "CTM")
+    tolerance_mm: float = 5.0
+    nominal: str = "rounded"
+    step: float = 0.0005
+    horizon: float = 2.0
+    check_points: int = 256
+    payload_mass: ValueDistribution = ValueDistribution("uniform", (0.0,), (10.0,))
+    payload_position: ValueDistribution = ValueDistribution("fixed", (0.0,) * 3, (0.0,) * 3)
+    parameters: dict = field(default_factory=lambda: {g: FactorDistribution() for g in GROUPS})
+    friction: str = "none"
+    friction_spread: FactorDistribution = FactorDistribution()
+    delay: float = 0.0
+    delay_mode: str = "model"
+    source: str = ""
+
+    def __post_init__(self):
+        whole_number(self.samples, "samples", 1, MAX_SAMPLES)
+        whole_number(self.seed, "seed", 0, MAX_SEED)
+        whole_number(self.check_points, "check_points", 1, 1_000_000)
+        if not self.methods or not all(isinstance(m, str) and m.strip() for m in self.methods):
+            raise InputError(f"methods = {list(self.methods)!r}: expected method names")
+        _number(self.tolerance_mm, "tolerance_mm", 0.0, 1e6, low_open=True)
+        if self.nominal not in NOMINALS:
+            raise InputError(f"nominal = {self.nominal!r}: expected one of {', '.join(NOMINALS)}")
+        check_number(self.step, "step", "step")
+        check_number(self.horizon, "horizon", "horizon")
+        if self.friction not in FRICTION_MODES:
+            raise InputError(
+                f"friction mode {self.friction!r} unknown (known: {', '.join(FRICTION_MODES)})"
+            )
+        if self.delay != 0:
+            check_number(self.delay, "delay", "delay.seconds")
+        if self.delay_mode not in STUDY_DELAY_MODES:
+            raise InputError(
+                f"delay.mode = {self.delay_mode!r}: expected one of {', '.join(STUDY_DELAY_MODES)}"
+            )
+        if sorted(self.parameters) != sorted(GROUPS):
+            raise InputError(f"parameters: expected the groups {', '.join(GROUPS)}")
+
+    def as_dict(self) -> dict:
+        """The study as the ``[montecarlo]`` table (JSON- and TOML-ready)."""
+        return {
+            "samples": self.samples,
+            "seed": self.seed,
+            "methods": list(self.methods),
+            "tolerance_mm": self.tolerance_mm,
+            "nominal": self.nominal,
+            "step": self.step,
+            "horizon": self.horizon,
+            "check_points": self.check_points,
+            "payload": {
+                "mass": self.payload_mass.as_dict(),
+                "position": self.payload_position.as_dict(),
+            },
+            "parameters": {g: self.parameters[g].as_dict() for g in GROUPS},
+            "friction": {"mode": self.friction, "spread": self.friction_spread.as_dict()},
+            "delay": {"seconds": self.delay, "mode": self.delay_mode},
+        }
+
+
+def parse_study(data: dict, where: str) -> Study:
+    """A :class:`Study` from a TOML document with a ``[montecarlo]`` table."""
+    extra = sorted(set(data) - {"montecarlo"})
+    if extra:
+        raise InputError(
+            f"{where}: unknown top-level key(s) {', '.join(extra)} (known: montecarlo)"
+        )
+    if "montecarlo" not in data:
+        raise InputError(f"{where}: missing table [montecarlo]")
+    mc = _table(data["montecarlo"], f"{where}: montecarlo", KNOWN["montecarlo"])
+    lab = f"{where}: montecarlo"
+    d = Study()
+    pay = _table(mc.get("payload", {}), f"{lab}.payload", KNOWN["payload"])
+    par = _table(mc.get("parameters", {}), f"{lab}.parameters", KNOWN["parameters"])
+    fr = _table(mc.get("friction", {}), f"{lab}.friction", KNOWN["friction"])
+    dl = _table(mc.get("delay", {}), f"{lab}.delay", KNOWN["delay"])
+    methods = mc.get("methods", list(d.methods))
+    if not isinstance(methods, list) or not all(isinstance(m, str) for m in methods):
+        raise InputError(f"{lab}.methods = {methods!r}: expected a list of method names")
+    mass = pay.get("mass", d.payload_mass.as_dict())
+    position = pay.get("position", d.payload_position.as_dict())
+    mode = fr.get("mode", "none")
+    delay_mode = dl.get("mode", "model")
+    return Study(
+        samples=whole_number(mc.get("samples", d.samples), f"{lab}.samples", 1, MAX_SAMPLES),
+        seed=whole_number(mc.get("seed", d.seed), f"{lab}.seed", 0, MAX_SEED),
+        methods=tuple(methods),
+        tolerance_mm=_number(
+            mc.get("tolerance_mm", d.tolerance_mm), f"{lab}.tolerance_mm", 0.0, 1e6, low_open=True
+        ),
+        nominal=_choice(mc.get("nominal", d.nominal), f"{lab}.nominal", NOMINALS),
+        step=check_number(mc.get("step", d.step), "step", f"{lab}.step"),
+        horizon=check_number(mc.get("horizon", d.horizon), "horizon", f"{lab}.horizon"),
+        check_points=whole_number(
+            mc.get("check_points", d.check_points), f"{lab}.check_points", 1, 1_000_000
+        ),
+        payload_mass=parse_value(mass, f"{lab}.payload.mass", 1, nonnegative=True),
+        payload_position=parse_value(position, f"{lab}.payload.position", 3),
+        parameters={
+            g: parse_factor(par.get(g, {"distribution": "fixed"}), f"{lab}.parameters.{g}")
+            for g in GROUPS
+        },
+        friction=_choice(mode, f"{lab}.friction.mode", FRICTION_MODES),
+        friction_spread=parse_factor(
+            fr.get("spread", {"distribution": "fixed"}), f"{lab}.friction.spread"
+        ),
+        delay=_delay(dl.get("seconds", 0.0), f"{lab}.delay.seconds"),
+        delay_mode=_choice(delay_mode, f"{lab}.delay.mode", STUDY_DELAY_MODES),
+        source=where,
+    )
+
+
+def _choice(value, label: str, known) -> str:
+    if not isinstance(value, str) or value not in known:
+        raise InputError(f"{label} = {value!r}: expected one of {', '.join(known)}")
+    return value
+
+
+def _delay(value, label: str) -> float:
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and value == 0:
+        return 0.0
+    return check_number(value, "delay", label)
+
+
+def study_path(name_or_path: str | Path = "montecarlo") -> Path:
+    """A shipped study (``models/<name>.toml``) or a TOML file path."""
+    text = str(name_or_path)
+    if not text.strip():
+        raise InputError("--study: empty file name")
+    path = Path(text)
+    if path.suffix == ".toml" or "/" in text or path.exists():
+        if not path.is_file():
+            raise InputError(f"--study = {text!r}: not an existing TOML file")
+        return path
+    shipped = models_dir() / f"{text}.toml"
+    if not shipped.is_file():
+        raise InputError(f"--study = {text!r}: no shipped study of that name (give a .toml path)")
+    return shipped
+
+
+def load_study(name_or_path: str | Path = "montecarlo") -> Study:
+    """Read and validate a study file (default: the shipped ``models/montecarlo.toml``)."""
+    path = study_path(name_or_path)
+    return parse_study(read_toml(path), path.name)
+
+
+def study_with(study: Study, **changes) -> Study:
+    """``study`` with fields replaced (None keeps one); checked like the file."""
+    given = {k: v for k, v in changes.items() if v is not None}
+    if not given:
+        return study
+    return replace(study, **given, source=f"{study.source} + command line")
+
+
+# --------------------------------------------------------------------------- draws
+
+
+@dataclass(frozen=True)
+class DrawLayout:
+    """Where each uniform number of a sample goes (fixed by the arm's shape only)."""
+
+    n_links: int
+    n_active: int
+
+    @property
+    def size(self) -> int:
+        """Uniform numbers per sample."""
+        return 4 + 7 * self.n_links + 4 * self.n_active
+
+    def split(self, u: np.ndarray) -> dict:
+        """The uniform numbers of each group, in drawing order."""
+        L, n = self.n_links, self.n_active
+        links = u[4 : 4 + 7 * L].reshape(L, 7)
+        rest = u[4 + 7 * L :]
+        return {
+            "payload_mass": u[0:1],
+            "payload_position": u[1:4],
+            "mass": links[:, 0],
+            "com": links[:, 1:4],
+            "inertia": links[:, 4:7],
+            "armature": rest[:n],
+            "friction": rest[n:].reshape(3, n),  # B, Tc+, Tc- per active joint
+        }
+
+
+def draw_layout(model: RobotModel) -> DrawLayout:
+    """The :class:`DrawLayout` of an arm."""
+    return DrawLayout(model.arm.n_links, model.arm.n_active)
+
+
+def sample_uniforms(seed: int, index: int, size: int) -> np.ndarray:
+    """The ``size`` uniform numbers of sample ``index`` (module doc)."""
+    child = np.random.SeedSequence(seed, spawn_key=(index,))
+    return np.random.default_rng(child).random(size)
+
+
+@dataclass(frozen=True)
+class SampleArm:
+    """One sample's true arm and what was drawn for it.
+
+    Attributes
+    ----------
+    index : int
+        Sample index i.
+    model : RobotModel
+        The true arm (perturbed links, payload lumped).
+    payload_mass : float
+        [kg].
+    payload_offset : tuple of float
+        From the hand point, hand frame [m].
+    factors : dict of str to ndarray
+        ``mass`` (per link), ``com`` (link x 3), ``inertia`` (link x 3),
+        ``armature`` (per active joint), ``friction`` (3 x active joints: B, Tc+, Tc-).
+    """
+
+    index: int
+    model: RobotModel
+    payload_mass: float
+    payload_offset: tuple
+    factors: dict
+
+    def parameters(self) -> np.ndarray:
+        """The true arm's runtime parameter vector."""
+        return self.model.parameters()
+
+    def drawn(self, study: Study) -> dict:
+        """The drawn values by column name: payload, then the factors of active groups."""
+        out = {"payload_kg": self.payload_mass}
+        for axis, value in zip("xyz", self.payload_offset, strict=True):
+            out[f"payload_{axis}_m"] = value
+        arm = self.model.arm
+        params = study.parameters
+        for i in range(arm.n_links):
+            if params["mass"].active:
+                out[f"link{i + 1}.m"] = float(self.factors["mass"][i])
+            for k, axis in enumerate("xyz"):
+                if params["com"].active:
+                    out[f"link{i + 1}.c{axis}"] = float(self.factors["com"][i, k])
+            for k, axis in enumerate("xyz"):
+                if params["inertia"].active:
+                    out[f"link{i + 1}.I{axis}{axis}"] = float(self.factors["inertia"][i, k])
+        for k, j in enumerate(arm.active):
+            if params["armature"].active:
+                out[f"joint{j + 1}.Jm"] = float(self.factors["armature"][k])
+            if study.friction != "none" and study.friction_spread.active:
+                for r, name in enumerate(("B", "Tc+", "Tc-")):
+                    out[f"joint{j + 1}.{name}"] = float(self.factors["friction"][r, k])
+        return out
+
+
+def _perturb(link, f_mass, f_com, f_inertia, f_jm):
+    S = np.diag(np.sqrt(f_inertia))
+    inertia = S @ np.asarray(link.inertia) @ S
+    return replace(
+        link,
+        mass=float(link.mass * f_mass),
+        com=tuple(float(c * f) for c, f in zip(link.com, f_com, strict=True)),
+        inertia=tuple(tuple(float(x) for x in row) for row in 0.5 * (inertia + inertia.T)),
+        motor_inertia=float(link.motor_inertia * f_jm),
+    )
+
+
+def sample_arm(study: Study, base: RobotModel, index: int) -> SampleArm:
+    """Sample ``index`` of ``study`` on the arm ``base`` (the model file's, no payload).
+
+    Raises
+    ------
+    InputError
+        ``index`` outside [0, samples).
+    """
+    if isinstance(index, bool) or not isinstance(index, (int, np.integer)):
+        raise InputError(f"sample index = {index!r}: expected a whole number")
+    if not 0 <= index < study.samples:
+        raise InputError(f"sample index = {index}: the study has samples 0..{study.samples - 1}")
+    lay = draw_layout(base)
+    u = lay.split(sample_uniforms(study.seed, int(index), lay.size))
+    p = study.parameters
+    factors = {
+        "mass": p["mass"].draw(u["mass"]),
+        "com": p["com"].draw(u["com"]),
+        "inertia": p["inertia"].draw(u["inertia"]),
+        "armature": p["armature"].draw(u["armature"]),
+        "friction": study.friction_spread.draw(u["friction"]),
+    }
+    arm = base.arm
+    jm = np.ones(arm.n_links)
+    jm[list(arm.active)] = factors["armature"]
+    links = tuple(
+        _perturb(lk, factors["mass"][i], factors["com"][i], factors["inertia"][i], jm[i])
+        for i, lk in enumerate(arm.links)
+    )
+    mass = float(study.payload_mass.draw(u["payload_mass"])[0])
+    offset = tuple(float(x) for x in study.payload_position.draw(u["payload_position"]))
+    model = RobotModel(arm=replace(arm, links=links), armature=base.armature)
+    if mass > 0:
+        model = model.with_payload(mass, offset)
+    return SampleArm(int(index), model, mass, offset, factors)

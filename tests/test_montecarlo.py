@@ -1,0 +1,325 @@
+"""Monte Carlo robustness: the batch runner, the study, its engines, statistics and errors.
+
+Short horizons (0.3 s) and few samples keep it fast; the compiled batch
+artifacts are shared across the tests (the same controller, batch size,
+thread count and horizon give the same artifact).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from scipy.stats import binomtest
+
+from acm_design.analysis.bounds import TheoremBounds
+from acm_design.errors import InputError
+from acm_design.outputs import montecarlo_dask
+from acm_design.outputs.montecarlo import make_context, rerun_sample, run_study
+from acm_design.outputs.montecarlo_plots import draw_ecdf, draw_histogram
+from acm_design.outputs.montecarlo_stats import (
+    clopper_pearson,
+    load_study_folder,
+    method_summary,
+    rerun_from,
+    summary_document,
+    write_study,
+)
+from acm_design.outputs.montecarlo_study import (
+    load_study,
+    parse_study,
+    sample_arm,
+    sample_uniforms,
+    study_with,
+)
+from acm_design.simulation.batch import BatchRunner, envelope_input
+from acm_design.simulation.simulate import SimSettings, Simulator
+
+HORIZON = 0.3
+BATCH, THREADS = 3, 2  # one artifact for the batch test, the local engine and the CLI
+
+
+@pytest.fixture(scope="module")
+def sim():
+    return Simulator(settings=SimSettings(horizon=HORIZON))
+
+
+@pytest.fixture(scope="module")
+def runner(sim):
+    return BatchRunner(sim.trajectory, sim.toolchain, batch=BATCH, threads=THREADS)
+
+
+@pytest.fixture(scope="module")
+def study():
+    return study_with(load_study(), samples=8, horizon=HORIZON, methods=("ACM",))
+
+
+@pytest.fixture(scope="module")
+def ctx(study):
+    return make_context(study)
+
+
+@pytest.fixture(scope="module")
+def local(ctx):
+    return run_study(ctx, engine="local", workers=THREADS, batch=BATCH)
+
+
+# --------------------------------------------------------------------------- batch
+
+
+def test_batch_metrics_equal_sequential_runs(sim, runner):
+    compiled = [sim.spec("ACM/L"), sim.spec("ACM/P", friction="full"), sim.spec("ACM/LP")]
+    delayed = [  # the delay history inside the graph (M = 100), on the VM (no extra compile)
+        sim.spec("ACM/LPD"),
+        sim.spec("ACM/LD", delay_mode="loop"),  # diverges at 0.135 s
+    ]
+    vm = BatchRunner(sim.trajectory, None, batch=BATCH, threads=THREADS)
+    batch = runner.run(compiled) + vm.run(delayed)  # the VM's call padded
+    for spec, got in zip(compiled + delayed, batch, strict=True):
+        ref = sim.run(spec)
+        assert got.unstable_at == ref.unstable_at, spec.name
+        if ref.metrics is None:
+            assert got.metrics is None
+            continue
+        a, b = ref.metrics, got.metrics
+        assert (a.max_pe, a.pe_1, a.pe_2, a.horizon, a.notes) == (
+            b.max_pe,
+            b.pe_1,
+            b.pe_2,
+            b.horizon,
+            b.notes,
+        )
+        assert a.tau_max == b.tau_max and a.final_states == b.final_states
+        np.testing.assert_allclose(b.tau_rms, a.tau_rms, rtol=1e-13, atol=0)
+    assert batch[-1].status.startswith("unstable at t = 0.135")
+
+
+def test_batch_table_times_and_envelope_match_numpy(sim):
+    """P_e(1), P_e(2) by numpy.interp's rule and the envelope count against the signals."""
+    # h = 0.3 ms puts t = 1 s between grid points; 2 s is past the end
+    spec = replace(sim.spec("ACM/L"), settings=SimSettings(step=0.0003, horizon=0.0003 * 3340))
+    ref = sim.run(spec)
+    bounds = TheoremBounds(0, 0, 0.8, 0, 0.05, 1.2, 2.0, False, None, None)
+    theta = np.array([1.0, 0.5, 20.0])
+    env = envelope_input(spec.controller, bounds, 0.3, theta, spec.t0)
+    got = BatchRunner(sim.trajectory, None, batch=1, threads=1).run([spec], [env])[0]  # the VM
+    assert (got.metrics.pe_1, got.metrics.pe_2) == (ref.metrics.pe_1, ref.metrics.pe_2)
+    assert got.metrics.pe_2 is None and got.metrics.notes == ref.metrics.notes
+    sig = ref.signals
+    t = sig["t"][0]
+    x = np.linalg.norm(np.vstack([sig["e"], sig["edot"], sig["xf"]]), axis=0)
+    th = np.linalg.norm(sig["theta_hat"] - theta[:, None], axis=0)
+    grow = np.sqrt(1 + (0.3**2 / 0.05**2 - 1) * np.exp(-2 * 0.8 * (t - t[0])))
+    outside = int(np.sum((x > 1.2 * grow) | (th > 2.0 * grow)))
+    assert got.envelope["violations"] == outside > 0
+    assert got.envelope["theta_ratio"] == pytest.approx(np.max(th / (2.0 * grow)), rel=1e-12)
+
+
+# --------------------------------------------------------------------------- samples
+
+
+def test_samples_independent_of_count_and_rerunnable(study, sim):
+    child = np.random.SeedSequence(study.seed).spawn(50)[7]
+    u = np.random.default_rng(child).random(10)
+    assert np.array_equal(sample_uniforms(study.seed, 7, 10), u)
+    big = replace(study, samples=50)
+    a, b = sample_arm(study, sim.model, 7), sample_arm(big, sim.model, 7)
+    assert np.array_equal(a.parameters(), b.parameters()) and a.drawn(study) == b.drawn(big)
+    assert not np.array_equal(a.parameters(), sample_arm(study, sim.model, 6).parameters())
+    with pytest.raises(InputError, match="sample index = 8"):
+        sample_arm(study, sim.model, 8)
+
+
+def test_local_study_reproduces_single_runs(local, ctx):
+    res = local.of("ACM")
+    assert [s.index for s in res] == list(range(8))
+    assert all(s.stable and s.assumptions_hold and s.envelope_held for s in res)
+    alone = rerun_sample(ctx, 5, "ACM")  # the sample alone, with every step's signals
+    s5 = res[5]
+    assert (alone.metrics.max_pe, alone.metrics.tau_max) == (s5.max_pe, s5.tau_max)
+    assert alone.metrics.pe_1 is None and s5.pe_1 is None  # past the 0.3 s horizon
+
+
+def test_dask_engine_equals_local(local, ctx):
+    distributed = pytest.importorskip("dask.distributed")
+    with distributed.LocalCluster(
+        n_workers=2,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        silence_logs=40,
+    ) as cluster:
+        dask = run_study(ctx, engine="dask", batch=4, scheduler=cluster.scheduler_address)
+    assert dask.samples == local.samples  # another batch size, engine and thread count
+    assert summary_document(dask) == summary_document(local)
+
+
+def test_written_folder_reruns_a_sample(local, tmp_path, capsys):
+    paths = write_study(local, tmp_path / "mc", figures=False)
+    doc = json.loads(paths["summary"].read_text())
+    assert doc["schema"] == "acm-design-montecarlo/1"
+    assert doc["methods"]["ACM"]["envelope"]["violated_with_assumptions"] == 0
+    rows = paths["samples"].read_text().splitlines()
+    assert len(rows) == 9 and rows[0].startswith("sample,method,status")
+    again = load_study_folder(tmp_path / "mc")
+    assert again.study.as_dict() == local.context.study.as_dict()
+    result = rerun_from(f"{tmp_path / 'mc'}:3")
+    assert result.metrics.max_pe == local.of("ACM")[3].max_pe
+    # the same through the command line, beside the folder's record
+    from acm_design.cli import main
+
+    capsys.readouterr()
+    assert main(["simulate", "ACM", "--from-sample", f"{tmp_path / 'mc'}:3", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["metrics"]["max_pe"] == local.of("ACM")[3].max_pe
+    assert out["recorded_max_pe_mm"] == pytest.approx(out["metrics"]["max_pe"], rel=1e-12)
+    assert main(["simulate", "ACM", "--from-sample", f"{tmp_path / 'mc'}:3", "--gamma", "5"]) == 2
+    assert "--gamma with --from-sample" in capsys.readouterr().err
+
+
+def test_figures_draw_into_given_axes(local):
+    from acm_design.outputs.plots import new_figure
+
+    fig = new_figure((4, 3))
+    ax1, ax2 = fig.subplots(1, 2)
+    by = {"ACM": local.of("ACM")}
+    assert draw_ecdf(by, "max_pe", ax1, tolerance=5.0)
+    assert draw_histogram(by, "peak_tau", ax2)
+
+
+# --------------------------------------------------------------------------- statistics
+
+
+@pytest.mark.parametrize("k,n", [(0, 10), (1, 10), (5, 20), (19, 20), (20, 20), (3, 1000)])
+def test_clopper_pearson_matches_scipy(k, n):
+    ci = binomtest(k, n).proportion_ci(confidence_level=0.95, method="exact")
+    # scipy finds the ends by root-finding on the binomial CDF (to ~1e-11); ours: beta quantiles
+    assert clopper_pearson(k, n) == pytest.approx((ci.low, ci.high), rel=1e-9, abs=1e-15)
+
+
+def test_summary_counts_envelope_findings(local):
+    res = local.of("ACM")
+    broken = [
+        replace(res[0], envelope_held=False),
+        replace(res[1], unstable_at=0.1, max_pe=None, tau_max=None, failed=True),
+    ]
+    s = method_summary(broken + res[2:], tolerance_mm=5.0)
+    assert s["envelope"]["violated_with_assumptions"] == 1
+    assert (s["failures"], s["unstable"], s["worst"]["index"]) == (1, 1, 1)
+    assert s["failure_ci95"] == pytest.approx(list(clopper_pearson(1, 8)))
+
+
+# --------------------------------------------------------------------------- bad input
+
+
+def _one_line(exc) -> str:
+    text = str(exc.value)
+    assert "\n" not in text
+    return text
+
+
+@pytest.mark.parametrize(
+    "text,match",
+    [
+        ("[montecarlo]\nsamples = 0\n", "samples = 0"),
+        ("[montecarlo]\nsamples = -5\n", "samples = -5"),
+        ('[montecarlo.parameters]\nmass = { distribution = "gauss", spread = 0.1 }\n', "gauss"),
+        ('[montecarlo.parameters]\nmass = { distribution = "normal", spread = 0.5 }\n', "< 0.3333"),
+        ('[montecarlo.payload]\nmass = { distribution = "uniform", low = 3.0 }\n', "'high'"),
+        ('[montecarlo.payload]\nmass = { distribution = "normal", mean = 1, std = 1 }\n', "< 0"),
+        ("[montecarlo]\nsampels = 10\n", "unknown field"),
+    ],
+)
+def test_bad_study_files(tmp_path, text, match):
+    import tomllib
+
+    with pytest.raises(InputError, match=match) as exc:
+        parse_study(tomllib.loads(text), "bad.toml")
+    _one_line(exc)
+
+
+def _args(**kw):
+    base = dict(
+        samples=None,
+        seed=None,
+        methods="ACM",
+        payload=None,
+        payload_position=None,
+        spread=None,
+        friction=None,
+        delay=None,
+        engine="local",
+        dask_scheduler=None,
+        workers=THREADS,
+        batch=BATCH,
+        tolerance=None,
+        study=None,
+        json=True,
+        out=None,
+        experiments="paper_experiments",
+        design=None,
+        design_set=None,
+        step=None,
+        horizon=HORIZON,
+    )
+    base.update(kw)
+    return argparse.Namespace(**base)
+
+
+@pytest.mark.parametrize(
+    "options,match",
+    [
+        ({"samples": 0}, r"--samples = 0"),
+        ({"samples": -3}, r"--samples = -3"),
+        ({"payload": "5:2"}, "above HI"),
+        ({"spread": "0.1:gauss"}, "'gauss' unknown"),
+        ({"engine": "spark"}, "--engine"),
+        ({"dask_scheduler": "tcp://127.0.0.1:1"}, "only with --engine dask"),
+        ({"batch": 0}, "--batch"),
+    ],
+)
+def test_bad_options(options, match):
+    from acm_design.commands.montecarlo import cmd_montecarlo
+
+    with pytest.raises(InputError, match=match) as exc:
+        cmd_montecarlo(_args(**options))
+    _one_line(exc)
+
+
+def test_unreachable_scheduler(monkeypatch):
+    pytest.importorskip("dask.distributed")
+    monkeypatch.setattr(montecarlo_dask, "CONNECT_TIMEOUT", "0.3s")
+    with pytest.raises(InputError, match="no scheduler reachable") as exc:
+        montecarlo_dask.connect("tcp://127.0.0.1:1", 1)
+    _one_line(exc)
+
+
+def test_command_json_and_folder(tmp_path, capsys, local):
+    from acm_design.commands.montecarlo import cmd_montecarlo
+
+    assert cmd_montecarlo(_args(samples=3, out=str(tmp_path / "out"))) == 0
+    doc = json.loads(capsys.readouterr().out)
+    first = local.of("ACM")[:3]  # the same samples as the first three of the 8-sample study
+    assert doc["methods"]["ACM"]["worst"]["max_pe"] == max(s.max_pe for s in first)
+    assert (tmp_path / "out" / "ecdf-max-pe.png").stat().st_size > 0
+
+
+def test_closed_form_eigenvalues_match_numpy():
+    import casadi as ca
+
+    from acm_design.outputs.montecarlo_checks import symmetric_eigen_range
+
+    rng = np.random.default_rng(3)
+    for n in (1, 2, 3):
+        A = ca.SX.sym("A", n, n)
+        f = ca.Function("eig", [A], list(symmetric_eigen_range(0.5 * (A + A.T))))
+        for scale in (1e-6, 1.0, 1e3):
+            B = rng.standard_normal((n, n)) * scale
+            B = B + B.T
+            lo, hi = (float(x) for x in f(B))
+            eig = np.linalg.eigvalsh(B)
+            assert (lo, hi) == pytest.approx((eig[0], eig[-1]), rel=1e-10, abs=1e-12 * scale)
+        assert [float(x) for x in f(2.5 * np.eye(n))] == [2.5, 2.5]  # a multiple of I
