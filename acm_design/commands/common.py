@@ -187,3 +187,33 @@ def method_list(text: str) -> list[str]:
     if not all(names):
         raise InputError(f"--methods = {text!r}: an empty method name")
     return names
+
+
+#: argparse names of the design options of ``cli.add_design_options`` (besides
+#: --design and --design-set)
+DESIGN_OPTION_DESTS = (
+    "kp",
+    "kv",
+    "Lambda",
+    "filter_pole",
+    "beta",
+    "gamma",
+    "eps",
+    "leakage",
+    "L",
+    "Q",
+    "payload",
+    "digits",
+    "box",
+    "box_margin",
+    "samples",
+)
+
+
+def save_plot(path, size, draw, *data, **kwargs) -> None:
+    """``draw(*data, fig, **kwargs)`` on a new figure in the toolkit's style, saved to ``path``."""
+    from acm_design.outputs.plots import new_figure, save_figure, styled
+
+    fig = new_figure(size)
+    styled(draw)(*data, fig, **kwargs)
+    save_figure(fig, path)

@@ -10,6 +10,7 @@ from acm_design.commands.common import (
     design_options,
     method_list,
     print_json,
+    save_plot,
     simulator_from_args,
     stderr_progress,
 )
@@ -37,11 +38,7 @@ def cmd_sweep(args) -> int:
     sim = simulator_from_args(args, progress=stderr_progress)
     data = sweep(sim, ranges, args.experiment, base)
     if plot_path:
-        from acm_design.outputs.plots import new_figure, save_figure, styled
-
-        fig = new_figure((11, 4))
-        styled(plot_sweep)(data, fig)
-        save_figure(fig, plot_path)
+        save_plot(plot_path, (11, 4), plot_sweep, data)
     if args.json:
         print_json(data)
     else:

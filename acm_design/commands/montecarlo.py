@@ -5,29 +5,18 @@ from __future__ import annotations
 import argparse
 import sys
 
-from acm_design.commands.common import design_from_args, method_list, print_json
+from acm_design.commands.common import (
+    DESIGN_OPTION_DESTS,
+    design_from_args,
+    method_list,
+    print_json,
+)
 from acm_design.errors import InputError
 from acm_design.files import check_output_dir
 
-#: design options of ``add_design_options`` this command does not offer (its --payload and
-#: --samples mean the study's); they keep the design file's / experiments file's values
-_DESIGN_OPTIONS = (
-    "kp",
-    "kv",
-    "Lambda",
-    "filter_pole",
-    "beta",
-    "gamma",
-    "eps",
-    "leakage",
-    "L",
-    "Q",
-    "payload",
-    "digits",
-    "box",
-    "box_margin",
-    "samples",
-)
+#: the design options this command does not offer (its --payload and --samples mean the
+#: study's): they keep the design file's / experiments file's values
+_DESIGN_OPTIONS = DESIGN_OPTION_DESTS
 
 
 def _float(text: str, option: str) -> float:

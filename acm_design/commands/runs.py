@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from acm_design.commands.common import (
+    DESIGN_OPTION_DESTS,
     design_from_args,
     friction_from_args,
     method_list,
@@ -105,21 +106,7 @@ def cmd_simulate(args) -> int:
 
 #: options ``simulate --from-sample`` refuses: the study folder fixes them
 _SAMPLE_FIXED = (
-    "kp",
-    "kv",
-    "Lambda",
-    "filter_pole",
-    "beta",
-    "gamma",
-    "eps",
-    "leakage",
-    "L",
-    "Q",
-    "payload",
-    "digits",
-    "box",
-    "box_margin",
-    "samples",
+    *DESIGN_OPTION_DESTS,
     "design",
     "design_set",
     "delay",

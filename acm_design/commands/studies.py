@@ -8,6 +8,7 @@ import sys
 from acm_design.commands.common import (
     method_list,
     print_json,
+    save_plot,
     simulator_from_args,
     stderr_progress,
 )
@@ -68,12 +69,9 @@ def cmd_reproduce(args) -> int:
     )
     data = reproduce(sim, grid, progress=stderr_progress)
     if plot_path:
-        from acm_design.outputs.plots import new_figure, save_figure, styled
         from acm_design.outputs.reproduce import plot_reproduce
 
-        fig = new_figure((12, 5))
-        styled(plot_reproduce)(data, fig, top=args.top)
-        save_figure(fig, plot_path)
+        save_plot(plot_path, (12, 5), plot_reproduce, data, top=args.top)
     if args.json:
         print_json({k: v for k, v in data.items() if k != "seconds"})  # same input, same JSON
         print(f"reproduce: {data['seconds']:.1f} s", file=sys.stderr)
@@ -98,11 +96,8 @@ def cmd_delay_sweep(args) -> int:
     data = delay_sweep(sim, parse_delays(args.delays, sim.settings.step), modes, methods)
     if plot_path:
         from acm_design.outputs.delay_sweep import plot_delay_sweep
-        from acm_design.outputs.plots import new_figure, save_figure, styled
 
-        fig = new_figure((7, 4))
-        styled(plot_delay_sweep)(data, fig)
-        save_figure(fig, plot_path)
+        save_plot(plot_path, (7, 4), plot_delay_sweep, data)
     if args.json:
         print_json(data)
     else:
