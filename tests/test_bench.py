@@ -91,12 +91,11 @@ def test_without_roboticstoolbox_the_baseline_is_skipped(capsys, no_rtb, reduced
     assert bench.import_rtb() == (None, bench.RTB_MISSING)
     with pytest.raises(ImportError, match="pip install roboticstoolbox-python"):
         bench.rtb_closed_loop(None, None, 0.0, 1)
-    assert main(["bench", "--repeats", "1"]) == 0
-    out = capsys.readouterr()
-    assert "roboticstoolbox loop       skipped: " + bench.RTB_MISSING in out.out
-    assert "Traceback" not in out.out + out.err
     assert main(["bench", "--repeats", "1", "--json"]) == 0
-    r = _parse(capsys.readouterr().out)
+    out = capsys.readouterr()
+    assert "Traceback" not in out.out + out.err
+    r = _parse(out.out)
+    assert "roboticstoolbox loop       skipped: " + bench.RTB_MISSING in bench.format_bench(r)
     assert r["rtb"]["skipped"] == bench.RTB_MISSING
     assert r["rtb"]["scaled_s"] is None and r["rtb"]["per_step_s"] is None
     assert r["ratios"]["rtb_vs_compiled"] is None

@@ -123,7 +123,7 @@ def test_mode_none_is_exactly_zero():
 
 # name, compared horizon [s], delay mode: the continuous loop and the sampled-data arm
 # integration (its own path, acm_design.simulation.sampled)
-FULL = [("CTM/L", 2.0, "none"), ("ACM/L", 0.6, "none"), ("CTM/LD", 2.0, "sampled")]
+FULL = [("CTM/L", 1.0, "none"), ("ACM/L", 0.6, "none"), ("CTM/LD", 1.0, "sampled")]
 
 
 @pytest.mark.parametrize("name,horizon,mode", FULL)

@@ -776,7 +776,11 @@ def test_results_json_is_finite_and_has_nothing_volatile(report, results):
     def refuse(token):
         raise AssertionError(f"non-finite {token} in results.json")
 
-    json.loads((report / "results.json").read_text(encoding="utf-8"), parse_constant=refuse)
+    text = (report / "results.json").read_text(encoding="utf-8")
+    json.loads(text, parse_constant=refuse)
+    data = json.loads(text)
+    data["environment"].pop("command")  # the user's command line, as typed
+    assert str(ROOT) not in json.dumps(data) and str(report.parent) not in json.dumps(data)
     assert "run" not in results and set(results["environment"]) == {
         "command",
         "versions",
@@ -791,7 +795,12 @@ def test_results_json_is_finite_and_has_nothing_volatile(report, results):
     assert (report / ".gitignore").read_text() == "run.json\n"
 
 
-def test_a_second_run_is_byte_identical(report, results, tmp_path):
+def test_a_second_run_is_byte_identical(report, results, tmp_path, monkeypatch):
+    """Drawing and writing are deterministic (the numbers: test_committed_report_matches)."""
+    paper, runs = _COMPUTED["paper"]
+    monkeypatch.setattr(
+        report_mod, "compute_results", lambda *_a, **_k: (copy.deepcopy(paper), runs)
+    )
     again = tmp_path / "again"
     out = report_mod.write_report(load_design(), again, command=results["environment"]["command"])
     assert "timings" in out["run"] and "built_now" in out["run"]["cache"]  # for the CLI

@@ -71,6 +71,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, fields, replace
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -205,7 +206,7 @@ class QOptimization:
             elif isinstance(value, TheoremBounds):
                 value = value.as_dict()
             if f.name == "design":
-                out["design_source"] = value.source
+                out["design_source"] = Path(value.source).name  # not the machine's path
             else:
                 out[f.name] = value
         out["improvement"] = self.improvement

@@ -38,7 +38,7 @@ from acm_design.simulation.simulate import Simulator
 DESIGN_SETS = ("*", "+", "#")
 DELAY_MODES_SHOWN = ("none", "model", "loop", "sampled")
 REPORT_RATES = (20.0, 50.0, 100.0, 200.0, 500.0, 1000.0)  # Hz: the paper's 20 Hz up to 1 kHz
-REPORT_DELAYS = (0.002, 0.004, 0.01, 0.02, 0.05)  # s: the delay claim over T
+REPORT_DELAYS = (0.002, 0.004, 0.01, 0.05)  # s: the delay claim over T
 FIT_TOP = 5  # interpretations listed in the report
 #: drawn arms of the report's robustness study: one batch of the command's default size
 REPORT_MC_SAMPLES = 100
