@@ -286,7 +286,7 @@ def plot_reproduce(data: dict, fig, top: int = 20):
     a1.barh(y, [r["distance"] for r in rows], color=colours)
     a1.set_yticks(y, [r["label"] for r in rows], fontsize=6)
     a1.set_xlabel("distance to Table 2: mean |log10(ours / paper)|")
-    a1.set_title("interpretations ranked (orange: the toolkit's default)")
+    a1.set_title("interpretations ranked (orange: the model in use)")
     a1.grid(alpha=0.3, axis="x")
     best = data["interpretations"][0]
     for k, (key, _, label) in enumerate(FIGURES):
