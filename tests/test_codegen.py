@@ -25,6 +25,7 @@ import numpy as np
 import pytest
 
 from acm_design import load_model
+from acm_design.errors import InputError
 from acm_design.simulation import codegen
 from acm_design.simulation.simulate import Simulator
 
@@ -416,3 +417,19 @@ def _gone(pid: int) -> bool:
     except FileNotFoundError:
         return True
     return "State:\tZ" in status
+
+
+def test_a_cpu_specific_build_is_keyed_by_the_cpu(cache, monkeypatch, reference):
+    """ACM_DESIGN_MARCH adds -march=...; such a library's key names the CPU model, so a
+    shared cache never hands it to another CPU (same results to round-off)."""
+    plain = codegen.compiled(tiny())
+    monkeypatch.setenv("ACM_DESIGN_MARCH", "native")
+    assert codegen.compiler_flags()[-3:] == ("-march=native", "-fPIC", "-shared")
+    art = codegen.compiled(tiny())
+    assert art.compiled and art.key != plain.key
+    np.testing.assert_allclose(outputs(art.function), reference, rtol=1e-12, atol=1e-12)
+    monkeypatch.setattr(codegen, "cpu_identity", lambda: "x86_64 Another CPU")
+    assert codegen.compiled(tiny()).key != art.key  # same flags, another CPU: another library
+    monkeypatch.setenv("ACM_DESIGN_MARCH", "native; rm -rf /")
+    with pytest.raises(InputError, match="ACM_DESIGN_MARCH"):
+        codegen.compiler_flags()

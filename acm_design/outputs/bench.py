@@ -322,6 +322,7 @@ def run_bench(
     say("timing the compiled closed loop")
     sim.run(EXPERIMENT)  # warm-up (first call of the library)
     t_compiled, res = _timed(lambda: sim.run(EXPERIMENT), repeats)
+    native = _native_build(sim, settings, res, t_compiled, repeats, say) if is_compiled else None
     say("timing the CasADi VM")
     vm = Simulator(settings=settings, compile=False)
     t_vm, res_vm = _timed(lambda: vm.run(EXPERIMENT), few)
@@ -359,6 +360,7 @@ def run_bench(
         "exported_c": c_step,
         "explorer": explorer,
         "montecarlo": montecarlo,
+        "native": native,
         "all_experiments": len(all_runs),
         "all_warm_s": t_all,
         "agreement": {
@@ -386,6 +388,27 @@ def run_bench(
             if montecarlo is None
             else montecarlo["local"]["relative_to_single_run"] <= 0.55,
         },
+    }
+
+
+def _native_build(sim, settings, ref, t_ref: float, repeats: int, say) -> dict:
+    """The same run built with ``-march=native`` (``ACM_DESIGN_MARCH``): time ratio, agreement."""
+    from dataclasses import replace
+
+    say("timing a -march=native build")
+    tc = replace(sim.toolchain, cflags=(*sim.toolchain.cflags, "-march=native"))
+    nat = Simulator(settings=settings, toolchain=tc)
+    if not nat.artifact().compiled:
+        return {"skipped": "the compiler refused -march=native"}
+    nat.run(EXPERIMENT)
+    t, res = _timed(lambda: nat.run(EXPERIMENT), repeats)
+    a, b = ref.signals["hand_error"][0], res.signals["hand_error"][0]
+    return {
+        "cflags": " ".join(tc.cflags),
+        "run_s": t,
+        "relative": t / t_ref,
+        "max_abs_dpe_mm": float(np.abs(a - b).max()),
+        "max_rel_dpe": float(np.abs(a - b).max() / np.abs(a).max()),
     }
 
 
@@ -518,6 +541,15 @@ def format_bench(r: dict) -> str:
             f"{'/'.join(e['methods'])} runs, redraw {e['redraw_median_s'] * 1e3:.0f} ms)"
         )
         lines.append(f"    a payload move (new uncertainty constants) {e['payload_move_s']:.2f} s")
+    nat = r.get("native") or {}
+    if "run_s" in nat:
+        lines.append(
+            f"  -march=native build        {_ms(nat['run_s'])} ms   ({nat['relative']:.2f}x the "
+            f"default build; max |dP_e| {nat['max_abs_dpe_mm']:.1e} mm, relative "
+            f"{nat['max_rel_dpe']:.1e})"
+        )
+    elif nat:
+        lines.append(f"  -march=native build        skipped: {nat['skipped']}")
     mc = r.get("montecarlo")
     if mc:
         b = mc["batch"]

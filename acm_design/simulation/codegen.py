@@ -65,6 +65,8 @@ from pathlib import Path
 
 import casadi as ca
 
+from acm_design.errors import InputError
+
 REQUIRED_CFLAGS = ("-fPIC", "-shared")
 DEFAULT_CFLAGS = ("-O2", *REQUIRED_CFLAGS)
 STALE_SECONDS = 3600.0
@@ -132,6 +134,10 @@ def _with_required(flags) -> tuple[str, ...]:
     return flags + tuple(f for f in REQUIRED_CFLAGS if f not in flags)
 
 
+#: flags that make code for one CPU: a library built with them is keyed by the CPU model
+CPU_SPECIFIC = ("-march", "-mcpu", "-mtune=native", "-mavx", "-mfma", "-msse", "-mbmi")
+
+
 def compiler_flags() -> tuple[str, ...]:
     """Flags for the C compiler.
 
@@ -139,9 +145,48 @@ def compiler_flags() -> tuple[str, ...]:
     -------
     tuple of str
         ``-O2``, then ``$ACM_DESIGN_CFLAGS`` (shell-split, added to the
-        defaults: a later ``-O`` wins), then ``-fPIC -shared`` unless already given.
+        defaults: a later ``-O`` wins), then ``-march=$ACM_DESIGN_MARCH`` when
+        set (``native``, or a portable level such as ``x86-64-v3``), then
+        ``-fPIC -shared`` unless already given.
+
+    Raises
+    ------
+    InputError
+        ``$ACM_DESIGN_MARCH`` is not a plain architecture name.
     """
-    return _with_required(("-O2", *_split(os.environ.get("ACM_DESIGN_CFLAGS", ""))))
+    flags = ["-O2", *_split(os.environ.get("ACM_DESIGN_CFLAGS", ""))]
+    march = os.environ.get("ACM_DESIGN_MARCH", "").strip()
+    if march:
+        if not all(c.isalnum() or c in "._-" for c in march):
+            raise InputError(
+                f"ACM_DESIGN_MARCH = {march!r}: expected an architecture such as native or "
+                "x86-64-v3"
+            )
+        flags.append(f"-march={march}")
+    return _with_required(tuple(flags))
+
+
+def cpu_identity() -> str:
+    """The CPU model (``/proc/cpuinfo``'s model name, else the platform's), for cache keys."""
+    import platform
+
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as f:
+            for line in f:
+                if line.lower().startswith(("model name", "cpu model", "hardware")):
+                    return f"{platform.machine()} {line.split(':', 1)[1].strip()}"
+    except OSError:
+        pass
+    return f"{platform.machine()} {platform.processor()}"
+
+
+def _key_parts(cflags) -> list[str]:
+    """What beyond the source and the compiler a library depends on: the flags, CasADi, and
+    the CPU model when a flag targets one CPU (a shared cache never loads it on another)."""
+    parts = [*cflags, ca.__version__]
+    if any(f.startswith(CPU_SPECIFIC) for f in cflags):
+        parts.append("cpu=" + cpu_identity())
+    return parts
 
 
 @dataclass(frozen=True)
@@ -317,7 +362,7 @@ def compiled(
         _warn_once(("generate", name), f"cannot generate C for {name} ({_reason(exc)})" + _VM)
         return _vm(function, "vm")
     key = hashlib.sha256(
-        "\0".join([source, str(compiler), *cflags, ca.__version__]).encode()
+        "\0".join([source, str(compiler), *_key_parts(cflags)]).encode()
     ).hexdigest()[:24]
     if compiler is None:
         cc = tc.cc_setting
