@@ -4,15 +4,15 @@ The tracking-error state is ``x = [e, edot, x_f]`` (3n entries) and
 
     xdot = A x + B {[I + E] u + v}                                    (3.16)
 
-with A, B of (3.17).  python-control checks A's poles and solves the Lyapunov
-equation ``A^T P + P A = -Q`` (2.5).
+with A, B of (3.17).  python-control checks A's poles; SciPy solves the
+Lyapunov equation ``A^T P + P A = -Q`` (2.5) (the solver python-control's
+``lyap`` uses without slycot).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-import control
 import numpy as np
 
 from acm_design.analysis.design import Gains
@@ -48,8 +48,9 @@ def error_system_matrices(gains: Gains) -> tuple[np.ndarray, np.ndarray]:
     return A, B
 
 
-def error_system(gains: Gains) -> control.StateSpace:
+def error_system(gains: Gains):
     """(3.16) as a ``control.StateSpace`` from u to the full state x."""
+    import control  # here, not at import: a simulation needs none of python-control
     A, B = error_system_matrices(gains)
     return control.ss(A, B, np.eye(A.shape[0]), np.zeros(B.shape))
 
@@ -75,6 +76,8 @@ class PoleCheck:
 
 def check_poles(gains: Gains) -> PoleCheck:
     """Poles of A with ``control.poles`` and the check of Assumption 2.1."""
+    import control
+
     poles = np.asarray(control.poles(error_system(gains)), dtype=complex)
     # round-off imaginary parts of real poles (1e-13 for repeated roots) are noise
     noise = np.abs(poles.imag) <= 1e-9 * np.maximum(1.0, np.abs(poles.real))
@@ -133,17 +136,22 @@ class LyapunovSolution:
 
 
 def solve_lyapunov(A: np.ndarray, Q: np.ndarray) -> LyapunovSolution:
-    """Solve (2.5) ``A^T P + P A = -Q`` with ``control.lyap``.
+    """Solve (2.5) ``A^T P + P A = -Q`` with SciPy's Bartels-Stewart solver.
 
-    ``control.lyap(A, Q)`` solves MATLAB's ``A X + X A^T + Q = 0``; called
-    with ``A^T`` it gives (2.5).  The residual is checked.
+    ``scipy.linalg.solve_continuous_lyapunov(A^T, -Q)`` -- the solver
+    python-control's ``lyap`` calls without slycot (bit for bit the same P),
+    used directly so that a simulation does not import python-control (1.5 s
+    of a cold ``acm-design table``).  The residual is checked, and the
+    analysis' tests compare P with ``control.lyap``.
 
     Raises
     ------
     InputError
         If the solution is not symmetric positive definite (A not Hurwitz).
     """
-    P = np.asarray(control.lyap(A.T, Q))  # (2.5): A^T P + P A = -Q
+    from scipy.linalg import solve_continuous_lyapunov
+
+    P = np.asarray(solve_continuous_lyapunov(A.T, -Q))  # (2.5): A^T P + P A = -Q
     P = 0.5 * (P + P.T)
     residual = float(np.linalg.norm(A.T @ P + P @ A + Q, 2))
     eig = np.linalg.eigvalsh(P)

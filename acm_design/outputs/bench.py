@@ -34,6 +34,7 @@ import numpy as np
 
 from acm_design.errors import InputError
 from acm_design.outputs.bench_explorer import explorer_latency
+from acm_design.outputs.bench_startup import cold_command_seconds, native_build
 from acm_design.simulation.closed_loop import chunk_function
 from acm_design.simulation.codegen import Toolchain, compiled, generate_c
 from acm_design.simulation.runspec import SimSettings
@@ -322,7 +323,9 @@ def run_bench(
     say("timing the compiled closed loop")
     sim.run(EXPERIMENT)  # warm-up (first call of the library)
     t_compiled, res = _timed(lambda: sim.run(EXPERIMENT), repeats)
-    native = _native_build(sim, settings, res, t_compiled, repeats, say) if is_compiled else None
+    native = native_build(sim, settings, res, t_compiled, repeats, say) if is_compiled else None
+    say("timing a cold acm-design table")
+    startup = cold_command_seconds(few) if horizon is None else None
     say("timing the CasADi VM")
     vm = Simulator(settings=settings, compile=False)
     t_vm, res_vm = _timed(lambda: vm.run(EXPERIMENT), few)
@@ -361,6 +364,7 @@ def run_bench(
         "explorer": explorer,
         "montecarlo": montecarlo,
         "native": native,
+        "startup": startup,
         "all_experiments": len(all_runs),
         "all_warm_s": t_all,
         "agreement": {
@@ -384,31 +388,13 @@ def run_bench(
             "explorer update<100ms": None
             if explorer is None
             else explorer["update_median_s"] < 0.1,
+            "cold table<1.5s": None
+            if not startup or "median_s" not in startup
+            else startup["median_s"] < 1.5,
             "study per-run<=0.55 single": None
             if montecarlo is None
             else montecarlo["local"]["relative_to_single_run"] <= 0.55,
         },
-    }
-
-
-def _native_build(sim, settings, ref, t_ref: float, repeats: int, say) -> dict:
-    """The same run built with ``-march=native`` (``ACM_DESIGN_MARCH``): time ratio, agreement."""
-    from dataclasses import replace
-
-    say("timing a -march=native build")
-    tc = replace(sim.toolchain, cflags=(*sim.toolchain.cflags, "-march=native"))
-    nat = Simulator(settings=settings, toolchain=tc)
-    if not nat.artifact().compiled:
-        return {"skipped": "the compiler refused -march=native"}
-    nat.run(EXPERIMENT)
-    t, res = _timed(lambda: nat.run(EXPERIMENT), repeats)
-    a, b = ref.signals["hand_error"][0], res.signals["hand_error"][0]
-    return {
-        "cflags": " ".join(tc.cflags),
-        "run_s": t,
-        "relative": t / t_ref,
-        "max_abs_dpe_mm": float(np.abs(a - b).max()),
-        "max_rel_dpe": float(np.abs(a - b).max() / np.abs(a).max()),
     }
 
 
@@ -541,6 +527,12 @@ def format_bench(r: dict) -> str:
             f"{'/'.join(e['methods'])} runs, redraw {e['redraw_median_s'] * 1e3:.0f} ms)"
         )
         lines.append(f"    a payload move (new uncertainty constants) {e['payload_move_s']:.2f} s")
+    st = r.get("startup") or {}
+    if "median_s" in st:
+        lines.append(
+            f"  cold `acm-design {st['command']}`   {_ms(st['median_s'])} ms   "
+            "(a new process, the cache warm)"
+        )
     nat = r.get("native") or {}
     if "run_s" in nat:
         lines.append(
