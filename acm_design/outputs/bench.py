@@ -34,7 +34,11 @@ import numpy as np
 
 from acm_design.errors import InputError
 from acm_design.outputs.bench_explorer import explorer_latency
-from acm_design.outputs.bench_startup import cold_command_seconds, native_build
+from acm_design.outputs.bench_startup import (
+    cold_command_seconds,
+    native_build,
+    step_instructions,
+)
 from acm_design.simulation.closed_loop import chunk_function
 from acm_design.simulation.codegen import Toolchain, compiled, generate_c
 from acm_design.simulation.runspec import SimSettings
@@ -324,6 +328,8 @@ def run_bench(
     sim.run(EXPERIMENT)  # warm-up (first call of the library)
     t_compiled, res = _timed(lambda: sim.run(EXPERIMENT), repeats)
     native = native_build(sim, settings, res, t_compiled, repeats, say) if is_compiled else None
+    say("counting the instructions of one RK4 step")
+    instructions = step_instructions(sim)
     say("timing a cold acm-design table")
     startup = cold_command_seconds(few) if horizon is None else None
     say("timing the CasADi VM")
@@ -365,6 +371,7 @@ def run_bench(
         "montecarlo": montecarlo,
         "native": native,
         "startup": startup,
+        "step_instructions": instructions,
         "all_experiments": len(all_runs),
         "all_warm_s": t_all,
         "agreement": {
@@ -527,6 +534,12 @@ def format_bench(r: dict) -> str:
             f"{'/'.join(e['methods'])} runs, redraw {e['redraw_median_s'] * 1e3:.0f} ms)"
         )
         lines.append(f"    a payload move (new uncertainty constants) {e['payload_move_s']:.2f} s")
+    ins = r.get("step_instructions")
+    if ins:
+        lines.append(
+            "  one RK4 step (SX, expanded) "
+            + ", ".join(f"{v}: {k} instructions" for v, k in ins.items())
+        )
     st = r.get("startup") or {}
     if "median_s" in st:
         lines.append(

@@ -18,6 +18,15 @@ COMMAND = ("table",)
 TARGET_S = 1.5
 
 
+def step_instructions(sim, method: str | None = None) -> dict:
+    """SX instructions of one RK4 step of the closed loop (the MX step expanded), per variant."""
+    from acm_design.simulation.closed_loop import STEP_VARIANTS, step_function
+
+    ctrl = sim.controller(method or sim.suite.proposed)
+    traj = sim.trajectory.function()
+    return {v: int(step_function(ctrl, traj, v).expand().n_instructions()) for v in STEP_VARIANTS}
+
+
 def cold_command_seconds(repeats: int = 3, command=COMMAND) -> dict:
     """Median wall time [s] of ``acm-design COMMAND`` in a fresh process (the cache warm)."""
     argv = [sys.executable, "-c", "import sys; from acm_design.cli import main; sys.exit(main())"]
