@@ -259,6 +259,20 @@ def _short(values) -> str:
     return text if len(text) <= 80 else text[:77] + "..."
 
 
+def number_list(text: str, option: str, what: str) -> tuple[float, ...]:
+    """``"50,100"`` -> (50.0, 100.0): comma-separated numbers of an option (one-line errors).
+
+    ``what`` names the values with their unit for the messages (``"rates [Hz]"``).
+    """
+    try:
+        values = tuple(float(x) for x in text.split(",") if x.strip())
+    except ValueError:
+        raise InputError(f"{option} = {text!r}: expected comma-separated {what}") from None
+    if not values:
+        raise InputError(f"{option} = {text!r}: expected at least one of the {what}")
+    return values
+
+
 def check_memory(count: int, bytes_each: int, what: str) -> None:
     """Refuse before allocating when ``count * bytes_each`` exceeds :data:`MAX_BYTES`."""
     total = count * bytes_each

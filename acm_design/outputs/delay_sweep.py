@@ -22,6 +22,7 @@ import numpy as np
 from matplotlib.ticker import FuncFormatter
 
 from acm_design.errors import InputError
+from acm_design.limits import number_list
 
 DEFAULT_DELAYS = (
     0.001,
@@ -40,15 +41,7 @@ CLAIM = (2.0, 3.0)  # "grows 2-3 times"
 
 def parse_delays(text: str | None, step: float) -> tuple[float, ...]:
     """``"0.01,0.05"`` -> delays [s], each a positive whole number of steps h (one-line errors)."""
-    if text is None:
-        delays = DEFAULT_DELAYS
-    else:
-        try:
-            delays = tuple(float(x) for x in text.split(",") if x.strip())
-        except ValueError:
-            raise InputError(f"--delays = {text!r}: expected comma-separated delays [s]") from None
-    if not delays:
-        raise InputError(f"--delays = {text!r}: expected at least one delay [s]")
+    delays = DEFAULT_DELAYS if text is None else number_list(text, "--delays", "delays [s]")
     for T in delays:
         k = T / step
         if not 0 < T <= 1.0 or abs(k - round(k)) > 1e-9 or round(k) < 2:

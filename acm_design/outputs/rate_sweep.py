@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from acm_design.errors import InputError
+from acm_design.limits import number_list
 from acm_design.simulation.sampled import sample_steps
 
 DEFAULT_RATES = (20.0, 50.0, 100.0, 200.0, 500.0, 1000.0, 2000.0)
@@ -25,15 +25,7 @@ TOLERANCE = 0.10  # within 10 % of the continuous design's max P_e
 
 def parse_rates(text: str | None, step: float) -> tuple[float, ...]:
     """``"50,100,1000"`` -> rates [Hz], each period a whole number of steps (one-line errors)."""
-    if text is None:
-        rates = DEFAULT_RATES
-    else:
-        try:
-            rates = tuple(float(x) for x in text.split(",") if x.strip())
-        except ValueError:
-            raise InputError(f"--rates = {text!r}: expected comma-separated rates [Hz]") from None
-        if not rates:
-            raise InputError(f"--rates = {text!r}: expected at least one rate [Hz]")
+    rates = DEFAULT_RATES if text is None else number_list(text, "--rates", "rates [Hz]")
     for rate in rates:
         sample_steps(rate, step, "--rates")
     return tuple(sorted(set(rates)))
