@@ -55,6 +55,12 @@ def add_run_options(p) -> None:
     p.add_argument("--horizon", type=float, default=2.0, help="final time [s] (default 2)")
 
 
+def add_output_options(p) -> None:
+    """``--json`` and ``--plot FILE`` of the study commands (sweep, rate-sweep, reproduce, ...)."""
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.add_argument("--plot", help="write the figure (png, pdf or svg)")
+
+
 def add_friction_options(p) -> None:
     """Joint friction of the true arm (never of the controllers' nominal model)."""
     p.add_argument(
@@ -232,8 +238,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_design_options(p)
     add_run_options(p)
     add_friction_options(p)
-    p.add_argument("--json", action="store_true", help="machine-readable output")
-    p.add_argument("--plot", help="write the figure (png, pdf or svg)")
+    add_output_options(p)
     p.set_defaults(func="cmd_sweep")
 
     p = sub.add_parser(
@@ -249,8 +254,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_design_options(p)
     add_run_options(p)
-    p.add_argument("--json", action="store_true", help="machine-readable output")
-    p.add_argument("--plot", help="write the figure (png, pdf or svg)")
+    add_output_options(p)
     p.set_defaults(func="cmd_rate_sweep")
 
     p = sub.add_parser(
@@ -270,8 +274,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--top", type=int, default=15, help="rows shown (default 15)")
     add_design_options(p)
     add_run_options(p)
-    p.add_argument("--json", action="store_true", help="machine-readable output")
-    p.add_argument("--plot", help="write the figure (png, pdf or svg)")
+    add_output_options(p)
     p.set_defaults(func="cmd_reproduce")
 
     p = sub.add_parser(
@@ -283,8 +286,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_design_options(p)
     add_run_options(p)
     add_friction_options(p)
-    p.add_argument("--json", action="store_true", help="machine-readable output")
-    p.add_argument("--plot", help="write the figure (png, pdf or svg)")
+    add_output_options(p)
     p.set_defaults(func="cmd_delay_sweep")
 
     p = sub.add_parser("montecarlo", help="robustness over drawn true arms: failure probability")

@@ -70,3 +70,17 @@ def test_the_other_design_options_hold_at_every_point(capsys, tmp_path):
     assert main([*args, "--design", str(design)]) == 0
     from_file = json.loads(capsys.readouterr().out)["rows"]
     assert [r["d1"] for r in from_file] == [r["d1"] for r in with_eps]
+
+
+def test_a_swept_lambda_replaces_a_design_file_s_kp_and_kv():
+    """As --Lambda does on the command line: kp/kv of the base give way to the swept Lambda."""
+    import numpy as np
+
+    from acm_design.analysis.checks import analyze
+    from acm_design.analysis.design import load_design
+    from acm_design.outputs.sweep import sweep
+    from acm_design.simulation.simulate import Simulator
+
+    data = sweep(Simulator(), {"Lambda": np.array([10.0])}, "ACM/L", base={"kp": 9.0, "kv": 6.0})
+    (row,) = data["rows"]
+    assert row["slowest_pole"] == analyze(load_design(Lambda=10.0)).poles.max_real

@@ -124,3 +124,14 @@ def load_design_file(path, experiments="paper_experiments", **options) -> Design
     from acm_design.analysis.design import load_design_options
 
     return load_design_options(experiments, {**read_design_file(path), **options})
+
+
+def merged_options(base: dict, changes: dict) -> dict:
+    """``changes`` over ``base``: a changed Lambda replaces the base's kp/kv, and the reverse
+    (as the command line's ``--Lambda`` replaces a design file's kp/kv)."""
+    base = dict(base)
+    if "Lambda" in changes:
+        base = {k: v for k, v in base.items() if k not in ("kp", "kv")}
+    if "kp" in changes or "kv" in changes:
+        base.pop("Lambda", None)
+    return {**base, **changes}

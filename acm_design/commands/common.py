@@ -61,7 +61,7 @@ def design_options(args) -> dict:
     Returns the overrides of :func:`acm_design.analysis.design.load_design`,
     with ``design_set`` when one is chosen.
     """
-    from acm_design.analysis.design_files import read_design_file
+    from acm_design.analysis.design_files import merged_options, read_design_file
 
     if args.box == "joint_limits" and args.box_margin is not None:
         raise InputError(
@@ -88,11 +88,7 @@ def design_options(args) -> dict:
     }
     given = {k: v for k, v in options.items() if v is not None}
     from_file = {} if args.design is None else read_design_file(args.design)
-    if "Lambda" in given:  # the command line's Lambda replaces the file's kp/kv
-        from_file = {k: v for k, v in from_file.items() if k not in ("kp", "kv")}
-    if "kp" in given or "kv" in given:
-        from_file.pop("Lambda", None)
-    return {**from_file, **given}
+    return merged_options(from_file, given)  # the command line's Lambda replaces kp/kv
 
 
 def design_from_args(args):

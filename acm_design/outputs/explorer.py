@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from acm_design.analysis.design import load_design_options
-from acm_design.analysis.design_files import design_file_text
+from acm_design.analysis.design_files import design_file_text, merged_options
 from acm_design.analysis.environments import UncertaintyStore
 from acm_design.errors import InputError
 from acm_design.outputs.sweep import SWEEPABLE
@@ -280,17 +280,6 @@ class Explorer:
             seconds=time.perf_counter() - start,
             methods=self.methods,
         )
-
-
-def merged_options(base: dict, changes: dict) -> dict:
-    """``changes`` over ``base``: a changed Lambda replaces the base's kp/kv, and the reverse
-    (as the command line's ``--Lambda`` replaces a design file's kp/kv)."""
-    base = dict(base)
-    if "Lambda" in changes:
-        base = {k: v for k, v in base.items() if k not in ("kp", "kv")}
-    if "kp" in changes or "kv" in changes:
-        base.pop("Lambda", None)
-    return {**base, **changes}
 
 
 def parse_set(items) -> dict:

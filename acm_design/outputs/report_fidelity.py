@@ -77,11 +77,16 @@ def interpretation_section(doc, r, figures):
             figures["fit"],
             "Distance of each interpretation; the best one's figures against the paper's.",
         )
+    mode = (r["simulation"].get("friction") or {}).get("mode", "none")
+    here = (
+        "the default (and this report) keeps (3.1); `--friction` runs any command with it"
+        if mode == "none"
+        else f"the default keeps (3.1); this report runs with `{mode}` friction (`--friction`)"
+    )
     doc.paragraph(
         "This is the closest interpretation found on this grid, not the paper's model: the paper's "
         "exact parameter set is not printed. Friction is physically real on a PUMA 560 but absent "
-        "from the paper's model (3.1), so the default keeps (3.1); `--friction` runs any command "
-        "with it."
+        f"from the paper's model (3.1): {here}."
     )
 
 

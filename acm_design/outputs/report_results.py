@@ -194,12 +194,16 @@ def _theorem_section(chk) -> dict:
 
 
 def robustness_study(sim):
-    """The report's Monte Carlo study: the default study file, :data:`REPORT_MC_SAMPLES` arms."""
+    """The report's Monte Carlo study: the default study file, :data:`REPORT_MC_SAMPLES` arms,
+    with the report's friction of the true arm when it has one."""
     from acm_design.outputs.montecarlo import make_context, run_study
     from acm_design.outputs.montecarlo_study import load_study, study_with
 
     study = study_with(
-        load_study(), samples=REPORT_MC_SAMPLES, methods=(sim.suite.proposed, sim.suite.baseline)
+        load_study(),
+        samples=REPORT_MC_SAMPLES,
+        methods=(sim.suite.proposed, sim.suite.baseline),
+        friction=None if sim.settings.friction == "none" else sim.settings.friction,
     )
     ctx = make_context(study, sim.design, sim.suite, sim.model, sim.toolchain)
     return run_study(ctx, engine="local", batch=REPORT_MC_SAMPLES)

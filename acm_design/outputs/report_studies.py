@@ -201,7 +201,9 @@ def robustness_section(doc, r, figures):
         f"Beyond the six environments of Table 1: {st['samples']} true arms drawn by `acm-design "
         f"montecarlo` from `models/montecarlo.toml` (seed {st['seed']}): a payload of "
         f"{_dist(st['payload']['mass'])} kg at a drawn position, every inertial parameter off by a "
-        "drawn factor, the controllers keeping the designer's nominal model. A sample fails when it "
+        "drawn factor"
+        + ("" if st["friction"]["mode"] == "none" else f", `{st['friction']['mode']}` friction")
+        + ", the controllers keeping the designer's nominal model. A sample fails when it "
         f"is unstable or its max P_e exceeds {num(st['tolerance_mm'])} mm. `acm-design montecarlo "
         "--samples N` runs larger studies, locally or on a Dask cluster."
     )

@@ -174,8 +174,7 @@ def _model(doc, r):
             f"Rounding rule: {m['rounding']['digits']} {m['rounding']['rule']}; geometry and gear ratios "
             "are not rounded.",
             "Armature: reflected motor inertia Jm G^2 on the diagonal of D "
-            f"({'on' if m['armature'] else 'off'}). Friction: {_friction_text(r['simulation'])} "
-            "(friction is not part of (3.1)).",
+            f"({'on' if m['armature'] else 'off'}). Friction: {_friction_text(r['simulation'])}.",
             f"Hand point: origin of frame {m['hand_point']['frame']} plus tool offset "
             f"{m['hand_point']['tool_offset_m']} m (the wrist centre); joints 4-6 frozen at "
             f"{m['frozen_joints_rad']} rad.",

@@ -18,6 +18,7 @@ import itertools
 import numpy as np
 
 from acm_design.analysis.design import OVERRIDES, load_design_options
+from acm_design.analysis.design_files import merged_options
 from acm_design.analysis.environments import UncertaintyStore
 from acm_design.errors import InputError
 from acm_design.limits import check_number
@@ -90,7 +91,7 @@ def sweep(sim, ranges: dict, experiment: str, base: dict | None = None) -> dict:
             k: (int(v) if k in ("digits", "samples") else float(v))
             for k, v in zip(ranges, combo, strict=True)
         }
-        design = load_design_options(sim.design.source, {**(base or {}), **values})
+        design = load_design_options(sim.design.source, merged_options(base or {}, values))
         a = analyze(design, store=store)
         poles = a.poles.poles
         b = a.bounds
