@@ -264,8 +264,11 @@ def number_list(text: str, option: str, what: str) -> tuple[float, ...]:
 
     ``what`` names the values with their unit for the messages (``"rates [Hz]"``).
     """
+    items = [x.strip() for x in text.split(",")]
+    if any(not x for x in items) and any(items):
+        raise InputError(f"{option} = {text!r}: an empty entry")
     try:
-        values = tuple(float(x) for x in text.split(",") if x.strip())
+        values = tuple(float(x) for x in items if x)
     except ValueError:
         raise InputError(f"{option} = {text!r}: expected comma-separated {what}") from None
     if not values:

@@ -178,6 +178,19 @@ def test_written_folder_reruns_a_sample(local, tmp_path, capsys):
     assert out["recorded_max_pe_mm"] == pytest.approx(out["metrics"]["max_pe"], rel=1e-12)
     assert main(["simulate", "ACM", "--from-sample", f"{tmp_path / 'mc'}:3", "--gamma", "5"]) == 2
     assert "--gamma with --from-sample" in capsys.readouterr().err
+    ref = f"{tmp_path / 'mc'}:3"
+    assert main(["simulate", "ACM", "--from-sample", ref]) == 0  # text, horizon < 1 s
+    assert "P_e(1) not reached" in capsys.readouterr().out
+    for argv, message in (
+        (["--horizon", "0.5"], "--horizon with --from-sample"),
+        (["--csv", str(paths["samples"])], "is an input file"),
+    ):
+        assert main(["simulate", "ACM", "--from-sample", ref, *argv]) == 2
+        assert message in capsys.readouterr().err
+    assert main(["simulate", "ACM/L", "--from-sample", ref]) == 2
+    assert "give the METHOD only" in capsys.readouterr().err
+    assert str(tmp_path) not in paths["summary"].read_text()  # no path of this machine
+    assert doc["design"]["experiments"] == "paper_experiments"
 
 
 def test_figures_draw_into_given_axes(local):
@@ -234,7 +247,10 @@ def _one_line(exc) -> str:
     ],
 )
 def test_bad_study_files(tmp_path, text, match):
-    import tomllib
+    try:
+        import tomllib
+    except ImportError:  # Python 3.10
+        import tomli as tomllib
 
     with pytest.raises(InputError, match=match) as exc:
         parse_study(tomllib.loads(text), "bad.toml")

@@ -192,9 +192,10 @@ def _print_text(doc: dict, run: dict) -> None:
                 f"assumptions but not the envelope: {env['violated_with_assumptions']}"
             )
     rate = run.get("runs_per_second")
-    print(
-        f"\n{run['runs']} runs in {run['seconds']:.2f} s ({_fmt(rate)} runs/s, engine "
-        f"{run['engine']}, {run['workers']} workers, batch {run['batch']})"
+    print(  # timings on stderr: stdout is the same for the same study
+        f"{run['runs']} runs in {run['seconds']:.2f} s ({_fmt(rate)} runs/s, engine "
+        f"{run['engine']}, {run['workers']} workers, batch {run['batch']})",
+        file=sys.stderr,
     )
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 from acm_design.commands.common import (
     DESIGN_OPTION_DESTS,
     design_from_args,
@@ -116,6 +118,16 @@ _SAMPLE_FIXED = (
 )
 
 
+#: options with a default that ``--from-sample`` refuses when changed
+_SAMPLE_DEFAULTS = {
+    "friction": "none",
+    "step": 0.0005,
+    "horizon": 2.0,
+    "experiments": "paper_experiments",
+    "discretization": "euler",
+}
+
+
 def _simulate_sample(args, csv_path, plot_path) -> int:
     """``simulate METHOD --from-sample DIR:INDEX``: one Monte Carlo sample alone, with signals."""
     import csv
@@ -123,11 +135,21 @@ def _simulate_sample(args, csv_path, plot_path) -> int:
     from acm_design.outputs.montecarlo_stats import parse_sample_ref, rerun_from
 
     given = [k for k in _SAMPLE_FIXED if getattr(args, k, None) is not None]
-    if args.friction not in (None, "none") or given or args.step != 0.0005 or args.horizon != 2.0:
-        name = "--" + (given[0] if given else "friction").replace("_", "-")
-        raise InputError(f"{name} with --from-sample: the study folder fixes the arm and design")
+    given += [k for k, default in _SAMPLE_DEFAULTS.items() if getattr(args, k, default) != default]
+    if given:
+        raise InputError(
+            f"--{given[0].replace('_', '-')} with --from-sample: the study folder fixes the arm, "
+            "the design and the settings"
+        )
+    method, _, env = args.experiment.partition("/")
+    if env:
+        raise InputError(
+            f"{args.experiment!r} with --from-sample: give the METHOD only (the sample is the arm)"
+        )
     folder, index = parse_sample_ref(args.from_sample)
-    method = args.experiment.partition("/")[0].strip().upper()
+    study_files = [folder / name for name in ("samples.csv", "montecarlo.json", "study.toml")]
+    check_distinct({"--csv": csv_path, "--plot": plot_path}, inputs=study_files)
+    method = method.strip().upper()
     result = rerun_from(args.from_sample, method or None)
     recorded = None
     try:
@@ -135,7 +157,8 @@ def _simulate_sample(args, csv_path, plot_path) -> int:
             for row in csv.DictReader(f):
                 if int(row["sample"]) == index and row["method"] == result.method:
                     recorded = row
-    except (OSError, KeyError, ValueError):
+    except (OSError, KeyError, ValueError) as exc:
+        print(f"acm-design: warning: {folder / 'samples.csv'} unreadable ({exc})", file=sys.stderr)
         recorded = None
     if csv_path:
         from acm_design.outputs.plots import write_csv
@@ -165,7 +188,10 @@ def _simulate_sample(args, csv_path, plot_path) -> int:
         print(
             f"  max P_e {m.max_pe:.6g} mm"
             + ("" if rec is None else f" (samples.csv: {rec:.6g} mm)")
-            + f", P_e(1) {m.pe_1:.6g} mm, P_e(2) {m.pe_2:.6g} mm"
+            + "".join(
+                f", {label} " + ("not reached" if v is None else f"{v:.6g} mm")
+                for label, v in (("P_e(1)", m.pe_1), ("P_e(2)", m.pe_2))
+            )
         )
         print("  peak |tau| [N m] " + ", ".join(f"{x:.3f}" for x in m.tau_max))
     return 0

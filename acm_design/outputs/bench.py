@@ -414,7 +414,10 @@ def _montecarlo(sim, samples: int, single_s: float, say) -> dict:
 
     say("timing one-call batches against sequential runs")
     batch = batch_throughput(sim)
-    study = study_with(load_study(), samples=samples, methods=("ACM",))
+    s = sim.settings  # the study runs what the single run ran (h, horizon)
+    study = study_with(
+        load_study(), samples=samples, methods=("ACM",), step=s.step, horizon=s.horizon
+    )
     ctx = make_context(study, sim.design, sim.suite, sim.model, sim.toolchain)
     out = {"batch": batch, "samples": samples, "single_run_s": single_s}
     for engine in ("local", "dask"):

@@ -290,6 +290,9 @@ class StudyEvaluator:
         """The envelope input of an ACM-like run (None where Theorem 2.1 does not apply)."""
         if spec.controller.name not in self.lyapunov:
             return None
+        st = self.ctx.study
+        if st.delay > 0 or st.friction != "none":  # outside Theorem 2.1: not a counterexample
+            return None
         if not (const.assumption_3_1 and const.assumption_2_2):
             return envelope_input(spec.controller)
         a = self.ctx.design.adaptive
@@ -538,6 +541,9 @@ def run_study(
         "runs": runs,
         "runs_per_second": runs / seconds if seconds > 0 else None,
         "seconds_per_run": seconds / runs,
+        # the build behind the numbers: -march / -ffast-math change them at round-off level
+        "compiler": None if ctx.toolchain is None else ctx.toolchain.compiler,
+        "cflags": None if ctx.toolchain is None else " ".join(ctx.toolchain.cflags),
     }
     return StudyResult(ctx, tuple(results), run)
 

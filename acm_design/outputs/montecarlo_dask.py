@@ -72,14 +72,20 @@ def connect(scheduler: str | None, workers: int):
                 f"--dask-scheduler = {scheduler!r}: no scheduler reachable ({reason[:160]})"
             ) from None
         return client, None
-    cluster = distributed.LocalCluster(
-        n_workers=workers,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=None,
-        silence_logs=40,
-    )
-    return distributed.Client(cluster), cluster
+    try:
+        cluster = distributed.LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=40,
+        )
+        return distributed.Client(cluster), cluster
+    except Exception as exc:  # a worker process that cannot start (spawn, memory, ports)
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise InputError(
+            f"--engine dask: cannot start a local cluster of {workers} workers ({reason[:160]})"
+        ) from None
 
 
 def run_dask(ctx, tasks, workers: int, batch: int, scheduler: str | None = None):

@@ -52,7 +52,21 @@ FILES = {
     "study": "study.toml",
     "design": "design.toml",
     "run": "run.json",
+    "experiments": "experiments.toml",  # a copy, when the experiments file is not a shipped one
 }
+
+
+def experiments_ref(source) -> str:
+    """How a study folder names its experiments file: a shipped one by name, else the copy."""
+    from acm_design.model.params import models_dir
+
+    source = Path(source)
+    shipped = models_dir() / source.name
+    if source.resolve() == shipped.resolve():
+        return source.stem  # found again on any machine (acm_design/models)
+    return FILES["experiments"]  # copied into the folder by write_study
+
+
 CHECKS = {
     "assumptions": (
         "Assumptions 3.1 (||D^-1 dD|| < 1) and 2.2 (Lemma 3.1) of each sample's arm against the "
@@ -62,7 +76,9 @@ CHECKS = {
     "envelope": (
         "Theorem 2.1: the run is stable and ||x(t)|| <= (2.17), ||theta_hat(t) - theta|| <= "
         "(2.18) at every step, with c and theta (Lemma 3.2) from the same sampled constants; "
-        "checked where both assumptions hold, for methods with states xf and theta_hat"
+        "checked where both assumptions hold, for methods with states xf and theta_hat, and "
+        "only without delay and friction (the theorem's model); the sampled constants are a "
+        "sampled worst case, so a violation is a finding to re-run with --from-sample, not a proof"
     ),
 }
 
@@ -152,7 +168,7 @@ def summary_document(result) -> dict:
         "schema": SCHEMA,
         "study": ctx.study.as_dict(),
         "design": {
-            "experiments": str(d.source),
+            "experiments": experiments_ref(d.source),
             "design_set": d.adaptive.name,
             "model": d.model,
             "trajectory": d.trajectory,
@@ -222,6 +238,10 @@ def write_study(result, out, figures: bool = True) -> dict:
     write_text(paths["study"], study_toml(ctx.study))
     write_text(paths["design"], design_file_text(ctx.design))
     write_text(paths["run"], dumps(result.run, indent=2) + "\n")
+    if experiments_ref(ctx.design.source) == FILES["experiments"]:
+        write_text(paths["experiments"], Path(ctx.design.source).read_text(encoding="utf-8"))
+    else:
+        paths.pop("experiments")
     if figures:
         from acm_design.outputs.montecarlo_plots import METRICS, study_figure
         from acm_design.outputs.plots import save_figure
@@ -287,6 +307,8 @@ def load_study_folder(folder, toolchain="environment"):
         experiments = summary["design"]["experiments"]
     except (OSError, ValueError, KeyError, TypeError):
         raise InputError(f"{folder / FILES['summary']}: not a Monte Carlo summary") from None
+    if experiments == FILES["experiments"]:  # the copy beside the study
+        experiments = folder / FILES["experiments"]
     design = load_design_file(folder / FILES["design"], experiments=experiments)
     study = load_study(folder / FILES["study"])
     return make_context(study, design, load_experiments(experiments), toolchain=toolchain)

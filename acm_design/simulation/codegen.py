@@ -167,17 +167,27 @@ def compiler_flags() -> tuple[str, ...]:
 
 
 def cpu_identity() -> str:
-    """The CPU model (``/proc/cpuinfo``'s model name, else the platform's), for cache keys."""
+    """The CPU for cache keys: machine, model name and a hash of its instruction-set flags.
+
+    The flags (``/proc/cpuinfo``'s ``flags``/``Features``) are what ``-march=native``
+    compiles for; a model name alone is too coarse (clouds report generic names).
+    """
     import platform
 
+    model, flags = platform.processor(), ""
     try:
         with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as f:
             for line in f:
-                if line.lower().startswith(("model name", "cpu model", "hardware")):
-                    return f"{platform.machine()} {line.split(':', 1)[1].strip()}"
+                key, _, value = line.partition(":")
+                key = key.strip().lower()
+                if key in ("model name", "cpu model", "hardware") and model == platform.processor():
+                    model = value.strip()
+                elif key in ("flags", "features") and not flags:
+                    flags = " ".join(sorted(value.split()))
     except OSError:
         pass
-    return f"{platform.machine()} {platform.processor()}"
+    digest = hashlib.sha256(flags.encode()).hexdigest()[:12]
+    return f"{platform.machine()} {model} flags={digest}"
 
 
 def _key_parts(cflags) -> list[str]:
