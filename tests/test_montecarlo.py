@@ -339,3 +339,13 @@ def test_closed_form_eigenvalues_match_numpy():
             eig = np.linalg.eigvalsh(B)
             assert (lo, hi) == pytest.approx((eig[0], eig[-1]), rel=1e-10, abs=1e-12 * scale)
         assert [float(x) for x in f(2.5 * np.eye(n))] == [2.5, 2.5]  # a multiple of I
+
+
+def test_a_study_too_large_for_memory_is_refused_before_running(ctx):
+    from dataclasses import replace
+
+    from acm_design.outputs.montecarlo import run_study
+
+    huge = replace(ctx, study=replace(ctx.study, samples=9_000_000))
+    with pytest.raises(InputError, match="would not fit"):
+        run_study(huge)

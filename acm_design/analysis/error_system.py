@@ -51,6 +51,7 @@ def error_system_matrices(gains: Gains) -> tuple[np.ndarray, np.ndarray]:
 def error_system(gains: Gains):
     """(3.16) as a ``control.StateSpace`` from u to the full state x."""
     import control  # here, not at import: a simulation needs none of python-control
+
     A, B = error_system_matrices(gains)
     return control.ss(A, B, np.eye(A.shape[0]), np.zeros(B.shape))
 

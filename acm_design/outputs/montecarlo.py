@@ -52,6 +52,7 @@ from acm_design.analysis.design import Design, load_design
 from acm_design.analysis.environments import search_box
 from acm_design.analysis.uncertainty import entering_joints
 from acm_design.errors import InputError
+from acm_design.limits import check_memory
 from acm_design.outputs.montecarlo_checks import (
     CHECK_OUTPUTS,
     SampledConstants,
@@ -470,6 +471,10 @@ def tasks_of(total: int, batch: int) -> list[range]:
     return [range(i, min(i + batch, total)) for i in range(0, total, batch)]
 
 
+#: memory of one kept sample result and its CSV row (measured: ~7.5 kB + ~1.1 kB)
+SAMPLE_BYTES = 9_000
+
+
 def run_study(
     ctx: StudyContext,
     engine: str = "local",
@@ -502,6 +507,8 @@ def run_study(
         raise InputError(f"--dask-scheduler = {scheduler!r}: only with --engine dask")
     batch = whole_number(batch, "--batch", 1, 100_000)
     total = ctx.study.samples
+    # every sample's result is kept (and written as a CSV row): refuse what cannot fit
+    check_memory(total * len(ctx.study.methods), SAMPLE_BYTES, "the Monte Carlo results")
     batch = min(batch, total)
     default_workers = 2 if engine == "dask" else cpu_count()
     workers = default_workers if workers is None else whole_number(workers, "--workers", 1, 256)
