@@ -302,6 +302,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--spread", help="every inertial parameter off by FRACTION[:uniform|normal|log-uniform]"
     )
     p.add_argument("--friction", help="friction of the true arms: none, viscous, coulomb, full")
+    p.add_argument(
+        "--friction-vs",
+        type=float,
+        help="v_s [rad/s] of the Coulomb term's smooth sign (default: the study's or model file's)",
+    )
     p.add_argument("--delay", help="computational delay T[:model|loop] [s] (0: none)")
     p.add_argument("--tolerance", type=float, help="a stable sample fails above this max P_e [mm]")
     p.add_argument(

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from acm_design.cli import main
-from acm_design.outputs import bench
+from acm_design.outputs import bench, bench_text
 from acm_design.simulation.simulate import Simulator
 
 STEPS = 40  # 20 ms: P_e has grown to about 0.5 mm
@@ -83,7 +83,7 @@ def test_reduced_bench_json_has_no_nan(capsys, reduced_cli):
     e = r["explorer"]  # one slider move timed: analysis + runs, and the redraw
     assert e["moves"] == 1 and e["update_median_s"] > 0 and e["redraw_median_s"] > 0
     assert r["methods"][0]["c_kB"] > 10 and r["methods"][0]["compile_s"] is None
-    text = bench.format_bench(r)
+    text = bench_text.format_bench(r)
     assert "NOT COMPILED" in text and "measured on 5 of 100 steps" in text
 
 
@@ -95,10 +95,30 @@ def test_without_roboticstoolbox_the_baseline_is_skipped(capsys, no_rtb, reduced
     out = capsys.readouterr()
     assert "Traceback" not in out.out + out.err
     r = _parse(out.out)
-    assert "roboticstoolbox loop       skipped: " + bench.RTB_MISSING in bench.format_bench(r)
+    assert "roboticstoolbox loop       skipped: " + bench.RTB_MISSING in bench_text.format_bench(r)
     assert r["rtb"]["skipped"] == bench.RTB_MISSING
     assert r["rtb"]["scaled_s"] is None and r["rtb"]["per_step_s"] is None
     assert r["ratios"]["rtb_vs_compiled"] is None
     assert r["agreement"]["compiled_vs_rtb_max_abs_mm"] is None
     assert r["targets"]["rtb/compiled>=100"] is None
     assert r["vm_s"] > 0 and r["compiled_s"] > 0  # compiled and VM still measured
+
+
+def test_one_rk4_step_is_at_least_30_percent_below_its_baseline():
+    """The closed loop's step: link-frame RNE, lumped parameters hoisted, one reference per time.
+
+    A structural budget (a deterministic count of the expanded graph, not a
+    timing): at most 0.7x the recorded baseline of the step before, per
+    variant, and 0.7x the issue's ~9,100 for the plain step.  The numbers
+    themselves are checked elsewhere (against SciPy and roboticstoolbox).
+    """
+    from acm_design.outputs.bench_startup import (
+        BASELINE_INSTRUCTIONS,
+        ISSUE_BASELINE,
+        step_instructions,
+    )
+
+    counts = step_instructions(Simulator(compile=False))
+    for variant, base in BASELINE_INSTRUCTIONS.items():
+        assert counts[variant] <= 0.7 * base, (variant, counts[variant])
+    assert counts["plain"] <= 0.7 * ISSUE_BASELINE

@@ -375,6 +375,28 @@ def test_model_inputs_reach_only_the_model_terms(sim, nominals, rng, name):
 
 
 @pytest.mark.parametrize("name", list(OUTPUTS))
+def test_loop_function_is_the_function_with_lumped_parameters(sim, nominals, rng, name):
+    """The closed loop's variant (``bodies_nom`` an input) gives the public Function's numbers."""
+    controller = sim.controller(name)
+    fn, loop = controller.function, controller.loop_function
+    assert loop.name_in() == [*fn.name_in(), "bodies_nom"] and loop.name_out() == fn.name_out()
+    lumped = load_model().functions["lumped_parameters"]
+    for i in range(len(nominals)):
+        x, _ = common_inputs(rng, i, nominals)
+        for f in (*controller.states.fields, *controller.parameters.fields):
+            x[f.name] = rng.uniform(0.5, 1.5, f.shape)
+        bodies = lumped(params=x["p_nom"])["bodies"].full().ravel()
+        a, b = call(fn, x), call(loop, dict(x, bodies_nom=bodies))
+        for key in a:
+            np.testing.assert_allclose(b[key], a[key], rtol=1e-13, atol=1e-12, err_msg=key)
+        # another arm's lumped parameters move the (3.7) model terms: they are really used
+        # (Slotine-Li's model terms are its regressor and estimate, not the nominal model)
+        other = call(loop, dict(x, bodies_nom=1.1 * bodies))
+        moved = np.abs(other["tau"] - a["tau"]).max()
+        assert moved > 1e-3 if name != "SL" else moved == 0.0
+
+
+@pytest.mark.parametrize("name", list(OUTPUTS))
 def test_declared_outputs_are_the_functions(sim, name):
     """tau, <state>_dot per state, then the diagnostics: names and shapes of the Function."""
     controller = sim.controller(name)

@@ -28,14 +28,9 @@ from acm_design.outputs.montecarlo_stats import (
     summary_document,
     write_study,
 )
-from acm_design.outputs.montecarlo_study import (
-    load_study,
-    parse_study,
-    sample_arm,
-    sample_uniforms,
-    study_with,
-)
-from acm_design.simulation.batch import BatchRunner, envelope_input
+from acm_design.outputs.montecarlo_draws import sample_arm, sample_uniforms
+from acm_design.outputs.montecarlo_study import load_study, parse_study, study_with
+from acm_design.simulation.batch import BatchRunner, envelope_input, run_structure
 from acm_design.simulation.simulate import SimSettings, Simulator
 
 HORIZON = 0.3
@@ -95,6 +90,21 @@ def test_batch_metrics_equal_sequential_runs(sim, runner):
         assert a.tau_max == b.tau_max and a.final_states == b.final_states
         np.testing.assert_allclose(b.tau_rms, a.tau_rms, rtol=1e-13, atol=0)
     assert batch[-1].status.startswith("unstable at t = 0.135")
+
+
+def test_a_batch_call_too_large_for_memory_is_refused_before_it_runs(sim, monkeypatch):
+    """The work vectors of one call (the delay history of each run) count against the limit."""
+    from acm_design import limits
+
+    vm = BatchRunner(sim.trajectory, None, batch=BATCH, threads=THREADS)
+    spec = sim.spec("ACM/LD")  # M = 100 steps of delay history per run
+    need = vm.artifact(*run_structure(spec)).function.sz_w() * 8
+    monkeypatch.setattr(limits, "MAX_BYTES", need // 2)
+    calls = []
+    monkeypatch.setattr(BatchRunner, "execute", staticmethod(lambda c: calls.append(c)))
+    with pytest.raises(InputError, match=r"one batch call of 3 runs \(a delay of 100 steps\)"):
+        vm.run([spec])
+    assert calls == []
 
 
 def test_batch_table_times_and_envelope_match_numpy(sim):
@@ -193,6 +203,34 @@ def test_written_folder_reruns_a_sample(local, tmp_path, capsys):
     assert doc["design"]["experiments"] == "paper_experiments"
 
 
+def test_study_folder_is_written_as_a_whole(local, tmp_path, monkeypatch):
+    """A failure while writing leaves the folder as it was; a rewrite drops stale files."""
+    from acm_design.outputs import montecarlo_stats
+
+    out = tmp_path / "mc"
+    first = write_study(local, out, figures=False)
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    (out / "hist-max-pe.png").write_bytes(b"an earlier study's figure")
+    (out / "notes.txt").write_text("mine")
+
+    def broken(*_a, **_k):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(montecarlo_stats, "samples_csv", broken)
+    with pytest.raises(OSError):
+        write_study(local, out, figures=False)
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.suffix != ".png"} == {
+        **before,
+        "notes.txt": b"mine",
+    }
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mc"]  # no temporary folder left
+    monkeypatch.undo()
+    again = write_study(local, out, figures=False)
+    assert set(again) == set(first)
+    assert not (out / "hist-max-pe.png").exists()  # not written by this study: removed
+    assert (out / "notes.txt").read_text() == "mine"  # the user's own file stays
+
+
 def test_figures_draw_into_given_axes(local):
     from acm_design.outputs.plots import new_figure
 
@@ -225,6 +263,53 @@ def test_summary_counts_envelope_findings(local):
     assert s["failure_ci95"] == pytest.approx(list(clopper_pearson(1, 8)))
 
 
+def test_envelope_is_a_count_where_checked_and_null_where_not(local, ctx):
+    """Where the study checks the envelope it is a count, 0 included; elsewhere null."""
+    from acm_design.outputs.montecarlo_checks import envelope_applies
+    from acm_design.outputs.montecarlo_study import study_with
+
+    res = local.of("ACM")
+    no_assumption = [replace(s, envelope_held=None, envelope_ratio=None) for s in res]
+    s = method_summary(no_assumption, tolerance_mm=5.0, envelope_checked=True)
+    assert s["envelope"] == {"checked": 0, "held": 0, "violated_with_assumptions": 0}
+    assert method_summary(no_assumption, tolerance_mm=5.0)["envelope"] is None
+    from acm_design.controllers import make_controller
+
+    arm = (ctx.model.arm.geometry_key(), ctx.model.arm.n_params)
+    acm, ctm = (make_controller(m, ctx.suite.methods[m], arm) for m in ("ACM", "CTM"))
+    assert envelope_applies(ctx.study, acm) and not envelope_applies(ctx.study, ctm)
+    assert not envelope_applies(study_with(ctx.study, friction="viscous"), acm)
+    assert not envelope_applies(study_with(ctx.study, delay=0.01, delay_mode="model"), acm)
+
+
+def test_the_studys_friction_vs_reaches_every_run(study, tmp_path):
+    """[montecarlo.friction] v_s (and --friction-vs) shape the true arms' Coulomb term."""
+    from acm_design.outputs.montecarlo import StudyEvaluator
+    from acm_design.outputs.montecarlo_stats import study_toml
+
+    smooth = study_with(study, friction="coulomb", friction_vs=0.37, samples=2)
+    ev = StudyEvaluator(make_context(smooth, toolchain=None), 1, 2)
+    spec = ev.spec("ACM", sample_arm(smooth, ev.base, 0))
+    assert spec.friction_info == {"mode": "coulomb", "v_s": 0.37}
+    assert spec.friction_input[-1] == pytest.approx(1 / 0.37)  # the input holds 1 / v_s
+    (tmp_path / "s.toml").write_text(study_toml(smooth))
+    assert load_study(tmp_path / "s.toml").friction_vs == 0.37  # the written study keeps it
+    assert "v_s" not in study.as_dict()["friction"]  # unset: the model file's, not written
+
+
+def test_a_method_with_every_sample_unstable_keeps_its_legend_entry(local):
+    from acm_design.outputs.plots import new_figure
+
+    res = local.of("ACM")
+    diverged = [replace(s, unstable_at=0.5, max_pe=None, tau_max=None, failed=True) for s in res]
+    by = {"ACM": res, "CTM": [replace(s, method="CTM") for s in diverged]}
+    for draw, metric in ((draw_ecdf, "max_pe"), (draw_histogram, "peak_tau")):
+        ax = new_figure((4, 3)).subplots()
+        draw(by, metric, ax)
+        labels = [t.get_text() for t in ax.get_legend().get_texts()]
+        assert f"CTM ({len(res)} samples, all unstable)" in labels, labels
+
+
 # --------------------------------------------------------------------------- bad input
 
 
@@ -244,6 +329,7 @@ def _one_line(exc) -> str:
         ('[montecarlo.payload]\nmass = { distribution = "uniform", low = 3.0 }\n', "'high'"),
         ('[montecarlo.payload]\nmass = { distribution = "normal", mean = 1, std = 1 }\n', "< 0"),
         ("[montecarlo]\nsampels = 10\n", "unknown field"),
+        ('[montecarlo.friction]\nmode = "full"\nv_s = 0\n', "friction.v_s"),
     ],
 )
 def test_bad_study_files(tmp_path, text, match):
@@ -266,6 +352,7 @@ def _args(**kw):
         payload_position=None,
         spread=None,
         friction=None,
+        friction_vs=None,
         delay=None,
         engine="local",
         dask_scheduler=None,
@@ -294,7 +381,13 @@ def _args(**kw):
         ({"spread": "0.1:gauss"}, "'gauss' unknown"),
         ({"engine": "spark"}, "--engine"),
         ({"dask_scheduler": "tcp://127.0.0.1:1"}, "only with --engine dask"),
+        (
+            {"engine": "dask", "dask_scheduler": "tcp://127.0.0.1:1", "workers": 4},
+            "--workers = 4: the cluster at --dask-scheduler has its own workers",
+        ),
         ({"batch": 0}, "--batch"),
+        ({"friction_vs": 0.5}, "--friction-vs = 0.5 without friction: it would be ignored"),
+        ({"friction": "full", "friction_vs": -1.0}, "--friction-vs"),
     ],
 )
 def test_bad_options(options, match):

@@ -558,6 +558,16 @@ ROUNDOFF = {
     ("remark_3_5", "coefficient_error"): 1e-9,  # compensator.check_remark_3_5 tol
     ("remark_3_5", "pole_error"): "pole_tolerance",  # multiple roots: max(tol, 10 eps^(1/m))
 }
+# Quantities a last-bit change moves far more than RTOL, by (parent key, key) -> rtol:
+# the time a diverging run leaves the divergence limits (round-off grows exponentially
+# until then; an FMA build moves it by ~2 %), and the tightened design's P_e at 2 s (its
+# robust term chatters from ~0.85 s on; an FMA build of the same code moves P_e(2) by
+# ~2e-4 relative).  Measured by running the same commit with -march=native.
+SENSITIVE = {
+    ("*", "unstable_at"): 0.05,
+    ("*", "status"): 0.05,  # "unstable at t = 0.9685 s"
+    ("after", "pe_2"): 2e-3,
+}
 # A number printed inside a text ("residual 2.32e-13, lambda_m(P) = 0.00407268") agrees to
 # RTOL or one unit of its last printed digit; printed round-off (both below this) is bounded.
 ROUNDOFF_IN_TEXT = 1e-9
@@ -572,7 +582,7 @@ def _last_digit(token):
     return 10.0 ** (int(exp or 0) - decimals)
 
 
-def _texts_agree(a, b):
+def _texts_agree(a, b, rtol=RTOL):
     if _TOKEN.split(a) != _TOKEN.split(b):
         return False
     ta, tb = _TOKEN.findall(a), _TOKEN.findall(b)
@@ -587,7 +597,7 @@ def _texts_agree(a, b):
         if abs(fx) < ROUNDOFF_IN_TEXT and abs(fy) < ROUNDOFF_IN_TEXT:
             continue
         unit = max(_last_digit(x), _last_digit(y))
-        if abs(fx - fy) > max(RTOL * max(abs(fx), abs(fy)), unit * (1 + 1e-9)):
+        if abs(fx - fy) > max(rtol * max(abs(fx), abs(fy)), unit * (1 + 1e-9)):
             return False
     return True
 
@@ -596,7 +606,7 @@ def _is_number(x):
     return isinstance(x, (int, float)) and not isinstance(x, bool)
 
 
-def compare_results(committed, fresh, path=(), scale=0.0):
+def compare_results(committed, fresh, path=(), scale=0.0, rtol=RTOL):
     """Differences between two results dicts (empty list: they agree), see RTOL etc."""
     where = "/".join(map(str, path)) or "."
     if isinstance(committed, dict) and isinstance(fresh, dict):
@@ -613,7 +623,9 @@ def compare_results(committed, fresh, path=(), scale=0.0):
                 if not (_is_number(a) and _is_number(b) and 0 <= a < bound and 0 <= b < bound):
                     diffs.append(f"{where}/{k}: round-off {a} / {b} not both in [0, {bound})")
                 continue
-            diffs += compare_results(committed[k], fresh[k], (*path, k))
+            parent = path[-1] if path else None
+            sensitive = SENSITIVE.get((parent, k), SENSITIVE.get(("*", k), rtol))
+            diffs += compare_results(committed[k], fresh[k], (*path, k), rtol=sensitive)
         return diffs
     if isinstance(committed, list) and isinstance(fresh, list):
         if len(committed) != len(fresh):
@@ -622,14 +634,15 @@ def compare_results(committed, fresh, path=(), scale=0.0):
         scale = max(numbers, default=0.0)
         diffs = []
         for i, (a, b) in enumerate(zip(committed, fresh, strict=True)):
-            diffs += compare_results(a, b, (*path, i), scale=scale)
+            diffs += compare_results(a, b, (*path, i), scale=scale, rtol=rtol)
         return diffs
     if _is_number(committed) and _is_number(fresh):
-        tol = max(RTOL * max(abs(committed), abs(fresh)), ATOL * max(1.0, scale))
+        tol = max(rtol * max(abs(committed), abs(fresh)), ATOL * max(1.0, scale))
         ok = abs(committed - fresh) <= tol
         return [] if ok else [f"{where}: {committed!r} != {fresh!r} (tolerance {tol:.3g})"]
     if isinstance(committed, str) and isinstance(fresh, str):
-        return [] if _texts_agree(committed, fresh) else [f"{where}: {committed!r} != {fresh!r}"]
+        agree = _texts_agree(committed, fresh, rtol)
+        return [] if agree else [f"{where}: {committed!r} != {fresh!r}"]
     if type(committed) is not type(fresh) or committed != fresh:  # bool, None, type change
         return [f"{where}: {committed!r} != {fresh!r}"]
     return []
@@ -703,8 +716,12 @@ REAL_FIGURES = [
 @pytest.mark.parametrize("path", REAL_FIGURES, ids=lambda p: "/".join(map(str, p)))
 def test_comparison_fails_when_a_real_figure_changes(committed, path):
     assert compare_results(committed, copy.deepcopy(committed)) == []
-    changed = _perturbed(committed, path, lambda x: x * (1 + 1e-4))
+    # a diverging run's time is compared to SENSITIVE's 5 %: change it by 10 %
+    factor = 1.1 if path[-1] == "unstable_at" else 1 + 1e-4
+    changed = _perturbed(committed, path, lambda x: x * factor)
     assert compare_results(committed, changed)
+    if path[-1] == "unstable_at":  # and 1 %, what an FMA build moves it by, is accepted
+        assert not compare_results(committed, _perturbed(committed, path, lambda x: x * 1.01))
 
 
 @pytest.mark.parametrize(

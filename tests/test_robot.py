@@ -42,6 +42,52 @@ def test_dynamics_equal_roboticstoolbox(label, model, ref_kw, rng):
     assert worst_n < 1e-9, label
 
 
+@pytest.mark.parametrize("payload", [0.0, 5.0])
+def test_lumped_dynamics_equal_roboticstoolbox(payload, rng):
+    """The closed loop's Functions (lumped parameters computed once) against roboticstoolbox."""
+    model = load_model().with_payload(payload)
+    ref = rtb_puma(payload=payload)
+    fns = model.functions
+    bodies = fns["lumped_parameters"](params=model.parameters())["bodies"]
+    for _ in range(N_STATES):
+        q, qd, qdd = rng.uniform(-np.pi, np.pi, 3), rng.uniform(-3, 3, 3), rng.uniform(-9, 9, 3)
+        Q, QD, QDD = np.r_[q, 0, 0, 0], np.r_[qd, 0, 0, 0], np.r_[qdd, 0, 0, 0]
+        tau_ref = ref.rne(Q, QD, QDD)[:3]
+        tau = fns["inverse_dynamics_lumped"](q=q, qdot=qd, qddot=qdd, bodies=bodies)["tau"]
+        np.testing.assert_allclose(tau.full().ravel(), tau_ref, rtol=1e-10, atol=1e-10)
+        # forward dynamics: D^-1 (tau - N) from roboticstoolbox's own D and N
+        want = np.linalg.solve(ref.inertia(Q)[:3, :3], tau_ref - ref.rne(Q, QD, np.zeros(6))[:3])
+        got = fns["forward_dynamics_lumped"](q=q, qdot=qd, tau=tau_ref, bodies=bodies)["qddot"]
+        np.testing.assert_allclose(got.full().ravel(), want, rtol=1e-9, atol=1e-9)
+        # the same numbers as the per-call Functions of the runtime parameters
+        per_call = model.inverse_dynamics(q, qd, qdd)
+        np.testing.assert_allclose(tau.full().ravel(), per_call, rtol=1e-14, atol=1e-12)
+
+
+def test_frozen_joint_between_active_joints_equals_roboticstoolbox(rng):
+    """Joints 1 and 3 driven, joint 2 frozen at 0.4 rad: the recursion keeps it as a body."""
+    from acm_design.model.dynamics import build_functions
+
+    model, ref = load_model(), rtb_puma()
+    dh, gravity, _, _, hand_frame, tool = model.arm.geometry_key()
+    key = (dh, gravity, (0, 2), (0.4, 0.0, 0.0, 0.0), hand_frame, tool)
+    links = np.asarray(model.parameters())[:60]
+    armature = [float(ref.links[j].Jm * ref.links[j].G ** 2) for j in (0, 2)]
+    params = np.r_[links, armature]
+    fns = build_functions(key, params.size)
+    bodies = fns["lumped_parameters"](params=params)["bodies"]
+    for _ in range(20):
+        q, qd, qdd = rng.uniform(-np.pi, np.pi, 2), rng.uniform(-3, 3, 2), rng.uniform(-9, 9, 2)
+        Q = np.r_[q[0], 0.4, q[1], 0, 0, 0]
+        QD, QDD = np.r_[qd[0], 0, qd[1], 0, 0, 0], np.r_[qdd[0], 0, qdd[1], 0, 0, 0]
+        tau_ref = ref.rne(Q, QD, QDD)[[0, 2]]
+        for tau in (
+            fns["inverse_dynamics"](q=q, qdot=qd, qddot=qdd, params=params)["tau"],
+            fns["inverse_dynamics_lumped"](q=q, qdot=qd, qddot=qdd, bodies=bodies)["tau"],
+        ):
+            np.testing.assert_allclose(tau.full().ravel(), tau_ref, rtol=1e-10, atol=1e-10)
+
+
 def test_hand_position_equals_roboticstoolbox(rng):
     ref, model = rtb_puma(), load_model()
     for _ in range(N_STATES):

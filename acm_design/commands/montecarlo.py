@@ -122,6 +122,16 @@ def study_from_args(args):
                 f"--friction = {args.friction!r}: unknown (known: {', '.join(FRICTION_MODES)})"
             )
         changes["friction"] = args.friction
+    vs = getattr(args, "friction_vs", None)
+    if vs is not None:
+        from acm_design.limits import check_number
+
+        changes["friction_vs"] = check_number(vs, "friction_vs", "--friction-vs")
+        if changes.get("friction", study.friction) == "none":
+            raise InputError(
+                f"--friction-vs = {vs!r} without friction: it would be ignored (it shapes the "
+                "Coulomb term; add --friction coulomb or full)"
+            )
     if args.delay is not None:
         changes["delay"], changes["delay_mode"] = parse_delay(args.delay)
     if args.tolerance is not None:
@@ -211,6 +221,12 @@ def cmd_montecarlo(args) -> int:
     scheduler = getattr(args, "dask_scheduler", None)
     if scheduler is not None and engine != "dask":
         raise InputError(f"--dask-scheduler = {scheduler!r}: only with --engine dask")
+    workers = getattr(args, "workers", None)
+    if scheduler is not None and workers is not None:
+        raise InputError(
+            f"--workers = {workers!r}: the cluster at --dask-scheduler has its own workers "
+            "(--workers sizes a local cluster or the local threads)"
+        )
     if engine == "dask":
         from acm_design.outputs.montecarlo_dask import _dask
 
@@ -221,7 +237,7 @@ def cmd_montecarlo(args) -> int:
     result = run_study(
         ctx,
         engine=engine,
-        workers=getattr(args, "workers", None),
+        workers=workers,
         batch=100 if batch is None else batch,
         scheduler=scheduler,
         progress=_progress(),

@@ -274,7 +274,8 @@ def cmd_rate_sweep(args) -> int:
 
 def cmd_bench(args) -> int:
     """``acm-design bench``: compiled vs VM vs a Python RK4 loop over roboticstoolbox-python."""
-    from acm_design.outputs.bench import format_bench, run_bench
+    from acm_design.outputs.bench import run_bench
+    from acm_design.outputs.bench_text import format_bench
 
     repeats = check_number(args.repeats, "repeats", "--repeats")
     result = run_bench(repeats=repeats, progress=stderr_progress)

@@ -217,7 +217,10 @@ class Controller:
         Parameters
         ----------
         x : dict
-            :data:`COMMON_INPUTS`, the states and the parameters by name.
+            :data:`COMMON_INPUTS`, the states and the parameters by name, and
+            ``bodies_nom``: the nominal model's lumped parameters
+            (``lumped_parameters(p_nom)`` of the arm's Functions), for the
+            ``*_lumped`` dynamics Functions.
         dyn : dict of str to casadi.Function
             The arm's symbolic model (:func:`acm_design.model.dynamics.build_functions`).
 
@@ -254,17 +257,41 @@ class Controller:
     @cached_property
     def function(self) -> ca.Function:
         """``<key>_controller``: named inputs (common, states, parameters) and outputs."""
+        return self._assemble(lumped_input=False)
+
+    @cached_property
+    def loop_function(self) -> ca.Function:
+        """:attr:`function` with the nominal model's lumped parameters as one more input.
+
+        ``<key>_controller_lumped`` takes ``bodies_nom``, the value of the
+        arm's ``lumped_parameters`` Function at ``p_nom``
+        (:func:`acm_design.model.dynamics.lumped_vector`): the closed loop
+        computes it once per chunk instead of at every one of the four RK4
+        stages of every step.  The same numbers as :attr:`function`.
+        """
+        return self._assemble(lumped_input=True)
+
+    def _assemble(self, lumped_input: bool) -> ca.Function:
         from acm_design.model.dynamics import build_functions
 
         x = self.symbols()
-        out = self.law(x, build_functions(self.geometry_key, self.n_params))
+        dyn = build_functions(self.geometry_key, self.n_params)
+        lumped = dyn["lumped_parameters"]
+        if lumped_input:
+            bodies = ca.SX.sym("bodies_nom", lumped.sparsity_out("bodies"))
+            inputs = {**x, "bodies_nom": bodies}
+        else:
+            bodies = lumped(params=x["p_nom"])["bodies"]
+            inputs = x
+        out = self.law({**x, "bodies_nom": bodies}, dyn)
         missing = [k for k in self.output_names if k not in out]
         if missing:
             raise ValueError(f"{self.key}: the law does not return {missing}")
+        suffix = "_lumped" if lumped_input else ""
         return ca.Function(
-            f"{self.key}_controller",
-            list(x.values()),
+            f"{self.key}_controller{suffix}",
+            list(inputs.values()),
             [out[k] for k in self.output_names],
-            list(x),
+            list(inputs),
             list(self.output_names),
         )

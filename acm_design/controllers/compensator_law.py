@@ -47,11 +47,12 @@ def nonlinear_feedback(dyn: dict, x: dict, v):
     """(3.7): tau = N_o(q, qdot) + D_o(q) v, as one inverse-dynamics (RNE) pass at qddot = v.
 
     The model terms use ``q_model``, ``qdot_model`` (the delayed state in the
-    ``model`` delay mode) and the nominal parameters ``p_nom``; one RNE pass
-    costs about half of evaluating D_o and N_o separately (924 against 1,736
-    SX instructions for the PUMA) and gives the same torque to round-off.
+    ``model`` delay mode) and the nominal model's lumped parameters
+    ``bodies_nom``; one RNE pass costs about half of evaluating D_o and N_o
+    separately and gives the same torque to round-off.
     """
-    return dyn["inverse_dynamics"](x["q_model"], x["qdot_model"], v, x["p_nom"])
+    args = {"q": x["q_model"], "qdot": x["qdot_model"], "qddot": v, "bodies": x["bodies_nom"]}
+    return dyn["inverse_dynamics_lumped"](**args)["tau"]
 
 
 def compensator_values(design) -> dict:

@@ -171,14 +171,99 @@ def lumped_bodies(dh, active, frozen, params, body=standard_body):
     return bodies
 
 
+def _rot_into(c, s, cos_alpha, sin_alpha, v):
+    """``R^T v`` for ``R = Rz(theta) Rx(alpha)`` (frame i-1 -> frame i), with c, s of theta."""
+    x = c * v[0] + s * v[1]
+    y = -s * v[0] + c * v[1]
+    return ca.vertcat(x, cos_alpha * y + sin_alpha * v[2], -sin_alpha * y + cos_alpha * v[2])
+
+
+def _rot_out(c, s, cos_alpha, sin_alpha, v):
+    """``R v`` for ``R = Rz(theta) Rx(alpha)`` (frame i -> frame i-1), with c, s of theta."""
+    y = cos_alpha * v[1] - sin_alpha * v[2]
+    z = sin_alpha * v[1] + cos_alpha * v[2]
+    return ca.vertcat(c * v[0] - s * y, s * v[0] + c * y, z)
+
+
+def rne_bodies(dh, active, frozen, gravity, q, qd, qdd, bodies, armature):
+    """Recursive Newton-Euler inverse dynamics in link coordinates, tau of (3.1).
+
+    The recursion of Luh, Walker and Paul (J. Dyn. Sys. Meas. Control 1980) for
+    standard DH: every vector of link i is kept in frame i, so moving between
+    frames is the sparse rotation ``Rz(theta_i) Rx(alpha_i)`` (twists of 0 and
+    +-pi/2 make ``Rx`` a signed permutation) and the inertia of a body is a
+    constant of its own frame.  About a third of the operations of the same
+    recursion in base-frame coordinates, where every inertia is rotated by the
+    full rotation of its frame at every call.
+
+    Parameters
+    ----------
+    dh, active, frozen, gravity, q, qd, qdd
+        As :func:`rne`.
+    bodies : list of (link index, m, h, J)
+        The moving bodies (:func:`lumped_bodies`): mass, first moment ``h = m c``
+        and inertia ``J`` about the frame origin, in the axes of the link's frame.
+    armature : sequence
+        Reflected motor inertia ``Jm G^2`` per active joint.
+
+    Returns
+    -------
+    casadi.SX
+        Joint torques of the active joints.
+    """
+    n = len(dh)
+    q_all = full_joint_vector(q, active, frozen, n)
+    qd_all = full_joint_vector(qd, active, [0.0] * len(frozen), n)
+    qdd_all = full_joint_vector(qdd, active, [0.0] * len(frozen), n)
+    z0 = ca.DM([0.0, 0.0, 1.0])  # joint i turns about z of frame i-1
+
+    # Forward recursion, frame i: angular velocity w, acceleration dw, origin acceleration acc.
+    w = ca.SX.zeros(3)
+    dw = ca.SX.zeros(3)
+    acc = -ca.SX(ca.DM(gravity))  # the base accelerates upwards: gravity enters as -g
+    forces, moments, turns = [], [], []
+    for i, m, h, J in bodies:
+        a, d, alpha = dh[i]
+        turn = (
+            ca.cos(q_all[i]),
+            ca.sin(q_all[i]),
+            _clean(math.cos(alpha)),
+            _clean(math.sin(alpha)),
+        )
+        r = ca.DM([a, d * turn[3], d * turn[2]])  # o_i - o_{i-1} in frame i
+        dw = _rot_into(*turn, dw + z0 * qdd_all[i] + ca.cross(w, z0 * qd_all[i]))
+        w = _rot_into(*turn, w + z0 * qd_all[i])
+        acc = _rot_into(*turn, acc) + ca.cross(dw, r) + ca.cross(w, ca.cross(w, r))
+        forces.append(m * acc + ca.cross(dw, h) + ca.cross(w, ca.cross(w, h)))
+        moments.append(J @ dw + ca.cross(w, J @ w) + ca.cross(h, acc))  # about o_i
+        turns.append((turn, r))
+
+    # Backward recursion: force and moment (about o_{i-1}) joint i transmits, in frame i.
+    f = ca.SX.zeros(3)
+    moment = ca.SX.zeros(3)
+    tau_all = [None] * n
+    outer = None
+    for k in reversed(range(len(bodies))):
+        i = bodies[k][0]
+        turn, r = turns[k]
+        f_out = _rot_out(*outer, f) if outer else ca.SX.zeros(3)
+        n_out = _rot_out(*outer, moment) if outer else ca.SX.zeros(3)
+        f = forces[k] + f_out
+        moment = moments[k] + n_out + ca.cross(r, f)
+        tau_all[i] = turn[3] * moment[1] + turn[2] * moment[2]  # moment . z_{i-1}
+        outer = turn
+
+    return ca.vertcat(*[tau_all[j] + armature[k] * qdd[k] for k, j in enumerate(active)])
+
+
 def rne(dh, active, frozen, gravity, q, qd, qdd, params, body=standard_body):
     """Recursive Newton-Euler inverse dynamics, tau = D(q) qdd + N(q, qd) of (3.1).
 
-    Runs in base-frame coordinates over the moving bodies (the frozen tail
-    lumped onto the last active link by :func:`lumped_bodies`), with the
-    standard parameters (m, h = m c, J about the frame origin):
-    force ``f = m a_o + dw x h + w x (w x h)`` and moment about the frame
-    origin ``n_o = J dw + w x (J w) + h x a_o``.
+    The moving bodies come from the runtime parameters by
+    :func:`lumped_bodies` (the frozen tail lumped onto the last active link)
+    and the recursion is :func:`rne_bodies`: force
+    ``f = m a_o + dw x h + w x (w x h)`` and moment about the frame origin
+    ``n_o = J dw + w x (J w) + h x a_o`` per body.
 
     Parameters
     ----------
@@ -204,46 +289,32 @@ def rne(dh, active, frozen, gravity, q, qd, qdd, params, body=standard_body):
     casadi.SX
         Joint torques of the active joints.
     """
-    n = len(dh)
-    last = max(active)
-    q_all = full_joint_vector(q, active, frozen, n)
-    qd_all = full_joint_vector(qd, active, [0.0] * len(frozen), n)
-    qdd_all = full_joint_vector(qdd, active, [0.0] * len(frozen), n)
-    frames = link_frames(dh[: last + 1], q_all[: last + 1])
     bodies = lumped_bodies(dh, active, frozen, params, body)
+    armature = params[PARAMS_PER_LINK * len(dh) :]
+    return rne_bodies(dh, active, frozen, gravity, q, qd, qdd, bodies, armature)
 
-    # Forward recursion: angular velocity/acceleration, acceleration of each origin.
-    w = ca.SX.zeros(3)
-    dw = ca.SX.zeros(3)
-    acc = -ca.DM(gravity)  # the base accelerates upwards: gravity enters as -g
-    forces, moments = [], []
-    for i, m, h_local, J_local in bodies:
-        z_prev = frames[i][0][:, 2]
-        o_prev, (R, o) = frames[i][1], frames[i + 1]
-        dw = dw + z_prev * qdd_all[i] + ca.cross(w, z_prev * qd_all[i])
-        w = w + z_prev * qd_all[i]
-        r = o - o_prev
-        acc = acc + ca.cross(dw, r) + ca.cross(w, ca.cross(w, r))
-        h = R @ h_local
-        J = R @ J_local @ R.T
-        forces.append(m * acc + ca.cross(dw, h) + ca.cross(w, ca.cross(w, h)))
-        moments.append(J @ dw + ca.cross(w, J @ w) + ca.cross(h, acc))
 
-    # Backward recursion: force and moment (about o_{i-1}) transmitted by joint i.
-    f_next = ca.SX.zeros(3)
-    n_next = ca.SX.zeros(3)
-    tau_all = [None] * (last + 1)
-    for k in reversed(range(len(bodies))):
-        i = bodies[k][0]
-        o_prev, o = frames[i][1], frames[i + 1][1]
-        r = o - o_prev
-        n_i = moments[k] + ca.cross(r, forces[k]) + n_next + ca.cross(r, f_next)
-        f_next = forces[k] + f_next
-        n_next = n_i
-        tau_all[i] = ca.dot(n_i, frames[i][0][:, 2])
+def lumped_vector(dh, active, frozen, params):
+    """Runtime parameters -> the moving bodies' barycentric parameters, then the armature.
 
-    arm0 = PARAMS_PER_LINK * n
-    return ca.vertcat(*[tau_all[j] + params[arm0 + k] * qdd[k] for k, j in enumerate(active)])
+    Per moving body (:func:`lumped_bodies`: links up to the last active one,
+    the frozen tail lumped onto it) the 10 entries of
+    :func:`barycentric_body`'s layout ``(m, h, Jxx, Jyy, Jzz, Jxy, Jyz, Jxz)``,
+    then ``Jm G^2`` per active joint.  It depends on the parameters only, so
+    the closed loop computes it once per chunk and the recursion
+    (:func:`rne_bodies`, via :func:`bodies_of`) no longer repeats it at every
+    call.
+    """
+    out = []
+    for _, m, h, J in lumped_bodies(dh, active, frozen, params):
+        out += [m, h, J[0, 0], J[1, 1], J[2, 2], J[0, 1], J[1, 2], J[0, 2]]
+    return ca.vertcat(*out, params[PARAMS_PER_LINK * len(dh) :])
+
+
+def bodies_of(vector, n_bodies: int):
+    """:func:`lumped_vector`'s layout -> (bodies for :func:`rne_bodies`, armature)."""
+    bodies = [(i, *barycentric_body(vector[PARAMS_PER_LINK * i :])) for i in range(n_bodies)]
+    return bodies, vector[PARAMS_PER_LINK * n_bodies :]
 
 
 def potential_energy(dh, active, frozen, gravity, q, params):
@@ -278,7 +349,13 @@ def build_functions(geometry_key, n_params: int) -> dict[str, ca.Function]:
         ``inertia(q, params) -> D``, ``bias(q, qdot, params) -> N``,
         ``gravity(q, params) -> G``, ``forward_dynamics(q, qdot, tau, params) ->
         qddot``, ``potential_energy(q, params) -> V``,
-        ``kinetic_energy(q, qdot, params) -> T`` and ``hand_position(q) -> p``.
+        ``kinetic_energy(q, qdot, params) -> T`` and ``hand_position(q) -> p``;
+        and for callers that evaluate the dynamics of one parameter vector
+        many times (the closed loop), ``lumped_parameters(params) -> bodies``
+        (:func:`lumped_vector`) with ``inverse_dynamics_lumped(q, qdot,
+        qddot, bodies) -> tau`` and ``forward_dynamics_lumped(q, qdot, tau,
+        bodies) -> qddot``, the same numbers without the per-call work on the
+        parameters.
     """
     dh, gravity, active, frozen, hand_frame, tool_offset = geometry_key
     n = len(active)
@@ -287,6 +364,15 @@ def build_functions(geometry_key, n_params: int) -> dict[str, ca.Function]:
     qdd = ca.SX.sym("qddot", n)
     tau = ca.SX.sym("tau", n)
     p = ca.SX.sym("params", n_params)
+
+    n_bodies = max(active) + 1
+    lumped = ca.SX.sym("bodies", PARAMS_PER_LINK * n_bodies + n)
+    bodies, armature = bodies_of(lumped, n_bodies)
+    tau_b = rne_bodies(dh, active, frozen, gravity, q, qd, qdd, bodies, armature)
+    D_b = ca.jacobian(tau_b, qdd)  # (3.1): tau is linear in qdd, D = d tau / d qdd
+    D_b = 0.5 * (D_b + D_b.T)  # exact symmetry (equal entries up to round-off)
+    N_b = ca.substitute(tau_b, qdd, ca.SX.zeros(n))  # (3.1): Coriolis + centrifugal + gravity
+    accel_b = ca.solve(D_b, tau - N_b)  # (3.1) solved for qdd
 
     tau_rne = rne(dh, active, frozen, gravity, q, qd, qdd, p)
     D = ca.jacobian(tau_rne, qdd)  # (3.1): tau is linear in qdd, D = d tau / d qdd
@@ -317,6 +403,27 @@ def build_functions(geometry_key, n_params: int) -> dict[str, ca.Function]:
             [q, qd, tau, p],
             [accel],
             ["q", "qdot", "tau", "params"],
+            ["qddot"],
+        ),
+        "lumped_parameters": ca.Function(
+            "lumped_parameters",
+            [p],
+            [lumped_vector(dh, active, frozen, p)],
+            ["params"],
+            ["bodies"],
+        ),
+        "inverse_dynamics_lumped": ca.Function(
+            "inverse_dynamics_lumped",
+            [q, qd, qdd, lumped],
+            [tau_b],
+            ["q", "qdot", "qddot", "bodies"],
+            ["tau"],
+        ),
+        "forward_dynamics_lumped": ca.Function(
+            "forward_dynamics_lumped",
+            [q, qd, tau, lumped],
+            [accel_b],
+            ["q", "qdot", "tau", "bodies"],
             ["qddot"],
         ),
         "potential_energy": ca.Function("potential_energy", [q, p], [V], ["q", "params"], ["V"]),

@@ -18,8 +18,20 @@ COMMAND = ("table",)
 TARGET_S = 1.5
 
 
+#: SX instructions of one RK4 step of the ACM's closed loop before the recursion in
+#: link coordinates, the lumped parameters computed once per chunk and one reference
+#: per distinct stage time (commit f30e76f, CasADi 3.8.2).  The issue quoted ~9,100
+#: for an earlier step (no friction input).  Counts are deterministic: a recorded
+#: baseline is as good as one rebuilt in the same run.
+BASELINE_INSTRUCTIONS = {"plain": 11_319, "loop": 12_970}
+ISSUE_BASELINE = 9_100
+
+
 def step_instructions(sim, method: str | None = None) -> dict:
-    """SX instructions of one RK4 step of the closed loop (the MX step expanded), per variant."""
+    """SX instructions of one RK4 step of the closed loop (the MX step expanded), per variant.
+
+    Returns ``{variant: count}`` for :data:`~acm_design.simulation.closed_loop.STEP_VARIANTS`.
+    """
     from acm_design.simulation.closed_loop import STEP_VARIANTS, step_function
 
     ctrl = sim.controller(method or sim.suite.proposed)

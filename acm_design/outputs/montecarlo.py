@@ -1,7 +1,7 @@
 """Monte Carlo robustness: every sample's arm run by every method, metrics and checks.
 
 :func:`run_study` draws the samples of a :class:`~acm_design.outputs.montecarlo_study.Study`
-(:func:`~acm_design.outputs.montecarlo_study.sample_arm`), runs each method on
+(:func:`~acm_design.outputs.montecarlo_draws.sample_arm`), runs each method on
 them in compiled batches (:class:`~acm_design.simulation.batch.BatchRunner`)
 and summarises (:mod:`acm_design.outputs.montecarlo_stats`).  Work is cut
 into tasks of ``batch`` consecutive samples, each evaluated by
@@ -58,9 +58,11 @@ from acm_design.outputs.montecarlo_checks import (
     SampledConstants,
     check_function,
     check_points,
+    envelope_applies,
     sampled_constants,
 )
-from acm_design.outputs.montecarlo_study import SampleArm, Study, sample_arm
+from acm_design.outputs.montecarlo_draws import SampleArm, sample_arm
+from acm_design.outputs.montecarlo_study import Study
 from acm_design.simulation.batch import BatchRunner, envelope_input, whole_number
 from acm_design.simulation.codegen import STORE
 from acm_design.simulation.runspec import SimSettings, build_run_spec
@@ -111,7 +113,12 @@ def make_context(
     methods = suite.check_methods(study.methods)
     study = replace(study, methods=methods)
     model = model or load_model(design.model)
-    settings = SimSettings(step=study.step, horizon=study.horizon, friction=study.friction)
+    settings = SimSettings(
+        step=study.step,
+        horizon=study.horizon,
+        friction=study.friction,
+        friction_vs=study.friction_vs,
+    )
     if study.delay > 0:
         settings.delay_steps(study.delay)  # a whole number of steps, checked now
     tc = Toolchain.from_environment() if toolchain == "environment" else toolchain
@@ -230,7 +237,9 @@ class StudyEvaluator:
 
         st = ctx.study
         mode = st.delay_mode if st.delay > 0 else "none"
-        settings = SimSettings(step=st.step, horizon=st.horizon, friction=st.friction)
+        settings = SimSettings(
+            step=st.step, horizon=st.horizon, friction=st.friction, friction_vs=st.friction_vs
+        )
         self.sim = Simulator(
             design=ctx.design,
             suite=ctx.suite,
@@ -291,8 +300,7 @@ class StudyEvaluator:
         """The envelope input of an ACM-like run (None where Theorem 2.1 does not apply)."""
         if spec.controller.name not in self.lyapunov:
             return None
-        st = self.ctx.study
-        if st.delay > 0 or st.friction != "none":  # outside Theorem 2.1: not a counterexample
+        if not envelope_applies(self.ctx.study, spec.controller):  # outside Theorem 2.1
             return None
         if not (const.assumption_3_1 and const.assumption_2_2):
             return envelope_input(spec.controller)

@@ -146,3 +146,15 @@ def sampled_constants(values: dict) -> SampledConstants:
     c, b2, b3, b4 = 1.0 - v["DinvdD"], v["Dinv"], v["dNc"], v["dg"]
     theta = np.array([b2 * b3 / c, (1 - c) / c, b2 * b4 / c]) if c > 0 else np.full(3, np.inf)
     return SampledConstants(c, b2, b3, b4, theta, v["lemma_3_1"])
+
+
+def envelope_applies(study, controller) -> bool:
+    """Whether a study checks the Theorem 2.1 envelope (2.17)-(2.18) on ``controller``'s runs.
+
+    Only an ACM-like controller (states x_f and theta_hat, parameter P) has the
+    envelope, and only in a study without delay and without friction (both
+    outside (2.1)): elsewhere a run leaving it would not be a counterexample.
+    """
+    names = set(controller.states.names)
+    acm_like = {"xf", "theta_hat"} <= names and "P" in controller.parameters.names
+    return acm_like and study.delay == 0 and study.friction == "none"

@@ -34,7 +34,14 @@ def metric_values(results, metric: str) -> np.ndarray:
 
 def _label(method: str, results) -> str:
     unstable = sum(not s.stable for s in results)
+    if results and unstable == len(results):
+        return f"{method} ({len(results)} samples, all unstable)"
     return f"{method} ({len(results)} samples" + (f", {unstable} unstable)" if unstable else ")")
+
+
+def _legend_only(ax, method: str, results) -> list:
+    """A legend entry for a method without any stable sample (it would vanish otherwise)."""
+    return ax.plot([], [], ls="none", marker="x", color="C3", label=_label(method, results))
 
 
 @styled
@@ -56,6 +63,7 @@ def draw_ecdf(by_method: dict, metric: str, ax, tolerance: float | None = None) 
     for method, results in by_method.items():
         x = metric_values(results, metric)
         if x.size == 0:
+            artists += _legend_only(ax, method, results)
             continue
         y = np.arange(1, x.size + 1) / len(results)  # unstable samples never reach it
         artists += ax.step(
@@ -80,7 +88,12 @@ def draw_histogram(by_method: dict, metric: str, ax, bins: int = 30) -> list:
     values = {m: metric_values(r, metric) for m, r in by_method.items()}
     every = np.concatenate([v for v in values.values() if v.size] or [np.zeros(0)])
     artists = []
+    for method, x in values.items():
+        if x.size == 0 and by_method[method]:
+            artists += _legend_only(ax, method, by_method[method])
     if every.size == 0:
+        if artists:
+            ax.legend()
         return artists
     lo, hi = float(every.min()), float(every.max())
     if metric == "max_pe" and lo > 0:

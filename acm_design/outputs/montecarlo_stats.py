@@ -24,8 +24,10 @@ engine, batch size and worker count)::
               {max_pe, peak_tau: {"5", "50", "95", "99"}; tau_max: one such
               per joint} over the stable samples (null without any), worst
               {index, reason, max_pe, unstable_at, drawn}, assumptions_held,
-              envelope {checked, held, violated_with_assumptions} (null for a
-              method without the Theorem 2.1 states)
+              envelope {checked, held, violated_with_assumptions} (checked: the
+              samples whose arm met the assumptions, possibly 0; null where the
+              study does not check the envelope: a method without the Theorem
+              2.1 states, or a study with delay or friction)
 
 ``run.json`` holds what differs between runs: engine, workers, batch, seconds,
 runs per second.
@@ -125,15 +127,20 @@ def worst_sample(results) -> dict | None:
     }
 
 
-def method_summary(results, tolerance_mm: float) -> dict:
-    """The summary of one method's samples (module doc)."""
+def method_summary(results, tolerance_mm: float, envelope_checked: bool = False) -> dict:
+    """The summary of one method's samples (module doc).
+
+    ``envelope_checked``: whether the study checks this method's Theorem 2.1
+    envelope (:func:`~acm_design.outputs.montecarlo_checks.envelope_applies`);
+    then ``envelope`` is a count even when no sample met the assumptions.
+    """
     n = len(results)
     stable = [s for s in results if s.stable]
     failures = sum(s.failed for s in results)
     checked = [s for s in results if s.envelope_held is not None]
     n_joints = len(stable[0].tau_max) if stable else 0
     envelope = None
-    if checked or any(s.envelope_ratio is not None for s in results):
+    if envelope_checked or checked:
         envelope = {
             "checked": len(checked),
             "held": sum(bool(s.envelope_held) for s in checked),
@@ -160,6 +167,14 @@ def method_summary(results, tolerance_mm: float) -> dict:
     }
 
 
+def _checks_envelope(ctx, method: str) -> bool:
+    from acm_design.controllers import make_controller
+    from acm_design.outputs.montecarlo_checks import envelope_applies
+
+    arm = (ctx.model.arm.geometry_key(), ctx.model.arm.n_params)
+    return envelope_applies(ctx.study, make_controller(method, ctx.suite.methods[method], arm))
+
+
 def summary_document(result) -> dict:
     """``montecarlo.json`` of a :class:`~acm_design.outputs.montecarlo.StudyResult`."""
     ctx = result.context
@@ -175,7 +190,8 @@ def summary_document(result) -> dict:
         },
         "checks": dict(CHECKS),
         "methods": {
-            m: method_summary(result.of(m), ctx.study.tolerance_mm) for m in ctx.study.methods
+            m: method_summary(result.of(m), ctx.study.tolerance_mm, _checks_envelope(ctx, m))
+            for m in ctx.study.methods
         },
     }
 
@@ -214,8 +230,22 @@ def samples_csv(result) -> str:
     return buf.getvalue()
 
 
+def study_file_names() -> set[str]:
+    """Every file name a study folder can hold (:data:`FILES` and the figures)."""
+    from acm_design.outputs.montecarlo_plots import METRICS
+
+    figures = {f"{k}-{m.replace('_', '-')}.png" for m in METRICS for k in ("ecdf", "hist")}
+    return set(FILES.values()) | figures
+
+
 def write_study(result, out, figures: bool = True) -> dict:
-    """Write a study's files into folder ``out`` (created; each file atomically).
+    """Write a study's files into folder ``out``, as a whole.
+
+    Everything is written into a temporary folder beside ``out`` first; then
+    that folder becomes ``out`` (a new folder), or its files replace those of
+    ``out`` one atomic rename each, and the files of an earlier study the new
+    one does not have (its figures, an experiments copy) are removed -- other
+    files stay.  An error or an interrupt before that leaves ``out`` as it was.
 
     Returns
     -------
@@ -224,24 +254,53 @@ def write_study(result, out, figures: bool = True) -> dict:
         ``run`` and, with ``figures``, one ECDF and one histogram per metric
         (``ecdf-max-pe.png`` ...), by name.
     """
-    from acm_design.analysis.design_files import design_file_text
+    import os
+    import shutil
+    import tempfile
+
+    from acm_design.outputs.report_install import signals_held
 
     out = Path(out)
     try:
-        out.mkdir(parents=True, exist_ok=True)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
     except OSError as exc:
         raise InputError(f"--out = {str(out)!r}: cannot create it ({exc.strerror})") from None
+    try:
+        names = _write_files(result, stage, figures)
+        with signals_held():
+            if not out.exists():
+                mask = os.umask(0)
+                os.umask(mask)
+                os.chmod(stage, 0o777 & ~mask)  # as mkdir would have made it (mkdtemp: 0o700)
+                os.rename(stage, out)
+            else:
+                for name in names.values():
+                    os.replace(stage / name, out / name)
+                for old in study_file_names() - set(names.values()):
+                    if (out / old).is_file():
+                        (out / old).unlink()
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    return {key: out / name for key, name in names.items()}
+
+
+def _write_files(result, folder: Path, figures: bool) -> dict:
+    """The study's files in ``folder``; returns their names by key."""
+    from acm_design.analysis.design_files import design_file_text
+
     ctx = result.context
-    paths = {key: out / name for key, name in FILES.items()}
-    write_text(paths["summary"], dumps(summary_document(result), indent=2) + "\n")
-    write_text(paths["samples"], samples_csv(result))
-    write_text(paths["study"], study_toml(ctx.study))
-    write_text(paths["design"], design_file_text(ctx.design))
-    write_text(paths["run"], dumps(result.run, indent=2) + "\n")
+    names = dict(FILES)
+    write_text(folder / names["summary"], dumps(summary_document(result), indent=2) + "\n")
+    write_text(folder / names["samples"], samples_csv(result))
+    write_text(folder / names["study"], study_toml(ctx.study))
+    write_text(folder / names["design"], design_file_text(ctx.design))
+    write_text(folder / names["run"], dumps(result.run, indent=2) + "\n")
     if experiments_ref(ctx.design.source) == FILES["experiments"]:
-        write_text(paths["experiments"], Path(ctx.design.source).read_text(encoding="utf-8"))
+        text = Path(ctx.design.source).read_text(encoding="utf-8")
+        write_text(folder / names["experiments"], text)
     else:
-        paths.pop("experiments")
+        names.pop("experiments")
     if figures:
         from acm_design.outputs.montecarlo_plots import METRICS, study_figure
         from acm_design.outputs.plots import save_figure
@@ -249,9 +308,9 @@ def write_study(result, out, figures: bool = True) -> dict:
         for metric in METRICS:
             for kind in ("ecdf", "hist"):
                 name = f"{kind}-{metric.replace('_', '-')}.png"
-                fig = study_figure(result, metric, kind)
-                paths[f"{kind}_{metric}"] = save_figure(fig, out / name)
-    return paths
+                save_figure(study_figure(result, metric, kind), folder / name)
+                names[f"{kind}_{metric}"] = name
+    return names
 
 
 def study_toml(study) -> str:

@@ -36,15 +36,7 @@ Distributions
     positive semi-definite); per active joint the motor inertia Jm and, with
     friction on, its B, Tc+ and Tc- at the motor.
 
-Samples
-    Sample ``i`` draws from ``numpy.random.SeedSequence(seed, spawn_key=(i,))``
-    -- the i-th child of ``SeedSequence(seed).spawn(N)`` -- a fixed count of
-    uniform numbers in a fixed order (:func:`draw_layout`), whatever the
-    distributions: so sample i is the same for any N, batch size, engine or
-    worker count, a changed distribution of one group leaves the others'
-    draws alone, and :func:`sample_arm` rebuilds any sample alone.  The
-    payload is lumped into the hand link as
-    :meth:`~acm_design.model.robot.RobotModel.with_payload` does.
+The draws of each sample are :mod:`acm_design.outputs.montecarlo_draws`.
 """
 
 from __future__ import annotations
@@ -60,7 +52,6 @@ from acm_design.errors import InputError
 from acm_design.limits import check_number
 from acm_design.model.friction import FRICTION_MODES
 from acm_design.model.params import models_dir, read_toml
-from acm_design.model.robot import RobotModel
 from acm_design.simulation.batch import whole_number
 
 DISTRIBUTIONS = ("fixed", "uniform", "normal", "log-uniform")
@@ -88,7 +79,7 @@ KNOWN = {
     ),
     "payload": ("mass", "position"),
     "parameters": GROUPS,
-    "friction": ("mode", "spread"),
+    "friction": ("mode", "spread", "v_s"),
     "delay": ("seconds", "mode"),
 }
 VALUE_FIELDS = {
@@ -286,6 +277,8 @@ class Study:
         Friction mode of the true arms (:data:`~acm_design.model.friction.FRICTION_MODES`).
     friction_spread : FactorDistribution
         Factors of every friction coefficient.
+    friction_vs : float or None
+        v_s [rad/s] of the Coulomb term's smooth sign (None: the model file's).
     delay : float
         Computational delay T [s] (0: none).
     delay_mode : str
@@ -307,6 +300,7 @@ class Study:
     parameters: dict = field(default_factory=lambda: {g: FactorDistribution() for g in GROUPS})
     friction: str = "none"
     friction_spread: FactorDistribution = FactorDistribution()
+    friction_vs: float | None = None
     delay: float = 0.0
     delay_mode: str = "model"
     source: str = ""
@@ -326,6 +320,8 @@ class Study:
             raise InputError(
                 f"friction mode {self.friction!r} unknown (known: {', '.join(FRICTION_MODES)})"
             )
+        if self.friction_vs is not None:
+            check_number(self.friction_vs, "friction_vs", "friction.v_s")
         if self.delay != 0:
             check_number(self.delay, "delay", "delay.seconds")
         if self.delay_mode not in STUDY_DELAY_MODES:
@@ -351,7 +347,11 @@ class Study:
                 "position": self.payload_position.as_dict(),
             },
             "parameters": {g: self.parameters[g].as_dict() for g in GROUPS},
-            "friction": {"mode": self.friction, "spread": self.friction_spread.as_dict()},
+            "friction": {
+                "mode": self.friction,
+                "spread": self.friction_spread.as_dict(),
+                **({} if self.friction_vs is None else {"v_s": self.friction_vs}),
+            },
             "delay": {"seconds": self.delay, "mode": self.delay_mode},
         }
 
@@ -402,6 +402,9 @@ def parse_study(data: dict, where: str) -> Study:
         friction_spread=parse_factor(
             fr.get("spread", {"distribution": "fixed"}), f"{lab}.friction.spread"
         ),
+        friction_vs=None
+        if fr.get("v_s") is None
+        else check_number(fr["v_s"], "friction_vs", f"{lab}.friction.v_s"),
         delay=_delay(dl.get("seconds", 0.0), f"{lab}.delay.seconds"),
         delay_mode=_choice(delay_mode, f"{lab}.delay.mode", STUDY_DELAY_MODES),
         source=where,
@@ -448,148 +451,3 @@ def study_with(study: Study, **changes) -> Study:
     if not given:
         return study
     return replace(study, **given, source=f"{study.source} + command line")
-
-
-# --------------------------------------------------------------------------- draws
-
-
-@dataclass(frozen=True)
-class DrawLayout:
-    """Where each uniform number of a sample goes (fixed by the arm's shape only)."""
-
-    n_links: int
-    n_active: int
-
-    @property
-    def size(self) -> int:
-        """Uniform numbers per sample."""
-        return 4 + 7 * self.n_links + 4 * self.n_active
-
-    def split(self, u: np.ndarray) -> dict:
-        """The uniform numbers of each group, in drawing order."""
-        L, n = self.n_links, self.n_active
-        links = u[4 : 4 + 7 * L].reshape(L, 7)
-        rest = u[4 + 7 * L :]
-        return {
-            "payload_mass": u[0:1],
-            "payload_position": u[1:4],
-            "mass": links[:, 0],
-            "com": links[:, 1:4],
-            "inertia": links[:, 4:7],
-            "armature": rest[:n],
-            "friction": rest[n:].reshape(3, n),  # B, Tc+, Tc- per active joint
-        }
-
-
-def draw_layout(model: RobotModel) -> DrawLayout:
-    """The :class:`DrawLayout` of an arm."""
-    return DrawLayout(model.arm.n_links, model.arm.n_active)
-
-
-def sample_uniforms(seed: int, index: int, size: int) -> np.ndarray:
-    """The ``size`` uniform numbers of sample ``index`` (module doc)."""
-    child = np.random.SeedSequence(seed, spawn_key=(index,))
-    return np.random.default_rng(child).random(size)
-
-
-@dataclass(frozen=True)
-class SampleArm:
-    """One sample's true arm and what was drawn for it.
-
-    Attributes
-    ----------
-    index : int
-        Sample index i.
-    model : RobotModel
-        The true arm (perturbed links, payload lumped).
-    payload_mass : float
-        [kg].
-    payload_offset : tuple of float
-        From the hand point, hand frame [m].
-    factors : dict of str to ndarray
-        ``mass`` (per link), ``com`` (link x 3), ``inertia`` (link x 3),
-        ``armature`` (per active joint), ``friction`` (3 x active joints: B, Tc+, Tc-).
-    """
-
-    index: int
-    model: RobotModel
-    payload_mass: float
-    payload_offset: tuple
-    factors: dict
-
-    def parameters(self) -> np.ndarray:
-        """The true arm's runtime parameter vector."""
-        return self.model.parameters()
-
-    def drawn(self, study: Study) -> dict:
-        """The drawn values by column name: payload, then the factors of active groups."""
-        out = {"payload_kg": self.payload_mass}
-        for axis, value in zip("xyz", self.payload_offset, strict=True):
-            out[f"payload_{axis}_m"] = value
-        arm = self.model.arm
-        params = study.parameters
-        for i in range(arm.n_links):
-            if params["mass"].active:
-                out[f"link{i + 1}.m"] = float(self.factors["mass"][i])
-            for k, axis in enumerate("xyz"):
-                if params["com"].active:
-                    out[f"link{i + 1}.c{axis}"] = float(self.factors["com"][i, k])
-            for k, axis in enumerate("xyz"):
-                if params["inertia"].active:
-                    out[f"link{i + 1}.I{axis}{axis}"] = float(self.factors["inertia"][i, k])
-        for k, j in enumerate(arm.active):
-            if params["armature"].active:
-                out[f"joint{j + 1}.Jm"] = float(self.factors["armature"][k])
-            if study.friction != "none" and study.friction_spread.active:
-                for r, name in enumerate(("B", "Tc+", "Tc-")):
-                    out[f"joint{j + 1}.{name}"] = float(self.factors["friction"][r, k])
-        return out
-
-
-def _perturb(link, f_mass, f_com, f_inertia, f_jm):
-    S = np.diag(np.sqrt(f_inertia))
-    inertia = S @ np.asarray(link.inertia) @ S
-    return replace(
-        link,
-        mass=float(link.mass * f_mass),
-        com=tuple(float(c * f) for c, f in zip(link.com, f_com, strict=True)),
-        inertia=tuple(tuple(float(x) for x in row) for row in 0.5 * (inertia + inertia.T)),
-        motor_inertia=float(link.motor_inertia * f_jm),
-    )
-
-
-def sample_arm(study: Study, base: RobotModel, index: int) -> SampleArm:
-    """Sample ``index`` of ``study`` on the arm ``base`` (the model file's, no payload).
-
-    Raises
-    ------
-    InputError
-        ``index`` outside [0, samples).
-    """
-    if isinstance(index, bool) or not isinstance(index, (int, np.integer)):
-        raise InputError(f"sample index = {index!r}: expected a whole number")
-    if not 0 <= index < study.samples:
-        raise InputError(f"sample index = {index}: the study has samples 0..{study.samples - 1}")
-    lay = draw_layout(base)
-    u = lay.split(sample_uniforms(study.seed, int(index), lay.size))
-    p = study.parameters
-    factors = {
-        "mass": p["mass"].draw(u["mass"]),
-        "com": p["com"].draw(u["com"]),
-        "inertia": p["inertia"].draw(u["inertia"]),
-        "armature": p["armature"].draw(u["armature"]),
-        "friction": study.friction_spread.draw(u["friction"]),
-    }
-    arm = base.arm
-    jm = np.ones(arm.n_links)
-    jm[list(arm.active)] = factors["armature"]
-    links = tuple(
-        _perturb(lk, factors["mass"][i], factors["com"][i], factors["inertia"][i], jm[i])
-        for i, lk in enumerate(arm.links)
-    )
-    mass = float(study.payload_mass.draw(u["payload_mass"])[0])
-    offset = tuple(float(x) for x in study.payload_position.draw(u["payload_position"]))
-    model = RobotModel(arm=replace(arm, links=links), armature=base.armature)
-    if mass > 0:
-        model = model.with_payload(mass, offset)
-    return SampleArm(int(index), model, mass, offset, factors)

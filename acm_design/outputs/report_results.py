@@ -204,6 +204,7 @@ def robustness_study(sim):
         samples=REPORT_MC_SAMPLES,
         methods=(sim.suite.proposed, sim.suite.baseline),
         friction=None if sim.settings.friction == "none" else sim.settings.friction,
+        friction_vs=None if sim.settings.friction == "none" else sim.settings.friction_vs,
     )
     ctx = make_context(study, sim.design, sim.suite, sim.model, sim.toolchain)
     return run_study(ctx, engine="local", batch=REPORT_MC_SAMPLES)

@@ -26,6 +26,7 @@ import casadi as ca
 import numpy as np
 
 from acm_design.errors import InputError
+from acm_design.limits import check_memory
 from acm_design.simulation.batch_graph import (
     HORIZON_INPUTS,
     batch_function,
@@ -188,6 +189,12 @@ class BatchRunner:
         calls, packed = [], {}
         for (controller, chunk, n_chunks, M), members in groups.items():
             fn = self.artifact(controller, chunk, n_chunks, M).function
+            # the call's work vectors (the delay history of every thread's runs): before any call
+            check_memory(
+                fn.sz_w() + sum(fn.nnz_in(i) for i in range(fn.n_in())),
+                8,
+                f"one batch call of {self.batch} runs (a delay of {M} steps)",
+            )
             for start in range(0, len(members), self.batch):
                 part = members[start : start + self.batch]
                 sp, env = [specs[i] for i in part], [envelopes[i] for i in part]

@@ -116,9 +116,12 @@ def step_function(controller: Controller, trajectory_fn: ca.Function, variant: s
 
     Inputs (by name): ``acc`` (step counter, state), ``delayed`` (state and
     derivative at ``t - T`` and at ``t + h - T``, then the sampling instant),
-    ``t0``, ``h``, ``delay``, ``mode``, ``p_true``, ``friction`` (the true arm's,
-    :func:`~acm_design.model.friction.friction_vector`), ``p_nom``, ``params``
-    (the controller's, packed by its layout).  Outputs: ``acc_next``, ``signals``
+    ``t0``, ``h``, ``delay``, ``mode``, ``bodies_true`` (the true arm's lumped
+    parameters, :func:`~acm_design.model.dynamics.lumped_vector`),
+    ``friction`` (the true arm's,
+    :func:`~acm_design.model.friction.friction_vector`), ``p_nom`` and
+    ``bodies_nom`` (the nominal model's parameters and lumped parameters),
+    ``params`` (the controller's, packed by its layout).  Outputs: ``acc_next``, ``signals``
     (at the start of the step) and ``history`` (state and derivative at the
     start of the step).  Variants: ``plain`` (modes ``none`` and ``model``) and
     ``loop`` (the torque is the controller's output at the delayed state).
@@ -131,24 +134,31 @@ def step_function(controller: Controller, trajectory_fn: ca.Function, variant: s
     acc = ca.MX.sym("acc", lay.n_accum)
     delayed_in = ca.MX.sym("delayed", lay.n_delayed)
     t0, h, delay, mode = ca.MX.sym("t0"), ca.MX.sym("h"), ca.MX.sym("delay"), ca.MX.sym("mode")
-    p_true = ca.MX.sym("p_true", controller.n_params)
+    n_lumped = dyn["lumped_parameters"].size1_out(0)
+    bodies_true = ca.MX.sym("bodies_true", n_lumped)
     friction = ca.MX.sym("friction", 3 * controller.n + 1)
     tau_friction = friction_function(controller.n)
     p_nom = ca.MX.sym("p_nom", controller.n_params)
+    bodies_nom = ca.MX.sym("bodies_nom", n_lumped)
     params = ca.MX.sym("params", lay.parameters.size)
     par = lay.parameters.unpack(params)
-    law = controller.function
+    law = controller.loop_function
     state_names = controller.states.names
 
     k = acc[0]
     x = acc[1 : 1 + nx]
     x_del0, x_del1, f_del0, f_del1 = (delayed_in[i * nx : (i + 1) * nx] for i in range(4))
     t = t0 + k * h
+    # the stage times of rk4_step (c = 0, 1/2, 1), the same expressions; the
+    # reference is evaluated once per distinct time (k2 and k3 share t + h/2)
+    stage_times = {0.0: t, 0.5: t + h / 2, 1.0: t + h}
+    refs = {c: trajectory_fn(t=ts) for c, ts in stage_times.items()}
+    if variant == "loop":
+        refs_late = {c: trajectory_fn(t=ts - delay) for c, ts in stage_times.items()}
 
-    def control(ts, z, z_model) -> dict:
-        """The controller's outputs by name at time ts, state z, model state z_model."""
+    def control(ts, ref, z, z_model) -> dict:
+        """The controller's outputs by name at time ts (reference ref), state z, model z_model."""
         now, model = lay.state.unpack(z), lay.state.unpack(z_model)
-        ref = trajectory_fn(t=ts)
         args = {
             "t": ts,
             "q": now["q"],
@@ -159,23 +169,26 @@ def step_function(controller: Controller, trajectory_fn: ca.Function, variant: s
             "qdot_d": ref["qdot_d"],
             "qddot_d": ref["qddot_d"],
             "p_nom": p_nom,
+            "bodies_nom": bodies_nom,
             **{s: now[s] for s in state_names},
             **par,
         }
         return law.call(args)
 
-    def rhs(ts, z, z_delayed):
+    def rhs(c, z, z_delayed):
         now_state = lay.state.unpack(z)
+        ts = stage_times[c]
         if variant == "loop":
-            out = control(ts, z, z)
-            tau = control(ts - delay, z_delayed, z_delayed)["tau"]  # torque T late
+            out = control(ts, refs[c], z, z)
+            tau = control(ts - delay, refs_late[c], z_delayed, z_delayed)["tau"]  # torque T late
         else:
             model_state = ca.if_else(mode == DELAY_MODES["model"], z_delayed, z)
-            out = control(ts, z, model_state)
+            out = control(ts, refs[c], z, model_state)
             tau = out["tau"]
         tau_f = tau_friction(qdot=now_state["qdot"], friction=friction)["tau_f"]
         # (3.1) of the true arm, plus its joint friction (zero in mode none)
-        qdd = dyn["forward_dynamics"](now_state["q"], now_state["qdot"], tau - tau_f, p_true)
+        plant = {"q": now_state["q"], "qdot": now_state["qdot"], "tau": tau - tau_f}
+        qdd = dyn["forward_dynamics_lumped"](**plant, bodies=bodies_true)["qddot"]
         deriv = {"q": now_state["qdot"], "qdot": qdd}
         deriv.update({s: out[f"{s}_dot"] for s in state_names})
         return lay.state.pack_symbolic(deriv), tau, out
@@ -183,16 +196,16 @@ def step_function(controller: Controller, trajectory_fn: ca.Function, variant: s
     # delayed states at t - T, t + h/2 - T (cubic Hermite midpoint), t + h - T
     x_delh = 0.5 * (x_del0 + x_del1) + h * (f_del0 - f_del1) / 8
     delayed = {0.0: x_del0, 0.5: x_delh, 1.0: x_del1}
-    f_now, tau_now, out_now = rhs(t, x, x_del0)
+    f_now, tau_now, out_now = rhs(0.0, x, x_del0)
 
     def stage(c, ts, z):
-        return rhs(ts, z, delayed[c])[0]
+        return rhs(c, z, delayed[c])[0]  # ts is stage_times[c]
 
     x_next = rk4_step(stage, t, x, h, k1=f_now)
     acc_next = ca.vertcat(k + 1, x_next)
 
     now = lay.state.unpack(x)
-    ref = trajectory_fn(t=t)
+    ref = refs[0.0]
     hand = dyn["hand_position"]
     signals = {
         "t": t,
@@ -206,7 +219,7 @@ def step_function(controller: Controller, trajectory_fn: ca.Function, variant: s
         **{d: out_now[d] for d in controller.diagnostics.names},
     }
     outputs = [acc_next, lay.signals.pack_symbolic(signals), ca.vertcat(x, f_now)]
-    inputs = [acc, delayed_in, t0, h, delay, mode, p_true, friction, p_nom, params]
+    inputs = [acc, delayed_in, t0, h, delay, mode, bodies_true, friction, p_nom, bodies_nom, params]
     return ca.Function(
         f"{controller.key}_step_{variant}",
         inputs,
@@ -221,10 +234,13 @@ def chunk_function(controller: Controller, trajectory_key, chunk: int) -> ca.Fun
     """``chunk`` closed-loop steps of one controller as one Function (``mapaccum``).
 
     ``trajectory_key`` is ``(times, positions tuple, hold_until)`` of the
-    reference; the trajectory is built into the code.  Inputs as
-    :func:`step_function`, with ``delayed`` one column per step; outputs
-    ``acc_next`` (after ``chunk`` steps), ``signals`` and ``history`` (one
-    column per step).  Named ``<controller>_loop_k<chunk>``.
+    reference; the trajectory is built into the code.  Inputs ``acc``,
+    ``delayed`` (one column per step), ``t0``, ``h``, ``delay``, ``mode``,
+    ``p_true``, ``friction``, ``p_nom``, ``params`` (as :func:`step_function`,
+    with the parameter vectors in the runtime layout: their lumped parameters
+    are computed here, once per chunk); outputs ``acc_next`` (after ``chunk``
+    steps), ``signals`` and ``history`` (one column per step).  Named
+    ``<controller>_loop_k<chunk>``.
     """
     from acm_design.model.trajectory import Trajectory
 
@@ -233,23 +249,43 @@ def chunk_function(controller: Controller, trajectory_key, chunk: int) -> ca.Fun
     plain, looped = (step_function(controller, traj, v) for v in STEP_VARIANTS)
     # evaluate only the branch of the delay mode (the loop branch costs twice as much)
     switch = ca.Function.conditional(f"{controller.key}_switch", [plain, looped], plain)
-    ins = [ca.MX.sym(plain.name_in(i), plain.sparsity_in(i)) for i in range(plain.n_in())]
-    mode = ins[plain.index_in("mode")]
-    branch = mode == DELAY_MODES["loop"]
-    step_out = switch(branch, *ins)
+    step_ins = [ca.MX.sym(plain.name_in(i), plain.sparsity_in(i)) for i in range(plain.n_in())]
+    branch = step_ins[plain.index_in("mode")] == DELAY_MODES["loop"]
     step = ca.Function(
-        f"{controller.key}_step_any", ins, step_out, plain.name_in(), plain.name_out()
+        f"{controller.key}_step_any",
+        step_ins,
+        switch(branch, *step_ins),
+        plain.name_in(),
+        plain.name_out(),
     )
     acc_map = step.mapaccum(f"{controller.key}_steps", chunk, [0], [0])
-    ins[1] = ca.MX.sym("delayed", plain.sparsity_in(1).size1(), chunk)
-    repeated = [ca.repmat(v, 1, chunk) for v in ins[2:]]
-    acc_all, signals, history = acc_map(ins[0], ins[1], *repeated)
+
+    sym = ca.MX.sym
+    n_p = controller.n_params
+    ins = {
+        "acc": sym("acc", plain.sparsity_in("acc")),
+        "delayed": sym("delayed", plain.sparsity_in("delayed").size1(), chunk),
+        **{name: sym(name) for name in ("t0", "h", "delay", "mode")},
+        "p_true": sym("p_true", n_p),
+        "friction": sym("friction", plain.sparsity_in("friction")),
+        "p_nom": sym("p_nom", n_p),
+        "params": sym("params", plain.sparsity_in("params")),
+    }
+    lumped = build_functions(controller.geometry_key, n_p)["lumped_parameters"]
+    per_step = {
+        **{k: v for k, v in ins.items() if k not in ("acc", "delayed", "p_true")},
+        "bodies_true": lumped(params=ins["p_true"])["bodies"],
+        "bodies_nom": lumped(params=ins["p_nom"])["bodies"],
+    }
+    args = {k: ca.repmat(v, 1, chunk) for k, v in per_step.items()}
+    out = acc_map.call({"acc": ins["acc"], "delayed": ins["delayed"], **args})
     # dense outputs: the runner binds them to dense buffers (a structural zero, e.g. a
     # parameter the dynamics never see, would otherwise shift every later entry)
+    acc_last = ca.densify(out["acc_next"][:, -1])
     return ca.Function(
         f"{controller.key}_loop_k{chunk}",
-        ins,
-        [ca.densify(acc_all[:, -1]), ca.densify(signals), ca.densify(history)],
-        step.name_in(),
+        list(ins.values()),
+        [acc_last, ca.densify(out["signals"]), ca.densify(out["history"])],
+        list(ins),
         ["acc_next", "signals", "history"],
     )

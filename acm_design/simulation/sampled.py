@@ -66,11 +66,12 @@ def arm_hold_function(geometry_key, n_params: int, trajectory_key, steps: int) -
     dyn = build_functions(geometry_key, n_params)
     n = len(geometry_key[2])
     acc = ca.SX.sym("acc", 1 + 2 * n)
-    t0, h, tau, p_true, friction = (
+    lumped = dyn["lumped_parameters"]
+    t0, h, tau, bodies_true, friction = (
         ca.SX.sym("t0"),
         ca.SX.sym("h"),
         ca.SX.sym("tau", n),
-        ca.SX.sym("p_true", n_params),
+        ca.SX.sym("bodies_true", lumped.sparsity_out("bodies")),
         ca.SX.sym("friction", 3 * n + 1),
     )
     tau_friction = friction_function(n)
@@ -80,7 +81,8 @@ def arm_hold_function(geometry_key, n_params: int, trajectory_key, steps: int) -
     def stage(_c, _ts, z):
         q, qd = z[:n], z[n:]
         tau_f = tau_friction(qdot=qd, friction=friction)["tau_f"]  # zero in mode none
-        return ca.vertcat(qd, dyn["forward_dynamics"](q, qd, tau - tau_f, p_true))  # (3.1)
+        plant = {"q": q, "qdot": qd, "tau": tau - tau_f, "bodies": bodies_true}
+        return ca.vertcat(qd, dyn["forward_dynamics_lumped"](**plant)["qddot"])  # (3.1)
 
     x_next = rk4_step(stage, t, x, h)
     q, qd = x[:n], x[n:]
@@ -96,19 +98,26 @@ def arm_hold_function(geometry_key, n_params: int, trajectory_key, steps: int) -
     )
     step_fn = ca.Function(
         "arm_hold_step",
-        [acc, t0, h, tau, p_true, friction],
+        [acc, t0, h, tau, bodies_true, friction],
         [ca.vertcat(k + 1, x_next), signals],
-        ["acc", "t0", "h", "tau", "p_true", "friction"],
+        ["acc", "t0", "h", "tau", "bodies_true", "friction"],
         ["acc_next", "signals"],
     )
     chain = step_fn.mapaccum("arm_hold_steps", steps, [0], [0])
-    ins = [ca.MX.sym(step_fn.name_in(i), step_fn.sparsity_in(i)) for i in range(step_fn.n_in())]
-    acc_all, sig = chain(ins[0], *[ca.repmat(v, 1, steps) for v in ins[1:]])
+    names = ("acc", "t0", "h", "tau", "p_true", "friction")
+    ins = {name: ca.MX.sym(name, step_fn.sparsity_in(i)) for i, name in enumerate(names)}
+    ins["p_true"] = ca.MX.sym("p_true", n_params)
+    # the true arm's lumped parameters once per call, not at every RK4 stage
+    per_step = {k: v for k, v in ins.items() if k not in ("acc", "p_true")}
+    per_step["bodies_true"] = lumped(params=ins["p_true"])["bodies"]
+    out = chain.call(
+        {"acc": ins["acc"], **{k: ca.repmat(v, 1, steps) for k, v in per_step.items()}}
+    )
     return ca.Function(
         f"arm_hold_k{steps}",
-        ins,
-        [acc_all[:, -1], sig],
-        step_fn.name_in(),
+        list(ins.values()),
+        [out["acc_next"][:, -1], out["signals"]],
+        list(ins),
         ["acc_next", "signals"],
     )
 
