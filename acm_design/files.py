@@ -186,6 +186,8 @@ def check_output_dir(path, option: str) -> Path:
     if not value.strip():
         raise InputError(f"{option}: empty folder name")
     path = Path(value)
+    if path.is_symlink() and not path.exists():
+        raise InputError(f"{option} = {value!r}: a link to nothing ({os.readlink(path)!r})")
     if path.exists():
         if not path.is_dir():
             raise InputError(f"{option} = {value!r}: exists and is not a folder")

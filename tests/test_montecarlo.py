@@ -19,6 +19,7 @@ from acm_design.analysis.bounds import TheoremBounds
 from acm_design.errors import InputError
 from acm_design.outputs import montecarlo_dask
 from acm_design.outputs.montecarlo import make_context, rerun_sample, run_study
+from acm_design.outputs.montecarlo_draws import sample_arm, sample_uniforms
 from acm_design.outputs.montecarlo_plots import draw_ecdf, draw_histogram
 from acm_design.outputs.montecarlo_stats import (
     clopper_pearson,
@@ -28,7 +29,6 @@ from acm_design.outputs.montecarlo_stats import (
     summary_document,
     write_study,
 )
-from acm_design.outputs.montecarlo_draws import sample_arm, sample_uniforms
 from acm_design.outputs.montecarlo_study import load_study, parse_study, study_with
 from acm_design.simulation.batch import BatchRunner, envelope_input, run_structure
 from acm_design.simulation.simulate import SimSettings, Simulator
@@ -217,8 +217,9 @@ def test_study_folder_is_written_as_a_whole(local, tmp_path, monkeypatch):
         raise OSError(28, "No space left on device")
 
     monkeypatch.setattr(montecarlo_stats, "samples_csv", broken)
-    with pytest.raises(OSError):
+    with pytest.raises(InputError, match="No space left on device") as exc:
         write_study(local, out, figures=False)
+    _one_line(exc)
     assert {p.name: p.read_bytes() for p in out.iterdir() if p.suffix != ".png"} == {
         **before,
         "notes.txt": b"mine",
@@ -229,6 +230,27 @@ def test_study_folder_is_written_as_a_whole(local, tmp_path, monkeypatch):
     assert set(again) == set(first)
     assert not (out / "hist-max-pe.png").exists()  # not written by this study: removed
     assert (out / "notes.txt").read_text() == "mine"  # the user's own file stays
+
+
+def test_study_folder_through_links_and_in_the_way(local, tmp_path):
+    """A link to a folder is written through; a folder named like a study file: one line."""
+    from acm_design.files import check_output_dir
+
+    target = tmp_path / "real"
+    target.mkdir()
+    (tmp_path / "link").symlink_to(target)
+    write_study(local, tmp_path / "link", figures=False)
+    assert (target / "montecarlo.json").is_file() and (tmp_path / "link").is_symlink()
+    (target / "samples.csv").unlink()
+    (target / "samples.csv").mkdir()
+    summary = (target / "montecarlo.json").read_bytes()
+    with pytest.raises(InputError, match="'samples.csv' in it is a folder") as exc:
+        write_study(local, tmp_path / "link", figures=False)
+    _one_line(exc)
+    assert (target / "montecarlo.json").read_bytes() == summary  # nothing replaced
+    (tmp_path / "nowhere").symlink_to(tmp_path / "missing")
+    with pytest.raises(InputError, match="a link to nothing"):
+        check_output_dir(tmp_path / "nowhere", "--out")
 
 
 def test_figures_draw_into_given_axes(local):
@@ -330,6 +352,7 @@ def _one_line(exc) -> str:
         ('[montecarlo.payload]\nmass = { distribution = "normal", mean = 1, std = 1 }\n', "< 0"),
         ("[montecarlo]\nsampels = 10\n", "unknown field"),
         ('[montecarlo.friction]\nmode = "full"\nv_s = 0\n', "friction.v_s"),
+        ('[montecarlo.friction]\nmode = "viscous"\nv_s = 0.1\n', "friction.v_s = 0.1 with"),
     ],
 )
 def test_bad_study_files(tmp_path, text, match):
@@ -386,7 +409,8 @@ def _args(**kw):
             "--workers = 4: the cluster at --dask-scheduler has its own workers",
         ),
         ({"batch": 0}, "--batch"),
-        ({"friction_vs": 0.5}, "--friction-vs = 0.5 without friction: it would be ignored"),
+        ({"friction_vs": 0.5}, "--friction-vs = 0.5 with friction none: it would be ignored"),
+        ({"friction": "viscous", "friction_vs": 0.5}, "with friction viscous"),
         ({"friction": "full", "friction_vs": -1.0}, "--friction-vs"),
     ],
 )

@@ -710,6 +710,7 @@ REAL_FIGURES = [
     ("theorem_check", "ACM/L", "d2"),
     ("delay_modes", "sampled", "ACM/LD", "unstable_at"),
     ("sensitivity", "#", "runs", "ACM/P", "pe_1"),
+    ("tightest_guarantee", "after", "pe_2"),  # SENSITIVE: 2e-3
 ]
 
 
@@ -717,7 +718,9 @@ REAL_FIGURES = [
 def test_comparison_fails_when_a_real_figure_changes(committed, path):
     assert compare_results(committed, copy.deepcopy(committed)) == []
     # a diverging run's time is compared to SENSITIVE's 5 %: change it by 10 %
-    factor = 1.1 if path[-1] == "unstable_at" else 1 + 1e-4
+    factor = {"unstable_at": 1.1, "pe_2": 1.01 if "after" in path else 1 + 1e-4}.get(
+        path[-1], 1 + 1e-4
+    )  # a diverging time and the chattering run's P_e(2): beyond SENSITIVE's tolerance
     changed = _perturbed(committed, path, lambda x: x * factor)
     assert compare_results(committed, changed)
     if path[-1] == "unstable_at":  # and 1 %, what an FMA build moves it by, is accepted

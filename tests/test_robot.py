@@ -59,7 +59,7 @@ def test_lumped_dynamics_equal_roboticstoolbox(payload, rng):
         want = np.linalg.solve(ref.inertia(Q)[:3, :3], tau_ref - ref.rne(Q, QD, np.zeros(6))[:3])
         got = fns["forward_dynamics_lumped"](q=q, qdot=qd, tau=tau_ref, bodies=bodies)["qddot"]
         np.testing.assert_allclose(got.full().ravel(), want, rtol=1e-9, atol=1e-9)
-        # the same numbers as the per-call Functions of the runtime parameters
+        # a side check (the same recursion, parameters lumped per call): the Functions agree
         per_call = model.inverse_dynamics(q, qd, qdd)
         np.testing.assert_allclose(tau.full().ravel(), per_call, rtol=1e-14, atol=1e-12)
 
@@ -86,6 +86,60 @@ def test_frozen_joint_between_active_joints_equals_roboticstoolbox(rng):
             fns["inverse_dynamics_lumped"](q=q, qdot=qd, qddot=qdd, bodies=bodies)["tau"],
         ):
             np.testing.assert_allclose(tau.full().ravel(), tau_ref, rtol=1e-10, atol=1e-10)
+
+
+@pytest.mark.parametrize(
+    "active,frozen",
+    [((0, 2, 3), (0.4, 0.7, -0.2)), ((1, 3), (0.5, 0.1, 0.2, -0.3)), ((0, 1, 2, 3, 4, 5), ())],
+    ids=["frozen-between", "frozen-first", "all-driven"],
+)
+def test_general_chain_equals_roboticstoolbox(active, frozen):
+    """Any standard-DH chain: random a and d, twists other than 0 and +-pi/2, tilted gravity.
+
+    The PUMA's twists make the link rotations signed permutations; here the
+    recursion in link coordinates must hold for general ones too, with frozen
+    joints first, between and after the driven ones (lumped onto the last).
+    """
+    rtb = pytest.importorskip("roboticstoolbox")
+    from acm_design.model.dynamics import build_functions
+
+    rng = np.random.default_rng(1)
+    twists = (0.3, -1.1, np.pi / 2, 2.0, np.pi, -np.pi / 2)
+    dh = tuple((float(rng.uniform(-0.5, 0.5)), float(rng.uniform(-0.4, 0.4)), t) for t in twists)
+    gravity = (0.3, -2.0, -9.81)
+    params, links = [], []
+    for a, d, alpha in dh:
+        m, c = rng.uniform(1, 5), rng.uniform(-0.2, 0.2, 3)
+        A = rng.normal(size=(3, 3))
+        inertia = A @ A.T * 0.1 + 0.05 * np.eye(3)
+        six = [inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[1, 2]]
+        six.append(inertia[0, 2])
+        params += [m, *c, *six]
+        links.append(rtb.RevoluteDH(a=a, d=d, alpha=alpha, m=m, r=c, I=six, Jm=0, G=1, B=0))
+    armature = rng.uniform(0.1, 1, len(active))
+    p = np.r_[params, armature]
+    robot = rtb.DHRobot(links, gravity=np.array(gravity))
+    fns = build_functions((dh, gravity, active, frozen, 5, (0.0, 0.0, 0.0)), p.size)
+    bodies = fns["lumped_parameters"](params=p)["bodies"]
+    for _ in range(20):
+        q, qd, qdd = (rng.uniform(-3, 3, len(active)) for _ in range(3))
+        Q, QD, QDD = np.zeros(6), np.zeros(6), np.zeros(6)
+        rest = iter(frozen)
+        for j in range(6):
+            if j in active:
+                k = active.index(j)
+                Q[j], QD[j], QDD[j] = q[k], qd[k], qdd[k]
+            else:
+                Q[j] = next(rest)
+        tau_ref = robot.rne(Q, QD, QDD)[list(active)] + armature * qdd
+        scale = np.abs(tau_ref).max()
+        for tau in (
+            fns["inverse_dynamics"](q=q, qdot=qd, qddot=qdd, params=p)["tau"],
+            fns["inverse_dynamics_lumped"](q=q, qdot=qd, qddot=qdd, bodies=bodies)["tau"],
+        ):
+            np.testing.assert_allclose(tau.full().ravel(), tau_ref, rtol=0, atol=1e-11 * scale)
+        back = fns["forward_dynamics_lumped"](q=q, qdot=qd, tau=tau_ref, bodies=bodies)["qddot"]
+        np.testing.assert_allclose(back.full().ravel(), qdd, rtol=1e-9, atol=1e-9)
 
 
 def test_hand_position_equals_roboticstoolbox(rng):

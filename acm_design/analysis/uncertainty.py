@@ -153,8 +153,8 @@ def _symbols(true: RobotModel, nominal: RobotModel):
 def entering_joints(models, box: np.ndarray, trials: int = 8, seed: int = 0) -> tuple[int, ...]:
     """Joints whose angle changes D or N of any of the models (tested numerically).
 
-    The symbolic expressions contain every angle structurally (the RNE works
-    in base-frame coordinates) even where it cancels -- q1 of the PUMA, whose
+    The symbolic expressions contain every angle structurally (the rotations
+    of the RNE involve every joint's angle) even where it cancels -- q1 of the PUMA, whose
     axis is along gravity -- so the test is numeric: moving joint j alone at
     random states changes D or N by more than 1e-9 relative.
     """

@@ -127,10 +127,11 @@ def study_from_args(args):
         from acm_design.limits import check_number
 
         changes["friction_vs"] = check_number(vs, "friction_vs", "--friction-vs")
-        if changes.get("friction", study.friction) == "none":
+        mode = changes.get("friction", study.friction)
+        if mode in ("none", "viscous"):
             raise InputError(
-                f"--friction-vs = {vs!r} without friction: it would be ignored (it shapes the "
-                "Coulomb term; add --friction coulomb or full)"
+                f"--friction-vs = {vs!r} with friction {mode}: it would be ignored (it shapes "
+                "the Coulomb term; add --friction coulomb or full)"
             )
     if args.delay is not None:
         changes["delay"], changes["delay_mode"] = parse_delay(args.delay)

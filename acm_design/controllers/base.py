@@ -267,7 +267,11 @@ class Controller:
         arm's ``lumped_parameters`` Function at ``p_nom``
         (:func:`acm_design.model.dynamics.lumped_vector`): the closed loop
         computes it once per chunk instead of at every one of the four RK4
-        stages of every step.  The same numbers as :attr:`function`.
+        stages of every step.  The same numbers as :attr:`function` when
+        ``bodies_nom`` is the value at ``p_nom`` -- a caller must keep the two
+        consistent (Slotine-Li's regressor terms read ``p_nom``, the (3.7)
+        model terms ``bodies_nom``); the closed loop derives both from one
+        ``p_nom`` (:func:`acm_design.simulation.closed_loop.chunk_function`).
         """
         return self._assemble(lumped_input=True)
 

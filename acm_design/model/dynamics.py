@@ -6,7 +6,9 @@ The inertial parameters are a *runtime input* (``params``, layout in
 nominal variants and is compiled once.
 
 The equations of motion (3.1), ``D(q) qdd + N(q, qd) = tau``, are derived by
-the recursive Newton-Euler algorithm in base-frame coordinates.  Frozen joints
+the recursive Newton-Euler algorithm in link coordinates (:func:`rne_bodies`),
+on the moving bodies' parameters (:func:`lumped_vector`: a function of the
+runtime parameters only, so a closed loop computes it once).  Frozen joints
 (Section 4: joints 4-6) enter with constant angle and zero velocity and
 acceleration, which is exactly the rigid lumping of their links onto the last
 active link; only the torques of the active joints are returned.  ``D`` is the

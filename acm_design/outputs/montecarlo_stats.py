@@ -239,13 +239,16 @@ def study_file_names() -> set[str]:
 
 
 def write_study(result, out, figures: bool = True) -> dict:
-    """Write a study's files into folder ``out``, as a whole.
+    """Write a study's files into folder ``out``, everything computed and drawn first.
 
-    Everything is written into a temporary folder beside ``out`` first; then
-    that folder becomes ``out`` (a new folder), or its files replace those of
-    ``out`` one atomic rename each, and the files of an earlier study the new
-    one does not have (its figures, an experiments copy) are removed -- other
-    files stay.  An error or an interrupt before that leaves ``out`` as it was.
+    The files are written into a temporary folder first -- beside ``out`` when
+    it does not exist yet (that folder then becomes ``out`` by one rename),
+    inside ``out`` otherwise.  Then each file replaces its namesake in ``out``
+    atomically (:func:`~acm_design.files.write_bytes`: a link is followed),
+    and the files of an earlier study the new one does not have (its figures,
+    an experiments copy) are removed; other files stay.  An error or an
+    interrupt before that leaves ``out`` as it was; an error while installing
+    is one line.
 
     Returns
     -------
@@ -254,34 +257,50 @@ def write_study(result, out, figures: bool = True) -> dict:
         ``run`` and, with ``figures``, one ECDF and one histogram per metric
         (``ecdf-max-pe.png`` ...), by name.
     """
+    import errno
     import os
     import shutil
     import tempfile
 
+    from acm_design.files import write_bytes
     from acm_design.outputs.report_install import signals_held
 
-    out = Path(out)
+    given = str(out)
+    out = Path(os.path.realpath(out))  # a link to a folder: write where it points
+    fresh = not out.exists()
+    taken = sorted(n for n in study_file_names() if (out / n).is_dir())
+    if taken:
+        raise InputError(f"--out = {given!r}: {taken[0]!r} in it is a folder, not a file")
     try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+        home = out.parent if fresh else out
+        home.mkdir(parents=True, exist_ok=True)
+        stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=home))
     except OSError as exc:
-        raise InputError(f"--out = {str(out)!r}: cannot create it ({exc.strerror})") from None
+        raise InputError(f"--out = {given!r}: cannot write into it ({exc.strerror})") from None
     try:
         names = _write_files(result, stage, figures)
         with signals_held():
-            if not out.exists():
+            if fresh:
                 mask = os.umask(0)
                 os.umask(mask)
                 os.chmod(stage, 0o777 & ~mask)  # as mkdir would have made it (mkdtemp: 0o700)
-                os.rename(stage, out)
-            else:
+                try:
+                    os.rename(stage, out)
+                    stage = None
+                except OSError as exc:  # created meanwhile (another run): install file by file
+                    if exc.errno not in (errno.EEXIST, errno.ENOTEMPTY, errno.EISDIR):
+                        raise InputError(f"--out = {given!r}: {exc.strerror}") from None
+            if stage is not None:
                 for name in names.values():
-                    os.replace(stage / name, out / name)
+                    write_bytes(out / name, (stage / name).read_bytes())
                 for old in study_file_names() - set(names.values()):
                     if (out / old).is_file():
                         (out / old).unlink()
+    except OSError as exc:
+        raise InputError(f"--out = {given!r}: {exc.strerror or exc}") from None
     finally:
-        shutil.rmtree(stage, ignore_errors=True)
+        if stage is not None:
+            shutil.rmtree(stage, ignore_errors=True)
     return {key: out / name for key, name in names.items()}
 
 

@@ -322,6 +322,11 @@ class Study:
             )
         if self.friction_vs is not None:
             check_number(self.friction_vs, "friction_vs", "friction.v_s")
+            if self.friction in ("none", "viscous"):
+                raise InputError(
+                    f"friction.v_s = {self.friction_vs!r} with friction mode {self.friction!r}: "
+                    "it would be ignored (it shapes the Coulomb term of modes coulomb and full)"
+                )
         if self.delay != 0:
             check_number(self.delay, "delay", "delay.seconds")
         if self.delay_mode not in STUDY_DELAY_MODES:

@@ -189,7 +189,8 @@ class BatchRunner:
         calls, packed = [], {}
         for (controller, chunk, n_chunks, M), members in groups.items():
             fn = self.artifact(controller, chunk, n_chunks, M).function
-            # the call's work vectors (the delay history of every thread's runs): before any call
+            # one call's work vectors (the delay history of its threads' runs), before any call;
+            # (the local engine runs one call at a time, a Dask worker one at a time each)
             check_memory(
                 fn.sz_w() + sum(fn.nnz_in(i) for i in range(fn.n_in())),
                 8,
