@@ -298,4 +298,5 @@ class Controller:
             [out[k] for k in self.output_names],
             list(inputs),
             list(self.output_names),
+            {"cse": True},  # the same numbers from fewer instructions (gain products shared)
         )

@@ -25,6 +25,11 @@ import casadi as ca
 
 from acm_design.model.params import PARAMS_PER_LINK
 
+#: SX Functions merge their common subexpressions (CasADi's ``cse``): the same
+#: numbers from fewer instructions (the trajectory's pieces share powers of t,
+#: the ACM law its gain products)
+SX_OPTIONS = {"cse": True}
+
 
 def _clean(value: float) -> float:
     """Exact 0/+-1 for the cosines and sines of twists like pi/2 (6e-17 -> 0).
@@ -389,7 +394,7 @@ def build_functions(geometry_key, n_params: int) -> dict[str, ca.Function]:
     R, o = frames[hand_frame + 1]
     hand = o + R @ ca.DM(tool_offset)
 
-    return {
+    functions = {
         "inverse_dynamics": ca.Function(
             "inverse_dynamics",
             [q, qd, qdd, p],
@@ -434,6 +439,13 @@ def build_functions(geometry_key, n_params: int) -> dict[str, ca.Function]:
         ),
         "hand_position": ca.Function("hand_position", [q], [hand], ["q"], ["p"]),
     }
+    return {name: _with_cse(f) for name, f in functions.items()}
+
+
+def _with_cse(f: ca.Function) -> ca.Function:
+    """``f`` rebuilt with :data:`SX_OPTIONS` (same names, inputs and outputs)."""
+    ins = f.sx_in()
+    return ca.Function(f.name(), ins, f.call(ins), f.name_in(), f.name_out(), SX_OPTIONS)
 
 
 @lru_cache(maxsize=16)
@@ -473,7 +485,7 @@ def regressor_functions(geometry_key, n_params: int) -> dict[str, ca.Function]:
     tau_r = D @ qdd_r + C @ qd_r + G
     Y = ca.jacobian(tau_r, pi)
     n_links = len(dh)
-    return {
+    functions = {
         "regressor": ca.Function(
             "regressor", [q, qd, qd_r, qdd_r], [Y], ["q", "qdot", "qdot_r", "qddot_r"], ["Y"]
         ),
@@ -481,3 +493,4 @@ def regressor_functions(geometry_key, n_params: int) -> dict[str, ca.Function]:
             "barycentric", [p], [barycentric_vector(p, n_links)], ["params"], ["pi"]
         ),
     }
+    return {name: _with_cse(f) for name, f in functions.items()}

@@ -193,7 +193,8 @@ class Trajectory:
                 )
                 rows.append(expr)
             out.append(ca.vertcat(*rows))
-        return ca.Function("trajectory", [t], out, ["t"], ["q_d", "qdot_d", "qddot_d"])
+        names = ["q_d", "qdot_d", "qddot_d"]
+        return ca.Function("trajectory", [t], out, ["t"], names, {"cse": True})
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Numeric q_d(t), qdot_d(t), qddot_d(t) [rad, rad/s, rad/s^2]."""

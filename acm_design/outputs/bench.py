@@ -434,7 +434,11 @@ def _montecarlo(sim, samples: int, single_s: float, say) -> dict:
         except InputError as exc:
             out[engine] = {"skipped": str(exc)}
             continue
-        run["relative_to_single_run"] = run["seconds_per_run"] / single_s
+        # the machine's speed drifts over a bench: the single run is timed again right after
+        # the study, and the ratio is against the mean of the medians before and after
+        after, _ = _timed(lambda: sim.run(EXPERIMENT), 15)
+        run["single_run_after_s"] = after
+        run["relative_to_single_run"] = run["seconds_per_run"] / (0.5 * (single_s + after))
         out[engine] = run
     return out
 

@@ -133,7 +133,9 @@ def format_bench(r: dict) -> str:
                 lines.append(
                     f"  Monte Carlo ({engine:5})      {e['seconds_per_run'] * 1e3:9.2f} ms per run "
                     f"({e['runs_per_second']:.0f} runs/s; {mc['samples']} ACM samples, "
-                    f"{e['relative_to_single_run']:.2f}x one warm single run)"
+                    f"{e['relative_to_single_run']:.2f}x one warm single run: "
+                    f"{_ms(mc['single_run_s'], 0).strip()} ms before, "
+                    f"{_ms(e['single_run_after_s'], 0).strip()} ms after)"
                 )
     lines.append("  per method (fresh cache)     C [kB]  compile [s]  build [s]  warm run [ms]")
     for row in r["methods"]:

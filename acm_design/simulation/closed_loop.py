@@ -8,9 +8,11 @@ shapes of its states, parameters and diagnostics and its named Function,
 called by name -- so every controller composes the same way.  One step is an
 MX Function whose controller, forward dynamics, trajectory and hand position
 are calls of their own (SX) Functions, so the generated C holds each of them
-once however often RK4 and the delay variants call them (ACM: ~130 kB of C,
-~1.5 s to compile; inlining everything into one SX graph gave ~450 kB, ~4.5 s,
-with bit-identical results).  ``K`` steps are chained with ``mapaccum`` into
+once however often RK4 and the delay variants call them (ACM: ~85 kB of C,
+~1-1.5 s to compile).  Inlining the step into one SX graph with its common
+subexpressions merged was measured: bit-identical results, 0.77x the run time
+of a single run and 0.89x in a 2-thread Monte Carlo batch, but ~190 kB of C
+and twice the compile time (SL: 6.5 s instead of 1.1 s) -- not adopted.  ``K`` steps are chained with ``mapaccum`` into
 the *chunk* Function that is generated to C and compiled
 (:mod:`acm_design.simulation.codegen`).  Step size, delay, delay mode, model
 parameters, the controller's parameters and the initial state are runtime
