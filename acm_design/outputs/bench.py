@@ -326,7 +326,8 @@ def run_bench(
     is_compiled = all(sim.artifact(m).compiled for m in [*methods, sim.suite.proposed])
     few = max(1, min(repeats, 3))
     say("timing the compiled closed loop")
-    sim.run(EXPERIMENT)  # warm-up (first call of the library)
+    for _ in range(5):  # warm-up: the library's first calls, and the compilers' load gone
+        sim.run(EXPERIMENT)
     # many repeats: a run takes milliseconds, and its median is every ratio's denominator
     t_compiled, res = _timed(lambda: sim.run(EXPERIMENT), max(3 * repeats, 15))
     native = native_build(sim, settings, res, t_compiled, repeats, say) if is_compiled else None
@@ -401,8 +402,8 @@ def run_bench(
             if not startup or "median_s" not in startup
             else startup["median_s"] < 1.5,
             "study per-run<=0.55 single": None
-            if montecarlo is None
-            else montecarlo["local"]["relative_to_single_run"] <= 0.55,
+            if montecarlo is None or "interleaved" not in montecarlo
+            else montecarlo["interleaved"]["ratio"] <= 0.55,
             "step instructions<=0.7 baseline": instructions["plain"]
             <= 0.7 * BASELINE_INSTRUCTIONS["plain"],
         },
@@ -413,7 +414,11 @@ def _montecarlo(sim, samples: int, single_s: float, say) -> dict:
     """Batch vs sequential runs, and a ``samples``-sample ACM study per run (local, Dask)."""
 
     from acm_design.outputs.montecarlo import make_context
-    from acm_design.outputs.montecarlo_bench import batch_throughput, study_throughput
+    from acm_design.outputs.montecarlo_bench import (
+        batch_throughput,
+        interleaved_ratio,
+        study_throughput,
+    )
     from acm_design.outputs.montecarlo_study import load_study, study_with
 
     say("timing one-call batches against sequential runs")
@@ -434,12 +439,14 @@ def _montecarlo(sim, samples: int, single_s: float, say) -> dict:
         except InputError as exc:
             out[engine] = {"skipped": str(exc)}
             continue
-        # the machine's speed drifts over a bench: the single run is timed again right after
-        # the study, and the ratio is against the mean of the medians before and after
         after, _ = _timed(lambda: sim.run(EXPERIMENT), 15)
         run["single_run_after_s"] = after
+        # against the single runs timed before and after (the machine's speed drifts)
         run["relative_to_single_run"] = run["seconds_per_run"] / (0.5 * (single_s + after))
         out[engine] = run
+    if "seconds_per_run" in out["local"]:
+        say("timing studies interleaved with single runs")
+        out["interleaved"] = interleaved_ratio(ctx, lambda: sim.run(EXPERIMENT))
     return out
 
 

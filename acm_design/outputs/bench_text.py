@@ -133,10 +133,18 @@ def format_bench(r: dict) -> str:
                 lines.append(
                     f"  Monte Carlo ({engine:5})      {e['seconds_per_run'] * 1e3:9.2f} ms per run "
                     f"({e['runs_per_second']:.0f} runs/s; {mc['samples']} ACM samples, "
-                    f"{e['relative_to_single_run']:.2f}x one warm single run: "
-                    f"{_ms(mc['single_run_s'], 0).strip()} ms before, "
+                    f"{e['relative_to_single_run']:.2f}x one warm single run, timed "
+                    f"{_ms(mc['single_run_s'], 0).strip()} ms before and "
                     f"{_ms(e['single_run_after_s'], 0).strip()} ms after)"
                 )
+        il = mc.get("interleaved")
+        if il:
+            lines.append(
+                f"    interleaved: {il['rounds']} rounds of a {il['samples']}-sample study and 10 "
+                f"single runs: {il['ratio']:.2f}x a single run (median; rounds "
+                f"{il['spread'][0]:.2f}-{il['spread'][1]:.2f}), {il['seconds_per_run'] * 1e3:.2f} "
+                f"ms per run against {il['single_run_s'] * 1e3:.2f} ms"
+            )
     lines.append("  per method (fresh cache)     C [kB]  compile [s]  build [s]  warm run [ms]")
     for row in r["methods"]:
         label = f"{row['method']} ({row['experiment']})"

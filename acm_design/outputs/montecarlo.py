@@ -274,6 +274,7 @@ class StudyEvaluator:
         key = ("mc_check", arm.geometry_key(), arm.n_params, st.check_points)
         build = lambda: check_function(arm.geometry_key(), arm.n_params, st.check_points)  # noqa: E731
         self.check = STORE.load(key, build, ctx.toolchain).function
+        self.threads, self._checks = threads, {}
         self.runner = BatchRunner(self.sim.trajectory, ctx.toolchain, batch, threads)
         self.lyapunov = {}  # lambda_m(P), lambda_m(P^-1 Q) of (2.5), ||x(t0)||, theta_hat(t0)
         for method, spec in self.specs.items():
@@ -291,10 +292,19 @@ class StudyEvaluator:
                 )
 
     def constants(self, arms) -> list[SampledConstants]:
-        """The sampled uncertainty constants of each arm (one compiled call per arm)."""
-        p_nom = ca.DM(self.nominal.parameters())
-        outs = [self.check(self.q, self.u, a.parameters(), p_nom) for a in arms]
-        return [sampled_constants(dict(zip(CHECK_OUTPUTS, o, strict=True))) for o in outs]
+        """The sampled uncertainty constants of each arm: one call for all, on the threads."""
+        if len(arms) not in self._checks:  # the compiled check mapped over the arms
+            self._checks[len(arms)] = self.check.map(len(arms), "thread", self.threads)
+        out = self._checks[len(arms)](
+            q=self.q,
+            u=self.u,
+            p_true=np.column_stack([a.parameters() for a in arms]),
+            p_nom=self.nominal.parameters(),
+        )
+        columns = {k: np.asarray(v).reshape(-1) for k, v in out.items()}
+        return [
+            sampled_constants({k: columns[k][j] for k in CHECK_OUTPUTS}) for j in range(len(arms))
+        ]
 
     def envelope(self, spec, const: SampledConstants):
         """The envelope input of an ACM-like run (None where Theorem 2.1 does not apply)."""

@@ -85,3 +85,35 @@ def study_throughput(ctx, engine: str = "local", workers: int = 2, batch: int = 
         run_study(small_ctx, engine="local", workers=workers, batch=batch)
     result = run_study(ctx, engine=engine, workers=workers, batch=batch)
     return {**result.run, "samples": ctx.study.samples, "methods": list(ctx.study.methods)}
+
+
+def interleaved_ratio(ctx, single, rounds: int = 10, samples: int = 100, workers: int = 2):
+    """Per-run time of a local study over one warm single run, robust to a drifting machine.
+
+    ``rounds`` times: a ``samples``-sample study (one task: no overlap of the
+    next task's preparation, so slightly pessimistic), then ten calls of
+    ``single()``; each round's ratio is its study's seconds per run over its
+    single run's median, and the median round's figures are returned.
+    """
+    from dataclasses import replace
+
+    from acm_design.outputs.montecarlo import make_context, run_study
+
+    small = replace(ctx.study, samples=samples)
+    small_ctx = make_context(small, ctx.design, ctx.suite, ctx.model, ctx.toolchain)
+    run_study(small_ctx, engine="local", workers=workers, batch=samples)  # warm
+    trials = []
+    for _ in range(rounds):
+        per_run = run_study(small_ctx, engine="local", workers=workers, batch=samples).run
+        one = _median_seconds(single, 10)
+        trials.append((per_run["seconds_per_run"] / one, per_run["seconds_per_run"], one))
+    trials.sort()
+    ratio, per_run, one = trials[len(trials) // 2]
+    return {
+        "ratio": ratio,
+        "seconds_per_run": per_run,
+        "single_run_s": one,
+        "rounds": rounds,
+        "samples": samples,
+        "spread": [trials[0][0], trials[-1][0]],
+    }

@@ -83,8 +83,20 @@ def connect(scheduler: str | None, workers: int):
         return distributed.Client(cluster), cluster
     except Exception as exc:  # a worker process that cannot start (spawn, memory, ports)
         reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        import __main__
+
+        hint = (  # the workers re-import a script's main module: a script needs the guard
+            '; a script that starts a cluster runs it under `if __name__ == "__main__":`'
+            if "Nanny" in reason
+            and str(getattr(__main__, "__file__", "acm-design")).endswith(
+                (".py", ".ipynb")
+            )  # a user's script, not the acm-design command
+            and not str(__main__.__file__).endswith("acm_design/__main__.py")
+            else ""
+        )
         raise InputError(
-            f"--engine dask: cannot start a local cluster of {workers} workers ({reason[:160]})"
+            f"--engine dask: cannot start a local cluster of {workers} workers "
+            f"({reason[:160]}){hint}"
         ) from None
 
 

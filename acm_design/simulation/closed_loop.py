@@ -12,8 +12,9 @@ once however often RK4 and the delay variants call them (ACM: ~85 kB of C,
 ~1-1.5 s to compile).  Inlining the step into one SX graph with its common
 subexpressions merged was measured: bit-identical results, 0.77x the run time
 of a single run and 0.89x in a 2-thread Monte Carlo batch, but ~190 kB of C
-and twice the compile time (SL: 6.5 s instead of 1.1 s) -- not adopted.  ``K`` steps are chained with ``mapaccum`` into
-the *chunk* Function that is generated to C and compiled
+and twice the compile time (SL: 6.5 s instead of 1.1 s) -- not adopted.
+``K`` steps are chained with ``mapaccum`` into the *chunk* Function that is
+generated to C and compiled
 (:mod:`acm_design.simulation.codegen`).  Step size, delay, delay mode, model
 parameters, the controller's parameters and the initial state are runtime
 inputs; only the controller, the trajectory and the chunk length ``K`` are
