@@ -26,6 +26,7 @@ from acm_design.outputs.montecarlo_stats import (
     load_study_folder,
     method_summary,
     rerun_from,
+    samples_csv,
     summary_document,
     write_study,
 )
@@ -293,7 +294,12 @@ def test_envelope_is_a_count_where_checked_and_null_where_not(local, ctx):
     res = local.of("ACM")
     no_assumption = [replace(s, envelope_held=None, envelope_ratio=None) for s in res]
     s = method_summary(no_assumption, tolerance_mm=5.0, envelope_checked=True)
-    assert s["envelope"] == {"checked": 0, "held": 0, "violated_with_assumptions": 0}
+    assert s["envelope"] == {
+        "checked": 0,
+        "held": 0,
+        "violated_with_assumptions": 0,
+        "confirmed_violations": 0,
+    }
     assert method_summary(no_assumption, tolerance_mm=5.0)["envelope"] is None
     from acm_design.controllers import make_controller
 
@@ -304,9 +310,47 @@ def test_envelope_is_a_count_where_checked_and_null_where_not(local, ctx):
     assert not envelope_applies(study_with(ctx.study, delay=0.01, delay_mode="model"), acm)
 
 
+def test_a_sampled_violation_is_rechecked_with_the_guaranteed_constants(study, monkeypatch):
+    """Envelopes of the sampled constants made 100x too tight fail; analyze's constants hold."""
+    from acm_design.outputs.montecarlo_checks import SampledConstants
+    from acm_design.outputs.montecarlo_evaluate import StudyEvaluator
+    from acm_design.simulation.batch_graph import envelope_layout
+
+    original = StudyEvaluator.envelope
+
+    def too_tight(self, spec, const):
+        env = original(self, spec, const)
+        if env is None or not isinstance(const, SampledConstants):
+            return env  # the guaranteed constants' envelope (the re-check) is left alone
+        lay = envelope_layout(spec.controller)
+        values = lay.unpack(np.asarray(env, float))
+        return lay.pack({**values, "d1": values["d1"] / 100, "d2": values["d2"] / 100})
+
+    monkeypatch.setattr(StudyEvaluator, "envelope", too_tight)
+    small = study_with(study, samples=2)
+    result = run_study(make_context(small), engine="local", workers=1, batch=2)
+    samples = result.of("ACM")
+    assert all(s.envelope_held is False and s.assumptions_hold for s in samples)
+    assert [s.envelope_confirmed for s in samples] == [False, False]  # not counterexamples
+    env = summary_document(result)["methods"]["ACM"]["envelope"]
+    assert (env["violated_with_assumptions"], env["confirmed_violations"]) == (2, 0)
+    assert "envelope_confirmed" in samples_csv(result).splitlines()[0]
+
+    def both_too_tight(self, spec, const):  # the re-check's envelope as well: confirmed
+        env = original(self, spec, const)
+        lay = envelope_layout(spec.controller)
+        values = lay.unpack(np.asarray(env, float))
+        return lay.pack({**values, "d1": values["d1"] / 100, "d2": values["d2"] / 100})
+
+    monkeypatch.setattr(StudyEvaluator, "envelope", both_too_tight)
+    result = run_study(make_context(small), engine="local", workers=1, batch=2)
+    assert [s.envelope_confirmed for s in result.of("ACM")] == [True, True]
+    assert summary_document(result)["methods"]["ACM"]["envelope"]["confirmed_violations"] == 2
+
+
 def test_the_studys_friction_vs_reaches_every_run(study, tmp_path):
     """[montecarlo.friction] v_s (and --friction-vs) shape the true arms' Coulomb term."""
-    from acm_design.outputs.montecarlo import StudyEvaluator
+    from acm_design.outputs.montecarlo_evaluate import StudyEvaluator
     from acm_design.outputs.montecarlo_stats import study_toml
 
     smooth = study_with(study, friction="coulomb", friction_vs=0.37, samples=2)

@@ -201,6 +201,11 @@ def _print_text(doc: dict, run: dict) -> None:
             print(
                 f"  Theorem 2.1 envelope held: {env['held']}/{env['checked']} checked; held "
                 f"assumptions but not the envelope: {env['violated_with_assumptions']}"
+                + (
+                    f" (confirmed with analyze's constants: {env['confirmed_violations']})"
+                    if env["violated_with_assumptions"]
+                    else ""
+                )
             )
     rate = run.get("runs_per_second")
     print(  # timings on stderr: stdout is the same for the same study

@@ -40,7 +40,7 @@ def prepare_artifacts(ctx, batch: int) -> None:
     """Build or load the one-thread batch artifacts of every method (the shared cache)."""
     if ctx.toolchain is None:
         return
-    from acm_design.outputs.montecarlo import StudyEvaluator
+    from acm_design.outputs.montecarlo_evaluate import StudyEvaluator
 
     ev = StudyEvaluator(ctx, 1, batch)
     ev.runner.prepare(ev.specs.values())
@@ -103,7 +103,7 @@ def connect(scheduler: str | None, workers: int):
 def run_dask(ctx, tasks, workers: int, batch: int, scheduler: str | None = None):
     """Yield the results of each task (a list of SampleResult) as it finishes (module doc)."""
     distributed = _dask()
-    from acm_design.outputs.montecarlo import evaluate_samples
+    from acm_design.outputs.montecarlo_evaluate import evaluate_samples
 
     client, cluster = connect(scheduler, workers)
     try:

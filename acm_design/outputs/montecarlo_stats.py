@@ -24,7 +24,9 @@ engine, batch size and worker count)::
               {max_pe, peak_tau: {"5", "50", "95", "99"}; tau_max: one such
               per joint} over the stable samples (null without any), worst
               {index, reason, max_pe, unstable_at, drawn}, assumptions_held,
-              envelope {checked, held, violated_with_assumptions} (checked: the
+              envelope {checked, held, violated_with_assumptions,
+              confirmed_violations: those also outside the envelope of analyze's
+              guaranteed constants, the counterexamples to Theorem 2.1} (checked: the
               samples whose arm met the assumptions, possibly 0; null where the
               study does not check the envelope: a method without the Theorem
               2.1 states, or a study with delay or friction)
@@ -80,7 +82,9 @@ CHECKS = {
         "(2.18) at every step, with c and theta (Lemma 3.2) from the same sampled constants; "
         "checked where both assumptions hold, for methods with states xf and theta_hat, and "
         "only without delay and friction (the theorem's model); the sampled constants are a "
-        "sampled worst case, so a violation is a finding to re-run with --from-sample, not a proof"
+        "sampled worst case, so each violation is re-checked against the envelope of the "
+        "guaranteed constants analyze computes for that arm (dense sampling and IPOPT): only a "
+        "confirmed violation is a counterexample"
     ),
 }
 
@@ -147,6 +151,8 @@ def method_summary(results, tolerance_mm: float, envelope_checked: bool = False)
             "violated_with_assumptions": sum(
                 s.envelope_held is False and s.assumptions_hold for s in checked
             ),
+            # of those, the runs that also leave the envelope of analyze's guaranteed constants
+            "confirmed_violations": sum(s.envelope_confirmed is True for s in checked),
         }
     return {
         "samples": n,
@@ -214,7 +220,7 @@ def samples_csv(result) -> str:
     head = ["sample", "method", "status", "unstable_at_s", "max_pe_mm", "pe_1_mm", "pe_2_mm"]
     head += [f"tau_max{j + 1}_Nm" for j in range(n)] + [f"tau_rms{j + 1}_Nm" for j in range(n)]
     head += ["failed", "c_sampled", "assumption_3_1", "assumption_2_2", "envelope_held"]
-    head += ["envelope_ratio", *drawn]
+    head += ["envelope_ratio", "envelope_confirmed", *drawn]
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(head)
@@ -224,7 +230,7 @@ def samples_csv(result) -> str:
         )
         line = [s.index, s.method, "stable" if s.stable else "unstable", s.unstable_at]
         line += [s.max_pe, s.pe_1, s.pe_2, *taus, s.failed, s.c, s.assumption_3_1]
-        line += [s.assumption_2_2, s.envelope_held, s.envelope_ratio]
+        line += [s.assumption_2_2, s.envelope_held, s.envelope_ratio, s.envelope_confirmed]
         line += [s.drawn[k] for k in drawn]
         w.writerow([_cell(v) for v in line])
     return buf.getvalue()

@@ -222,7 +222,12 @@ def robustness_section(doc, r, figures):
                 num((m["worst"] or {}).get("max_pe")),
                 "-"
                 if env is None
-                else f"{env['held']}/{env['checked']} ({env['violated_with_assumptions']} violated)",
+                else f"{env['held']}/{env['checked']} ({env['violated_with_assumptions']} violated"
+                + (
+                    f", {env['confirmed_violations']} confirmed)"
+                    if env["violated_with_assumptions"]
+                    else ")"
+                ),
             ]
         )
     doc.table(
