@@ -154,8 +154,11 @@ def test_local_study_reproduces_single_runs(local, ctx):
     assert alone.metrics.pe_1 is None and s5.pe_1 is None  # past the 0.3 s horizon
 
 
-def test_dask_engine_equals_local(local, ctx):
+def test_dask_engine_equals_local(study):
+    """50 samples: a 2-worker LocalCluster gives every sample's results of the local engine."""
     distributed = pytest.importorskip("dask.distributed")
+    ctx = make_context(study_with(study, samples=50))
+    local = run_study(ctx, engine="local", workers=THREADS, batch=BATCH)
     with distributed.LocalCluster(
         n_workers=2,
         threads_per_worker=1,
@@ -164,8 +167,17 @@ def test_dask_engine_equals_local(local, ctx):
         silence_logs=40,
     ) as cluster:
         dask = run_study(ctx, engine="dask", batch=4, scheduler=cluster.scheduler_address)
+    assert len(dask.samples) == 50
     assert dask.samples == local.samples  # another batch size, engine and thread count
     assert summary_document(dask) == summary_document(local)
+
+
+def test_progress_after_every_task_with_rate_and_eta(ctx):
+    seen = []
+    run_study(ctx, engine="local", workers=THREADS, batch=BATCH, progress=seen.append)
+    assert [p.done for p in seen] == [3, 6, 8]  # 8 samples in tasks of 3
+    assert all(p.total == 8 and p.rate > 0 for p in seen) and seen[-1].eta == 0
+    assert seen[0].text().startswith("3/8 samples (38%), ") and " samples/s, ETA " in seen[0].text()
 
 
 def test_written_folder_reruns_a_sample(local, tmp_path, capsys):

@@ -831,6 +831,20 @@ def test_a_second_run_is_byte_identical(report, results, tmp_path, monkeypatch):
             assert (report / name).read_bytes() == (again / name).read_bytes(), name
 
 
+def test_a_second_computation_gives_the_same_numbers(report):
+    """The numbers themselves are deterministic, not only drawing and writing.
+
+    The whole computation again in this process (its caches warm this time:
+    a stale or wrongly keyed cache would show here): the same results, bit for
+    bit -- the same machine, so exact equality is the right test.
+    """
+    from acm_design.files import dumps
+
+    first, _ = _COMPUTED["paper"]
+    again, _ = report_mod.compute_results(load_design(), None, None)
+    assert dumps(again.as_dict(), sort_keys=True) == dumps(first.as_dict(), sort_keys=True)
+
+
 # --------------------------------------------------------------------- output safety
 @pytest.fixture(scope="module")
 def computed(report):

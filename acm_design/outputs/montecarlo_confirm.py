@@ -4,7 +4,8 @@ The envelope of a Monte Carlo sample uses *sampled* uncertainty constants
 (:mod:`acm_design.outputs.montecarlo_checks`): maxima over fixed points, so
 they can fall below the true worst case (b3 of the paper's arm with its 5 kg
 payload against the rounded model: 1.10 sampled at 256 points, 1.35 from
-``analyze``), which makes theta and the envelope (2.17)-(2.18) too tight.  A run leaving such an envelope is therefore only a candidate.
+``analyze``), which makes theta and the envelope (2.17)-(2.18) too tight.
+A run leaving such an envelope is therefore only a candidate.
 :func:`confirm_violations` recomputes, for each candidate, the constants of
 its arm as ``analyze`` does (:func:`~acm_design.analysis.uncertainty.uncertainty_constants`:
 dense sampling of the design's search box and IPOPT refinement, about a second
