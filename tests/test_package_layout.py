@@ -5,6 +5,8 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).parents[1]
 PACKAGE = ROOT / "acm_design"
 STAGES = {  # top-level module or sub-package -> its stage
@@ -89,3 +91,20 @@ def test_every_sub_package_is_installed():
         for init in PACKAGE.rglob("__init__.py")
     }
     assert on_disk <= listed, sorted(on_disk - listed)
+
+
+def test_code_passes_the_linter_and_the_formatter():
+    """``ruff check`` and ``ruff format --check`` (pyproject's settings): package and tests."""
+    import subprocess
+    import sys
+
+    pytest.importorskip("ruff")
+    for args in (["check"], ["format", "--check"]):
+        done = subprocess.run(
+            [sys.executable, "-m", "ruff", *args, "acm_design", "tests"],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+        assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-500:]
