@@ -60,11 +60,21 @@ def frictionless_like(link, m, r, inertia, jm):
 
 @pytest.fixture(scope="session", autouse=True)
 def private_cache(tmp_path_factory):
-    """Compiled libraries go to a cache of this test session (hermetic, built once)."""
+    """Compiled libraries go to a cache of this test session (hermetic, built once).
+
+    Under pytest-xdist the workers share one (the session's common temporary
+    folder): a library one worker built is loaded by the others, and builders
+    of the same library at once are safe (each renames its own build in).
+    """
     import os
 
     old = os.environ.get("ACM_DESIGN_CACHE")
-    os.environ["ACM_DESIGN_CACHE"] = str(tmp_path_factory.mktemp("acm-cache"))
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        folder = tmp_path_factory.getbasetemp().parent / "acm-cache"
+        folder.mkdir(exist_ok=True)
+    else:
+        folder = tmp_path_factory.mktemp("acm-cache")
+    os.environ["ACM_DESIGN_CACHE"] = str(folder)
     yield
     if old is None:
         os.environ.pop("ACM_DESIGN_CACHE", None)

@@ -332,15 +332,28 @@ def test_a_sampled_violation_is_rechecked_with_the_guaranteed_constants(study, m
 
     def too_tight(self, spec, const):
         env = original(self, spec, const)
-        if env is None or not isinstance(const, SampledConstants):
-            return env  # the guaranteed constants' envelope (the re-check) is left alone
+        if env is None or type(const) is not SampledConstants:
+            return env  # the re-check's envelope (GuaranteedConstants) is left alone
         lay = envelope_layout(spec.controller)
         values = lay.unpack(np.asarray(env, float))
         return lay.pack({**values, "d1": values["d1"] / 100, "d2": values["d2"] / 100})
 
     monkeypatch.setattr(StudyEvaluator, "envelope", too_tight)
+    from acm_design.analysis import environments
+    from acm_design.analysis.design import load_design
+
+    asked = []  # analyze's own search, with the design's [analysis] settings
+    search = environments.uncertainty_constants
+    monkeypatch.setattr(
+        environments,
+        "uncertainty_constants",
+        lambda *a, **k: asked.append(k) or search(*a, **k),
+    )
+    design = load_design()
+    design = replace(design, settings=replace(design.settings, samples=3000, seed=7))
     small = study_with(study, samples=2)
-    result = run_study(make_context(small), engine="local", workers=1, batch=2)
+    result = run_study(make_context(small, design), engine="local", workers=1, batch=2)
+    assert [(k["samples"], k["seed"]) for k in asked] == [(3000, 7), (3000, 7)]
     samples = result.of("ACM")
     assert all(s.envelope_held is False and s.assumptions_hold for s in samples)
     assert [s.envelope_confirmed for s in samples] == [False, False]  # not counterexamples
@@ -355,7 +368,7 @@ def test_a_sampled_violation_is_rechecked_with_the_guaranteed_constants(study, m
         return lay.pack({**values, "d1": values["d1"] / 100, "d2": values["d2"] / 100})
 
     monkeypatch.setattr(StudyEvaluator, "envelope", both_too_tight)
-    result = run_study(make_context(small), engine="local", workers=1, batch=2)
+    result = run_study(make_context(small, design), engine="local", workers=1, batch=2)
     assert [s.envelope_confirmed for s in result.of("ACM")] == [True, True]
     assert summary_document(result)["methods"]["ACM"]["envelope"]["confirmed_violations"] == 2
 

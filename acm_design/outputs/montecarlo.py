@@ -271,7 +271,8 @@ def run_study(
                 progress(progress_of(len(results) // len(ctx.study.methods), total, start))
     order = {m: k for k, m in enumerate(ctx.study.methods)}
     results.sort(key=lambda s: (order[s.method], s.index))
-    results = confirm_violations(ctx, results)  # a sampled violation checked as analyze would
+    # a sampled violation re-checked as analyze would (nothing to do without candidates)
+    results = confirm_violations(ctx, results, threads=min(workers, cpu_count()))
     seconds = time.perf_counter() - start
     runs = total * len(ctx.study.methods)
     run = {

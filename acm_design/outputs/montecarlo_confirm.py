@@ -9,7 +9,9 @@ A run leaving such an envelope is therefore only a candidate.
 :func:`confirm_violations` recomputes, for each candidate, the constants of
 its arm as ``analyze`` does (:func:`~acm_design.analysis.uncertainty.uncertainty_constants`:
 dense sampling of the design's search box and IPOPT refinement, about a second
-per arm) and runs the sample again against that envelope: the violation is
+per arm; the looser of those and the sampled constants, entry by entry:
+:func:`guaranteed`) and runs the candidates again against that envelope, in
+one compiled batch: the violation is
 *confirmed* (a counterexample to Theorem 2.1, to be reported) only if the run
 leaves it too.  Candidates are rare (none in the shipped studies), so this
 costs nothing in a study without them.
@@ -19,7 +21,10 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from acm_design.analysis.uncertainty import uncertainty_constants
+import numpy as np
+
+from acm_design.analysis.environments import UncertaintyStore
+from acm_design.outputs.montecarlo_checks import SampledConstants
 from acm_design.outputs.montecarlo_draws import sample_arm
 
 
@@ -28,8 +33,31 @@ def is_candidate(sample) -> bool:
     return sample.envelope_held is False and sample.assumptions_hold
 
 
-def confirm_violations(ctx, samples) -> list:
+class GuaranteedConstants(SampledConstants):
+    """The re-check's constants (:func:`guaranteed`): the fields of :class:`SampledConstants`."""
+
+
+def guaranteed(refined, sampled: SampledConstants) -> GuaranteedConstants:
+    """The looser of ``analyze``'s constants and the sampled ones, entry by entry.
+
+    ``analyze``'s search is a dense sampling plus local (IPOPT) refinement of
+    other points, so it is normally the looser one; taking c = min and
+    b2-b4 = max of the two makes sure the re-check's envelope is never tighter
+    than the one that failed.
+    """
+    c = min(refined.c, sampled.c)
+    b2, b3, b4 = (max(getattr(refined, k), getattr(sampled, k)) for k in ("b2", "b3", "b4"))
+    theta = np.array([b2 * b3 / c, (1 - c) / c, b2 * b4 / c]) if c > 0 else np.full(3, np.inf)
+    low = min(refined.lemma_3_1_min, sampled.lemma_3_1_min)
+    return GuaranteedConstants(c, b2, b3, b4, theta, low)
+
+
+def confirm_violations(ctx, samples, threads: int = 1) -> list:
     """``samples`` with ``envelope_confirmed`` set on every candidate (module doc).
+
+    The constants come from ``analyze``'s own code path with the design's
+    ``[analysis]`` settings (samples, refine_starts, seed, box); the candidates
+    are then run again in one compiled batch.
 
     Parameters
     ----------
@@ -37,6 +65,8 @@ def confirm_violations(ctx, samples) -> list:
         The study.
     samples : sequence of SampleResult
         Its results (any order; returned in the same order).
+    threads : int
+        Threads of the re-check's compiled batch.
     """
     samples = list(samples)
     todo = [k for k, s in enumerate(samples) if is_candidate(s)]
@@ -44,15 +74,20 @@ def confirm_violations(ctx, samples) -> list:
         return samples
     from acm_design.outputs.montecarlo_evaluate import StudyEvaluator
 
-    ev = StudyEvaluator(ctx, 1, 1)
+    ev = StudyEvaluator(ctx, threads, len(todo))
+    store, settings = UncertaintyStore(), ctx.design.settings
+    specs, envs, applies = [], [], []
     for k in todo:
         s = samples[k]
         arm = sample_arm(ctx.study, ev.base, s.index)
-        refined = uncertainty_constants(arm.model, ev.nominal, ev.box, strict=False)
+        refined = store.constants(arm.model, ev.nominal, settings, ev.sim.trajectory)
+        sampled = ev.constants([arm])[0]
+        const = guaranteed(refined, sampled)
         spec = ev.spec(s.method, arm)
-        env = ev.envelope(spec, refined)
-        res = ev.runner.run([spec], [env])[0]
-        applies = refined.assumption_3_1 and refined.assumption_2_2
+        specs.append(spec)
+        envs.append(ev.envelope(spec, const))
+        applies.append(const.assumption_3_1 and const.assumption_2_2)
+    for k, res, ok in zip(todo, ev.runner.run(specs, envs), applies, strict=True):
         left = res.metrics is None or res.envelope["violations"] > 0
-        samples[k] = replace(s, envelope_confirmed=bool(applies and left))
+        samples[k] = replace(samples[k], envelope_confirmed=bool(ok and left))
     return samples

@@ -195,7 +195,7 @@ class StudyEvaluator:
         key = ("mc_check", arm.geometry_key(), arm.n_params, st.check_points)
         build = lambda: check_function(arm.geometry_key(), arm.n_params, st.check_points)  # noqa: E731
         self.check = STORE.load(key, build, ctx.toolchain).function
-        self.threads, self._checks = threads, {}
+        self._checks = {}
         self.runner = BatchRunner(self.sim.trajectory, ctx.toolchain, batch, threads)
         self.lyapunov = {}  # lambda_m(P), lambda_m(P^-1 Q) of (2.5), ||x(t0)||, theta_hat(t0)
         for method, spec in self.specs.items():
@@ -213,9 +213,12 @@ class StudyEvaluator:
                 )
 
     def constants(self, arms) -> list[SampledConstants]:
-        """The sampled uncertainty constants of each arm: one call for all, on the threads."""
+        """The sampled uncertainty constants of each arm: one compiled call for all.
+
+        Serial: it runs beside the previous task's threaded compiled runs.
+        """
         if len(arms) not in self._checks:  # the compiled check mapped over the arms
-            self._checks[len(arms)] = self.check.map(len(arms), "thread", self.threads)
+            self._checks[len(arms)] = self.check.map(len(arms))
         out = self._checks[len(arms)](
             q=self.q,
             u=self.u,
