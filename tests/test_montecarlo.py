@@ -199,11 +199,18 @@ def test_written_folder_reruns_a_sample(local, tmp_path, capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["metrics"]["max_pe"] == local.of("ACM")[3].max_pe
     assert out["recorded_max_pe_mm"] == pytest.approx(out["metrics"]["max_pe"], rel=1e-12)
+    s3 = local.of("ACM")[3]
+    assert out["recorded_envelope"] == {
+        "held": True,
+        "confirmed": None,
+        "ratio": pytest.approx(s3.envelope_ratio, rel=1e-15),
+    }
     assert main(["simulate", "ACM", "--from-sample", f"{tmp_path / 'mc'}:3", "--gamma", "5"]) == 2
     assert "--gamma with --from-sample" in capsys.readouterr().err
     ref = f"{tmp_path / 'mc'}:3"
     assert main(["simulate", "ACM", "--from-sample", ref]) == 0  # text, horizon < 1 s
-    assert "P_e(1) not reached" in capsys.readouterr().out
+    text = capsys.readouterr().out
+    assert "P_e(1) not reached" in text and "Theorem 2.1 envelope (samples.csv): held" in text
     for argv, message in (
         (["--horizon", "0.5"], "--horizon with --from-sample"),
         (["--csv", str(paths["samples"])], "is an input file"),

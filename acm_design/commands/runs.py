@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 
 from acm_design.commands.common import (
@@ -178,6 +179,7 @@ def _simulate_sample(args, csv_path, plot_path) -> int:
         "recorded_max_pe_mm": None
         if recorded is None or not recorded.get("max_pe_mm")
         else float(recorded["max_pe_mm"]),
+        "recorded_envelope": _recorded_envelope(recorded),
     }
     if args.json:
         print_json(summary)
@@ -194,7 +196,37 @@ def _simulate_sample(args, csv_path, plot_path) -> int:
             )
         )
         print("  peak |tau| [N m] " + ", ".join(f"{x:.3f}" for x in m.tau_max))
+    env = summary["recorded_envelope"]
+    if env and env["held"] is not None:
+        confirmed = {True: "confirmed", False: "not confirmed", None: "not re-checked"}
+        print(
+            "  Theorem 2.1 envelope (samples.csv): "
+            + (
+                "held"
+                if env["held"]
+                else f"left ({confirmed[env['confirmed']]} with analyze's constants)"
+            )
+        )
     return 0
+
+
+def _recorded_envelope(row) -> dict | None:
+    """The study's envelope check of the sample (its CSV row): held, confirmed, ratio."""
+    if row is None:
+        return None
+
+    def flag(text):
+        return {"true": True, "false": False}.get((text or "").strip())
+
+    try:
+        ratio = float(row.get("envelope_ratio") or "")
+    except ValueError:  # empty (not checked) or edited by hand
+        ratio = None
+    return {
+        "held": flag(row.get("envelope_held")),
+        "confirmed": flag(row.get("envelope_confirmed")),
+        "ratio": ratio if ratio is not None and math.isfinite(ratio) else None,
+    }
 
 
 def cmd_table(args) -> int:
