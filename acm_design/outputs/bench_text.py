@@ -100,7 +100,8 @@ def format_bench(r: dict) -> str:
         )
         lines.append(
             f"    baseline: the ACM's step before the link-frame RNE and lumped parameters; "
-            f"plain is {ins['plain'] / ISSUE_BASELINE:.2f}x the issue's ~{ISSUE_BASELINE:,}"
+            f"plain is {ins['plain'] / ISSUE_BASELINE:.2f}x the ~{ISSUE_BASELINE:,} of an "
+            "earlier step without friction"
         )
     st = r.get("startup") or {}
     if "median_s" in st:
