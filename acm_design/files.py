@@ -155,6 +155,10 @@ def check_output_file(path, option: str, formats: tuple[str, ...] | None = None)
                 f"{option} = {value!r}: unknown format {suffix or '(none)'!r} "
                 f"(known: {', '.join(formats)})"
             )
+    if path.is_symlink() and not path.exists():  # a new file written through the link
+        path = Path(os.path.realpath(path))
+        if not path.parent.is_dir():
+            raise InputError(f"{option} = {value!r}: a link into a missing folder ({path.parent})")
     _writable_folder(path.parent if str(path.parent) else Path("."), option, value)
     if path.exists() and not os.access(path, os.W_OK):
         raise InputError(f"{option} = {value!r}: the file exists and is read-only")

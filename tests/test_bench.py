@@ -122,3 +122,55 @@ def test_one_rk4_step_is_at_least_30_percent_below_its_baseline():
     for variant, base in BASELINE_INSTRUCTIONS.items():
         assert counts[variant] <= 0.7 * base, (variant, counts[variant])
     assert counts["plain"] <= 0.7 * ISSUE_BASELINE
+
+
+def test_every_section_of_a_full_bench_is_formatted(capsys, reduced_cli):
+    """The sections a reduced bench leaves out (compiled-only, Monte Carlo) format too.
+
+    Their figures here are made up in the shape ``run_bench`` returns (a too
+    short study has no rate: ``runs_per_second`` None); only the text is tested.
+    """
+    assert main(["bench", "--repeats", "1", "--json"]) == 0
+    r = _parse(capsys.readouterr().out)
+    study = {"seconds_per_run": 0.0044, "runs_per_second": None, "single_run_after_s": 0.008}
+    r.update(
+        exported_c={
+            "method": "ACM",
+            "rate_hz": 1000.0,
+            "step_us_mean": 0.3,
+            "step_us_max": 18.8,
+            "budget_used": 0.0003,
+        },
+        native={"run_s": 0.0088, "relative": 1.12, "max_abs_dpe_mm": 3e-13, "max_rel_dpe": 3e-13},
+        startup={"command": "table", "median_s": 0.58, "runs": 3},
+        montecarlo={
+            "batch": {
+                "batch": 100,
+                "sequential_s": 0.016,
+                "batch_s": {"1": 0.0068, "2": 0.0034},
+                "speedup": {"1": 2.4, "2": 4.8},
+            },
+            "samples": 1000,
+            "single_run_s": 0.0079,
+            "local": {**study, "relative_to_single_run": 0.55},
+            "dask": {"skipped": "Dask missing"},
+            "interleaved": {
+                "ratio": 0.5,
+                "seconds_per_run": 0.0068,
+                "single_run_s": 0.0136,
+                "rounds": 10,
+                "samples": 100,
+                "spread": [0.36, 0.8],
+            },
+        },
+    )
+    text = bench_text.format_bench(r)
+    for part in (
+        "exported C step (ACM)",
+        "-march=native build",
+        "cold `acm-design table`",
+        "Monte Carlo (local)           4.40 ms per run (-- runs/s",
+        "Monte Carlo (dask)        skipped: Dask missing",
+        "interleaved: 10 rounds of a 100-sample study",
+    ):
+        assert part in text, part

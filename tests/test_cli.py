@@ -122,3 +122,18 @@ def test_sampled_data_run_is_reported_beside_the_continuous_design(capsys):
     assert data["sampling"] == {"rate_hz": 1000.0, "period_s": 0.001, "discretization": "euler"}
     sampled, cont = data["metrics"]["max_pe"], data["continuous"]["metrics"]["max_pe"]
     assert 1.0 < sampled / cont < 1.1  # 1 kHz tracks within 10 % of the continuous design
+
+
+def test_the_design_option_list_is_the_parsers():
+    """commands.common.DESIGN_OPTION_DESTS (used where a command builds its own Namespace)
+    names exactly the design options cli.add_design_options adds."""
+    import argparse
+
+    from acm_design.cli import add_design_options
+    from acm_design.commands.common import DESIGN_OPTION_DESTS
+
+    parser = argparse.ArgumentParser()
+    add_design_options(parser)
+    dests = {a.dest for a in parser._actions} - {"help", "experiments", "design", "design_set"}
+    assert set(DESIGN_OPTION_DESTS) == dests
+    assert len(DESIGN_OPTION_DESTS) == len(set(DESIGN_OPTION_DESTS))

@@ -550,12 +550,14 @@ def test_outputs_never_replace_devices_fifos_or_links(capsys, tmp_path):
     assert link.is_symlink() and target.read_text().startswith("t_s,")  # the target replaced
     assert main(["simulate", "CTM/L", "--horizon", "0.01", "--csv", "/dev/null"]) == 0
     assert stat.S_ISCHR(os.stat("/dev/null").st_mode)
+    (tmp_path / "nowhere.png").symlink_to(tmp_path / "missing" / "y.png")
     capsys.readouterr()
     for argv, message in (
         (["--csv", str(tmp_path / "a.x"), "--plot", str(tmp_path / "a.x")], "unknown format"),
         (["--csv", str(tmp_path / "b.png"), "--plot", str(tmp_path / "b.png")], "the same file"),
         (["--csv", "x" * 300 + ".csv"], "longer than 255 bytes"),
         (["--csv", "/dev/full"], "cannot write /dev/full: No space left on device"),
+        (["--plot", str(tmp_path / "nowhere.png")], "a link into a missing folder"),
     ):
         _, err = one_line_error(capsys, ["simulate", "CTM/L", "--horizon", "0.01", *argv])
         assert message in err, err

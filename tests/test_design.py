@@ -73,4 +73,6 @@ def test_the_paper_s_design_is_recognised_and_a_design_file_loads_through_the_ap
     path.write_text(design_file_text(load_design()))
     assert is_papers_design(load_design_file(path))  # the same values written out
     assert load_design_file(path, gamma=50.0).gains.gamma == 50.0  # options win over the file
+    # the command line's merge rule: a Lambda replaces the file's kp/kv (not an error)
+    assert np.allclose(load_design_file(path, Lambda=25.0).gains.kp, 625.0 * np.eye(3))
     assert np.array_equal(load_design(Q=2 * np.eye(9)).adaptive.Q, 2 * np.eye(9))  # NumPy input

@@ -395,6 +395,21 @@ def test_the_studys_friction_vs_reaches_every_run(study, tmp_path):
     assert "v_s" not in study.as_dict()["friction"]  # unset: the model file's, not written
 
 
+def test_a_drawn_friction_too_stiff_for_the_step_is_refused_naming_the_sample(study):
+    """The base arm's friction suits h, a drawn 3x stiffer one would not: no false "unstable"."""
+    from acm_design.outputs.montecarlo_study import FactorDistribution
+
+    stiff = study_with(
+        study,
+        friction="coulomb",
+        friction_vs=0.0018,
+        friction_spread=FactorDistribution("log-uniform", 3.0),
+    )
+    ctx = make_context(stiff, toolchain=None)  # the base arm passes build_run_spec's check
+    with pytest.raises(InputError, match=r"^sample \d+ \(its drawn friction\): .* too stiff"):
+        run_study(ctx, engine="local", workers=1, batch=BATCH)
+
+
 def test_a_method_with_every_sample_unstable_keeps_its_legend_entry(local):
     from acm_design.outputs.plots import new_figure
 
@@ -415,6 +430,15 @@ def _one_line(exc) -> str:
     text = str(exc.value)
     assert "\n" not in text
     return text
+
+
+def test_a_study_file_that_leaves_everything_out_is_the_shipped_study():
+    """The code's defaults are the shipped file's: an omitted table means the same thing."""
+    from dataclasses import asdict
+
+    empty, shipped = parse_study({"montecarlo": {}}, "empty.toml"), load_study()
+    assert {**asdict(empty), "source": ""} == {**asdict(shipped), "source": ""}
+    assert shipped.parameters["inertia"].kind == "log-uniform"  # not a silent "fixed"
 
 
 @pytest.mark.parametrize(

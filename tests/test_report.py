@@ -1115,3 +1115,28 @@ def test_your_design_is_reported_beside_the_paper_s_design_without_the_paper_s_f
         assert gone not in md
     papers = build_document(results, _fake_figures(results)).to_markdown()
     assert "Table 2 reproduced" in papers and "your design" not in papers
+
+
+def test_the_paper_s_design_in_other_experiments_is_not_set_beside_itself(results):
+    """``report --payload 3``: the design is the paper's, the experiments are not.
+
+    The comparison runs would repeat the report's own runs (the same design), so
+    none are made: the tables show one column per figure and say why.
+    """
+    from dataclasses import replace
+
+    from acm_design.analysis.design_files import design_file_text, is_papers_design
+
+    other = load_design(payload=3.0)
+    assert not is_papers_design(other)  # other experiments: no paper columns, no claims
+    reference = replace(load_design(other.source), settings=other.settings)
+    assert design_file_text(reference) == design_file_text(other)  # what compute_results tests
+    r = copy.deepcopy(results)
+    r["design"]["is_papers_design"] = False
+    r["interpretations"] = r["delay_sweep"] = None
+    r["simulation"]["papers_design"] = None
+    figures = {k: v for k, v in _fake_figures(results).items() if k not in ("fit", "delay_sweep")}
+    md = build_document(r, figures).to_markdown()
+    tables = [str(t) for t in markdown_tables(md) if t[0] and t[0].startswith(("Headline", "Pos"))]
+    assert len(tables) == 2 and not any("paper's design" in t for t in tables)
+    assert "The design is the paper's; its experiments are not" in md

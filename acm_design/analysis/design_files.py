@@ -123,7 +123,7 @@ def load_design_file(path, experiments="paper_experiments", **options) -> Design
     """
     from acm_design.analysis.design import load_design_options
 
-    return load_design_options(experiments, {**read_design_file(path), **options})
+    return load_design_options(experiments, merged_options(read_design_file(path), options))
 
 
 def merged_options(base: dict, changes: dict) -> dict:

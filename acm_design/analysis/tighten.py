@@ -35,7 +35,7 @@ Modes
     = exp(0) = 1 exactly and kappa(Q) <= kappa_max.  SciPy's Nelder-Mead
     (fixed options, fixed initial simplex) minimises log d1 over s, each trial
     re-solving (2.5) with :func:`~acm_design.analysis.error_system.solve_lyapunov`
-    (python-control's ``lyap``, as :func:`~acm_design.analysis.checks.analyze`)
+    (SciPy's Bartels-Stewart solver, as :func:`~acm_design.analysis.checks.analyze`)
     and re-evaluating :func:`~acm_design.analysis.bounds.theorem_bounds`; a
     trial whose bounds are not finite scores :data:`PENALTY`.  d1 is not
     smooth (minimum eigenvalues), so a gradient method stalls at Q = I.

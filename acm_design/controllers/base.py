@@ -276,7 +276,7 @@ class Controller:
         return self._assemble(lumped_input=True)
 
     def _assemble(self, lumped_input: bool) -> ca.Function:
-        from acm_design.model.dynamics import build_functions
+        from acm_design.model.dynamics import SX_OPTIONS, build_functions
 
         x = self.symbols()
         dyn = build_functions(self.geometry_key, self.n_params)
@@ -298,5 +298,5 @@ class Controller:
             [out[k] for k in self.output_names],
             list(inputs),
             list(self.output_names),
-            {"cse": True},  # the same numbers from fewer instructions (gain products shared)
+            SX_OPTIONS,  # the same numbers from fewer instructions (gain products shared)
         )

@@ -26,6 +26,7 @@ import numpy as np
 
 from acm_design.errors import InputError
 from acm_design.limits import check_entries
+from acm_design.model.dynamics import SX_OPTIONS
 from acm_design.model.params import Fields, read_toml
 
 # polynomial degree of the three pieces
@@ -194,7 +195,7 @@ class Trajectory:
                 rows.append(expr)
             out.append(ca.vertcat(*rows))
         names = ["q_d", "qdot_d", "qddot_d"]
-        return ca.Function("trajectory", [t], out, ["t"], names, {"cse": True})
+        return ca.Function("trajectory", [t], out, ["t"], names, SX_OPTIONS)
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Numeric q_d(t), qdot_d(t), qddot_d(t) [rad, rad/s, rad/s^2]."""

@@ -40,6 +40,7 @@ from acm_design.outputs.bench_startup import (
     native_build,
     step_instructions,
 )
+from acm_design.outputs.bench_startup import TARGET_S as STARTUP_TARGET_S
 from acm_design.simulation.closed_loop import chunk_function
 from acm_design.simulation.codegen import Toolchain, compiled, generate_c
 from acm_design.simulation.runspec import SimSettings
@@ -400,7 +401,7 @@ def run_bench(
             else explorer["update_median_s"] < 0.1,
             "cold table<1.5s": None
             if not startup or "median_s" not in startup
-            else startup["median_s"] < 1.5,
+            else startup["median_s"] < STARTUP_TARGET_S,
             "study per-run<=0.55 single": None
             if montecarlo is None or "interleaved" not in montecarlo
             else montecarlo["interleaved"]["ratio"] <= 0.55,

@@ -55,7 +55,11 @@ def cold_command_seconds(repeats: int = 3, command=COMMAND) -> dict:
 
 
 def native_build(sim, settings, ref, t_ref: float, repeats: int, say) -> dict:
-    """The same run built with ``-march=native`` (``ACM_DESIGN_MARCH``): time ratio, agreement."""
+    """The same run built with ``-march=native`` added to the flags: time ratio, agreement.
+
+    What ``ACM_DESIGN_MARCH=native`` builds; skipped when the default build
+    already has a ``-march`` (the comparison would be of a build with itself).
+    """
     from dataclasses import replace
 
     import numpy as np
@@ -63,6 +67,9 @@ def native_build(sim, settings, ref, t_ref: float, repeats: int, say) -> dict:
     from acm_design.outputs.bench import EXPERIMENT, _timed
     from acm_design.simulation.simulate import Simulator
 
+    own = [f for f in sim.toolchain.cflags if f.startswith("-march")]
+    if own:
+        return {"skipped": f"the default build already has {own[0]} (ACM_DESIGN_MARCH)"}
     say("timing a -march=native build")
     tc = replace(sim.toolchain, cflags=(*sim.toolchain.cflags, "-march=native"))
     nat = Simulator(settings=settings, toolchain=tc)

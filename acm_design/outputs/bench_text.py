@@ -9,6 +9,11 @@ from __future__ import annotations
 from acm_design.outputs.bench_startup import BASELINE_INSTRUCTIONS, ISSUE_BASELINE
 
 
+def _count(value) -> str:
+    """A rate to the unit, ``--`` for None (a run too short to time)."""
+    return "--" if value is None else f"{value:.0f}"
+
+
 def _ms(seconds, width: int = 9) -> str:
     """Seconds as milliseconds, ``--`` for None."""
     return f"{'--':>{width}}" if seconds is None else f"{seconds * 1e3:{width}.1f}"
@@ -133,7 +138,7 @@ def format_bench(r: dict) -> str:
             elif e:
                 lines.append(
                     f"  Monte Carlo ({engine:5})      {e['seconds_per_run'] * 1e3:9.2f} ms per run "
-                    f"({e['runs_per_second']:.0f} runs/s; {mc['samples']} ACM samples, "
+                    f"({_count(e['runs_per_second'])} runs/s; {mc['samples']} ACM samples, "
                     f"{e['relative_to_single_run']:.2f}x one warm single run, timed "
                     f"{_ms(mc['single_run_s'], 0).strip()} ms before and "
                     f"{_ms(e['single_run_after_s'], 0).strip()} ms after)"

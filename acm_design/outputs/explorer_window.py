@@ -53,8 +53,8 @@ SLIDERS = (
     SliderSpec("beta", "β (3.9)", 0.0, 4.0, False),
     SliderSpec("filter_pole", "α filter pole (3.11)", 1e-4, 100.0, True),
     SliderSpec("eps", "ε (2.9)", 1e-5, 1.0, True),
-    SliderSpec("leakage", "λ leakage (2.10)", 1e-3, 100.0, True),
-    SliderSpec("L", "L (× I) (2.10)", 1.0, 1e5, True),
+    SliderSpec("leakage", "λ leakage (2.7)", 1e-3, 100.0, True),
+    SliderSpec("L", "L (× I) (2.7)", 1.0, 1e5, True),
     SliderSpec("payload", "payload [kg] (3.2)", 0.0, 10.0, False),
 )
 

@@ -244,26 +244,54 @@ class StudyEvaluator:
         z0 = float(np.hypot(x_norm, np.linalg.norm(theta0 - const.theta)))
         return envelope_input(spec.controller, b, z0, const.theta, spec.t0)
 
+    def _check_friction(self, arm: SampleArm, friction, v_s) -> None:
+        """The sample's friction on the sample's arm must suit the step (as build_run_spec's).
+
+        A drawn friction too stiff for RK4 would show as a false "unstable":
+        refused, naming the sample (one line).
+        """
+        from acm_design.errors import InputError
+        from acm_design.model.friction import check_step
+
+        traj = self.sim.trajectory  # the configurations build_run_spec checks at
+        times = np.linspace(traj.times[0], traj.times[-1], 21)
+        try:
+            inertias = [arm.model.inertia(traj(t)[0]) for t in times]
+            check_step(friction, inertias, self.ctx.study.step, v_s)
+        except InputError as exc:
+            raise InputError(
+                f"sample {arm.index} (its drawn friction): {exc}; use a smaller --step or a "
+                "smaller [montecarlo.friction] spread"
+            ) from None
+
     def spec(self, method: str, arm: SampleArm):
         """The run spec of a sample for a method."""
         base = self.specs[method]
-        friction = None
-        if base.friction is not None:
-            n = self.base.n
-            friction = np.asarray(base.friction, float).copy()
-            friction[: 3 * n] *= arm.factors["friction"].ravel()
         return replace(
             base,
             name=f"{method}/mc{arm.index}",
             p_true=arm.parameters(),
-            friction=friction,
+            friction=self._friction(base, arm),
             labels={"sample": arm.index},
         )
+
+    def _friction(self, base, arm: SampleArm):
+        """The sample's friction input: the base arm's coefficients times the drawn factors."""
+        if base.friction is None:
+            return None
+        n = self.base.n
+        friction = np.asarray(base.friction, float).copy()
+        friction[: 3 * n] *= arm.factors["friction"].ravel()  # B, Tc+, Tc-; then 1 / v_s
+        return friction
 
     def prepare(self, indices) -> list:
         """Draws, checks and the packed compiled calls of samples ``indices`` (no runs yet)."""
         st = self.ctx.study
         arms = [sample_arm(st, self.base, int(i)) for i in indices]
+        base = next(iter(self.specs.values()))  # every method's true arm has the same friction
+        if base.friction is not None:
+            for arm in arms:
+                self._check_friction(arm, self._friction(base, arm), base.friction_info["v_s"])
         consts = self.constants(arms)
         work = []
         for method in st.methods:

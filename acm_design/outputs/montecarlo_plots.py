@@ -124,5 +124,5 @@ def study_figure(result, metric: str, kind: str = "ecdf"):
     else:
         draw_histogram(by_method, metric, ax)
     st = result.context.study
-    ax.set_title(f"Monte Carlo: {st.samples} samples, seed {st.seed}")
+    ax.set_title(f"Monte Carlo: {st.samples} samples, seed {st.seed}, horizon {st.horizon:g} s")
     return fig

@@ -287,8 +287,10 @@ class Study:
         The file the study came from (and ``+ command line`` when overridden).
     """
 
+    # the defaults are the shipped models/montecarlo.toml's (a test keeps them equal): a
+    # field or table a study file leaves out means what it means in the shipped study
     samples: int = 200
-    seed: int = 0
+    seed: int = 2024
     methods: tuple = ("ACM", "CTM")
     tolerance_mm: float = 5.0
     nominal: str = "rounded"
@@ -296,10 +298,17 @@ class Study:
     horizon: float = 2.0
     check_points: int = 256
     payload_mass: ValueDistribution = ValueDistribution("uniform", (0.0,), (10.0,))
-    payload_position: ValueDistribution = ValueDistribution("fixed", (0.0,) * 3, (0.0,) * 3)
-    parameters: dict = field(default_factory=lambda: {g: FactorDistribution() for g in GROUPS})
+    payload_position: ValueDistribution = ValueDistribution("uniform", (-0.05,) * 3, (0.05,) * 3)
+    parameters: dict = field(
+        default_factory=lambda: {
+            "mass": FactorDistribution("uniform", 0.1),
+            "com": FactorDistribution("uniform", 0.1),
+            "inertia": FactorDistribution("log-uniform", 0.2),
+            "armature": FactorDistribution("normal", 0.05),
+        }
+    )
     friction: str = "none"
-    friction_spread: FactorDistribution = FactorDistribution()
+    friction_spread: FactorDistribution = FactorDistribution("uniform", 0.2)
     friction_vs: float | None = None
     delay: float = 0.0
     delay_mode: str = "model"
@@ -400,12 +409,12 @@ def parse_study(data: dict, where: str) -> Study:
         payload_mass=parse_value(mass, f"{lab}.payload.mass", 1, nonnegative=True),
         payload_position=parse_value(position, f"{lab}.payload.position", 3),
         parameters={
-            g: parse_factor(par.get(g, {"distribution": "fixed"}), f"{lab}.parameters.{g}")
+            g: parse_factor(par.get(g, d.parameters[g].as_dict()), f"{lab}.parameters.{g}")
             for g in GROUPS
         },
         friction=_choice(mode, f"{lab}.friction.mode", FRICTION_MODES),
         friction_spread=parse_factor(
-            fr.get("spread", {"distribution": "fixed"}), f"{lab}.friction.spread"
+            fr.get("spread", d.friction_spread.as_dict()), f"{lab}.friction.spread"
         ),
         friction_vs=None
         if fr.get("v_s") is None

@@ -21,7 +21,7 @@ import numpy as np
 
 from acm_design.analysis import analyze
 from acm_design.analysis.design import Design, load_design
-from acm_design.analysis.design_files import is_papers_design
+from acm_design.analysis.design_files import design_file_text, is_papers_design
 from acm_design.analysis.environments import UncertaintyStore
 from acm_design.errors import CheckFailed
 from acm_design.model.robot import load_model
@@ -278,10 +278,12 @@ def compute_results(design: Design, progress=None, settings=None):
 
     papers = is_papers_design(design)
     papers_runs = None
-    if not papers:  # your design: the paper's design beside it, on the same experiments
-        say("the paper's design, for comparison")
-        ref = Simulator(  # the paper's gains and design parameters in your experiments
-            design=replace(load_design(design.source), settings=design.settings),
+    # the paper's gains and design parameters in your experiments (payload, rounding)
+    reference = replace(load_design(design.source), settings=design.settings)
+    if not papers and design_file_text(reference) != design_file_text(design):
+        say("the paper's design, for comparison")  # your design beside it, same experiments
+        ref = Simulator(
+            design=reference,
             suite=sim.suite,
             settings=sim.settings,
             model=sim.model,

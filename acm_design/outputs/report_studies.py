@@ -135,6 +135,9 @@ def headline_yours(doc, r):
     """Your design's headline: beside the paper's design, not the paper's numbers."""
     rows, ref = _rows(r), r["simulation"]["papers_design"]
     p, b = _pb(r)
+    if ref is None:  # the paper's gains and design parameters, in other experiments
+        _headline_papers_gains(doc, r, rows, p, b)
+        return
     body = []
     for env, ratio in r["simulation"]["ratio"].items():
         ours, theirs = rows[(p, env)], rows[(b, env)]
@@ -167,8 +170,42 @@ def headline_yours(doc, r):
     )
 
 
+def _headline_papers_gains(doc, r, rows, p, b):
+    """The paper's design in your experiments: one column per method (nothing to set beside)."""
+    body = [
+        [
+            f"{env} ({env_text(r, env)})",
+            num(rows[(p, env)]["max_pe"]),
+            num(rows[(b, env)]["max_pe"]),
+            num(ratio),
+        ]
+        for env, ratio in r["simulation"]["ratio"].items()
+    ]
+    doc.table(
+        ["environment", f"{p} max P_e [mm]", f"{b} max P_e [mm]", f"{p}/{b}"],
+        body,
+        caption="Headline: maximum hand position error of the paper's gains and design "
+        "parameters in your experiments (payload, rounding)",
+    )
+    doc.paragraph(
+        "The design is the paper's; its experiments are not, so the paper's Table 2 and its "
+        "claims do not apply; `acm-design report` without experiment options checks them."
+    )
+
+
 def table_yours(doc, r):
     ref = r["simulation"]["papers_design"]
+    if ref is None:  # the paper's design in your experiments: the runs themselves
+        body = [
+            [row["experiment"], _status(row)] + [num(row[k]) for k in ("max_pe", "pe_1", "pe_2")]
+            for row in r["simulation"]["rows"]
+        ]
+        doc.table(
+            ["experiment", "status", "max P_e", "P_e(1)", "P_e(2)"],
+            body,
+            caption="Position errors of the hand [mm]",
+        )
+        return
     body = []
     for row in r["simulation"]["rows"]:
         theirs = ref[row["experiment"]]

@@ -553,9 +553,14 @@ def _reproducibility(doc, r):
             "Two runs of the same command on the same machine give byte-identical `results.json`, "
             "Markdown, HTML and figures. On another machine (other BLAS, compiler) the numbers agree "
             "to about 1e-6 relative, and the round-off diagnostics (Lyapunov residual, Remark 3.4/3.5 "
-            "errors) differ but stay below their tolerances. Two kinds of figure amplify a last-bit "
-            "difference: the time at which a diverging run leaves the limits (round-off grows "
-            "exponentially until then; an FMA build moves it by ~2 %), and P_e late in the run of "
-            "the tightened design, whose robust term chatters from ~0.85 s (~2e-4 relative).",
+            "errors) differ but stay below their tolerances. The time at which a diverging run "
+            "leaves the limits amplifies a last-bit difference (round-off grows exponentially "
+            "until then)"
+            + (
+                "; so does P_e late in the run of the tightened design, whose robust term chatters "
+                "from ~0.85 s (both measured with an FMA build: ~2 % and ~2e-4 relative)."
+                if _papers(r)
+                else "."
+            ),
         ]
     )

@@ -75,6 +75,7 @@ def envelope_input(controller, bounds=None, z0_norm: float = 0.0, theta=None, t0
     lay = envelope_layout(controller)
     values = {f.name: np.zeros(f.size) for f in lay.fields}
     if bounds is not None and _has_envelope(controller):
+        # (2.17)-(2.18): the envelope's transient term for ||z(t0)|| above d0
         a = z0_norm**2 / bounds.d0**2 - 1 if z0_norm > bounds.d0 else 0.0
         values.update(
             active=1.0,
@@ -187,7 +188,7 @@ def _chunk_reducer(controller, trajectory_key, chunk: int, delay_steps: int) -> 
         th = sig["theta_hat"] - ca.repmat(e["theta"], 1, K)
         th_norm = ca.sqrt(ca.sum1(th * th))
         grow = ca.sqrt(1 + e["a"] * ca.exp(-2 * e["mu"] * (t - e["t0"])))
-        xb, tb = e["d1"] * grow, e["d2"] * grow
+        xb, tb = e["d1"] * grow, e["d2"] * grow  # (2.17) for ||x||, (2.18) for ||theta err||
         outside = ca.logic_and(valid, (x_norm > xb) + (th_norm > tb) > 0)
         nxt_r["envelope"] = ca.vertcat(
             r["envelope"][0] + ca.sum2(outside),
