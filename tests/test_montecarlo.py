@@ -278,9 +278,20 @@ def test_figures_draw_into_given_axes(local):
 
     fig = new_figure((4, 3))
     ax1, ax2 = fig.subplots(1, 2)
-    by = {"ACM": local.of("ACM")}
-    assert draw_ecdf(by, "max_pe", ax1, tolerance=5.0)
-    assert draw_histogram(by, "peak_tau", ax2)
+    res = local.of("ACM")
+    by = {"ACM": res}
+    step, tol = draw_ecdf(by, "max_pe", ax1, tolerance=5.0)
+    # the ECDF's steps are the samples' max P_e, sorted, rising by 1/N to 1
+    np.testing.assert_array_equal(step.get_xdata()[1:], sorted(s.max_pe for s in res))
+    np.testing.assert_allclose(step.get_ydata(), np.arange(len(res) + 1) / len(res))
+    assert tol.get_xdata()[0] == 5.0
+    bars = draw_histogram(by, "peak_tau", ax2)
+    assert sum(b.get_height() for b in bars) == len(res)  # every sample in one bin
+    from acm_design.outputs.montecarlo_plots import draw_study
+
+    ax3 = new_figure((4, 3)).subplots()
+    draw_study(local, "max_pe", ax3)
+    assert ax3.get_title().endswith("8 samples, seed 2024, horizon 0.3 s")
 
 
 # --------------------------------------------------------------------------- statistics

@@ -209,39 +209,67 @@ def plot_delay_sweep(data: dict, fig):
     ax = fig.subplots()
     ax.axhspan(*CLAIM, color="C2", alpha=0.12, label="the paper's claim: x2-3")
     styles = {"model": "-", "loop": "--", "sampled": ":"}
+    marks = {"model": "x", "loop": "+", "sampled": "1"}  # unstable runs, per delay mode
     unstable = {}
-    for k, (method, m) in enumerate(data["methods"].items()):
+    methods = list(data["methods"].items())
+    for k, (method, m) in reversed(list(enumerate(methods))):  # the first method drawn on top
         for mode, runs in m["modes"].items():
             T = np.array([r["delay"] for r in runs])
             g = np.array([np.nan if r["growth"] is None else r["growth"] for r in runs])
-            ax.semilogy(
-                T, g, styles.get(mode, "-"), marker="o", color=f"C{k}", label=f"{method}, {mode}"
+            ax.plot(
+                T,
+                g,
+                styles.get(mode, "-"),
+                marker="o",
+                ms=5 - k,
+                color=f"C{k}",
+                label=f"{method}, {mode}",
+                zorder=3 - k,
             )
             bad = np.array([r["max_pe"] is None for r in runs])
-            unstable[(k, mode)] = T[bad]
+            unstable[(k, method, mode)] = T[bad]
+    ax.set_xscale("log")
+    ax.set_yscale("log")
     ax.axhline(1.0, color="k", lw=0.6)
     low = 0.5  # growths below 1 are round-off-sized here; the unstable marks sit on this edge
     ax.set_ylim(low, max(4.0, ax.get_ylim()[1]))
     ax.set_yticks([0.5, 1, 2, 3, 4])
     ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _p: f"{v:g}"))
     ax.yaxis.set_minor_formatter(FuncFormatter(lambda v, _p: ""))
-    label = "unstable"
-    for (k, _mode), T in unstable.items():
-        if T.size:
+    rows = list(styles)
+    for (k, method, mode), T in sorted(unstable.items()):
+        if T.size:  # on the lower edge, one row per method and mode so that none hides another
+            row = k * len(rows) + (rows.index(mode) if mode in rows else 0)
             ax.scatter(
                 T,
-                np.full(T.size, low),
-                marker="x",
+                np.full(T.size, low * 1.05**row),
+                marker=marks.get(mode, "x"),
                 color=f"C{k}",
-                s=50,
+                s=60,
                 clip_on=False,
-                zorder=3,
-                label=label,
+                zorder=4,
+                label=f"{method}, {mode}: unstable",
             )
-            label = None
-    ax.set_xlabel("computational delay T [s]")
+    delays = sorted({r["delay"] for _, m in methods for runs in m["modes"].values() for r in runs})
+    ax.set_xticks(delays)  # the swept T, in ms
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _p: f"{v * 1e3:g}"))
+    ax.xaxis.set_minor_formatter(FuncFormatter(lambda v, _p: ""))
+    ax.set_xlabel("computational delay T [ms]")
     ax.set_ylabel(f"max P_e({data['environment']}) / max P_e({data['reference']})")
-    ax.set_title("growth of the maximum hand error with the delay (x on the axis: unstable)")
+    ax.set_title("growth of the maximum hand error with the delay (marks on the edge: unstable)")
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7, ncol=2, loc="upper right", bbox_to_anchor=(1.0, 0.9))
+    handles, labels = ax.get_legend_handles_labels()
+    order = [m for m, _ in methods]  # the methods in their own order (drawn in reverse)
+    rank = sorted(
+        range(len(labels)),
+        key=lambda i: next((order.index(m) for m in order if labels[i].startswith(f"{m},")), -1),
+    )
+    ax.legend(
+        [handles[i] for i in rank],
+        [labels[i] for i in rank],
+        fontsize=7,
+        ncol=2,
+        loc="upper right",
+        bbox_to_anchor=(1.0, 0.9),
+    )
     return [ax]

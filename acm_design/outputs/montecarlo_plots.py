@@ -114,15 +114,20 @@ def draw_histogram(by_method: dict, metric: str, ax, bins: int = 30) -> list:
     return artists
 
 
-def study_figure(result, metric: str, kind: str = "ecdf"):
-    """A new Figure with the ECDF (``kind="ecdf"``) or histogram (``"hist"``) of a study."""
-    fig = new_figure(SIZE)
-    ax = fig.subplots()
-    by_method = {m: result.of(m) for m in result.context.study.methods}
-    if kind == "ecdf":
-        draw_ecdf(by_method, metric, ax, result.context.study.tolerance_mm)
-    else:
-        draw_histogram(by_method, metric, ax)
+def draw_study(result, metric: str, ax, kind: str = "ecdf") -> list:
+    """The ECDF (``kind="ecdf"``) or histogram (``"hist"``) of a study's ``metric`` on ``ax``."""
     st = result.context.study
+    by_method = {m: result.of(m) for m in st.methods}
+    if kind == "ecdf":
+        artists = draw_ecdf(by_method, metric, ax, st.tolerance_mm)
+    else:
+        artists = draw_histogram(by_method, metric, ax)
     ax.set_title(f"Monte Carlo: {st.samples} samples, seed {st.seed}, horizon {st.horizon:g} s")
+    return artists
+
+
+def study_figure(result, metric: str, kind: str = "ecdf"):
+    """A new Figure with :func:`draw_study`."""
+    fig = new_figure(SIZE)
+    draw_study(result, metric, fig.subplots(), kind)
     return fig

@@ -111,13 +111,10 @@ def draw_figures(out: Path, results: dict, runs, design) -> dict:
 
 
 def _robustness_figure(runs, fig):
-    from acm_design.outputs.montecarlo_plots import draw_ecdf
+    from acm_design.outputs.montecarlo_plots import draw_study
 
-    res = runs.robustness
-    st = res.context.study
     ax = fig.subplots()
-    draw_ecdf({m: res.of(m) for m in st.methods}, "max_pe", ax, st.tolerance_mm)
-    ax.set_title(f"Monte Carlo: {st.samples} drawn arms, seed {st.seed}")
+    draw_study(runs.robustness, "max_pe", ax)
     return [ax]
 
 
