@@ -130,6 +130,13 @@ RANGES: dict[str, Range] = {
         why="point-mass payload at the hand (3.2)",
         where="`--payload`, `analysis.payload`",
     ),
+    "payload_offset": Range(
+        -1,
+        1,
+        unit="m",
+        why="payload offset from the hand point, hand frame",
+        where="`montecarlo --payload-position`, `[montecarlo.payload] position`",
+    ),
     "digits": Range(
         1,
         15,

@@ -146,6 +146,9 @@ def test_samples_independent_of_count_and_rerunnable(study, sim):
 
 def test_local_study_reproduces_single_runs(local, ctx):
     res = local.of("ACM")
+    doc = json.loads(json.dumps(local.as_dict(), allow_nan=False))  # the Python API's form
+    assert [s["index"] for s in doc["samples"]] == list(range(8))
+    assert doc["samples"][5]["max_pe"] == res[5].max_pe and doc["run"]["engine"] == "local"
     assert [s.index for s in res] == list(range(8))
     assert all(s.stable and s.assumptions_hold and s.envelope_held for s in res)
     alone = rerun_sample(ctx, 5, "ACM")  # the sample alone, with every step's signals
@@ -549,6 +552,40 @@ def test_command_json_and_folder(tmp_path, capsys, local):
     first = local.of("ACM")[:3]  # the same samples as the first three of the 8-sample study
     assert doc["methods"]["ACM"]["worst"]["max_pe"] == max(s.max_pe for s in first)
     assert (tmp_path / "out" / "ecdf-max-pe.png").stat().st_size > 0
+
+
+def test_the_sampled_check_equals_numpy_over_its_points(ctx):
+    """The compiled check (closed-form eigenvalues, reduced in the graph) against NumPy's
+    norms and eigenvalues of the arm's D, N, g at the same points, one point at a time."""
+    from acm_design.outputs.montecarlo_evaluate import StudyEvaluator
+
+    ev = StudyEvaluator(ctx, 1, 1)
+    arm = sample_arm(ctx.study, ev.base, 3)
+    true, nom = arm.model, ev.nominal
+    out = ev.check(q=ev.q, u=ev.u, p_true=arm.parameters(), p_nom=nom.parameters())
+    got = {k: float(out[k]) for k in out}
+    Q, U = np.asarray(ev.q), np.asarray(ev.u)
+    rows = []
+    for q, u in zip(Q.T, U.T, strict=True):
+        D = true.inertia(q)
+        M = np.linalg.solve(D, D - nom.inertia(q))  # D^-1 dD
+        dg = true.gravity(q) - nom.gravity(q)
+        dNc = true.bias(q, u) - nom.bias(q, u) - dg
+        rows.append(
+            (
+                np.linalg.norm(M, 2),
+                np.linalg.norm(np.linalg.inv(D), 2),
+                np.linalg.norm(dNc),
+                np.linalg.norm(dg),
+                1 + np.linalg.eigvalsh(-0.5 * (M + M.T)).min(),  # (3.18)
+            )
+        )
+    ref = np.array(rows)
+    want = dict(zip(("DinvdD", "Dinv", "dNc", "dg"), ref[:, :4].max(axis=0), strict=True))
+    want["lemma_3_1"] = ref[:, 4].min()
+    for key, value in want.items():
+        assert got[key] == pytest.approx(value, rel=1e-12), key
+    assert 0 < want["DinvdD"] < 1 and want["dg"] > 0  # a real uncertainty, not zeros
 
 
 def test_closed_form_eigenvalues_match_numpy():

@@ -329,20 +329,33 @@ def expected_tables(r):
     }
     fit = r["interpretations"]
     d = fit["default"]
+    short = {  # the claims in their order, in a few words
+        "smaller_errors": "smaller errors",
+        "torque": "no larger torque",
+        "delay_growth": "delay x2-3",
+        "delay_still_smaller": "smaller with delay",
+        "magnitude": "Table 2 magnitude",
+    }
+
+    def held(ids):
+        return ", ".join(short[k] for k in short if k in ids) or "none"
+
     ranked = {
         str(t["rank"]): {
             "interpretation": t["label"]
             + (" (this report's model)" if t["rank"] == d["rank"] else ""),
             "distance": num(t["distance"]),
             "unstable runs": str(len(t["unstable"])),
-            "claims that hold": ", ".join(k for k, v in sorted(t["claims"].items()) if v) or "-",
+            "claims that hold (of 5)": held({k for k, v in t["claims"].items() if v}),
         }
         for t in fit["top"]
     }
-    if d["rank"] > len(fit["top"]):
+    if d["rank"] > len(fit["top"]):  # the report's own runs and claims
         ranked[str(d["rank"])] = {
             "interpretation": d["label"] + " (this report's model)",
             "distance": num(d["distance"]),
+            "unstable runs": str(sum(row["max_pe"] is None for row in r["simulation"]["rows"])),
+            "claims that hold (of 5)": held({c["id"] for c in r["claims"] if c["confirmed"]}),
         }
     ex["Interpretations ranked"] = ranked
     ex["The closest interpretation found"] = {

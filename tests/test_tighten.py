@@ -73,9 +73,12 @@ def bounds_from(design, constants, Q, P):
 
 
 def d1_at(design, constants, Q) -> float:
-    """(2.15) at Q / lambda_m(Q), with P from SciPy's Lyapunov solver."""
+    """(2.15) at Q / lambda_m(Q), P of (2.5) from its Kronecker form (not the code's solver)."""
     Q = Q / np.linalg.eigvalsh(Q).min()
-    P = sl.solve_continuous_lyapunov(a_matrix(design.gains).T, -Q)  # A^T P + P A = -Q
+    A = a_matrix(design.gains)
+    n = A.shape[0]
+    K = np.kron(np.eye(n), A.T) + np.kron(A.T, np.eye(n))  # vec(A^T P + P A), column-major
+    P = np.linalg.solve(K, -Q.reshape(-1, order="F")).reshape(n, n, order="F")
     return bounds_from(design, constants, Q, 0.5 * (P + P.T)).d1
 
 
@@ -109,6 +112,12 @@ def test_p_solves_the_lyapunov_equation(which, request, design):
 
 @pytest.mark.parametrize("which", ["diagonal", "full"])
 def test_bounds_equal_theorem_2_1_recomputed(which, request, design, constants):
+    """The search reports the bounds of the Q and P it returns (its bookkeeping).
+
+    ``theorem_bounds`` itself is checked against (2.11)-(2.20) written out in
+    tests/test_bounds.py; here its inputs come from an independent generalised
+    eigensolver, and d1 of (2.15) is written out once more.
+    """
     r = request.getfixturevalue(which)
     expected = bounds_from(design, constants, r.Q_optimal, r.P_optimal)
     got = r.bounds_optimal

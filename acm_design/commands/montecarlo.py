@@ -45,7 +45,10 @@ def parse_payload(text: str):
         if low == high
         else {"distribution": "uniform", "low": low, "high": high}
     )
-    return parse_value(table, "--payload", 1, nonnegative=True)
+    try:
+        return parse_value(table, "--payload", 1, "payload", nonnegative=True)
+    except InputError as exc:  # name the option as given, not the table's field
+        raise InputError(f"--payload = {text!r}: {str(exc).partition(': ')[2]}") from None
 
 
 def parse_position(text: str):
@@ -56,7 +59,10 @@ def parse_position(text: str):
     if r < 0:
         raise InputError(f"--payload-position = {text!r}: expected a half-width R >= 0 [m]")
     table = {"distribution": "uniform", "low": -r, "high": r} if r > 0 else {"value": 0.0}
-    return parse_value(table, "--payload-position", 3)
+    try:
+        return parse_value(table, "--payload-position", 3, "payload_offset")
+    except InputError as exc:
+        raise InputError(f"--payload-position = {text!r}: {str(exc).partition(': ')[2]}") from None
 
 
 def parse_spread(text: str, study) -> dict:

@@ -337,6 +337,19 @@ def potential_energy(dh, active, frozen, gravity, q, params):
     return energy
 
 
+def equations_of_motion(tau_rne, qdd, tau):
+    """D, N of (3.1) from an RNE torque ``tau_rne(q, qdot, qdd)``, and qdd for a torque ``tau``.
+
+    The torque is linear in qdd: ``D = d tau / d qdd`` (symmetrised: equal
+    entries up to round-off) and ``N`` the torque at qdd = 0 (Coriolis,
+    centrifugal and gravity); (3.1) solved for qdd is ``D^-1 (tau - N)``.
+    """
+    D = ca.jacobian(tau_rne, qdd)  # (3.1): D = d tau / d qdd
+    D = 0.5 * (D + D.T)
+    N = ca.substitute(tau_rne, qdd, ca.SX.zeros(qdd.shape[0]))  # (3.1): N(q, qdot)
+    return D, N, ca.solve(D, tau - N)  # (3.1) solved for qdd
+
+
 @lru_cache(maxsize=16)
 def build_functions(geometry_key, n_params: int) -> dict[str, ca.Function]:
     """Named CasADi Functions of one arm geometry (cached per geometry).
@@ -376,17 +389,10 @@ def build_functions(geometry_key, n_params: int) -> dict[str, ca.Function]:
     lumped = ca.SX.sym("bodies", PARAMS_PER_LINK * n_bodies + n)
     bodies, armature = bodies_of(lumped, n_bodies)
     tau_b = rne_bodies(dh, active, frozen, gravity, q, qd, qdd, bodies, armature)
-    D_b = ca.jacobian(tau_b, qdd)  # (3.1): tau is linear in qdd, D = d tau / d qdd
-    D_b = 0.5 * (D_b + D_b.T)  # exact symmetry (equal entries up to round-off)
-    N_b = ca.substitute(tau_b, qdd, ca.SX.zeros(n))  # (3.1): Coriolis + centrifugal + gravity
-    accel_b = ca.solve(D_b, tau - N_b)  # (3.1) solved for qdd
-
+    _, _, accel_b = equations_of_motion(tau_b, qdd, tau)
     tau_rne = rne(dh, active, frozen, gravity, q, qd, qdd, p)
-    D = ca.jacobian(tau_rne, qdd)  # (3.1): tau is linear in qdd, D = d tau / d qdd
-    D = 0.5 * (D + D.T)  # exact symmetry (equal entries up to round-off)
-    N = ca.substitute(tau_rne, qdd, ca.SX.zeros(n))  # (3.1): Coriolis + centrifugal + gravity
+    D, N, accel = equations_of_motion(tau_rne, qdd, tau)
     G = ca.substitute(N, qd, ca.SX.zeros(n))
-    accel = ca.solve(D, tau - N)  # (3.1) solved for qdd
     V = potential_energy(dh, active, frozen, gravity, q, p)
     T = 0.5 * ca.dot(qd, D @ qd)
 

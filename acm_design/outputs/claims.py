@@ -8,6 +8,15 @@ experiments file), not from names written here.
 
 from __future__ import annotations
 
+#: a few words per claim, for tables that list which claims hold
+CLAIM_SHORT = {
+    "smaller_errors": "smaller errors",
+    "torque": "no larger torque",
+    "delay_growth": "delay x2-3",
+    "delay_still_smaller": "smaller with delay",
+    "magnitude": "Table 2 magnitude",
+}
+
 
 def _has_none(obj) -> bool:
     if isinstance(obj, dict):

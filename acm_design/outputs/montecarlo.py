@@ -139,16 +139,6 @@ class Progress:
     rate: float
     eta: float | None
 
-    def as_dict(self) -> dict:
-        """JSON-ready form."""
-        return {
-            "done": self.done,
-            "total": self.total,
-            "elapsed": self.elapsed,
-            "rate": self.rate,
-            "eta": self.eta,
-        }
-
     def text(self) -> str:
         """``"120/1000 samples (12%), 85.3 samples/s, ETA 10 s"``."""
         eta = "-" if self.eta is None else f"{self.eta:.0f} s"

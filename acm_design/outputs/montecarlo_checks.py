@@ -118,17 +118,6 @@ class SampledConstants:
     theta: np.ndarray
     lemma_3_1_min: float
 
-    def as_dict(self) -> dict:
-        """JSON-ready form."""
-        return {
-            "c": self.c,
-            "b2": self.b2,
-            "b3": self.b3,
-            "b4": self.b4,
-            "theta": self.theta.tolist(),
-            "lemma_3_1_min": self.lemma_3_1_min,
-        }
-
     @property
     def assumption_3_1(self) -> bool:
         """c > 0 (3.4)."""

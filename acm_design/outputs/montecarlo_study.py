@@ -155,8 +155,14 @@ class ValueDistribution:
         return out
 
 
-def parse_value(table, label: str, size: int, nonnegative: bool = False) -> ValueDistribution:
-    """A :class:`ValueDistribution` from its TOML table (one-line errors naming ``label``)."""
+def parse_value(
+    table, label: str, size: int, limit: str, nonnegative: bool = False
+) -> ValueDistribution:
+    """A :class:`ValueDistribution` from its TOML table (one-line errors naming ``label``).
+
+    Every number of the table must lie in ``RANGES[limit]``
+    (:data:`acm_design.limits.RANGES`: ``payload`` or ``payload_offset``).
+    """
     if isinstance(table, (int, float)) and not isinstance(table, bool):
         table = {"distribution": "fixed", "value": table}
     if not isinstance(table, dict):
@@ -176,7 +182,7 @@ def parse_value(table, label: str, size: int, nonnegative: bool = False) -> Valu
         entries = raw if isinstance(raw, list) else [raw] * size
         if len(entries) != size:
             raise InputError(f"{label}.{name} = {raw!r}: expected a number or {size} numbers")
-        values.append(tuple(_number(x, f"{label}.{name}", -1e3, 1e3) for x in entries))
+        values.append(tuple(check_number(x, limit, f"{label}.{name}") for x in entries))
     a, b = values[0], values[1] if len(values) > 1 else values[0]
     if kind in ("uniform", "log-uniform") and any(lo > hi for lo, hi in zip(a, b, strict=True)):
         raise InputError(f"{label}: low = {list(a)} above high = {list(b)}")
@@ -406,8 +412,8 @@ def parse_study(data: dict, where: str) -> Study:
         check_points=whole_number(
             mc.get("check_points", d.check_points), f"{lab}.check_points", 1, 1_000_000
         ),
-        payload_mass=parse_value(mass, f"{lab}.payload.mass", 1, nonnegative=True),
-        payload_position=parse_value(position, f"{lab}.payload.position", 3),
+        payload_mass=parse_value(mass, f"{lab}.payload.mass", 1, "payload", nonnegative=True),
+        payload_position=parse_value(position, f"{lab}.payload.position", 3, "payload_offset"),
         parameters={
             g: parse_factor(par.get(g, d.parameters[g].as_dict()), f"{lab}.parameters.{g}")
             for g in GROUPS

@@ -5,7 +5,15 @@ Table 2 (:mod:`acm_design.outputs.reproduce`), the delay claim over T
 
 from __future__ import annotations
 
+from acm_design.outputs.claims import CLAIM_SHORT
 from acm_design.outputs.report_text import num
+
+
+def _claims(ids) -> str:
+    """Claim ids as their short statements (:data:`CLAIM_SHORT`), or ``none``."""
+    order = list(CLAIM_SHORT)  # the claims' own order (as in the claims table)
+    ids = sorted(ids, key=lambda k: order.index(k) if k in order else len(order))
+    return ", ".join(CLAIM_SHORT.get(k, k) for k in ids) or "none"
 
 
 def fit_sentence(r) -> str:
@@ -23,8 +31,8 @@ def fit_sentence(r) -> str:
     return (
         f"Closest interpretation found of {fit['count']} (see **Which interpretation fits**): "
         f"{best['label']}, distance {num(best['distance'])} to Table 2 (mean |log10(ours/paper)| over "
-        f"{fit['figures']} figures){default}. Under it the claims {', '.join(held) or 'none'} hold"
-        + (f" and {', '.join(failed)} fail" if failed else "")
+        f"{fit['figures']} figures){default}. Under it the claims {_claims(held)} hold"
+        + (f" and {_claims(failed)} fail" if failed else "")
         + "."
         + (" This report keeps the paper's model (3.1), without friction." if plain else "")
     )
@@ -50,16 +58,30 @@ def interpretation_section(doc, r, figures):
             t["label"] + (" (this report's model)" if d and t["rank"] == d["rank"] else ""),
             num(t["distance"]),
             str(len(t["unstable"])),
-            ", ".join(k for k, v in sorted(t["claims"].items()) if v) or "-",
+            _claims(k for k, v in sorted(t["claims"].items()) if v),
         ]
         for t in fit["top"]
     ]
-    if d is not None and d["rank"] > len(fit["top"]):
+    if d is not None and d["rank"] > len(fit["top"]):  # this report's own runs and claims
+        unstable = sum(row["max_pe"] is None for row in r["simulation"]["rows"])
+        held = sorted(c["id"] for c in r.get("claims") or [] if c["confirmed"])
         body.append(
-            [str(d["rank"]), d["label"] + " (this report's model)", num(d["distance"]), "", ""]
+            [
+                str(d["rank"]),
+                d["label"] + " (this report's model)",
+                num(d["distance"]),
+                str(unstable),
+                _claims(held),
+            ]
         )
     doc.table(
-        ["rank", "interpretation", "distance", "unstable runs", "claims that hold"],
+        [
+            "rank",
+            "interpretation",
+            "distance",
+            "unstable runs",
+            f"claims that hold (of {len(CLAIM_SHORT)})",
+        ],
         body,
         caption="Interpretations ranked by their distance to Table 2",
     )

@@ -114,6 +114,18 @@ class LoopLayout:
         self.n_delayed = 4 * self.nx + 1
 
 
+def true_arm_acceleration(dyn, tau_friction, q, qdot, tau, friction, bodies):
+    """qddot of the true arm: (3.1) plus its joint friction, ``D qdd + N + tau_f = tau``.
+
+    ``dyn``: the arm's Functions (:func:`~acm_design.model.dynamics.build_functions`),
+    ``tau_friction``: :func:`~acm_design.model.friction.friction_function`'s
+    (zero in mode none), ``bodies``: the true arm's lumped parameters.
+    """
+    tau_f = tau_friction(qdot=qdot, friction=friction)["tau_f"]
+    plant = {"q": q, "qdot": qdot, "tau": tau - tau_f, "bodies": bodies}
+    return dyn["forward_dynamics_lumped"](**plant)["qddot"]  # (3.1)
+
+
 def step_function(controller: Controller, trajectory_fn: ca.Function, variant: str):
     """One RK4 step of the closed loop (MX Function calling the controller's Function).
 
@@ -188,10 +200,9 @@ def step_function(controller: Controller, trajectory_fn: ca.Function, variant: s
             model_state = ca.if_else(mode == DELAY_MODES["model"], z_delayed, z)
             out = control(ts, refs[c], z, model_state)
             tau = out["tau"]
-        tau_f = tau_friction(qdot=now_state["qdot"], friction=friction)["tau_f"]
-        # (3.1) of the true arm, plus its joint friction (zero in mode none)
-        plant = {"q": now_state["q"], "qdot": now_state["qdot"], "tau": tau - tau_f}
-        qdd = dyn["forward_dynamics_lumped"](**plant, bodies=bodies_true)["qddot"]
+        qdd = true_arm_acceleration(
+            dyn, tau_friction, now_state["q"], now_state["qdot"], tau, friction, bodies_true
+        )
         deriv = {"q": now_state["qdot"], "qdot": qdd}
         deriv.update({s: out[f"{s}_dot"] for s in state_names})
         return lay.state.pack_symbolic(deriv), tau, out

@@ -27,7 +27,7 @@ from acm_design.errors import InputError
 from acm_design.limits import check_number
 from acm_design.model.dynamics import build_functions
 from acm_design.model.friction import friction_function
-from acm_design.simulation.closed_loop import LoopLayout
+from acm_design.simulation.closed_loop import LoopLayout, true_arm_acceleration
 from acm_design.simulation.codegen import STORE
 from acm_design.simulation.integrate import rk4_step
 from acm_design.simulation.metrics import SimResult, find_divergence, metrics
@@ -80,9 +80,8 @@ def arm_hold_function(geometry_key, n_params: int, trajectory_key, steps: int) -
 
     def stage(_c, _ts, z):
         q, qd = z[:n], z[n:]
-        tau_f = tau_friction(qdot=qd, friction=friction)["tau_f"]  # zero in mode none
-        plant = {"q": q, "qdot": qd, "tau": tau - tau_f, "bodies": bodies_true}
-        return ca.vertcat(qd, dyn["forward_dynamics_lumped"](**plant)["qddot"])  # (3.1)
+        qdd = true_arm_acceleration(dyn, tau_friction, q, qd, tau, friction, bodies_true)
+        return ca.vertcat(qd, qdd)  # (3.1) with the true arm's friction
 
     x_next = rk4_step(stage, t, x, h)
     q, qd = x[:n], x[n:]
