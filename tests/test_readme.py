@@ -50,6 +50,15 @@ def test_commands_table_is_one_table():
     rows = [ln for ln in section.split("\n\n")[1].splitlines() if ln.startswith("| `acm-design")]
     names = build_parser()._subparsers._group_actions[0].choices  # every subcommand
     assert {r.split()[2].strip("`") for r in rows} == set(names)
+    # every option of a command is in its row; "design options" stands for the design group
+    design = {a.dest for a in names["analyze"]._actions if a.container.title.startswith("design")}
+    for name, sub in names.items():
+        usage = next(r for r in rows if r.split()[2].strip("`") == name).split("` |")[0]
+        for action in sub._actions:
+            flag = next((o for o in action.option_strings if o.startswith("--")), None)
+            if flag in (None, "--help") or (action.dest in design and "design options" in usage):
+                continue
+            assert f"[{flag}" in usage or f" {flag} " in usage, (name, flag)
 
 
 def _python_blocks(after: str) -> list[str]:

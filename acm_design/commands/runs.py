@@ -12,6 +12,7 @@ from acm_design.commands.common import (
     method_list,
     print_json,
     sampling_from_args,
+    save_plot,
     simulator_from_args,
     stderr_progress,
 )
@@ -119,14 +120,8 @@ _SAMPLE_FIXED = (
 )
 
 
-#: options with a default that ``--from-sample`` refuses when changed
-_SAMPLE_DEFAULTS = {
-    "friction": "none",
-    "step": 0.0005,
-    "horizon": 2.0,
-    "experiments": "paper_experiments",
-    "discretization": "euler",
-}
+#: options with a default that ``--from-sample`` refuses when changed (the defaults: the parser's)
+_SAMPLE_DEFAULTED = ("friction", "step", "horizon", "experiments", "discretization")
 
 
 def _simulate_sample(args, csv_path, plot_path) -> int:
@@ -136,7 +131,11 @@ def _simulate_sample(args, csv_path, plot_path) -> int:
     from acm_design.outputs.montecarlo_stats import parse_sample_ref, rerun_from
 
     given = [k for k in _SAMPLE_FIXED if getattr(args, k, None) is not None]
-    given += [k for k, default in _SAMPLE_DEFAULTS.items() if getattr(args, k, default) != default]
+    from acm_design.cli import build_parser
+
+    simulate = build_parser()._subparsers._group_actions[0].choices["simulate"]
+    default = simulate.get_default
+    given += [k for k in _SAMPLE_DEFAULTED if getattr(args, k, default(k)) != default(k)]
     if given:
         raise InputError(
             f"--{given[0].replace('_', '-')} with --from-sample: the study folder fixes the arm, "
@@ -291,12 +290,13 @@ def cmd_rate_sweep(args) -> int:
     rates = parse_rates(args.rates, sim.settings.step)
     data = rate_sweep(sim, experiment.environment.name, methods, rates, args.discretization)
     if plot_path:
-        from acm_design.outputs.plots import SIZES, new_figure, save_figure, styled
+        from acm_design.outputs.plots import SIZES
         from acm_design.outputs.rate_sweep import plot_rate_sweep
 
-        fig = new_figure(SIZES["rate_sweep"])
-        styled(plot_rate_sweep)(data, fig.subplots())
-        save_figure(fig, plot_path)
+        def draw(d, fig):  # plot_rate_sweep draws on one Axes
+            return plot_rate_sweep(d, fig.subplots())
+
+        save_plot(plot_path, SIZES["rate_sweep"], draw, data)
     if args.json:
         print_json(data)
     else:

@@ -144,6 +144,14 @@ def plot_rate_sweep(data: dict, ax):
             )
         if m["continuous_max_pe"] is not None:
             artists.append(ax.axhline(m["continuous_max_pe"], color=f"C{k}", ls="--", lw=0.8))
+    from matplotlib.ticker import FuncFormatter, LogFormatter, NullFormatter
+
+    # plain numbers (1.3, 200), not 1.3 x 10^0; a narrow P_e range still gets labels
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _p: f"{v:g}"))
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.yaxis.set_major_formatter(LogFormatter())
+    ax.yaxis.set_minor_formatter(LogFormatter(minor_thresholds=(2, 0.5)))
+    ax.set_xticks(sorted({r["rate_hz"] for m in data["methods"].values() for r in m["runs"]}))
     ax.set_xlabel("controller sampling rate [Hz]")
     ax.set_ylabel("max P_e [mm]")
     ax.set_title(
