@@ -23,6 +23,7 @@ from matplotlib.ticker import FuncFormatter
 
 from acm_design.errors import InputError
 from acm_design.limits import number_list
+from acm_design.simulation.closed_loop import DELAY_MODES as LOOP_DELAY_MODES
 
 DEFAULT_DELAYS = (
     0.001,
@@ -35,7 +36,7 @@ DEFAULT_DELAYS = (
     0.03,
     0.05,
 )  # [s]: at least 2 steps of h
-MODES = ("model", "loop", "sampled")
+MODES = tuple(m for m in LOOP_DELAY_MODES if m != "none")  # the modes a delay acts in
 CLAIM = (2.0, 3.0)  # "grows 2-3 times"
 
 

@@ -161,7 +161,7 @@ def tightest_section(doc, r):
         f"kappa(Q) <= {num(o['max_condition'])}, the {o['mode']} search ({o['method']}) brings the "
         f"ultimate bound d1 of the analysed environment from {num(o['objective_initial'])} to "
         f"{num(o['objective_optimal'])}; with {env}'s constants, as along the runs below, from "
-        f"{num(t['before'].get('d1'))} to {num(t['after'].get('d1'))}. No Q with lambda_m(Q) = 1 "
+        f"{num(t['before'].get('d1'))} to {num(t['after'].get('d1'))}. No Q with lambda_min(Q) = 1 "
         f"does better than sqrt(2 eps_bar) = {num(o['d1_floor'])}; a larger kappa(Q) gets closer "
         "(`acm-design analyze --optimize-Q full --max-condition K`), at the price of a larger P."
     )

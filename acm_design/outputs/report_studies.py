@@ -237,7 +237,7 @@ def robustness_section(doc, r, figures):
     doc.paragraph(
         f"Beyond the six environments of Table 1: {st['samples']} true arms drawn by `acm-design "
         f"montecarlo` from `models/montecarlo.toml` (seed {st['seed']}): a payload of "
-        f"{_dist(st['payload']['mass'])} kg at a drawn position, every inertial parameter off by a "
+        f"{_dist(st['payload']['mass'], 'kg')} at a drawn position, every inertial parameter off by a "
         "drawn factor"
         + ("" if st["friction"]["mode"] == "none" else f", `{st['friction']['mode']}` friction")
         + ", the controllers keeping the designer's nominal model. A sample fails when it "
@@ -286,10 +286,11 @@ def robustness_section(doc, r, figures):
         doc.figure(figures["robustness"], "Empirical CDF of max P_e over the drawn arms.")
 
 
-def _dist(d) -> str:
+def _dist(d, unit: str) -> str:
+    """A drawn value's distribution in words, the unit after the numbers: ``0-10 kg (uniform)``."""
     kind = d.get("distribution")
     if kind == "fixed":
-        return num(d.get("value"))
+        return f"{num(d.get('value'))} {unit}"
     if kind in ("uniform", "log-uniform"):
-        return f"{num(d.get('low'))}-{num(d.get('high'))} ({kind})"
-    return f"{num(d.get('mean'))} +- {num(d.get('std'))} ({kind})"
+        return f"{num(d.get('low'))}-{num(d.get('high'))} {unit} ({kind})"
+    return f"{num(d.get('mean'))} +- {num(d.get('std'))} {unit} ({kind})"

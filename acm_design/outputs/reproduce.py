@@ -41,10 +41,11 @@ import numpy as np
 from acm_design.errors import InputError
 from acm_design.model.friction import FRICTION_MODES
 from acm_design.outputs.table import FIGURES, method_ratios, table_rows
+from acm_design.simulation.closed_loop import DELAY_MODES as LOOP_DELAY_MODES
 
 #: |log10 ratio| counted for a figure of an unstable run (a factor of 100)
 UNSTABLE_PENALTY = 2.0
-DELAY_MODES = ("model", "loop", "sampled")
+DELAY_MODES = tuple(m for m in LOOP_DELAY_MODES if m != "none")  # the modes a delay acts in
 #: the command's default grid: 2 x 2 x 4 x 3 = 48 interpretations
 DEFAULT_GRID = {
     "digits": (2, 1),

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from acm_design.analysis.bounds import TheoremBounds, envelope, theorem_bounds
-from acm_design.analysis.environments import UncertaintyStore, environment_models
+from acm_design.analysis.environments import UncertaintyStore
 from acm_design.analysis.uncertainty import (
     UncertaintyConstants,
 )
@@ -81,8 +81,7 @@ def theorem_check(
     design = design or simulator.design
     a = adaptive or design.adaptive
     spec = simulator.spec(experiment, adaptive=a, design=design)
-    env = experiment.environment
-    true, nominal = environment_models(simulator.model, env.payload, env.rounded, design.settings)
+    true, nominal = simulator.models(experiment, design)
     store = store or UncertaintyStore()
     unc = store.constants(true, nominal, design.settings, simulator.trajectory)
     P = np.asarray(spec.parameters["P"])  # the P the run used, (2.5)

@@ -227,10 +227,15 @@ class Simulator:
     def _artifact(self, controller, chunk: int) -> Artifact:
         return load_artifact(controller, self.trajectory, chunk, self.toolchain, self._progress)
 
-    def models(self, experiment: Experiment) -> tuple[RobotModel, RobotModel]:
-        """True arm of the environment and the designer's nominal model."""
+    def models(
+        self, experiment: Experiment, design: Design | None = None
+    ) -> tuple[RobotModel, RobotModel]:
+        """True arm of the environment and the nominal model of ``design`` (default: the
+        simulator's): the one rule of
+        :func:`~acm_design.analysis.environments.environment_models`."""
         env = experiment.environment
-        return environment_models(self.model, env.payload, env.rounded, self.design.settings)
+        settings = (design or self.design).settings
+        return environment_models(self.model, env.payload, env.rounded, settings)
 
     # ------------------------------------------------------------------ runs
     def spec(
@@ -254,8 +259,7 @@ class Simulator:
         if friction is not None:
             s = replace(s, friction=friction)
         mode = (delay_mode or s.delay_mode) if experiment.environment.delay else "none"
-        env = experiment.environment  # the models of the design this run belongs to
-        true, nominal = environment_models(self.model, env.payload, env.rounded, design.settings)
+        true, nominal = self.models(experiment, design)  # of the design this run belongs to
         return build_run_spec(
             experiment.name,
             self.controller(experiment.method),
