@@ -279,7 +279,7 @@ def number_list(text: str, option: str, what: str) -> tuple[float, ...]:
     except ValueError:
         raise InputError(f"{option} = {text!r}: expected comma-separated {what}") from None
     if not values:
-        raise InputError(f"{option} = {text!r}: expected at least one of the {what}")
+        raise InputError(f"{option} = {text!r}: expected comma-separated {what}")
     return values
 
 

@@ -15,11 +15,14 @@ from acm_design.limits import check_number
 
 
 def parse_floats(text: str, name: str, count: int | None = None) -> np.ndarray:
-    """Parse ``"1,2,3"`` into floats, with a one-line error naming the option."""
-    try:
-        values = np.array([float(x) for x in text.split(",")], dtype=float)
-    except ValueError:
-        raise InputError(f"{name} = {text!r}: expected comma-separated numbers") from None
+    """Parse ``"1,2,3"`` into floats, with a one-line error naming the option.
+
+    :func:`acm_design.limits.number_list`'s rules (an empty entry is an error),
+    then the count and finiteness.
+    """
+    from acm_design.limits import number_list
+
+    values = np.array(number_list(text, name, "numbers"), dtype=float)
     if count is not None and values.size != count:
         raise InputError(f"{name} = {text!r}: expected {count} numbers, got {values.size}")
     if not np.all(np.isfinite(values)):
