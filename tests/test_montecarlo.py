@@ -373,7 +373,11 @@ def test_a_sampled_violation_is_rechecked_with_the_guaranteed_constants(study, m
     design = load_design()
     design = replace(design, settings=replace(design.settings, samples=3000, seed=7))
     small = study_with(study, samples=2)
-    result = run_study(make_context(small, design), engine="local", workers=1, batch=2)
+    seen = []
+    result = run_study(
+        make_context(small, design), engine="local", workers=1, batch=2, progress=seen.append
+    )
+    assert seen[-1].note.startswith("re-checking 2 sampled envelope violation(s)")
     assert [(k["samples"], k["seed"]) for k in asked] == [(3000, 7), (3000, 7)]
     samples = result.of("ACM")
     assert all(s.envelope_held is False and s.assumptions_hold for s in samples)

@@ -138,13 +138,14 @@ class Progress:
     elapsed: float
     rate: float
     eta: float | None
+    note: str = ""
 
     def text(self) -> str:
-        """``"120/1000 samples (12%), 85.3 samples/s, ETA 10 s"``."""
+        """``"120/1000 samples (12%), 85.3 samples/s, ETA 10 s"`` (then the note, if any)."""
         eta = "-" if self.eta is None else f"{self.eta:.0f} s"
         return (
             f"{self.done}/{self.total} samples ({100 * self.done / self.total:.0f}%), "
-            f"{self.rate:.1f} samples/s, ETA {eta}"
+            f"{self.rate:.1f} samples/s, ETA {eta}" + (f"; {self.note}" if self.note else "")
         )
 
 
@@ -261,8 +262,13 @@ def run_study(
                 progress(progress_of(len(results) // len(ctx.study.methods), total, start))
     order = {m: k for k, m in enumerate(ctx.study.methods)}
     results.sort(key=lambda s: (order[s.method], s.index))
+
     # a sampled violation re-checked as analyze would (nothing to do without candidates)
-    results = confirm_violations(ctx, results, threads=min(workers, cpu_count()))
+    def say(note: str) -> None:  # the re-check takes ~0.35 s per candidate: say so
+        if progress:
+            progress(replace(progress_of(total, total, start), note=note))
+
+    results = confirm_violations(ctx, results, threads=min(workers, cpu_count()), say=say)
     seconds = time.perf_counter() - start
     runs = total * len(ctx.study.methods)
     run = {

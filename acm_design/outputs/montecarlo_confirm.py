@@ -52,7 +52,7 @@ def guaranteed(refined, sampled: SampledConstants) -> GuaranteedConstants:
     return GuaranteedConstants(c, b2, b3, b4, theta, low)
 
 
-def confirm_violations(ctx, samples, threads: int = 1) -> list:
+def confirm_violations(ctx, samples, threads: int = 1, say=None) -> list:
     """``samples`` with ``envelope_confirmed`` set on every candidate (module doc).
 
     The constants come from ``analyze``'s own code path with the design's
@@ -67,12 +67,17 @@ def confirm_violations(ctx, samples, threads: int = 1) -> list:
         Its results (any order; returned in the same order).
     threads : int
         Threads of the re-check's compiled batch.
+    say : callable, optional
+        ``say(text)`` before the re-check starts (it takes ~0.35 s a candidate).
     """
     samples = list(samples)
     todo = [k for k, s in enumerate(samples) if is_candidate(s)]
     if not todo:
         return samples
     from acm_design.outputs.montecarlo_evaluate import StudyEvaluator
+
+    if say:
+        say(f"re-checking {len(todo)} sampled envelope violation(s) with analyze's constants")
 
     ev = StudyEvaluator(ctx, threads, len(todo))
     store, settings = UncertaintyStore(), ctx.design.settings
