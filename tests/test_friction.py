@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_params import edited
 from test_simulate import scipy_reference
 
 from acm_design import InputError, load_model
@@ -204,14 +205,6 @@ def test_bad_v_s_setting(v_s):
     with pytest.raises(InputError, match=r"friction v_s = .*") as info:
         SimSettings(friction="full", friction_vs=v_s)
     _one_line(info)
-
-
-def edited(tmp_path, old: str, new: str) -> Path:
-    text = PUMA.read_text()
-    assert old in text, old
-    path = tmp_path / "edited.toml"
-    path.write_text(text.replace(old, new, 1))
-    return path
 
 
 @pytest.mark.parametrize(

@@ -6,18 +6,9 @@ import json
 
 import numpy as np
 import pytest
+from test_error_system import joint_cubic  # det(sI - A_i) of (3.17), expanded by hand
 
 from acm_design.cli import main
-
-
-def joint_cubic(kp, kv, alpha, beta, gamma):
-    """det(sI - A_i) of one joint's block of (3.17), expanded by hand."""
-    return [
-        1.0,
-        kv + gamma + alpha,
-        kp + alpha * (kv + gamma) + beta * gamma * kv,
-        kp * (alpha + beta * gamma),
-    ]
 
 
 def test_slowest_pole_follows_the_closed_forms(capsys):
