@@ -161,7 +161,42 @@ RANGES: dict[str, Range] = {
     "refine_starts": Range(
         0, 100, integer=True, why="IPOPT refinements per search", where="`analysis.refine_starts`"
     ),
-    "seed": Range(0, 2**63 - 1, integer=True, why="seed of the sampling", where="`analysis.seed`"),
+    "seed": Range(
+        0,
+        2**63 - 1,
+        integer=True,
+        why="seed of the sampling",
+        where="`analysis.seed`, `montecarlo --seed`, `[montecarlo] seed`",
+    ),
+    # Monte Carlo studies
+    "mc_samples": Range(
+        1,
+        10_000_000,
+        integer=True,
+        why="drawn arms of a study",
+        where="`montecarlo --samples`, `[montecarlo] samples`",
+    ),
+    "check_points": Range(
+        1,
+        1_000_000,
+        integer=True,
+        why="(q, u) points of the sampled assumption check",
+        where="`[montecarlo] check_points`",
+    ),
+    "batch": Range(
+        1,
+        100_000,
+        integer=True,
+        why="runs per compiled call, samples per task",
+        where="`montecarlo --batch`",
+    ),
+    "workers": Range(
+        1,
+        256,
+        integer=True,
+        why="threads of a compiled call, or Dask worker processes",
+        where="`montecarlo --workers`",
+    ),
     # states and times
     "q_deg": Range(
         -3600,

@@ -104,16 +104,16 @@ def parse_delay(text: str) -> tuple[float, str]:
 
 def study_from_args(args):
     """The study file (``--study``, default the shipped one) with the options applied."""
+    from acm_design.limits import check_number
     from acm_design.model.friction import FRICTION_MODES
-    from acm_design.outputs.montecarlo_study import MAX_SAMPLES, load_study, study_with
-    from acm_design.simulation.batch import whole_number
+    from acm_design.outputs.montecarlo_study import load_study, study_with
 
     study = load_study(args.study or "montecarlo")
     changes = {}
     if args.samples is not None:
-        changes["samples"] = whole_number(args.samples, "--samples", 1, MAX_SAMPLES)
+        changes["samples"] = check_number(args.samples, "mc_samples", "--samples")
     if args.seed is not None:
-        changes["seed"] = whole_number(args.seed, "--seed", 0, 2**63 - 1)
+        changes["seed"] = check_number(args.seed, "seed", "--seed")
     if args.methods is not None:
         changes["methods"] = tuple(method_list(args.methods))
     if args.payload is not None:

@@ -48,7 +48,7 @@ from dataclasses import dataclass, replace
 
 from acm_design.analysis.design import Design, load_design
 from acm_design.errors import InputError
-from acm_design.limits import check_memory
+from acm_design.limits import check_memory, check_number
 from acm_design.outputs.montecarlo_confirm import confirm_violations
 from acm_design.outputs.montecarlo_draws import sample_arm
 from acm_design.outputs.montecarlo_evaluate import (
@@ -57,7 +57,6 @@ from acm_design.outputs.montecarlo_evaluate import (
     evaluate_samples,
 )
 from acm_design.outputs.montecarlo_study import Study
-from acm_design.simulation.batch import whole_number
 from acm_design.simulation.runspec import SimSettings
 
 __all__ = [
@@ -230,13 +229,13 @@ def run_study(
         raise InputError(f"--engine = {engine!r}: expected one of {', '.join(ENGINES)}")
     if scheduler is not None and engine != "dask":
         raise InputError(f"--dask-scheduler = {scheduler!r}: only with --engine dask")
-    batch = whole_number(batch, "--batch", 1, 100_000)
+    batch = check_number(batch, "batch", "--batch")
     total = ctx.study.samples
     # every sample's result is kept (and written as a CSV row): refuse what cannot fit
     check_memory(total * len(ctx.study.methods), SAMPLE_BYTES, "the Monte Carlo results")
     batch = min(batch, total)
     default_workers = 2 if engine == "dask" else cpu_count()
-    workers = default_workers if workers is None else whole_number(workers, "--workers", 1, 256)
+    workers = default_workers if workers is None else check_number(workers, "workers", "--workers")
     tasks = tasks_of(total, batch)
     start = time.perf_counter()
     results: list = []

@@ -52,15 +52,12 @@ from acm_design.errors import InputError
 from acm_design.limits import check_number
 from acm_design.model.friction import FRICTION_MODES
 from acm_design.model.params import models_dir, read_toml
-from acm_design.simulation.batch import whole_number
 
 DISTRIBUTIONS = ("fixed", "uniform", "normal", "log-uniform")
 GROUPS = ("mass", "com", "inertia", "armature")
 NOMINALS = ("rounded", "exact")
 STUDY_DELAY_MODES = ("model", "loop")
 CLIP = 3.0  # normal draws are clipped to +- CLIP standard deviations
-MAX_SAMPLES = 10_000_000
-MAX_SEED = 2**63 - 1
 MAX_LOG_SPREAD = 9.0
 KNOWN = {
     "montecarlo": (
@@ -321,9 +318,9 @@ class Study:
     source: str = ""
 
     def __post_init__(self):
-        whole_number(self.samples, "samples", 1, MAX_SAMPLES)
-        whole_number(self.seed, "seed", 0, MAX_SEED)
-        whole_number(self.check_points, "check_points", 1, 1_000_000)
+        check_number(self.samples, "mc_samples", "samples")
+        check_number(self.seed, "seed", "seed")
+        check_number(self.check_points, "check_points", "check_points")
         if not self.methods or not all(isinstance(m, str) and m.strip() for m in self.methods):
             raise InputError(f"methods = {list(self.methods)!r}: expected method names")
         _number(self.tolerance_mm, "tolerance_mm", 0.0, 1e6, low_open=True)
@@ -400,8 +397,8 @@ def parse_study(data: dict, where: str) -> Study:
     mode = fr.get("mode", "none")
     delay_mode = dl.get("mode", "model")
     return Study(
-        samples=whole_number(mc.get("samples", d.samples), f"{lab}.samples", 1, MAX_SAMPLES),
-        seed=whole_number(mc.get("seed", d.seed), f"{lab}.seed", 0, MAX_SEED),
+        samples=check_number(mc.get("samples", d.samples), "mc_samples", f"{lab}.samples"),
+        seed=check_number(mc.get("seed", d.seed), "seed", f"{lab}.seed"),
         methods=tuple(methods),
         tolerance_mm=_number(
             mc.get("tolerance_mm", d.tolerance_mm), f"{lab}.tolerance_mm", 0.0, 1e6, low_open=True
@@ -409,8 +406,8 @@ def parse_study(data: dict, where: str) -> Study:
         nominal=_choice(mc.get("nominal", d.nominal), f"{lab}.nominal", NOMINALS),
         step=check_number(mc.get("step", d.step), "step", f"{lab}.step"),
         horizon=check_number(mc.get("horizon", d.horizon), "horizon", f"{lab}.horizon"),
-        check_points=whole_number(
-            mc.get("check_points", d.check_points), f"{lab}.check_points", 1, 1_000_000
+        check_points=check_number(
+            mc.get("check_points", d.check_points), "check_points", f"{lab}.check_points"
         ),
         payload_mass=parse_value(mass, f"{lab}.payload.mass", 1, "payload", nonnegative=True),
         payload_position=parse_value(position, f"{lab}.payload.position", 3, "payload_offset"),

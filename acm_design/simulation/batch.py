@@ -26,7 +26,7 @@ import casadi as ca
 import numpy as np
 
 from acm_design.errors import InputError
-from acm_design.limits import check_memory
+from acm_design.limits import check_memory, check_number
 from acm_design.simulation.batch_graph import (
     HORIZON_INPUTS,
     batch_function,
@@ -45,21 +45,7 @@ __all__ = [
     "envelope_input",
     "envelope_layout",
     "horizon_function",
-    "whole_number",
 ]
-
-MAX_BATCH = 100_000  # runs per compiled call
-MAX_THREADS = 256
-
-
-def whole_number(value, label: str, low: int, high: int) -> int:
-    """``value`` as an int in [low, high], else a one-line InputError naming ``label``."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        if not (isinstance(value, float) and value.is_integer()):
-            raise InputError(f"{label} = {value!r}: expected a whole number")
-    if not low <= value <= high:
-        raise InputError(f"{label} = {value!r}: must be in [{low}, {high}]")
-    return int(value)
 
 
 @dataclass(frozen=True)
@@ -146,8 +132,8 @@ class BatchRunner:
     ):
         self.trajectory = trajectory
         self.toolchain = toolchain
-        self.batch = whole_number(batch, "batch size", 1, MAX_BATCH)
-        self.threads = whole_number(threads, "threads", 1, MAX_THREADS)
+        self.batch = check_number(batch, "batch", "batch size")
+        self.threads = check_number(threads, "workers", "threads")
         self._progress = progress
 
     def artifact(self, controller, chunk: int, n_chunks: int, delay_steps: int):
