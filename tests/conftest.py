@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -85,3 +88,58 @@ def private_cache(tmp_path_factory):
 @pytest.fixture(scope="session")
 def rng():
     return np.random.default_rng(20261214)
+
+
+#: relative size of the perturbation that stands in for another machine's round-off
+OTHER_MACHINE = 1e-12
+
+
+@contextlib.contextmanager
+def another_machine():
+    """Compute as another machine would: its floating point deliberately perturbed.
+
+    * every model variant's inertial parameters scaled by 1 +- 1e-12 (alternating signs,
+      after rounding: the last bits another BLAS or libm gives),
+    * every run's initial joint angles scaled by 1 + 1e-12,
+    * P of the Lyapunov equation (2.5) scaled by 1 +- 1e-12 (another LAPACK),
+    * the C built with ACM_DESIGN_MARCH=native (FMA contraction: a*b+c rounded once),
+
+    for the code run inside the ``with`` (in this process).  A figure or verdict that
+    such a change moves beyond its tolerance is a knife edge (issue: trust).
+    """
+    import acm_design.simulation.simulate as simulate_mod
+    from acm_design.model.robot import RobotModel
+
+    plain = RobotModel.__dict__["_parameters"].func
+
+    def perturbed(self):  # a data descriptor: wins over a value cached before the context
+        cache = self.__dict__
+        if "_another_machine" not in cache:
+            p = plain(self)
+            signs = np.where(np.arange(p.size) % 2 == 0, 1.0, -1.0)
+            cache["_another_machine"] = p * (1.0 + OTHER_MACHINE * signs)
+        return cache["_another_machine"]
+
+    shifted = property(perturbed)
+    build = simulate_mod.build_run_spec
+
+    def build_shifted(*args, **kwargs):
+        spec = build(*args, **kwargs)
+        q = spec.initial_state["q"] * (1.0 + OTHER_MACHINE)
+        return replace(spec, initial_state={**spec.initial_state, "q": q})
+
+    import scipy.linalg
+
+    lyapunov = scipy.linalg.solve_continuous_lyapunov
+
+    def lyapunov_shifted(a, q):  # another LAPACK's last bits in P of (2.5), kept symmetric
+        P = np.asarray(lyapunov(a, q))
+        i, j = np.indices(P.shape)
+        return P * (1.0 + OTHER_MACHINE * np.where((i + j) % 2 == 0, 1.0, -1.0))
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(RobotModel, "_parameters", shifted)
+        mp.setattr(scipy.linalg, "solve_continuous_lyapunov", lyapunov_shifted)
+        mp.setattr(simulate_mod, "build_run_spec", build_shifted)
+        mp.setenv("ACM_DESIGN_MARCH", "native")
+        yield

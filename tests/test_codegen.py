@@ -89,8 +89,12 @@ def leftovers(folder: Path):
 
 @pytest.fixture(autouse=True)
 def fresh_warnings(monkeypatch):
-    """Each test starts with no warning given yet (they are given once per process)."""
+    """Each test starts with no warning given yet (they are given once per process) and
+    from the default build: the user's own ACM_DESIGN_MARCH / ACM_DESIGN_CFLAGS (the rest
+    of the suite runs with them) are not the flags these tests set and check."""
     monkeypatch.setattr(codegen.STORE, "warned", set())
+    monkeypatch.delenv("ACM_DESIGN_MARCH", raising=False)
+    monkeypatch.delenv("ACM_DESIGN_CFLAGS", raising=False)
 
 
 @pytest.fixture

@@ -23,17 +23,16 @@ def test_growth_is_the_delay_run_over_the_no_delay_run():
     assert data["methods"]["CTM"]["reference_max_pe"] == ref
 
 
-def _data(growths):
+def _data(growths, verdict_of_none="unstable"):
+    def row(T, g):
+        verdict = "stable" if g is not None else verdict_of_none
+        return {"delay": T, "growth": g, "max_pe": g, "verdict": verdict}
+
     return {
         "delays": [0.01, 0.05],
         "methods": {
             "ACM": {
-                "modes": {
-                    "loop": [
-                        {"delay": T, "growth": g, "max_pe": None if g is None else g}
-                        for T, g in zip((0.01, 0.05), growths, strict=True)
-                    ]
-                }
+                "modes": {"loop": [row(T, g) for T, g in zip((0.01, 0.05), growths, strict=True)]}
             }
         },
     }
@@ -46,6 +45,10 @@ def test_the_claim_is_read_off_the_growths():
     none = delay_claim(_data([1.2, None]), "ACM")
     assert none["holds_at"] == [] and "largest growth is x1.2" in none["statement"]
     assert "unstable under loop from T = 0.05 s" in none["statement"]
+    assert "marginal" not in none["statement"]
+    edge = delay_claim(_data([1.2, None], verdict_of_none="marginal"), "ACM")
+    assert "unstable" not in edge["statement"]
+    assert "marginal (at the edge of stability) under loop at T = 0.05 s" in edge["statement"]
 
 
 def test_bad_delays_are_refused(capsys):

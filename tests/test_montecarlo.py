@@ -36,6 +36,7 @@ from acm_design.simulation.simulate import SimSettings, Simulator
 
 HORIZON = 0.3
 BATCH, THREADS = 3, 2  # one artifact for the batch test, the local engine and the CLI
+ROUND_OFF = 1e-12  # relative: two builds of one graph over a 2 s run (an FMA build: 5e-15 measured)
 
 
 @pytest.fixture(scope="module")
@@ -74,22 +75,27 @@ def test_batch_metrics_equal_sequential_runs(sim, runner):
     ]
     vm = BatchRunner(sim.trajectory, None, batch=BATCH, threads=THREADS)
     batch = runner.run(compiled) + vm.run(delayed)  # the VM's call padded
+    # Two builds of one graph (the batch's and the runner's, or the VM): bit for bit with
+    # the default flags; an FMA build (ACM_DESIGN_MARCH=native) contracts them differently,
+    # 5e-15 relative measured -- so to ROUND_OFF, and a divergence to one step.
     for spec, got in zip(compiled + delayed, batch, strict=True):
         ref = sim.run(spec)
-        assert got.unstable_at == ref.unstable_at, spec.name
+        if ref.unstable_at is None:
+            assert got.unstable_at is None, spec.name
+        else:
+            assert got.unstable_at == pytest.approx(ref.unstable_at, abs=spec.settings.step)
         if ref.metrics is None:
             assert got.metrics is None
             continue
         a, b = ref.metrics, got.metrics
-        assert (a.max_pe, a.pe_1, a.pe_2, a.horizon, a.notes) == (
-            b.max_pe,
-            b.pe_1,
-            b.pe_2,
-            b.horizon,
-            b.notes,
-        )
-        assert a.tau_max == b.tau_max and a.final_states == b.final_states
-        np.testing.assert_allclose(b.tau_rms, a.tau_rms, rtol=1e-13, atol=0)
+        assert (a.horizon, a.notes) == (b.horizon, b.notes)
+        close = {"rel": ROUND_OFF, "abs": 0}
+        for x, y in ((a.max_pe, b.max_pe), (a.pe_1, b.pe_1), (a.pe_2, b.pe_2)):
+            assert (x is None and y is None) or y == pytest.approx(x, **close), spec.name
+        assert b.tau_max == pytest.approx(a.tau_max, **close)
+        for name, value in a.final_states.items():
+            assert b.final_states[name] == pytest.approx(value, **close), name
+        np.testing.assert_allclose(b.tau_rms, a.tau_rms, rtol=ROUND_OFF, atol=0)
     assert batch[-1].status.startswith("unstable at t = 0.135")
 
 
@@ -117,8 +123,9 @@ def test_batch_table_times_and_envelope_match_numpy(sim):
     theta = np.array([1.0, 0.5, 20.0])
     env = envelope_input(spec.controller, bounds, 0.3, theta, spec.t0)
     got = BatchRunner(sim.trajectory, None, batch=1, threads=1).run([spec], [env])[0]  # the VM
-    assert (got.metrics.pe_1, got.metrics.pe_2) == (ref.metrics.pe_1, ref.metrics.pe_2)
-    assert got.metrics.pe_2 is None and got.metrics.notes == ref.metrics.notes
+    assert got.metrics.pe_1 == pytest.approx(ref.metrics.pe_1, rel=ROUND_OFF, abs=0)
+    assert got.metrics.pe_2 is None is ref.metrics.pe_2
+    assert got.metrics.notes == ref.metrics.notes
     sig = ref.signals
     t = sig["t"][0]
     x = np.linalg.norm(np.vstack([sig["e"], sig["edot"], sig["xf"]]), axis=0)

@@ -8,11 +8,13 @@ import json
 import math
 import os
 import re
+import subprocess
 from html.parser import HTMLParser
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import another_machine
 
 import acm_design.outputs.report as report_mod
 from acm_design.analysis.design import load_design
@@ -45,6 +47,9 @@ _COMPUTED = {}  # what the `report` fixture's run computed, reused by `computed`
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
+    """The report as another machine computes it (conftest.another_machine: parameters and
+    initial state perturbed by 1e-12, an FMA build), so that the golden comparison
+    (test_committed_report_matches) is the test of "the same figures on any machine"."""
     out = tmp_path_factory.mktemp("report") / "report"  # created by the report itself
     original = report_mod.compute_results
 
@@ -55,7 +60,8 @@ def report(tmp_path_factory):
 
     report_mod.compute_results = keep
     try:
-        assert main(["report", "--out", str(out)]) == 0
+        with another_machine():
+            assert main(["report", "--out", str(out)]) == 0
     finally:
         report_mod.compute_results = original
     return out
@@ -158,6 +164,8 @@ def table_cells(md, caption):
 
 
 def _status(f):
+    if f.get("verdict") == "marginal":
+        return "marginal (at the edge of stability)"
     return "stable" if f["unstable_at"] is None else f"unstable at t = {num(f['unstable_at'])} s"
 
 
@@ -266,7 +274,7 @@ def expected_tables(r):
             "continuous": num(m["continuous_max_pe"]),
             **{
                 f"{num(run['rate_hz'])} Hz": (
-                    "unstable"
+                    run["verdict"]  # unstable or marginal
                     if run["max_pe"] is None
                     else f"{num(run['max_pe'])} (x{num(run['relative'])})"
                 )
@@ -407,7 +415,7 @@ def expected_tables(r):
     ds = r["delay_sweep"]
     ex[f"max P_e [mm] of the {ds['environment']} environment against the delay T"] = {
         f"{method}, {mode}": {
-            f"T = {num(x['delay'])} s": "unstable"
+            f"T = {num(x['delay'])} s": x["verdict"]  # unstable or marginal
             if x["max_pe"] is None
             else f"{num(x['max_pe'])} (x{num(x['growth'])})"
             for x in runs
@@ -619,6 +627,25 @@ def _is_number(x):
     return isinstance(x, (int, float)) and not isinstance(x, bool)
 
 
+# A judged run (acm_design.simulation.verdict) is "stable", "unstable" or "marginal": a flip
+# between marginal and either verdict is what round-off may do at the edge of stability (the
+# run's figures are then not compared); stable <-> unstable is a difference.  Its margin (the
+# twin's amplification, chaotic when marginal) is a diagnostic: the verdict says on which side
+# of the limit it is.  What a study derives from its verdicts (the slowest stable rate, the
+# delay claim's sentence) is compared only where every verdict below it agrees.
+VERDICT_DIAGNOSTICS = ("margin", "amplification")
+DERIVED_FROM_VERDICTS = ("claim", "slowest_stable_hz", "slowest_within_tolerance_hz", "marginal_hz")
+
+
+def _verdicts(obj):
+    if isinstance(obj, dict):
+        own = [obj["verdict"]] if "verdict" in obj else []
+        return own + [v for x in obj.values() for v in _verdicts(x)]
+    if isinstance(obj, list):
+        return [v for x in obj for v in _verdicts(x)]
+    return []
+
+
 def compare_results(committed, fresh, path=(), scale=0.0, rtol=RTOL):
     """Differences between two results dicts (empty list: they agree), see RTOL etc."""
     where = "/".join(map(str, path)) or "."
@@ -626,6 +653,15 @@ def compare_results(committed, fresh, path=(), scale=0.0, rtol=RTOL):
         skip = set(MACHINE_KEYS) if not path else set()
         if set(committed) - skip != set(fresh) - skip:
             return [f"{where}: keys {sorted((set(committed) ^ set(fresh)) - skip)}"]
+        if "verdict" in committed:
+            a, b = committed["verdict"], fresh["verdict"]
+            if a != b:
+                ok = "marginal" in (a, b)
+                return [] if ok else [f"{where}: verdict {a!r} != {b!r}"]
+            skip |= set(VERDICT_DIAGNOSTICS)
+        if any(k in committed for k in DERIVED_FROM_VERDICTS):
+            if _verdicts(committed) != _verdicts(fresh):
+                skip |= set(DERIVED_FROM_VERDICTS)
         diffs = []
         for k in sorted(set(committed) - skip):
             key = (path[-1] if path else None, k)
@@ -661,9 +697,25 @@ def compare_results(committed, fresh, path=(), scale=0.0, rtol=RTOL):
     return []
 
 
+def committed_text(name: str) -> str:
+    """``reports/<name>`` as committed (git HEAD), not as ``acm-design report`` last rewrote
+    it: the quick start's first command cannot overwrite the reference.  Outside a git
+    checkout (an unpacked source archive) the file itself."""
+    try:
+        done = subprocess.run(
+            ["git", "show", f"HEAD:reports/{name}"],
+            cwd=ROOT,
+            capture_output=True,
+            check=True,
+        )
+    except (OSError, subprocess.CalledProcessError):
+        return (ROOT / "reports" / name).read_text(encoding="utf-8")
+    return done.stdout.decode("utf-8")
+
+
 @pytest.fixture(scope="module")
 def committed():
-    return json.loads((ROOT / "reports" / "results.json").read_text(encoding="utf-8"))
+    return json.loads(committed_text("results.json"))
 
 
 def test_committed_report_matches(committed, results):
@@ -677,7 +729,7 @@ def test_committed_report_matches(committed, results):
 
 def test_committed_tables_match_committed_results(committed):
     """The committed Markdown shows the committed numbers, cell by cell (any machine)."""
-    check_tables((ROOT / "reports" / "design-report.md").read_text(encoding="utf-8"), committed)
+    check_tables(committed_text("design-report.md"), committed)
 
 
 def _perturbed(obj, path, new):
@@ -804,6 +856,40 @@ def test_comparison_passes_within_round_off(committed, path, new):
     assert compare_results(committed, changed) == []
 
 
+def _judged(verdict, max_pe=None, at=None):
+    return {
+        "delay": 0.004,
+        "status": verdict if verdict != "unstable" else f"unstable at t = {at:.4f} s",
+        "verdict": verdict,
+        "margin": "amplification 3e+08 (limit 1e+06)",
+        "amplification": 3e8,
+        "unstable_at": at,
+        "max_pe": max_pe,
+        "growth": None if max_pe is None else max_pe / 1.28,
+    }
+
+
+def _sweep(*runs, claim="no delay mode makes it grow"):
+    return {"claim": {"statement": claim}, "methods": {"ACM": {"modes": {"sampled": list(runs)}}}}
+
+
+def test_a_flip_to_or_from_marginal_is_accepted_and_nothing_else():
+    """The edge of stability: stable/unstable <-> marginal is what round-off may do there,
+    with everything derived from the verdicts; stable <-> unstable is a real change."""
+    stable, unstable = _judged("stable", 1.38), _judged("unstable", at=0.9685)
+    marginal = _judged("marginal")
+    for a, b in ((stable, marginal), (marginal, unstable), (unstable, marginal)):
+        assert compare_results(_sweep(a, claim="x"), _sweep(b, claim="y")) == []
+    assert compare_results(_sweep(stable), _sweep(unstable)) == [
+        "methods/ACM/modes/sampled/0: verdict 'stable' != 'unstable'"
+    ]
+    # the same verdicts: the derived sentence and the figures are compared; the margin not
+    assert compare_results(_sweep(stable, claim="x"), _sweep(stable, claim="y"))
+    assert compare_results(_sweep(stable), _sweep(_judged("stable", 1.39)))
+    noisy = {**marginal, "amplification": 5e9, "margin": "amplification 5e+09 (limit 1e+06)"}
+    assert compare_results(_sweep(marginal), _sweep(noisy)) == []
+
+
 # ------------------------------------------------------------ determinism, run.json
 def test_results_json_is_finite_and_has_nothing_volatile(report, results):
     def refuse(token):
@@ -812,6 +898,8 @@ def test_results_json_is_finite_and_has_nothing_volatile(report, results):
     text = (report / "results.json").read_text(encoding="utf-8")
     json.loads(text, parse_constant=refuse)
     data = json.loads(text)
+    volatile = re.findall(r'"(evaluations|iterations|nfev|nit|wall_s|compile_s|total_s)"\s*:', text)
+    assert volatile == [], volatile  # an optimiser's path and timings: run.json
     data["environment"].pop("command")  # the user's command line, as typed
     assert str(ROOT) not in json.dumps(data) and str(report.parent) not in json.dumps(data)
     assert "run" not in results and set(results["environment"]) == {
@@ -854,7 +942,8 @@ def test_a_second_computation_gives_the_same_numbers(report):
     from acm_design.files import dumps
 
     first, _ = _COMPUTED["paper"]
-    again, _ = report_mod.compute_results(load_design(), None, None)
+    with another_machine():  # as the first computation
+        again, _ = report_mod.compute_results(load_design(), None, None)
     assert dumps(again.as_dict(), sort_keys=True) == dumps(first.as_dict(), sort_keys=True)
 
 

@@ -455,11 +455,15 @@ def test_sampled_mode_holds_controller_states_and_steps_them_by_euler(sim):
 
 
 def test_compiled_equals_vm(sim):
+    """The same graph on CasADi's VM and compiled: equal to round-off of each signal's size
+    (bit for bit with the default flags; an FMA build, ACM_DESIGN_MARCH=native, contracts
+    a*b+c and moves 9 % of the samples by ~1e-11 relative over the 2 s run)."""
     vm = Simulator(compile=False)
     for name in ("ACM/L", "ACM/LPD", "CTM/PD"):
         a, b = sim.run(name), vm.run(name)
         for key in a.signals:
-            np.testing.assert_allclose(a.signals[key], b.signals[key], rtol=0, atol=1e-12)
+            scale = max(1.0, float(np.abs(b.signals[key]).max()))
+            np.testing.assert_allclose(a.signals[key], b.signals[key], rtol=0, atol=1e-10 * scale)
 
 
 @pytest.mark.parametrize("name", NO_DELAY + ["ACM/LD"])

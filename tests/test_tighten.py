@@ -13,6 +13,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 import scipy.linalg as sl
+from conftest import another_machine
 
 from acm_design import InputError
 from acm_design.analysis import analyze, tighten
@@ -168,6 +169,17 @@ def test_full_mode_reaches_the_floor_on_the_paper_design(full):
 def test_diagonal_mode_converges(diagonal):  # its time is reported, never asserted
     assert diagonal.success, diagonal.message
     assert diagonal.evaluations > 10 and diagonal.iterations > 0
+
+
+def test_another_machine_reaches_the_same_d1(design, diagonal):
+    """Round-off of another machine (conftest.another_machine: P of (2.5) and the model's
+    parameters moved by 1e-12) sends Nelder-Mead along another path -- 6003 evaluations
+    instead of ~1086, past its limit -- to the same d1: converged by the value reached."""
+    with another_machine():
+        other = optimize_q(load_design(samples=SAMPLES), mode="diagonal")  # a fresh store
+    assert other.success, other.message
+    assert other.objective_optimal == pytest.approx(diagonal.objective_optimal, rel=1e-8)
+    assert other.message == diagonal.message  # no optimiser path in the message
 
 
 @pytest.mark.parametrize("which", ["diagonal", "full"])

@@ -39,6 +39,10 @@ Modes
     and re-evaluating :func:`~acm_design.analysis.bounds.theorem_bounds`; a
     trial whose bounds are not finite scores :data:`PENALTY`.  d1 is not
     smooth (minimum eigenvalues), so a gradient method stalls at Q = I.
+    The search has converged when d1 over the final simplex agrees to
+    :data:`CONVERGED_LOG_D1` (the value reached, not the simplex's path:
+    another machine's round-off takes another path to the same d1, and on a
+    degenerate optimum -- many Q with one d1 -- to another Q).
 ``"full"``
     Any symmetric Q.  Minimising d1 of (2.15) is the epigraph problem over
     P = P^T, with Q = -(A^T P + P A) of (2.5) a linear function of P:
@@ -73,7 +77,6 @@ import time
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
-import casadi as ca
 import numpy as np
 from scipy.optimize import minimize
 
@@ -87,6 +90,7 @@ from acm_design.analysis.error_system import (
     require_hurwitz,
     solve_lyapunov,
 )
+from acm_design.analysis.q_epigraph import SCALINGS, epigraph_search
 from acm_design.errors import InputError
 from acm_design.model.trajectory import load_trajectory
 
@@ -99,19 +103,9 @@ MAX_CONDITION = 1e6
 PENALTY = 1e6
 #: Nelder-Mead of the diagonal mode (fixed: the result is deterministic)
 NELDER_MEAD_OPTIONS = {"maxfev": 6000, "xatol": 1e-9, "fatol": 1e-12, "adaptive": False}
-#: IPOPT of the full mode
-IPOPT_Q_OPTIONS = {
-    "ipopt.print_level": 0,
-    "ipopt.sb": "yes",
-    "ipopt.tol": 1e-10,
-    "ipopt.acceptable_tol": 1e-8,
-    "ipopt.max_iter": 3000,
-    "print_time": False,
-    "show_eval_warnings": False,
-}
-_LOG_RANGE = 50.0  # |log p|, |log s| <= 50 in the full mode's NLP
-#: the full mode's two scalings of the NLP, tried in turn until d1 reaches the floor
-SCALINGS = ("lambda_m(P) >= 1", "lambda_m(Q) <= 1")
+#: the diagonal search has converged when log d1 over its final simplex spans at most this
+#: (d1 within 1e-9 relative): a value every machine reaches, whatever path its round-off takes
+CONVERGED_LOG_D1 = 1e-9
 #: d1 <= d1_floor (1 + FLOOR_RTOL): proven optimal (module doc), the full mode stops
 FLOOR_RTOL = 1e-9
 
@@ -289,118 +283,17 @@ def _diagonal_search(theorem: _Theorem, Q0: np.ndarray, max_condition: float):
         options=NELDER_MEAD_OPTIONS | {"initial_simplex": np.array(simplex)},
     )
     Q = np.diag(np.exp(res.x - res.x.min()))
-    message = f"Nelder-Mead: {res.message}"
-    return Q, bool(res.success), message, int(res.nit)
-
-
-def _lower(M, n):
-    return ca.vertcat(*[M[i, j] for i in range(n) for j in range(i + 1)])
-
-
-def _from_lower(v, n, symmetric: bool):
-    M = ca.SX.zeros(n, n)
-    k = 0
-    for i in range(n):
-        for j in range(i + 1):
-            M[i, j] = v[k]
-            if symmetric:
-                M[j, i] = v[k]
-            k += 1
-    return M
-
-
-def _factor(M: np.ndarray) -> np.ndarray:
-    """Lower-triangular R with R R^T ~ M (M lifted to be positive definite)."""
-    M = 0.5 * (M + M.T)
-    eig = np.linalg.eigvalsh(M)
-    lift = max(0.0, -eig[0]) + 1e-6 * max(1.0, abs(eig[-1]))
-    R = np.linalg.cholesky(M + lift * np.eye(M.shape[0]))
-    return R[np.tril_indices(M.shape[0])]
-
-
-def _full_search(theorem: _Theorem, Q0: np.ndarray, max_condition: float, scaling: str):
-    """IPOPT on the epigraph of d1 (module doc), from the Lyapunov P of Q0.
-
-    ``scaling`` (one of :data:`SCALINGS`) fixes the scale P -> k P that the
-    problem is invariant under: ``"lambda_m(P) >= 1"`` sets p = 1 and
-    maximises log s - log(w^T Q w); ``"lambda_m(Q) <= 1"`` asks w^T Q w <= 1
-    and maximises log s + log p.
-
-    Returns
-    -------
-    Q : ndarray
-        -(A^T P + P A) of the P found (not normalised).
-    ok : bool
-        IPOPT's success.
-    message : str
-        IPOPT's status.
-    iterations : int
-        IPOPT's iterations.
-    """
-    A, n = theorem.A, theorem.A.shape[0]
-    m = n * (n + 1) // 2
-    unit_p = scaling == SCALINGS[0]
-    Pv, R1, R2, R3 = (ca.SX.sym(name, m) for name in ("P", "R1", "R2", "R3"))
-    log_s, w = ca.SX.sym("log_s"), ca.SX.sym("w", n)
-    log_p = ca.SX.sym("log_p")  # a variable only when p is not fixed
-    P = _from_lower(Pv, n, True)
-    Q = -(A.T @ P + P @ A)  # (2.5) Lyapunov equation, Q as a function of P
-    s, eye = ca.exp(log_s), ca.SX.eye(n)
-    p = 1.0 if unit_p else ca.exp(log_p)
-    r1, r2, r3 = (_from_lower(R, n, False) for R in (R1, R2, R3))
-    wQw = ca.bilin(Q, w, w)  # >= lambda_m(Q) as w^T w = 1
-    g = [
-        _lower(P - p * eye - r1 @ r1.T, n),  # lambda_m(P) >= p
-        _lower(Q - s * P - r2 @ r2.T, n),  # lambda_m(P^-1 Q) >= s, so (2.12) mu >= s / 2
-        _lower(max_condition * s * p * eye - Q - r3 @ r3.T, n),  # kappa(Q) <= kappa_max
-        ca.dot(w, w) - 1,
-    ]
-    # (2.15): d1^2 <= eps_bar lambda_m(Q) / (s p / 2) -- maximise log(s p / w^T Q w)
-    if unit_p:  # a trial point with w^T Q w <= 0 gives NaN: IPOPT steps back
-        x, f = ca.vertcat(Pv, R1, R2, R3, log_s, w), -(log_s - ca.log(wQw))
-    else:
-        g.append(wQw - 1)
-        x, f = ca.vertcat(Pv, R1, R2, R3, log_s, w, log_p), -(log_s + log_p)
-    g = ca.vertcat(*g)
-    lbg, ubg = np.zeros(g.shape[0]), np.zeros(g.shape[0])
-    if not unit_p:
-        lbg[-1] = -np.inf  # w^T Q w <= 1
-    solver = ca.nlpsol("tighten_q", "ipopt", {"x": x, "f": f, "g": g}, IPOPT_Q_OPTIONS)
-
-    theorem.evaluations += 1
-    ly0 = solve_lyapunov(A, Q0)  # (2.5) at the start
-    k = 2.0 / ly0.lambda_min_P if unit_p else 1.0  # p = 1 fixed: start at lambda_m(P) = 2
-    P0, Q0 = k * ly0.P, k * Q0
-    p0 = 1.0 if unit_p else 0.5 * ly0.lambda_min_P
-    s0 = 0.5 * min(ly0.lambda_min_PinvQ, theorem.leakage)
-    il = np.tril_indices(n)
-    x0 = [
-        P0[il],
-        _factor(P0 - p0 * np.eye(n)),
-        _factor(Q0 - s0 * P0),
-        _factor(max_condition * s0 * p0 * np.eye(n) - Q0),
-        [np.log(s0)],
-        np.linalg.eigh(Q0)[1][:, 0],
-    ]
-    size = x.shape[0]
-    lbx, ubx = np.full(size, -np.inf), np.full(size, np.inf)
-    lbx[4 * m] = -_LOG_RANGE
-    ubx[4 * m] = np.log(theorem.leakage)  # s <= lambda: (2.12) mu = min(sigma, lambda)/2 >= s/2
-    if not unit_p:
-        x0.append([np.log(p0)])
-        lbx[-1], ubx[-1] = -_LOG_RANGE, _LOG_RANGE
-    sol = solver(x0=np.concatenate(x0), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-    stats = solver.stats()
-    if stats["return_status"] == "NonIpopt_Exception_Thrown":
-        raise KeyboardInterrupt  # CasADi catches a KeyboardInterrupt raised inside IPOPT
-    xs = np.asarray(sol["x"], float).ravel()
-    P_found = np.zeros((n, n))
-    P_found[il] = xs[:m]
-    P_found = P_found + P_found.T - np.diag(np.diag(P_found))
-    Q_found = -(A.T @ P_found + P_found @ A)  # (2.5): the Q of the P found
-    ok = stats["return_status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
-    message = f"IPOPT ({scaling}): {stats['return_status']}"
-    return 0.5 * (Q_found + Q_found.T), ok, message, int(stats["iter_count"])
+    values = res.final_simplex[1]
+    # converged by the value reached, not by the simplex's path (which round-off moves)
+    converged = bool(np.all(np.isfinite(values))) and float(values.max() - values.min()) <= (
+        CONVERGED_LOG_D1
+    )
+    message = (
+        f"Nelder-Mead: converged (d1 over the final simplex within {CONVERGED_LOG_D1:.0e} relative)"
+        if converged
+        else f"Nelder-Mead: not converged ({res.message})"
+    )
+    return Q, converged, message, int(res.nit)
 
 
 def _run_stages(theorem: _Theorem, start: _Trial, mode: str, max_condition: float, diagonal_start):
@@ -435,7 +328,10 @@ def _run_stages(theorem: _Theorem, start: _Trial, mode: str, max_condition: floa
             if min((t.d1 for _, t in found if t is not None), default=np.inf) <= floor:
                 notes.append(f"d1 at the floor (2 eps_bar)^(1/2): scaling {scaling} not tried")
                 break
-            Q, ok, msg, nit = _full_search(theorem, start.Q, max_condition, scaling)
+            theorem.evaluations += 1
+            Q, ok, msg, nit = epigraph_search(
+                theorem.A, theorem.leakage, start.Q, max_condition, scaling
+            )
             t = theorem.trial(Q)
             if t is not None and _condition(t.Q) > max_condition * (1 + 1e-6):
                 msg += f" (kappa(Q) = {_condition(t.Q):.4g} above max_condition: rejected)"

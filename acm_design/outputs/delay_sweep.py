@@ -24,6 +24,7 @@ from matplotlib.ticker import FuncFormatter
 from acm_design.errors import InputError
 from acm_design.limits import number_list
 from acm_design.simulation.closed_loop import DELAY_MODES as LOOP_DELAY_MODES
+from acm_design.simulation.verdict import judged_row
 
 DEFAULT_DELAYS = (
     0.001,
@@ -72,7 +73,9 @@ def delay_sweep(sim, delays=DEFAULT_DELAYS, modes=MODES, methods=None) -> dict:
     dict
         ``environment`` (with delay), ``reference`` (without), ``delays``,
         ``modes``, and per method: ``reference_max_pe`` and per mode a list of
-        runs (``delay``, ``status``, ``max_pe``, ``growth``); ``claim``
+        runs (``delay``, ``status``, ``verdict`` with its ``margin`` and
+        ``amplification`` (:mod:`acm_design.simulation.verdict`), ``unstable_at``,
+        ``max_pe``, ``growth``; figures only for a stable verdict); ``claim``
         (:func:`delay_claim`).
     """
     suite = sim.suite
@@ -98,17 +101,8 @@ def delay_sweep(sim, delays=DEFAULT_DELAYS, modes=MODES, methods=None) -> dict:
             runs = []
             for T in delays:
                 s = _with_delay(sim, T)
-                res = s.run(f"{method}/{env}", delay_mode=mode)
-                pe = None if res.metrics is None else res.metrics.max_pe
-                runs.append(
-                    {
-                        "delay": T,
-                        "status": res.status,
-                        "unstable_at": res.unstable_at,
-                        "max_pe": pe,
-                        "growth": None if pe is None or not ref_pe else pe / ref_pe,
-                    }
-                )
+                res, verdict = s.judge(f"{method}/{env}", delay_mode=mode)
+                runs.append(judged_row({"delay": T}, res, verdict, ref_pe, "growth"))
             per_mode[mode] = runs
         out["methods"][method] = {"reference_max_pe": ref_pe, "modes": per_mode}
     out["claim"] = delay_claim(out, suite.proposed)
@@ -163,18 +157,23 @@ def delay_claim(data: dict, method: str) -> dict:
         statement = (
             f"no delay mode and no T in {{{T}}} s makes {method}'s max P_e grow 2-3 times{big}"
         )
-    unstable = []
+    unstable, marginal = [], []
     for mode, rs in runs["modes"].items():
-        bad = [r["delay"] for r in rs if r["max_pe"] is None]
+        bad = [r["delay"] for r in rs if r["verdict"] == "unstable"]
         if bad:
-            tail = all(r["max_pe"] is None for r in rs if r["delay"] >= min(bad))
+            tail = all(r["verdict"] == "unstable" for r in rs if r["delay"] >= min(bad))
             unstable.append(
                 f"{mode} from T = {min(bad):g} s"
                 if tail
                 else f"{mode} at T = {', '.join(f'{t:g}' for t in bad)} s"
             )
+        edge = [r["delay"] for r in rs if r["verdict"] == "marginal"]
+        if edge:
+            marginal.append(f"{mode} at T = {', '.join(f'{t:g}' for t in edge)} s")
     if unstable:
         statement += f"; {method} is unstable under {'; '.join(unstable)}"
+    if marginal:
+        statement += f"; marginal (at the edge of stability) under {'; '.join(marginal)}"
     return {"holds_at": at, "statement": statement}
 
 
@@ -191,7 +190,7 @@ def format_delay_sweep(data: dict) -> str:
         lines.append(f"{method} (no delay: {_n(m['reference_max_pe'])} mm)   T [s]: {head}")
         for mode, runs in m["modes"].items():
             cells = "  ".join(
-                f"{'unstable':>14}"
+                f"{r['verdict']:>14}"
                 if r["max_pe"] is None
                 else f"{_n(r['max_pe']):>7} (x{_n(r['growth'])})".rjust(14)
                 for r in runs
@@ -227,29 +226,33 @@ def plot_delay_sweep(data: dict, fig):
                 label=f"{method}, {mode}",
                 zorder=3 - k,
             )
-            bad = np.array([r["max_pe"] is None for r in runs])
-            unstable[(k, method, mode)] = T[bad]
+            for verdict in ("unstable", "marginal"):
+                picked = np.array([r["verdict"] == verdict for r in runs])
+                unstable[(k, method, mode, verdict)] = T[picked]
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.axhline(1.0, color="k", lw=0.6)
-    low = 0.5  # growths below 1 are round-off-sized here; the unstable marks sit on this edge
+    low = 0.5  # growths below 1 are round-off-sized here; the not-stable marks sit on this edge
     ax.set_ylim(low, max(4.0, ax.get_ylim()[1]))
     ax.set_yticks([0.5, 1, 2, 3, 4])
     ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _p: f"{v:g}"))
     ax.yaxis.set_minor_formatter(FuncFormatter(lambda v, _p: ""))
     rows = list(styles)
-    for (k, method, mode), T in sorted(unstable.items()):
+    for (k, method, mode, verdict), T in sorted(unstable.items()):
         if T.size:  # on the lower edge, one row per method and mode so that none hides another
             row = k * len(rows) + (rows.index(mode) if mode in rows else 0)
+            edge = verdict == "marginal"  # at the edge of stability: a hollow circle
             ax.scatter(
                 T,
                 np.full(T.size, low * 1.05**row),
-                marker=marks.get(mode, "x"),
-                color=f"C{k}",
+                marker="o" if edge else marks.get(mode, "x"),
+                facecolors="none" if edge else None,
+                edgecolors=f"C{k}" if edge else None,
+                color=None if edge else f"C{k}",
                 s=60,
                 clip_on=False,
                 zorder=4,
-                label=f"{method}, {mode}: unstable",
+                label=f"{method}, {mode}: {verdict}",
             )
     delays = sorted({r["delay"] for _, m in methods for runs in m["modes"].values() for r in runs})
     ax.set_xticks(delays)  # the swept T, in ms
@@ -257,7 +260,7 @@ def plot_delay_sweep(data: dict, fig):
     ax.xaxis.set_minor_formatter(FuncFormatter(lambda v, _p: ""))
     ax.set_xlabel("computational delay T [ms]")
     ax.set_ylabel(f"max P_e({data['environment']}) / max P_e({data['reference']})")
-    ax.set_title("growth of the maximum hand error with the delay (marks on the edge: unstable)")
+    ax.set_title("growth of the maximum hand error with the delay (lower edge: not stable)")
     ax.grid(alpha=0.3, which="both")
     handles, labels = ax.get_legend_handles_labels()
     order = [m for m, _ in methods]  # the methods in their own order (drawn in reverse)

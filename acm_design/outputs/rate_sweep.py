@@ -15,9 +15,11 @@ axes and returns the artists (drawing); nothing here writes files.
 from __future__ import annotations
 
 import numpy as np
+from matplotlib.ticker import FuncFormatter, LogFormatter, NullFormatter
 
 from acm_design.limits import number_list
 from acm_design.simulation.sampled import sample_steps
+from acm_design.simulation.verdict import judged_row
 
 DEFAULT_RATES = (20.0, 50.0, 100.0, 200.0, 500.0, 1000.0, 2000.0)
 TOLERANCE = 0.10  # within 10 % of the continuous design's max P_e
@@ -39,9 +41,11 @@ def rate_sweep(sim, environment: str, methods, rates, discretization: str = "eul
     dict
         ``environment``, ``rates``, ``discretization``, ``tolerance`` and per
         method: ``continuous_max_pe``, ``runs`` (one per rate: ``rate_hz``,
-        ``status``, ``unstable_at``, ``max_pe``, ``relative`` to the
-        continuous), ``slowest_stable_hz``, ``slowest_within_tolerance_hz``
-        (None when no tested rate qualifies).
+        ``status``, ``verdict`` with its ``margin`` and ``amplification``
+        (:mod:`acm_design.simulation.verdict`), ``unstable_at``, ``max_pe``,
+        ``relative`` to the continuous; figures only for a stable verdict),
+        ``slowest_stable_hz``, ``slowest_within_tolerance_hz`` (None when no
+        tested rate qualifies), ``marginal_hz`` (rates at the edge of stability).
     """
     out = {
         "environment": environment,
@@ -56,18 +60,9 @@ def rate_sweep(sim, environment: str, methods, rates, discretization: str = "eul
         ref = None if continuous.metrics is None else continuous.metrics.max_pe
         runs = []
         for rate in rates:
-            res = sim.run(name, sample_rate=rate, discretization=discretization)
-            pe = None if res.metrics is None else res.metrics.max_pe
-            runs.append(
-                {
-                    "rate_hz": rate,
-                    "status": res.status,
-                    "unstable_at": res.unstable_at,
-                    "max_pe": pe,
-                    "relative": None if pe is None or not ref else pe / ref,
-                }
-            )
-        stable = [r["rate_hz"] for r in runs if r["max_pe"] is not None]
+            res, verdict = sim.judge(name, sample_rate=rate, discretization=discretization)
+            runs.append(judged_row({"rate_hz": rate}, res, verdict, ref, "relative"))
+        stable = [r["rate_hz"] for r in runs if r["verdict"] == "stable"]
         close = [
             r["rate_hz"]
             for r in runs
@@ -79,6 +74,7 @@ def rate_sweep(sim, environment: str, methods, rates, discretization: str = "eul
             "runs": runs,
             "slowest_stable_hz": min(stable) if stable else None,
             "slowest_within_tolerance_hz": _slowest_from_top(runs, close),
+            "marginal_hz": [r["rate_hz"] for r in runs if r["verdict"] == "marginal"],
         }
     return out
 
@@ -105,7 +101,7 @@ def format_rate_sweep(data: dict) -> str:
         cells = []
         for r in m["runs"]:
             cells.append(
-                f"{'unstable':>14s}"
+                f"{r['verdict']:>14s}"
                 if r["max_pe"] is None
                 else f"{r['max_pe']:8.4g} x{r['relative']:<5.3g}"
             )
@@ -117,6 +113,11 @@ def format_rate_sweep(data: dict) -> str:
             f"{method}: slowest stable rate {_hz(m['slowest_stable_hz'])}; slowest rate within "
             f"{data['tolerance']:.0%} of the continuous design "
             f"{_hz(m['slowest_within_tolerance_hz'])}"
+            + (
+                f"; marginal at {', '.join(f'{r:g}' for r in m['marginal_hz'])} Hz"
+                if m["marginal_hz"]
+                else ""
+            )
         )
     return "\n".join(lines)
 
@@ -144,8 +145,6 @@ def plot_rate_sweep(data: dict, ax):
             )
         if m["continuous_max_pe"] is not None:
             artists.append(ax.axhline(m["continuous_max_pe"], color=f"C{k}", ls="--", lw=0.8))
-    from matplotlib.ticker import FuncFormatter, LogFormatter, NullFormatter
-
     # plain numbers (1.3, 200), not 1.3 x 10^0; a narrow P_e range still gets labels
     ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _p: f"{v:g}"))
     ax.xaxis.set_minor_formatter(NullFormatter())
@@ -155,7 +154,7 @@ def plot_rate_sweep(data: dict, ax):
     ax.set_xlabel("controller sampling rate [Hz]")
     ax.set_ylabel("max P_e [mm]")
     ax.set_title(
-        f"{data['environment']}: sampled-data vs continuous (dashed); x = unstable at that rate"
+        f"{data['environment']}: sampled-data vs continuous (dashed); x = not stable at that rate"
     )
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)

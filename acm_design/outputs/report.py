@@ -34,7 +34,10 @@ Markdown, HTML and PNGs.  Keys:
 * ``baselines`` -- every method of the experiments file on every environment:
   ``methods`` (controller, description), ``rows`` (as above),
   ``relative_max_pe`` (method -> environment -> max P_e / the proposed's);
-* ``delay_modes`` (mode -> experiment -> figures with ``status``),
+* ``delay_modes`` (mode -> experiment -> figures with ``status``: ``stable``,
+  ``unstable`` or ``marginal``, with ``verdict``, ``margin`` and
+  ``amplification`` of :mod:`acm_design.simulation.verdict`; figures only for
+  a stable verdict; the delay sweep's and the rate sweep's runs carry the same),
   ``sensitivity`` (design set -> eps, leakage, L, ``runs``), ``what_if``;
 * ``interpretations`` -- the report's grid of :mod:`acm_design.outputs.reproduce`
   (``count``, ``top`` rows with ``rank``, ``label``, ``distance``, ``unstable``,

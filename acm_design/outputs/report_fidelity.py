@@ -55,14 +55,16 @@ def interpretation_section(doc, r, figures):
     body = [
         [
             str(t["rank"]),
-            t["label"] + (" (this report's model)" if d and t["rank"] == d["rank"] else ""),
+            t["label"] + (" (this report's model)" if d and t["label"] == d["label"] else ""),
             num(t["distance"]),
             str(len(t["unstable"])),
             _claims(k for k, v in sorted(t["claims"].items()) if v),
         ]
         for t in fit["top"]
     ]
-    if d is not None and d["rank"] > len(fit["top"]):  # this report's own runs and claims
+    if d is not None and all(
+        t["label"] != d["label"] for t in fit["top"]
+    ):  # this report's own runs and claims
         unstable = sum(row["max_pe"] is None for row in r["simulation"]["rows"])
         held = sorted(c["id"] for c in r.get("claims") or [] if c["confirmed"])
         body.append(
@@ -128,7 +130,7 @@ def delay_section(doc, r, figures):
             body.append(
                 [f"{method}, {mode}"]
                 + [
-                    "unstable"
+                    x["verdict"]
                     if x["max_pe"] is None
                     else f"{num(x['max_pe'])} (x{num(x['growth'])})"
                     for x in runs

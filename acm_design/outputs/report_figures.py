@@ -121,9 +121,9 @@ def _robustness_figure(runs, fig):
 def _fit_figure(results, fig):
     """The report's grid in the form :func:`plot_reproduce` draws."""
     fit = results["interpretations"]
-    rows = [{**t, "rows": fit["best_rows"] if t["rank"] == 1 else []} for t in fit["top"]]
+    rows = [{**t, "rows": fit["best_rows"] if i == 0 else []} for i, t in enumerate(fit["top"])]
     d = fit["default"]
-    if d is not None and d["rank"] > len(rows):
+    if d is not None and all(t["label"] != d["label"] for t in rows):
         rows.append({**d, "rows": []})  # the default, below the top rows
     data = {"interpretations": rows, "default": d}
     return plots.styled(plot_reproduce)(data, fig)

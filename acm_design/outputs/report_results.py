@@ -165,16 +165,22 @@ class ReportRuns:
     robustness: object = None
 
 
-def figures_of(res) -> dict:
-    """Status and Table 2 figures of a run (null figures when unstable)."""
+def figures_of(res, verdict=None) -> dict:
+    """Status and Table 2 figures of a run (null figures when unstable).
+
+    With a :class:`~acm_design.simulation.verdict.Verdict` the status is the
+    verdict (``marginal`` too) with its margin, and only a stable verdict has figures.
+    """
     m = res.metrics
-    return {
-        "status": "stable" if m else "unstable",
-        "unstable_at": res.unstable_at,
-        "max_pe": m and m.max_pe,
-        "pe_1": m and m.pe_1,
-        "pe_2": m and m.pe_2,
-    }
+    out = {"status": "stable" if m else "unstable", "unstable_at": res.unstable_at}
+    if verdict is not None:
+        out = {
+            "status": verdict.verdict,
+            **verdict.as_dict(),
+            "unstable_at": verdict.unstable_at if verdict.verdict == "unstable" else None,
+        }
+        m = m if verdict.verdict == "stable" else None
+    return {**out, "max_pe": m and m.max_pe, "pe_1": m and m.pe_1, "pe_2": m and m.pe_2}
 
 
 def _theorem_section(chk) -> dict:
@@ -293,10 +299,13 @@ def compute_results(design: Design, progress=None, settings=None):
 
     say("delay interpretations")
     delay_names = [f"{m}/{roles.delay_env}" for m in (roles.proposed, roles.baseline)]
-    delay_runs = {
-        mode: {n: sim.run(n, delay_mode=mode) for n in delay_names} for mode in DELAY_MODES_SHOWN
+    judged = {  # each run with its verdict (a delayed loop may sit at the edge of stability)
+        mode: {n: sim.judge(n, delay_mode=mode) for n in delay_names} for mode in DELAY_MODES_SHOWN
     }
-    delay = {mode: {n: figures_of(r) for n, r in runs.items()} for mode, runs in delay_runs.items()}
+    delay_runs = {mode: {n: r for n, (r, _v) in runs.items()} for mode, runs in judged.items()}
+    delay = {
+        mode: {n: figures_of(r, v) for n, (r, v) in runs.items()} for mode, runs in judged.items()
+    }
 
     say("design-set sensitivity")
     sensitivity = {}
@@ -363,8 +372,11 @@ def compute_results(design: Design, progress=None, settings=None):
 
     say("the tightest guarantee over Q")
     tight = tightest_for_report(sim, store, REPORT_MAX_CONDITION)
-    if "optimization" in tight:
-        timings["tighten_q_s"] = tight["optimization"].pop("seconds")  # volatile: run.json
+    if "optimization" in tight:  # volatile (the optimiser's path): run.json, not results.json
+        o = tight["optimization"]
+        timings["tighten_q_s"] = o.pop("seconds")
+        timings["tighten_q_evaluations"] = o.pop("evaluations")
+        timings["tighten_q_iterations"] = o.pop("iterations")
 
     say("sampling-rate study")
     rates = rate_sweep(

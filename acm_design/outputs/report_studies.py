@@ -71,7 +71,7 @@ def implementation_section(doc, r, figures):
         cells = [num(m["continuous_max_pe"])]
         for run in m["runs"]:
             cells.append(
-                "unstable"
+                run["verdict"]
                 if run["max_pe"] is None
                 else f"{num(run['max_pe'])} (x{num(run['relative'])})"
             )
@@ -98,7 +98,7 @@ def implementation_section(doc, r, figures):
         run = next((r for r in m["runs"] if abs(r["rate_hz"] * T - 1) < 1e-9), None)
         if run is not None:
             at_paper.append(
-                f"{method} {'is unstable' if run['max_pe'] is None else 'stays stable (max P_e x' + num(run['relative']) + ')'}"
+                f"{method} {'is ' + run['verdict'] if run['max_pe'] is None else 'stays stable (max P_e x' + num(run['relative']) + ')'}"
             )
     paper = (
         f" Read as sampled-data control at that rate, {', '.join(at_paper)}." if at_paper else ""

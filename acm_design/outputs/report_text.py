@@ -48,6 +48,8 @@ def _verdict(ok: bool) -> str:
 
 
 def _status(fig: dict) -> str:
+    if fig.get("verdict") == "marginal":
+        return "marginal (at the edge of stability)"
     return (
         "stable"
         if fig.get("unstable_at") is None

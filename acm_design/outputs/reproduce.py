@@ -43,6 +43,9 @@ from acm_design.model.friction import FRICTION_MODES
 from acm_design.outputs.table import FIGURES, method_ratios, table_rows
 from acm_design.simulation.closed_loop import DELAY_MODES as LOOP_DELAY_MODES
 
+#: distances within this relative difference rank as a tie (the figures agree to ~1e-10
+#: across machines, so a nearer pair is not ordered by the design but by round-off)
+TIE_RTOL = 1e-6
 #: |log10 ratio| counted for a figure of an unstable run (a factor of 100)
 UNSTABLE_PENALTY = 2.0
 DELAY_MODES = tuple(m for m in LOOP_DELAY_MODES if m != "none")  # the modes a delay acts in
@@ -222,9 +225,7 @@ def reproduce(sim, interpretations, progress=None) -> dict:
                 "claims": {c["id"]: c["confirmed"] for c in claims(mini)},
             }
         )
-    out.sort(key=lambda r: (r["distance"], r["label"]))
-    for rank, r in enumerate(out, 1):
-        r["rank"] = rank
+    out = rank_by_distance(out)
     Q0 = sim.design.adaptive.Q
     q0 = float(Q0[0, 0]) if np.array_equal(Q0, Q0[0, 0] * np.eye(Q0.shape[0])) else None
     here = Interpretation(
@@ -247,6 +248,27 @@ def reproduce(sim, interpretations, progress=None) -> dict:
     }
 
 
+def rank_by_distance(rows: list[dict]) -> list[dict]:
+    """``rows`` sorted by ``distance`` with a ``rank`` each; distances within
+    :data:`TIE_RTOL` of a group's first are a tie: one rank (1, 2, 2, 4), the
+    group in ``label`` order -- round-off never reorders near-equal distances."""
+    ordered = sorted(rows, key=lambda r: (r["distance"], r["label"]))
+    groups = []
+    for r in ordered:
+        first = groups[-1][0]["distance"] if groups else None
+        if first is not None and r["distance"] <= first + TIE_RTOL * max(abs(first), 1e-300):
+            groups[-1].append(r)
+        else:
+            groups.append([r])
+    out = []
+    for group in groups:
+        rank = len(out) + 1
+        for r in sorted(group, key=lambda r: r["label"]):
+            r["rank"] = rank
+            out.append(r)
+    return out
+
+
 def _figure_keys():
     return tuple(k for f, _, _ in FIGURES for k in (f, f"paper_{f}"))
 
@@ -261,10 +283,10 @@ def format_reproduce(data: dict, top: int = 15) -> str:
     ]
     shown = rows[:top]
     d = data["default"]
-    if d is not None and d["rank"] > top:
-        shown = [*shown, rows[d["rank"] - 1]]
+    if d is not None and all(r["label"] != d["label"] for r in shown):
+        shown = [*shown, next(r for r in rows if r["label"] == d["label"])]
     for r in shown:
-        mark = "  <- default" if d is not None and r["rank"] == d["rank"] else ""
+        mark = "  <- default" if d is not None and r["label"] == d["label"] else ""
         lines.append(
             f"{r['rank']:>4}  {r['distance']:8.3f}  {len(r['unstable']):>8}  {r['label']}{mark}"
         )
@@ -283,7 +305,7 @@ def plot_reproduce(data: dict, fig, top: int = 20):
     rows = data["interpretations"][:top]
     y = np.arange(len(rows))[::-1]
     d = data["default"]
-    colours = ["C1" if d and r["rank"] == d["rank"] else "C0" for r in rows]
+    colours = ["C1" if d and r["label"] == d["label"] else "C0" for r in rows]
     a1.barh(y, [r["distance"] for r in rows], color=colours)
     a1.set_yticks(y, [r["label"] for r in rows], fontsize=6)
     a1.set_xlabel("distance to Table 2: mean |log10(ours / paper)|")

@@ -11,7 +11,11 @@ the guarantee) and the tracking error.
 
 from __future__ import annotations
 
+import numpy as np
+
+from acm_design.analysis.design import is_diagonal
 from acm_design.analysis.environments import UncertaintyStore
+from acm_design.errors import InputError
 
 #: a diverging run is retried once with the step divided by this (a stiff loop, not an unstable one)
 STIFF_RETRY = 5
@@ -72,11 +76,6 @@ def tightest_for_report(sim, store, max_condition: float) -> dict:
     bound on kappa(Q) is ``max_condition`` or the design's own kappa(Q) if larger.
     A design the search cannot start from gives ``{"not_applicable": reason}``.
     """
-    import numpy as np
-
-    from acm_design.analysis.design import is_diagonal
-    from acm_design.errors import InputError
-
     Q = sim.design.adaptive.Q
     try:
         return tighten_study(

@@ -28,12 +28,13 @@ from acm_design.limits import check_number
 from acm_design.model.dynamics import build_functions
 from acm_design.model.friction import friction_function
 from acm_design.simulation.closed_loop import LoopLayout, true_arm_acceleration
-from acm_design.simulation.codegen import STORE
+from acm_design.simulation.codegen import STORE, toolchain_key
 from acm_design.simulation.integrate import rk4_step
 from acm_design.simulation.metrics import SimResult, find_divergence, metrics
 
 ARM_SIGNALS = ("t", "q", "qdot", "e", "edot", "hand_error")
 ARM_CHUNK = 10  # arm steps per compiled call at most (a divisor of the sampling period)
+CALL_STEPS = 100  # integration steps per call of the periods Function (whole periods, >= 1)
 
 
 def sample_steps(rate_hz: float, step: float, label: str = "--sample-rate") -> int:
@@ -121,6 +122,72 @@ def arm_hold_function(geometry_key, n_params: int, trajectory_key, steps: int) -
     )
 
 
+def periods_function(disc, arm, controller, repeats: int, periods: int) -> ca.Function:
+    """``periods`` sampling periods in one call: the discrete step, then ``repeats``
+    calls of the held-torque arm Function per period (``mapaccum``, on CasADi's VM).
+
+    Inputs: ``z`` = [controller states; step counter; q; qdot] at the first sample,
+    ``t_k`` (1 x periods: each sample's time), ``T``, ``params``, ``p_nom``, ``t0``,
+    ``h``, ``p_true``, ``friction``.  Outputs: ``z_next`` (after the last period),
+    ``arm_signals`` (:data:`ARM_SIGNALS` rows, one column per step) and ``held``
+    (tau, the controller's states and its diagnostics at each sample, one column
+    per period).  The same calls in the same order as one period at a time.
+    """
+    n, nx = controller.n, controller.states.size
+    sym = ca.MX.sym
+    names = ("T", "params", "p_nom", "t0", "h", "p_true", "friction")
+    z, t_k = sym("z", nx + 1 + 2 * n), sym("t_k")
+    fixed = {
+        k: sym(k, disc.sparsity_in(k) if k in disc.name_in() else arm.sparsity_in(k)) for k in names
+    }
+    x_c, acc = z[:nx], z[nx:]
+    step = disc.call(
+        {
+            "state": x_c,
+            "t": t_k,
+            "q": acc[1 : 1 + n],
+            "qdot": acc[1 + n :],
+            **{k: fixed[k] for k in ("T", "params", "p_nom")},
+        }
+    )
+    parts = []
+    for _ in range(repeats):
+        res = arm.call(
+            {
+                "acc": acc,
+                "tau": step["tau"],
+                **{k: fixed[k] for k in ("t0", "h", "p_true", "friction")},
+            }
+        )
+        parts.append(res["signals"])
+        acc = res["acc_next"]
+    held = ca.vertcat(step["tau"], x_c, *[ca.vec(step[d]) for d in controller.diagnostics.names])
+    one = ca.Function(
+        "sampled_period",
+        [z, t_k, *fixed.values()],
+        [ca.vertcat(step["state_next"], acc), ca.horzcat(*parts), held],
+        ["z", "t_k", *names],
+        ["z_next", "arm_signals", "held"],
+    )
+    chain = one.mapaccum("sampled_periods_acc", periods, [0], [0])
+    ins = {"z": sym("z", z.sparsity()), "t_k": sym("t_k", 1, periods)}
+    ins.update({k: sym(k, v.sparsity()) for k, v in fixed.items()})
+    out = chain.call(
+        {
+            "z": ins["z"],
+            "t_k": ins["t_k"],
+            **{k: ca.repmat(ins[k], 1, periods) for k in names},
+        }
+    )
+    return ca.Function(
+        f"sampled_periods_{periods}",
+        list(ins.values()),
+        [out["z_next"][:, -1], out["arm_signals"], out["held"]],
+        list(ins),
+        ["z_next", "arm_signals", "held"],
+    )
+
+
 def execute_sampled(
     spec, trajectory, rate_hz: float, discretization: str, toolchain, progress=None
 ):
@@ -157,54 +224,58 @@ def execute_sampled(
         progress,
     ).function
     lay = LoopLayout(controller)
-    n = controller.n
     steps = s.n_steps + 1
-    periods = -(-steps // M)
-    signals = np.zeros((lay.signals.size, periods * M))
+    P = max(1, CALL_STEPS // M)  # sampling periods per call
+    chain = STORE.load(  # the VM's glue around the two compiled Functions: nothing to compile
+        (
+            "sampled_periods",
+            controller,
+            traj_key,
+            discretization,
+            K,
+            M,
+            P,
+            toolchain_key(toolchain),
+        ),
+        lambda: periods_function(disc, arm, controller, M // K, P),
+        None,
+    ).function
+    periods = math.ceil(steps / M)
+    calls = math.ceil(periods / P)
+    signals = np.zeros((lay.signals.size, calls * P * M))
     arm_rows = {name: lay.signals.slice(name) for name in ARM_SIGNALS}
     held_rows = ["tau", *controller.states.names, *controller.diagnostics.names]
     params = controller.parameters.pack(spec.parameters)
     x_c = controller.states.pack({k: spec.initial_state[k] for k in controller.states.names})
-    acc = np.r_[0.0, spec.initial_state["q"], spec.initial_state["qdot"]]
-    friction = spec.friction_input
-    for k in range(periods):
-        j0 = k * M
-        t_k = spec.t0 + j0 * s.step
-        out = disc(
-            state=x_c,
-            t=t_k,
-            q=acc[1 : 1 + n],
-            qdot=acc[1 + n :],
-            T=T,
-            params=params,
-            p_nom=spec.p_nom,
-        )
-        held = {"tau": np.asarray(out["tau"]).ravel()}
-        held.update(controller.states.unpack(x_c))
-        held.update({d: np.asarray(out[d]).ravel() for d in controller.diagnostics.names})
-        parts = []
-        for _ in range(M // K):
-            res = arm(
-                acc=acc,
-                t0=spec.t0,
-                h=s.step,
-                tau=held["tau"],
-                p_true=spec.p_true,
-                friction=friction,
-            )
-            parts.append(np.asarray(res["signals"]))
-            acc = np.asarray(res["acc_next"]).ravel()
-        sig = np.hstack(parts)
+    z = np.r_[x_c, 0.0, spec.initial_state["q"], spec.initial_state["qdot"]]
+    fixed = {
+        "T": T,
+        "params": params,
+        "p_nom": spec.p_nom,
+        "t0": spec.t0,
+        "h": s.step,
+        "p_true": spec.p_true,
+        "friction": spec.friction_input,
+    }
+    for c in range(calls):
+        j0 = c * P * M
+        t_k = spec.t0 + (np.arange(c * P, (c + 1) * P) * M) * s.step
+        out = chain(z=z, t_k=t_k.reshape(1, -1), **fixed)
+        sig = np.asarray(out["arm_signals"])
+        held = np.repeat(np.asarray(out["held"]), M, axis=1)  # each sample's, held M steps
         i = 0
         for name in ARM_SIGNALS:
             size = lay.signals[name].size
-            signals[arm_rows[name], j0 : j0 + M] = sig[i : i + size]
+            signals[arm_rows[name], j0 : j0 + P * M] = sig[i : i + size]
             i += size
+        i = 0
         for name in held_rows:
-            signals[lay.signals.slice(name), j0 : j0 + M] = np.asarray(held[name]).reshape(-1, 1)
-        x_c = np.asarray(out["state_next"]).ravel()
-        if not (np.all(np.isfinite(acc)) and np.all(np.isfinite(x_c))):
-            signals[:, j0 + M :] = np.nan
+            size = lay.signals[name].size
+            signals[lay.signals.slice(name), j0 : j0 + P * M] = held[i : i + size]
+            i += size
+        z = np.asarray(out["z_next"]).ravel()
+        if not np.all(np.isfinite(z)):
+            signals[:, j0 + P * M :] = np.nan
             break
     rows = lay.signals.unpack(signals[:, :steps])
     bad = find_divergence(rows)

@@ -26,6 +26,7 @@ import numpy as np
 from acm_design.analysis.design import Design, check_dimensions, load_design
 from acm_design.analysis.environments import environment_models
 from acm_design.controllers import make_controller
+from acm_design.errors import InputError
 from acm_design.model.robot import RobotModel, load_model
 from acm_design.model.trajectory import Trajectory, load_trajectory
 from acm_design.simulation.closed_loop import DELAY_MODES, chunk_function
@@ -34,8 +35,9 @@ from acm_design.simulation.experiments import Experiment, ExperimentSuite, load_
 from acm_design.simulation.metrics import SimResult, find_divergence, metrics
 from acm_design.simulation.runspec import RunSpec, SimSettings, build_run_spec
 from acm_design.simulation.sampled import execute_sampled
+from acm_design.simulation.verdict import Verdict, judge
 
-__all__ = ["SimResult", "SimSettings", "Simulator", "execute", "load_artifact"]
+__all__ = ["SimResult", "SimSettings", "Simulator", "Verdict", "execute", "load_artifact"]
 
 
 def load_artifact(controller, trajectory: Trajectory, chunk: int, toolchain, progress=None):
@@ -312,6 +314,12 @@ class Simulator:
             if isinstance(experiment, RunSpec)
             else self.spec(experiment, adaptive, delay_mode, step, design, friction)
         )
+        if sample_rate is not None and spec.delay_mode != "none":
+            raise InputError(
+                f"--sample-rate: {spec.name} has a computational delay (delay mode "
+                f"{spec.delay_mode!r}, T = {spec.delay:g} s) that a sampled-data run does not "
+                "model; use the environment without delay or --delay-mode sampled"
+            )
         if sample_rate is not None or spec.delay_mode == "sampled":
             rate = sample_rate if sample_rate is not None else 1.0 / spec.delay
             disc = discretization if sample_rate is not None else "euler"
@@ -319,6 +327,21 @@ class Simulator:
                 spec, self.trajectory, rate, disc, self.toolchain, self._progress
             )
         return execute(spec, self._artifact)
+
+    def judge(
+        self,
+        experiment: Experiment | str | RunSpec,
+        sample_rate: float | None = None,
+        discretization: str = "euler",
+        **options,
+    ) -> tuple[SimResult, Verdict]:
+        """:meth:`run` and its stability verdict with a margin
+        (:func:`~acm_design.simulation.verdict.judge`: the run beside a twin whose
+        true arm is perturbed by 1e-9).  ``options`` are :meth:`spec`'s."""
+        spec = experiment if isinstance(experiment, RunSpec) else self.spec(experiment, **options)
+        return judge(
+            lambda s: self.run(s, sample_rate=sample_rate, discretization=discretization), spec
+        )
 
     def run_all(self, methods=None, adaptive=None, delay_mode: str | None = None) -> list:
         """Every environment for each method (default: the paper's comparison), method by method."""
