@@ -8,6 +8,8 @@ Exit status (README, "Errors and exit codes"):
 * 2 -- bad input: an option, a data file or an environment variable; one line
   ``acm-design: error: ...`` on stderr naming the field and the value, never
   a traceback (argparse's usage errors too; the usage is shown by ``--help``);
+  also a write the machine refuses (a full disk, a read-only folder):
+  ``acm-design: error: cannot write FILE: ...``;
 * 130 -- interrupted (SIGINT), 143 -- terminated (SIGTERM): one line, no
   partial output files;
 * 141 -- the output pipe was closed (``| head``): quietly.
@@ -16,12 +18,19 @@ Exit status (README, "Errors and exit codes"):
 from __future__ import annotations
 
 import argparse
+import errno
 import os
 import signal
 import sys
 import warnings
 
 from acm_design.errors import CheckFailed, InputError
+
+#: what the machine answers a write it refuses (a full disk, a read-only or forbidden
+#: folder, a quota): one line naming the file, exit 2
+WRITE_ERRORS = frozenset(
+    {errno.ENOSPC, errno.EACCES, errno.EROFS, errno.EPERM, errno.EDQUOT, errno.EFBIG}
+)
 
 
 def add_design_options(p: argparse.ArgumentParser) -> None:
@@ -197,6 +206,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--environment", default="L", help="true arm of example.c (an environment without delay)"
     )
     p.add_argument("--force", action="store_true", help="replace an existing export")
+    p.add_argument(
+        "--allow-unstable",
+        action="store_true",
+        help="export even when the closed-loop example diverges (refused otherwise, exit 1)",
+    )
     add_design_options(p)
     p.add_argument("--json", action="store_true", help="machine-readable summary")
     p.set_defaults(func="cmd_export_c")
@@ -414,6 +428,12 @@ def main(argv: list[str] | None = None) -> int:
         except BrokenPipeError:
             _silence_stdout()
             return 141
+        except OSError as exc:
+            if exc.errno not in WRITE_ERRORS:
+                raise  # not the machine refusing a write: a bug, keep its traceback
+            where = f" {exc.filename}" if exc.filename else ""
+            print(f"acm-design: error: cannot write{where}: {exc.strerror}", file=sys.stderr)
+            return 2
         except (KeyboardInterrupt, Exception):
             if isinstance(sys.exc_info()[1], Terminated):
                 signals.received = signal.SIGTERM

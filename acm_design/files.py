@@ -71,6 +71,8 @@ def write_bytes(path, data: bytes) -> Path:
             return given
         path = Path(os.path.realpath(given))  # a link to a regular file: replace its target
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
+    except BrokenPipeError:  # /dev/stdout into a closed pipe: the command ends as its stdout would
+        raise
     except OSError as exc:
         raise InputError(f"cannot write {path}: {exc.strerror or exc}") from None
     try:

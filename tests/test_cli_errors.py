@@ -114,6 +114,16 @@ OPTION_CASES = [
     (["export-c", "--out", "x", "--method", "XYZ"], "unknown method 'XYZ'"),
     (["export-c", "--out", "x", "--rate", "nan"], "--rate = nan: must be finite"),
     (["export-c", "--out", "x", "--rate", "300"], "is not a whole multiple"),
+    (["export-c", "--out", "x", "--prefix", "example"], "reserved (example.c would be"),
+    (["export-c", "--out", "x", "--prefix", "Example"], "reserved (Example.c would be"),
+    # a delay the sampled-data run would drop; one file for two outputs; one option twice
+    (["simulate", "ACM/LD", "--sample-rate", "1000"], "has a computational delay (T = 0.05 s)"),
+    (["simulate", "CTM/LPD", "--sample-rate", "500"], "choose one without (P, L, LP)"),
+    (["explore", "--snapshot", "x.png", "--save-design", "./x.png"], "name the same file"),
+    (["explore", "--snapshot", "x.png", "--set", "gamma=50", "--gamma", "60"], "also given"),
+    (["explore", "--snapshot", "x.png", "--set", "eps=1", "--set", "eps=2"], "eps is set twice"),
+    (["explore", "--snapshot", "x.png", "--methods", ""], "--methods = '': an empty method"),
+    (["montecarlo", "--study", ""], "--study: empty file name"),
     ([], "the following arguments are required: command"),
 ]
 
@@ -492,6 +502,55 @@ def test_interrupted_write_leaves_no_file(tmp_path, monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         files.write_text(target, "new content")
     assert os.listdir(tmp_path) == ["run.csv"] and target.read_text() == "previous"
+
+
+def test_an_unstable_gain_is_one_line_without_a_solver_warning(capsys):
+    """Kp = 0: A is not Hurwitz; said before SciPy's Lyapunov solver warns and perturbs A."""
+    _, err = one_line_error(capsys, ["simulate", "ACM/L", "--kp", "0"])
+    assert "(2.5): A has an eigenvalue with real part +0" in err
+    assert "Assumption 2.1 must hold" in err
+
+
+def test_a_write_the_machine_refuses_is_one_line(capsys, tmp_path, monkeypatch):
+    """A full disk (or a read-only folder) met while writing -- here during export-c's
+    install step -- ends in one line naming the file, and nothing is left behind."""
+    import errno
+
+    write = Path.write_text
+
+    def full(self, *args, **kwargs):
+        if ".c.export-" not in str(self):  # the disk fills during the install step only
+            return write(self, *args, **kwargs)
+        raise OSError(errno.ENOSPC, "No space left on device", str(self))
+
+    monkeypatch.setattr(Path, "write_text", full)
+    _, err = one_line_error(capsys, ["export-c", "--out", str(tmp_path / "c"), "--rate", "1000"])
+    assert f"cannot write {tmp_path / 'c'}/" in err and ": No space left on device" in err
+    assert list(tmp_path.iterdir()) == []
+    # and the top-level rule, for a writer that does not say it itself (cli.WRITE_ERRORS)
+    import acm_design.commands.inspect as inspect_cmd
+
+    def refused(_args):
+        raise OSError(errno.EROFS, "Read-only file system", "/ro/out.csv")
+
+    monkeypatch.setattr(inspect_cmd, "cmd_model", refused)
+    _, err = one_line_error(capsys, ["model", "--q", "0,0,0"])
+    assert err == "acm-design: error: cannot write /ro/out.csv: Read-only file system\n"
+
+
+def test_a_closed_pipe_on_a_csv_to_stdout_ends_quietly():
+    """``--csv /dev/stdout | head``: as stdout itself (exit 141, nothing on stderr)."""
+    proc = subprocess.Popen(
+        [*ACM, "simulate", "CTM/L", "--csv", "/dev/stdout"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        env=_child_env(),
+    )
+    proc.stdout.readline()
+    proc.stdout.close()  # like `| head -1`
+    err = proc.stderr.read().decode()
+    proc.wait(timeout=120)
+    assert proc.returncode == 141 and err == "", err
 
 
 def test_closed_pipe_ends_quietly():

@@ -434,6 +434,7 @@ def test_a_cpu_specific_build_is_keyed_by_the_cpu(cache, monkeypatch, reference)
     np.testing.assert_allclose(outputs(art.function), reference, rtol=1e-12, atol=1e-12)
     monkeypatch.setattr(codegen, "cpu_identity", lambda: "x86_64 Another CPU")
     assert codegen.compiled(tiny()).key != art.key  # same flags, another CPU: another library
-    monkeypatch.setenv("ACM_DESIGN_MARCH", "native; rm -rf /")
-    with pytest.raises(InputError, match="ACM_DESIGN_MARCH"):
-        codegen.compiler_flags()
+    for bad in ("native; rm -rf /", "-O0", "-native"):  # a flag is not an architecture
+        monkeypatch.setenv("ACM_DESIGN_MARCH", bad)
+        with pytest.raises(InputError, match="ACM_DESIGN_MARCH"):
+            codegen.compiler_flags()

@@ -32,7 +32,7 @@ import numpy as np
 import pytest
 
 from acm_design.controllers.discrete import discrete_step
-from acm_design.errors import InputError
+from acm_design.errors import CheckFailed, InputError
 from acm_design.model.dynamics import build_functions
 from acm_design.outputs.export_c import export_c, export_sources, find_allocations, run_example
 from acm_design.simulation.codegen import find_compiler
@@ -378,7 +378,15 @@ def test_an_unstable_rate_is_reported_as_the_simulator_does(sim, tmp_path):
     round-off differences of 1e-16 are amplified, and the first sample past
     |qdot| = 100 rad/s moves by a few steps (0.7165 s in C, 0.7225 s in Python here).
     """
-    out = export_c(tmp_path / "slow", "ACM", rate_hz=200.0, simulator=sim).out
+    with pytest.raises(CheckFailed, match=r"ACM/L at 200 Hz \(euler\) is unstable at t = 0\.7"):
+        export_c(tmp_path / "slow", "ACM", rate_hz=200.0, simulator=sim)  # refused ...
+    assert not (tmp_path / "slow").exists()
+    res = export_c(tmp_path / "slow", "ACM", rate_hz=200.0, simulator=sim, allow_unstable=True)
+    out = res.out  # ... unless asked for, and then it says so
+    assert res.manifest["closed_loop"]["status"].startswith("unstable at t = 0.7")
+    assert (
+        json.loads((out / "export.json").read_text())["closed_loop"] == res.manifest["closed_loop"]
+    )
     _tool("make")
     _compiler()
     got = run_example(out)
@@ -387,6 +395,8 @@ def test_an_unstable_rate_is_reported_as_the_simulator_does(sim, tmp_path):
     assert got["stable"] is False and want.unstable_at is not None
     assert got["unstable_at"] == pytest.approx(want.unstable_at, abs=0.05)
     assert got["max_pe"] is None and got["pe_1"] is None and got["tau_max"] == [None] * 3
+    example = subprocess.run([str(out / "example")], capture_output=True, cwd=out)
+    assert example.returncode == 1  # the example's exit status says: unstable
 
 
 def test_euler_export_is_the_simulators_sampled_delay_mode(sim, python_loops):

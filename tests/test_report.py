@@ -578,6 +578,7 @@ ROUNDOFF = {
     ("remark_3_4", "gains_error"): 1e-9,
     ("remark_3_5", "coefficient_error"): 1e-9,  # compensator.check_remark_3_5 tol
     ("remark_3_5", "pole_error"): "pole_tolerance",  # multiple roots: max(tol, 10 eps^(1/m))
+    ("optimization", "residual"): 1e-9,  # ||A^T P + P A + Q|| / ||Q|| at the optimised Q
 }
 # Quantities a last-bit change moves far more than RTOL, by (parent key, key) -> rtol:
 # the time a diverging run leaves the divergence limits (round-off grows exponentially
@@ -659,6 +660,8 @@ def compare_results(committed, fresh, path=(), scale=0.0, rtol=RTOL):
                 ok = "marginal" in (a, b)
                 return [] if ok else [f"{where}: verdict {a!r} != {b!r}"]
             skip |= set(VERDICT_DIAGNOSTICS)
+            if a == "marginal":  # its status is "marginal (<the margin>)"
+                skip.add("status")
         if any(k in committed for k in DERIVED_FROM_VERDICTS):
             if _verdicts(committed) != _verdicts(fresh):
                 skip |= set(DERIVED_FROM_VERDICTS)

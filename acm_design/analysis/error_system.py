@@ -148,10 +148,17 @@ def solve_lyapunov(A: np.ndarray, Q: np.ndarray) -> LyapunovSolution:
     Raises
     ------
     InputError
-        If the solution is not symmetric positive definite (A not Hurwitz).
+        If A is not Hurwitz (Assumption 2.1) or the solution is not symmetric
+        positive definite.
     """
     from scipy.linalg import solve_continuous_lyapunov
 
+    worst = float(np.linalg.eigvals(A).real.max())
+    if worst >= 0:  # no P > 0 exists; SciPy would only warn and perturb A
+        raise InputError(
+            f"(2.5): A has an eigenvalue with real part {worst:+.4g}, so no P > 0 solves "
+            "A^T P + P A = -Q -- Assumption 2.1 must hold (K_p, K_v positive definite)"
+        )
     P = np.asarray(solve_continuous_lyapunov(A.T, -Q))  # (2.5): A^T P + P A = -Q
     P = 0.5 * (P + P.T)
     residual = float(np.linalg.norm(A.T @ P + P @ A + Q, 2))

@@ -106,6 +106,8 @@ NELDER_MEAD_OPTIONS = {"maxfev": 6000, "xatol": 1e-9, "fatol": 1e-12, "adaptive"
 #: the diagonal search has converged when log d1 over its final simplex spans at most this
 #: (d1 within 1e-9 relative): a value every machine reaches, whatever path its round-off takes
 CONVERGED_LOG_D1 = 1e-9
+#: the diagonal search's end point is put on a bound of its box within this (in log Q_ii)
+SNAP = 1e-4
 #: d1 <= d1_floor (1 + FLOOR_RTOL): proven optimal (module doc), the full mode stops
 FLOOR_RTOL = 1e-9
 
@@ -282,7 +284,14 @@ def _diagonal_search(theorem: _Theorem, Q0: np.ndarray, max_condition: float):
         bounds=[(0.0, top)] * n,
         options=NELDER_MEAD_OPTIONS | {"initial_simplex": np.array(simplex)},
     )
-    Q = np.diag(np.exp(res.x - res.x.min()))
+    x = res.x - res.x.min()
+    # a coordinate the simplex left within SNAP of a bound of the box is put on it, if d1 is
+    # not worse there: an optimum on the box's edge (kappa(Q) = kappa_max) is then the same
+    # Q on every machine, not wherever each one's simplex happened to stop
+    snapped = np.where(x <= SNAP, 0.0, np.where(x >= top - SNAP, top, x))
+    if fun(snapped) <= res.fun + CONVERGED_LOG_D1:
+        x = snapped
+    Q = np.diag(np.exp(x))
     values = res.final_simplex[1]
     # converged by the value reached, not by the simplex's path (which round-off moves)
     converged = bool(np.all(np.isfinite(values))) and float(values.max() - values.min()) <= (

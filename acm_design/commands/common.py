@@ -158,8 +158,12 @@ def friction_from_args(args) -> dict:
     return {"friction": mode, "friction_vs": vs}
 
 
-def sampling_from_args(args, sim) -> dict:
-    """``sample_rate``/``discretization`` keywords of ``Simulator.run`` (checked now)."""
+def sampling_from_args(args, sim, experiment=None) -> dict:
+    """``sample_rate``/``discretization`` keywords of ``Simulator.run`` (checked now).
+
+    ``experiment`` (simulate's): one with a computational delay is refused with
+    ``--sample-rate`` (the sampled-data loop has no delay of its own to add).
+    """
     if args.sample_rate is None:
         if args.discretization != "euler":
             raise InputError("--discretization: only with --sample-rate")
@@ -172,6 +176,13 @@ def sampling_from_args(args, sim) -> dict:
             "(the 'sampled' mode is --sample-rate 1/T)"
         )
     sample_steps(args.sample_rate, sim.settings.step)  # a whole number of steps, or one line
+    if experiment is not None and experiment.environment.delay:
+        plain = [e.name for e in sim.suite.environments.values() if not e.delay]
+        raise InputError(
+            f"--sample-rate with {experiment.name}: its environment has a computational delay "
+            f"(T = {sim.suite.delay_seconds:g} s) that a sampled-data run does not model; choose "
+            f"one without ({', '.join(plain)}) or --delay-mode sampled (the delay as the period)"
+        )
     return {"sample_rate": args.sample_rate, "discretization": args.discretization}
 
 

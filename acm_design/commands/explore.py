@@ -17,6 +17,7 @@ from acm_design.commands.common import (
 from acm_design.errors import InputError
 from acm_design.files import (
     IMAGE_FORMATS,
+    check_distinct,
     check_output_dir,
     check_output_file,
     write_text,
@@ -61,8 +62,14 @@ def cmd_explore(args) -> int:
     if snapshot is None:  # the window's targets, checked before anything runs
         export_dir = check_output_dir(args.export_dir, "--export-dir")
         save = save or check_output_file("explore_design.toml", "save design (explore_design.toml)")
+    check_distinct({"--snapshot": snapshot, "--save-design": save}, inputs=[args.design])
     changes = parse_set(args.set)
-    environment, methods = args.environment, method_list(args.methods) if args.methods else None
+    base = design_options(args)
+    for name in changes:
+        if name in base:  # one value per option, as in sweep
+            raise InputError(f"--set {name}: also given as an option or in the design file")
+    environment = args.environment
+    methods = method_list(args.methods) if args.methods is not None else None
     if args.experiment:
         method, _, env = args.experiment.partition("/")
         if not env:
@@ -90,9 +97,7 @@ def cmd_explore(args) -> int:
             f"--delay-mode = {args.delay_mode!r}: environment {env.name} has no delay (the "
             "snapshot would not use it)"
         )
-    explorer = Explorer(
-        sim, environment, base=design_options(args), methods=methods, delay_mode=args.delay_mode
-    )
+    explorer = Explorer(sim, environment, base=base, methods=methods, delay_mode=args.delay_mode)
     state = explorer.set(**changes) if changes else explorer.state
     if snapshot is None:
         return _explore_window(pyplot, explorer, save, export_dir)

@@ -161,7 +161,11 @@ def cmd_export_c(args) -> int:
         environment=args.environment,
         force=args.force,
         simulator=sim,
+        allow_unstable=args.allow_unstable,
     )
+    verdict = res.manifest["closed_loop"]["status"]
+    if verdict != "stable":  # exported on request: say it loudly, once
+        print(f"acm-design: warning: the exported closed loop is {verdict}", file=sys.stderr)
     if args.json:
         print_json(
             {

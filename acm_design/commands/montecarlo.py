@@ -108,7 +108,7 @@ def study_from_args(args):
     from acm_design.model.friction import FRICTION_MODES
     from acm_design.outputs.montecarlo_study import load_study, study_with
 
-    study = load_study(args.study or "montecarlo")
+    study = load_study("montecarlo" if args.study is None else args.study)
     changes = {}
     if args.samples is not None:
         changes["samples"] = check_number(args.samples, "mc_samples", "--samples")

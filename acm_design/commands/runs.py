@@ -38,7 +38,7 @@ def cmd_simulate(args) -> int:
         inputs=[sim.suite.path, sim.model.arm.path, sim.trajectory.source],
     )
     experiment = sim.suite.get(args.experiment)
-    sampling = sampling_from_args(args, sim)
+    sampling = sampling_from_args(args, sim, experiment)
     result = sim.run(experiment, **sampling)
     continuous = sim.run(experiment) if sampling else None  # reported beside the sampled run
     paper = sim.suite.paper_value(experiment)
@@ -238,7 +238,10 @@ def cmd_table(args) -> int:
         suite.compared if args.methods is None else suite.check_methods(method_list(args.methods))
     )
     sampling = sampling_from_args(args, sim)
-    results = [sim.run(exp, **sampling) for exp in suite.experiments(methods)]
+    experiments = suite.experiments(methods)
+    if sampling:  # a sampled-data run has no computational delay: those environments are left out
+        experiments = [e for e in experiments if not e.environment.delay]
+    results = [sim.run(exp, **sampling) for exp in experiments]
     rows = table_rows(suite, results)
     ratios = method_ratios(rows, suite.proposed, suite.baseline)
     if args.json:
@@ -260,7 +263,8 @@ def cmd_table(args) -> int:
     else:
         s = sim.settings
         how = (
-            f"sampled-data at {sampling['sample_rate']:g} Hz ({sampling['discretization']})"
+            f"sampled-data at {sampling['sample_rate']:g} Hz ({sampling['discretization']}), "
+            "the environments without a computational delay"
             if sampling
             else f"delay mode {s.delay_mode} (T = {suite.delay_seconds:g} s, delay environments)"
         )

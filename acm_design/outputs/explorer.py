@@ -293,6 +293,8 @@ def parse_set(items) -> dict:
             raise InputError(
                 f"--set {item!r}: expected NAME=VALUE with NAME one of {', '.join(SWEEPABLE)}"
             )
+        if name in out:
+            raise InputError(f"--set {item!r}: {name} is set twice")
         try:
             out[name] = float(value)
         except ValueError:

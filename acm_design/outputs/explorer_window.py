@@ -29,7 +29,7 @@ import numpy as np
 from matplotlib.ticker import FuncFormatter, NullLocator
 from matplotlib.widgets import Button, RadioButtons, Slider
 
-from acm_design.errors import InputError
+from acm_design.errors import CheckFailed, InputError
 from acm_design.outputs.explorer import DELAY_MODES
 
 SIZE = (14.2, 8.8)  # [in]: 1562 x 968 px at the toolkit's 110 dpi, fits a 1080p screen
@@ -457,7 +457,7 @@ class ExplorerWindow:
         self.fig.canvas.flush_events()
         try:
             self._say(self.on_export(self.explorer.state.design))
-        except (InputError, OSError) as exc:
+        except (InputError, CheckFailed, OSError) as exc:  # CheckFailed: the example diverges
             self._say(f"export C: {exc}", error=True)
         self.fig.canvas.draw_idle()
 

@@ -63,7 +63,7 @@ from acm_design.controllers.discrete import (
     TRAJECTORY_MODES,
     discrete_step,
 )
-from acm_design.errors import InputError
+from acm_design.errors import CheckFailed, InputError
 from acm_design.files import check_output_dir, dumps
 from acm_design.outputs.export_c_example import example_source, readme
 from acm_design.outputs.export_c_sources import (
@@ -74,10 +74,14 @@ from acm_design.outputs.export_c_sources import (
     wrapper_source,
 )
 from acm_design.outputs.report_install import make_parents, remove_empty, signals_held
+from acm_design.simulation.runspec import SimSettings
+from acm_design.simulation.simulate import Simulator
 
 SCHEMA = "acm-design-export-c/1"
 ALLOCATION = re.compile(r"\b(malloc|calloc|realloc|free)\s*\(")
 PREFIX = re.compile(r"^[A-Za-z][A-Za-z0-9_]{0,31}$")
+#: prefixes whose files would be the export's own (example.c), compared case-insensitively
+RESERVED_PREFIXES = ("example",)
 BUILD_PRODUCTS = ("example", "*.o", "lib*.a")
 
 
@@ -158,6 +162,11 @@ def check_prefix(prefix: str) -> str:
         )
     if prefix.lower().startswith("casadi"):
         raise InputError(f"--prefix = {prefix!r}: must not start with 'casadi' (CasADi's own)")
+    if prefix.lower() in RESERVED_PREFIXES:
+        raise InputError(
+            f"--prefix = {prefix!r}: reserved ({prefix}.c would be the closed-loop example "
+            "program's own file)"
+        )
     return prefix
 
 
@@ -224,9 +233,6 @@ def export_sources(
     (dict, dict)
         File name -> text, and the manifest (``export.json``'s content).
     """
-    from acm_design.simulation.runspec import SimSettings
-    from acm_design.simulation.simulate import Simulator
-
     # the cheap checks first: nothing is loaded or computed for a bad option
     if discretization not in DISCRETIZATIONS:
         raise InputError(
@@ -415,6 +421,7 @@ def export_c(
     environment: str = "L",
     force: bool = False,
     simulator=None,
+    allow_unstable: bool = False,
 ) -> ExportResult:
     """Write the exported C controller into ``out_dir`` (module doc).
 
@@ -440,12 +447,22 @@ def export_c(
         Replace an existing non-empty folder (module doc).
     simulator : Simulator, optional
         Design, model, settings (h, horizon) to use (default: ``Simulator(design)``).
+    allow_unstable : bool
+        Export even when the closed-loop example is not stable (see Raises).
 
     Returns
     -------
     ExportResult
+
+    Raises
+    ------
+    CheckFailed
+        The sampled-data loop the example runs (``simulate METHOD/ENV --sample-rate
+        RATE``, judged with its margin: :mod:`acm_design.simulation.verdict`) is not
+        stable, unless ``allow_unstable``; then the verdict is in ``export.json``.
     """
     out = _check_out(out_dir, force)
+    sim = simulator or Simulator(design=design, compile=False)
     files, manifest = export_sources(
         method,
         design,
@@ -454,9 +471,19 @@ def export_c(
         trajectory,
         prefix,
         environment,
-        simulator,
+        sim,
         out_name=out.name,
     )
+    run = f"{manifest['method']}/{manifest['environment']}"
+    _res, verdict = sim.judge(run, sample_rate=rate_hz, discretization=discretization)
+    if verdict.verdict != "stable" and not allow_unstable:
+        raise CheckFailed(
+            f"{run} at {rate_hz:g} Hz ({discretization}) is {verdict.status} in the closed-loop "
+            f"example (simulate {run} --sample-rate {rate_hz:g}); raise --rate or change the "
+            "design, or export it anyway with --allow-unstable"
+        )
+    manifest = {**manifest, "closed_loop": {"run": run, "status": verdict.status}}
+    files = {**files, "export.json": _json_lines(manifest)}
     _install(files, out)
     return ExportResult(
         out=out,
@@ -510,7 +537,10 @@ def _install(files: dict, out: Path) -> None:
         os.umask(umask)
         os.chmod(stage, 0o777 & ~umask)
         for fname, text in files.items():
-            (stage / fname).write_text(text, encoding="utf-8")
+            try:
+                (stage / fname).write_text(text, encoding="utf-8")
+            except OSError as exc:  # a full disk, a quota: name the file the user asked for
+                raise InputError(f"cannot write {out / fname}: {exc.strerror or exc}") from None
         with signals_held():
             if not out.exists() or not any(out.iterdir()):
                 os.rename(stage, out)  # onto a missing or an empty folder: atomic
@@ -548,7 +578,9 @@ def run_example(folder, cflags: str | None = None, cc: str | None = None, timeou
     Raises
     ------
     RuntimeError
-        make fails or prints no JSON line (the message quotes its last line).
+        make fails or prints no JSON line (the message quotes its last line); a
+        run that diverged (the example's exit status 1) is returned with
+        ``"stable": false``.
     """
     cmd = ["make", "-s", "-C", str(folder), "run"]
     if cflags is not None:
@@ -557,6 +589,9 @@ def run_example(folder, cflags: str | None = None, cc: str | None = None, timeou
         cmd.append(f"CC={cc}")
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
     lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("{")]
+    unstable = lines and proc.returncode != 0 and json.loads(lines[-1]).get("stable") is False
+    if unstable and json.loads(lines[-1]).get("status") == 0:  # exit 1: the run diverged
+        return json.loads(lines[-1])
     if proc.returncode != 0 or not lines:
         tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
         raise RuntimeError(f"make run in {folder} failed ({proc.returncode}): {tail[0]}")

@@ -157,7 +157,7 @@ def compiler_flags() -> tuple[str, ...]:
     flags = ["-O2", *_split(os.environ.get("ACM_DESIGN_CFLAGS", ""))]
     march = os.environ.get("ACM_DESIGN_MARCH", "").strip()
     if march:
-        if not all(c.isalnum() or c in "._-" for c in march):
+        if not march[0].isalnum() or not all(c.isalnum() or c in "._-" for c in march):
             raise InputError(
                 f"ACM_DESIGN_MARCH = {march!r}: expected an architecture such as native or "
                 "x86-64-v3"
