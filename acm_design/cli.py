@@ -412,6 +412,7 @@ def main(argv: list[str] | None = None) -> int:
             argv = _join_negative_values(list(sys.argv[1:] if argv is None else argv))
             args = build_parser().parse_args(argv)
             args.argv = argv
+            check_mplbackend()
             from acm_design import commands  # the heavy imports, after the signal handlers
 
             status = getattr(commands, args.func)(args)
@@ -446,6 +447,36 @@ def main(argv: list[str] | None = None) -> int:
             return status
         finally:
             warnings.formatwarning = old_format
+
+
+#: matplotlib's own backends (``MPLBACKEND``, case-insensitive): known without importing it
+BACKENDS = frozenset(
+    "agg cairo pdf pgf ps svg template tkagg tkcairo qtagg qtcairo qt5agg qt5cairo gtk3agg "
+    "gtk3cairo gtk4agg gtk4cairo macosx nbagg notebook webagg wx wxagg wxcairo".split()
+)
+
+
+def check_mplbackend() -> None:
+    """``MPLBACKEND``, when set, names a backend matplotlib has (one line, exit 2, otherwise).
+
+    matplotlib itself fails on import with a traceback; a ``module://`` backend or another
+    name is checked by matplotlib's own validator, imported with the variable unset.
+    """
+    value = os.environ.get("MPLBACKEND")
+    if value is None or value.lower() in BACKENDS:
+        return
+    os.environ.pop("MPLBACKEND")
+    try:
+        import matplotlib.rcsetup  # noqa: PLC0415 (only for a name not known above)
+
+        matplotlib.rcsetup.validate_backend(value)
+    except (ValueError, ImportError):
+        raise InputError(
+            f"MPLBACKEND = {value!r}: not a matplotlib backend (agg writes files; tkagg or "
+            "qtagg open a window)"
+        ) from None
+    finally:
+        os.environ["MPLBACKEND"] = value
 
 
 def _join_negative_values(argv: list[str]) -> list[str]:

@@ -504,6 +504,45 @@ def test_interrupted_write_leaves_no_file(tmp_path, monkeypatch):
     assert os.listdir(tmp_path) == ["run.csv"] and target.read_text() == "previous"
 
 
+@pytest.mark.parametrize("value", ["nosuch", "Agg ", ""])
+def test_a_bad_mplbackend_is_one_line(capsys, tripwires, empty_cwd, monkeypatch, value):
+    """matplotlib fails on import with a traceback for an unknown MPLBACKEND: said first."""
+    monkeypatch.setenv("MPLBACKEND", value)
+    _, err = one_line_error(capsys, ["simulate", "ACM/L", "--plot", "x.png"])
+    assert f"MPLBACKEND = {value!r}: not a matplotlib backend" in err
+
+
+def test_a_known_mplbackend_passes(monkeypatch):
+    from acm_design.cli import check_mplbackend
+
+    for value in ("agg", "Agg", "svg", "TkAgg", "module://matplotlib.backends.backend_agg"):
+        monkeypatch.setenv("MPLBACKEND", value)
+        check_mplbackend()
+
+
+@pytest.mark.parametrize(
+    "argv,note",
+    [
+        (["simulate", "CTM/L", "--eps", "0.1"], "--eps does not apply to CTM/L: CTM does not"),
+        (["simulate", "SL/L", "--gamma", "50"], "--gamma does not apply to SL/L: SL does not"),
+        (["simulate", "ACM/P", "--payload", "3"], "ACM/P: its environment has no payload"),
+        (["simulate", "ACM/L", "--digits", "1"], "ACM/L: the nominal model is not rounded"),
+        (["simulate", "ACM/L", "--box-margin", "9"], "only the analysis' worst-case searches"),
+        (["table", "--methods", "CTM", "--L", "5"], "--L does not apply to the 6 runs: CTM"),
+    ],
+)
+def test_an_option_that_changes_nothing_says_so_once(capsys, argv, note):
+    """Accepted (a design file may hold every option) but it changes none of the runs."""
+    assert main([*argv, "--horizon", "0.05", "--json"]) == 0
+    err = capsys.readouterr().err
+    assert err.count(note) == 1 and err.count("\n") == 1, err
+
+
+def test_an_option_that_applies_says_nothing(capsys):
+    assert main(["simulate", "ACM/LP", "--payload", "3", "--eps", "0.1", "--horizon", "0.05"]) == 0
+    assert capsys.readouterr().err == ""
+
+
 def test_an_unstable_gain_is_one_line_without_a_solver_warning(capsys):
     """Kp = 0: A is not Hurwitz; said before SciPy's Lyapunov solver warns and perturbs A."""
     _, err = one_line_error(capsys, ["simulate", "ACM/L", "--kp", "0"])

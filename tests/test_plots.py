@@ -52,6 +52,23 @@ def test_figure_functions_draw_into_the_given_figure_only(runs, tmp_path, monkey
     assert matplotlib.rcParams["font.size"] == font  # the style was local (rc_context)
 
 
+def test_a_run_figure_draws_the_estimates_a_method_has(runs):
+    """ACM: theta_hat of (2.7) in a third panel; SL: its a_hat; CTM has none: two panels."""
+    sim, by = runs
+    for name, panels, state in (
+        ("ACM/L", 3, "theta_hat"),
+        ("CTM/L", 2, None),
+        ("SL/L", 3, "a_hat"),
+    ):
+        result = by.get(name) or sim.run(name)
+        fig = plots.plot_run(result, fig=plots.new_figure((6, 6)))
+        assert len(fig.axes) == panels, name
+        if state is not None:  # every estimate drawn, as the signals hold it
+            lines = fig.axes[2].get_lines()
+            assert len(lines) == result.signals[state].shape[0], name
+            np.testing.assert_array_equal(lines[0].get_ydata(), result.signals[state][0])
+
+
 def test_save_figure_is_the_only_writer_and_is_deterministic(tmp_path):
     fig = plots.new_figure((4, 3))
     plots.pole_map(np.array([-1 + 0j]), fig=fig)

@@ -220,6 +220,43 @@ DESIGN_OPTION_DESTS = (
 )
 
 
+#: design options only the analysis reads (the worst-case searches of Assumptions 3.1-3.2)
+ANALYSIS_ONLY = ("box", "box_margin", "samples")
+
+
+def note_unused_options(args, sim, experiments) -> list[str]:
+    """One note on stderr for each design option given on the command line that changes none
+    of ``experiments``: its method does not read it (``Controller.design_options``), no
+    environment has a payload (``--payload``) or a rounded model (``--digits``), or only
+    the analysis does (``--box``, ``--box-margin``, ``--samples``).  Returns the notes.
+    """
+    one = len(experiments) == 1
+    names = experiments[0].name if one else f"the {len(experiments)} runs"
+    notes = []
+    for dest in DESIGN_OPTION_DESTS:
+        if getattr(args, dest, None) is None:
+            continue
+        if dest in ANALYSIS_ONLY:
+            used, why = False, "only the analysis' worst-case searches read it (analyze, report)"
+        elif dest == "payload":
+            used = any(e.environment.payload for e in experiments)
+            why = "its environment has no payload" if one else "none of them has a payload"
+        elif dest == "digits":
+            used = any(e.environment.rounded for e in experiments)
+            why = "the nominal model is not rounded" + ("" if one else " in any of them")
+        else:
+            readers = {e.method for e in experiments}
+            used = any(dest in sim.controller(m).design_options for m in readers)
+            verb = "does" if len(readers) == 1 else "do"
+            why = f"{', '.join(sorted(readers))} {verb} not read it"
+        if not used:
+            flag = "--" + (dest if dest in ("Lambda", "L", "Q") else dest.replace("_", "-"))
+            notes.append(f"acm-design: note: {flag} does not apply to {names}: {why}")
+    for note in notes:
+        print(note, file=sys.stderr)
+    return notes
+
+
 def save_plot(path, size, draw, *data, **kwargs) -> None:
     """``draw(*data, fig, **kwargs)`` on a new figure in the toolkit's style, saved to ``path``."""
     from acm_design.outputs.plots import new_figure, save_figure, styled

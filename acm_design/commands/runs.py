@@ -10,6 +10,7 @@ from acm_design.commands.common import (
     design_from_args,
     friction_from_args,
     method_list,
+    note_unused_options,
     print_json,
     sampling_from_args,
     save_plot,
@@ -39,6 +40,7 @@ def cmd_simulate(args) -> int:
     )
     experiment = sim.suite.get(args.experiment)
     sampling = sampling_from_args(args, sim, experiment)
+    note_unused_options(args, sim, [experiment])
     result = sim.run(experiment, **sampling)
     continuous = sim.run(experiment) if sampling else None  # reported beside the sampled run
     paper = sim.suite.paper_value(experiment)
@@ -241,6 +243,7 @@ def cmd_table(args) -> int:
     experiments = suite.experiments(methods)
     if sampling:  # a sampled-data run has no computational delay: those environments are left out
         experiments = [e for e in experiments if not e.environment.delay]
+    note_unused_options(args, sim, experiments)
     results = [sim.run(exp, **sampling) for exp in experiments]
     rows = table_rows(suite, results)
     ratios = method_ratios(rows, suite.proposed, suite.baseline)

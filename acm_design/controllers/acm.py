@@ -17,6 +17,7 @@ import casadi as ca
 from acm_design.analysis.uncertainty import P_THETA
 from acm_design.controllers.base import Controller, Field
 from acm_design.controllers.compensator_law import (
+    COMPENSATOR_OPTIONS,
     compensator_fields,
     compensator_values,
     linear_compensator,
@@ -53,6 +54,7 @@ class ACM(Controller):
 
     key = "acm"
     description = "adaptive control method (3.7), (3.9)-(3.11), (2.6)-(2.10)"
+    design_options = COMPENSATOR_OPTIONS + ("eps", "leakage", "L", "Q", "theta0")
 
     def state_fields(self):
         return [

@@ -172,6 +172,9 @@ class Controller:
     description = ""
     #: fields of the experiments-file entry a controller accepts (besides ``controller``)
     entry_fields: tuple[str, ...] = ()
+    #: the design options (``load_design`` overrides) :meth:`parameter_values` and
+    #: :meth:`initial_state` read; any other design option does not change its runs
+    design_options: tuple[str, ...] = ()
 
     def __init__(self, name: str, arm, entry: dict | None = None):
         self.name = name

@@ -55,6 +55,11 @@ def nonlinear_feedback(dyn: dict, x: dict, v):
     return dyn["inverse_dynamics_lumped"](**args)["tau"]
 
 
+#: the design options the compensator (3.9), (3.11) reads (K_p, K_v or Lambda, alpha, beta,
+#: gamma): a controller built on it declares them (``Controller.design_options``)
+COMPENSATOR_OPTIONS = ("kp", "kv", "Lambda", "filter_pole", "beta", "gamma")
+
+
 def compensator_values(design) -> dict:
     """K_p, K_v, alpha, beta, gamma of a design."""
     g = design.gains

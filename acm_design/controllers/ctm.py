@@ -15,6 +15,7 @@ class CTM(Controller):
 
     key = "ctm"
     description = "computed torque method: (3.7) with (3.9) at gamma = 0, u = 0"
+    design_options = ("kp", "kv", "Lambda")  # K_p, K_v of (3.9) only
 
     def parameter_fields(self):
         n = self.n

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from acm_design.controllers.base import Controller, Field
 from acm_design.controllers.compensator_law import (
+    COMPENSATOR_OPTIONS,
     compensator_fields,
     compensator_values,
     linear_compensator,
@@ -22,6 +23,7 @@ class PID(Controller):
 
     key = "pid"
     description = "(3.7) with the compensator (3.9), (3.11) and u = 0 (Remark 3.4)"
+    design_options = COMPENSATOR_OPTIONS
 
     def state_fields(self):
         return [Field("xf", self.n, unit="rad_s", doc="filter state x_f of (3.11)")]

@@ -105,9 +105,17 @@ def write_csv(result, path) -> Path:
     return write_text(path, buf.getvalue())
 
 
+#: a controller state drawn as the run figure's third panel, and its symbol
+ESTIMATES = {
+    "theta_hat": ("theta_hat", r"\hat\theta"),  # ACM, (2.7)
+    "a_hat": ("a_hat", r"\hat a"),  # Slotine-Li's parameter estimate
+}
+
+
 @styled
 def plot_run(result, fig=None):
-    """Hand error, joint position errors [deg] and parameter estimates of one run.
+    """Hand error, joint position errors [deg] and the parameter estimates (a method
+    without estimates, CTM or PID: the first two panels only) of one run.
 
     Parameters
     ----------
@@ -125,18 +133,23 @@ def plot_run(result, fig=None):
     t = sig["t"][0]
     if fig is None:
         fig = new_figure(SIZES["run"])
-    axes = fig.subplots(3, 1, sharex=True)
+    estimates = next((ESTIMATES[k] for k in ESTIMATES if k in sig), None)  # none: CTM, PID
+    axes = fig.subplots(3 if estimates else 2, 1, sharex=True)
     axes[0].plot(t, sig["hand_error"][0], color="C3")
     axes[0].set_ylabel("hand error $P_e$ [mm]")
     for i in range(sig["e"].shape[0]):
         axes[1].plot(t, np.degrees(sig["e"][i]), label=f"joint {i + 1}")
     axes[1].set_ylabel("position error e [deg]")
     axes[1].legend(loc="upper right", fontsize=8)
-    for i in range(sig["theta_hat"].shape[0]):
-        axes[2].plot(t, sig["theta_hat"][i], label=rf"$\hat\theta_{i + 1}$")
-    axes[2].set_ylabel(r"estimate $\hat\theta$")
-    axes[2].set_xlabel("time t [s]")
-    axes[2].legend(loc="upper right", fontsize=8)
+    if estimates:
+        key, symbol = estimates
+        rows = sig[key]
+        for i in range(rows.shape[0]):
+            axes[2].plot(t, rows[i], lw=1.0, label=rf"${symbol}_{{{i + 1}}}$")
+        axes[2].set_ylabel(rf"estimate ${symbol}$")
+        if rows.shape[0] <= 6:
+            axes[2].legend(loc="upper right", fontsize=8)
+    axes[-1].set_xlabel("time t [s]")
     for ax in axes:
         ax.grid(alpha=0.3)
     fig.suptitle(f"{result.name} ({result.status}, delay mode {result.delay_mode})")
