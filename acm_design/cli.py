@@ -24,7 +24,7 @@ import signal
 import sys
 import warnings
 
-from acm_design.errors import CheckFailed, InputError
+from acm_design.errors import SIGNALLED, CheckFailed, InputError
 
 #: what the machine answers a write it refuses (a full disk, a read-only or forbidden
 #: folder, a quota): one line naming the file, exit 2
@@ -386,11 +386,13 @@ class _Signals:
 
     def _handle(self, signum, _frame):
         self.received = signum
+        SIGNALLED.append(signum)
         raise Terminated if signum == signal.SIGTERM else KeyboardInterrupt
 
     def __exit__(self, *_exc):
         for sig, handler in self.previous.items():
             signal.signal(sig, handler)
+        SIGNALLED.clear()
         return False
 
 

@@ -18,3 +18,16 @@ class CheckFailed(Exception):
     satisfy an assumption (e.g. Assumption 2.1).  The message is one line
     naming the failing checks with their figures.
     """
+
+
+#: the signal (SIGINT, SIGTERM) the running command received, or None: set by the command
+#: line's handler, which also raises at once.  An interrupt raised inside a call into a
+#: library (CasADi's C++, a thread pool) can come back as another exception and be lost;
+#: a long loop calls :func:`stop_if_signalled` between its steps so that it still stops.
+SIGNALLED: list[int] = []
+
+
+def stop_if_signalled() -> None:
+    """Raise KeyboardInterrupt if the command was signalled (see :data:`SIGNALLED`)."""
+    if SIGNALLED:
+        raise KeyboardInterrupt

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import time
 from dataclasses import replace
 
 import numpy as np
@@ -180,6 +181,43 @@ def test_dask_engine_equals_local(study):
     assert len(dask.samples) == 50
     assert dask.samples == local.samples  # another batch size, engine and thread count
     assert summary_document(dask) == summary_document(local)
+
+
+def test_a_scheduler_without_workers_gives_up_in_one_line(ctx, monkeypatch):
+    """No task can finish: the study stops after NO_PROGRESS_TIMEOUT, naming the cause."""
+    distributed = pytest.importorskip("dask.distributed")
+    from acm_design.outputs import montecarlo_dask
+
+    monkeypatch.setattr(montecarlo_dask, "NO_PROGRESS_TIMEOUT", 1.0)
+    with distributed.LocalCluster(
+        n_workers=0, processes=False, dashboard_address=None, silence_logs=40
+    ) as cluster:
+        start = time.perf_counter()
+        with pytest.raises(InputError, match=r"no task finished in 1 s \(0 workers connected"):
+            run_study(ctx, engine="dask", batch=4, scheduler=cluster.scheduler_address)
+        assert time.perf_counter() - start < 30  # not a hang
+
+
+def test_a_swallowed_interrupt_stops_the_study_and_writes_nothing(ctx, local, tmp_path):
+    """Ctrl-C whose KeyboardInterrupt a library call swallowed (the signal recorded in
+    errors.SIGNALLED): the study stops at its next task, and no study folder is written."""
+    from acm_design import errors
+
+    seen = []
+
+    def progress(p):
+        seen.append(p.done)
+        errors.SIGNALLED.append(2)  # as the command line's SIGINT handler does
+
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            run_study(ctx, engine="local", workers=THREADS, batch=BATCH, progress=progress)
+        assert seen == [3]  # not all 8 samples
+        with pytest.raises(KeyboardInterrupt):
+            write_study(local, tmp_path / "mc", figures=False)
+    finally:
+        errors.SIGNALLED.clear()
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_progress_after_every_task_with_rate_and_eta(ctx):

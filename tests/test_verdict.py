@@ -56,6 +56,9 @@ def test_the_verdict_follows_both_runs_and_the_amplification():
     assert v.status.startswith("marginal (amplification 1e+07")
     v = _judged(_result(base, unstable_at=1.0), _result(base, unstable_at=1.01))
     assert v.verdict == "unstable" and v.status == "unstable at t = 1.0000 s"
+    v = _judged(_result(base, unstable_at=1.0), _result(moved, unstable_at=1.01))
+    assert v.verdict == "marginal"  # both diverge, but after chaos: the time is round-off's
+    assert "1.0000 s and 1.0100 s in the twin; amplification 1e+07" in v.margin
     v = _judged(_result(base, unstable_at=1.0), _result(base, unstable_at=1.5))
     assert v.verdict == "marginal" and "1.0000 s and 1.5000 s" in v.margin
     v = _judged(_result(base), _result(base, unstable_at=0.2))
@@ -67,13 +70,12 @@ def test_the_verdict_follows_both_runs_and_the_amplification():
 
 def test_a_chattering_sampled_loop_at_the_edge_is_marginal(sim):
     """The knife edge of the issue: ACM/LD sampled at T = 4 ms chatters from 0.75 s on and
-    diverges or not by the last bit of the arithmetic; its twin's error moves by far more
-    than the limit (or diverges alone) on every machine."""
+    diverges or not by the last bit of the arithmetic (stable here, unstable at 0.9685 s
+    with another BLAS kernel and an FMA build; both runs diverging 0.8 % apart on a third):
+    its twin's error moves by far more than the limit on every machine."""
     res, v = _with_delay(sim, 0.004).judge("ACM/LD", delay_mode="sampled")
     assert v.verdict == "marginal", v.margin
-    assert v.amplification > 1e3 * V.AMPLIFICATION_LIMIT or (
-        (v.unstable_at is None) != (v.twin_unstable_at is None)
-    )
+    assert v.amplification > 1e3 * V.AMPLIFICATION_LIMIT
 
 
 def test_clear_cases_keep_their_verdict_with_decades_of_margin(sim):

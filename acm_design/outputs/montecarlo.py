@@ -47,7 +47,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 
 from acm_design.analysis.design import Design, load_design
-from acm_design.errors import InputError
+from acm_design.errors import InputError, stop_if_signalled
 from acm_design.limits import check_memory, check_number
 from acm_design.outputs.montecarlo_confirm import confirm_violations
 from acm_design.outputs.montecarlo_draws import sample_arm
@@ -244,6 +244,7 @@ def run_study(
         with ThreadPoolExecutor(max_workers=1) as pool:
             pending = None
             for task in [*tasks, None]:
+                stop_if_signalled()  # an interrupt a library call swallowed stops the study
                 work = None if task is None else ev.prepare(task)
                 outputs = None if pending is None else pending[1].result()
                 nxt = None if work is None else (work, pool.submit(ev.compute, work))
@@ -256,6 +257,7 @@ def run_study(
         from acm_design.outputs.montecarlo_dask import run_dask
 
         for part in run_dask(ctx, tasks, workers, batch, scheduler):
+            stop_if_signalled()
             results.extend(part)
             if progress:
                 progress(progress_of(len(results) // len(ctx.study.methods), total, start))

@@ -20,9 +20,15 @@ compiled map differs.
 
 from __future__ import annotations
 
+import asyncio
+
 from acm_design.errors import InputError
 
 CONNECT_TIMEOUT = "5s"
+#: seconds without one finished task after which a study gives up (no worker, workers that
+#: cannot run the tasks, all workers lost): a task of a few samples takes seconds, its
+#: first one on a new worker (compiling, without the shared cache) well under a minute
+NO_PROGRESS_TIMEOUT = 180.0
 
 
 def _dask():
@@ -100,6 +106,21 @@ def connect(scheduler: str | None, workers: int):
         ) from None
 
 
+def _result(distributed, future):
+    """A finished task's results, or one line saying why a worker could not give them."""
+    try:
+        return future.result()
+    except ImportError as exc:  # the toolkit is missing where the worker runs
+        raise InputError(
+            f"--engine dask: a worker cannot import the toolkit ({exc}); install acm-design "
+            "where the workers run"
+        ) from None
+    except distributed.KilledWorker as exc:
+        raise InputError(
+            f"--engine dask: the workers running a task died ({str(exc).splitlines()[0][:160]})"
+        ) from None
+
+
 def run_dask(ctx, tasks, workers: int, batch: int, scheduler: str | None = None):
     """Yield the results of each task (a list of SampleResult) as it finishes (module doc)."""
     distributed = _dask()
@@ -108,11 +129,24 @@ def run_dask(ctx, tasks, workers: int, batch: int, scheduler: str | None = None)
     client, cluster = connect(scheduler, workers)
     try:
         prepare_artifacts(ctx, batch)
-        futures = [
+        pending = {
             client.submit(evaluate_samples, ctx, list(task), 1, batch, pure=False) for task in tasks
-        ]
-        for future in distributed.as_completed(futures):
-            yield future.result()
+        }
+        while pending:
+            try:
+                done, pending = distributed.wait(
+                    pending, timeout=NO_PROGRESS_TIMEOUT, return_when="FIRST_COMPLETED"
+                )
+            except (TimeoutError, asyncio.TimeoutError):  # (distinct before Python 3.11)
+                workers = len(client.scheduler_info().get("workers", {}))
+                raise InputError(
+                    f"--engine dask: no task finished in {NO_PROGRESS_TIMEOUT:g} s "
+                    f"({workers} worker{'s' if workers != 1 else ''} connected"
+                    + ("" if workers else "; start workers for the scheduler")
+                    + ")"
+                ) from None
+            for future in done:
+                yield _result(distributed, future)
     finally:
         client.close()
         if cluster is not None:

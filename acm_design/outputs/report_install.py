@@ -15,7 +15,7 @@ import stat
 from contextlib import contextmanager
 from pathlib import Path
 
-from acm_design.errors import InputError
+from acm_design.errors import InputError, stop_if_signalled
 from acm_design.files import write_text
 
 SCHEMA_PREFIX = "acm-design-report/"
@@ -27,7 +27,12 @@ _BACKUP = ".previous"  # inside the temporary folder: the files a one-by-one ins
 
 @contextmanager
 def signals_held():
-    """Hold SIGINT and SIGTERM back (delivered on exit) while files are moved."""
+    """Hold SIGINT and SIGTERM back (delivered on exit) while files are moved.
+
+    A signal the command already received (one a library call swallowed,
+    :func:`~acm_design.errors.stop_if_signalled`) stops it here: nothing is moved.
+    """
+    stop_if_signalled()
     if not hasattr(signal, "pthread_sigmask"):  # pragma: no cover - not POSIX
         yield
         return

@@ -14,18 +14,23 @@ study commits is therefore judged with its margin:
 
       amplification = max_t |x_twin(t) - x(t)| / (PERTURBATION max_t |x(t)|)
 
-  over the samples both runs have.  A loop that contracts or grows
-  deterministically gives 1-1e3 (measured over Table 1 and every study of
-  the report); a chattering, chaotic one 1e8 and more;
+  over the samples both runs have.  A loop that contracts, or diverges by
+  itself (exponential growth of the error, which the twin's grows with), gives
+  1-1e3 (measured over Table 1 and every study of the report: at most 730); a
+  chattering, chaotic one 6e7 and more (the ACM sampled at T = 3-5 ms, at
+  200 Hz);
 * **stable**: neither run diverges and amplification <= ``AMPLIFICATION_LIMIT``
   (1e6: round-off, 1e-16 relative, then moves the error by at most 1e-10 of
   itself -- far inside every tolerance, so no machine can see it diverge);
-* **unstable**: both runs diverge, at times within ``TIME_TOLERANCE`` (the
-  divergence is the loop's, not the perturbation's);
+* **unstable**: both runs diverge, at times within ``TIME_TOLERANCE``, and
+  amplification <= ``AMPLIFICATION_LIMIT`` (the divergence is the loop's,
+  not the perturbation's);
 * **marginal** otherwise (one run diverges and the other not, divergence
-  times that differ, or a stable run whose error round-off can move).  A
-  marginal verdict's figures are not a property of the design: another
-  machine may find the run stable or unstable.
+  times that differ, or an error that round-off can move).  A marginal
+  verdict's figures are not a property of the design: another machine may
+  find the run stable or unstable (the ACM sampled at T = 4 ms: stable on one
+  kernel, diverging at 0.9685 s on another; on a third both runs diverge
+  0.8 % apart, but only after 0.2 s of chaotic chatter).
 
 :func:`judge` computes a :class:`Verdict`; nothing here draws or writes.
 """
@@ -80,15 +85,15 @@ class Verdict:
         if self.verdict == "stable":
             return amp
         if self.verdict == "unstable":
-            return f"the perturbed twin diverges at t = {self.twin_unstable_at:.4f} s too"
+            return f"the perturbed twin diverges at t = {self.twin_unstable_at:.4f} s too ({amp})"
         if (self.unstable_at is None) != (self.twin_unstable_at is None):
             which = "the run" if self.unstable_at is not None else "its perturbed twin"
             t = self.unstable_at if self.unstable_at is not None else self.twin_unstable_at
-            return f"{which} alone diverges (t = {t:.4f} s)"
+            return f"{which} alone diverges (t = {t:.4f} s); {amp}"
         if self.unstable_at is not None:
             return (
                 f"divergence at t = {self.unstable_at:.4f} s and {self.twin_unstable_at:.4f} s "
-                "in the twin"
+                f"in the twin; {amp}"
             )
         return amp
 
@@ -138,13 +143,12 @@ def judge(run, spec):
     twin = run(replace(spec, p_true=np.asarray(spec.p_true, float) * (1.0 + PERTURBATION)))
     amp = _amplification(result, twin)
     t1, t2 = result.unstable_at, twin.unstable_at
-    if t1 is None and t2 is None:
-        verdict = "stable" if amp <= AMPLIFICATION_LIMIT else "marginal"
-    elif t1 is not None and t2 is not None:
-        close = abs(t1 - t2) <= TIME_TOLERANCE * max(t1, t2)
-        verdict = "unstable" if close else "marginal"
-    else:
+    if amp > AMPLIFICATION_LIMIT or (t1 is None) != (t2 is None):
         verdict = "marginal"
+    elif t1 is None:
+        verdict = "stable"
+    else:
+        verdict = "unstable" if abs(t1 - t2) <= TIME_TOLERANCE * max(t1, t2) else "marginal"
     return result, Verdict(verdict, t1, t2, amp)
 
 
