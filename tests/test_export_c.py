@@ -378,12 +378,14 @@ def test_an_unstable_rate_is_reported_as_the_simulator_does(sim, tmp_path):
     round-off differences of 1e-16 are amplified, and the first sample past
     |qdot| = 100 rad/s moves by a few steps (0.7165 s in C, 0.7225 s in Python here).
     """
-    with pytest.raises(CheckFailed, match=r"ACM/L at 200 Hz \(euler\) is unstable at t = 0\.7"):
+    # unstable, or marginal where the chatter before the divergence is chaotic (verdict.py)
+    edge = r"ACM/L at 200 Hz \(euler\) is (unstable at t = 0\.7|marginal \(divergence)"
+    with pytest.raises(CheckFailed, match=edge):
         export_c(tmp_path / "slow", "ACM", rate_hz=200.0, simulator=sim)  # refused ...
     assert not (tmp_path / "slow").exists()
     res = export_c(tmp_path / "slow", "ACM", rate_hz=200.0, simulator=sim, allow_unstable=True)
     out = res.out  # ... unless asked for, and then it says so
-    assert res.manifest["closed_loop"]["status"].startswith("unstable at t = 0.7")
+    assert res.manifest["closed_loop"]["status"].startswith(("unstable at t = 0.7", "marginal"))
     assert (
         json.loads((out / "export.json").read_text())["closed_loop"] == res.manifest["closed_loop"]
     )

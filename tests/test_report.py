@@ -46,7 +46,45 @@ _COMPUTED = {}  # what the `report` fixture's run computed, reused by `computed`
 
 
 @pytest.fixture(scope="module")
-def report(tmp_path_factory):
+def native_artifacts():
+    """Every compiled artifact the report uses, built as another machine's (an FMA build,
+    conftest.another_machine) -- first, so that the report fixture below only computes."""
+    from acm_design.outputs.montecarlo import cpu_count
+    from acm_design.outputs.montecarlo_evaluate import StudyEvaluator
+    from acm_design.outputs.report_results import REPORT_DELAYS, REPORT_MC_SAMPLES
+    from acm_design.outputs.report_results import robustness_context as mc_context
+    from acm_design.simulation.simulate import Simulator
+
+    with another_machine():
+        sim = Simulator()
+        suite, s = sim.suite, sim.settings
+        built = [sim.artifact(m) for m in suite.methods]
+        for T in REPORT_DELAYS:  # the delay sweep's chunk lengths
+            chunk = s.chunk_for("loop", s.delay_steps(T))
+            built += [sim.artifact(m, chunk) for m in (suite.proposed, suite.baseline)]
+        for m in (suite.proposed, suite.baseline):  # the sampled-data Functions
+            sim.run(f"{m}/L", sample_rate=1000)
+        ev = StudyEvaluator(mc_context(sim), cpu_count(), REPORT_MC_SAMPLES)
+        built += ev.runner.prepare(ev.specs.values())
+        flags = codegen_flags()
+    return built, flags
+
+
+def codegen_flags():
+    from acm_design.simulation.codegen import compiler_flags
+
+    return compiler_flags()
+
+
+def test_the_report_s_artifacts_build_for_another_cpu(native_artifacts):
+    built, flags = native_artifacts
+    assert "-march=native" in flags
+    assert built and all(a.compiled for a in built), [a for a in built if not a.compiled]
+    assert all(a.library.is_file() for a in built)
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory, native_artifacts):
     """The report as another machine computes it (conftest.another_machine: parameters and
     initial state perturbed by 1e-12, an FMA build), so that the golden comparison
     (test_committed_report_matches) is the test of "the same figures on any machine"."""

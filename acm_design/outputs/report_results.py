@@ -199,10 +199,10 @@ def _theorem_section(chk) -> dict:
     }
 
 
-def robustness_study(sim):
+def robustness_context(sim):
     """The report's Monte Carlo study: the default study file, :data:`REPORT_MC_SAMPLES` arms,
-    with the report's friction of the true arm when it has one."""
-    from acm_design.outputs.montecarlo import make_context, run_study
+    with the report's friction of the true arm when it has one (a ``StudyContext``)."""
+    from acm_design.outputs.montecarlo import make_context
     from acm_design.outputs.montecarlo_study import load_study, study_with
 
     study = study_with(
@@ -212,8 +212,14 @@ def robustness_study(sim):
         friction=None if sim.settings.friction == "none" else sim.settings.friction,
         friction_vs=None if sim.settings.friction == "none" else sim.settings.friction_vs,
     )
-    ctx = make_context(study, sim.design, sim.suite, sim.model, sim.toolchain)
-    return run_study(ctx, engine="local", batch=REPORT_MC_SAMPLES)
+    return make_context(study, sim.design, sim.suite, sim.model, sim.toolchain)
+
+
+def robustness_study(sim):
+    """:func:`robustness_context` run on the local engine, one batch."""
+    from acm_design.outputs.montecarlo import run_study
+
+    return run_study(robustness_context(sim), engine="local", batch=REPORT_MC_SAMPLES)
 
 
 def fit_section(fit: dict) -> dict:

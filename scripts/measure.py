@@ -1,0 +1,175 @@
+"""Measure the figures README quotes and write them into its *Measured* block.
+
+    python scripts/measure.py            # measure, rewrite README.md's block
+    python scripts/measure.py --check    # exit 1 if README's block is not in the form written here
+
+Every time, size and count README gives comes from this block: the test suite
+(``python -m pytest`` with an empty compile cache: its count, wall time and
+slowest test), ``acm-design report`` (cold: an empty compile cache, then warm),
+and ``acm-design bench --json`` (compile cost per controller, one run compiled,
+on the VM and in a Python loop over roboticstoolbox, the exported C step, the
+explorer, Monte Carlo throughput, a cold ``table``), with the machine (CPU,
+cores, load average before and after) they were measured on.  It takes about
+five minutes on a 2-core machine; run it idle.  Nothing here is a test: the
+figures are the machine's, never asserted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+BEGIN = "<!-- measured: written by scripts/measure.py; do not edit by hand -->"
+END = "<!-- /measured -->"
+BIN = Path(sys.executable).parent
+
+
+def _cpu() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def _load() -> str:
+    try:
+        return f"{os.getloadavg()[0]:.2f}"
+    except OSError:
+        return "n/a"
+
+
+def _run(cmd, env=None, cwd=ROOT) -> tuple[float, str]:
+    start = time.perf_counter()
+    done = subprocess.run(
+        cmd, cwd=cwd, env={**os.environ, **(env or {})}, capture_output=True, text=True
+    )
+    if done.returncode != 0:
+        raise SystemExit(f"{' '.join(map(str, cmd))} failed:\n{done.stdout[-2000:]}{done.stderr}")
+    return time.perf_counter() - start, done.stdout
+
+
+def suite() -> dict:
+    with tempfile.TemporaryDirectory() as cache:
+        wall, out = _run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider"],
+                         {"ACM_DESIGN_CACHE": cache})
+    passed = re.search(r"(\d+) passed", out)
+    slow = re.search(r"^([\d.]+)s (?:call|setup|teardown)\s+(\S+)", out, re.M)
+    return {
+        "passed": int(passed.group(1)) if passed else 0,
+        "wall_s": wall,
+        "slowest_s": float(slow.group(1)) if slow else None,
+        "slowest": slow.group(2) if slow else None,
+    }
+
+
+def report() -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "report"
+        env = {"ACM_DESIGN_CACHE": str(Path(tmp) / "cache")}
+        cold, _ = _run([BIN / "acm-design", "report", "--out", out], env)
+        warm, _ = _run([BIN / "acm-design", "report", "--out", out], env)
+        run = json.loads((out / "run.json").read_text())
+    return {"cold_s": cold, "warm_s": warm, "compute_warm_s": run["timings"]["total_s"]}
+
+
+def bench() -> dict:
+    _, out = _run([BIN / "acm-design", "bench", "--json"])
+    return json.loads(out)
+
+
+def block(s: dict, r: dict, b: dict, machine: dict) -> str:
+    per = {m["method"]: m for m in b["methods"]}
+    compile_ = ", ".join(f"{k} {v['compile_s']:.1f} s" for k, v in per.items())
+    mc = b.get("montecarlo") or {}
+    local, dask = mc.get("local") or {}, mc.get("dask") or {}
+    rtb = b["rtb"]
+    ex, explorer = b["exported_c"], b["explorer"]
+    rows = [
+        ("test suite, `python -m pytest` (empty compile cache)",
+         f"{s['passed']} passed in {s['wall_s']:.0f} s; slowest {s['slowest_s']:.1f} s "
+         f"(`{s['slowest']}`)", "pytest"),
+        ("`acm-design report`, empty compile cache / warm",
+         f"{r['cold_s']:.0f} s / {r['warm_s']:.0f} s (computing {r['compute_warm_s']:.0f} s "
+         "of it, the rest drawing and writing)", "wall time"),
+        ("compile, once per controller", compile_, "bench"),
+        (f"one {b['experiment']} run ({b['steps']} RK4 steps), compiled",
+         f"{b['compiled_s'] * 1e3:.1f} ms", "bench"),
+        ("the same on CasADi's VM", f"{b['vm_s'] * 1e3:.0f} ms "
+         f"({b['ratios']['vm_vs_compiled']:.1f}x)", "bench"),
+        ("the same in a Python RK4 loop over roboticstoolbox",
+         "skipped" if rtb.get("skipped") else f"{rtb['scaled_s']:.1f} s "
+         f"({b['ratios']['rtb_vs_compiled']:.0f}x)", "bench"),
+        ("all 12 experiments of Table 1, warm", f"{b['all_warm_s']:.2f} s", "bench"),
+        (f"exported C step at {ex['rate_hz']:g} Hz", f"{ex['step_us_mean']:.2f} us mean, "
+         f"{ex['step_us_max']:.0f} us max", "bench"),
+        ("explorer slider move: update / redraw",
+         f"{explorer['update_median_s'] * 1e3:.0f} ms / "
+         f"{explorer['redraw_median_s'] * 1e3:.0f} ms; a payload move "
+         f"{explorer['payload_move_s']:.1f} s", "bench"),
+        ("Monte Carlo, 1000 ACM samples: local / Dask",
+         f"{local.get('runs_per_second', 0):.0f} / {dask.get('runs_per_second', 0):.0f} runs/s",
+         "bench"),
+        ("cold `acm-design table` (a new process, libraries cached)",
+         f"{b['startup']['median_s']:.2f} s", "bench"),
+        ("one RK4 step", f"{b['step_instructions']['plain']:,} SX instructions", "bench"),
+    ]
+    lines = [
+        BEGIN,
+        f"*Measured on {machine['date']} by `python scripts/measure.py` on {machine['cpu']}, "
+        f"{machine['cores']} cores, Python {machine['python']}; load average "
+        f"{machine['load_before']} before, {machine['load_after']} after.*",
+        "",
+        "| what | measured | by |",
+        "|---|---|---|",
+        *[f"| {a} | {v} | {by} |" for a, v, by in rows],
+        END,
+    ]
+    return "\n".join(lines)
+
+
+def replace_block(text: str, new: str) -> str:
+    start, end = text.find(BEGIN), text.find(END)
+    if start < 0 or end < start:
+        raise SystemExit(f"README.md has no block {BEGIN!r} ... {END!r}")
+    return text[:start] + new + text[end + len(END):]
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--check", action="store_true", help="only check README's block")
+    args = parser.parse_args()
+    text = README.read_text(encoding="utf-8")
+    if args.check:
+        start, end = text.find(BEGIN), text.find(END)
+        ok = 0 <= start < end and "*Measured on " in text[start:end]
+        print("README's measured block: " + ("present" if ok else "missing or malformed"))
+        return 0 if ok else 1
+    machine = {
+        "date": time.strftime("%Y-%m-%d"),
+        "cpu": _cpu(),
+        "cores": os.cpu_count(),
+        "python": platform.python_version(),
+        "load_before": _load(),
+    }
+    s, r, b = suite(), report(), bench()
+    machine["load_after"] = _load()
+    README.write_text(replace_block(text, block(s, r, b, machine)), encoding="utf-8")
+    print(block(s, r, b, machine))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
