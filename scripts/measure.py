@@ -63,8 +63,10 @@ def _run(cmd, env=None, cwd=ROOT) -> tuple[float, str]:
 
 def suite() -> dict:
     with tempfile.TemporaryDirectory() as cache:
-        wall, out = _run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider"],
-                         {"ACM_DESIGN_CACHE": cache})
+        wall, out = _run(
+            [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider"],
+            {"ACM_DESIGN_CACHE": cache},
+        )
     passed = re.search(r"(\d+) passed", out)
     slow = re.search(r"^([\d.]+)s (?:call|setup|teardown)\s+(\S+)", out, re.M)
     return {
@@ -98,32 +100,59 @@ def block(s: dict, r: dict, b: dict, machine: dict) -> str:
     rtb = b["rtb"]
     ex, explorer = b["exported_c"], b["explorer"]
     rows = [
-        ("test suite, `python -m pytest` (empty compile cache)",
-         f"{s['passed']} passed in {s['wall_s']:.0f} s; slowest {s['slowest_s']:.1f} s "
-         f"(`{s['slowest']}`)", "pytest"),
-        ("`acm-design report`, empty compile cache / warm",
-         f"{r['cold_s']:.0f} s / {r['warm_s']:.0f} s (computing {r['compute_warm_s']:.0f} s "
-         "of it, the rest drawing and writing)", "wall time"),
+        (
+            "test suite, `python -m pytest` (empty compile cache)",
+            f"{s['passed']} passed in {s['wall_s']:.0f} s; slowest {s['slowest_s']:.1f} s "
+            f"(`{s['slowest']}`)",
+            "pytest",
+        ),
+        (
+            "`acm-design report`, empty compile cache / warm",
+            f"{r['cold_s']:.0f} s / {r['warm_s']:.0f} s (computing {r['compute_warm_s']:.0f} s "
+            "of it, the rest drawing and writing)",
+            "wall time",
+        ),
         ("compile, once per controller", compile_, "bench"),
-        (f"one {b['experiment']} run ({b['steps']} RK4 steps), compiled",
-         f"{b['compiled_s'] * 1e3:.1f} ms", "bench"),
-        ("the same on CasADi's VM", f"{b['vm_s'] * 1e3:.0f} ms "
-         f"({b['ratios']['vm_vs_compiled']:.1f}x)", "bench"),
-        ("the same in a Python RK4 loop over roboticstoolbox",
-         "skipped" if rtb.get("skipped") else f"{rtb['scaled_s']:.1f} s "
-         f"({b['ratios']['rtb_vs_compiled']:.0f}x)", "bench"),
+        (
+            f"one {b['experiment']} run ({b['steps']} RK4 steps), compiled",
+            f"{b['compiled_s'] * 1e3:.1f} ms",
+            "bench",
+        ),
+        (
+            "the same on CasADi's VM",
+            f"{b['vm_s'] * 1e3:.0f} ms ({b['ratios']['vm_vs_compiled']:.1f}x)",
+            "bench",
+        ),
+        (
+            "the same in a Python RK4 loop over roboticstoolbox",
+            "skipped"
+            if rtb.get("skipped")
+            else f"{rtb['scaled_s']:.1f} s ({b['ratios']['rtb_vs_compiled']:.0f}x)",
+            "bench",
+        ),
         ("all 12 experiments of Table 1, warm", f"{b['all_warm_s']:.2f} s", "bench"),
-        (f"exported C step at {ex['rate_hz']:g} Hz", f"{ex['step_us_mean']:.2f} us mean, "
-         f"{ex['step_us_max']:.0f} us max", "bench"),
-        ("explorer slider move: update / redraw",
-         f"{explorer['update_median_s'] * 1e3:.0f} ms / "
-         f"{explorer['redraw_median_s'] * 1e3:.0f} ms; a payload move "
-         f"{explorer['payload_move_s']:.1f} s", "bench"),
-        ("Monte Carlo, 1000 ACM samples: local / Dask",
-         f"{local.get('runs_per_second', 0):.0f} / {dask.get('runs_per_second', 0):.0f} runs/s",
-         "bench"),
-        ("cold `acm-design table` (a new process, libraries cached)",
-         f"{b['startup']['median_s']:.2f} s", "bench"),
+        (
+            f"exported C step at {ex['rate_hz']:g} Hz",
+            f"{ex['step_us_mean']:.2f} us mean, {ex['step_us_max']:.0f} us max",
+            "bench",
+        ),
+        (
+            "explorer slider move: update / redraw",
+            f"{explorer['update_median_s'] * 1e3:.0f} ms / "
+            f"{explorer['redraw_median_s'] * 1e3:.0f} ms; a payload move "
+            f"{explorer['payload_move_s']:.1f} s",
+            "bench",
+        ),
+        (
+            "Monte Carlo, 1000 ACM samples: local / Dask",
+            f"{local.get('runs_per_second', 0):.0f} / {dask.get('runs_per_second', 0):.0f} runs/s",
+            "bench",
+        ),
+        (
+            "cold `acm-design table` (a new process, libraries cached)",
+            f"{b['startup']['median_s']:.2f} s",
+            "bench",
+        ),
         ("one RK4 step", f"{b['step_instructions']['plain']:,} SX instructions", "bench"),
     ]
     lines = [
@@ -144,7 +173,7 @@ def replace_block(text: str, new: str) -> str:
     start, end = text.find(BEGIN), text.find(END)
     if start < 0 or end < start:
         raise SystemExit(f"README.md has no block {BEGIN!r} ... {END!r}")
-    return text[:start] + new + text[end + len(END):]
+    return text[:start] + new + text[end + len(END) :]
 
 
 def main() -> int:
@@ -164,7 +193,14 @@ def main() -> int:
         "python": platform.python_version(),
         "load_before": _load(),
     }
-    s, r, b = suite(), report(), bench()
+    # while measuring, the block names the machine and says so (the suite checks its form)
+    pending = f"{BEGIN}\n*Measured on {machine['date']}: measurement under way*\n{END}"
+    README.write_text(replace_block(text, pending), encoding="utf-8")
+    try:
+        s, r, b = suite(), report(), bench()
+    except BaseException:
+        README.write_text(text, encoding="utf-8")  # as it was
+        raise
     machine["load_after"] = _load()
     README.write_text(replace_block(text, block(s, r, b, machine)), encoding="utf-8")
     print(block(s, r, b, machine))

@@ -78,3 +78,28 @@ def test_the_api_example_runs(tmp_path, monkeypatch, capsys):
 
     for name in re.findall(r"acm\.(\w+)\(", second):
         assert name in acm_design.__all__ and callable(getattr(acm_design, name))
+
+
+def _outside_measured_block(text: str) -> str:
+    from importlib import util
+
+    spec = util.spec_from_file_location("measure", ROOT / "scripts" / "measure.py")
+    measure = util.module_from_spec(spec)
+    spec.loader.exec_module(measure)
+    start, end = text.find(measure.BEGIN), text.find(measure.END)
+    assert 0 <= start < end, "README has no measured block (scripts/measure.py)"
+    assert "*Measured on " in text[start:end], "run python scripts/measure.py"
+    return text[:start] + text[end:]
+
+
+def test_readme_times_come_from_the_measured_block():
+    """Wall times, throughputs and test counts are written by scripts/measure.py (with the
+    machine they were measured on), never by hand in the prose."""
+    prose = _outside_measured_block((ROOT / "README.md").read_text())
+    prose = re.sub(r"```.*?```", "", prose, flags=re.S)  # code: example output, commands
+    timing = re.compile(
+        r"\d+(?:\.\d+)?\s?(?:µs|us)\b|\d+\s?runs/s|\b\d+ tests\b"
+        r"|\d+(?:\.\d+)?\s?s (?:warm|cold|on \d|to compile|per run)"
+        r"|\d+(?:\.\d+)?\s?ms (?:per|median|warm)|\d+(?:\.\d+)?[–-]\d+(?:\.\d+)? s on"
+    )
+    assert timing.findall(prose) == []
