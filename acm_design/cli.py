@@ -26,8 +26,8 @@ import warnings
 
 from acm_design.errors import SIGNALLED, CheckFailed, InputError
 
-#: what the machine answers a write it refuses (a full disk, a read-only or forbidden
-#: folder, a quota): one line naming the file, exit 2
+#: what the machine answers a write (or an access) it refuses (a full disk, a read-only or
+#: forbidden folder, a quota): one line naming the file, exit 2
 WRITE_ERRORS = frozenset(
     {errno.ENOSPC, errno.EACCES, errno.EROFS, errno.EPERM, errno.EDQUOT, errno.EFBIG}
 )
@@ -209,7 +209,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--allow-unstable",
         action="store_true",
-        help="export even when the closed-loop example diverges (refused otherwise, exit 1)",
+        help="export even when the closed-loop example is not stable (unstable or marginal; "
+        "refused otherwise, exit 1)",
     )
     add_design_options(p)
     p.add_argument("--json", action="store_true", help="machine-readable summary")
@@ -396,6 +397,12 @@ class _Signals:
         return False
 
 
+def _signalled(signals) -> int:
+    status, word = _Signals.EXIT[signals.received]
+    print(f"acm-design: {word}", file=sys.stderr)
+    return status
+
+
 def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 
@@ -423,19 +430,27 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"acm-design: {word}", file=sys.stderr)
             return status
         except InputError as exc:
+            if signals.received is not None:  # a signal a library call turned into this
+                return _signalled(signals)
             print(f"acm-design: error: {_one_line(exc)}", file=sys.stderr)
             return 2
         except CheckFailed as exc:
+            if signals.received is not None:
+                return _signalled(signals)
             print(f"acm-design: check failed: {_one_line(exc)}", file=sys.stderr)
             return 1
         except BrokenPipeError:
             _silence_stdout()
             return 141
         except OSError as exc:
+            if signals.received is not None:
+                return _signalled(signals)
             if exc.errno not in WRITE_ERRORS:
                 raise  # not the machine refusing a write: a bug, keep its traceback
+            verb = "access" if exc.errno in (errno.EACCES, errno.EPERM) else "write"
             where = f" {exc.filename}" if exc.filename else ""
-            print(f"acm-design: error: cannot write{where}: {exc.strerror}", file=sys.stderr)
+            why = exc.strerror or str(exc)
+            print(f"acm-design: error: cannot {verb}{where}: {why}", file=sys.stderr)
             return 2
         except (KeyboardInterrupt, Exception):
             if isinstance(sys.exc_info()[1], Terminated):
@@ -461,17 +476,19 @@ BACKENDS = frozenset(
 def check_mplbackend() -> None:
     """``MPLBACKEND``, when set, names a backend matplotlib has (one line, exit 2, otherwise).
 
-    matplotlib itself fails on import with a traceback; a ``module://`` backend or another
-    name is checked by matplotlib's own validator, imported with the variable unset.
+    matplotlib itself fails on import with a traceback.  A built-in name or a
+    ``module://`` backend passes as it is; another name (a backend a package
+    registers) is set through matplotlib's own validator, matplotlib imported
+    with the variable unset.
     """
     value = os.environ.get("MPLBACKEND")
-    if value is None or value.lower() in BACKENDS:
-        return
-    os.environ.pop("MPLBACKEND")
+    if not value or value.lower() in BACKENDS or value.startswith("module://"):
+        return  # unset or empty (matplotlib's default), a built-in name, a backend module
+    os.environ.pop("MPLBACKEND")  # matplotlib would fail on import with it
     try:
-        import matplotlib.rcsetup  # noqa: PLC0415 (only for a name not known above)
+        import matplotlib  # noqa: PLC0415 (only for a name not known above)
 
-        matplotlib.rcsetup.validate_backend(value)
+        matplotlib.rcParams["backend"] = value  # validated: as matplotlib would have read it
     except (ValueError, ImportError):
         raise InputError(
             f"MPLBACKEND = {value!r}: not a matplotlib backend (agg writes files; tkagg or "

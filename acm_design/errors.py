@@ -20,14 +20,16 @@ class CheckFailed(Exception):
     """
 
 
-#: the signal (SIGINT, SIGTERM) the running command received, or None: set by the command
-#: line's handler, which also raises at once.  An interrupt raised inside a call into a
-#: library (CasADi's C++, a thread pool) can come back as another exception and be lost;
-#: a long loop calls :func:`stop_if_signalled` between its steps so that it still stops.
+#: the signals (SIGINT, SIGTERM) the running command received, in order (empty: none):
+#: appended by the command line's handler, which also raises at once.  An interrupt
+#: raised inside a call into a library (CasADi's C++, a thread pool) can come back as
+#: another exception and be lost; a long loop calls :func:`stop_if_signalled` between its
+#: steps so that it still stops.
 SIGNALLED: list[int] = []
 
 
 def stop_if_signalled() -> None:
-    """Raise KeyboardInterrupt if the command was signalled (see :data:`SIGNALLED`)."""
+    """Raise KeyboardInterrupt if the command was signalled (see :data:`SIGNALLED`; the
+    command line maps it back to the signal's exit status, 130 or 143)."""
     if SIGNALLED:
         raise KeyboardInterrupt

@@ -61,7 +61,9 @@ def write_bytes(path, data: bytes) -> Path:
     A symbolic link is followed (its target is replaced, the link kept); a
     path that is not a regular file (``/dev/stdout``, a FIFO) is written in
     place -- never replaced by a file.  A failing write (a full disk) raises
-    a one-line :class:`~acm_design.errors.InputError` naming the file.
+    a one-line :class:`~acm_design.errors.InputError` naming the file; a closed
+    pipe (``BrokenPipeError``) is raised as it is, so that the command ends as
+    its own stdout would.
     """
     given = Path(path)
     try:

@@ -32,6 +32,7 @@ README = ROOT / "README.md"
 BEGIN = "<!-- measured: written by scripts/measure.py; do not edit by hand -->"
 END = "<!-- /measured -->"
 BIN = Path(sys.executable).parent
+MEASURED_BY = "by `python scripts/measure.py`"  # a finished block (not the one under way)
 
 
 def _cpu() -> str:
@@ -157,7 +158,7 @@ def block(s: dict, r: dict, b: dict, machine: dict) -> str:
     ]
     lines = [
         BEGIN,
-        f"*Measured on {machine['date']} by `python scripts/measure.py` on {machine['cpu']}, "
+        f"*Measured on {machine['date']} {MEASURED_BY} on {machine['cpu']}, "
         f"{machine['cores']} cores, Python {machine['python']}; load average "
         f"{machine['load_before']} before, {machine['load_after']} after.*",
         "",
@@ -183,7 +184,7 @@ def main() -> int:
     text = README.read_text(encoding="utf-8")
     if args.check:
         start, end = text.find(BEGIN), text.find(END)
-        ok = 0 <= start < end and "*Measured on " in text[start:end]
+        ok = 0 <= start < end and MEASURED_BY in text[start:end]
         print("README's measured block: " + ("present" if ok else "missing or malformed"))
         return 0 if ok else 1
     machine = {

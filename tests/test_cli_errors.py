@@ -118,7 +118,8 @@ OPTION_CASES = [
     (["export-c", "--out", "x", "--prefix", "Example"], "reserved (Example.c would be"),
     # a delay the sampled-data run would drop; one file for two outputs; one option twice
     (["simulate", "ACM/LD", "--sample-rate", "1000"], "has a computational delay (T = 0.05 s)"),
-    (["simulate", "CTM/LPD", "--sample-rate", "500"], "choose one without (P, L, LP)"),
+    (["simulate", "CTM/LPD", "--sample-rate", "500"], "run one without it (P, L, LP)"),
+    (["rate-sweep", "--experiment", "ACM/LD"], "rate-sweep of LD: its environment has a comp"),
     (["explore", "--snapshot", "x.png", "--save-design", "./x.png"], "name the same file"),
     (["explore", "--snapshot", "x.png", "--set", "gamma=50", "--gamma", "60"], "also given"),
     (["explore", "--snapshot", "x.png", "--set", "eps=1", "--set", "eps=2"], "eps is set twice"),
@@ -504,7 +505,7 @@ def test_interrupted_write_leaves_no_file(tmp_path, monkeypatch):
     assert os.listdir(tmp_path) == ["run.csv"] and target.read_text() == "previous"
 
 
-@pytest.mark.parametrize("value", ["nosuch", "Agg ", ""])
+@pytest.mark.parametrize("value", ["nosuch", "Agg ", "tk"])
 def test_a_bad_mplbackend_is_one_line(capsys, tripwires, empty_cwd, monkeypatch, value):
     """matplotlib fails on import with a traceback for an unknown MPLBACKEND: said first."""
     monkeypatch.setenv("MPLBACKEND", value)
@@ -515,8 +516,8 @@ def test_a_bad_mplbackend_is_one_line(capsys, tripwires, empty_cwd, monkeypatch,
 def test_a_known_mplbackend_passes(monkeypatch):
     from acm_design.cli import check_mplbackend
 
-    for value in ("agg", "Agg", "svg", "TkAgg", "module://matplotlib.backends.backend_agg"):
-        monkeypatch.setenv("MPLBACKEND", value)
+    for value in ("", "agg", "Agg", "svg", "TkAgg", "module://matplotlib.backends.backend_agg"):
+        monkeypatch.setenv("MPLBACKEND", value)  # "": unset, matplotlib's default
         check_mplbackend()
 
 

@@ -379,7 +379,7 @@ def test_an_unstable_rate_is_reported_as_the_simulator_does(sim, tmp_path):
     |qdot| = 100 rad/s moves by a few steps (0.7165 s in C, 0.7225 s in Python here).
     """
     # unstable, or marginal where the chatter before the divergence is chaotic (verdict.py)
-    edge = r"ACM/L at 200 Hz \(euler\) is (unstable at t = 0\.7|marginal \(divergence)"
+    edge = r"ACM/L at 200 Hz \(euler\) is (unstable at t = 0\.7|marginal \(the run diverges)"
     with pytest.raises(CheckFailed, match=edge):
         export_c(tmp_path / "slow", "ACM", rate_hz=200.0, simulator=sim)  # refused ...
     assert not (tmp_path / "slow").exists()

@@ -189,11 +189,12 @@ def test_a_scheduler_without_workers_gives_up_in_one_line(ctx, monkeypatch):
     from acm_design.outputs import montecarlo_dask
 
     monkeypatch.setattr(montecarlo_dask, "NO_PROGRESS_TIMEOUT", 1.0)
+    monkeypatch.setattr(montecarlo_dask, "TIMEOUT_PER_RUN", 0.25)  # x 4 samples x 1 method
     with distributed.LocalCluster(
         n_workers=0, processes=False, dashboard_address=None, silence_logs=40
     ) as cluster:
         start = time.perf_counter()
-        with pytest.raises(InputError, match=r"no task finished in 1 s \(0 workers connected"):
+        with pytest.raises(InputError, match=r"no task finished in 2 s \(0 workers connected"):
             run_study(ctx, engine="dask", batch=4, scheduler=cluster.scheduler_address)
         assert time.perf_counter() - start < 30  # not a hang
 

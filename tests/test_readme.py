@@ -88,7 +88,9 @@ def _outside_measured_block(text: str) -> str:
     spec.loader.exec_module(measure)
     start, end = text.find(measure.BEGIN), text.find(measure.END)
     assert 0 <= start < end, "README has no measured block (scripts/measure.py)"
-    assert "*Measured on " in text[start:end], "run python scripts/measure.py"
+    block = text[start:end]
+    measuring = "measurement under way" in block  # the suite as scripts/measure.py runs it
+    assert measuring or measure.MEASURED_BY in block, "run python scripts/measure.py"
     return text[:start] + text[end:]
 
 

@@ -22,6 +22,8 @@ from acm_design.cli import main
 from acm_design.errors import InputError
 from acm_design.outputs import plots
 from acm_design.outputs.report_text import _vec, build_document, env_text, num
+from acm_design.simulation.codegen import compiler_flags, find_compiler
+from acm_design.simulation.verdict import AMPLIFICATION_LIMIT
 
 ROOT = Path(__file__).parents[1]
 SECTIONS = [
@@ -71,13 +73,13 @@ def native_artifacts():
 
 
 def codegen_flags():
-    from acm_design.simulation.codegen import compiler_flags
-
     return compiler_flags()
 
 
 def test_the_report_s_artifacts_build_for_another_cpu(native_artifacts):
     built, flags = native_artifacts
+    if not built[0].compiled and find_compiler() is None:
+        pytest.skip("no C compiler: the report runs on CasADi's VM")
     assert "-march=native" in flags
     assert built and all(a.compiled for a in built), [a for a in built if not a.compiled]
     assert all(a.library.is_file() for a in built)
@@ -673,6 +675,11 @@ def _is_number(x):
 # of the limit it is.  What a study derives from its verdicts (the slowest stable rate, the
 # delay claim's sentence) is compared only where every verdict below it agrees.
 VERDICT_DIAGNOSTICS = ("margin", "amplification")
+# A committed stable or unstable run may come back marginal only if it was near the edge
+# already (its amplification within three decades of the limit): a loop that contracts or
+# diverges by itself measures 1-730, so a change that makes clear runs marginal is caught.
+EDGE = 1e-3
+JUDGED_RUN_IDS = ("delay", "rate_hz")  # what names a judged run in its study
 DERIVED_FROM_VERDICTS = ("claim", "slowest_stable_hz", "slowest_within_tolerance_hz", "marginal_hz")
 
 
@@ -695,7 +702,11 @@ def compare_results(committed, fresh, path=(), scale=0.0, rtol=RTOL):
         if "verdict" in committed:
             a, b = committed["verdict"], fresh["verdict"]
             if a != b:
-                ok = "marginal" in (a, b)
+                ids = [k for k in JUDGED_RUN_IDS if committed.get(k) != fresh.get(k)]
+                if ids:  # another run altogether
+                    return [f"{where}: {ids[0]} {committed[ids[0]]!r} != {fresh[ids[0]]!r}"]
+                edge = committed["amplification"] >= EDGE * AMPLIFICATION_LIMIT
+                ok = a == "marginal" or (b == "marginal" and edge)
                 return [] if ok else [f"{where}: verdict {a!r} != {b!r}"]
             skip |= set(VERDICT_DIAGNOSTICS)
             if a == "marginal":  # its status is "marginal (<the margin>)"
@@ -744,7 +755,7 @@ def committed_text(name: str) -> str:
     checkout (an unpacked source archive) the file itself."""
     try:
         done = subprocess.run(
-            ["git", "show", f"HEAD:reports/{name}"],
+            ["git", "show", f"HEAD:./reports/{name}"],
             cwd=ROOT,
             capture_output=True,
             check=True,
@@ -918,9 +929,16 @@ def test_a_flip_to_or_from_marginal_is_accepted_and_nothing_else():
     """The edge of stability: stable/unstable <-> marginal is what round-off may do there,
     with everything derived from the verdicts; stable <-> unstable is a real change."""
     stable, unstable = _judged("stable", 1.38), _judged("unstable", at=0.9685)
+    stable["amplification"] = unstable["amplification"] = 5e4  # near the edge already
     marginal = _judged("marginal")
     for a, b in ((stable, marginal), (marginal, unstable), (unstable, marginal)):
         assert compare_results(_sweep(a, claim="x"), _sweep(b, claim="y")) == []
+    clear = {**stable, "amplification": 1.25}  # a clear run turned marginal: a real change
+    assert compare_results(_sweep(clear), _sweep(marginal)) == [
+        "methods/ACM/modes/sampled/0: verdict 'stable' != 'marginal'"
+    ]
+    other = {**marginal, "delay": 0.01}  # not the same run
+    assert compare_results(_sweep(stable), _sweep(other))
     assert compare_results(_sweep(stable), _sweep(unstable)) == [
         "methods/ACM/modes/sampled/0: verdict 'stable' != 'unstable'"
     ]

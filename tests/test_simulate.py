@@ -563,3 +563,27 @@ def test_sampled_mode_compiled_equals_vm(sim):
     a = sim.run("CTM/PD", delay_mode="sampled")
     b = Simulator(compile=False).run("CTM/PD", delay_mode="sampled")
     np.testing.assert_allclose(a.signals["hand_error"], b.signals["hand_error"], rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "name,rate,horizon",
+    [("ACM/L", 1000.0, 2.0), ("ACM/L", 200.0, 2.0), ("SL/L", 500.0, 0.3335), ("CTM/L", 20.0, 1.0)],
+)
+def test_sampled_periods_in_one_call_equal_one_period_at_a_time(
+    sim, monkeypatch, name, rate, horizon
+):
+    """The sampled-data loop runs CALL_STEPS steps per call of a mapaccum'd periods Function:
+    bit for bit what one period per call gives (CALL_STEPS = 1, the loop before), a run that
+    diverges (200 Hz) and a horizon that is not a whole number of calls included."""
+    from dataclasses import replace
+
+    from acm_design.simulation import sampled
+
+    spec = replace(sim.spec(name), settings=replace(sim.settings, horizon=horizon))
+    many = sim.run(spec, sample_rate=rate)
+    monkeypatch.setattr(sampled, "CALL_STEPS", 1)
+    one = sim.run(spec, sample_rate=rate)
+    assert many.unstable_at == one.unstable_at
+    assert set(many.signals) == set(one.signals)
+    for key in many.signals:
+        np.testing.assert_array_equal(many.signals[key], one.signals[key], err_msg=key)

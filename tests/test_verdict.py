@@ -53,14 +53,14 @@ def test_the_verdict_follows_both_runs_and_the_amplification():
     moved = np.array(base) + np.array([[0, 0, 2 * 1e7 * V.PERTURBATION], [0, 0, 0]])
     v = _judged(_result(base), _result(moved))
     assert v.verdict == "marginal" and v.amplification > V.AMPLIFICATION_LIMIT
-    assert v.status.startswith("marginal (amplification 1e+07")
+    assert v.status.startswith("marginal (amplification 9.9e+06, limit 1e+06)")  # 0.02 / 2.02
     v = _judged(_result(base, unstable_at=1.0), _result(base, unstable_at=1.01))
     assert v.verdict == "unstable" and v.status == "unstable at t = 1.0000 s"
     v = _judged(_result(base, unstable_at=1.0), _result(moved, unstable_at=1.01))
     assert v.verdict == "marginal"  # both diverge, but after chaos: the time is round-off's
-    assert "1.0000 s and 1.0100 s in the twin; amplification 1e+07" in v.margin
+    assert "the run diverges at t = 1.0000 s, its perturbed twin at 1.0100 s; amplif" in v.margin
     v = _judged(_result(base, unstable_at=1.0), _result(base, unstable_at=1.5))
-    assert v.verdict == "marginal" and "1.0000 s and 1.5000 s" in v.margin
+    assert v.verdict == "marginal" and "1.0000 s, its perturbed twin at 1.5000 s" in v.margin
     v = _judged(_result(base), _result(base, unstable_at=0.2))
     assert v.verdict == "marginal" and "its perturbed twin alone diverges" in v.margin
     v = _judged(_result(base, unstable_at=0.2), _result(base))

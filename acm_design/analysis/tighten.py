@@ -286,17 +286,17 @@ def _diagonal_search(theorem: _Theorem, Q0: np.ndarray, max_condition: float):
     )
     x = res.x - res.x.min()
     # a coordinate the simplex left within SNAP of a bound of the box is put on it, if d1 is
-    # not worse there: an optimum on the box's edge (kappa(Q) = kappa_max) is then the same
-    # Q on every machine, not wherever each one's simplex happened to stop
+    # not worse there by more than CONVERGED_LOG_D1: an optimum on the box's edge
+    # (kappa(Q) = kappa_max) is then the same Q on every machine, not wherever each one's
+    # simplex happened to stop
     snapped = np.where(x <= SNAP, 0.0, np.where(x >= top - SNAP, top, x))
     if fun(snapped) <= res.fun + CONVERGED_LOG_D1:
         x = snapped
     Q = np.diag(np.exp(x))
     values = res.final_simplex[1]
     # converged by the value reached, not by the simplex's path (which round-off moves)
-    converged = bool(np.all(np.isfinite(values))) and float(values.max() - values.min()) <= (
-        CONVERGED_LOG_D1
-    )
+    valid = bool(np.all(np.isfinite(values)) and np.all(values < PENALTY))
+    converged = valid and float(values.max() - values.min()) <= CONVERGED_LOG_D1
     message = (
         f"Nelder-Mead: converged (d1 over the final simplex within {CONVERGED_LOG_D1:.0e} relative)"
         if converged

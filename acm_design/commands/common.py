@@ -168,7 +168,7 @@ def sampling_from_args(args, sim, experiment=None) -> dict:
         if args.discretization != "euler":
             raise InputError("--discretization: only with --sample-rate")
         return {}
-    from acm_design.simulation.sampled import sample_steps
+    from acm_design.simulation.sampled import refuse_delayed, sample_steps
 
     if args.delay_mode is not None:
         raise InputError(
@@ -177,12 +177,8 @@ def sampling_from_args(args, sim, experiment=None) -> dict:
         )
     sample_steps(args.sample_rate, sim.settings.step)  # a whole number of steps, or one line
     if experiment is not None and experiment.environment.delay:
-        plain = [e.name for e in sim.suite.environments.values() if not e.delay]
-        raise InputError(
-            f"--sample-rate with {experiment.name}: its environment has a computational delay "
-            f"(T = {sim.suite.delay_seconds:g} s) that a sampled-data run does not model; choose "
-            f"one without ({', '.join(plain)}) or --delay-mode sampled (the delay as the period)"
-        )
+        without = [e.name for e in sim.suite.environments.values() if not e.delay]
+        refuse_delayed(f"--sample-rate with {experiment.name}", sim.suite.delay_seconds, without)
     return {"sample_rate": args.sample_rate, "discretization": args.discretization}
 
 

@@ -144,14 +144,10 @@ def cmd_analyze(args) -> int:
     return 0
 
 
-def cmd_export_c(args) -> int:
-    """``acm-design export-c``: a designed controller as a standalone sampled-data C99 library."""
+def _export(args, sim):
     from acm_design.outputs.export_c import export_c
-    from acm_design.simulation.simulate import Simulator
 
-    design = design_from_args(args)  # every option is checked before anything is written
-    sim = Simulator(design=design, progress=stderr_progress)
-    res = export_c(
+    return export_c(
         args.out,
         method=args.method,
         rate_hz=check_number(args.rate, "sample_rate", "--rate"),
@@ -163,9 +159,24 @@ def cmd_export_c(args) -> int:
         simulator=sim,
         allow_unstable=args.allow_unstable,
     )
-    verdict = res.manifest["closed_loop"]["status"]
-    if verdict != "stable":  # exported on request: say it loudly, once
-        print(f"acm-design: warning: the exported closed loop is {verdict}", file=sys.stderr)
+
+
+def cmd_export_c(args) -> int:
+    """``acm-design export-c``: a designed controller as a standalone sampled-data C99 library."""
+    from acm_design.simulation.simulate import Simulator
+
+    design = design_from_args(args)  # every option is checked before anything is written
+    sim = Simulator(design=design, progress=stderr_progress)
+    try:
+        res = _export(args, sim)
+    except CheckFailed as exc:  # the command line's way past the check
+        raise CheckFailed(f"{exc}, or anyway with --allow-unstable") from None
+    verdict = res.manifest["closed_loop"]
+    if verdict["verdict"] != "stable":  # exported on request: say it loudly, once
+        print(
+            f"acm-design: warning: the exported closed loop is {verdict['status']}",
+            file=sys.stderr,
+        )
     if args.json:
         print_json(
             {

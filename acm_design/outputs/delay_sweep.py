@@ -173,7 +173,9 @@ def delay_claim(data: dict, method: str) -> dict:
     if unstable:
         statement += f"; {method} is unstable under {'; '.join(unstable)}"
     if marginal:
-        statement += f"; marginal (at the edge of stability) under {'; '.join(marginal)}"
+        statement += (
+            f"; {method} is marginal (at the edge of stability) under {'; '.join(marginal)}"
+        )
     return {"holds_at": at, "statement": statement}
 
 

@@ -477,12 +477,15 @@ def export_c(
     run = f"{manifest['method']}/{manifest['environment']}"
     _res, verdict = sim.judge(run, sample_rate=rate_hz, discretization=discretization)
     if verdict.verdict != "stable" and not allow_unstable:
+        replay = f"simulate {run} --sample-rate {rate_hz:g}" + (
+            f" --discretization {discretization}" if discretization != "euler" else ""
+        )
         raise CheckFailed(
             f"{run} at {rate_hz:g} Hz ({discretization}) is {verdict.status} in the closed-loop "
-            f"example (simulate {run} --sample-rate {rate_hz:g}); raise --rate or change the "
-            "design, or export it anyway with --allow-unstable"
+            f"example ({replay}); export it at a faster rate or with another design"
         )
-    manifest = {**manifest, "closed_loop": {"run": run, "status": verdict.status}}
+    closed_loop = {"run": run, "status": verdict.status, **verdict.as_dict()}
+    manifest = {**manifest, "closed_loop": closed_loop}
     files = {**files, "export.json": _json_lines(manifest)}
     _install(files, out)
     return ExportResult(
@@ -589,10 +592,14 @@ def run_example(folder, cflags: str | None = None, cc: str | None = None, timeou
         cmd.append(f"CC={cc}")
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
     lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("{")]
-    unstable = lines and proc.returncode != 0 and json.loads(lines[-1]).get("stable") is False
-    if unstable and json.loads(lines[-1]).get("status") == 0:  # exit 1: the run diverged
-        return json.loads(lines[-1])
-    if proc.returncode != 0 or not lines:
+    try:
+        data = json.loads(lines[-1]) if lines else None
+    except ValueError:
+        data = None
+    if data is not None and proc.returncode != 0 and data.get("stable") is False:
+        if data.get("status") == 0:  # the example's exit status 1: the run diverged
+            return data
+    if proc.returncode != 0 or data is None:
         tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
         raise RuntimeError(f"make run in {folder} failed ({proc.returncode}): {tail[0]}")
-    return json.loads(lines[-1])
+    return data

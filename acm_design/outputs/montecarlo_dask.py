@@ -26,9 +26,11 @@ from acm_design.errors import InputError
 
 CONNECT_TIMEOUT = "5s"
 #: seconds without one finished task after which a study gives up (no worker, workers that
-#: cannot run the tasks, all workers lost): a task of a few samples takes seconds, its
-#: first one on a new worker (compiling, without the shared cache) well under a minute
+#: cannot run the tasks, all workers lost), plus :data:`TIMEOUT_PER_RUN` for each run of a
+#: task: a run takes ~10 ms, a new worker's first task (compiling without the shared
+#: cache) well under a minute
 NO_PROGRESS_TIMEOUT = 180.0
+TIMEOUT_PER_RUN = 0.5
 
 
 def _dask():
@@ -132,15 +134,16 @@ def run_dask(ctx, tasks, workers: int, batch: int, scheduler: str | None = None)
         pending = {
             client.submit(evaluate_samples, ctx, list(task), 1, batch, pure=False) for task in tasks
         }
+        timeout = NO_PROGRESS_TIMEOUT + TIMEOUT_PER_RUN * batch * len(ctx.study.methods)
         while pending:
             try:
                 done, pending = distributed.wait(
-                    pending, timeout=NO_PROGRESS_TIMEOUT, return_when="FIRST_COMPLETED"
+                    pending, timeout=timeout, return_when="FIRST_COMPLETED"
                 )
             except (TimeoutError, asyncio.TimeoutError):  # (distinct before Python 3.11)
                 workers = len(client.scheduler_info().get("workers", {}))
                 raise InputError(
-                    f"--engine dask: no task finished in {NO_PROGRESS_TIMEOUT:g} s "
+                    f"--engine dask: no task finished in {timeout:g} s "
                     f"({workers} worker{'s' if workers != 1 else ''} connected"
                     + ("" if workers else "; start workers for the scheduler")
                     + ")"

@@ -18,7 +18,7 @@ import numpy as np
 from matplotlib.ticker import FuncFormatter, LogFormatter, NullFormatter
 
 from acm_design.limits import number_list
-from acm_design.simulation.sampled import sample_steps
+from acm_design.simulation.sampled import refuse_delayed, sample_steps
 from acm_design.simulation.verdict import judged_row
 
 DEFAULT_RATES = (20.0, 50.0, 100.0, 200.0, 500.0, 1000.0, 2000.0)
@@ -54,6 +54,10 @@ def rate_sweep(sim, environment: str, methods, rates, discretization: str = "eul
         "tolerance": TOLERANCE,
         "methods": {},
     }
+    env = sim.suite.get(f"{sim.suite.proposed}/{environment}").environment
+    if env.delay:  # every run would be refused after the continuous one
+        without = [e.name for e in sim.suite.environments.values() if not e.delay]
+        refuse_delayed(f"rate-sweep of {environment}", sim.suite.delay_seconds, without)
     for method in sim.suite.check_methods(methods):
         name = f"{method}/{environment}"
         continuous = sim.run(name)

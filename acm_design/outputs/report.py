@@ -56,7 +56,8 @@ Markdown, HTML and PNGs.  Keys:
   machine, so a comparison across machines leaves it out.
 
 ``run.json`` (``"schema": "acm-design-run/1"``) holds what changes with every
-run: ``date``, ``timings`` (seconds per phase), ``wall_s`` and ``cache``
+run: ``date``, ``timings`` (seconds per phase, and the Q optimiser's evaluation and
+iteration counts: its path, which round-off moves), ``wall_s`` and ``cache``
 (``built_now``: whether this run compiled the library).  A report folder that
 is new or holds only a report gets a ``.gitignore`` naming it (an existing
 ``.gitignore`` is kept as it is), so a committed report stays clean.

@@ -37,6 +37,19 @@ ARM_CHUNK = 10  # arm steps per compiled call at most (a divisor of the sampling
 CALL_STEPS = 100  # integration steps per call of the periods Function (whole periods, >= 1)
 
 
+def refuse_delayed(name: str, delay_s: float, without: list[str]) -> None:
+    """Refuse a sampled-data run of an experiment with a computational delay (one line).
+
+    The sampled-data loop has no delay of its own to add: the delay would be
+    dropped silently.  ``without`` names the environments without a delay.
+    """
+    raise InputError(
+        f"{name}: its environment has a computational delay (T = {delay_s:g} s) that a "
+        f"sampled-data run does not model; run one without it ({', '.join(without)}), or the "
+        "delay as the sampling period (simulate --delay-mode sampled, no --sample-rate)"
+    )
+
+
 def sample_steps(rate_hz: float, step: float, label: str = "--sample-rate") -> int:
     """M = (1 / rate) / h, checked to be a whole number >= 1 (one-line error naming both)."""
     rate = check_number(rate_hz, "sample_rate", label)

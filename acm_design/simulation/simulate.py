@@ -26,7 +26,6 @@ import numpy as np
 from acm_design.analysis.design import Design, check_dimensions, load_design
 from acm_design.analysis.environments import environment_models
 from acm_design.controllers import make_controller
-from acm_design.errors import InputError
 from acm_design.model.robot import RobotModel, load_model
 from acm_design.model.trajectory import Trajectory, load_trajectory
 from acm_design.simulation.closed_loop import DELAY_MODES, chunk_function
@@ -34,7 +33,7 @@ from acm_design.simulation.codegen import STORE, Artifact, Toolchain
 from acm_design.simulation.experiments import Experiment, ExperimentSuite, load_experiments
 from acm_design.simulation.metrics import SimResult, find_divergence, metrics
 from acm_design.simulation.runspec import RunSpec, SimSettings, build_run_spec
-from acm_design.simulation.sampled import execute_sampled
+from acm_design.simulation.sampled import execute_sampled, refuse_delayed
 from acm_design.simulation.verdict import Verdict, judge
 
 __all__ = ["SimResult", "SimSettings", "Simulator", "Verdict", "execute", "load_artifact"]
@@ -315,11 +314,8 @@ class Simulator:
             else self.spec(experiment, adaptive, delay_mode, step, design, friction)
         )
         if sample_rate is not None and spec.delay_mode != "none":
-            raise InputError(
-                f"--sample-rate: {spec.name} has a computational delay (delay mode "
-                f"{spec.delay_mode!r}, T = {spec.delay:g} s) that a sampled-data run does not "
-                "model; use the environment without delay or --delay-mode sampled"
-            )
+            without = [e.name for e in self.suite.environments.values() if not e.delay]
+            refuse_delayed(spec.name, spec.delay, without)
         if sample_rate is not None or spec.delay_mode == "sampled":
             rate = sample_rate if sample_rate is not None else 1.0 / spec.delay
             disc = discretization if sample_rate is not None else "euler"

@@ -12,7 +12,7 @@ study commits is therefore judged with its margin:
 * the *amplification* is how much the twin's tracking error (e, e_dot) moved,
   relative to the perturbation and to the run's own error::
 
-      amplification = max_t |x_twin(t) - x(t)| / (PERTURBATION max_t |x(t)|)
+      amplification = max_t |x_twin(t) - x(t)| / (PERTURBATION max_t |x(t)|, |x_twin(t)|)
 
   over the samples both runs have.  A loop that contracts, or diverges by
   itself (exponential growth of the error, which the twin's grows with), gives
@@ -70,7 +70,7 @@ class Verdict:
     unstable_at, twin_unstable_at : float or None
         When the run and its twin diverged [s] (None: they did not).
     amplification : float
-        max |x_twin - x| / (PERTURBATION max |x|) over the common samples.
+        max |x_twin - x| / (PERTURBATION max(|x|, |x_twin|)) over the common samples.
     """
 
     verdict: str
@@ -80,20 +80,21 @@ class Verdict:
 
     @property
     def margin(self) -> str:
-        """The margin in words: decades below the limit, or what made it marginal."""
-        amp = f"amplification {self.amplification:.2g} (limit {AMPLIFICATION_LIMIT:.0e})"
+        """The margin in words: the amplification against its limit, and what made a
+        marginal verdict marginal."""
+        amp = f"amplification {self.amplification:.2g}, limit {AMPLIFICATION_LIMIT:.0e}"
         if self.verdict == "stable":
             return amp
         if self.verdict == "unstable":
-            return f"the perturbed twin diverges at t = {self.twin_unstable_at:.4f} s too ({amp})"
+            return f"its perturbed twin diverges too, at t = {self.twin_unstable_at:.4f} s; {amp}"
         if (self.unstable_at is None) != (self.twin_unstable_at is None):
             which = "the run" if self.unstable_at is not None else "its perturbed twin"
             t = self.unstable_at if self.unstable_at is not None else self.twin_unstable_at
             return f"{which} alone diverges (t = {t:.4f} s); {amp}"
         if self.unstable_at is not None:
             return (
-                f"divergence at t = {self.unstable_at:.4f} s and {self.twin_unstable_at:.4f} s "
-                f"in the twin; {amp}"
+                f"the run diverges at t = {self.unstable_at:.4f} s, its perturbed twin at "
+                f"{self.twin_unstable_at:.4f} s; {amp}"
             )
         return amp
 
@@ -119,7 +120,7 @@ def _amplification(a, b) -> float:
     n = min(a.signals["t"].shape[1], b.signals["t"].shape[1])
     x = np.vstack([a.signals["e"][:, :n], a.signals["edot"][:, :n]])
     y = np.vstack([b.signals["e"][:, :n], b.signals["edot"][:, :n]])
-    scale = float(np.abs(x).max()) if n else 0.0
+    scale = max(float(np.abs(x).max()), float(np.abs(y).max())) if n else 0.0
     if scale == 0.0:
         return 0.0
     return float(np.abs(y - x).max() / (PERTURBATION * scale))
