@@ -578,33 +578,24 @@ def test_a_write_the_machine_refuses_is_one_line(capsys, tmp_path, monkeypatch):
     assert err == "acm-design: error: cannot write /ro/out.csv: Read-only file system\n"
 
 
-def test_a_closed_pipe_on_a_csv_to_stdout_ends_quietly():
-    """``--csv /dev/stdout | head``: as stdout itself (exit 141, nothing on stderr)."""
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["trajectory", "--t", ",".join(f"{i / 1000:.3f}" for i in range(3000))],  # ~450 kB
+        ["simulate", "CTM/L", "--csv", "/dev/stdout"],  # a file option naming stdout
+    ],
+    ids=["stdout", "csv-to-stdout"],
+)
+def test_closed_pipe_ends_quietly(argv):
+    """``... | head -1``: exit 141, nothing on stderr -- stdout itself or a file option
+    pointing at it."""
     proc = subprocess.Popen(
-        [*ACM, "simulate", "CTM/L", "--csv", "/dev/stdout"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        env=_child_env(),
+        [*ACM, *argv], stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=_child_env()
     )
     proc.stdout.readline()
     proc.stdout.close()  # like `| head -1`
     err = proc.stderr.read().decode()
     proc.wait(timeout=120)
-    assert proc.returncode == 141 and err == "", err
-
-
-def test_closed_pipe_ends_quietly():
-    times = ",".join(f"{i / 1000:.3f}" for i in range(3000))  # ~450 kB of text
-    proc = subprocess.Popen(
-        [*ACM, "trajectory", "--t", times],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        env=_child_env(),
-    )
-    proc.stdout.readline()
-    proc.stdout.close()  # like `| head -1`
-    err = proc.stderr.read().decode()
-    proc.wait(timeout=60)
     assert proc.returncode == 141 and err == "", err
 
 

@@ -34,7 +34,8 @@ import pytest
 from acm_design.controllers.discrete import discrete_step
 from acm_design.errors import CheckFailed, InputError
 from acm_design.model.dynamics import build_functions
-from acm_design.outputs.export_c import export_c, export_sources, find_allocations, run_example
+from acm_design.outputs.export_c import export_c, export_sources, find_allocations
+from acm_design.outputs.export_c_folder import run_example
 from acm_design.simulation.codegen import find_compiler
 from acm_design.simulation.simulate import Simulator
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import os
 import sys
-from pathlib import Path
 
 from acm_design.commands.common import (
     design_options,
@@ -159,6 +158,7 @@ def _explore_window(plt, explorer, save, export_dir) -> int:
 
     def on_export(design):
         from acm_design.outputs.export_c import export_c
+        from acm_design.outputs.export_c_folder import is_export
         from acm_design.simulation.simulate import Simulator
 
         sim = explorer.sim
@@ -173,7 +173,7 @@ def _explore_window(plt, explorer, save, export_dir) -> int:
             export_dir,
             method=sim.suite.proposed,
             simulator=s,
-            force=export_dir.exists() and _is_export_dir(export_dir),
+            force=is_export(export_dir),  # an earlier export is replaced, nothing else
         )
         return f"exported {res.name}_step() into {res.out}/ (make -C {res.out} run)"
 
@@ -182,7 +182,3 @@ def _explore_window(plt, explorer, save, export_dir) -> int:
     fig._acm_design_window = window  # widgets are held weakly: keep them alive with the figure
     plt.show()
     return 0
-
-
-def _is_export_dir(folder: Path) -> bool:
-    return (folder / "export.json").is_file()

@@ -453,7 +453,8 @@ def _montecarlo(sim, samples: int, single_s: float, say) -> dict:
 
 def _exported_step(sim, say, rate_hz: float = 1000.0) -> dict:
     """µs per call of the exported C controller (``example.c``) and the 1 kHz budget left."""
-    from acm_design.outputs.export_c import export_c, run_example
+    from acm_design.outputs.export_c import export_c
+    from acm_design.outputs.export_c_folder import run_example
 
     say("exporting the controller to C and running example.c")
     with tempfile.TemporaryDirectory() as tmp:

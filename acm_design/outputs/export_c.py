@@ -44,12 +44,9 @@ stay).
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import re
-import shutil
-import subprocess
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -64,8 +61,9 @@ from acm_design.controllers.discrete import (
     discrete_step,
 )
 from acm_design.errors import CheckFailed, InputError
-from acm_design.files import check_output_dir, dumps
+from acm_design.files import dumps
 from acm_design.outputs.export_c_example import example_source, readme
+from acm_design.outputs.export_c_folder import SCHEMA, check_out, install
 from acm_design.outputs.export_c_sources import (
     CField,
     CLayout,
@@ -73,11 +71,9 @@ from acm_design.outputs.export_c_sources import (
     wrapper_header,
     wrapper_source,
 )
-from acm_design.outputs.report_install import make_parents, remove_empty, signals_held
 from acm_design.simulation.runspec import SimSettings
 from acm_design.simulation.simulate import Simulator
 
-SCHEMA = "acm-design-export-c/1"
 ALLOCATION = re.compile(r"\b(malloc|calloc|realloc|free)\s*\(")
 PREFIX = re.compile(r"^[A-Za-z][A-Za-z0-9_]{0,31}$")
 #: prefixes whose files would be the export's own (example.c), compared case-insensitively
@@ -461,7 +457,7 @@ def export_c(
         RATE``, judged with its margin: :mod:`acm_design.simulation.verdict`) is not
         stable, unless ``allow_unstable``; then the verdict is in ``export.json``.
     """
-    out = _check_out(out_dir, force)
+    out = check_out(out_dir, force)
     sim = simulator or Simulator(design=design, compile=False)
     files, manifest = export_sources(
         method,
@@ -487,7 +483,7 @@ def export_c(
     closed_loop = {"run": run, "status": verdict.status, **verdict.as_dict()}
     manifest = {**manifest, "closed_loop": closed_loop}
     files = {**files, "export.json": _json_lines(manifest)}
-    _install(files, out)
+    install(files, out)
     return ExportResult(
         out=out,
         name=manifest["name"],
@@ -497,109 +493,3 @@ def export_c(
         work=manifest["work"],
         manifest=manifest,
     )
-
-
-def _check_out(out_dir, force: bool) -> Path:
-    value = str(out_dir)
-    out = check_output_dir(out_dir, "--out")
-    if out.exists() and any(out.iterdir()) and not force:
-        raise InputError(f"--out = {value!r}: the folder exists and is not empty (use --force)")
-    parent = out.absolute().parent
-    while not parent.exists():
-        parent = parent.parent
-    if not os.access(parent, os.W_OK) or not _probe(parent):
-        raise InputError(f"--out = {value!r}: cannot write beside it ({str(parent)!r})")
-    return out
-
-
-def _probe(folder: Path) -> bool:
-    try:
-        Path(tempfile.mkdtemp(prefix=".acm-design-probe-", dir=folder)).rmdir()
-    except OSError:
-        return False
-    return True
-
-
-def _is_export(folder: Path) -> bool:
-    try:
-        return json.loads((folder / "export.json").read_text()).get("schema") == SCHEMA
-    except (OSError, ValueError, AttributeError):
-        return False
-
-
-def _install(files: dict, out: Path) -> None:
-    """Write ``files`` into a temporary folder beside ``out``, then move it into place."""
-    created = make_parents(out)
-    try:
-        stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.export-", dir=out.parent))
-    except BaseException:
-        remove_empty(created)
-        raise
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(stage, 0o777 & ~umask)
-        for fname, text in files.items():
-            try:
-                (stage / fname).write_text(text, encoding="utf-8")
-            except OSError as exc:  # a full disk, a quota: name the file the user asked for
-                raise InputError(f"cannot write {out / fname}: {exc.strerror or exc}") from None
-        with signals_held():
-            if not out.exists() or not any(out.iterdir()):
-                os.rename(stage, out)  # onto a missing or an empty folder: atomic
-            elif _is_export(out):  # an earlier export: swap the folders
-                aside = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
-                os.rename(out, aside / "old")
-                try:
-                    os.rename(stage, out)
-                except BaseException:
-                    os.rename(aside / "old", out)
-                    raise
-                shutil.rmtree(aside, ignore_errors=True)
-            else:  # someone's folder: replace our files one by one, keep the others
-                for fname in files:
-                    os.replace(stage / fname, out / fname)
-                stage.rmdir()
-    except BaseException:
-        shutil.rmtree(stage, ignore_errors=True)
-        remove_empty(created)
-        raise
-
-
-def run_example(folder, cflags: str | None = None, cc: str | None = None, timeout=600) -> dict:
-    """``make run`` in an exported folder; its JSON line as a dict.
-
-    Parameters
-    ----------
-    folder : path-like
-        An :func:`export_c` folder.
-    cflags, cc : str, optional
-        ``CFLAGS``, ``CC`` for make (default: the Makefile's ``-O2 -std=c99`` and make's ``cc``).
-    timeout : float
-        Seconds.
-
-    Raises
-    ------
-    RuntimeError
-        make fails or prints no JSON line (the message quotes its last line); a
-        run that diverged (the example's exit status 1) is returned with
-        ``"stable": false``.
-    """
-    cmd = ["make", "-s", "-C", str(folder), "run"]
-    if cflags is not None:
-        cmd.append(f"CFLAGS={cflags}")
-    if cc is not None:
-        cmd.append(f"CC={cc}")
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
-    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("{")]
-    try:
-        data = json.loads(lines[-1]) if lines else None
-    except ValueError:
-        data = None
-    if data is not None and proc.returncode != 0 and data.get("stable") is False:
-        if data.get("status") == 0:  # the example's exit status 1: the run diverged
-            return data
-    if proc.returncode != 0 or data is None:
-        tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
-        raise RuntimeError(f"make run in {folder} failed ({proc.returncode}): {tail[0]}")
-    return data

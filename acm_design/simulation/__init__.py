@@ -6,5 +6,6 @@ toolchain and the on-disk cache), ``experiments`` (Table 1 as data),
 ``runspec`` (what one run needs, built by a pure function), ``simulate``
 (the runner, metrics, divergence), ``batch`` (many runs of one controller in
 one compiled, threaded call, metrics only), ``guarantees`` (Theorem 2.1 along
-a run).
+a run), ``sampled`` (the sampled-data loop), ``verdict`` (a run's stability
+verdict with its margin).
 """
