@@ -365,6 +365,17 @@ def test_summary_counts_envelope_findings(local):
     assert s["failure_ci95"] == pytest.approx(list(clopper_pearson(1, 8)))
 
 
+def test_a_failure_inside_round_off_is_counted_as_marginal(local):
+    """A sample within 1e-6 of the tolerance fails or not by round-off: marginal."""
+    res = local.of("ACM")
+    tol = res[0].max_pe * (1 + 1e-7)  # sample 0 passes, 1e-7 below the tolerance
+    s = method_summary(res, tolerance_mm=tol)
+    assert s["marginal"] == 1 + sum(abs(r.max_pe - tol) <= 1e-6 * tol for r in res[1:])
+    assert method_summary(res, tolerance_mm=res[0].max_pe * 1.01)["marginal"] == sum(
+        abs(r.max_pe - res[0].max_pe * 1.01) <= 1.01e-6 * res[0].max_pe for r in res
+    )
+
+
 def test_envelope_is_a_count_where_checked_and_null_where_not(local, ctx):
     """Where the study checks the envelope it is a count, 0 included; elsewhere null."""
     from acm_design.outputs.montecarlo_checks import envelope_applies

@@ -711,6 +711,10 @@ def compare_results(committed, fresh, path=(), scale=0.0, rtol=RTOL):
             skip |= set(VERDICT_DIAGNOSTICS)
             if a == "marginal":  # its status is "marginal (<the margin>)"
                 skip.add("status")
+        if "marginal" in committed and "failures" in committed:  # a Monte Carlo count
+            edge = max(committed["marginal"], fresh["marginal"])
+            if abs(committed["failures"] - fresh["failures"]) <= edge:  # round-off's flips
+                skip |= {"failures", "failure_probability", "failure_ci95"}
         if any(k in committed for k in DERIVED_FROM_VERDICTS):
             if _verdicts(committed) != _verdicts(fresh):
                 skip |= set(DERIVED_FROM_VERDICTS)

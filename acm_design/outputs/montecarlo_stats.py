@@ -20,6 +20,8 @@ engine, batch size and worker count)::
     design    experiments file, design set, model, trajectory
     checks    what "assumptions" and "envelope" mean (text)
     methods   per method: samples, stable, unstable, failures, tolerance_mm,
+              marginal (the stable samples whose max_pe is within MARGINAL_RTOL of
+              the tolerance: a failure verdict round-off may flip),
               failure_probability, failure_ci95 [low, high], quantiles
               {max_pe, peak_tau: {"5", "50", "95", "99"}; tau_max: one such
               per joint} over the stable samples (null without any), worst
@@ -50,6 +52,9 @@ from acm_design.files import dumps, write_text
 SCHEMA = "acm-design-montecarlo/1"
 QUANTILES = (5, 50, 95, 99)
 CONFIDENCE = 0.95
+#: a sample whose max P_e is this close (relative) to the tolerance fails or not by
+#: round-off: counted as ``marginal`` beside the failures (figures agree to ~1e-10)
+MARGINAL_RTOL = 1e-6
 FILES = {
     "summary": "montecarlo.json",
     "samples": "samples.csv",
@@ -160,6 +165,9 @@ def method_summary(results, tolerance_mm: float, envelope_checked: bool = False)
         "unstable": n - len(stable),
         "failures": int(failures),
         "tolerance_mm": tolerance_mm,
+        "marginal": sum(
+            abs(s.max_pe - tolerance_mm) <= MARGINAL_RTOL * tolerance_mm for s in stable
+        ),
         "failure_probability": failures / n if n else None,
         "failure_ci95": list(clopper_pearson(int(failures), n)) if n else None,
         "quantiles": {
