@@ -123,6 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The ``acm-design`` argument parser with all subcommands."""
     parser = _Parser(prog="acm-design", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
+    parser.commands = sub.choices  # name -> its parser (the defaults of a command: main)
 
     p = sub.add_parser("model", help="inertia matrix, bias torques, gravity and hand position")
     p.add_argument("--model", default="puma560", help="model name in models/ or a TOML path")
@@ -419,8 +420,11 @@ def main(argv: list[str] | None = None) -> int:
     with _Signals() as signals:
         try:
             argv = _join_negative_values(list(sys.argv[1:] if argv is None else argv))
-            args = build_parser().parse_args(argv)
+            parser = build_parser()
+            args = parser.parse_args(argv)
             args.argv = argv
+            command = parser.commands[args.command]  # what each option is when not given
+            args.defaults = {dest: command.get_default(dest) for dest in vars(args)}
             check_mplbackend()
             from acm_design import commands  # the heavy imports, after the signal handlers
 

@@ -58,7 +58,7 @@ def test_rtb_loop_agrees_with_the_compiled_simulator():
     """An independent implementation (NumPy law, rtb dynamics, hand-written RK4): same P_e."""
     pytest.importorskip("roboticstoolbox")
     sim = Simulator()
-    exp = sim.suite.get(bench.EXPERIMENT)
+    exp = sim.suite.get(bench.EXPERIMENT)  # (bench_timing.EXPERIMENT, as bench uses it)
     payload = sim.models(exp)[0].payload_mass
     assert payload == 5.0
     ours = bench.rtb_closed_loop(sim.spec(exp), sim.trajectory, payload, STEPS)

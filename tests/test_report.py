@@ -21,7 +21,9 @@ from acm_design.analysis.design import load_design
 from acm_design.cli import main
 from acm_design.errors import InputError
 from acm_design.outputs import plots
-from acm_design.outputs.report_text import _vec, build_document, env_text, num
+from acm_design.outputs.report_format import env_text, num
+from acm_design.outputs.report_format import vec as _vec
+from acm_design.outputs.report_text import build_document
 from acm_design.simulation.codegen import compiler_flags, find_compiler
 from acm_design.simulation.verdict import AMPLIFICATION_LIMIT
 

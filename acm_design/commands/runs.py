@@ -122,7 +122,8 @@ _SAMPLE_FIXED = (
 )
 
 
-#: options with a default that ``--from-sample`` refuses when changed (the defaults: the parser's)
+#: options with a default that ``--from-sample`` refuses when changed (``args.defaults``: the
+#: parser's, set by the command line)
 _SAMPLE_DEFAULTED = ("friction", "step", "horizon", "experiments", "discretization")
 
 
@@ -133,10 +134,7 @@ def _simulate_sample(args, csv_path, plot_path) -> int:
     from acm_design.outputs.montecarlo_stats import parse_sample_ref, rerun_from
 
     given = [k for k in _SAMPLE_FIXED if getattr(args, k, None) is not None]
-    from acm_design.cli import build_parser
-
-    simulate = build_parser()._subparsers._group_actions[0].choices["simulate"]
-    default = simulate.get_default
+    default = args.defaults.get  # the command line's defaults (cli.main)
     given += [k for k in _SAMPLE_DEFAULTED if getattr(args, k, default(k)) != default(k)]
     if given:
         raise InputError(

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import os
 import platform
-import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -41,31 +40,16 @@ from acm_design.outputs.bench_startup import (
     step_instructions,
 )
 from acm_design.outputs.bench_startup import TARGET_S as STARTUP_TARGET_S
+from acm_design.outputs.bench_timing import EXPERIMENT, timed
 from acm_design.simulation.closed_loop import chunk_function
 from acm_design.simulation.codegen import Toolchain, compiled, generate_c
 from acm_design.simulation.runspec import SimSettings
 from acm_design.simulation.simulate import Simulator
 
-EXPERIMENT = "ACM/L"
 #: steps of the roboticstoolbox loop that are run (0.2 s of the 2 s at h = 0.5 ms)
 RTB_STEPS = 400
 #: why the roboticstoolbox baseline is skipped when the package is missing
 RTB_MISSING = "roboticstoolbox-python is not installed (pip install roboticstoolbox-python)"
-
-
-def _timed(fn, repeats: int, budget: float = 60.0):
-    """Median wall time of ``repeats`` calls of ``fn`` and its last result.
-
-    Fewer calls are made once ``budget`` seconds are spent.
-    """
-    times, out = [], None
-    for _ in range(max(1, repeats)):
-        start = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - start)
-        if sum(times) > budget:
-            break
-    return statistics.median(times), out
 
 
 # ------------------------------------------------------------ the rtb baseline
@@ -220,7 +204,7 @@ def _rtb_baseline(sim: Simulator, pe_compiled, repeats: int, steps: int, say) ->
         raise ValueError(f"the roboticstoolbox loop models {EXPERIMENT} only (exact, armature)")
     payload = true.payload_mass
     say(f"timing the roboticstoolbox loop ({steps} of {total} steps, slow)")
-    t, pe = _timed(
+    t, pe = timed(
         lambda: rtb_closed_loop(spec, sim.trajectory, payload, steps, rtb=rtb),
         max(1, min(repeats, 3)),
         budget=20.0,
@@ -330,7 +314,7 @@ def run_bench(
     for _ in range(5):  # warm-up: the library's first calls, and the compilers' load gone
         sim.run(EXPERIMENT)
     # many repeats: a run takes milliseconds, and its median is every ratio's denominator
-    t_compiled, res = _timed(lambda: sim.run(EXPERIMENT), max(3 * repeats, 15))
+    t_compiled, res = timed(lambda: sim.run(EXPERIMENT), max(3 * repeats, 15))
     native = native_build(sim, settings, res, t_compiled, repeats, say) if is_compiled else None
     say("counting the instructions of one RK4 step")
     instructions = step_instructions(sim)
@@ -338,14 +322,14 @@ def run_bench(
     startup = cold_command_seconds(few) if horizon is None else None
     say("timing the CasADi VM")
     vm = Simulator(settings=settings, compile=False)
-    t_vm, res_vm = _timed(lambda: vm.run(EXPERIMENT), few)
+    t_vm, res_vm = timed(lambda: vm.run(EXPERIMENT), few)
     pe = res.signals["hand_error"][0]
     rtb = _rtb_baseline(sim, pe, repeats, rtb_steps, say)
     say("timing one warm run per method")
     for row in rows:
-        row["warm_run_s"] = _timed(lambda e=row["experiment"]: sim.run(e), few)[0]
+        row["warm_run_s"] = timed(lambda e=row["experiment"]: sim.run(e), few)[0]
     say("timing all the paper's experiments warm")
-    t_all, all_runs = _timed(sim.run_all, few)
+    t_all, all_runs = timed(sim.run_all, few)
     c_step = _exported_step(sim, say) if is_compiled else {"skipped": "no C compiler"}
     explorer = None if explorer_moves == 0 else explorer_latency(sim, say, explorer_moves)
     montecarlo = (
@@ -440,7 +424,7 @@ def _montecarlo(sim, samples: int, single_s: float, say) -> dict:
         except InputError as exc:
             out[engine] = {"skipped": str(exc)}
             continue
-        after, _ = _timed(lambda: sim.run(EXPERIMENT), 15)
+        after, _ = timed(lambda: sim.run(EXPERIMENT), 15)
         run["single_run_after_s"] = after
         # against the single runs timed before and after (the machine's speed drifts)
         run["relative_to_single_run"] = run["seconds_per_run"] / (0.5 * (single_s + after))

@@ -13,6 +13,12 @@ import statistics
 import subprocess
 import sys
 import time
+from dataclasses import replace
+
+import numpy as np
+
+from acm_design.outputs.bench_timing import EXPERIMENT, timed
+from acm_design.simulation.simulate import Simulator
 
 COMMAND = ("table",)
 TARGET_S = 1.5
@@ -60,13 +66,6 @@ def native_build(sim, settings, ref, t_ref: float, repeats: int, say) -> dict:
     What ``ACM_DESIGN_MARCH=native`` builds; skipped when the default build
     already has a ``-march`` (the comparison would be of a build with itself).
     """
-    from dataclasses import replace
-
-    import numpy as np
-
-    from acm_design.outputs.bench import EXPERIMENT, _timed
-    from acm_design.simulation.simulate import Simulator
-
     own = [f for f in sim.toolchain.cflags if f.startswith("-march")]
     if own:
         return {"skipped": f"the default build already has {own[0]} (ACM_DESIGN_MARCH)"}
@@ -76,7 +75,7 @@ def native_build(sim, settings, ref, t_ref: float, repeats: int, say) -> dict:
     if not nat.artifact().compiled:
         return {"skipped": "the compiler refused -march=native"}
     nat.run(EXPERIMENT)
-    t, res = _timed(lambda: nat.run(EXPERIMENT), repeats)
+    t, res = timed(lambda: nat.run(EXPERIMENT), repeats)
     a, b = ref.signals["hand_error"][0], res.signals["hand_error"][0]
     return {
         "cflags": " ".join(tc.cflags),

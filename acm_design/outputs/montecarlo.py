@@ -50,6 +50,7 @@ from acm_design.analysis.design import Design, load_design
 from acm_design.errors import InputError, stop_if_signalled
 from acm_design.limits import check_memory, check_number
 from acm_design.outputs.montecarlo_confirm import confirm_violations
+from acm_design.outputs.montecarlo_dask import run_dask
 from acm_design.outputs.montecarlo_draws import sample_arm
 from acm_design.outputs.montecarlo_evaluate import (
     SampleResult,
@@ -254,8 +255,6 @@ def run_study(
                         progress(progress_of(len(results) // len(ctx.study.methods), total, start))
                 pending = nxt
     else:
-        from acm_design.outputs.montecarlo_dask import run_dask
-
         for part in run_dask(ctx, tasks, workers, batch, scheduler):
             stop_if_signalled()
             results.extend(part)

@@ -26,6 +26,7 @@ import numpy as np
 from acm_design.analysis.environments import UncertaintyStore
 from acm_design.outputs.montecarlo_checks import SampledConstants
 from acm_design.outputs.montecarlo_draws import sample_arm
+from acm_design.outputs.montecarlo_evaluate import StudyEvaluator
 
 
 def is_candidate(sample) -> bool:
@@ -74,7 +75,6 @@ def confirm_violations(ctx, samples, threads: int = 1, say=None) -> list:
     todo = [k for k, s in enumerate(samples) if is_candidate(s)]
     if not todo:
         return samples
-    from acm_design.outputs.montecarlo_evaluate import StudyEvaluator
 
     if say:
         say(f"re-checking {len(todo)} sampled envelope violation(s) with analyze's constants")

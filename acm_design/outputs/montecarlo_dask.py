@@ -23,6 +23,7 @@ from __future__ import annotations
 import asyncio
 
 from acm_design.errors import InputError
+from acm_design.outputs.montecarlo_evaluate import StudyEvaluator, evaluate_samples
 
 CONNECT_TIMEOUT = "5s"
 #: seconds without one finished task after which a study gives up (no worker, workers that
@@ -48,7 +49,6 @@ def prepare_artifacts(ctx, batch: int) -> None:
     """Build or load the one-thread batch artifacts of every method (the shared cache)."""
     if ctx.toolchain is None:
         return
-    from acm_design.outputs.montecarlo_evaluate import StudyEvaluator
 
     ev = StudyEvaluator(ctx, 1, batch)
     ev.runner.prepare(ev.specs.values())
@@ -126,7 +126,6 @@ def _result(distributed, future):
 def run_dask(ctx, tasks, workers: int, batch: int, scheduler: str | None = None):
     """Yield the results of each task (a list of SampleResult) as it finishes (module doc)."""
     distributed = _dask()
-    from acm_design.outputs.montecarlo_evaluate import evaluate_samples
 
     client, cluster = connect(scheduler, workers)
     try:

@@ -125,6 +125,7 @@ from acm_design.outputs.report_install import (
     signals_held,
 )
 from acm_design.outputs.report_results import compute_results
+from acm_design.outputs.report_text import build_document
 
 SCHEMA = "acm-design-report/3"
 RUN_SCHEMA = "acm-design-run/1"
@@ -167,8 +168,6 @@ def write_report(
     Returns the results dict as written to ``results.json``, plus ``"run"``:
     the contents of ``run.json`` (date, timings, wall time, cache use).
     """
-    from acm_design.outputs.report_text import build_document
-
     out = prepare_out(out)
     wall = time.perf_counter()
     report, runs = compute_results(design, progress, settings)

@@ -6,7 +6,7 @@ Table 2 (:mod:`acm_design.outputs.reproduce`), the delay claim over T
 from __future__ import annotations
 
 from acm_design.outputs.claims import CLAIM_SHORT
-from acm_design.outputs.report_text import num
+from acm_design.outputs.report_format import num
 
 
 def _claims(ids) -> str:

@@ -32,6 +32,7 @@ from acm_design.outputs.rate_sweep import rate_sweep
 from acm_design.outputs.reproduce import parse_grid, reproduce
 from acm_design.outputs.table import method_ratios, table_rows
 from acm_design.outputs.tighten_study import tightest_for_report
+from acm_design.simulation.experiments import Roles
 from acm_design.simulation.guarantees import theorem_check
 from acm_design.simulation.simulate import Simulator
 
@@ -43,78 +44,6 @@ FIT_TOP = 5  # interpretations listed in the report
 #: drawn arms of the report's robustness study: one batch of the command's default size
 REPORT_MC_SAMPLES = 100
 REPORT_MAX_CONDITION = 10.0  # kappa(Q) of the report's optimised Q: the loop stays non-stiff
-
-
-@dataclass(frozen=True)
-class Roles:
-    """Which method and environment plays which part of the report.
-
-    Attributes
-    ----------
-    proposed, baseline : str
-        The paper's comparison (``[comparison]``: ACM against CTM).
-    methods : tuple of str
-        Every method of the experiments file (the baselines section).
-    payload_env, rounded_env : str
-        The environment with only the payload (Figs. 1-3: the paper's L) and
-        with only rounded parameters (P).
-    delay_env : str
-        The payload environment with the delay (LD): the delay interpretations.
-    no_delay : tuple of str
-        Environments without delay (Theorem 2.1 along a run).
-    delay_twins : dict of str to str
-        No-delay environment -> the same environment with the delay.
-    """
-
-    proposed: str
-    baseline: str
-    methods: tuple
-    payload_env: str
-    rounded_env: str
-    delay_env: str
-    no_delay: tuple
-    delay_twins: dict
-
-    @classmethod
-    def of(cls, suite) -> Roles:
-        """The roles of an experiments file's methods and environments."""
-        envs = suite.environments.values()
-        twins = {}
-        for e in envs:
-            if not e.delay:
-                for d in envs:
-                    if d.delay and (d.payload, d.rounded) == (e.payload, e.rounded):
-                        twins[e.name] = d.name
-        return cls(
-            proposed=suite.proposed,
-            baseline=suite.baseline,
-            methods=tuple(suite.methods),
-            payload_env=suite.environment(payload=True, rounded=False, delay=False).name,
-            rounded_env=suite.environment(payload=False, rounded=True, delay=False).name,
-            delay_env=suite.environment(payload=True, rounded=False, delay=True).name,
-            no_delay=tuple(e.name for e in envs if not e.delay),
-            delay_twins=twins,
-        )
-
-    def as_dict(self, suite=None) -> dict:
-        """JSON-ready (with ``suite``: each environment's flags too)."""
-        flags = {}
-        if suite is not None:
-            flags = {
-                e.name: {"payload": e.payload, "rounded": e.rounded, "delay": e.delay}
-                for e in suite.environments.values()
-            }
-        return {
-            "environments": flags,
-            "proposed": self.proposed,
-            "baseline": self.baseline,
-            "methods": list(self.methods),
-            "payload_env": self.payload_env,
-            "rounded_env": self.rounded_env,
-            "delay_env": self.delay_env,
-            "no_delay": list(self.no_delay),
-            "delay_twins": dict(self.delay_twins),
-        }
 
 
 @dataclass(frozen=True)

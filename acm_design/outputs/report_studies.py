@@ -6,7 +6,14 @@ Laid out from ``results.json`` data like :mod:`acm_design.outputs.report_text`.
 
 from __future__ import annotations
 
-from acm_design.outputs.report_text import _pb, _rows, _status, _vec, env_text, num
+from acm_design.outputs.report_format import (
+    env_text,
+    num,
+    proposed_baseline,
+    rows_by_run,
+    run_status,
+    vec,
+)
 
 
 def baselines_section(doc, r, figures):
@@ -33,8 +40,8 @@ def baselines_section(doc, r, figures):
                 num(rel),
                 num(row["pe_1"]),
                 num(row["pe_2"]),
-                _vec(row["tau_max"]),
-                _vec(row["tau_rms"]),
+                vec(row["tau_max"]),
+                vec(row["tau_rms"]),
             ]
         )
     doc.table(
@@ -133,8 +140,8 @@ def baseline_sentence(r) -> str:
 
 def headline_yours(doc, r):
     """Your design's headline: beside the paper's design, not the paper's numbers."""
-    rows, ref = _rows(r), r["simulation"]["papers_design"]
-    p, b = _pb(r)
+    rows, ref = rows_by_run(r), r["simulation"]["papers_design"]
+    p, b = proposed_baseline(r)
     if ref is None:  # the paper's gains and design parameters, in other experiments
         _headline_papers_gains(doc, r, rows, p, b)
         return
@@ -197,7 +204,7 @@ def table_yours(doc, r):
     ref = r["simulation"]["papers_design"]
     if ref is None:  # the paper's design in your experiments: the runs themselves
         body = [
-            [row["experiment"], _status(row)] + [num(row[k]) for k in ("max_pe", "pe_1", "pe_2")]
+            [row["experiment"], run_status(row)] + [num(row[k]) for k in ("max_pe", "pe_1", "pe_2")]
             for row in r["simulation"]["rows"]
         ]
         doc.table(
@@ -210,7 +217,7 @@ def table_yours(doc, r):
     for row in r["simulation"]["rows"]:
         theirs = ref[row["experiment"]]
         body.append(
-            [row["experiment"], _status(row)]
+            [row["experiment"], run_status(row)]
             + [num(x) for k in ("max_pe", "pe_1", "pe_2") for x in (row[k], theirs[k])]
         )
     doc.table(

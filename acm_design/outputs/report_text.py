@@ -7,54 +7,31 @@ the results dict, so the Markdown and ``results.json`` agree by construction
 
 from __future__ import annotations
 
-import math
-
 from acm_design.outputs.claims import claim
 from acm_design.outputs.document import Document
+from acm_design.outputs.report_fidelity import (
+    delay_section,
+    fit_sentence,
+    interpretation_section,
+    tightest_section,
+)
+from acm_design.outputs.report_format import (
+    env_text,
+    num,
+    proposed_baseline,
+    rows_by_run,
+    run_status,
+    vec,
+)
+from acm_design.outputs.report_studies import (
+    baselines_section,
+    headline_yours,
+    implementation_section,
+    robustness_section,
+    table_yours,
+)
 
 TITLE = "Design report: adaptive robust control of the PUMA 560"
-
-
-def env_text(r: dict, env: str) -> str:
-    """What an environment has, from its flags: '5 kg payload + rounded parameters'."""
-    flags = r["roles"]["environments"][env]
-    parts = []
-    if flags["payload"]:
-        parts.append(f"{num(r['design']['settings']['payload'])} kg payload")
-    if flags["rounded"]:
-        parts.append("rounded parameters")
-    if flags["delay"]:
-        parts.append("delay")
-    return " + ".join(parts) or "no uncertainty"
-
-
-def num(x) -> str:
-    """The one number format of the report's tables (4 significant digits; "-" for no figure)."""
-    if x is None:
-        return "-"
-    if isinstance(x, bool):
-        return "yes" if x else "no"
-    if not math.isfinite(x):  # results.json holds null there
-        return "-"
-    return f"{x:.4g}"
-
-
-def _vec(values) -> str:
-    return "[" + ", ".join(num(v) for v in values) + "]"
-
-
-def _verdict(ok: bool) -> str:
-    return "PASS" if ok else "FAIL"
-
-
-def _status(fig: dict) -> str:
-    if fig.get("verdict") == "marginal":
-        return "marginal (at the edge of stability)"
-    return (
-        "stable"
-        if fig.get("unstable_at") is None
-        else f"unstable at t = {num(fig['unstable_at'])} s"
-    )
 
 
 def build_document(r: dict, figures: dict) -> Document:
@@ -66,22 +43,10 @@ def build_document(r: dict, figures: dict) -> Document:
     _design(doc, r, figures)
     _guarantees(doc, r, figures)
     _simulations(doc, r, figures)
-    from acm_design.outputs.report_studies import (
-        baselines_section,
-        implementation_section,
-        robustness_section,
-    )
-
     baselines_section(doc, r, figures)
     implementation_section(doc, r, figures)
     robustness_section(doc, r, figures)
     _sensitivity(doc, r)
-    from acm_design.outputs.report_fidelity import (
-        delay_section,
-        interpretation_section,
-        tightest_section,
-    )
-
     if r.get("interpretations"):  # the paper's design: which reading of the paper fits
         interpretation_section(doc, r, figures)
         delay_section(doc, r, figures)
@@ -96,13 +61,8 @@ def _papers(r) -> bool:
     return r["design"].get("is_papers_design", True)
 
 
-def _rows(r):
-    """Table 2's rows by (method, environment)."""
-    return {(row["method"], row["environment"]): row for row in r["simulation"]["rows"]}
-
-
-def _pb(r):
-    return r["roles"]["proposed"], r["roles"]["baseline"]
+def _verdict(ok: bool) -> str:
+    return "PASS" if ok else "FAIL"
 
 
 def _summary(doc, r):
@@ -128,11 +88,9 @@ def _summary(doc, r):
         ],
         caption="Assumption and remark checks",
     )
-    rows = _rows(r)
-    p, b = _pb(r)
+    rows = rows_by_run(r)
+    p, b = proposed_baseline(r)
     if not _papers(r):
-        from acm_design.outputs.report_studies import headline_yours
-
         headline_yours(doc, r)
         return
     body = []
@@ -184,7 +142,7 @@ def _model(doc, r):
     )
     doc.table(
         ["quantity", "value", "attained at q [deg]"],
-        [["max ‖D⁻¹ΔD‖ (Assumption 3.1)", num(m["max_DinvdD"]), _vec(m["max_DinvdD_q_deg"])]],
+        [["max ‖D⁻¹ΔD‖ (Assumption 3.1)", num(m["max_DinvdD"]), vec(m["max_DinvdD_q_deg"])]],
         caption="Largest relative inertia uncertainty over the search box (payload + rounding)",
     )
 
@@ -273,8 +231,8 @@ def _guarantees(doc, r, figures):
     ]
     doc.table(
         ["constant", "value", "attained at q [deg]"],
-        [[label, num(u[key]), _vec(u["worst"][w]["q_deg"])] for label, key, w in labels]
-        + [["theta (Lemma 3.2)", _vec(u["theta"]), "-"]],
+        [[label, num(u[key]), vec(u["worst"][w]["q_deg"])] for label, key, w in labels]
+        + [["theta (Lemma 3.2)", vec(u["theta"]), "-"]],
         caption="Uncertainty constants",
     )
     doc.table(
@@ -324,8 +282,6 @@ def _simulations(doc, r, figures):
         f"D environments, delay mode `{s['delay_mode']}`; {_friction_text(s)}."
     )
     if not _papers(r):
-        from acm_design.outputs.report_studies import table_yours
-
         table_yours(doc, r)
     body = []
     for row in s["rows"] if _papers(r) else []:
@@ -366,7 +322,7 @@ def _simulations(doc, r, figures):
             body,
             caption="Table 2 reproduced: position errors of the hand [mm]",
         )
-    p, b = _pb(r)
+    p, b = proposed_baseline(r)
     env = r["roles"]["payload_env"]
     doc.figure(
         figures["fig1"],
@@ -387,7 +343,7 @@ def _simulations(doc, r, figures):
         f"Hand position error P_e(t) of all {len(s['rows'])} experiments (the payload environments "
         f"{', '.join(payload_envs)} nearly coincide).",
     )
-    rows = _rows(r)
+    rows = rows_by_run(r)
     torque = []
     for env in s["ratio"]:
         a, c = rows[(p, env)], rows[(b, env)]
@@ -395,10 +351,10 @@ def _simulations(doc, r, figures):
             torque.append(
                 [
                     env,
-                    _vec(a["tau_max"]),
-                    _vec(c["tau_max"]),
-                    _vec(a["tau_rms"]),
-                    _vec(c["tau_rms"]),
+                    vec(a["tau_max"]),
+                    vec(c["tau_max"]),
+                    vec(a["tau_rms"]),
+                    vec(c["tau_rms"]),
                 ]
             )
     doc.table(
@@ -411,7 +367,7 @@ def _simulations(doc, r, figures):
     for mode, runs in r["delay_modes"].items():
         for name, f in runs.items():
             delay.append(
-                [f"{name}, {mode}", _status(f), num(f["max_pe"]), num(f["pe_1"]), num(f["pe_2"])]
+                [f"{name}, {mode}", run_status(f), num(f["max_pe"]), num(f["pe_1"]), num(f["pe_2"])]
             )
     doc.table(
         ["experiment, delay mode", "status", "max P_e", "P_e(1)", "P_e(2)"],
@@ -457,7 +413,7 @@ def _sensitivity(doc, r):
                     num(ds["eps"]),
                     num(ds["leakage"]),
                     num(ds["L"]),
-                    _status(f),
+                    run_status(f),
                     num(f["max_pe"]),
                     num(f["pe_1"]),
                     num(f["pe_2"]),
@@ -471,10 +427,9 @@ def _sensitivity(doc, r):
 
 
 def _deviations(doc, r):
-    from acm_design.outputs.report_fidelity import fit_sentence
 
     doc.heading("Assumptions and deviations")
-    rows = _rows(r)
+    rows = rows_by_run(r)
     s, m = r["simulation"], r["model"]
     doc.bullets(
         [
@@ -520,7 +475,7 @@ def _deviations(doc, r):
         caption="The paper's claims against this reproduction",
     )
     growth = claim(r, "delay_growth")["evidence"]["growth"]
-    p, b = _pb(r)
+    p, b = proposed_baseline(r)
     rp, lp = r["roles"]["rounded_env"], r["roles"]["payload_env"]
     doc.paragraph(
         f"Differences, plainly: with these parameters the rounding to {m['rounding']['digits']} digits is a much smaller "

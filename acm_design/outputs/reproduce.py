@@ -40,8 +40,12 @@ import numpy as np
 
 from acm_design.errors import InputError
 from acm_design.model.friction import FRICTION_MODES
+from acm_design.model.robot import load_model
+from acm_design.outputs.claims import claims
 from acm_design.outputs.table import FIGURES, method_ratios, table_rows
 from acm_design.simulation.closed_loop import DELAY_MODES as LOOP_DELAY_MODES
+from acm_design.simulation.experiments import Roles
+from acm_design.simulation.simulate import Simulator
 
 #: distances within this relative difference rank as a tie (the figures agree to ~1e-10
 #: across machines, so a nearer pair is not ordered by the design but by round-off)
@@ -168,11 +172,6 @@ def reproduce(sim, interpretations, progress=None) -> dict:
         ``default`` (the toolkit's default interpretation: its rank and
         distance, when it is in the grid), ``seconds``.
     """
-    from acm_design.model.robot import load_model
-    from acm_design.outputs.claims import claims
-    from acm_design.outputs.report_results import Roles
-    from acm_design.simulation.simulate import Simulator
-
     say = progress or (lambda _m: None)
     start = time.perf_counter()
     suite = sim.suite
