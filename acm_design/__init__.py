@@ -44,8 +44,8 @@ _LAZY = {
     "design_file_text": "acm_design.analysis.design_files",
     "SimSettings": "acm_design.simulation.runspec",
     "Simulator": "acm_design.simulation.simulate",
-    "sweep": "acm_design.outputs.sweep",
-    "plot_sweep": "acm_design.outputs.sweep",
+    "sweep": "acm_design.studies.sweep",
+    "plot_sweep": "acm_design.outputs.sweep",  # the figure of a sweep (studies.sweep)
     "Explorer": "acm_design.outputs.explorer",
     "ExplorerWindow": "acm_design.outputs.explorer_window",
     "write_report": "acm_design.outputs.report",

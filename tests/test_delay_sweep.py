@@ -1,4 +1,4 @@
-"""outputs/delay_sweep.py: the delay claim over T, against direct runs."""
+"""studies/delay_sweep.py, outputs/delay_sweep.py: the delay claim over T, against direct runs."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ from dataclasses import replace
 import pytest
 
 from acm_design.cli import main
-from acm_design.outputs.delay_sweep import delay_claim, delay_sweep
 from acm_design.simulation.simulate import Simulator
+from acm_design.studies.delay_sweep import delay_claim, delay_sweep
 
 
 def test_growth_is_the_delay_run_over_the_no_delay_run():

@@ -17,10 +17,11 @@ STAGES = {  # top-level module or sub-package -> its stage
     "analysis": 2,
     "controllers": 3,
     "simulation": 4,
-    "outputs": 5,
-    "cli": 6,
-    "commands": 6,
-    "__init__": 6,
+    "studies": 5,
+    "outputs": 6,
+    "cli": 7,
+    "commands": 7,
+    "__init__": 7,
 }
 
 

@@ -1,4 +1,4 @@
-"""outputs/reproduce.py: interpretations of the paper ranked by their distance to Table 2."""
+"""studies/reproduce.py, outputs/reproduce.py: interpretations ranked by distance to Table 2."""
 
 from __future__ import annotations
 
@@ -9,14 +9,14 @@ import pytest
 
 from acm_design.cli import main
 from acm_design.errors import InputError
-from acm_design.outputs.reproduce import (
+from acm_design.simulation.simulate import Simulator
+from acm_design.studies.reproduce import (
     UNSTABLE_PENALTY,
     Interpretation,
     distance,
     parse_grid,
     reproduce,
 )
-from acm_design.simulation.simulate import Simulator
 
 
 def test_distance_on_hand_made_figures():

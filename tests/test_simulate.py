@@ -9,10 +9,10 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import solve_continuous_lyapunov
 
 from acm_design import InputError, load_trajectory
-from acm_design.outputs.table import method_ratios, table_rows
 from acm_design.simulation.experiments import load_experiments
 from acm_design.simulation.guarantees import theorem_check
 from acm_design.simulation.simulate import SimSettings, Simulator
+from acm_design.studies.table import method_ratios, table_rows
 
 NO_DELAY = ["ACM/P", "ACM/L", "ACM/LP", "CTM/P", "CTM/L", "CTM/LP"]
 

@@ -1,4 +1,4 @@
-"""outputs/sweep.py: the design over a parameter grid, against closed forms."""
+"""studies/sweep.py, outputs/sweep.py: the design over a parameter grid, against closed forms."""
 
 from __future__ import annotations
 
@@ -69,8 +69,8 @@ def test_a_swept_lambda_replaces_a_design_file_s_kp_and_kv():
 
     from acm_design.analysis.checks import analyze
     from acm_design.analysis.design import load_design
-    from acm_design.outputs.sweep import sweep
     from acm_design.simulation.simulate import Simulator
+    from acm_design.studies.sweep import sweep
 
     data = sweep(Simulator(), {"Lambda": np.array([10.0])}, "ACM/L", base={"kp": 9.0, "kv": 6.0})
     (row,) = data["rows"]

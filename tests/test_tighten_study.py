@@ -1,4 +1,4 @@
-"""outputs/tighten_study.py: the optimised Q, simulated, and `analyze --optimize-Q`."""
+"""studies/tighten_study.py (its text: outputs/tighten_study.py): the optimised Q simulated."""
 
 from __future__ import annotations
 
@@ -42,7 +42,7 @@ def test_max_condition_needs_optimize_q(capsys):
 )
 def test_the_report_s_search_starts_from_any_design_s_q(monkeypatch, Q, mode):
     """The mode and the kappa bound follow the design's Q (the search itself: test_tighten)."""
-    from acm_design.outputs import tighten_study as ts
+    from acm_design.studies import tighten_study as ts
 
     seen = {}
 
@@ -59,7 +59,7 @@ def test_the_report_s_search_starts_from_any_design_s_q(monkeypatch, Q, mode):
 
 def test_a_design_the_search_cannot_start_from_is_said_so(monkeypatch):
     from acm_design.errors import InputError
-    from acm_design.outputs import tighten_study as ts
+    from acm_design.studies import tighten_study as ts
 
     def refuse(*_a, **_k):
         raise InputError("Assumption 2.1 fails")

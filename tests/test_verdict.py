@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from acm_design.errors import InputError
-from acm_design.outputs.delay_sweep import _with_delay
 from acm_design.simulation import verdict as V
 from acm_design.simulation.metrics import SimResult
 from acm_design.simulation.simulate import Simulator
+from acm_design.studies.delay_sweep import _with_delay
 
 
 @pytest.fixture(scope="module")

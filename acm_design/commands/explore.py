@@ -25,7 +25,8 @@ from acm_design.files import (
 
 def cmd_sweep(args) -> int:
     """``acm-design sweep NAME=START:STOP:N ...``: the design analysed and simulated on a grid."""
-    from acm_design.outputs.sweep import format_sweep, parse_range, plot_sweep, sweep
+    from acm_design.outputs.sweep import format_sweep, plot_sweep
+    from acm_design.studies.sweep import parse_range, sweep
 
     plot_path = None if args.plot is None else check_output_file(args.plot, "--plot", IMAGE_FORMATS)
     ranges = dict(parse_range(text, args.log) for text in args.ranges)

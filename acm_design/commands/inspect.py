@@ -118,8 +118,8 @@ def cmd_analyze(args) -> int:
     result = analyze(design, store=store)
     tight = None
     if getattr(args, "optimize_q", None) and result.passed:
-        from acm_design.outputs.tighten_study import tighten_study
         from acm_design.simulation.simulate import Simulator
+        from acm_design.studies.tighten_study import tighten_study
 
         sim = Simulator(design=design, progress=stderr_progress)
         tight = tighten_study(sim, args.optimize_q, store=store, max_condition=args.max_condition)

@@ -230,7 +230,8 @@ def _recorded_envelope(row) -> dict | None:
 
 def cmd_table(args) -> int:
     """``acm-design table``: all twelve experiments beside the paper's Table 2."""
-    from acm_design.outputs.table import format_table, method_ratios, table_rows
+    from acm_design.outputs.table import format_table
+    from acm_design.studies.table import method_ratios, table_rows
 
     sim = simulator_from_args(args, progress=stderr_progress)
     suite = sim.suite
@@ -280,7 +281,8 @@ def cmd_table(args) -> int:
 
 def cmd_rate_sweep(args) -> int:
     """``acm-design rate-sweep``: max P_e and stability against the controller's sampling rate."""
-    from acm_design.outputs.rate_sweep import format_rate_sweep, parse_rates, rate_sweep
+    from acm_design.outputs.rate_sweep import format_rate_sweep
+    from acm_design.studies.rate_sweep import parse_rates, rate_sweep
 
     plot_path = None if args.plot is None else check_output_file(args.plot, "--plot", IMAGE_FORMATS)
     sim = simulator_from_args(args, progress=stderr_progress)

@@ -40,7 +40,8 @@ def _on_off(text: str) -> bool:
 
 def cmd_reproduce(args) -> int:
     """``acm-design reproduce``: interpretations of the paper ranked by distance to Table 2."""
-    from acm_design.outputs.reproduce import format_reproduce, parse_grid, reproduce
+    from acm_design.outputs.reproduce import format_reproduce
+    from acm_design.studies.reproduce import parse_grid, reproduce
 
     plot_path = None if args.plot is None else check_output_file(args.plot, "--plot", IMAGE_FORMATS)
     if args.top < 1:
@@ -82,12 +83,8 @@ def cmd_reproduce(args) -> int:
 
 def cmd_delay_sweep(args) -> int:
     """``acm-design delay-sweep``: max P_e against the delay T for each delay mode."""
-    from acm_design.outputs.delay_sweep import (
-        MODES,
-        delay_sweep,
-        format_delay_sweep,
-        parse_delays,
-    )
+    from acm_design.outputs.delay_sweep import format_delay_sweep
+    from acm_design.studies.delay_sweep import MODES, delay_sweep, parse_delays
 
     plot_path = None if args.plot is None else check_output_file(args.plot, "--plot", IMAGE_FORMATS)
     sim = simulator_from_args(args, progress=stderr_progress)

@@ -26,8 +26,8 @@ from acm_design.analysis.design import load_design_options
 from acm_design.analysis.design_files import design_file_text, merged_options
 from acm_design.analysis.environments import UncertaintyStore
 from acm_design.errors import InputError
-from acm_design.outputs.sweep import SWEEPABLE
 from acm_design.simulation.closed_loop import DELAY_MODES as LOOP_DELAY_MODES
+from acm_design.studies.sweep import SWEEPABLE
 
 DELAY_MODES = tuple(m for m in LOOP_DELAY_MODES if m != "none")  # the modes a delay acts in
 

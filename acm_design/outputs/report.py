@@ -39,12 +39,12 @@ Markdown, HTML and PNGs.  Keys:
   ``amplification`` of :mod:`acm_design.simulation.verdict`; figures only for
   a stable verdict; the delay sweep's and the rate sweep's runs carry the same),
   ``sensitivity`` (design set -> eps, leakage, L, ``runs``), ``what_if``;
-* ``interpretations`` -- the report's grid of :mod:`acm_design.outputs.reproduce`
+* ``interpretations`` -- the report's grid of :mod:`acm_design.studies.reproduce`
   (``count``, ``top`` rows with ``rank``, ``label``, ``distance``, ``unstable``,
   ``claims``; ``best_rows``; ``default``: its rank and distance) and
-  ``delay_sweep`` (:mod:`acm_design.outputs.delay_sweep`); both null for a
+  ``delay_sweep`` (:mod:`acm_design.studies.delay_sweep`); both null for a
   design that is not the paper's; ``tightest_guarantee``
-  (:func:`acm_design.outputs.tighten_study.tighten_study`: the Q optimisation
+  (:func:`acm_design.studies.tighten_study.tighten_study`: the Q optimisation
   and ``before``/``after`` bounds and runs);
 * ``claims`` -- ``id``, statement, confirmed, evidence (a null figure comes
   with a ``note``);

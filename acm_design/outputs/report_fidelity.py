@@ -1,12 +1,12 @@
 """The report's sections on the paper's open choices: which interpretation fits
-Table 2 (:mod:`acm_design.outputs.reproduce`), the delay claim over T
-(:mod:`acm_design.outputs.delay_sweep`) and the tightest guarantee over Q of (2.5)
-(:mod:`acm_design.outputs.tighten_study`)."""
+Table 2 (:mod:`acm_design.studies.reproduce`), the delay claim over T
+(:mod:`acm_design.studies.delay_sweep`) and the tightest guarantee over Q of (2.5)
+(:mod:`acm_design.studies.tighten_study`)."""
 
 from __future__ import annotations
 
-from acm_design.outputs.claims import CLAIM_SHORT
 from acm_design.outputs.report_format import num
+from acm_design.studies.claims import CLAIM_SHORT
 
 
 def _claims(ids) -> str:

@@ -25,16 +25,16 @@ from acm_design.analysis.design_files import design_file_text, is_papers_design
 from acm_design.analysis.environments import UncertaintyStore
 from acm_design.errors import CheckFailed
 from acm_design.model.robot import load_model
-from acm_design.outputs.claims import claims
-from acm_design.outputs.delay_sweep import delay_sweep
 from acm_design.outputs.montecarlo_stats import summary_document
-from acm_design.outputs.rate_sweep import rate_sweep
-from acm_design.outputs.reproduce import parse_grid, reproduce
-from acm_design.outputs.table import method_ratios, table_rows
-from acm_design.outputs.tighten_study import tightest_for_report
 from acm_design.simulation.experiments import Roles
 from acm_design.simulation.guarantees import theorem_check
 from acm_design.simulation.simulate import Simulator
+from acm_design.studies.claims import claims
+from acm_design.studies.delay_sweep import delay_sweep
+from acm_design.studies.rate_sweep import rate_sweep
+from acm_design.studies.reproduce import parse_grid, reproduce
+from acm_design.studies.table import method_ratios, table_rows
+from acm_design.studies.tighten_study import tightest_for_report
 
 DESIGN_SETS = ("*", "+", "#")
 DELAY_MODES_SHOWN = ("none", "model", "loop", "sampled")
@@ -152,7 +152,7 @@ def robustness_study(sim):
 
 
 def fit_section(fit: dict) -> dict:
-    """The report's part of a :func:`~acm_design.outputs.reproduce.reproduce` grid."""
+    """The report's part of a :func:`~acm_design.studies.reproduce.reproduce` grid."""
     rows = fit["interpretations"]
     keep = ("rank", "label", "distance", "unstable", "claims")
     return {

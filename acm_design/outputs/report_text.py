@@ -7,7 +7,6 @@ the results dict, so the Markdown and ``results.json`` agree by construction
 
 from __future__ import annotations
 
-from acm_design.outputs.claims import claim
 from acm_design.outputs.document import Document
 from acm_design.outputs.report_fidelity import (
     delay_section,
@@ -30,6 +29,7 @@ from acm_design.outputs.report_studies import (
     robustness_section,
     table_yours,
 )
+from acm_design.studies.claims import claim
 
 TITLE = "Design report: adaptive robust control of the PUMA 560"
 

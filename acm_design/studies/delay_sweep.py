@@ -1,0 +1,176 @@
+"""The paper's delay claim over the delay T: ``acm-design delay-sweep``.
+
+The paper states that with the computational delay (T = 0.05 s) the maximum
+error of ACM grows 2-3 times.  What is delayed is not said (the three delay
+modes of :mod:`acm_design.simulation.closed_loop` and
+:mod:`acm_design.simulation.sampled`), and one T says little about the trend.
+For every delay mode and every T of a grid this runs the payload environment
+with the delay (LD) for the proposed method and its baseline, and divides its
+max P_e by that of the same environment without delay (L): the *growth*.
+:func:`delay_claim` then says at which T and under which mode the proposed
+method's growth lies in [2, 3], or that none does in the tested range.
+
+:func:`delay_sweep` computes (data); its text and figure are
+:mod:`acm_design.outputs.delay_sweep`'s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from acm_design.errors import InputError
+from acm_design.limits import number_list
+from acm_design.simulation.closed_loop import DELAY_MODES as LOOP_DELAY_MODES
+from acm_design.simulation.verdict import judged_row
+
+DEFAULT_DELAYS = (
+    0.001,
+    0.002,
+    0.003,
+    0.004,
+    0.005,
+    0.01,
+    0.02,
+    0.03,
+    0.05,
+)  # [s]: at least 2 steps of h
+MODES = tuple(m for m in LOOP_DELAY_MODES if m != "none")  # the modes a delay acts in
+CLAIM = (2.0, 3.0)  # "grows 2-3 times"
+
+
+def parse_delays(text: str | None, step: float) -> tuple[float, ...]:
+    """``"0.01,0.05"`` -> delays [s], each a positive whole number of steps h (one-line errors)."""
+    delays = DEFAULT_DELAYS if text is None else number_list(text, "--delays", "delays [s]")
+    for T in delays:
+        k = T / step
+        if not 0 < T <= 1.0 or abs(k - round(k)) > 1e-9 or round(k) < 2:
+            raise InputError(
+                f"--delays: T = {T!r} s must be in (0, 1] s and a whole number (>= 2) of "
+                f"steps h = {step:g} s" + ("" if text else " (the default delays; give --delays)")
+            )
+    return tuple(sorted(set(delays)))
+
+
+def delay_sweep(sim, delays=DEFAULT_DELAYS, modes=MODES, methods=None) -> dict:
+    """Max P_e of METHOD/LD against T for each delay mode, and the growth over METHOD/L.
+
+    Parameters
+    ----------
+    sim : Simulator
+        Design, experiments file (which environment pair is L/LD), settings.
+    delays : sequence of float
+        T [s].
+    modes : sequence of str
+        Delay modes.
+    methods : sequence of str, optional
+        Default: the proposed method and its baseline.
+
+    Returns
+    -------
+    dict
+        ``environment`` (with delay), ``reference`` (without), ``delays``,
+        ``modes``, and per method: ``reference_max_pe`` and per mode a list of
+        runs (``delay``, ``status``, ``verdict`` with its ``margin`` and
+        ``amplification`` (:mod:`acm_design.simulation.verdict`), ``unstable_at``,
+        ``max_pe``, ``growth``; figures only for a stable verdict); ``claim``
+        (:func:`delay_claim`).
+    """
+    suite = sim.suite
+    ref_env = suite.environment(payload=True, rounded=False, delay=False).name
+    env = suite.environment(payload=True, rounded=False, delay=True).name
+    methods = suite.check_methods(methods or [suite.proposed, suite.baseline])
+    for mode in modes:
+        if mode not in MODES:
+            raise InputError(f"delay mode {mode!r} unknown (known: {', '.join(MODES)})")
+    out = {
+        "environment": env,
+        "reference": ref_env,
+        "delays": list(delays),
+        "modes": list(modes),
+        "friction": sim.settings.friction,
+        "methods": {},
+    }
+    for method in methods:
+        ref = sim.run(f"{method}/{ref_env}")
+        ref_pe = None if ref.metrics is None else ref.metrics.max_pe
+        per_mode = {}
+        for mode in modes:
+            runs = []
+            for T in delays:
+                s = _with_delay(sim, T)
+                res, verdict = s.judge(f"{method}/{env}", delay_mode=mode)
+                runs.append(judged_row({"delay": T}, res, verdict, ref_pe, "growth"))
+            per_mode[mode] = runs
+        out["methods"][method] = {"reference_max_pe": ref_pe, "modes": per_mode}
+    out["claim"] = delay_claim(out, suite.proposed)
+    return out
+
+
+def _with_delay(sim, T: float):
+    """The simulator with another delay T (same artifacts: T is a runtime input)."""
+    from acm_design.simulation.simulate import Simulator
+
+    if T == sim.suite.delay_seconds:
+        return sim
+    return Simulator(
+        design=sim.design,
+        suite=replace(sim.suite, delay_seconds=T),
+        settings=sim.settings,
+        model=sim.model,
+        toolchain=sim.toolchain,
+    )
+
+
+def delay_claim(data: dict, method: str) -> dict:
+    """Where ``method``'s growth is in [2, 3]: ``holds_at`` (mode, T) pairs and a sentence."""
+    runs = data["methods"].get(method)
+    if runs is None:
+        return {"holds_at": [], "statement": f"{method} was not run"}
+    at = [
+        {"mode": mode, "delay": r["delay"], "growth": r["growth"]}
+        for mode, rs in runs["modes"].items()
+        for r in rs
+        if r["growth"] is not None and CLAIM[0] <= r["growth"] <= CLAIM[1]
+    ]
+    largest = max(
+        (
+            (r["growth"], mode, r["delay"])
+            for mode, rs in runs["modes"].items()
+            for r in rs
+            if r["growth"] is not None
+        ),
+        default=None,
+    )
+    T = ", ".join(f"{t:g}" for t in data["delays"])
+    if at:
+        where = "; ".join(f"{a['mode']} at T = {a['delay']:g} s (x{a['growth']:.3g})" for a in at)
+        statement = f"{method}'s max P_e grows 2-3 times under: {where}"
+    else:
+        big = (
+            ""
+            if largest is None
+            else f"; the largest growth is x{largest[0]:.3g} ({largest[1]}, T = {largest[2]:g} s)"
+        )
+        statement = (
+            f"no delay mode and no T in {{{T}}} s makes {method}'s max P_e grow 2-3 times{big}"
+        )
+    unstable, marginal = [], []
+    for mode, rs in runs["modes"].items():
+        bad = [r["delay"] for r in rs if r["verdict"] == "unstable"]
+        if bad:
+            tail = all(r["verdict"] == "unstable" for r in rs if r["delay"] >= min(bad))
+            unstable.append(
+                f"{mode} from T = {min(bad):g} s"
+                if tail
+                else f"{mode} at T = {', '.join(f'{t:g}' for t in bad)} s"
+            )
+        edge = [r["delay"] for r in rs if r["verdict"] == "marginal"]
+        if edge:
+            marginal.append(f"{mode} at T = {', '.join(f'{t:g}' for t in edge)} s")
+    if unstable:
+        statement += f"; {method} is unstable under {'; '.join(unstable)}"
+    if marginal:
+        statement += (
+            f"; {method} is marginal (at the edge of stability) under {'; '.join(marginal)}"
+        )
+    return {"holds_at": at, "statement": statement}

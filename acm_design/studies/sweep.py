@@ -1,0 +1,138 @@
+"""Parameter sweeps of a design: ``acm-design sweep NAME=START:STOP:N [NAME2=...]``.
+
+For every grid point (the product of the ranges) the design is analysed --
+poles of A (3.17) and the slowest one, lambda_m(P) of (2.5), mu, d0, d1, d2 of
+Theorem 2.1, the verdict of every check -- and one experiment is simulated
+(max P_e, P_e(1), P_e(2), peak torque, stable or not).  The uncertainty
+constants do not depend on the gains, so they are computed once per
+(payload, digits) and reused.
+
+:func:`sweep` computes (data); its text and figure are
+:mod:`acm_design.outputs.sweep`'s.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+from acm_design.analysis.design import OVERRIDES, load_design_options
+from acm_design.analysis.design_files import merged_options
+from acm_design.analysis.environments import UncertaintyStore
+from acm_design.errors import InputError
+from acm_design.limits import check_number
+
+#: parameters a sweep can vary: the scalar design options (matrices as a scalar x I)
+SWEEPABLE = tuple(k for k in OVERRIDES if k not in ("theta0", "box", "refine_starts", "seed"))
+MAX_POINTS = 400
+
+
+def parse_range(text: str, log: bool = False) -> tuple[str, np.ndarray]:
+    """``"gamma=0:100:11"`` -> ("gamma", 11 values from 0 to 100; log-spaced with ``log``)."""
+    name, sep, spec = text.partition("=")
+    name = name.strip()
+    if not sep or name not in SWEEPABLE:
+        raise InputError(
+            f"sweep {text!r}: expected NAME=START:STOP:N with NAME one of {', '.join(SWEEPABLE)}"
+        )
+    parts = spec.split(":")
+    if len(parts) != 3:
+        raise InputError(f"sweep {text!r}: expected NAME=START:STOP:N (e.g. gamma=0:100:11)")
+    try:
+        start, stop, count = float(parts[0]), float(parts[1]), float(parts[2])
+    except ValueError:
+        raise InputError(f"sweep {text!r}: START, STOP and N must be numbers") from None
+    for value, what in ((start, "START"), (stop, "STOP")):
+        if not np.isfinite(value):
+            raise InputError(f"sweep {text!r}: {what} = {value!r} must be finite")
+    if count != int(count) or not 2 <= count <= MAX_POINTS:
+        raise InputError(
+            f"sweep {text!r}: N = {parts[2]!r} must be a whole number in [2, {MAX_POINTS}]"
+        )
+    if log and (start <= 0 or stop <= 0):
+        raise InputError(f"sweep {text!r}: --log needs START and STOP > 0")
+    values = np.geomspace(start, stop, int(count)) if log else np.linspace(start, stop, int(count))
+    if name in ("digits", "samples"):
+        values = np.unique(np.round(values))
+    for v in (values[0], values[-1]):  # the same ranges as the options
+        if name not in ("kp", "kv", "L", "Q"):
+            check_number(
+                int(v) if name in ("digits", "samples") else float(v), name, f"sweep {name}"
+            )
+    return name, values
+
+
+def sweep(sim, ranges: dict, experiment: str, base: dict | None = None) -> dict:
+    """Analyse and simulate every grid point of ``ranges`` ({name: values}).
+
+    Parameters
+    ----------
+    sim : Simulator
+        For the experiments file, the model, the settings.
+    ranges : dict of str to ndarray
+        The swept parameters and their values.
+    experiment : str
+        ``METHOD/ENV`` simulated at every point.
+    base : dict, optional
+        The other design options, fixed (as given on the command line / in a
+        design file; ``design_set`` among them).
+    """
+    from acm_design.analysis.checks import analyze
+
+    points = int(np.prod([len(v) for v in ranges.values()]))
+    if points > MAX_POINTS:
+        raise InputError(f"sweep: {points} grid points, more than {MAX_POINTS}")
+    sim.suite.get(experiment)  # a known experiment, or one line
+    store = UncertaintyStore()
+    rows = []
+    for combo in itertools.product(*ranges.values()):
+        values = {
+            k: (int(v) if k in ("digits", "samples") else float(v))
+            for k, v in zip(ranges, combo, strict=True)
+        }
+        design = load_design_options(sim.design.source, merged_options(base or {}, values))
+        a = analyze(design, store=store)
+        poles = a.poles.poles
+        b = a.bounds
+        row = {
+            "values": values,
+            "poles": [[p.real, p.imag] for p in poles],
+            "slowest_pole": float(poles.real.max()),
+            "lambda_min_P": None if a.lyapunov is None else a.lyapunov.lambda_min_P,
+            "mu": None if b is None else b.mu,
+            "d0": None if b is None else b.d0,
+            "d1": None if b is None else b.d1,
+            "d2": None if b is None else b.d2,
+            "passed": a.passed,
+            "failure": a.failure(),
+        }
+        if a.poles.holds:
+            res = sim.run(experiment, design=design)
+            m = res.metrics
+            row.update(
+                {
+                    "status": res.status,
+                    "max_pe": m and m.max_pe,
+                    "pe_1": m and m.pe_1,
+                    "pe_2": m and m.pe_2,
+                    "tau_max": None if m is None else list(m.tau_max),
+                }
+            )
+        else:
+            row.update(
+                {
+                    "status": "not simulated: A is not Hurwitz (Assumption 2.1)",
+                    "max_pe": None,
+                    "pe_1": None,
+                    "pe_2": None,
+                    "tau_max": None,
+                }
+            )
+        rows.append(row)
+    return {
+        "experiment": experiment,
+        "parameters": list(ranges),
+        "friction": sim.settings.friction,
+        "rows": rows,
+    }

@@ -1,0 +1,88 @@
+"""The tightest guarantee, simulated: ``acm-design analyze --optimize-Q MODE``.
+
+:func:`~acm_design.analysis.tighten.optimize_q` chooses Q of (2.5) (normalised
+to lambda_m(Q) = 1) for the smallest ultimate bound d1 of Theorem 2.1.  P
+enters the controller through alpha = B^T P x of (2.8), so another Q is another
+closed loop: :func:`tighten_study` simulates the proposed method in the payload
+environment with the design's Q and with the optimised one, and reports for
+both the bound d1, the simulated max ||x||, their ratio (the conservatism of
+the guarantee) and the tracking error.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from acm_design.analysis.design import is_diagonal
+from acm_design.analysis.environments import UncertaintyStore
+from acm_design.errors import InputError
+
+#: a diverging run is retried once with the step divided by this (a stiff loop, not an unstable one)
+STIFF_RETRY = 5
+
+
+def tighten_study(sim, mode: str = "diagonal", store=None, max_condition=None) -> dict:
+    """Before/after of :func:`optimize_q` on ``sim``'s design (module doc).
+
+    Returns
+    -------
+    dict
+        ``optimization`` (:meth:`QOptimization.as_dict`), ``experiment`` and
+        ``before``/``after``: ``d1``, ``mu``, ``d2``, ``max_x_norm``,
+        ``conservatism`` (d1 / max ||x||), ``envelope_holds``, ``max_pe``,
+        ``pe_2``, ``status``.
+    """
+    from acm_design.analysis.tighten import MAX_CONDITION, optimize_q
+    from acm_design.simulation.guarantees import theorem_check
+
+    store = store or UncertaintyStore()
+    kappa = MAX_CONDITION if max_condition is None else max_condition
+    opt = optimize_q(sim.design, mode=mode, store=store, max_condition=kappa)
+    suite = sim.suite
+    name = f"{suite.proposed}/{suite.environment(payload=True, rounded=False, delay=False).name}"
+    out = {"optimization": opt.as_dict(), "experiment": name}
+    for key, design in (("before", sim.design), ("after", opt.design)):
+        res = sim.run(name, design=design)
+        row = {"status": res.status, "max_pe": None, "pe_2": None, "step": sim.settings.step}
+        if res.metrics is None and key == "after":  # a large P: B^T P x can make it stiff
+            h = sim.settings.step / STIFF_RETRY
+            finer = sim.run(name, design=design, step=h)
+            if finer.metrics is not None:  # stable with a finer step: stiff, not unstable
+                row["stiff"] = {"step": sim.settings.step, "status": res.status}
+                res, row["step"], row["status"] = finer, h, finer.status
+            else:
+                row["also_at"] = {"step": h, "status": finer.status}
+        if res.metrics is not None:
+            chk = theorem_check(sim, name, res, store=store, design=design)
+            x_max = float(chk.x_norm.max())
+            row.update(
+                max_pe=res.metrics.max_pe,
+                pe_2=res.metrics.pe_2,
+                d1=chk.bounds.d1,
+                mu=chk.bounds.mu,
+                d2=chk.bounds.d2,
+                max_x_norm=x_max,
+                conservatism=chk.bounds.d1 / x_max,
+                envelope_holds=chk.holds,
+            )
+        out[key] = row
+    return out
+
+
+def tightest_for_report(sim, store, max_condition: float) -> dict:
+    """:func:`tighten_study` for any design: the search starts from the design's own Q.
+
+    A diagonal Q is searched over diagonal Q's, any other over full ones; the
+    bound on kappa(Q) is ``max_condition`` or the design's own kappa(Q) if larger.
+    A design the search cannot start from gives ``{"not_applicable": reason}``.
+    """
+    Q = sim.design.adaptive.Q
+    try:
+        return tighten_study(
+            sim,
+            "diagonal" if is_diagonal(Q) else "full",
+            store=store,
+            max_condition=max(max_condition, float(np.linalg.cond(Q))),
+        )
+    except InputError as exc:
+        return {"not_applicable": str(exc)}
