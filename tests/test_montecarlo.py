@@ -18,22 +18,20 @@ from scipy.stats import binomtest
 
 from acm_design.analysis.bounds import TheoremBounds
 from acm_design.errors import InputError
-from acm_design.outputs import montecarlo_dask
-from acm_design.outputs.montecarlo import make_context, rerun_sample, run_study
-from acm_design.outputs.montecarlo_draws import sample_arm, sample_uniforms
-from acm_design.outputs.montecarlo_plots import draw_ecdf, draw_histogram
-from acm_design.outputs.montecarlo_stats import (
-    clopper_pearson,
+from acm_design.outputs.montecarlo_folder import (
     load_study_folder,
-    method_summary,
     rerun_from,
     samples_csv,
-    summary_document,
     write_study,
 )
-from acm_design.outputs.montecarlo_study import load_study, parse_study, study_with
+from acm_design.outputs.montecarlo_plots import draw_ecdf, draw_histogram
 from acm_design.simulation.batch import BatchRunner, envelope_input, run_structure
 from acm_design.simulation.simulate import SimSettings, Simulator
+from acm_design.studies import montecarlo_dask
+from acm_design.studies.montecarlo import make_context, rerun_sample, run_study
+from acm_design.studies.montecarlo_draws import sample_arm, sample_uniforms
+from acm_design.studies.montecarlo_stats import clopper_pearson, method_summary, summary_document
+from acm_design.studies.montecarlo_study import load_study, parse_study, study_with
 
 HORIZON = 0.3
 BATCH, THREADS = 3, 2  # one artifact for the batch test, the local engine and the CLI
@@ -186,7 +184,7 @@ def test_dask_engine_equals_local(study):
 def test_a_scheduler_without_workers_gives_up_in_one_line(ctx, monkeypatch):
     """No task can finish: the study stops after NO_PROGRESS_TIMEOUT, naming the cause."""
     distributed = pytest.importorskip("dask.distributed")
-    from acm_design.outputs import montecarlo_dask
+    from acm_design.studies import montecarlo_dask
 
     monkeypatch.setattr(montecarlo_dask, "NO_PROGRESS_TIMEOUT", 1.0)
     monkeypatch.setattr(montecarlo_dask, "TIMEOUT_PER_RUN", 0.25)  # x 4 samples x 1 method
@@ -274,7 +272,7 @@ def test_written_folder_reruns_a_sample(local, tmp_path, capsys):
 
 def test_study_folder_is_written_as_a_whole(local, tmp_path, monkeypatch):
     """A failure while writing leaves the folder as it was; a rewrite drops stale files."""
-    from acm_design.outputs import montecarlo_stats
+    from acm_design.outputs import montecarlo_folder
 
     out = tmp_path / "mc"
     first = write_study(local, out, figures=False)
@@ -285,7 +283,7 @@ def test_study_folder_is_written_as_a_whole(local, tmp_path, monkeypatch):
     def broken(*_a, **_k):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(montecarlo_stats, "samples_csv", broken)
+    monkeypatch.setattr(montecarlo_folder, "samples_csv", broken)
     with pytest.raises(InputError, match="No space left on device") as exc:
         write_study(local, out, figures=False)
     _one_line(exc)
@@ -378,8 +376,8 @@ def test_a_failure_inside_round_off_is_counted_as_marginal(local):
 
 def test_envelope_is_a_count_where_checked_and_null_where_not(local, ctx):
     """Where the study checks the envelope it is a count, 0 included; elsewhere null."""
-    from acm_design.outputs.montecarlo_checks import envelope_applies
-    from acm_design.outputs.montecarlo_study import study_with
+    from acm_design.studies.montecarlo_checks import envelope_applies
+    from acm_design.studies.montecarlo_study import study_with
 
     res = local.of("ACM")
     no_assumption = [replace(s, envelope_held=None, envelope_ratio=None) for s in res]
@@ -402,9 +400,9 @@ def test_envelope_is_a_count_where_checked_and_null_where_not(local, ctx):
 
 def test_a_sampled_violation_is_rechecked_with_the_guaranteed_constants(study, monkeypatch):
     """Envelopes of the sampled constants made 100x too tight fail; analyze's constants hold."""
-    from acm_design.outputs.montecarlo_checks import SampledConstants
-    from acm_design.outputs.montecarlo_evaluate import StudyEvaluator
     from acm_design.simulation.batch_graph import envelope_layout
+    from acm_design.studies.montecarlo_checks import SampledConstants
+    from acm_design.studies.montecarlo_evaluate import StudyEvaluator
 
     original = StudyEvaluator.envelope
 
@@ -457,8 +455,8 @@ def test_a_sampled_violation_is_rechecked_with_the_guaranteed_constants(study, m
 
 def test_the_studys_friction_vs_reaches_every_run(study, tmp_path):
     """[montecarlo.friction] v_s (and --friction-vs) shape the true arms' Coulomb term."""
-    from acm_design.outputs.montecarlo_evaluate import StudyEvaluator
-    from acm_design.outputs.montecarlo_stats import study_toml
+    from acm_design.outputs.montecarlo_folder import study_toml
+    from acm_design.studies.montecarlo_evaluate import StudyEvaluator
 
     smooth = study_with(study, friction="coulomb", friction_vs=0.37, samples=2)
     ev = StudyEvaluator(make_context(smooth, toolchain=None), 1, 2)
@@ -472,7 +470,7 @@ def test_the_studys_friction_vs_reaches_every_run(study, tmp_path):
 
 def test_a_drawn_friction_too_stiff_for_the_step_is_refused_naming_the_sample(study):
     """The base arm's friction suits h, a drawn 3x stiffer one would not: no false "unstable"."""
-    from acm_design.outputs.montecarlo_study import FactorDistribution
+    from acm_design.studies.montecarlo_study import FactorDistribution
 
     stiff = study_with(
         study,
@@ -618,7 +616,7 @@ def test_command_json_and_folder(tmp_path, capsys, local):
 def test_the_sampled_check_equals_numpy_over_its_points(ctx):
     """The compiled check (closed-form eigenvalues, reduced in the graph) against NumPy's
     norms and eigenvalues of the arm's D, N, g at the same points, one point at a time."""
-    from acm_design.outputs.montecarlo_evaluate import StudyEvaluator
+    from acm_design.studies.montecarlo_evaluate import StudyEvaluator
 
     ev = StudyEvaluator(ctx, 1, 1)
     arm = sample_arm(ctx.study, ev.base, 3)
@@ -652,7 +650,7 @@ def test_the_sampled_check_equals_numpy_over_its_points(ctx):
 def test_closed_form_eigenvalues_match_numpy():
     import casadi as ca
 
-    from acm_design.outputs.montecarlo_checks import symmetric_eigen_range
+    from acm_design.studies.montecarlo_checks import symmetric_eigen_range
 
     rng = np.random.default_rng(3)
     for n in (1, 2, 3):
@@ -670,7 +668,7 @@ def test_closed_form_eigenvalues_match_numpy():
 def test_a_study_too_large_for_memory_is_refused_before_running(ctx):
     from dataclasses import replace
 
-    from acm_design.outputs.montecarlo import run_study
+    from acm_design.studies.montecarlo import run_study
 
     huge = replace(ctx, study=replace(ctx.study, samples=9_000_000))
     with pytest.raises(InputError, match="would not fit"):

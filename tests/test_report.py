@@ -53,11 +53,11 @@ _COMPUTED = {}  # what the `report` fixture's run computed, reused by `computed`
 def native_artifacts():
     """Every compiled artifact the report uses, built as another machine's (an FMA build,
     conftest.another_machine) -- first, so that the report fixture below only computes."""
-    from acm_design.outputs.montecarlo import cpu_count
-    from acm_design.outputs.montecarlo_evaluate import StudyEvaluator
     from acm_design.outputs.report_results import REPORT_DELAYS, REPORT_MC_SAMPLES
     from acm_design.outputs.report_results import robustness_context as mc_context
     from acm_design.simulation.simulate import Simulator
+    from acm_design.studies.montecarlo import cpu_count
+    from acm_design.studies.montecarlo_evaluate import StudyEvaluator
 
     with another_machine():
         sim = Simulator()

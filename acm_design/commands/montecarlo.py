@@ -31,7 +31,7 @@ def _float(text: str, option: str) -> float:
 
 def parse_payload(text: str):
     """``LO:HI`` [kg] (uniform; ``M`` or ``M:M`` fixed) -> a ValueDistribution."""
-    from acm_design.outputs.montecarlo_study import parse_value
+    from acm_design.studies.montecarlo_study import parse_value
 
     lo, sep, hi = text.partition(":")
     low = _float(lo, "--payload")
@@ -53,7 +53,7 @@ def parse_payload(text: str):
 
 def parse_position(text: str):
     """``R`` [m]: the payload uniform in [-R, R] on each axis of the hand frame (0: fixed)."""
-    from acm_design.outputs.montecarlo_study import parse_value
+    from acm_design.studies.montecarlo_study import parse_value
 
     r = _float(text, "--payload-position")
     if r < 0:
@@ -67,7 +67,7 @@ def parse_position(text: str):
 
 def parse_spread(text: str, study) -> dict:
     """``FRACTION[:DISTRIBUTION]`` -> every parameter group's factor distribution."""
-    from acm_design.outputs.montecarlo_study import DISTRIBUTIONS, GROUPS, parse_factor
+    from acm_design.studies.montecarlo_study import DISTRIBUTIONS, GROUPS, parse_factor
 
     frac, sep, kind = text.partition(":")
     spread = _float(frac, "--spread")
@@ -90,7 +90,7 @@ def parse_spread(text: str, study) -> dict:
 def parse_delay(text: str) -> tuple[float, str]:
     """``T[:MODE]`` -> (T [s], mode); T = 0 turns the delay off."""
     from acm_design.limits import check_number
-    from acm_design.outputs.montecarlo_study import STUDY_DELAY_MODES
+    from acm_design.studies.montecarlo_study import STUDY_DELAY_MODES
 
     t, sep, mode = text.partition(":")
     seconds = _float(t, "--delay")
@@ -106,7 +106,7 @@ def study_from_args(args):
     """The study file (``--study``, default the shipped one) with the options applied."""
     from acm_design.limits import check_number
     from acm_design.model.friction import FRICTION_MODES
-    from acm_design.outputs.montecarlo_study import load_study, study_with
+    from acm_design.studies.montecarlo_study import load_study, study_with
 
     study = load_study("montecarlo" if args.study is None else args.study)
     changes = {}
@@ -223,8 +223,9 @@ def _print_text(doc: dict, run: dict) -> None:
 
 def cmd_montecarlo(args) -> int:
     """``acm-design montecarlo``: every option checked, the study run, summary printed/written."""
-    from acm_design.outputs.montecarlo import ENGINES, make_context, run_study
-    from acm_design.outputs.montecarlo_stats import summary_document, write_study
+    from acm_design.outputs.montecarlo_folder import write_study
+    from acm_design.studies.montecarlo import ENGINES, make_context, run_study
+    from acm_design.studies.montecarlo_stats import summary_document
 
     out = None if getattr(args, "out", None) is None else check_output_dir(args.out, "--out")
     engine = getattr(args, "engine", None) or "local"
@@ -240,7 +241,7 @@ def cmd_montecarlo(args) -> int:
             "(--workers sizes a local cluster or the local threads)"
         )
     if engine == "dask":
-        from acm_design.outputs.montecarlo_dask import _dask
+        from acm_design.studies.montecarlo_dask import _dask
 
         _dask()  # Dask installed, or one line now
     study = study_from_args(args)

@@ -131,7 +131,7 @@ def _simulate_sample(args, csv_path, plot_path) -> int:
     """``simulate METHOD --from-sample DIR:INDEX``: one Monte Carlo sample alone, with signals."""
     import csv
 
-    from acm_design.outputs.montecarlo_stats import parse_sample_ref, rerun_from
+    from acm_design.outputs.montecarlo_folder import parse_sample_ref, rerun_from
 
     given = [k for k in _SAMPLE_FIXED if getattr(args, k, None) is not None]
     default = args.defaults.get  # the command line's defaults (cli.main)

@@ -398,13 +398,13 @@ def run_bench(
 def _montecarlo(sim, samples: int, single_s: float, say) -> dict:
     """Batch vs sequential runs, and a ``samples``-sample ACM study per run (local, Dask)."""
 
-    from acm_design.outputs.montecarlo import make_context
     from acm_design.outputs.montecarlo_bench import (
         batch_throughput,
         interleaved_ratio,
         study_throughput,
     )
-    from acm_design.outputs.montecarlo_study import load_study, study_with
+    from acm_design.studies.montecarlo import make_context
+    from acm_design.studies.montecarlo_study import load_study, study_with
 
     say("timing one-call batches against sequential runs")
     batch = batch_throughput(sim)

@@ -72,11 +72,11 @@ def study_throughput(ctx, engine: str = "local", workers: int = 2, batch: int = 
     """
     from dataclasses import replace
 
-    from acm_design.outputs.montecarlo import make_context, run_study
+    from acm_design.studies.montecarlo import make_context, run_study
 
     batch = min(batch, ctx.study.samples)
     if engine == "dask":
-        from acm_design.outputs.montecarlo_dask import prepare_artifacts
+        from acm_design.studies.montecarlo_dask import prepare_artifacts
 
         prepare_artifacts(ctx, batch)
     else:
@@ -97,7 +97,7 @@ def interleaved_ratio(ctx, single, rounds: int = 10, samples: int = 100, workers
     """
     from dataclasses import replace
 
-    from acm_design.outputs.montecarlo import make_context, run_study
+    from acm_design.studies.montecarlo import make_context, run_study
 
     small = replace(ctx.study, samples=samples)
     small_ctx = make_context(small, ctx.design, ctx.suite, ctx.model, ctx.toolchain)

@@ -25,12 +25,12 @@ from acm_design.analysis.design_files import design_file_text, is_papers_design
 from acm_design.analysis.environments import UncertaintyStore
 from acm_design.errors import CheckFailed
 from acm_design.model.robot import load_model
-from acm_design.outputs.montecarlo_stats import summary_document
 from acm_design.simulation.experiments import Roles
 from acm_design.simulation.guarantees import theorem_check
 from acm_design.simulation.simulate import Simulator
 from acm_design.studies.claims import claims
 from acm_design.studies.delay_sweep import delay_sweep
+from acm_design.studies.montecarlo_stats import summary_document
 from acm_design.studies.rate_sweep import rate_sweep
 from acm_design.studies.reproduce import parse_grid, reproduce
 from acm_design.studies.table import method_ratios, table_rows
@@ -131,8 +131,8 @@ def _theorem_section(chk) -> dict:
 def robustness_context(sim):
     """The report's Monte Carlo study: the default study file, :data:`REPORT_MC_SAMPLES` arms,
     with the report's friction of the true arm when it has one (a ``StudyContext``)."""
-    from acm_design.outputs.montecarlo import make_context
-    from acm_design.outputs.montecarlo_study import load_study, study_with
+    from acm_design.studies.montecarlo import make_context
+    from acm_design.studies.montecarlo_study import load_study, study_with
 
     study = study_with(
         load_study(),
@@ -146,7 +146,7 @@ def robustness_context(sim):
 
 def robustness_study(sim):
     """:func:`robustness_context` run on the local engine, one batch."""
-    from acm_design.outputs.montecarlo import run_study
+    from acm_design.studies.montecarlo import run_study
 
     return run_study(robustness_context(sim), engine="local", batch=REPORT_MC_SAMPLES)
 

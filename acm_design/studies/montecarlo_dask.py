@@ -3,7 +3,7 @@
 Dask is imported here only.  :func:`run_dask` starts a
 ``dask.distributed.LocalCluster`` of ``workers`` processes (one thread each)
 unless ``scheduler`` names a running scheduler, submits one task per batch of
-consecutive samples (:func:`~acm_design.outputs.montecarlo.evaluate_samples`:
+consecutive samples (:func:`~acm_design.studies.montecarlo.evaluate_samples`:
 ``batch`` samples, every method, one compiled call of ``batch`` runs per
 method) and yields each task's results as it finishes (``as_completed``).
 
@@ -23,7 +23,7 @@ from __future__ import annotations
 import asyncio
 
 from acm_design.errors import InputError
-from acm_design.outputs.montecarlo_evaluate import StudyEvaluator, evaluate_samples
+from acm_design.studies.montecarlo_evaluate import StudyEvaluator, evaluate_samples
 
 CONNECT_TIMEOUT = "5s"
 #: seconds without one finished task after which a study gives up (no worker, workers that

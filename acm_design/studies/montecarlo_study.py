@@ -36,7 +36,7 @@ Distributions
     positive semi-definite); per active joint the motor inertia Jm and, with
     friction on, its B, Tc+ and Tc- at the motor.
 
-The draws of each sample are :mod:`acm_design.outputs.montecarlo_draws`.
+The draws of each sample are :mod:`acm_design.studies.montecarlo_draws`.
 """
 
 from __future__ import annotations
@@ -271,7 +271,7 @@ class Study:
         RK4 step h and final time [s].
     check_points : int
         (q, u) points of the sampled assumption check (module doc of
-        :mod:`acm_design.outputs.montecarlo`).
+        :mod:`acm_design.studies.montecarlo`).
     payload_mass, payload_position : ValueDistribution
         [kg] and the offset from the hand point in the hand frame [m].
     parameters : dict of str to FactorDistribution

@@ -6,7 +6,7 @@ check's points) and turns samples into :class:`SampleResult` s in three steps
 -- :meth:`~StudyEvaluator.prepare` (Python: draws, checks, packing),
 :meth:`~StudyEvaluator.compute` (the compiled calls, without the GIL) and
 :meth:`~StudyEvaluator.finish`; :func:`evaluate_samples` is all three, the
-unit of work of either engine (:mod:`acm_design.outputs.montecarlo`).
+unit of work of either engine (:mod:`acm_design.studies.montecarlo`).
 """
 
 from __future__ import annotations
@@ -20,7 +20,10 @@ import numpy as np
 from acm_design.analysis.bounds import theorem_bounds
 from acm_design.analysis.environments import search_box
 from acm_design.analysis.uncertainty import entering_joints
-from acm_design.outputs.montecarlo_checks import (
+from acm_design.simulation.batch import BatchRunner, envelope_input
+from acm_design.simulation.codegen import STORE
+from acm_design.simulation.runspec import SimSettings, build_run_spec
+from acm_design.studies.montecarlo_checks import (
     CHECK_OUTPUTS,
     SampledConstants,
     check_function,
@@ -28,13 +31,10 @@ from acm_design.outputs.montecarlo_checks import (
     envelope_applies,
     sampled_constants,
 )
-from acm_design.outputs.montecarlo_draws import SampleArm, sample_arm
-from acm_design.simulation.batch import BatchRunner, envelope_input
-from acm_design.simulation.codegen import STORE
-from acm_design.simulation.runspec import SimSettings, build_run_spec
+from acm_design.studies.montecarlo_draws import SampleArm, sample_arm
 
-if TYPE_CHECKING:  # the context is built in acm_design.outputs.montecarlo
-    from acm_design.outputs.montecarlo import StudyContext
+if TYPE_CHECKING:  # the context is built in acm_design.studies.montecarlo
+    from acm_design.studies.montecarlo import StudyContext
 
 
 @dataclass(frozen=True)
@@ -71,7 +71,7 @@ class SampleResult:
         guaranteed constants of ``analyze`` for its arm (True: a counterexample
         to Theorem 2.1; False: the sampled constants were too tight, or the
         guaranteed check finds an assumption failing);
-        :mod:`acm_design.outputs.montecarlo_confirm`.  None otherwise.
+        :mod:`acm_design.studies.montecarlo_confirm`.  None otherwise.
     """
 
     index: int

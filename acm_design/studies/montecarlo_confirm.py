@@ -1,7 +1,7 @@
 """A sampled Theorem 2.1 violation re-checked with the guaranteed constants of ``analyze``.
 
 The envelope of a Monte Carlo sample uses *sampled* uncertainty constants
-(:mod:`acm_design.outputs.montecarlo_checks`): maxima over fixed points, so
+(:mod:`acm_design.studies.montecarlo_checks`): maxima over fixed points, so
 they can fall below the true worst case (b3 of the paper's arm with its 5 kg
 payload against the rounded model: 1.10 sampled at 256 points, 1.35 from
 ``analyze``), which makes theta and the envelope (2.17)-(2.18) too tight.
@@ -24,9 +24,9 @@ from dataclasses import replace
 import numpy as np
 
 from acm_design.analysis.environments import UncertaintyStore
-from acm_design.outputs.montecarlo_checks import SampledConstants
-from acm_design.outputs.montecarlo_draws import sample_arm
-from acm_design.outputs.montecarlo_evaluate import StudyEvaluator
+from acm_design.studies.montecarlo_checks import SampledConstants
+from acm_design.studies.montecarlo_draws import sample_arm
+from acm_design.studies.montecarlo_evaluate import StudyEvaluator
 
 
 def is_candidate(sample) -> bool:

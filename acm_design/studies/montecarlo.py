@@ -1,13 +1,13 @@
 """Monte Carlo robustness: every sample's arm run by every method, metrics and checks.
 
-:func:`run_study` draws the samples of a :class:`~acm_design.outputs.montecarlo_study.Study`
-(:func:`~acm_design.outputs.montecarlo_draws.sample_arm`), runs each method on
+:func:`run_study` draws the samples of a :class:`~acm_design.studies.montecarlo_study.Study`
+(:func:`~acm_design.studies.montecarlo_draws.sample_arm`), runs each method on
 them in compiled batches (:class:`~acm_design.simulation.batch.BatchRunner`)
-and summarises (:mod:`acm_design.outputs.montecarlo_stats`).  Work is cut
+and summarises (:mod:`acm_design.studies.montecarlo_stats`).  Work is cut
 into tasks of ``batch`` consecutive samples, each evaluated by
 :func:`evaluate_samples` -- locally one after the other (one compiled call of
 ``batch`` runs per method, ``workers`` threads), or on a Dask cluster
-(:mod:`acm_design.outputs.montecarlo_dask`).  Locally, the Python part of a
+(:mod:`acm_design.studies.montecarlo_dask`).  Locally, the Python part of a
 task (draws, checks, packing the inputs, assembling the results) runs while
 the previous task's compiled calls run on the other threads.  A sample's
 result depends on its index only, never on the engine, the batch size or the
@@ -36,7 +36,7 @@ Theorem 2.1 envelope (methods with states ``xf`` and ``theta_hat``: the ACM)
     step (evaluated inside the compiled run).  None where the assumptions fail
     or the method has no such states.  A violation of this sampled envelope is
     re-checked with the guaranteed constants of ``analyze`` for that arm
-    (:mod:`acm_design.outputs.montecarlo_confirm`): ``envelope_confirmed``.
+    (:mod:`acm_design.studies.montecarlo_confirm`): ``envelope_confirmed``.
 """
 
 from __future__ import annotations
@@ -49,16 +49,16 @@ from dataclasses import dataclass, replace
 from acm_design.analysis.design import Design, load_design
 from acm_design.errors import InputError, stop_if_signalled
 from acm_design.limits import check_memory, check_number
-from acm_design.outputs.montecarlo_confirm import confirm_violations
-from acm_design.outputs.montecarlo_dask import run_dask
-from acm_design.outputs.montecarlo_draws import sample_arm
-from acm_design.outputs.montecarlo_evaluate import (
+from acm_design.simulation.runspec import SimSettings
+from acm_design.studies.montecarlo_confirm import confirm_violations
+from acm_design.studies.montecarlo_dask import run_dask
+from acm_design.studies.montecarlo_draws import sample_arm
+from acm_design.studies.montecarlo_evaluate import (
     SampleResult,
     StudyEvaluator,
     evaluate_samples,
 )
-from acm_design.outputs.montecarlo_study import Study
-from acm_design.simulation.runspec import SimSettings
+from acm_design.studies.montecarlo_study import Study
 
 __all__ = [
     "SampleResult",
@@ -216,7 +216,7 @@ def run_study(
         :func:`make_context`.
     engine : {"local", "dask"}
         ``local``: this process, ``workers`` threads per compiled call
-        (default: the CPU count); ``dask``: :mod:`acm_design.outputs.montecarlo_dask`.
+        (default: the CPU count); ``dask``: :mod:`acm_design.studies.montecarlo_dask`.
     workers : int, optional
         Threads (local) or worker processes of a started cluster (dask).
     batch : int

@@ -18,7 +18,7 @@ import numpy as np
 
 from acm_design.errors import InputError
 from acm_design.model.robot import RobotModel
-from acm_design.outputs.montecarlo_study import Study
+from acm_design.studies.montecarlo_study import Study
 
 
 @dataclass(frozen=True)
