@@ -53,11 +53,11 @@ _COMPUTED = {}  # what the `report` fixture's run computed, reused by `computed`
 def native_artifacts():
     """Every compiled artifact the report uses, built as another machine's (an FMA build,
     conftest.another_machine) -- first, so that the report fixture below only computes."""
-    from acm_design.outputs.report_results import REPORT_DELAYS, REPORT_MC_SAMPLES
-    from acm_design.outputs.report_results import robustness_context as mc_context
     from acm_design.simulation.simulate import Simulator
     from acm_design.studies.montecarlo import cpu_count
     from acm_design.studies.montecarlo_evaluate import StudyEvaluator
+    from acm_design.studies.report_results import REPORT_DELAYS, REPORT_MC_SAMPLES
+    from acm_design.studies.report_results import robustness_context as mc_context
 
     with another_machine():
         sim = Simulator()
@@ -1198,7 +1198,7 @@ def test_a_foreign_results_json_does_not_delete_its_figures(fast, tmp_path):
 
 
 def test_a_non_finite_figure_is_null(fast, computed, monkeypatch, tmp_path):
-    from acm_design.outputs.report_results import ReportResults
+    from acm_design.studies.report_results import ReportResults
 
     results, runs = computed
     bad = copy.deepcopy(results.as_dict())

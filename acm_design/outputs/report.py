@@ -124,8 +124,8 @@ from acm_design.outputs.report_install import (
     remove_empty,
     signals_held,
 )
-from acm_design.outputs.report_results import compute_results
 from acm_design.outputs.report_text import build_document
+from acm_design.studies.report_results import compute_results
 
 SCHEMA = "acm-design-report/3"
 RUN_SCHEMA = "acm-design-run/1"

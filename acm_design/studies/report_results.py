@@ -6,9 +6,10 @@ Theorem 2.1 along the no-delay runs of the proposed method, the delay
 interpretations, the design-set sensitivity and a what-if study of the model
 choices.  Which experiments play which part -- the proposed method and its
 baseline, the environment of Figs. 1-3 -- comes from the experiments file
-(:class:`Roles`); no experiment name is written here.  The JSON-ready results
-are a dict laid out as documented in :mod:`acm_design.outputs.report`; the
-live objects the figures need are in :class:`ReportRuns`.
+(:class:`~acm_design.simulation.experiments.Roles`); no experiment name is
+written here.  The JSON-ready results are a dict laid out as documented in
+:mod:`acm_design.outputs.report`; the live objects the figures need are in
+:class:`ReportRuns`.
 """
 
 from __future__ import annotations
