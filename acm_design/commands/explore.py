@@ -160,16 +160,9 @@ def _explore_window(plt, explorer, save, export_dir) -> int:
     def on_export(design):
         from acm_design.outputs.export_c import export_c
         from acm_design.outputs.export_c_folder import is_export
-        from acm_design.simulation.simulate import Simulator
 
         sim = explorer.sim
-        s = Simulator(
-            design=design,
-            suite=sim.suite,
-            settings=sim.settings,
-            model=sim.model,
-            toolchain=sim.toolchain,
-        )
+        s = sim.variant(design=design)
         res = export_c(
             export_dir,
             method=sim.suite.proposed,

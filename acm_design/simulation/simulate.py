@@ -211,6 +211,18 @@ class Simulator:
         self._progress = progress
         self._controllers = {}
 
+    def variant(self, design=None, suite=None, settings=None, model=None) -> Simulator:
+        """This simulator with some of its inputs replaced (the rest, the toolchain and
+        the progress callback kept; compiled artifacts are shared through the store)."""
+        return Simulator(
+            design=design or self.design,
+            suite=suite or self.suite,
+            settings=settings or self.settings,
+            model=model or self.model,
+            toolchain=self.toolchain,
+            progress=self._progress,
+        )
+
     # ------------------------------------------------------------- structure
     def controller(self, method: str):
         """The controller of a method of the experiments file."""

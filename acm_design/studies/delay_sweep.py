@@ -108,17 +108,10 @@ def delay_sweep(sim, delays=DEFAULT_DELAYS, modes=MODES, methods=None) -> dict:
 
 def _with_delay(sim, T: float):
     """The simulator with another delay T (same artifacts: T is a runtime input)."""
-    from acm_design.simulation.simulate import Simulator
 
     if T == sim.suite.delay_seconds:
         return sim
-    return Simulator(
-        design=sim.design,
-        suite=replace(sim.suite, delay_seconds=T),
-        settings=sim.settings,
-        model=sim.model,
-        toolchain=sim.toolchain,
-    )
+    return sim.variant(suite=replace(sim.suite, delay_seconds=T))
 
 
 def delay_claim(data: dict, method: str) -> dict:

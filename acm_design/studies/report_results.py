@@ -224,13 +224,7 @@ def compute_results(design: Design, progress=None, settings=None):
     reference = replace(load_design(design.source), settings=design.settings)
     if not papers and design_file_text(reference) != design_file_text(design):
         say("the paper's design, for comparison")  # your design beside it, same experiments
-        ref = Simulator(
-            design=reference,
-            suite=sim.suite,
-            settings=sim.settings,
-            model=sim.model,
-            toolchain=sim.toolchain,
-        )
+        ref = sim.variant(design=reference)
         papers_runs = {e.name: figures_of(ref.run(e)) for e in sim.suite.experiments()}
 
     say("delay interpretations")

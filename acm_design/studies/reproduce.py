@@ -43,7 +43,6 @@ from acm_design.model.friction import FRICTION_MODES
 from acm_design.model.robot import load_model
 from acm_design.simulation.closed_loop import DELAY_MODES as LOOP_DELAY_MODES
 from acm_design.simulation.experiments import Roles
-from acm_design.simulation.simulate import Simulator
 from acm_design.studies.claims import claims
 from acm_design.studies.table import FIGURES, method_ratios, table_rows
 
@@ -192,12 +191,11 @@ def reproduce(sim, interpretations, progress=None) -> dict:
             adaptive=replace(sim.design.adaptive, Q=it.Q * np.eye(sim.design.adaptive.Q.shape[0])),
         )
         settings = replace(sim.settings, friction=it.friction, delay_mode=it.delay_mode)
-        s = Simulator(
+        s = sim.variant(
             design=design,
             suite=replace(suite, delay_seconds=it.delay),
             settings=settings,
             model=models[it.armature],
-            toolchain=sim.toolchain,
         )
         if key not in steady:
             say(f"reproduce: {it.label()} (no-delay runs)")
