@@ -25,12 +25,24 @@ import sys
 import warnings
 
 from acm_design.errors import SIGNALLED, CheckFailed, InputError
+from acm_design.options import DESIGN_OPTIONS
 
 #: what the machine answers a write (or an access) it refuses (a full disk, a read-only or
 #: forbidden folder, a quota): one line naming the file, exit 2
 WRITE_ERRORS = frozenset(
     {errno.ENOSPC, errno.EACCES, errno.EROFS, errno.EPERM, errno.EDQUOT, errno.EFBIG}
 )
+
+
+#: argparse keywords of each kind of option (acm_design.options.KINDS): a matrix and a
+#: text stay strings (parsed with their own one-line errors), None meaning "not given"
+_PARSE = {
+    "matrix": lambda o: {},
+    "text": lambda o: {},
+    "float": lambda o: {"type": float},
+    "int": lambda o: {"type": int},
+    "choice": lambda o: {"choices": list(o.choices)},
+}
 
 
 def add_design_options(p: argparse.ArgumentParser) -> None:
@@ -41,21 +53,8 @@ def add_design_options(p: argparse.ArgumentParser) -> None:
         "--design", help="design file (TOML, any subset of these options; options override it)"
     )
     g.add_argument("--design-set", help="footnote design set of Table 1: '*', '+' or '#'")
-    g.add_argument("--kp", help="Kp: scalar (x I), diagonal a,b,c or JSON rows")
-    g.add_argument("--kv", help="Kv: scalar (x I), diagonal or JSON rows")
-    g.add_argument("--Lambda", help="Theorem 3.1: Kv = 2 Lambda, Kp = Lambda^2 (diagonal)")
-    g.add_argument("--filter-pole", type=float, help="alpha of the filter (3.11)")
-    g.add_argument("--beta", type=float, help="beta of (3.9)")
-    g.add_argument("--gamma", type=float, help="gamma of (3.9)")
-    g.add_argument("--eps", type=float, help="epsilon of (2.9)")
-    g.add_argument("--leakage", type=float, help="lambda of the adaptive law (2.7)")
-    g.add_argument("--L", help="adaptation gain L of (2.7): scalar, diagonal or JSON rows")
-    g.add_argument("--Q", help="Q of the Lyapunov equation (2.5) (paper: unstated; default I)")
-    g.add_argument("--payload", type=float, help="payload of the true arm [kg]")
-    g.add_argument("--digits", help="nominal model's significant digits, or 'none'")
-    g.add_argument("--box", choices=["trajectory", "joint_limits"], help="worst-case search box")
-    g.add_argument("--box-margin", type=float, help="margin around the trajectory box [deg]")
-    g.add_argument("--samples", type=int, help="dense samples per worst-case search")
+    for option in DESIGN_OPTIONS:  # declared once (acm_design.options)
+        g.add_argument(option.flag, help=option.help, **_PARSE[option.kind](option))
 
 
 def add_run_options(p) -> None:

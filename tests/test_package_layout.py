@@ -12,6 +12,7 @@ PACKAGE = ROOT / "acm_design"
 STAGES = {  # top-level module or sub-package -> its stage
     "errors": 0,
     "limits": 0,
+    "options": 0,
     "files": 0,
     "model": 1,
     "analysis": 2,

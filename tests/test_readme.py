@@ -105,3 +105,11 @@ def test_readme_times_come_from_the_measured_block():
         r"|\d+(?:\.\d+)?\s?ms (?:per|median|warm)|\d+(?:\.\d+)?[–-]\d+(?:\.\d+)? s on"
     )
     assert timing.findall(prose) == []
+
+
+def test_design_options_table_is_the_declarations():
+    from acm_design.options import options_table
+
+    text = (ROOT / "README.md").read_text()
+    section = text.split("### Design options", 1)[1].split("\n#", 1)[0]
+    assert options_table() in section

@@ -28,6 +28,7 @@ from acm_design.analysis.uncertainty import P_THETA
 from acm_design.errors import InputError
 from acm_design.limits import check_entries, check_number
 from acm_design.model.params import model_path, read_toml
+from acm_design.options import DESIGN_OPTIONS
 
 
 def as_matrix(value, n: int, name: str, limit: str | None = None) -> np.ndarray:
@@ -325,7 +326,10 @@ ANALYSIS_FIELDS = (
 )
 OVERRIDES = ("kp", "kv", "Lambda", *GAIN_FIELDS[2:], *DESIGN_SET_FIELDS, *ANALYSIS_FIELDS[1:])
 # command-line spelling of each override, for messages
-OPTION = {k: "--" + k.replace("_", "-") for k in OVERRIDES} | {"box_margin_deg": "--box-margin"}
+OPTION = {k: "--" + k.replace("_", "-") for k in OVERRIDES} | {
+    o.name: o.flag
+    for o in DESIGN_OPTIONS  # the declared spellings (acm_design.options)
+}
 
 
 def table_of(

@@ -12,6 +12,7 @@ from acm_design.files import (
     dumps,
 )
 from acm_design.limits import check_number
+from acm_design.options import DESIGN_OPTIONS
 
 
 def parse_floats(text: str, name: str, count: int | None = None) -> np.ndarray:
@@ -71,24 +72,12 @@ def design_options(args) -> dict:
             f"--box-margin = {args.box_margin!r} with --box joint_limits: the margin widens the "
             "trajectory's box only"
         )
-    options = {
-        "kp": parse_matrix(args.kp, "--kp"),
-        "kv": parse_matrix(args.kv, "--kv"),
-        "Lambda": parse_matrix(args.Lambda, "--Lambda"),
-        "filter_pole": args.filter_pole,
-        "beta": args.beta,
-        "gamma": args.gamma,
-        "eps": args.eps,
-        "leakage": args.leakage,
-        "L": parse_matrix(args.L, "--L"),
-        "Q": parse_matrix(args.Q, "--Q"),
-        "payload": args.payload,
-        "digits": args.digits,
-        "box": args.box,
-        "box_margin_deg": args.box_margin,
-        "samples": args.samples,
-        "design_set": args.design_set,
-    }
+    options = {"design_set": args.design_set}
+    for option in DESIGN_OPTIONS:  # declared once (acm_design.options)
+        value = getattr(args, option.dest)
+        options[option.name] = (
+            parse_matrix(value, option.flag) if option.kind == "matrix" else value
+        )
     given = {k: v for k, v in options.items() if v is not None}
     from_file = {} if args.design is None else read_design_file(args.design)
     return merged_options(from_file, given)  # the command line's Lambda replaces kp/kv
@@ -196,28 +185,12 @@ def method_list(text: str) -> list[str]:
 
 
 #: argparse names of the design options of ``cli.add_design_options`` (besides
-#: --design and --design-set)
-DESIGN_OPTION_DESTS = (
-    "kp",
-    "kv",
-    "Lambda",
-    "filter_pole",
-    "beta",
-    "gamma",
-    "eps",
-    "leakage",
-    "L",
-    "Q",
-    "payload",
-    "digits",
-    "box",
-    "box_margin",
-    "samples",
-)
+#: --design and --design-set): the declarations' (acm_design.options)
+DESIGN_OPTION_DESTS = tuple(option.dest for option in DESIGN_OPTIONS)
 
 
 #: design options only the analysis reads (the worst-case searches of Assumptions 3.1-3.2)
-ANALYSIS_ONLY = ("box", "box_margin", "samples")
+ANALYSIS_ONLY = ("box", "box_margin_deg", "samples")
 
 
 def note_unused_options(args, sim, experiments) -> list[str]:
@@ -229,25 +202,25 @@ def note_unused_options(args, sim, experiments) -> list[str]:
     one = len(experiments) == 1
     names = experiments[0].name if one else f"the {len(experiments)} runs"
     notes = []
-    for dest in DESIGN_OPTION_DESTS:
-        if getattr(args, dest, None) is None:
+    for option in DESIGN_OPTIONS:
+        name = option.name
+        if getattr(args, option.dest, None) is None:
             continue
-        if dest in ANALYSIS_ONLY:
+        if name in ANALYSIS_ONLY:
             used, why = False, "only the analysis' worst-case searches read it (analyze, report)"
-        elif dest == "payload":
+        elif name == "payload":
             used = any(e.environment.payload for e in experiments)
             why = "its environment has no payload" if one else "none of them has a payload"
-        elif dest == "digits":
+        elif name == "digits":
             used = any(e.environment.rounded for e in experiments)
             why = "the nominal model is not rounded" + ("" if one else " in any of them")
         else:
             readers = {e.method for e in experiments}
-            used = any(dest in sim.controller(m).design_options for m in readers)
+            used = any(name in sim.controller(m).design_options for m in readers)
             verb = "does" if len(readers) == 1 else "do"
             why = f"{', '.join(sorted(readers))} {verb} not read it"
         if not used:
-            flag = "--" + (dest if dest in ("Lambda", "L", "Q") else dest.replace("_", "-"))
-            notes.append(f"acm-design: note: {flag} does not apply to {names}: {why}")
+            notes.append(f"acm-design: note: {option.flag} does not apply to {names}: {why}")
     for note in notes:
         print(note, file=sys.stderr)
     return notes

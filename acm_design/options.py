@@ -1,0 +1,131 @@
+"""User-settable options declared once: name, kind, unit, help, the paper's symbol.
+
+The design options (the gains of the compensator (3.9)-(3.11), the adaptive
+law (2.6)-(2.10), Q of (2.5), the environments' payload and rounding, the
+worst-case searches of Assumptions 3.1-3.2) are shared by ten commands.  Each
+is one :class:`Option` in :data:`DESIGN_OPTIONS`; from it come the command
+line's ``--flag`` (:func:`acm_design.cli.add_design_options`), the overrides
+``load_design`` takes (:func:`acm_design.commands.common.design_options`), the
+flag named in messages (``analysis.design.OPTION``) and README's table
+(:func:`options_table`).  The valid range of an option is its entry of
+:data:`acm_design.limits.RANGES`, under the same name; its default is the
+experiments file's (``models/paper_experiments.toml``).
+
+Adding a design option is one :class:`Option` here (and, where it has one, its
+``RANGES`` entry): the parser, the merging with a design file and the tables
+follow.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["DESIGN_OPTIONS", "Option", "options_table"]
+
+#: how a value is read from the command line
+KINDS = ("matrix", "float", "int", "text", "choice")
+
+
+@dataclass(frozen=True)
+class Option:
+    """One user-settable quantity.
+
+    Attributes
+    ----------
+    name : str
+        The key of the overrides of ``load_design`` (``"filter_pole"``).
+    flag : str
+        The command line's spelling (``"--filter-pole"``); its argparse
+        destination is the flag without dashes, ``-`` as ``_``.
+    kind : {"matrix", "float", "int", "text", "choice"}
+        ``matrix``: a scalar (x I), a diagonal ``a,b,c`` or JSON rows.
+    help : str
+        One line for ``--help`` and README.
+    symbol : str
+        The paper's symbol and equation, where it has one.
+    unit : str
+        Unit of the value ("" for none).
+    choices : tuple of str
+        The values a ``choice`` takes.
+    """
+
+    name: str
+    flag: str
+    kind: str
+    help: str
+    symbol: str = ""
+    unit: str = ""
+    choices: tuple = ()
+
+    def __post_init__(self):
+        if self.kind not in KINDS:
+            raise ValueError(f"option {self.name}: kind {self.kind!r} not one of {KINDS}")
+        if not self.flag.startswith("--"):
+            raise ValueError(f"option {self.name}: flag {self.flag!r} must start with --")
+
+    @property
+    def dest(self) -> str:
+        """The argparse attribute of the option (``--box-margin`` -> ``box_margin``)."""
+        return self.flag[2:].replace("-", "_")
+
+
+#: the design options, in the order of ``--help`` (defaults: the experiments file's)
+DESIGN_OPTIONS = (
+    Option("kp", "--kp", "matrix", "Kp: scalar (x I), diagonal a,b,c or JSON rows", "K_p (3.9)"),
+    Option("kv", "--kv", "matrix", "Kv: scalar (x I), diagonal or JSON rows", "K_v (3.9)"),
+    Option(
+        "Lambda",
+        "--Lambda",
+        "matrix",
+        "Theorem 3.1: Kv = 2 Lambda, Kp = Lambda^2 (diagonal)",
+        "Lambda (Theorem 3.1)",
+    ),
+    Option("filter_pole", "--filter-pole", "float", "alpha of the filter (3.11)", "alpha (3.11)"),
+    Option("beta", "--beta", "float", "beta of (3.9)", "beta (3.9)"),
+    Option("gamma", "--gamma", "float", "gamma of (3.9)", "gamma (3.9)"),
+    Option("eps", "--eps", "float", "epsilon of (2.9)", "epsilon (2.9)"),
+    Option("leakage", "--leakage", "float", "lambda of the adaptive law (2.7)", "lambda (2.7)"),
+    Option(
+        "L",
+        "--L",
+        "matrix",
+        "adaptation gain L of (2.7): scalar, diagonal or JSON rows",
+        "L (2.7)",
+    ),
+    Option(
+        "Q",
+        "--Q",
+        "matrix",
+        "Q of the Lyapunov equation (2.5) (paper: unstated; default I)",
+        "Q (2.5)",
+    ),
+    Option("payload", "--payload", "float", "payload of the true arm [kg]", "Section 4", "kg"),
+    Option("digits", "--digits", "text", "nominal model's significant digits, or 'none'"),
+    Option(
+        "box",
+        "--box",
+        "choice",
+        "worst-case search box",
+        "Assumptions 3.1-3.2",
+        choices=("trajectory", "joint_limits"),
+    ),
+    Option(
+        "box_margin_deg",
+        "--box-margin",
+        "float",
+        "margin around the trajectory box [deg]",
+        "",
+        "deg",
+    ),
+    Option("samples", "--samples", "int", "dense samples per worst-case search"),
+)
+
+
+def options_table(options=DESIGN_OPTIONS) -> str:
+    """README's table of the design options (Markdown), generated from the declarations."""
+    lines = ["| option | value | paper | meaning |", "|---|---|---|---|"]
+    for o in options:
+        value = " \\| ".join(o.choices) if o.kind == "choice" else o.kind
+        unit = f" [{o.unit}]" if o.unit else ""
+        lines.append(f"| `{o.flag}` | {value}{unit} | {o.symbol or '-'} | {o.help} |")
+    return "\n".join(lines)

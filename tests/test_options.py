@@ -1,0 +1,72 @@
+"""options.py: the design options declared once, and what is generated from them."""
+
+from __future__ import annotations
+
+import argparse
+
+import pytest
+
+from acm_design.analysis.design import OPTION, OVERRIDES, load_design
+from acm_design.cli import add_design_options
+from acm_design.commands.common import DESIGN_OPTION_DESTS, design_options
+from acm_design.limits import RANGES
+from acm_design.options import DESIGN_OPTIONS, Option, options_table
+
+#: overrides of load_design that only a design file or the Python API sets
+NOT_ON_THE_COMMAND_LINE = {"theta0", "refine_starts", "seed"}
+
+
+def test_every_declaration_is_an_override_and_every_override_is_declared():
+    names = [o.name for o in DESIGN_OPTIONS]
+    assert len(names) == len(set(names))
+    assert set(names) == set(OVERRIDES) - NOT_ON_THE_COMMAND_LINE
+    for o in DESIGN_OPTIONS:
+        assert OPTION[o.name] == o.flag  # messages name the flag the parser has
+        if o.kind in ("float", "int", "matrix") and o.name != "digits":
+            assert o.name in RANGES, o.name  # its valid range, under the same name
+
+
+def test_the_parser_has_exactly_the_declared_options():
+    parser = argparse.ArgumentParser()
+    add_design_options(parser)
+    actions = {a.dest: a for a in parser._actions}
+    assert set(DESIGN_OPTION_DESTS) == set(actions) - {
+        "help",
+        "experiments",
+        "design",
+        "design_set",
+    }
+    for o in DESIGN_OPTIONS:
+        a = actions[o.dest]
+        assert o.flag in a.option_strings and a.help == o.help and a.default is None
+        assert a.type is {"float": float, "int": int}.get(o.kind)
+        assert (a.choices or None) == (list(o.choices) or None)
+
+
+@pytest.mark.parametrize(
+    "argv,expected",
+    [
+        (["--gamma", "50", "--box-margin", "7"], {"gamma": 50.0, "box_margin_deg": 7.0}),
+        (["--kp", "400", "--samples", "500"], {"kp": 400.0, "samples": 500}),
+    ],
+)
+def test_the_command_line_gives_the_declared_overrides(argv, expected):
+    parser = argparse.ArgumentParser()
+    add_design_options(parser)
+    got = design_options(parser.parse_args(argv))
+    for name, value in expected.items():
+        assert float(got[name].flat[0] if hasattr(got[name], "flat") else got[name]) == value
+    design = load_design(**{k: v for k, v in got.items() if k != "design_set"})
+    assert design.gains.gamma == got.get("gamma", design.gains.gamma)
+
+
+def test_a_bad_declaration_is_refused():
+    with pytest.raises(ValueError, match="kind"):
+        Option("x", "--x", "complex", "no such kind")
+    with pytest.raises(ValueError, match="flag"):
+        Option("x", "x", "float", "no dashes")
+
+
+def test_the_table_has_one_row_per_declaration():
+    rows = options_table().splitlines()[2:]
+    assert [r.split("`")[1] for r in rows] == [o.flag for o in DESIGN_OPTIONS]
