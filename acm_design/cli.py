@@ -25,7 +25,13 @@ import sys
 import warnings
 
 from acm_design.errors import SIGNALLED, CheckFailed, InputError
-from acm_design.options import DESIGN_OPTIONS
+from acm_design.options import (
+    DELAY_OPTIONS,
+    DESIGN_OPTIONS,
+    FRICTION_OPTIONS,
+    RUN_OPTIONS,
+    SAMPLING_OPTIONS,
+)
 
 #: what the machine answers a write (or an access) it refuses (a full disk, a read-only or
 #: forbidden folder, a quota): one line naming the file, exit 2
@@ -45,6 +51,14 @@ _PARSE = {
 }
 
 
+def add_options(p, options) -> None:
+    """The argparse options of declarations (:mod:`acm_design.options`), in their order."""
+    for option in options:
+        p.add_argument(
+            option.flag, help=option.help, default=option.default, **_PARSE[option.kind](option)
+        )
+
+
 def add_design_options(p: argparse.ArgumentParser) -> None:
     """The paper's design options (defaults: models/paper_experiments.toml)."""
     g = p.add_argument_group("design (defaults: the paper's, from the experiments file)")
@@ -53,14 +67,12 @@ def add_design_options(p: argparse.ArgumentParser) -> None:
         "--design", help="design file (TOML, any subset of these options; options override it)"
     )
     g.add_argument("--design-set", help="footnote design set of Table 1: '*', '+' or '#'")
-    for option in DESIGN_OPTIONS:  # declared once (acm_design.options)
-        g.add_argument(option.flag, help=option.help, **_PARSE[option.kind](option))
+    add_options(g, DESIGN_OPTIONS)
 
 
 def add_run_options(p) -> None:
     """Step and horizon of the simulations a command runs."""
-    p.add_argument("--step", type=float, default=0.0005, help="RK4 step h [s] (default 0.0005)")
-    p.add_argument("--horizon", type=float, default=2.0, help="final time [s] (default 2)")
+    add_options(p, RUN_OPTIONS)
 
 
 def add_output_options(p) -> None:
@@ -71,44 +83,17 @@ def add_output_options(p) -> None:
 
 def add_friction_options(p) -> None:
     """Joint friction of the true arm (never of the controllers' nominal model)."""
-    p.add_argument(
-        "--friction",
-        default="none",
-        help="joint friction of the true arm: none (the paper's (3.1); default), viscous, "
-        "coulomb, full (roboticstoolbox's Puma560 values)",
-    )
-    p.add_argument(
-        "--friction-vs",
-        type=float,
-        help="v_s [rad/s] of the Coulomb term's smooth sign tanh(qdot/v_s) (default: the "
-        "model file's)",
-    )
+    add_options(p, FRICTION_OPTIONS)
 
 
 def add_sim_options(p: argparse.ArgumentParser) -> None:
     """Options shared by ``simulate`` and ``table``."""
     add_design_options(p)
     g = p.add_argument_group("simulation")
-    g.add_argument(
-        "--delay-mode",
-        help="how the delay acts (delay environments only): model (N_o, D_o late; default), "
-        "loop (torque late), sampled (controller every T, zero-order hold), none",
-    )
-    g.add_argument("--delay", type=float, help="computational delay T [s] (default: the file's)")
+    add_options(g, DELAY_OPTIONS)
     add_run_options(g)
     add_friction_options(g)
-    g.add_argument(
-        "--sample-rate",
-        type=float,
-        help="run the controller sampled-data at this rate [Hz] (zero-order hold; what the "
-        "exported C does); its period must be a whole number of steps",
-    )
-    g.add_argument(
-        "--discretization",
-        choices=["euler", "rk4"],
-        default="euler",
-        help="how a sampled-data controller's states advance over a period (default euler)",
-    )
+    add_options(g, SAMPLING_OPTIONS)
 
 
 class _Parser(argparse.ArgumentParser):

@@ -20,7 +20,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["DESIGN_OPTIONS", "Option", "options_table"]
+__all__ = [
+    "DELAY_OPTIONS",
+    "DESIGN_OPTIONS",
+    "FRICTION_OPTIONS",
+    "Option",
+    "RUN_OPTIONS",
+    "SAMPLING_OPTIONS",
+    "default",
+    "options_table",
+]
 
 #: how a value is read from the command line
 KINDS = ("matrix", "float", "int", "text", "choice")
@@ -47,6 +56,9 @@ class Option:
         Unit of the value ("" for none).
     choices : tuple of str
         The values a ``choice`` takes.
+    default : object
+        The command line's default; None: not given (the one that applies is
+        the experiments file's, the study's or the model file's).
     """
 
     name: str
@@ -56,6 +68,7 @@ class Option:
     symbol: str = ""
     unit: str = ""
     choices: tuple = ()
+    default: object = None
 
     def __post_init__(self):
         if self.kind not in KINDS:
@@ -119,6 +132,74 @@ DESIGN_OPTIONS = (
     ),
     Option("samples", "--samples", "int", "dense samples per worst-case search"),
 )
+
+
+#: the integration of every simulation (SimSettings' defaults are these)
+RUN_OPTIONS = (
+    Option("step", "--step", "float", "RK4 step h [s] (default 0.0005)", "", "s", default=0.0005),
+    Option(
+        "horizon", "--horizon", "float", "final time [s] (default 2)", "Section 4", "s", default=2.0
+    ),
+)
+#: the true arm's joint friction (never the controllers' nominal model's)
+FRICTION_OPTIONS = (
+    Option(
+        "friction",
+        "--friction",
+        "text",
+        "joint friction of the true arm: none (the paper's (3.1); default), viscous, "
+        "coulomb, full (roboticstoolbox's Puma560 values)",
+        default="none",
+    ),
+    Option(
+        "friction_vs",
+        "--friction-vs",
+        "float",
+        "v_s [rad/s] of the Coulomb term's smooth sign tanh(qdot/v_s) (default: the model file's)",
+        unit="rad/s",
+    ),
+)
+#: how the delay of the delay environments acts, and sampled-data runs
+DELAY_OPTIONS = (
+    Option(
+        "delay_mode",
+        "--delay-mode",
+        "text",
+        "how the delay acts (delay environments only): model (N_o, D_o late; default), "
+        "loop (torque late), sampled (controller every T, zero-order hold), none",
+    ),
+    Option(
+        "delay",
+        "--delay",
+        "float",
+        "computational delay T [s] (default: the file's)",
+        "Section 4",
+        "s",
+    ),
+)
+SAMPLING_OPTIONS = (
+    Option(
+        "sample_rate",
+        "--sample-rate",
+        "float",
+        "run the controller sampled-data at this rate [Hz] (zero-order hold; what the "
+        "exported C does); its period must be a whole number of steps",
+        unit="Hz",
+    ),
+    Option(
+        "discretization",
+        "--discretization",
+        "choice",
+        "how a sampled-data controller's states advance over a period (default euler)",
+        choices=("euler", "rk4"),
+        default="euler",
+    ),
+)
+
+
+def default(options, name: str):
+    """The declared default of ``name`` among ``options``."""
+    return next(o.default for o in options if o.name == name)
 
 
 def options_table(options=DESIGN_OPTIONS) -> str:

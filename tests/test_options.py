@@ -70,3 +70,21 @@ def test_a_bad_declaration_is_refused():
 def test_the_table_has_one_row_per_declaration():
     rows = options_table().splitlines()[2:]
     assert [r.split("`")[1] for r in rows] == [o.flag for o in DESIGN_OPTIONS]
+
+
+def test_the_simulation_settings_default_to_the_declarations():
+    """One place for each default: SimSettings' step, horizon and friction are the
+    declared ones, and so are the command line's."""
+    from acm_design.cli import build_parser
+    from acm_design.options import FRICTION_OPTIONS, RUN_OPTIONS, default
+    from acm_design.simulation.runspec import SimSettings
+
+    s = SimSettings()
+    assert (s.step, s.horizon, s.friction) == (
+        default(RUN_OPTIONS, "step"),
+        default(RUN_OPTIONS, "horizon"),
+        default(FRICTION_OPTIONS, "friction"),
+    )
+    simulate = build_parser().commands["simulate"]
+    for o in (*RUN_OPTIONS, *FRICTION_OPTIONS):
+        assert simulate.get_default(o.dest) == o.default, o.flag

@@ -23,6 +23,7 @@ import numpy as np
 from acm_design.errors import InputError
 from acm_design.limits import check_memory, check_number
 from acm_design.model.friction import check_mode, check_step
+from acm_design.options import FRICTION_OPTIONS, RUN_OPTIONS, default
 from acm_design.simulation.closed_loop import DELAY_MODES, LoopLayout
 
 # memory of one sample of the signals and the [x; f] history, per float64 row
@@ -51,11 +52,11 @@ class SimSettings:
         [rad/s] (None: the model file's ``friction.v_s``).
     """
 
-    step: float = 0.0005
-    horizon: float = 2.0
+    step: float = default(RUN_OPTIONS, "step")  # declared once (acm_design.options)
+    horizon: float = default(RUN_OPTIONS, "horizon")
     delay_mode: str = "model"
     chunk: int = 50
-    friction: str = "none"
+    friction: str = default(FRICTION_OPTIONS, "friction")
     friction_vs: float | None = None
 
     def __post_init__(self):
