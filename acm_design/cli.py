@@ -26,8 +26,10 @@ import warnings
 
 from acm_design.errors import SIGNALLED, CheckFailed, InputError
 from acm_design.options import (
+    ANALYZE_OPTIONS,
     DELAY_OPTIONS,
     DESIGN_OPTIONS,
+    EXPORT_C_OPTIONS,
     FRICTION_OPTIONS,
     RUN_OPTIONS,
     SAMPLING_OPTIONS,
@@ -48,14 +50,22 @@ _PARSE = {
     "float": lambda o: {"type": float},
     "int": lambda o: {"type": int},
     "choice": lambda o: {"choices": list(o.choices)},
+    "flag": lambda o: {"action": "store_true"},
 }
 
 
 def add_options(p, options) -> None:
     """The argparse options of declarations (:mod:`acm_design.options`), in their order."""
     for option in options:
+        extra = {"required": True} if option.required else {}
+        if option.kind != "flag":
+            extra["default"] = option.default
         p.add_argument(
-            option.flag, help=option.help, default=option.default, **_PARSE[option.kind](option)
+            option.flag,
+            dest=option.dest,
+            help=option.help,
+            **extra,
+            **_PARSE[option.kind](option),
         )
 
 
@@ -131,20 +141,7 @@ def build_parser() -> argparse.ArgumentParser:
         "analyze", help="poles, Lyapunov P, uncertainty constants, Theorem 2.1 bounds"
     )
     add_design_options(p)
-    p.add_argument(
-        "--optimize-Q",
-        dest="optimize_q",
-        choices=["diagonal", "full"],
-        help="also choose Q of (2.5) (lambda_m(Q) = 1) for the smallest d1 of Theorem 2.1 and "
-        "simulate the design with it",
-    )
-    p.add_argument(
-        "--max-condition",
-        type=float,
-        help="with --optimize-Q: bound on kappa(Q) = lambda_M/lambda_m of the Q searched "
-        "(default 1e6; about 10 keeps the ACM loop non-stiff at h = 0.5 ms)",
-    )
-    p.add_argument("--json", action="store_true", help="machine-readable output")
+    add_options(p, ANALYZE_OPTIONS)
     p.set_defaults(func="cmd_analyze")
 
     p = sub.add_parser("simulate", help="simulate one experiment of Table 1 (e.g. ACM/L)")
@@ -174,29 +171,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "export-c", help="a designed controller as a standalone sampled-data C99 library"
     )
-    p.add_argument("--out", required=True, help="folder to write (new, or empty, or --force)")
-    p.add_argument("--method", default="ACM", help="method of the experiments file (default ACM)")
-    p.add_argument("--rate", type=float, default=1000.0, help="sampling rate [Hz] (default 1000)")
-    p.add_argument(
-        "--discretization", choices=["euler", "rk4"], default="euler", help="controller states"
-    )
-    p.add_argument(
-        "--trajectory",
-        choices=["embedded", "input"],
-        default="embedded",
-        help="the 4-3-4 reference inside the step, or q_d, qdot_d, qddot_d as inputs",
-    )
-    p.add_argument("--prefix", help="C symbol prefix NAME (default: the method, lower case)")
-    p.add_argument(
-        "--environment", default="L", help="true arm of example.c (an environment without delay)"
-    )
-    p.add_argument("--force", action="store_true", help="replace an existing export")
-    p.add_argument(
-        "--allow-unstable",
-        action="store_true",
-        help="export even when the closed-loop example is not stable (unstable or marginal; "
-        "refused otherwise, exit 1)",
-    )
+    add_options(p, EXPORT_C_OPTIONS)
     add_design_options(p)
     p.add_argument("--json", action="store_true", help="machine-readable summary")
     p.set_defaults(func="cmd_export_c")

@@ -27,12 +27,15 @@ __all__ = [
     "Option",
     "RUN_OPTIONS",
     "SAMPLING_OPTIONS",
+    "ANALYZE_OPTIONS",
+    "EXPORT_C_OPTIONS",
+    "JSON",
     "default",
     "options_table",
 ]
 
 #: how a value is read from the command line
-KINDS = ("matrix", "float", "int", "text", "choice")
+KINDS = ("matrix", "float", "int", "text", "choice", "flag")
 
 
 @dataclass(frozen=True)
@@ -46,8 +49,9 @@ class Option:
     flag : str
         The command line's spelling (``"--filter-pole"``); its argparse
         destination is the flag without dashes, ``-`` as ``_``.
-    kind : {"matrix", "float", "int", "text", "choice"}
-        ``matrix``: a scalar (x I), a diagonal ``a,b,c`` or JSON rows.
+    kind : {"matrix", "float", "int", "text", "choice", "flag"}
+        ``matrix``: a scalar (x I), a diagonal ``a,b,c`` or JSON rows; ``flag``:
+        on when given.
     help : str
         One line for ``--help`` and README.
     symbol : str
@@ -59,6 +63,10 @@ class Option:
     default : object
         The command line's default; None: not given (the one that applies is
         the experiments file's, the study's or the model file's).
+    required : bool
+        The command needs it.
+    attribute : str
+        The argparse attribute where argparse's own spelling would not do ("" otherwise).
     """
 
     name: str
@@ -69,6 +77,8 @@ class Option:
     unit: str = ""
     choices: tuple = ()
     default: object = None
+    required: bool = False
+    attribute: str = ""
 
     def __post_init__(self):
         if self.kind not in KINDS:
@@ -78,8 +88,9 @@ class Option:
 
     @property
     def dest(self) -> str:
-        """The argparse attribute of the option (``--box-margin`` -> ``box_margin``)."""
-        return self.flag[2:].replace("-", "_")
+        """The argparse attribute of the option: ``attribute``, or the flag as argparse
+        spells it (``--box-margin`` -> ``box_margin``, ``--Lambda`` -> ``Lambda``)."""
+        return self.attribute or self.flag[2:].replace("-", "_")
 
 
 #: the design options, in the order of ``--help`` (defaults: the experiments file's)
@@ -193,6 +204,75 @@ SAMPLING_OPTIONS = (
         "how a sampled-data controller's states advance over a period (default euler)",
         choices=("euler", "rk4"),
         default="euler",
+    ),
+)
+
+
+#: machine-readable output of a command
+JSON = Option("json", "--json", "flag", "machine-readable output")
+
+#: ``analyze``'s own options
+ANALYZE_OPTIONS = (
+    Option(
+        "optimize_q",
+        "--optimize-Q",
+        "choice",
+        "also choose Q of (2.5) (lambda_m(Q) = 1) for the smallest d1 of Theorem 2.1 and "
+        "simulate the design with it",
+        "Q (2.5), d1 (2.15)",
+        choices=("diagonal", "full"),
+        attribute="optimize_q",
+    ),
+    Option(
+        "max_condition",
+        "--max-condition",
+        "float",
+        "with --optimize-Q: bound on kappa(Q) = lambda_M/lambda_m of the Q searched "
+        "(default 1e6; about 10 keeps the ACM loop non-stiff at h = 0.5 ms)",
+    ),
+    JSON,
+)
+
+#: ``export-c``'s own options (its design options: DESIGN_OPTIONS)
+EXPORT_C_OPTIONS = (
+    Option("out", "--out", "text", "folder to write (new, or empty, or --force)", required=True),
+    Option(
+        "method", "--method", "text", "method of the experiments file (default ACM)", default="ACM"
+    ),
+    Option(
+        "rate", "--rate", "float", "sampling rate [Hz] (default 1000)", unit="Hz", default=1000.0
+    ),
+    Option(
+        "discretization",
+        "--discretization",
+        "choice",
+        "controller states",
+        choices=("euler", "rk4"),
+        default="euler",
+    ),
+    Option(
+        "trajectory",
+        "--trajectory",
+        "choice",
+        "the 4-3-4 reference inside the step, or q_d, qdot_d, qddot_d as inputs",
+        choices=("embedded", "input"),
+        default="embedded",
+    ),
+    Option("prefix", "--prefix", "text", "C symbol prefix NAME (default: the method, lower case)"),
+    Option(
+        "environment",
+        "--environment",
+        "text",
+        "true arm of example.c (an environment without delay)",
+        default="L",
+    ),
+    Option("force", "--force", "flag", "replace an existing export"),
+    Option(
+        "allow_unstable",
+        "--allow-unstable",
+        "flag",
+        "export even when the closed-loop example is not stable (unstable or marginal; "
+        "refused otherwise, exit 1)",
     ),
 )
 

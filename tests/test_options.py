@@ -88,3 +88,22 @@ def test_the_simulation_settings_default_to_the_declarations():
     simulate = build_parser().commands["simulate"]
     for o in (*RUN_OPTIONS, *FRICTION_OPTIONS):
         assert simulate.get_default(o.dest) == o.default, o.flag
+
+
+def test_commands_built_from_declarations_have_them_as_declared():
+    """export-c and analyze: every declared option with its kind, default and choices."""
+    from acm_design.cli import build_parser
+    from acm_design.options import ANALYZE_OPTIONS, EXPORT_C_OPTIONS
+
+    commands = build_parser().commands
+    for name, options in (("export-c", EXPORT_C_OPTIONS), ("analyze", ANALYZE_OPTIONS)):
+        actions = {a.dest: a for a in commands[name]._actions}
+        for o in options:
+            a = actions[o.dest]
+            assert o.flag in a.option_strings and a.help == o.help, (name, o.flag)
+            assert a.required == o.required
+            if o.kind == "flag":
+                assert a.default is False and a.nargs == 0
+            else:
+                assert a.default == o.default and (a.choices or None) == (list(o.choices) or None)
+    assert commands["analyze"].parse_args(["--optimize-Q", "full"]).optimize_q == "full"
