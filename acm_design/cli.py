@@ -29,8 +29,10 @@ from acm_design.options import (
     ANALYZE_OPTIONS,
     DELAY_OPTIONS,
     DESIGN_OPTIONS,
+    DISCRETIZATION,
     EXPORT_C_OPTIONS,
     FRICTION_OPTIONS,
+    JSON,
     RUN_OPTIONS,
     SAMPLING_OPTIONS,
 )
@@ -87,7 +89,7 @@ def add_run_options(p) -> None:
 
 def add_output_options(p) -> None:
     """``--json`` and ``--plot FILE`` of the study commands (sweep, rate-sweep, reproduce, ...)."""
-    p.add_argument("--json", action="store_true", help="machine-readable output")
+    add_options(p, (JSON,))
     p.add_argument("--plot", help="write the figure (png, pdf or svg)")
 
 
@@ -128,13 +130,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--digits", type=int, help="nominal model: round inertial parameters to N digits"
     )
     p.add_argument("--no-armature", action="store_true", help="leave out the motor inertia Jm*G^2")
-    p.add_argument("--json", action="store_true", help="machine-readable output")
+    add_options(p, (JSON,))
     p.set_defaults(func="cmd_model")
 
     p = sub.add_parser("trajectory", help="the 4-3-4 reference trajectory q_d(t)")
     p.add_argument("--file", default="paper_trajectory", help="trajectory name or TOML path")
     p.add_argument("--t", help="times [s], comma-separated (default: the via-point times)")
-    p.add_argument("--json", action="store_true", help="machine-readable output")
+    add_options(p, (JSON,))
     p.set_defaults(func="cmd_trajectory")
 
     p = sub.add_parser(
@@ -149,7 +151,7 @@ def build_parser() -> argparse.ArgumentParser:
         "experiment", help="METHOD/ENV: ACM, CTM, PID, SL (the experiments file's) / P, PD, ..."
     )
     add_sim_options(p)
-    p.add_argument("--json", action="store_true", help="machine-readable summary")
+    add_options(p, (JSON,))
     p.add_argument("--csv", help="write every step's signals to this CSV file")
     p.add_argument("--plot", help="write a figure (hand error, joint errors, estimates) to a PNG")
     p.add_argument(
@@ -165,7 +167,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--methods",
         help="comma-separated methods of the experiments file (default: the paper's ACM,CTM)",
     )
-    p.add_argument("--json", action="store_true", help="machine-readable output")
+    add_options(p, (JSON,))
     p.set_defaults(func="cmd_table")
 
     p = sub.add_parser(
@@ -173,7 +175,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_options(p, EXPORT_C_OPTIONS)
     add_design_options(p)
-    p.add_argument("--json", action="store_true", help="machine-readable summary")
+    add_options(p, (JSON,))
     p.set_defaults(func="cmd_export_c")
 
     p = sub.add_parser(
@@ -224,9 +226,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--rates", help="comma-separated rates [Hz] (default 20,50,100,200,500,1000,2000)"
     )
-    p.add_argument(
-        "--discretization", choices=["euler", "rk4"], default="euler", help="controller states"
-    )
+    add_options(p, (DISCRETIZATION,))
     add_design_options(p)
     add_run_options(p)
     add_output_options(p)
@@ -297,7 +297,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--experiments", default="paper_experiments", help="experiments file")
     p.add_argument("--design", help="design file (TOML)")
     p.add_argument("--design-set", help="footnote design set of Table 1: '*', '+' or '#'")
-    p.add_argument("--json", action="store_true", help="machine-readable summary")
+    add_options(p, (JSON,))
     p.add_argument("--out", help="folder: montecarlo.json, samples.csv, figures, study/design TOML")
     p.set_defaults(func="cmd_montecarlo")
 
@@ -312,7 +312,7 @@ def build_parser() -> argparse.ArgumentParser:
         "bench", help="benchmark: compiled closed loop vs CasADi VM vs a roboticstoolbox RK4 loop"
     )
     p.add_argument("--repeats", type=int, default=5, help="timed runs per variant (median)")
-    p.add_argument("--json", action="store_true", help="machine-readable output")
+    add_options(p, (JSON,))
     p.set_defaults(func="cmd_bench")
     return parser
 

@@ -11,9 +11,11 @@ flag named in messages (``analysis.design.OPTION``) and README's table
 :data:`acm_design.limits.RANGES`, under the same name; its default is the
 experiments file's (``models/paper_experiments.toml``).
 
-Adding a design option is one :class:`Option` here (and, where it has one, its
-``RANGES`` entry): the parser, the merging with a design file and the tables
-follow.
+Adding a design option takes its :class:`Option` here, its ``RANGES`` entry and
+its field in :mod:`acm_design.analysis.design` (``OVERRIDES``, the Design's
+dataclasses, the experiments file's default); the parser, the merging with a
+design file, the messages and the tables follow (``tests/test_options.py``
+checks that the declarations and the overrides agree).
 """
 
 from __future__ import annotations
@@ -48,7 +50,7 @@ class Option:
         The key of the overrides of ``load_design`` (``"filter_pole"``).
     flag : str
         The command line's spelling (``"--filter-pole"``); its argparse
-        destination is the flag without dashes, ``-`` as ``_``.
+        attribute is :attr:`dest`.
     kind : {"matrix", "float", "int", "text", "choice", "flag"}
         ``matrix``: a scalar (x I), a diagonal ``a,b,c`` or JSON rows; ``flag``:
         on when given.
@@ -147,9 +149,17 @@ DESIGN_OPTIONS = (
 
 #: the integration of every simulation (SimSettings' defaults are these)
 RUN_OPTIONS = (
-    Option("step", "--step", "float", "RK4 step h [s] (default 0.0005)", "", "s", default=0.0005),
     Option(
-        "horizon", "--horizon", "float", "final time [s] (default 2)", "Section 4", "s", default=2.0
+        "step", "--step", "float", "RK4 step h [s] (default %(default)s)", "", "s", default=0.0005
+    ),
+    Option(
+        "horizon",
+        "--horizon",
+        "float",
+        "final time [s] (default %(default)s)",
+        "Section 4",
+        "s",
+        default=2.0,
     ),
 )
 #: the true arm's joint friction (never the controllers' nominal model's)
@@ -170,7 +180,17 @@ FRICTION_OPTIONS = (
         unit="rad/s",
     ),
 )
-#: how the delay of the delay environments acts, and sampled-data runs
+#: how a sampled-data controller's states advance over a period (simulate, table,
+#: rate-sweep, export-c)
+DISCRETIZATION = Option(
+    "discretization",
+    "--discretization",
+    "choice",
+    "how a sampled-data controller's states advance over a period (default %(default)s)",
+    choices=("euler", "rk4"),
+    default="euler",
+)
+#: how the delay of the delay environments acts
 DELAY_OPTIONS = (
     Option(
         "delay_mode",
@@ -188,6 +208,7 @@ DELAY_OPTIONS = (
         "s",
     ),
 )
+#: a sampled-data run of simulate and table
 SAMPLING_OPTIONS = (
     Option(
         "sample_rate",
@@ -197,14 +218,7 @@ SAMPLING_OPTIONS = (
         "exported C does); its period must be a whole number of steps",
         unit="Hz",
     ),
-    Option(
-        "discretization",
-        "--discretization",
-        "choice",
-        "how a sampled-data controller's states advance over a period (default euler)",
-        choices=("euler", "rk4"),
-        default="euler",
-    ),
+    DISCRETIZATION,
 )
 
 
@@ -237,19 +251,21 @@ ANALYZE_OPTIONS = (
 EXPORT_C_OPTIONS = (
     Option("out", "--out", "text", "folder to write (new, or empty, or --force)", required=True),
     Option(
-        "method", "--method", "text", "method of the experiments file (default ACM)", default="ACM"
+        "method",
+        "--method",
+        "text",
+        "method of the experiments file (default %(default)s)",
+        default="ACM",
     ),
     Option(
-        "rate", "--rate", "float", "sampling rate [Hz] (default 1000)", unit="Hz", default=1000.0
+        "rate",
+        "--rate",
+        "float",
+        "sampling rate [Hz] (default %(default)s)",
+        unit="Hz",
+        default=1000.0,
     ),
-    Option(
-        "discretization",
-        "--discretization",
-        "choice",
-        "controller states",
-        choices=("euler", "rk4"),
-        default="euler",
-    ),
+    DISCRETIZATION,
     Option(
         "trajectory",
         "--trajectory",

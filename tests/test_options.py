@@ -9,6 +9,7 @@ import pytest
 from acm_design.analysis.design import OPTION, OVERRIDES, load_design
 from acm_design.cli import add_design_options
 from acm_design.commands.common import DESIGN_OPTION_DESTS, design_options
+from acm_design.errors import InputError
 from acm_design.limits import RANGES
 from acm_design.options import DESIGN_OPTIONS, Option, options_table
 
@@ -22,7 +23,7 @@ def test_every_declaration_is_an_override_and_every_override_is_declared():
     assert set(names) == set(OVERRIDES) - NOT_ON_THE_COMMAND_LINE
     for o in DESIGN_OPTIONS:
         assert OPTION[o.name] == o.flag  # messages name the flag the parser has
-        if o.kind in ("float", "int", "matrix") and o.name != "digits":
+        if o.kind in ("float", "int", "matrix"):
             assert o.name in RANGES, o.name  # its valid range, under the same name
 
 
@@ -80,6 +81,7 @@ def test_the_simulation_settings_default_to_the_declarations():
     from acm_design.simulation.runspec import SimSettings
 
     s = SimSettings()
+    assert (s.step, s.horizon, s.friction) == (0.0005, 2.0, "none")  # Section 4's, (3.1)'s
     assert (s.step, s.horizon, s.friction) == (
         default(RUN_OPTIONS, "step"),
         default(RUN_OPTIONS, "horizon"),
@@ -107,3 +109,18 @@ def test_commands_built_from_declarations_have_them_as_declared():
             else:
                 assert a.default == o.default and (a.choices or None) == (list(o.choices) or None)
     assert commands["analyze"].parse_args(["--optimize-Q", "full"]).optimize_q == "full"
+    # the values these commands had before they were declared
+    export = commands["export-c"].parse_args(["--out", "x"])
+    assert (export.method, export.rate, export.discretization) == ("ACM", 1000.0, "euler")
+    assert (export.trajectory, export.environment, export.force) == ("embedded", "L", False)
+    assert export.allow_unstable is False and export.prefix is None
+    with pytest.raises(InputError, match="--out"):
+        commands["export-c"].parse_args([])
+    table = commands["table"].parse_args([])
+    assert (table.step, table.horizon, table.friction, table.discretization) == (
+        0.0005,
+        2.0,
+        "none",
+        "euler",
+    )
+    assert table.delay_mode is table.delay is table.sample_rate is table.friction_vs is None

@@ -112,6 +112,9 @@ def test_code_passes_the_linter_and_the_formatter():
         assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-500:]
 
 
+TYPE_CHECKING = ("TYPE_CHECKING", "typing.TYPE_CHECKING")
+
+
 def _module_imports():
     """{module: the acm_design modules it imports anywhere (functions too; not the
     ``if TYPE_CHECKING:`` blocks, which never run)}."""
@@ -124,16 +127,19 @@ def _module_imports():
     graph = {}
     for name, path in modules.items():
         tree = ast.parse(path.read_text(encoding="utf-8"))
-        skip = {
+        skip = {  # the body of `if TYPE_CHECKING:` only (its `else:` runs)
             id(n)
             for node in ast.walk(tree)
-            if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test)
-            for n in ast.walk(node)
+            if isinstance(node, ast.If) and ast.unparse(node.test) in TYPE_CHECKING
+            for body in node.body
+            for n in ast.walk(body)
         }
         found = set()
         for node in ast.walk(tree):
             if id(node) in skip:
                 continue
+            if isinstance(node, ast.ImportFrom):
+                assert node.level == 0, f"{name}: a relative import (the package uses absolute)"
             if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("acm_design"):
                 for alias in node.names:  # `from pkg import module` names the module
                     full = f"{node.module}.{alias.name}"

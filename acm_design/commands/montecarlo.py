@@ -14,10 +14,6 @@ from acm_design.commands.common import (
 from acm_design.errors import InputError
 from acm_design.files import check_output_dir
 
-#: the design options this command does not offer (its --payload and --samples mean the
-#: study's): they keep the design file's / experiments file's values
-_DESIGN_OPTIONS = DESIGN_OPTION_DESTS
-
 
 def _float(text: str, option: str) -> float:
     try:
@@ -153,7 +149,9 @@ def study_from_args(args):
 
 
 def _design(args):
-    ns = argparse.Namespace(**{k: None for k in _DESIGN_OPTIONS})
+    # montecarlo offers none of the design options (its --payload and --samples are the
+    # study's): the design is the design file's / experiments file's, none given here
+    ns = argparse.Namespace(**{k: None for k in DESIGN_OPTION_DESTS})
     ns.experiments = getattr(args, "experiments", None) or "paper_experiments"
     ns.design = getattr(args, "design", None)
     ns.design_set = getattr(args, "design_set", None)

@@ -1,1 +1,2 @@
-"""Stage 5, outputs: tables, figures, the design report and the benchmark."""
+"""Stage 6, outputs: the renderers of the studies (text, Markdown, HTML, JSON, figures),
+the design report, the exported C, the explorer window and the benchmark."""

@@ -15,8 +15,6 @@ import numpy as np
 from acm_design.analysis.design_files import design_file_text, load_design_file
 from acm_design.errors import InputError
 from acm_design.files import dumps, write_bytes, write_text
-from acm_design.outputs.montecarlo_plots import METRICS, study_figure
-from acm_design.outputs.plots import save_figure
 from acm_design.outputs.report_install import signals_held
 from acm_design.simulation.experiments import load_experiments
 from acm_design.studies.montecarlo import make_context, rerun_sample
@@ -60,6 +58,7 @@ def samples_csv(result) -> str:
 
 def study_file_names() -> set[str]:
     """Every file name a study folder can hold (:data:`FILES` and the figures)."""
+    from acm_design.outputs.montecarlo_plots import METRICS  # matplotlib: lazily, see below
 
     figures = {f"{k}-{m.replace('_', '-')}.png" for m in METRICS for k in ("ecdf", "hist")}
     return set(FILES.values()) | figures
@@ -144,6 +143,11 @@ def _write_files(result, folder: Path, figures: bool) -> dict:
     else:
         names.pop("experiments")
     if figures:
+        # matplotlib, a heavy library, only when the figures are drawn: reading a folder
+        # back (simulate --from-sample) and a study without --out never import it
+        from acm_design.outputs.montecarlo_plots import METRICS, study_figure
+        from acm_design.outputs.plots import save_figure
+
         for metric in METRICS:
             for kind in ("ecdf", "hist"):
                 name = f"{kind}-{metric.replace('_', '-')}.png"

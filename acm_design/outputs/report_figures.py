@@ -3,7 +3,7 @@
 Each figure is drawn by a function of :mod:`acm_design.outputs.plots` into a
 new figure and saved here (the only place that writes them).  File names and
 captions follow the roles of the experiments file
-(:class:`~acm_design.studies.report_results.Roles`): with the paper's file,
+(:class:`~acm_design.simulation.experiments.Roles`): with the paper's file,
 Fig. 1 is ACM/L's joint errors, Fig. 2 CTM/L's, Fig. 3 ACM/L's estimates.
 """
 

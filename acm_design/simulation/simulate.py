@@ -212,13 +212,15 @@ class Simulator:
         self._controllers = {}
 
     def variant(self, design=None, suite=None, settings=None, model=None) -> Simulator:
-        """This simulator with some of its inputs replaced (the rest, the toolchain and
-        the progress callback kept; compiled artifacts are shared through the store)."""
+        """This simulator with some of its inputs replaced; the rest, the toolchain (compiled
+        or the VM) and the progress callback (its compile messages) are kept, and compiled
+        artifacts are shared through the store."""
         return Simulator(
-            design=design or self.design,
-            suite=suite or self.suite,
-            settings=settings or self.settings,
-            model=model or self.model,
+            design=self.design if design is None else design,
+            suite=self.suite if suite is None else suite,
+            settings=self.settings if settings is None else settings,
+            model=self.model if model is None else model,
+            compile=self.toolchain is not None,
             toolchain=self.toolchain,
             progress=self._progress,
         )

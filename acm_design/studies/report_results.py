@@ -341,7 +341,7 @@ def compute_results(design: Design, progress=None, settings=None):
             "ratio": ratios,
             "papers_design": papers_runs,
         },
-        "baselines": baselines_section(baseline_rows, roles, sim),
+        "baselines": baselines_results(baseline_rows, roles, sim),
         "implementation": {"rate_sweep": rates, "paper_sampling_period_s": sim.suite.delay_seconds},
         "delay_modes": delay,
         "sensitivity": sensitivity,
@@ -369,7 +369,7 @@ def compute_results(design: Design, progress=None, settings=None):
     return report, runs
 
 
-def baselines_section(rows: list[dict], roles: Roles, sim: Simulator) -> dict:
+def baselines_results(rows: list[dict], roles: Roles, sim: Simulator) -> dict:
     """Every method on every environment, and each method's max P_e relative to the proposed."""
     by = {(r["method"], r["environment"]): r for r in rows}
     relative = {}
