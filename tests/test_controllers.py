@@ -539,3 +539,19 @@ def test_unknown_field_of_a_method_entry_is_named(arm, name, entry, field):
     """A misspelt setting of a method is refused by name, not ignored."""
     with pytest.raises(InputError, match=rf"methods\.{name}: unknown field\(s\) {field}"):
         make_controller(name, entry, arm)
+
+
+def test_only_the_acm_claims_theorem_2_1_and_a_false_claim_is_refused():
+    """Studies and renderers ask the controller (Controller.theorem_2_1), not its key."""
+    from acm_design.controllers.ctm import CTM
+
+    sim = Simulator()
+    claims = {m: sim.controller(m).theorem_2_1 for m in sim.suite.methods}
+    assert claims == {"ACM": True, "CTM": False, "PID": False, "SL": False}
+
+    class Claims(CTM):  # no x_f, theta_hat or P: Theorem 2.1 cannot be its guarantee
+        theorem_2_1 = True
+
+    arm = (sim.model.arm.geometry_key(), sim.model.arm.n_params)
+    with pytest.raises(ValueError, match="Theorem 2.1 needs the states"):
+        Claims("X", arm)

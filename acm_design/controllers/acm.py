@@ -55,6 +55,7 @@ class ACM(Controller):
     key = "acm"
     description = "adaptive control method (3.7), (3.9)-(3.11), (2.6)-(2.10)"
     design_options = COMPENSATOR_OPTIONS + ("eps", "leakage", "L", "Q", "theta0")
+    theorem_2_1 = True  # (3.16) with (2.6)-(2.10): Theorem 3.1
 
     def state_fields(self):
         return [

@@ -175,6 +175,10 @@ class Controller:
     #: the design options (``load_design`` overrides) :meth:`parameter_values` and
     #: :meth:`initial_state` read; any other design option does not change its runs
     design_options: tuple[str, ...] = ()
+    #: whether Theorem 2.1's bounds (2.17)-(2.18) are this controller's guarantee: its
+    #: states hold x_f of (3.11) (with e, e_dot: x of (3.16)) and theta_hat of (2.7), and
+    #: P of (2.5) is a parameter (checked by :meth:`__init__`)
+    theorem_2_1: bool = False
 
     def __init__(self, name: str, arm, entry: dict | None = None):
         self.name = name
@@ -191,6 +195,10 @@ class Controller:
         self.states = Layout(self.state_fields())
         self.parameters = Layout(self.parameter_fields())
         self.diagnostics = Layout(self.diagnostic_fields())
+        if self.theorem_2_1 and not (
+            {"xf", "theta_hat"} <= set(self.states.names) and "P" in self.parameters.names
+        ):
+            raise ValueError(f"{self.key}: Theorem 2.1 needs the states xf, theta_hat and P")
 
     def __eq__(self, other):  # the symbolic graph depends on these only
         return isinstance(other, Controller) and self._identity() == other._identity()

@@ -266,7 +266,7 @@ class Explorer:
             and proposed.metrics is not None
             and a.bounds is not None
             and not env.delay
-            and "theta_hat" in proposed.signals
+            and self.sim.controller(suite.proposed).theorem_2_1
         ):
             name = f"{suite.proposed}/{self.environment}"
             envelope = theorem_check(self.sim, name, proposed, store=self.store, design=design)

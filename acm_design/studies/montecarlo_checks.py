@@ -140,10 +140,8 @@ def sampled_constants(values: dict) -> SampledConstants:
 def envelope_applies(study, controller) -> bool:
     """Whether a study checks the Theorem 2.1 envelope (2.17)-(2.18) on ``controller``'s runs.
 
-    Only an ACM-like controller (states x_f and theta_hat, parameter P) has the
+    Only a controller whose guarantee it is (``Controller.theorem_2_1``) has the
     envelope, and only in a study without delay and without friction (both
     outside (2.1)): elsewhere a run leaving it would not be a counterexample.
     """
-    names = set(controller.states.names)
-    acm_like = {"xf", "theta_hat"} <= names and "P" in controller.parameters.names
-    return acm_like and study.delay == 0 and study.friction == "none"
+    return controller.theorem_2_1 and study.delay == 0 and study.friction == "none"

@@ -199,8 +199,7 @@ class StudyEvaluator:
         self.runner = BatchRunner(self.sim.trajectory, ctx.toolchain, batch, threads)
         self.lyapunov = {}  # lambda_m(P), lambda_m(P^-1 Q) of (2.5), ||x(t0)||, theta_hat(t0)
         for method, spec in self.specs.items():
-            names = spec.controller.states.names
-            if "P" in spec.parameters and "xf" in names and "theta_hat" in names:
+            if spec.controller.theorem_2_1:
                 P = np.asarray(spec.parameters["P"])
                 q_d, qdot_d, _ = self.sim.trajectory(spec.t0)
                 x0 = spec.initial_state

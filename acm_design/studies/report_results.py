@@ -206,7 +206,7 @@ def compute_results(design: Design, progress=None, settings=None):
     timings["simulations_s"] = time.perf_counter() - t0
 
     checks, check_objects = {}, {}
-    if sim.controller(roles.proposed).key == "acm":  # Theorem 2.1 is the ACM's guarantee
+    if sim.controller(roles.proposed).theorem_2_1:  # the proposed method's guarantee
         say("Theorem 2.1 along the no-delay runs")
         for env in roles.no_delay:
             name = f"{roles.proposed}/{env}"
