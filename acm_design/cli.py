@@ -27,14 +27,29 @@ import warnings
 from acm_design.errors import SIGNALLED, CheckFailed, InputError
 from acm_design.options import (
     ANALYZE_OPTIONS,
+    BENCH_OPTIONS,
     DELAY_OPTIONS,
+    DELAY_SWEEP_OPTIONS,
     DESIGN_OPTIONS,
+    DESIGN_SOURCES,
     DISCRETIZATION,
+    EXPLORE_OPTIONS,
     EXPORT_C_OPTIONS,
     FRICTION_OPTIONS,
     JSON,
+    MODEL_OPTIONS,
+    MONTECARLO_OPTIONS,
+    MONTECARLO_OUTPUT_OPTIONS,
+    PLOT,
+    RATE_SWEEP_OPTIONS,
+    REPORT_OPTIONS,
+    REPRODUCE_OPTIONS,
     RUN_OPTIONS,
     SAMPLING_OPTIONS,
+    SIMULATE_OPTIONS,
+    SWEEP_OPTIONS,
+    TABLE_OPTIONS,
+    TRAJECTORY_OPTIONS,
 )
 
 #: what the machine answers a write (or an access) it refuses (a full disk, a read-only or
@@ -53,6 +68,7 @@ _PARSE = {
     "int": lambda o: {"type": int},
     "choice": lambda o: {"choices": list(o.choices)},
     "flag": lambda o: {"action": "store_true"},
+    "append": lambda o: {"action": "append"},
 }
 
 
@@ -74,12 +90,7 @@ def add_options(p, options) -> None:
 def add_design_options(p: argparse.ArgumentParser) -> None:
     """The paper's design options (defaults: models/paper_experiments.toml)."""
     g = p.add_argument_group("design (defaults: the paper's, from the experiments file)")
-    g.add_argument("--experiments", default="paper_experiments", help="experiments file")
-    g.add_argument(
-        "--design", help="design file (TOML, any subset of these options; options override it)"
-    )
-    g.add_argument("--design-set", help="footnote design set of Table 1: '*', '+' or '#'")
-    add_options(g, DESIGN_OPTIONS)
+    add_options(g, (*DESIGN_SOURCES, *DESIGN_OPTIONS))
 
 
 def add_run_options(p) -> None:
@@ -89,8 +100,7 @@ def add_run_options(p) -> None:
 
 def add_output_options(p) -> None:
     """``--json`` and ``--plot FILE`` of the study commands (sweep, rate-sweep, reproduce, ...)."""
-    add_options(p, (JSON,))
-    p.add_argument("--plot", help="write the figure (png, pdf or svg)")
+    add_options(p, (JSON, PLOT))
 
 
 def add_friction_options(p) -> None:
@@ -122,20 +132,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.commands = sub.choices  # name -> its parser (the defaults of a command: main)
 
     p = sub.add_parser("model", help="inertia matrix, bias torques, gravity and hand position")
-    p.add_argument("--model", default="puma560", help="model name in models/ or a TOML path")
-    p.add_argument("--q", required=True, help="joint angles [deg], comma-separated")
-    p.add_argument("--qdot", help="joint velocities [deg/s], comma-separated (default 0)")
-    p.add_argument("--payload", type=float, default=0.0, help="point-mass payload at the hand [kg]")
-    p.add_argument(
-        "--digits", type=int, help="nominal model: round inertial parameters to N digits"
-    )
-    p.add_argument("--no-armature", action="store_true", help="leave out the motor inertia Jm*G^2")
+    add_options(p, MODEL_OPTIONS)
     add_options(p, (JSON,))
     p.set_defaults(func="cmd_model")
 
     p = sub.add_parser("trajectory", help="the 4-3-4 reference trajectory q_d(t)")
-    p.add_argument("--file", default="paper_trajectory", help="trajectory name or TOML path")
-    p.add_argument("--t", help="times [s], comma-separated (default: the via-point times)")
+    add_options(p, TRAJECTORY_OPTIONS)
     add_options(p, (JSON,))
     p.set_defaults(func="cmd_trajectory")
 
@@ -152,21 +154,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_sim_options(p)
     add_options(p, (JSON,))
-    p.add_argument("--csv", help="write every step's signals to this CSV file")
-    p.add_argument("--plot", help="write a figure (hand error, joint errors, estimates) to a PNG")
-    p.add_argument(
-        "--from-sample",
-        help="DIR:INDEX: re-run one sample of a Monte Carlo study folder alone (the experiment "
-        "is then the METHOD, e.g. simulate ACM --from-sample mc:17)",
-    )
+    add_options(p, SIMULATE_OPTIONS)
     p.set_defaults(func="cmd_simulate")
 
     p = sub.add_parser("table", help="Table 2 reproduced beside the paper (any methods)")
     add_sim_options(p)
-    p.add_argument(
-        "--methods",
-        help="comma-separated methods of the experiments file (default: the paper's ACM,CTM)",
-    )
+    add_options(p, TABLE_OPTIONS)
     add_options(p, (JSON,))
     p.set_defaults(func="cmd_table")
 
@@ -181,28 +174,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "explore", help="interactive window: sliders, poles, guarantee and tracking of a design"
     )
-    p.add_argument("--set", action="append", help="NAME=VALUE, a design change (repeatable)")
-    p.add_argument(
-        "--experiment", help="METHOD/ENV: the method shown first and the environment (ACM/L)"
-    )
-    p.add_argument("--environment", help="environment simulated (default: the payload one, L)")
-    p.add_argument("--methods", help="methods compared (default: the proposed one and baseline)")
-    p.add_argument(
-        "--delay-mode", help="delay mode of delay environments: model (default), loop, sampled"
-    )
-    p.add_argument(
-        "--snapshot", help="no window: write the explorer's figure (png, pdf or svg) and exit"
-    )
-    p.add_argument(
-        "--save-design",
-        help="write the design as a design file (TOML); in the window, where 'save design' "
-        "writes (default explore_design.toml)",
-    )
-    p.add_argument(
-        "--export-dir",
-        default="explore_export",
-        help="folder the window's 'export C' button writes (default explore_export)",
-    )
+    add_options(p, EXPLORE_OPTIONS)
     add_design_options(p)
     add_run_options(p)
     add_friction_options(p)
@@ -210,8 +182,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("sweep", help="the design analysed and simulated over a parameter grid")
     p.add_argument("ranges", nargs="+", help="NAME=START:STOP:N, e.g. gamma=0:200:21")
-    p.add_argument("--experiment", default="ACM/L", help="METHOD/ENV simulated (default ACM/L)")
-    p.add_argument("--log", action="store_true", help="log-spaced values")
+    add_options(p, SWEEP_OPTIONS)
     add_design_options(p)
     add_run_options(p)
     add_friction_options(p)
@@ -221,11 +192,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "rate-sweep", help="max P_e and stability against the controller's sampling rate"
     )
-    p.add_argument("--experiment", default="ACM/L", help="METHOD/ENV (default ACM/L)")
-    p.add_argument("--methods", help="comma-separated methods (default: the experiment's)")
-    p.add_argument(
-        "--rates", help="comma-separated rates [Hz] (default 20,50,100,200,500,1000,2000)"
-    )
+    add_options(p, RATE_SWEEP_OPTIONS)
     add_options(p, (DISCRETIZATION,))
     add_design_options(p)
     add_run_options(p)
@@ -235,18 +202,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "reproduce", help="which modelling choices fit the paper's Table 2, ranked by distance"
     )
-    p.add_argument("--grid-digits", help="digits kept in the rounded model (default 2,1)")
-    p.add_argument("--grid-armature", help="armature inertia: on, off or on,off (default)")
-    p.add_argument(
-        "--grid-frictions",
-        help="friction modes of the true arm (default none,viscous,coulomb,full)",
-    )
-    p.add_argument("--grid-delay-modes", help="delay modes (default model,loop,sampled)")
-    p.add_argument("--grid-delays", help="delays T [s] (default: the experiments file's, 0.05)")
-    p.add_argument(
-        "--grid-Q", dest="grid_Q", help="scales q of Q = q I in (2.5) (default 1: Q = I)"
-    )
-    p.add_argument("--top", type=int, default=15, help="rows shown (default 15)")
+    add_options(p, REPRODUCE_OPTIONS)
     add_design_options(p)
     add_run_options(p)
     add_output_options(p)
@@ -255,9 +211,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "delay-sweep", help="the delay claim over T: max P_e against the delay, per delay mode"
     )
-    p.add_argument("--delays", help="delays T [s] (default 0.001,...,0.05)")
-    p.add_argument("--delay-modes", help="delay modes (default model,loop,sampled)")
-    p.add_argument("--methods", help="methods (default: the proposed one and its baseline)")
+    add_options(p, DELAY_SWEEP_OPTIONS)
     add_design_options(p)
     add_run_options(p)
     add_friction_options(p)
@@ -265,45 +219,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func="cmd_delay_sweep")
 
     p = sub.add_parser("montecarlo", help="robustness over drawn true arms: failure probability")
-    p.add_argument("--study", help="study file (TOML [montecarlo]; default models/montecarlo.toml)")
-    p.add_argument("--samples", type=int, help="number of samples N (default: the study's)")
-    p.add_argument(
-        "--seed", type=int, help="seed S: sample i draws from SeedSequence(S).spawn(N)[i]"
-    )
-    p.add_argument("--methods", help="comma-separated methods (default: the study's, ACM,CTM)")
-    p.add_argument("--payload", help="payload mass LO:HI [kg], uniform (M alone: fixed)")
-    p.add_argument("--payload-position", help="payload offset R [m]: uniform in [-R, R] per axis")
-    p.add_argument(
-        "--spread", help="every inertial parameter off by FRACTION[:uniform|normal|log-uniform]"
-    )
-    p.add_argument("--friction", help="friction of the true arms: none, viscous, coulomb, full")
-    p.add_argument(
-        "--friction-vs",
-        type=float,
-        help="v_s [rad/s] of the Coulomb term's smooth sign (default: the study's or model file's)",
-    )
-    p.add_argument("--delay", help="computational delay T[:model|loop] [s] (0: none)")
-    p.add_argument("--tolerance", type=float, help="a stable sample fails above this max P_e [mm]")
-    p.add_argument(
-        "--engine", choices=["local", "dask"], default="local", help="local threads or Dask"
-    )
-    p.add_argument("--dask-scheduler", help="address of a running Dask scheduler (tcp://host:8786)")
-    p.add_argument(
-        "--workers", type=int, help="threads (local; default the CPUs) or Dask workers (2)"
-    )
-    p.add_argument("--batch", type=int, default=100, help="samples per task / compiled call (100)")
-    p.add_argument("--step", type=float, help="RK4 step h [s] (default: the study's)")
-    p.add_argument("--horizon", type=float, help="final time [s] (default: the study's)")
-    p.add_argument("--experiments", default="paper_experiments", help="experiments file")
-    p.add_argument("--design", help="design file (TOML)")
-    p.add_argument("--design-set", help="footnote design set of Table 1: '*', '+' or '#'")
+    add_options(p, MONTECARLO_OPTIONS)
     add_options(p, (JSON,))
-    p.add_argument("--out", help="folder: montecarlo.json, samples.csv, figures, study/design TOML")
+    add_options(p, MONTECARLO_OUTPUT_OPTIONS)
     p.set_defaults(func="cmd_montecarlo")
 
     p = sub.add_parser("report", help="the complete design report (Markdown, HTML, PNG, JSON)")
-    p.add_argument("--out", default="reports", help="output folder (default reports/)")
-    p.add_argument("--format", default="md,html", help="md, html or md,html (default)")
+    add_options(p, REPORT_OPTIONS)
     add_design_options(p)
     add_friction_options(p)
     p.set_defaults(func="cmd_report")
@@ -311,7 +233,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "bench", help="benchmark: compiled closed loop vs CasADi VM vs a roboticstoolbox RK4 loop"
     )
-    p.add_argument("--repeats", type=int, default=5, help="timed runs per variant (median)")
+    add_options(p, BENCH_OPTIONS)
     add_options(p, (JSON,))
     p.set_defaults(func="cmd_bench")
     return parser

@@ -1,4 +1,11 @@
-"""User-settable options declared once: name, kind, unit, help, the paper's symbol.
+"""User-settable options declared once: name, kind, unit, default, help, the paper's symbol.
+
+Every ``--option`` of every command is an :class:`Option` here, in the order
+its command shows it; :func:`acm_design.cli.add_options` adds them in one loop
+(``tests/test_options.py`` checks that the parser has no option of its own).
+A name that means different things in different commands (``--payload`` a mass
+for ``model``, a range for ``montecarlo``; ``--samples``; ``--friction``) is
+declared once per meaning, in its command's tuple.
 
 The design options (the gains of the compensator (3.9)-(3.11), the adaptive
 law (2.6)-(2.10), Q of (2.5), the environments' payload and rounding, the
@@ -37,7 +44,7 @@ __all__ = [
 ]
 
 #: how a value is read from the command line
-KINDS = ("matrix", "float", "int", "text", "choice", "flag")
+KINDS = ("matrix", "float", "int", "text", "choice", "flag", "append")
 
 
 @dataclass(frozen=True)
@@ -53,7 +60,7 @@ class Option:
         attribute is :attr:`dest`.
     kind : {"matrix", "float", "int", "text", "choice", "flag"}
         ``matrix``: a scalar (x I), a diagonal ``a,b,c`` or JSON rows; ``flag``:
-        on when given.
+        on when given; ``append``: text, repeatable (a list).
     help : str
         One line for ``--help`` and README.
     symbol : str
@@ -94,6 +101,18 @@ class Option:
         spells it (``--box-margin`` -> ``box_margin``, ``--Lambda`` -> ``Lambda``)."""
         return self.attribute or self.flag[2:].replace("-", "_")
 
+
+#: where a design comes from: the experiments file, a design file, a design set
+DESIGN_SOURCES = (
+    Option("experiments", "--experiments", "text", "experiments file", default="paper_experiments"),
+    Option(
+        "design",
+        "--design",
+        "text",
+        "design file (TOML, any subset of these options; options override it)",
+    ),
+    Option("design_set", "--design-set", "text", "footnote design set of Table 1: '*', '+' or '#'"),
+)
 
 #: the design options, in the order of ``--help`` (defaults: the experiments file's)
 DESIGN_OPTIONS = (
@@ -224,6 +243,8 @@ SAMPLING_OPTIONS = (
 
 #: machine-readable output of a command
 JSON = Option("json", "--json", "flag", "machine-readable output")
+#: a study command's figure
+PLOT = Option("plot", "--plot", "text", "write the figure (png, pdf or svg)")
 
 #: ``analyze``'s own options
 ANALYZE_OPTIONS = (
@@ -290,6 +311,227 @@ EXPORT_C_OPTIONS = (
         "export even when the closed-loop example is not stable (unstable or marginal; "
         "refused otherwise, exit 1)",
     ),
+)
+
+
+#: ``model``'s own options
+MODEL_OPTIONS = (
+    Option("model", "--model", "text", "model name in models/ or a TOML path", default="puma560"),
+    Option("q", "--q", "text", "joint angles [deg], comma-separated", required=True),
+    Option("qdot", "--qdot", "text", "joint velocities [deg/s], comma-separated (default 0)"),
+    Option("payload", "--payload", "float", "point-mass payload at the hand [kg]", default=0.0),
+    Option("digits", "--digits", "int", "nominal model: round inertial parameters to N digits"),
+    Option("no_armature", "--no-armature", "flag", "leave out the motor inertia Jm*G^2"),
+)
+
+#: ``trajectory``'s own options
+TRAJECTORY_OPTIONS = (
+    Option("file", "--file", "text", "trajectory name or TOML path", default="paper_trajectory"),
+    Option("t", "--t", "text", "times [s], comma-separated (default: the via-point times)"),
+)
+
+#: ``simulate``'s own options
+SIMULATE_OPTIONS = (
+    Option("csv", "--csv", "text", "write every step's signals to this CSV file"),
+    Option(
+        "plot", "--plot", "text", "write a figure (hand error, joint errors, estimates) to a PNG"
+    ),
+    Option(
+        "from_sample",
+        "--from-sample",
+        "text",
+        "DIR:INDEX: re-run one sample of a Monte Carlo study folder alone (the experiment "
+        "is then the METHOD, e.g. simulate ACM --from-sample mc:17)",
+    ),
+)
+
+#: ``table``'s own options
+TABLE_OPTIONS = (
+    Option(
+        "methods",
+        "--methods",
+        "text",
+        "comma-separated methods of the experiments file (default: the paper's ACM,CTM)",
+    ),
+)
+
+#: ``explore``'s own options
+EXPLORE_OPTIONS = (
+    Option("set", "--set", "append", "NAME=VALUE, a design change (repeatable)"),
+    Option(
+        "experiment",
+        "--experiment",
+        "text",
+        "METHOD/ENV: the method shown first and the environment (ACM/L)",
+    ),
+    Option(
+        "environment",
+        "--environment",
+        "text",
+        "environment simulated (default: the payload one, L)",
+    ),
+    Option(
+        "methods", "--methods", "text", "methods compared (default: the proposed one and baseline)"
+    ),
+    Option(
+        "delay_mode",
+        "--delay-mode",
+        "text",
+        "delay mode of delay environments: model (default), loop, sampled",
+    ),
+    Option(
+        "snapshot",
+        "--snapshot",
+        "text",
+        "no window: write the explorer's figure (png, pdf or svg) and exit",
+    ),
+    Option(
+        "save_design",
+        "--save-design",
+        "text",
+        "write the design as a design file (TOML); in the window, where 'save design' "
+        "writes (default explore_design.toml)",
+    ),
+    Option(
+        "export_dir",
+        "--export-dir",
+        "text",
+        "folder the window's 'export C' button writes (default explore_export)",
+        default="explore_export",
+    ),
+)
+
+#: ``sweep``'s own options
+SWEEP_OPTIONS = (
+    Option(
+        "experiment",
+        "--experiment",
+        "text",
+        "METHOD/ENV simulated (default ACM/L)",
+        default="ACM/L",
+    ),
+    Option("log", "--log", "flag", "log-spaced values"),
+)
+
+#: ``rate-sweep``'s own options
+RATE_SWEEP_OPTIONS = (
+    Option("experiment", "--experiment", "text", "METHOD/ENV (default ACM/L)", default="ACM/L"),
+    Option("methods", "--methods", "text", "comma-separated methods (default: the experiment's)"),
+    Option(
+        "rates",
+        "--rates",
+        "text",
+        "comma-separated rates [Hz] (default 20,50,100,200,500,1000,2000)",
+    ),
+)
+
+#: ``reproduce``'s own options
+REPRODUCE_OPTIONS = (
+    Option(
+        "grid_digits", "--grid-digits", "text", "digits kept in the rounded model (default 2,1)"
+    ),
+    Option(
+        "grid_armature", "--grid-armature", "text", "armature inertia: on, off or on,off (default)"
+    ),
+    Option(
+        "grid_frictions",
+        "--grid-frictions",
+        "text",
+        "friction modes of the true arm (default none,viscous,coulomb,full)",
+    ),
+    Option(
+        "grid_delay_modes", "--grid-delay-modes", "text", "delay modes (default model,loop,sampled)"
+    ),
+    Option(
+        "grid_delays",
+        "--grid-delays",
+        "text",
+        "delays T [s] (default: the experiments file's, 0.05)",
+    ),
+    Option("grid_Q", "--grid-Q", "text", "scales q of Q = q I in (2.5) (default 1: Q = I)"),
+    Option("top", "--top", "int", "rows shown (default 15)", default=15),
+)
+
+#: ``delay-sweep``'s own options
+DELAY_SWEEP_OPTIONS = (
+    Option("delays", "--delays", "text", "delays T [s] (default 0.001,...,0.05)"),
+    Option("delay_modes", "--delay-modes", "text", "delay modes (default model,loop,sampled)"),
+    Option("methods", "--methods", "text", "methods (default: the proposed one and its baseline)"),
+)
+
+#: ``montecarlo``'s own options
+MONTECARLO_OPTIONS = (
+    Option(
+        "study", "--study", "text", "study file (TOML [montecarlo]; default models/montecarlo.toml)"
+    ),
+    Option("samples", "--samples", "int", "number of samples N (default: the study's)"),
+    Option("seed", "--seed", "int", "seed S: sample i draws from SeedSequence(S).spawn(N)[i]"),
+    Option(
+        "methods", "--methods", "text", "comma-separated methods (default: the study's, ACM,CTM)"
+    ),
+    Option("payload", "--payload", "text", "payload mass LO:HI [kg], uniform (M alone: fixed)"),
+    Option(
+        "payload_position",
+        "--payload-position",
+        "text",
+        "payload offset R [m]: uniform in [-R, R] per axis",
+    ),
+    Option(
+        "spread",
+        "--spread",
+        "text",
+        "every inertial parameter off by FRACTION[:uniform|normal|log-uniform]",
+    ),
+    Option(
+        "friction", "--friction", "text", "friction of the true arms: none, viscous, coulomb, full"
+    ),
+    Option(
+        "friction_vs",
+        "--friction-vs",
+        "float",
+        "v_s [rad/s] of the Coulomb term's smooth sign (default: the study's or model file's)",
+    ),
+    Option("delay", "--delay", "text", "computational delay T[:model|loop] [s] (0: none)"),
+    Option("tolerance", "--tolerance", "float", "a stable sample fails above this max P_e [mm]"),
+    Option(
+        "engine",
+        "--engine",
+        "choice",
+        "local threads or Dask",
+        choices=("local", "dask"),
+        default="local",
+    ),
+    Option(
+        "dask_scheduler",
+        "--dask-scheduler",
+        "text",
+        "address of a running Dask scheduler (tcp://host:8786)",
+    ),
+    Option("workers", "--workers", "int", "threads (local; default the CPUs) or Dask workers (2)"),
+    Option("batch", "--batch", "int", "samples per task / compiled call (100)", default=100),
+    Option("step", "--step", "float", "RK4 step h [s] (default: the study's)"),
+    Option("horizon", "--horizon", "float", "final time [s] (default: the study's)"),
+    Option("experiments", "--experiments", "text", "experiments file", default="paper_experiments"),
+    Option("design", "--design", "text", "design file (TOML)"),
+    Option("design_set", "--design-set", "text", "footnote design set of Table 1: '*', '+' or '#'"),
+)
+
+#: ``montecarlo``'s output folder (after its --json)
+MONTECARLO_OUTPUT_OPTIONS = (
+    Option(
+        "out", "--out", "text", "folder: montecarlo.json, samples.csv, figures, study/design TOML"
+    ),
+)
+
+#: ``report``'s own options
+REPORT_OPTIONS = (
+    Option("out", "--out", "text", "output folder (default reports/)", default="reports"),
+    Option("format", "--format", "text", "md, html or md,html (default)", default="md,html"),
+)
+
+#: ``bench``'s own options
+BENCH_OPTIONS = (
+    Option("repeats", "--repeats", "int", "timed runs per variant (median)", default=5),
 )
 
 

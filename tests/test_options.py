@@ -124,3 +124,47 @@ def test_commands_built_from_declarations_have_them_as_declared():
         "euler",
     )
     assert table.delay_mode is table.delay is table.sample_rate is table.friction_vs is None
+
+
+def _declared():
+    import acm_design.options as options
+
+    found = {}
+    for value in vars(options).values():
+        for o in value if isinstance(value, tuple) else (value,):
+            if isinstance(o, Option):
+                found.setdefault(o.flag, []).append(o)
+    return found
+
+
+def test_every_option_of_every_command_is_a_declaration():
+    """The parser has no option of its own: each comes from acm_design.options."""
+    from acm_design.cli import build_parser
+
+    declared = _declared()
+    for name, sub in build_parser().commands.items():
+        for a in sub._actions:
+            flags = [f for f in a.option_strings if f.startswith("--") and f != "--help"]
+            for flag in flags:
+                matches = [
+                    o for o in declared.get(flag, []) if o.dest == a.dest and o.help == a.help
+                ]
+                assert matches, (name, flag)
+
+
+def test_the_command_line_adds_options_in_one_loop():
+    """``add_argument(`` in cli.py: the loop over declarations and the two positionals."""
+    import ast
+    from pathlib import Path
+
+    import acm_design.cli
+
+    tree = ast.parse(Path(acm_design.cli.__file__).read_text(encoding="utf-8"))
+    calls = [
+        n
+        for n in ast.walk(tree)
+        if isinstance(n, ast.Call) and getattr(n.func, "attr", "") == "add_argument"
+    ]
+    literal = [ast.literal_eval(c.args[0]) for c in calls if isinstance(c.args[0], ast.Constant)]
+    assert literal == ["experiment", "ranges"]  # positionals, not options
+    assert len(calls) == 3
