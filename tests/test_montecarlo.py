@@ -673,3 +673,24 @@ def test_a_study_too_large_for_memory_is_refused_before_running(ctx):
     huge = replace(ctx, study=replace(ctx.study, samples=9_000_000))
     with pytest.raises(InputError, match="would not fit"):
         run_study(huge)
+
+
+def test_an_interrupted_dask_study_shuts_down_quietly(ctx, capfd):
+    """Ctrl-C during a Dask study: the cluster closes with its tasks cancelled and nothing
+    from Dask or asyncio on stderr (the command's one line is what the user reads)."""
+    pytest.importorskip("dask.distributed")
+    import logging
+
+    def interrupt(_progress):
+        raise KeyboardInterrupt
+
+    levels = {n: logging.getLogger(n).level for n in ("distributed", "asyncio", "tornado")}
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            run_study(ctx, engine="dask", workers=1, batch=3, progress=interrupt)
+        assert logging.getLogger("distributed").level > logging.CRITICAL
+        err = capfd.readouterr().err
+        assert "Traceback" not in err and "distributed." not in err, err
+    finally:
+        for name, level in levels.items():
+            logging.getLogger(name).setLevel(level)

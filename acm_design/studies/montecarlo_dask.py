@@ -21,6 +21,7 @@ compiled map differs.
 from __future__ import annotations
 
 import asyncio
+import logging
 
 from acm_design.errors import InputError
 from acm_design.studies.montecarlo_evaluate import StudyEvaluator, evaluate_samples
@@ -128,6 +129,7 @@ def run_dask(ctx, tasks, workers: int, batch: int, scheduler: str | None = None)
     distributed = _dask()
 
     client, cluster = connect(scheduler, workers)
+    pending = set()
     try:
         prepare_artifacts(ctx, batch)
         pending = {
@@ -149,7 +151,23 @@ def run_dask(ctx, tasks, workers: int, batch: int, scheduler: str | None = None)
                 ) from None
             for future in done:
                 yield _result(distributed, future)
+    except BaseException:  # an error or Ctrl-C: the cluster goes quietly, its tasks cancelled
+        quiet_shutdown()
+        if pending:
+            client.cancel(list(pending))
+        raise
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def quiet_shutdown() -> None:
+    """Silence Dask's and asyncio's loggers for a shutdown the command asked for.
+
+    Closing a cluster while tasks run makes its nannies log errors and asyncio
+    report cancelled tasks (tracebacks on stderr); the command's own one line
+    (``interrupted``, or the error) is what the user should read.
+    """
+    for name in ("distributed", "asyncio", "tornado"):
+        logging.getLogger(name).setLevel(logging.CRITICAL + 1)
