@@ -511,7 +511,7 @@ MONTECARLO_OPTIONS = (
     Option("batch", "--batch", "int", "samples per task / compiled call (100)", default=100),
     Option("step", "--step", "float", "RK4 step h [s] (default: the study's)"),
     Option("horizon", "--horizon", "float", "final time [s] (default: the study's)"),
-    Option("experiments", "--experiments", "text", "experiments file", default="paper_experiments"),
+    DESIGN_SOURCES[0],  # --experiments, as every design command has it
     Option("design", "--design", "text", "design file (TOML)"),
     Option("design_set", "--design-set", "text", "footnote design set of Table 1: '*', '+' or '#'"),
 )
