@@ -72,19 +72,50 @@ _PARSE = {
 }
 
 
+class DeprecatedOption(FutureWarning):
+    """An option given under its old spelling (renamed; kept for one release)."""
+
+
+def _deprecated(option, action_class):
+    """An argparse action that warns when ``option`` is given under one of its aliases."""
+
+    class Deprecated(action_class):
+        def __call__(self, parser, namespace, values, option_string=None):
+            if option_string in option.aliases:
+                warnings.warn(
+                    f"{option_string} is now {option.flag} (the old spelling goes in the next "
+                    "release)",
+                    DeprecatedOption,
+                    stacklevel=2,
+                )
+            super().__call__(parser, namespace, values, option_string)
+
+    return Deprecated
+
+
+_ACTIONS = {
+    "flag": argparse._StoreTrueAction,
+    "append": argparse._AppendAction,
+}
+
+
 def add_options(p, options) -> None:
-    """The argparse options of declarations (:mod:`acm_design.options`), in their order."""
+    """The argparse options of declarations (:mod:`acm_design.options`), in their order;
+    a renamed option also answers to its old spelling, with a warning."""
     for option in options:
+        if not option.flag:  # a field only files and the Python API set (theta0)
+            continue
         extra = {"required": True} if option.required else {}
         if option.kind != "flag":
             extra["default"] = option.default
-        p.add_argument(
-            option.flag,
-            dest=option.dest,
-            help=option.help,
-            **extra,
-            **_PARSE[option.kind](option),
+        extra |= _PARSE[option.kind](option)
+        if option.aliases:
+            base = _ACTIONS.get(option.kind, argparse._StoreAction)
+            extra["action"] = _deprecated(option, base)
+        text = option.help + (
+            f" ({', '.join(option.aliases)}: deprecated)" if option.aliases else ""
         )
+        p.add_argument(option.flag, *option.aliases, dest=option.dest, help=text, **extra)
 
 
 def add_design_options(p: argparse.ArgumentParser) -> None:
@@ -125,117 +156,117 @@ class _Parser(argparse.ArgumentParser):
         raise InputError(f"{message} (see '{self.prog} --help')")
 
 
+#: the shared option sets a command's parts may name (each adds its group)
+DESIGN, RUN, OUTPUT, FRICTION = (
+    add_design_options,
+    add_run_options,
+    add_output_options,
+    add_friction_options,
+)
+EXPERIMENT = ("experiment", "METHOD/ENV: ACM, CTM, PID, SL (the experiments file's) / P, PD, ...")
+RANGES_ARG = ("ranges", "NAME=START:STOP:N, e.g. gamma=0:200:21")
+
+#: every subcommand: (name, help, positional argument or None, its options in order);
+#: its function is ``acm_design.commands.cmd_<name>``
+SUBCOMMANDS = (
+    (
+        "model",
+        "inertia matrix, bias torques, gravity and hand position",
+        None,
+        (MODEL_OPTIONS, (JSON,)),
+    ),
+    ("trajectory", "the 4-3-4 reference trajectory q_d(t)", None, (TRAJECTORY_OPTIONS, (JSON,))),
+    (
+        "analyze",
+        "poles, Lyapunov P, uncertainty constants, Theorem 2.1 bounds",
+        None,
+        (DESIGN, ANALYZE_OPTIONS),
+    ),
+    (
+        "simulate",
+        "simulate one experiment of Table 1 (e.g. ACM/L)",
+        EXPERIMENT,
+        (add_sim_options, (JSON,), SIMULATE_OPTIONS),
+    ),
+    (
+        "table",
+        "Table 2 reproduced beside the paper (any methods)",
+        None,
+        (add_sim_options, TABLE_OPTIONS, (JSON,)),
+    ),
+    (
+        "export-c",
+        "a designed controller as a standalone sampled-data C99 library",
+        None,
+        (EXPORT_C_OPTIONS, DESIGN, (JSON,)),
+    ),
+    (
+        "explore",
+        "interactive window: sliders, poles, guarantee and tracking of a design",
+        None,
+        (EXPLORE_OPTIONS, DESIGN, RUN, FRICTION),
+    ),
+    (
+        "sweep",
+        "the design analysed and simulated over a parameter grid",
+        RANGES_ARG,
+        (SWEEP_OPTIONS, DESIGN, RUN, FRICTION, OUTPUT),
+    ),
+    (
+        "rate-sweep",
+        "max P_e and stability against the controller's sampling rate",
+        None,
+        (RATE_SWEEP_OPTIONS, (DISCRETIZATION,), DESIGN, RUN, OUTPUT),
+    ),
+    (
+        "reproduce",
+        "which modelling choices fit the paper's Table 2, ranked by distance",
+        None,
+        (REPRODUCE_OPTIONS, DESIGN, RUN, OUTPUT),
+    ),
+    (
+        "delay-sweep",
+        "the delay claim over T: max P_e against the delay, per delay mode",
+        None,
+        (DELAY_SWEEP_OPTIONS, DESIGN, RUN, FRICTION, OUTPUT),
+    ),
+    (
+        "montecarlo",
+        "robustness over drawn true arms: failure probability",
+        None,
+        (MONTECARLO_OPTIONS, (JSON,), MONTECARLO_OUTPUT_OPTIONS),
+    ),
+    (
+        "report",
+        "the complete design report (Markdown, HTML, PNG, JSON)",
+        None,
+        (REPORT_OPTIONS, DESIGN, FRICTION),
+    ),
+    (
+        "bench",
+        "benchmark: compiled closed loop vs CasADi VM vs a roboticstoolbox RK4 loop",
+        None,
+        (BENCH_OPTIONS, (JSON,)),
+    ),
+)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    """The ``acm-design`` argument parser with all subcommands."""
+    """The ``acm-design`` argument parser with all subcommands (:data:`SUBCOMMANDS`)."""
     parser = _Parser(prog="acm-design", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     parser.commands = sub.choices  # name -> its parser (the defaults of a command: main)
-
-    p = sub.add_parser("model", help="inertia matrix, bias torques, gravity and hand position")
-    add_options(p, MODEL_OPTIONS)
-    add_options(p, (JSON,))
-    p.set_defaults(func="cmd_model")
-
-    p = sub.add_parser("trajectory", help="the 4-3-4 reference trajectory q_d(t)")
-    add_options(p, TRAJECTORY_OPTIONS)
-    add_options(p, (JSON,))
-    p.set_defaults(func="cmd_trajectory")
-
-    p = sub.add_parser(
-        "analyze", help="poles, Lyapunov P, uncertainty constants, Theorem 2.1 bounds"
-    )
-    add_design_options(p)
-    add_options(p, ANALYZE_OPTIONS)
-    p.set_defaults(func="cmd_analyze")
-
-    p = sub.add_parser("simulate", help="simulate one experiment of Table 1 (e.g. ACM/L)")
-    p.add_argument(
-        "experiment", help="METHOD/ENV: ACM, CTM, PID, SL (the experiments file's) / P, PD, ..."
-    )
-    add_sim_options(p)
-    add_options(p, (JSON,))
-    add_options(p, SIMULATE_OPTIONS)
-    p.set_defaults(func="cmd_simulate")
-
-    p = sub.add_parser("table", help="Table 2 reproduced beside the paper (any methods)")
-    add_sim_options(p)
-    add_options(p, TABLE_OPTIONS)
-    add_options(p, (JSON,))
-    p.set_defaults(func="cmd_table")
-
-    p = sub.add_parser(
-        "export-c", help="a designed controller as a standalone sampled-data C99 library"
-    )
-    add_options(p, EXPORT_C_OPTIONS)
-    add_design_options(p)
-    add_options(p, (JSON,))
-    p.set_defaults(func="cmd_export_c")
-
-    p = sub.add_parser(
-        "explore", help="interactive window: sliders, poles, guarantee and tracking of a design"
-    )
-    add_options(p, EXPLORE_OPTIONS)
-    add_design_options(p)
-    add_run_options(p)
-    add_friction_options(p)
-    p.set_defaults(func="cmd_explore")
-
-    p = sub.add_parser("sweep", help="the design analysed and simulated over a parameter grid")
-    p.add_argument("ranges", nargs="+", help="NAME=START:STOP:N, e.g. gamma=0:200:21")
-    add_options(p, SWEEP_OPTIONS)
-    add_design_options(p)
-    add_run_options(p)
-    add_friction_options(p)
-    add_output_options(p)
-    p.set_defaults(func="cmd_sweep")
-
-    p = sub.add_parser(
-        "rate-sweep", help="max P_e and stability against the controller's sampling rate"
-    )
-    add_options(p, RATE_SWEEP_OPTIONS)
-    add_options(p, (DISCRETIZATION,))
-    add_design_options(p)
-    add_run_options(p)
-    add_output_options(p)
-    p.set_defaults(func="cmd_rate_sweep")
-
-    p = sub.add_parser(
-        "reproduce", help="which modelling choices fit the paper's Table 2, ranked by distance"
-    )
-    add_options(p, REPRODUCE_OPTIONS)
-    add_design_options(p)
-    add_run_options(p)
-    add_output_options(p)
-    p.set_defaults(func="cmd_reproduce")
-
-    p = sub.add_parser(
-        "delay-sweep", help="the delay claim over T: max P_e against the delay, per delay mode"
-    )
-    add_options(p, DELAY_SWEEP_OPTIONS)
-    add_design_options(p)
-    add_run_options(p)
-    add_friction_options(p)
-    add_output_options(p)
-    p.set_defaults(func="cmd_delay_sweep")
-
-    p = sub.add_parser("montecarlo", help="robustness over drawn true arms: failure probability")
-    add_options(p, MONTECARLO_OPTIONS)
-    add_options(p, (JSON,))
-    add_options(p, MONTECARLO_OUTPUT_OPTIONS)
-    p.set_defaults(func="cmd_montecarlo")
-
-    p = sub.add_parser("report", help="the complete design report (Markdown, HTML, PNG, JSON)")
-    add_options(p, REPORT_OPTIONS)
-    add_design_options(p)
-    add_friction_options(p)
-    p.set_defaults(func="cmd_report")
-
-    p = sub.add_parser(
-        "bench", help="benchmark: compiled closed loop vs CasADi VM vs a roboticstoolbox RK4 loop"
-    )
-    add_options(p, BENCH_OPTIONS)
-    add_options(p, (JSON,))
-    p.set_defaults(func="cmd_bench")
+    for name, text, positional, parts in SUBCOMMANDS:
+        p = sub.add_parser(name, help=text)
+        if positional is not None:
+            dest, what = positional
+            p.add_argument(dest, help=what, **({"nargs": "+"} if dest == "ranges" else {}))
+        for part in parts:  # a shared set (a function) or a tuple of declarations
+            if callable(part):
+                part(p)
+            else:
+                add_options(p, part)
+        p.set_defaults(func="cmd_" + name.replace("-", "_"))
     return parser
 
 
@@ -301,6 +332,7 @@ def main(argv: list[str] | None = None) -> int:
     with _Signals() as signals:
         try:
             argv = _join_negative_values(list(sys.argv[1:] if argv is None else argv))
+            argv = _old_delay_spelling(argv)
             parser = build_parser()
             args = parser.parse_args(argv)
             args.argv = argv
@@ -381,6 +413,30 @@ def check_mplbackend() -> None:
         ) from None
     finally:
         os.environ["MPLBACKEND"] = value
+
+
+def _old_delay_spelling(argv: list[str]) -> list[str]:
+    """``montecarlo --delay T:MODE`` (the spelling before ``--delay-mode``) ->
+    ``--delay T --delay-mode MODE``, with a warning; kept for one release."""
+    if not argv or argv[0] != "montecarlo":
+        return argv
+    out = []
+    for i, tok in enumerate(argv):
+        before = argv[i - 1] if i else ""
+        value = tok.partition("=")[2] if tok.startswith("--delay=") else tok
+        if (before == "--delay" or tok.startswith("--delay=")) and ":" in value:
+            seconds, _, mode = value.partition(":")
+            warnings.warn(
+                f"--delay {value}: T:MODE is now --delay {seconds} --delay-mode {mode} (the old "
+                "spelling goes in the next release)",
+                DeprecatedOption,
+                stacklevel=2,
+            )
+            out += [f"--delay={seconds}"] if tok.startswith("--delay=") else [seconds]
+            out += ["--delay-mode", mode]
+        else:
+            out.append(tok)
+    return out
 
 
 def _join_negative_values(argv: list[str]) -> list[str]:

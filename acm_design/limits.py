@@ -1,9 +1,11 @@
 """Valid ranges of every number a user gives, checked before any computation.
 
-One table, :data:`RANGES`, is the source of truth: the command-line options,
-the experiments file and the Python API all validate through
-:func:`check_number`, and the README's "Valid ranges" table lists the same
-entries (a test keeps the two equal).  The ranges are wide -- well beyond any
+One table, :data:`RANGES`, holds every range: an option's is declared with the
+option (:attr:`acm_design.options.Option.valid`), a file field's that is no
+option in :data:`FIELD_RANGES` here.  The command-line options, the
+experiments file and the Python API all validate through :func:`check_number`,
+and the README's "Valid ranges" table lists the same entries (a test keeps the
+two equal).  The ranges are wide -- well beyond any
 sensible design of this arm -- and exist so that absurd values (1e308, a
 29-digit rounding, a 10^9-step horizon) stop with one line naming the field
 instead of an overflow deep inside a solver.
@@ -16,105 +18,17 @@ allocated, naming the size.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
 from acm_design.errors import InputError
+from acm_design.options import Range, declared_ranges
 
 MAX_BYTES = 2 * 1024**3  # 2 GiB: the largest array set one command may allocate
 
 
-@dataclass(frozen=True)
-class Range:
-    """A closed or half-open interval with a unit and a reason.
-
-    Attributes
-    ----------
-    low, high : float
-        Bounds.
-    low_open : bool
-        ``low`` itself is excluded (``(low, high]``).
-    integer : bool
-        Only whole numbers.
-    unit : str
-        Unit shown in messages (``"s"``, ``"kg"``).
-    why : str
-        The assumption or reason behind the bound, shown in messages.
-    where : str
-        The options and file fields it applies to (for the README).
-    """
-
-    low: float
-    high: float
-    low_open: bool = False
-    integer: bool = False
-    unit: str = ""
-    why: str = ""
-    where: str = ""
-
-    def text(self) -> str:
-        """The interval as text, e.g. ``(0, 1e+06]``."""
-        return f"{'(' if self.low_open else '['}{self.low:g}, {self.high:g}]"
-
-
-RANGES: dict[str, Range] = {
-    # gains of the compensator (3.9)-(3.11): matrix entries
-    "kp": Range(
-        -1e6,
-        1e6,
-        why="entries of K_p; K_p must also be positive definite (3.11)",
-        where="`--kp`, `gains.kp`",
-    ),
-    "kv": Range(
-        -1e6,
-        1e6,
-        why="entries of K_v; K_v must also be positive definite (3.11)",
-        where="`--kv`, `gains.kv`",
-    ),
-    "Lambda": Range(
-        1e-6,
-        1e3,
-        low_open=False,
-        why="Theorem 3.1: Lambda = diag(lambda_i), lambda_i > 0",
-        where="`--Lambda`",
-    ),
-    "filter_pole": Range(
-        0,
-        1e4,
-        why="alpha of the filter (3.11), alpha in R+",
-        where="`--filter-pole`, `gains.filter_pole`",
-    ),
-    "beta": Range(0, 1e4, why="beta of (3.9), beta in R+", where="`--beta`, `gains.beta`"),
-    "gamma": Range(0, 1e4, why="gamma of (3.9), gamma in R+", where="`--gamma`, `gains.gamma`"),
-    # adaptive law (2.6)-(2.10) and the Lyapunov equation (2.5)
-    "eps": Range(
-        1e-9,
-        1e6,
-        low_open=False,
-        why="epsilon of (2.9) is a positive design parameter",
-        where="`--eps`, `design_sets.*.eps`",
-    ),
-    "leakage": Range(
-        1e-9,
-        1e6,
-        low_open=False,
-        why="lambda of (2.7) is a positive design parameter",
-        where="`--leakage`, `design_sets.*.leakage`",
-    ),
-    "L": Range(
-        -1e9,
-        1e9,
-        why="entries of L; L must also be positive definite (2.7)",
-        where="`--L`, `design_sets.*.L`",
-    ),
-    "Q": Range(
-        -1e9,
-        1e9,
-        why="entries of Q; Q must also be positive definite (2.5)",
-        where="`--Q`, `analysis.Q`",
-    ),
-    "theta0": Range(-1e9, 1e9, why="theta_hat(t0) of (2.7)", where="`analysis.theta0` (3 entries)"),
+#: ranges of the fields that are not options (file fields, the Python API's values)
+FIELD_RANGES: dict[str, Range] = {
     # baselines (experiments file, [methods.*])
     "sl_gain": Range(
         -1e4, 1e4, why="entries of Slotine-Li's Lambda, K_D", where="`methods.SL.Lambda`, `.KD`"
@@ -123,13 +37,6 @@ RANGES: dict[str, Range] = {
         0, 1e6, why="Slotine-Li's adaptation gain Gamma (x I)", where="`methods.SL.Gamma`"
     ),
     # environment and analysis
-    "payload": Range(
-        0,
-        1e3,
-        unit="kg",
-        why="point-mass payload at the hand (3.2)",
-        where="`--payload`, `analysis.payload`",
-    ),
     "payload_offset": Range(
         -1,
         1,
@@ -137,65 +44,13 @@ RANGES: dict[str, Range] = {
         why="payload offset from the hand point, hand frame",
         where="`montecarlo --payload-position`, `[montecarlo.payload] position`",
     ),
-    "digits": Range(
-        1,
-        15,
-        integer=True,
-        why="significant digits of a float64 (1..15)",
-        where="`--digits` (or `none`), `analysis.digits`",
-    ),
-    "box_margin_deg": Range(
-        0,
-        180,
-        unit="deg",
-        why="margin around the trajectory's box",
-        where="`--box-margin`, `analysis.box_margin_deg`",
-    ),
-    "samples": Range(
-        10,
-        1e6,
-        integer=True,
-        why="dense samples per worst-case search",
-        where="`--samples`, `analysis.samples`",
-    ),
-    "refine_starts": Range(
-        0, 100, integer=True, why="IPOPT refinements per search", where="`analysis.refine_starts`"
-    ),
-    "seed": Range(
-        0,
-        2**63 - 1,
-        integer=True,
-        why="seed of the sampling",
-        where="`analysis.seed`, `montecarlo --seed`, `[montecarlo] seed`",
-    ),
     # Monte Carlo studies
-    "mc_samples": Range(
-        1,
-        10_000_000,
-        integer=True,
-        why="drawn arms of a study",
-        where="`montecarlo --samples`, `[montecarlo] samples`",
-    ),
     "check_points": Range(
         1,
         1_000_000,
         integer=True,
         why="(q, u) points of the sampled assumption check",
         where="`[montecarlo] check_points`",
-    ),
-    "batch": Range(
-        1,
-        100_000,
-        integer=True,
-        why="runs per compiled call, samples per task",
-        where="`montecarlo --batch`",
-    ),
-    "workers": Range(
-        1,
-        256,
-        integer=True,
-        why="threads of a compiled call, or Dask worker processes",
-        where="`montecarlo --workers`",
     ),
     # states and times
     "q_deg": Range(
@@ -207,37 +62,11 @@ RANGES: dict[str, Range] = {
     ),
     "qdot_deg_s": Range(-1e5, 1e5, unit="deg/s", why="joint velocity", where="`model --qdot`"),
     "t": Range(-1e6, 1e6, unit="s", why="time", where="`trajectory --t`, trajectory `times`"),
-    # simulation
-    "step": Range(1e-6, 0.01, unit="s", why="RK4 step h", where="`--step`"),
-    "horizon": Range(0, 1e4, low_open=True, unit="s", why="final time", where="`--horizon`"),
-    "delay": Range(
-        0,
-        1,
-        low_open=True,
-        unit="s",
-        why="computational delay T (Section 4: 0.05 s)",
-        where="`--delay`, `delay.seconds`",
-    ),
-    "sample_rate": Range(
-        0,
-        1e6,
-        low_open=True,
-        unit="Hz",
-        why="controller sampling rate; its period must be a whole number of steps h",
-        where="`--sample-rate`",
-    ),
-    "friction_vs": Range(
-        0,
-        10,
-        low_open=True,
-        unit="rad/s",
-        why="velocity scale v_s of the true arm's smooth Coulomb sign tanh(qdot / v_s)",
-        where="`friction.v_s` (model file)",
-    ),
-    "repeats": Range(
-        1, 1000, integer=True, why="timed runs per benchmark variant", where="`bench --repeats`"
-    ),
 }
+
+#: every valid range by name: the options' (declared with them, acm_design.options), then
+#: the file fields'
+RANGES: dict[str, Range] = {**declared_ranges(), **FIELD_RANGES}
 
 
 def ranges_table() -> str:

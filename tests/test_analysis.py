@@ -14,7 +14,7 @@ from acm_design.cli import main
 
 @pytest.fixture(scope="module")
 def paper():
-    return analyze(load_design(samples=3000))
+    return analyze(load_design(search_samples=3000))
 
 
 def test_paper_design_passes_every_check(paper):
@@ -42,7 +42,7 @@ def test_paper_design_numbers(paper):
 
 
 def test_json_keys_stable(capsys):
-    assert main(["analyze", "--samples", "500", "--json"]) == 0
+    assert main(["analyze", "--search-samples", "500", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert set(data) == {
         "design",
@@ -90,7 +90,7 @@ def test_design_options_reach_the_analysis(capsys):
         main(
             [
                 "analyze",
-                "--samples",
+                "--search-samples",
                 "500",
                 "--Lambda",
                 "10",

@@ -1,4 +1,4 @@
-"""outputs/bench.py: the roboticstoolbox baseline cross-checks the compiled loop; skip path; JSON.
+"""studies/bench.py: the roboticstoolbox baseline cross-checks the compiled loop; skip path; JSON.
 
 Speed is measured by ``acm-design bench``, never asserted here: these tests run
 the bench machinery in a reduced mode (a short horizon on CasADi's VM, a few
@@ -14,8 +14,14 @@ import numpy as np
 import pytest
 
 from acm_design.cli import main
-from acm_design.outputs import bench, bench_text
+from acm_design.outputs import bench_text
 from acm_design.simulation.simulate import Simulator
+from acm_design.studies import bench, bench_rtb
+from acm_design.studies.bench_startup import (
+    BASELINE_INSTRUCTIONS,
+    ISSUE_BASELINE,
+    step_instructions,
+)
 
 STEPS = 40  # 20 ms: P_e has grown to about 0.5 mm
 REDUCED = {
@@ -48,8 +54,8 @@ def reduced_cli(monkeypatch):
     """``acm-design bench`` runs :data:`REDUCED` whatever its options."""
     original = bench.run_bench
 
-    def quick(repeats=1, progress=None, **_):
-        return original(**{**REDUCED, "repeats": repeats})
+    def quick(repeats=1, progress=None, probes=None, **_):  # the command's probes passed on
+        return original(**{**REDUCED, "repeats": repeats}, probes=probes)
 
     monkeypatch.setattr(bench, "run_bench", quick)
 
@@ -61,7 +67,7 @@ def test_rtb_loop_agrees_with_the_compiled_simulator():
     exp = sim.suite.get(bench.EXPERIMENT)  # (bench_timing.EXPERIMENT, as bench uses it)
     payload = sim.models(exp)[0].payload_mass
     assert payload == 5.0
-    ours = bench.rtb_closed_loop(sim.spec(exp), sim.trajectory, payload, STEPS)
+    ours = bench_rtb.rtb_closed_loop(sim.spec(exp), sim.trajectory, payload, STEPS)
     res = sim.run(exp)
     assert res.signals["t"][0][STEPS] == pytest.approx(STEPS * sim.settings.step)
     compiled = res.signals["hand_error"][0][: STEPS + 1]
@@ -88,15 +94,17 @@ def test_reduced_bench_json_has_no_nan(capsys, reduced_cli):
 
 
 def test_without_roboticstoolbox_the_baseline_is_skipped(capsys, no_rtb, reduced_cli):
-    assert bench.import_rtb() == (None, bench.RTB_MISSING)
+    assert bench_rtb.import_rtb() == (None, bench_rtb.RTB_MISSING)
     with pytest.raises(ImportError, match="pip install roboticstoolbox-python"):
-        bench.rtb_closed_loop(None, None, 0.0, 1)
+        bench_rtb.rtb_closed_loop(None, None, 0.0, 1)
     assert main(["bench", "--repeats", "1", "--json"]) == 0
     out = capsys.readouterr()
     assert "Traceback" not in out.out + out.err
     r = _parse(out.out)
-    assert "roboticstoolbox loop       skipped: " + bench.RTB_MISSING in bench_text.format_bench(r)
-    assert r["rtb"]["skipped"] == bench.RTB_MISSING
+    assert (
+        "roboticstoolbox loop       skipped: " + bench_rtb.RTB_MISSING in bench_text.format_bench(r)
+    )
+    assert r["rtb"]["skipped"] == bench_rtb.RTB_MISSING
     assert r["rtb"]["scaled_s"] is None and r["rtb"]["per_step_s"] is None
     assert r["ratios"]["rtb_vs_compiled"] is None
     assert r["agreement"]["compiled_vs_rtb_max_abs_mm"] is None
@@ -112,12 +120,6 @@ def test_one_rk4_step_is_at_least_30_percent_below_its_baseline():
     variant, and 0.7x the issue's ~9,100 for the plain step.  The numbers
     themselves are checked elsewhere (against SciPy and roboticstoolbox).
     """
-    from acm_design.outputs.bench_startup import (
-        BASELINE_INSTRUCTIONS,
-        ISSUE_BASELINE,
-        step_instructions,
-    )
-
     counts = step_instructions(Simulator(compile=False))
     for variant, base in BASELINE_INSTRUCTIONS.items():
         assert counts[variant] <= 0.7 * base, (variant, counts[variant])

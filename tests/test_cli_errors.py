@@ -57,8 +57,14 @@ OPTION_CASES = [
     (["analyze", "--digits", "two"], "--digits = 'two': expected a whole number or 'none'"),
     (["analyze", "--box-margin", "1e308"], "--box-margin = 1e+308 deg: must be in [0, 180]"),
     (["analyze", "--box", "nowhere"], "argument --box: invalid choice: 'nowhere'"),
-    (["analyze", "--samples", "100000000000"], "--samples = 100000000000: must be in [10, 1e+06]"),
-    (["analyze", "--samples", "1e9"], "argument --samples: invalid int value: '1e9'"),
+    (
+        ["analyze", "--search-samples", "100000000000"],
+        "--search-samples = 100000000000: must be in [10, 1e+06]",
+    ),
+    (
+        ["analyze", "--search-samples", "1e9"],
+        "argument --search-samples/--samples: invalid int value: '1e9'",
+    ),
     (["analyze", "--design-set", "x"], "design set 'x' unknown (known: '*', '+', '#')"),
     (["analyze", "--experiments", "nosuch"], "unknown experiments file 'nosuch'"),
     (["analyze", "--experiments", "nosuch.toml"], "experiments file not found: nosuch.toml"),
@@ -133,15 +139,15 @@ OPTION_CASES = [
 def tripwires(monkeypatch):
     """Fail the test if anything is computed: the analysis, a simulation or a benchmark."""
     import acm_design.analysis
-    import acm_design.outputs.bench
     import acm_design.simulation.simulate
+    import acm_design.studies.bench
 
     def computed(*_a, **_k):
         raise AssertionError("a computation ran before the input was checked")
 
     monkeypatch.setattr(acm_design.analysis, "analyze", computed)
     monkeypatch.setattr(acm_design.simulation.simulate.Simulator, "run", computed)
-    monkeypatch.setattr(acm_design.outputs.bench, "run_bench", computed)
+    monkeypatch.setattr(acm_design.studies.bench, "run_bench", computed)
 
 
 @pytest.fixture
@@ -254,9 +260,9 @@ FILE_CASES = [
     (EXP, _set(["analysis", "digits"], 2.5), "analyze", "analysis.digits = 2.5: expected a whole"),
     (
         EXP,
-        _set(["analysis", "samples"], 1e12),
+        _set(["analysis", "search_samples"], 1e12),
         "analyze",
-        "analysis.samples = 1000000000000.0: must be in",
+        "analysis.search_samples = 1000000000000.0: must be in",
     ),
     (EXP, _set(["analysis", "box"], "moon"), "analyze", "analysis.box = 'moon': expected one of"),
     (EXP, _set(["analysis", "Q"], [[1.0]]), "analyze", "analysis.Q = [[1.0]]: expected a scalar"),
@@ -392,7 +398,7 @@ def test_bad_output_paths(capsys, tripwires, empty_cwd, tmp_path):
 
 # ----------------------------------------------------- silently wrong results
 def test_failing_design_prints_every_check_then_exits_1(capsys):
-    code = main(["analyze", "--samples", "500", "--kp", "-400"])
+    code = main(["analyze", "--search-samples", "500", "--kp", "-400"])
     out, err = capsys.readouterr()
     assert code == 1
     assert err.count("\n") == 1 and err.startswith("acm-design: check failed: ")
@@ -410,7 +416,7 @@ def test_failing_design_prints_every_check_then_exits_1(capsys):
 
 def test_failing_design_json_carries_the_same(capsys):
     code = main(
-        ["analyze", "--samples", "500", "--payload", "50", "--box", "joint_limits", "--json"]
+        ["analyze", "--search-samples", "500", "--payload", "50", "--box", "joint_limits", "--json"]
     )
     out, err = capsys.readouterr()
     assert code == 1 and "Assumption 3.1 fails (c = -0.36" in err
@@ -474,7 +480,7 @@ def _child_env():
 def test_signal_ends_in_one_line(tmp_path, sig, status, word):
     # a long computation (~20 s: 10^6 samples per worst-case search), interrupted after 3 s
     proc = subprocess.Popen(
-        [*ACM, "analyze", "--samples", "1000000"],
+        [*ACM, "analyze", "--search-samples", "1000000"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

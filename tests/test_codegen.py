@@ -26,7 +26,7 @@ import pytest
 
 from acm_design import load_model
 from acm_design.errors import InputError
-from acm_design.simulation import codegen
+from acm_design.simulation import build_folders, codegen, toolchain
 from acm_design.simulation.simulate import Simulator
 
 
@@ -44,7 +44,7 @@ CHILD = (
     + """
 import json, os, time
 import numpy as np
-from acm_design.simulation import codegen
+from acm_design.simulation import build_folders, codegen, toolchain
 time.sleep(max(0.0, float(os.environ.get("GO_AT", "0")) - time.time()))
 art = codegen.compiled(tiny())
 y, s = art.function(np.array([0.3, -1.2, 0.7]), np.array([1.5, -0.4]))
@@ -184,7 +184,7 @@ def test_key_changes_with_the_code_and_the_flags(cache):
 def test_cflags_add_to_the_required_flags(cache, monkeypatch, reference):
     default_key = codegen.compiled(tiny()).key
     monkeypatch.setenv("ACM_DESIGN_CFLAGS", "-O3 -DACM_TEST='1'")
-    flags = codegen.compiler_flags()
+    flags = toolchain.compiler_flags()
     assert {"-fPIC", "-shared", "-DACM_TEST=1"} <= set(flags)
     assert flags.index("-O3") > flags.index("-O2")  # the later -O wins
     with warnings.catch_warnings():
@@ -198,13 +198,13 @@ def test_stale_build_folders_are_removed_by_the_next_build(cache):
     cache.mkdir()
     dead = subprocess.Popen([sys.executable, "-c", "pass"])
     dead.wait()
-    host, alive = codegen._HOST, os.getppid()
+    host, alive = build_folders.HOST, os.getppid()
     stale = [f".build-{dead.pid}-{host}-dead", f".build-{alive}-{host}-old", ".build-7-x-old"]
     kept = [f".build-{alive}-{host}-busy", f".build-{dead.pid}-otherhost-busy"]
     for name in stale + kept:
         (cache / name).mkdir()
         (cache / name / "half.c").write_text("/* interrupted */")
-    old = time.time() - 2 * codegen.STALE_SECONDS
+    old = time.time() - 2 * build_folders.STALE_SECONDS
     for name in stale[1:]:
         os.utime(cache / name, (old, old))
     assert codegen.compiled(tiny()).built
@@ -280,7 +280,7 @@ def test_broken_compiler_falls_back_to_vm_with_one_warning(
 def test_no_compiler_on_path_falls_back_to_vm(cache, tmp_path, monkeypatch, reference):
     monkeypatch.delenv("CC", raising=False)
     monkeypatch.setenv("PATH", str(tmp_path))  # an empty folder
-    assert codegen.find_compiler() is None
+    assert toolchain.find_compiler() is None
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         art = codegen.compiled(tiny())
@@ -378,10 +378,10 @@ def test_generated_code_is_deterministic():
 
 def test_cache_dir_override(monkeypatch, tmp_path):
     monkeypatch.setenv("ACM_DESIGN_CACHE", str(tmp_path / "x"))
-    assert codegen.cache_dir() == tmp_path / "x"
+    assert build_folders.cache_dir() == tmp_path / "x"
     monkeypatch.delenv("ACM_DESIGN_CACHE")
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
-    assert codegen.cache_dir() == tmp_path / "acm-design"
+    assert build_folders.cache_dir() == tmp_path / "acm-design"
 
 
 @pytest.mark.parametrize("method", ["ACM", "CTM", "PID", "SL"])
@@ -428,13 +428,13 @@ def test_a_cpu_specific_build_is_keyed_by_the_cpu(cache, monkeypatch, reference)
     shared cache never hands it to another CPU (same results to round-off)."""
     plain = codegen.compiled(tiny())
     monkeypatch.setenv("ACM_DESIGN_MARCH", "native")
-    assert codegen.compiler_flags()[-3:] == ("-march=native", "-fPIC", "-shared")
+    assert toolchain.compiler_flags()[-3:] == ("-march=native", "-fPIC", "-shared")
     art = codegen.compiled(tiny())
     assert art.compiled and art.key != plain.key
     np.testing.assert_allclose(outputs(art.function), reference, rtol=1e-12, atol=1e-12)
-    monkeypatch.setattr(codegen, "cpu_identity", lambda: "x86_64 Another CPU")
+    monkeypatch.setattr(toolchain, "cpu_identity", lambda: "x86_64 Another CPU")
     assert codegen.compiled(tiny()).key != art.key  # same flags, another CPU: another library
     for bad in ("native; rm -rf /", "-O0", "-native"):  # a flag is not an architecture
         monkeypatch.setenv("ACM_DESIGN_MARCH", bad)
         with pytest.raises(InputError, match="ACM_DESIGN_MARCH"):
-            codegen.compiler_flags()
+            toolchain.compiler_flags()

@@ -34,7 +34,10 @@ def test_the_file_reaches_every_command_and_options_override_it(capsys, tmp_path
     rows = {r["experiment"]: r for r in json.loads(capsys.readouterr().out)["rows"]}
     assert rows["ACM/L"]["max_pe"] == pytest.approx(from_file, rel=1e-12)
     assert (
-        main(["analyze", "--design", str(path), "--samples", "500", "--gamma", "60", "--json"]) == 0
+        main(
+            ["analyze", "--design", str(path), "--search-samples", "500", "--gamma", "60", "--json"]
+        )
+        == 0
     )
     gains = json.loads(capsys.readouterr().out)["design"]["gains"]
     assert gains["gamma"] == 60.0  # the option overrides the file
@@ -68,7 +71,9 @@ def test_the_paper_s_design_is_recognised_and_a_design_file_loads_through_the_ap
     assert is_papers_design(load_design())
     assert not is_papers_design(load_design(gamma=50.0))
     assert not is_papers_design(load_design(payload=3.0))  # other experiments
-    assert is_papers_design(load_design(samples=20000, box="joint_limits"))  # only the search
+    assert is_papers_design(
+        load_design(search_samples=20000, box="joint_limits")
+    )  # only the search
     path = tmp_path / "same.toml"
     path.write_text(design_file_text(load_design()))
     assert is_papers_design(load_design_file(path))  # the same values written out

@@ -12,7 +12,9 @@
   PID, SL and the RK4 / reference-input variant; the Euler export also equals
   the simulator's ``sampled`` delay mode with T = 1/rate;
 * no allocation (``nm`` and grep), no mutable globals, only prefixed exported symbols;
-* bad input: one-line InputError, nothing written.
+* bad input: one-line InputError, nothing written;
+* the text templates (``c_templates/``) are package data: found by importlib.resources
+  and named by pyproject's ``[tool.setuptools.package-data]`` (a wheel carries them).
 
 Without a C compiler (or make, nm) the compiling tests skip with the reason.
 """
@@ -26,6 +28,8 @@ import shlex
 import shutil
 import subprocess
 from dataclasses import replace
+from fnmatch import fnmatch
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -36,8 +40,14 @@ from acm_design.errors import CheckFailed, InputError
 from acm_design.model.dynamics import build_functions
 from acm_design.outputs.export_c import export_c, export_sources, find_allocations
 from acm_design.outputs.export_c_folder import run_example
-from acm_design.simulation.codegen import find_compiler
+from acm_design.outputs.export_c_templates import FOLDER, PACKAGE, TEMPLATES, render
 from acm_design.simulation.simulate import Simulator
+from acm_design.simulation.toolchain import find_compiler
+
+try:
+    import tomllib
+except ImportError:  # Python 3.10
+    import tomli as tomllib
 
 STRICT = ["-pedantic", "-Wall", "-Wextra", "-Werror", "-Wno-unused-parameter"]
 CASES = {  # id -> (method, discretization, trajectory)
@@ -588,3 +598,24 @@ def test_every_output_of_every_step_is_dense(sim):
                 fn = discrete_step(ctrl, traj, 0.002, disc, trajectory=mode)
                 dense = [fn.sparsity_out(i).is_dense() for i in range(fn.n_out())]
                 assert all(dense), (method, disc, mode, fn.name_out())
+
+
+# ------------------------------------------------------------------ templates
+def test_the_c_templates_are_package_data():
+    """Every template is found through importlib.resources (as an installed toolkit finds
+    it), is matched by pyproject's package data (so a wheel carries it), and is all there is."""
+    root = Path(__file__).parents[1]
+    pyproject = tomllib.loads((root / "pyproject.toml").read_text(encoding="utf-8"))
+    patterns = pyproject["tool"]["setuptools"]["package-data"][PACKAGE]
+    folder = resources.files(PACKAGE).joinpath(FOLDER)
+    for name in TEMPLATES:
+        assert folder.joinpath(name).is_file(), name
+        assert any(fnmatch(f"{FOLDER}/{name}", p) for p in patterns), (name, patterns)
+    on_disk = {p.name for p in (root / "acm_design" / "outputs" / FOLDER).iterdir()}
+    assert on_disk == set(TEMPLATES)
+
+
+def test_a_template_with_a_missing_value_fails():
+    """No silent gap: every placeholder must be given."""
+    with pytest.raises(KeyError):
+        render("NAME.h", name="x")

@@ -426,7 +426,7 @@ def test_a_sampled_violation_is_rechecked_with_the_guaranteed_constants(study, m
         lambda *a, **k: asked.append(k) or search(*a, **k),
     )
     design = load_design()
-    design = replace(design, settings=replace(design.settings, samples=3000, seed=7))
+    design = replace(design, settings=replace(design.settings, search_samples=3000, seed=7))
     small = study_with(study, samples=2)
     seen = []
     result = run_study(
@@ -544,12 +544,13 @@ def _args(**kw):
         samples=None,
         seed=None,
         methods="ACM",
-        payload=None,
+        payload_range=None,
         payload_position=None,
         spread=None,
         friction=None,
         friction_vs=None,
         delay=None,
+        delay_mode=None,
         engine="local",
         dask_scheduler=None,
         workers=THREADS,
@@ -573,7 +574,7 @@ def _args(**kw):
     [
         ({"samples": 0}, r"--samples = 0"),
         ({"samples": -3}, r"--samples = -3"),
-        ({"payload": "5:2"}, "above HI"),
+        ({"payload_range": "5:2"}, "--payload-range = .5:2.: LO = 5 above HI"),
         ({"spread": "0.1:gauss"}, "'gauss' unknown"),
         ({"engine": "spark"}, "--engine"),
         ({"dask_scheduler": "tcp://127.0.0.1:1"}, "only with --engine dask"),

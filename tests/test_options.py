@@ -11,7 +11,7 @@ from acm_design.cli import add_design_options
 from acm_design.commands.common import DESIGN_OPTION_DESTS, design_options
 from acm_design.errors import InputError
 from acm_design.limits import RANGES
-from acm_design.options import DESIGN_OPTIONS, Option, options_table
+from acm_design.options import DESIGN_FIELDS, DESIGN_OPTIONS, Option, all_options, options_table
 
 #: overrides of load_design that only a design file or the Python API sets
 NOT_ON_THE_COMMAND_LINE = {"theta0", "refine_starts", "seed"}
@@ -21,6 +21,7 @@ def test_every_declaration_is_an_override_and_every_override_is_declared():
     names = [o.name for o in DESIGN_OPTIONS]
     assert len(names) == len(set(names))
     assert set(names) == set(OVERRIDES) - NOT_ON_THE_COMMAND_LINE
+    assert {o.name for o in DESIGN_FIELDS if not o.flag} == NOT_ON_THE_COMMAND_LINE
     for o in DESIGN_OPTIONS:
         assert OPTION[o.name] == o.flag  # messages name the flag the parser has
         if o.kind in ("float", "int", "matrix"):
@@ -39,7 +40,7 @@ def test_the_parser_has_exactly_the_declared_options():
     }
     for o in DESIGN_OPTIONS:
         a = actions[o.dest]
-        assert o.flag in a.option_strings and a.help == o.help and a.default is None
+        assert o.flag in a.option_strings and a.help == o.help_text and a.default is None
         assert a.type is {"float": float, "int": int}.get(o.kind)
         assert (a.choices or None) == (list(o.choices) or None)
 
@@ -48,7 +49,7 @@ def test_the_parser_has_exactly_the_declared_options():
     "argv,expected",
     [
         (["--gamma", "50", "--box-margin", "7"], {"gamma": 50.0, "box_margin_deg": 7.0}),
-        (["--kp", "400", "--samples", "500"], {"kp": 400.0, "samples": 500}),
+        (["--kp", "400", "--search-samples", "500"], {"kp": 400.0, "search_samples": 500}),
     ],
 )
 def test_the_command_line_gives_the_declared_overrides(argv, expected):
@@ -69,8 +70,9 @@ def test_a_bad_declaration_is_refused():
 
 
 def test_the_table_has_one_row_per_declaration():
-    rows = options_table().splitlines()[2:]
-    assert [r.split("`")[1] for r in rows] == [o.flag for o in DESIGN_OPTIONS]
+    rows = [r.split(" | ") for r in options_table().splitlines()[2:]]
+    assert [r[1].strip("`") for r in rows] == [o.name for o in DESIGN_FIELDS]
+    assert [r[0].strip("| `") for r in rows if "`" in r[0]] == [o.flag for o in DESIGN_OPTIONS]
 
 
 def test_the_simulation_settings_default_to_the_declarations():
@@ -102,7 +104,7 @@ def test_commands_built_from_declarations_have_them_as_declared():
         actions = {a.dest: a for a in commands[name]._actions}
         for o in options:
             a = actions[o.dest]
-            assert o.flag in a.option_strings and a.help == o.help, (name, o.flag)
+            assert o.flag in a.option_strings and a.help == o.help_text, (name, o.flag)
             assert a.required == o.required
             if o.kind == "flag":
                 assert a.default is False and a.nargs == 0
@@ -127,13 +129,11 @@ def test_commands_built_from_declarations_have_them_as_declared():
 
 
 def _declared():
-    import acm_design.options as options
-
+    """{flag or old spelling: [declarations]}."""
     found = {}
-    for value in vars(options).values():
-        for o in value if isinstance(value, tuple) else (value,):
-            if isinstance(o, Option):
-                found.setdefault(o.flag, []).append(o)
+    for o in all_options():
+        for flag in (o.flag, *o.aliases):
+            found.setdefault(flag, []).append(o)
     return found
 
 
@@ -147,7 +147,7 @@ def test_every_option_of_every_command_is_a_declaration():
             flags = [f for f in a.option_strings if f.startswith("--") and f != "--help"]
             for flag in flags:
                 matches = [
-                    o for o in declared.get(flag, []) if o.dest == a.dest and o.help == a.help
+                    o for o in declared.get(flag, []) if o.dest == a.dest and o.help_text == a.help
                 ]
                 assert matches, (name, flag)
 
@@ -165,6 +165,100 @@ def test_the_command_line_adds_options_in_one_loop():
         for n in ast.walk(tree)
         if isinstance(n, ast.Call) and getattr(n.func, "attr", "") == "add_argument"
     ]
-    literal = [ast.literal_eval(c.args[0]) for c in calls if isinstance(c.args[0], ast.Constant)]
-    assert literal == ["experiment", "ranges"]  # positionals, not options
-    assert len(calls) == 3
+    literal = [c for c in calls if isinstance(c.args[0], ast.Constant)]
+    assert literal == [] and len(calls) == 2  # the options' loop, the positionals' loop
+    positionals = {sub[2][0] for sub in acm_design.cli.SUBCOMMANDS if sub[2] is not None}
+    assert positionals == {"experiment", "ranges"}  # the only arguments that are no option
+
+
+def test_a_flag_means_one_thing_everywhere():
+    """Every declaration sharing a flag has the same name, kind, unit, choices and range:
+    commands differ only in their help and default (issue 19's clashes renamed)."""
+    by_flag = {}
+    for o in all_options():
+        if o.flag:
+            by_flag.setdefault(o.flag, set()).add((o.name, o.kind, o.unit, o.choices, o.valid))
+    clashes = {flag: meanings for flag, meanings in by_flag.items() if len(meanings) > 1}
+    assert clashes == {}
+
+
+def test_every_number_option_has_its_range():
+    for o in all_options():
+        if o.kind in ("float", "int", "matrix", "vector") and o.valid is not None:
+            assert RANGES[o.range_key] == o.valid, o.flag
+    for o in DESIGN_FIELDS:
+        if o.kind in ("float", "int", "matrix", "vector"):
+            assert o.valid is not None, o.name
+
+
+def _every_field_changed():
+    """A design in which every stored field differs from the paper's."""
+    return load_design(
+        kp=[300.0, 350.0, 400.0],
+        kv=[[30.0, 1.0, 0.0], [1.0, 35.0, 0.0], [0.0, 0.0, 40.0]],
+        filter_pole=0.02,
+        beta=0.5,
+        gamma=60.0,
+        eps=0.03,
+        leakage=0.7,
+        L=[900.0, 800.0, 700.0],
+        Q=2.0,
+        theta0=[0.1, -0.2, 0.3],
+        payload=3.25,
+        digits="none",
+        box="joint_limits",
+        box_margin_deg=4.0,
+        search_samples=1234,
+        refine_starts=3,
+        seed=9,
+    )
+
+
+def test_a_written_design_file_reads_back_equal_in_every_field(tmp_path):
+    import dataclasses
+
+    import numpy as np
+
+    from acm_design.analysis.design_files import STORED, design_file_text, load_design_file
+
+    design = _every_field_changed()
+    assert set(STORED) == {o.name for o in DESIGN_FIELDS} - {"Lambda"}  # Lambda sets kp, kv
+    path = tmp_path / "d.toml"
+    path.write_text(design_file_text(design))
+    back = load_design_file(path)
+    paper = load_design()
+    for name, part in STORED.items():
+        mine, read, papers = (getattr(getattr(d, part), name) for d in (design, back, paper))
+        assert np.array_equal(np.asarray(read, dtype=object), np.asarray(mine, dtype=object)), name
+        assert not np.array_equal(np.asarray(mine, object), np.asarray(papers, object)), name
+    assert dataclasses.replace(back, source=design.source).settings == design.settings
+
+
+def test_renamed_options_keep_their_old_spelling_for_one_release(tmp_path, capsys):
+    """``--samples`` (now ``--search-samples``), the design files' and the API's ``samples``,
+    ``montecarlo --payload`` (now ``--payload-range``) and ``--delay T:MODE`` (now
+    ``--delay T --delay-mode MODE``): each still works, with a warning naming the new one."""
+    from acm_design.analysis.design import DeprecatedName
+    from acm_design.analysis.design_files import read_design_file
+    from acm_design.cli import DeprecatedOption, _old_delay_spelling, build_parser
+
+    analyze = build_parser().commands["analyze"]
+    with pytest.warns(DeprecatedOption, match="--samples is now --search-samples"):
+        assert analyze.parse_args(["--samples", "500"]).search_samples == 500
+    with pytest.warns(DeprecatedName, match="'samples' is now 'search_samples'"):
+        assert load_design(samples=500).settings.search_samples == 500
+    path = tmp_path / "old.toml"
+    path.write_text("samples = 700\n")
+    with pytest.warns(DeprecatedName, match="old.toml: 'samples' is now 'search_samples'"):
+        assert read_design_file(path) == {"search_samples": 700}
+    with pytest.raises(InputError, match="samples and search_samples both given"):
+        load_design(samples=500, search_samples=600)
+    montecarlo = build_parser().commands["montecarlo"]
+    with pytest.warns(DeprecatedOption, match="--payload is now --payload-range"):
+        assert montecarlo.parse_args(["--payload", "0:5"]).payload_range == "0:5"
+    with pytest.warns(DeprecatedOption, match="--delay-mode loop"):
+        argv = _old_delay_spelling(["montecarlo", "--delay", "0.05:loop"])
+    assert argv == ["montecarlo", "--delay", "0.05", "--delay-mode", "loop"]
+    args = montecarlo.parse_args(argv[1:])
+    assert (args.delay, args.delay_mode) == (0.05, "loop")
+    assert _old_delay_spelling(["simulate", "--delay", "0.05"]) == ["simulate", "--delay", "0.05"]

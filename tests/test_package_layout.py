@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import sys
 from pathlib import Path
 
 import pytest
@@ -14,6 +15,7 @@ STAGES = {  # top-level module or sub-package -> its stage
     "limits": 0,
     "options": 0,
     "files": 0,
+    "integrators": 0,
     "model": 1,
     "analysis": 2,
     "controllers": 3,
@@ -195,3 +197,32 @@ def test_nothing_imports_the_command_line():
     """``acm_design.cli`` is the top: commands, studies and renderers never reach up to it."""
     users = sorted(m for m, deps in _module_imports().items() if "acm_design.cli" in deps)
     assert users == [], users
+
+
+LONG, LONGEST, ALLOWED_LONG = 80, 120, 5
+
+
+def _function_lengths():
+    """[(lines, 'module.py:function')] for every function and method, docstring included."""
+    found = []
+    for path in PACKAGE.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                length = node.end_lineno - node.lineno + 1
+                found.append((length, f"{path.relative_to(PACKAGE)}:{node.name}"))
+    return sorted(found, reverse=True)
+
+
+def test_functions_are_sized_by_concept():
+    """At most five functions over 80 lines and none over 120 (issue 19)."""
+    lengths = _function_lengths()
+    assert [f for n, f in lengths if n > LONGEST] == []
+    long = [f"{f} ({n})" for n, f in lengths if n > LONG]
+    assert len(long) <= ALLOWED_LONG, long
+
+
+def test_the_length_check_sees_a_long_function(tmp_path, monkeypatch):
+    body = "\n".join(f"    x{i} = {i}" for i in range(LONGEST + 1))
+    (tmp_path / "m.py").write_text(f"def f():\n{body}\n")
+    monkeypatch.setattr(sys.modules[__name__], "PACKAGE", tmp_path)
+    assert _function_lengths()[0] == (LONGEST + 2, "m.py:f")

@@ -24,7 +24,7 @@ from acm_design.outputs import plots
 from acm_design.outputs.report_format import env_text, num
 from acm_design.outputs.report_format import vec as _vec
 from acm_design.outputs.report_text import build_document
-from acm_design.simulation.codegen import compiler_flags, find_compiler
+from acm_design.simulation.toolchain import compiler_flags, find_compiler
 from acm_design.simulation.verdict import AMPLIFICATION_LIMIT
 
 ROOT = Path(__file__).parents[1]
@@ -1228,7 +1228,7 @@ def test_a_non_finite_figure_is_null(fast, computed, monkeypatch, tmp_path):
         (["--kp", "-400"], 1, "acm-design: check failed: (3.11) fails"),
         (["--format", "pdf"], 2, "acm-design: error: --format = 'pdf'"),
         (
-            ["--payload", "50", "--box", "joint_limits", "--samples", "500"],
+            ["--payload", "50", "--box", "joint_limits", "--search-samples", "500"],
             1,
             "acm-design: check failed: Assumption 3.1 fails (c = -0.3",
         ),

@@ -12,7 +12,9 @@ from acm_design.cli import main
 
 
 def test_slowest_pole_follows_the_closed_forms(capsys):
-    code = main(["sweep", "gamma=0:200:5", "--samples", "500", "--experiment", "CTM/L", "--json"])
+    code = main(
+        ["sweep", "gamma=0:200:5", "--search-samples", "500", "--experiment", "CTM/L", "--json"]
+    )
     assert code == 0
     rows = json.loads(capsys.readouterr().out)["rows"]
     assert [r["values"]["gamma"] for r in rows] == [0.0, 50.0, 100.0, 150.0, 200.0]
@@ -25,7 +27,7 @@ def test_slowest_pole_follows_the_closed_forms(capsys):
 
 
 def test_a_swept_payload_reaches_the_simulation(capsys):
-    assert main(["sweep", "payload=1:5:2", "--samples", "500", "--json"]) == 0
+    assert main(["sweep", "payload=1:5:2", "--search-samples", "500", "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)["rows"]
     assert rows[0]["max_pe"] < rows[1]["max_pe"]  # a heavier unknown payload, a larger error
 
@@ -49,7 +51,7 @@ def test_bad_sweeps(capsys, argv, message):
 
 
 def test_the_other_design_options_hold_at_every_point(capsys, tmp_path):
-    args = ["sweep", "gamma=50:100:2", "--samples", "500", "--experiment", "CTM/L", "--json"]
+    args = ["sweep", "gamma=50:100:2", "--search-samples", "500", "--experiment", "CTM/L", "--json"]
     assert main(args) == 0
     plain = json.loads(capsys.readouterr().out)["rows"]
     assert main([*args, "--eps", "0.05"]) == 0

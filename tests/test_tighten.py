@@ -32,7 +32,7 @@ def store():
 
 @pytest.fixture(scope="module")
 def design():
-    return load_design(samples=SAMPLES)
+    return load_design(search_samples=SAMPLES)
 
 
 @pytest.fixture(scope="module")
@@ -176,7 +176,7 @@ def test_another_machine_reaches_the_same_d1(design, diagonal):
     parameters moved by 1e-12) sends Nelder-Mead along another path -- 6003 evaluations
     instead of ~1086, past its limit -- to the same d1: converged by the value reached."""
     with another_machine():
-        other = optimize_q(load_design(samples=SAMPLES), mode="diagonal")  # a fresh store
+        other = optimize_q(load_design(search_samples=SAMPLES), mode="diagonal")  # a fresh store
     assert other.success, other.message
     assert other.objective_optimal == pytest.approx(diagonal.objective_optimal, rel=1e-8)
     assert other.message == diagonal.message  # no optimiser path in the message
@@ -214,7 +214,7 @@ def test_as_dict_is_finite_json(full):
 
 def test_start_is_normalised_and_condition_bounded(design, store, constants):
     """Q = 2 I: the start is I, the bounds before are those of 2 I; kappa(Q) <= 1000 is kept."""
-    d = load_design(samples=SAMPLES, Q=2.0)
+    d = load_design(search_samples=SAMPLES, Q=2.0)
     r = optimize_q(d, store=store, max_condition=1000.0)
     assert np.array_equal(r.Q_initial, 2 * np.eye(9))
     d1_identity = d1_at(design, constants, np.eye(9))
@@ -261,20 +261,20 @@ def test_non_diagonal_q_needs_full_mode(design):
 
 
 def test_q_above_max_condition(design):
-    d = load_design(samples=SAMPLES, Q=[1, 1, 1, 1, 1, 1, 1, 1, 1000])
+    d = load_design(search_samples=SAMPLES, Q=[1, 1, 1, 1, 1, 1, 1, 1, 1000])
     with pytest.raises(InputError, match="max_condition = 10"):
         optimize_q(d, max_condition=10)
 
 
 def test_not_hurwitz_names_assumption_2_1(store):
-    d = load_design(samples=SAMPLES, filter_pole=0.0, gamma=0.0)  # A has an eigenvalue 0
+    d = load_design(search_samples=SAMPLES, filter_pole=0.0, gamma=0.0)  # A has an eigenvalue 0
     with pytest.raises(InputError, match="Assumption 2.1") as err:
         optimize_q(d, store=store)
     assert "\n" not in str(err.value)
 
 
 def test_c_not_positive_names_assumption_3_1(store):
-    d = load_design(samples=SAMPLES, payload=50.0, box="joint_limits")  # c < 0
+    d = load_design(search_samples=SAMPLES, payload=50.0, box="joint_limits")  # c < 0
     with pytest.raises(InputError, match="Assumption 3.1") as err:
         optimize_q(d, store=store)
     assert "\n" not in str(err.value)

@@ -17,7 +17,8 @@ and returns them all; a check that cannot be computed because an earlier one
 failed (P when A is not Hurwitz, the bounds when c <= 0) is reported as
 "not computed" with the reason.  :attr:`Analysis.passed` tells whether all
 checks pass and :meth:`Analysis.failure` gives the one-line summary that
-``acm-design`` prints before exiting with status 1.
+``acm-design`` prints before exiting with status 1.  :func:`format_text`
+(:mod:`acm_design.analysis.checks_text`) writes the analysis for a person.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from acm_design.analysis.bounds import TheoremBounds, theorem_bounds
+from acm_design.analysis.checks_text import format_text
 from acm_design.analysis.compensator import Remark34, Remark35, check_remark_3_4, check_remark_3_5
 from acm_design.analysis.design import Design, check_dimensions, is_diagonal
 from acm_design.analysis.environments import UncertaintyStore, environment_models
@@ -42,6 +44,8 @@ from acm_design.analysis.uncertainty import UncertaintyConstants
 from acm_design.errors import InputError
 from acm_design.model.robot import RobotModel, load_model
 from acm_design.model.trajectory import load_trajectory
+
+__all__ = ["Analysis", "analysed_models", "analyze", "format_text", "is_theorem_3_1_form"]
 
 
 @dataclass(frozen=True)
@@ -98,102 +102,139 @@ class Analysis:
 
     def checks(self) -> list[tuple[str, str, bool, str]]:
         """(reference, statement, passed, detail) of every check."""
-        u, ly, b = self.uncertainty, self.lyapunov, self.bounds
         hints = hurwitz_hints(self.design.gains)
+        out = [self._check_gains(hints), self._check_poles(hints)]
+        if self.theorem_3_1 is not None:
+            out.append(self._check_theorem_3_1())
+        out += [
+            self._check_lyapunov(),
+            self._check_assumption_3_1(),
+            self._check_assumption_3_2(),
+            self._check_lemma_3_1(),
+            self._check_remark_3_4(),
+        ]
+        if self.remark_3_5 is not None:
+            out.append(self._check_remark_3_5())
+        if self.bounds is not None and self.bounds.simplified:
+            out.append(self._check_simplified_bounds())
+        out.append(self._check_theorem_2_1())
+        return out
+
+    def _check_gains(self, hints: list[str]) -> tuple[str, str, bool, str]:
+        """(3.11): K_p, K_v symmetric positive definite (``hints``: :func:`hurwitz_hints`)."""
+        return (
+            "(3.11)",
+            "K_p, K_v symmetric positive definite",
+            self.gains_positive_definite,
+            "Kp, Kv positive definite"
+            if self.gains_positive_definite
+            else "; ".join(h for h in hints if "definite" in h) or "Kp or Kv is not symmetric",
+        )
+
+    def _check_poles(self, hints: list[str]) -> tuple[str, str, bool, str]:
+        """Assumption 2.1: A of (3.17) Hurwitz, with ``hints`` when it is not."""
         pole_detail = f"max Re = {self.poles.max_real:.6g}"
         if not self.poles.holds and hints:
             pole_detail += "; hint: " + "; ".join(hints)
+        return (
+            "Assumption 2.1",
+            "all eigenvalues of A have negative real part",
+            self.poles.holds,
+            pole_detail,
+        )
+
+    def _check_theorem_3_1(self) -> tuple[str, str, bool, str]:
+        """Theorem 3.1: gains Kv = 2 Lambda, Kp = Lambda^2 give a stable A."""
+        return (
+            "Theorem 3.1",
+            "Kv = 2 Lambda, Kp = Lambda^2 => A stable",
+            self.theorem_3_1 and self.poles.holds,
+            "gains of that form",
+        )
+
+    def _check_lyapunov(self) -> tuple[str, str, bool, str]:
+        """(2.5): P = P^T > 0 solves the Lyapunov equation (residual relative to ||Q||)."""
+        ly = self.lyapunov
+        return (
+            "(2.5)",
+            "P = P^T > 0 solves A^T P + P A = -Q",
+            ly is not None
+            and ly.lambda_min_P > 0
+            and ly.residual < 1e-9 * max(1.0, float(np.linalg.norm(self.design.adaptive.Q, 2))),
+            "not computed: A is not Hurwitz (Assumption 2.1)"
+            if ly is None
+            else f"residual {ly.residual:.3g}, lambda_m(P) = {ly.lambda_min_P:.6g}",
+        )
+
+    def _check_assumption_3_1(self) -> tuple[str, str, bool, str]:
+        """Assumption 3.1: c = 1 - max ||D^-1 dD|| of (3.4) in (0, 1], where it is reached."""
+        u = self.uncertainty
         worst = u.worst["DinvdD"]
         where = ", ".join(f"{x:.1f}" for x in np.degrees(worst.q))
         c_detail = f"c = {u.c:.6g}, max ||D^-1 dD|| = {worst.value:.4g} at q = [{where}] deg"
         if not u.assumption_3_1:
             c_detail += "; hint: a smaller payload, more digits or --box trajectory"
-        out = [
-            (
-                "(3.11)",
-                "K_p, K_v symmetric positive definite",
-                self.gains_positive_definite,
-                "Kp, Kv positive definite"
-                if self.gains_positive_definite
-                else "; ".join(h for h in hints if "definite" in h) or "Kp or Kv is not symmetric",
-            ),
-            (
-                "Assumption 2.1",
-                "all eigenvalues of A have negative real part",
-                self.poles.holds,
-                pole_detail,
-            ),
-            (
-                "(2.5)",
-                "P = P^T > 0 solves A^T P + P A = -Q",
-                ly is not None
-                and ly.lambda_min_P > 0
-                and ly.residual < 1e-9 * max(1.0, float(np.linalg.norm(self.design.adaptive.Q, 2))),
-                "not computed: A is not Hurwitz (Assumption 2.1)"
-                if ly is None
-                else f"residual {ly.residual:.3g}, lambda_m(P) = {ly.lambda_min_P:.6g}",
-            ),
-            (
-                "Assumption 3.1",
-                "c = 1 - max ||D^-1 dD|| in (0, 1)",
-                u.assumption_3_1,
-                c_detail,
-            ),
-            (
-                "Assumption 3.2",
-                "b1 <= ||D^-1|| <= b2, ||dN|| <= b3 ||qdot||^2 + b4",
-                True,
-                f"b1..b4 = {u.b1:.4g}, {u.b2:.4g}, {u.b3:.4g}, {u.b4:.4g}",
-            ),
-            (
-                "Lemma 3.1 / Assumption 2.2",
-                "1 + lambda_m(sym E) >= c",
-                u.assumption_2_2,
-                f"min = {u.lemma_3_1_min:.6g} vs c = {u.c:.6g}",
-            ),
-            (
-                "Remark 3.4",
-                "compensator = K1 s + K2 + K3/(s + alpha)",
-                self.remark_3_4.holds,
-                f"rel. error {self.remark_3_4.max_relative_error:.2g}",
-            ),
-        ]
-        if self.theorem_3_1 is not None:
-            out.insert(
-                2,
-                (
-                    "Theorem 3.1",
-                    "Kv = 2 Lambda, Kp = Lambda^2 => A stable",
-                    self.theorem_3_1 and self.poles.holds,
-                    "gains of that form",
-                ),
-            )
-        if self.remark_3_5 is not None:
-            out.append(
-                (
-                    "Remark 3.5",
-                    "det(sI - A) = prod(s^2 + kv s + kp)(s + gamma) at alpha=0, beta=1",
-                    self.remark_3_5.holds,
-                    f"coef. error {self.remark_3_5.coefficient_error:.2g}",
-                )
-            )
-        if b is not None and b.simplified:
-            agree = (
-                abs(b.d1 - b.d1_simplified) <= 1e-9 * b.d1
-                and abs(b.d2 - b.d2_simplified) <= 1e-9 * b.d2
-            )
-            out.append(("(2.19)-(2.20)", "simplified bounds equal (2.15)-(2.16)", agree, ""))
-        out.append(
-            (
-                "Theorem 2.1",
-                "ultimate bounds d0, d1, d2 of (2.14)-(2.16) exist",
-                b is not None and all(np.isfinite([b.mu, b.eps_bar, b.d0, b.d1, b.d2])),
-                f"d1 = {b.d1:.6g}, d2 = {b.d2:.6g}" if b is not None else self._why_no_bounds(),
-            )
+        return ("Assumption 3.1", "c = 1 - max ||D^-1 dD|| in (0, 1)", u.assumption_3_1, c_detail)
+
+    def _check_assumption_3_2(self) -> tuple[str, str, bool, str]:
+        """Assumption 3.2: the bounds b1-b4 of (3.5)-(3.6) (they always exist on a box)."""
+        u = self.uncertainty
+        return (
+            "Assumption 3.2",
+            "b1 <= ||D^-1|| <= b2, ||dN|| <= b3 ||qdot||^2 + b4",
+            True,
+            f"b1..b4 = {u.b1:.4g}, {u.b2:.4g}, {u.b3:.4g}, {u.b4:.4g}",
         )
-        return out
+
+    def _check_lemma_3_1(self) -> tuple[str, str, bool, str]:
+        """Lemma 3.1 / Assumption 2.2: 1 + lambda_m(sym E) >= c of (3.18)."""
+        u = self.uncertainty
+        return (
+            "Lemma 3.1 / Assumption 2.2",
+            "1 + lambda_m(sym E) >= c",
+            u.assumption_2_2,
+            f"min = {u.lemma_3_1_min:.6g} vs c = {u.c:.6g}",
+        )
+
+    def _check_remark_3_4(self) -> tuple[str, str, bool, str]:
+        """Remark 3.4: the controller is the compensator (3.22)-(3.23)."""
+        return (
+            "Remark 3.4",
+            "compensator = K1 s + K2 + K3/(s + alpha)",
+            self.remark_3_4.holds,
+            f"rel. error {self.remark_3_4.max_relative_error:.2g}",
+        )
+
+    def _check_remark_3_5(self) -> tuple[str, str, bool, str]:
+        """Remark 3.5: the characteristic polynomial of A at alpha = 0, beta = 1."""
+        return (
+            "Remark 3.5",
+            "det(sI - A) = prod(s^2 + kv s + kp)(s + gamma) at alpha=0, beta=1",
+            self.remark_3_5.holds,
+            f"coef. error {self.remark_3_5.coefficient_error:.2g}",
+        )
+
+    def _check_simplified_bounds(self) -> tuple[str, str, bool, str]:
+        """(2.19)-(2.20), where they apply, equal (2.15)-(2.16) to 1e-9 relative."""
+        b = self.bounds
+        agree = (
+            abs(b.d1 - b.d1_simplified) <= 1e-9 * b.d1
+            and abs(b.d2 - b.d2_simplified) <= 1e-9 * b.d2
+        )
+        return ("(2.19)-(2.20)", "simplified bounds equal (2.15)-(2.16)", agree, "")
+
+    def _check_theorem_2_1(self) -> tuple[str, str, bool, str]:
+        """Theorem 2.1: finite ultimate bounds d0, d1, d2 of (2.14)-(2.16)."""
+        b = self.bounds
+        return (
+            "Theorem 2.1",
+            "ultimate bounds d0, d1, d2 of (2.14)-(2.16) exist",
+            b is not None and all(np.isfinite([b.mu, b.eps_bar, b.d0, b.d1, b.d2])),
+            f"d1 = {b.d1:.6g}, d2 = {b.d2:.6g}" if b is not None else self._why_no_bounds(),
+        )
 
     def _why_no_bounds(self) -> str:
+        """Why Theorem 2.1's bounds were not computed (no P of (2.5), or c <= 0 of (3.4))."""
         why = []
         if self.lyapunov is None:
             why.append("no P (Assumption 2.1)")
@@ -203,18 +244,9 @@ class Analysis:
 
     def as_dict(self) -> dict:
         """JSON-ready results with stable keys."""
-        u, ly, g = self.uncertainty, self.lyapunov, self.design.gains
-        r4 = self.remark_3_4
+        ly = self.lyapunov
         return {
-            "design": {
-                "gains": {k: _jsonable(v) for k, v in g.describe().items()},
-                "adaptive": {k: _jsonable(v) for k, v in self.design.adaptive.describe().items()},
-                "true_model": self.true_model.describe(),
-                "nominal_model": self.nominal_model.describe(),
-                "box_deg": u.box_deg.tolist(),
-                "searched_joints": [j + 1 for j in u.searched],
-                "Q_note": "the paper does not state Q; default identity",
-            },
+            "design": self._design_dict(),
             "poles": {
                 "values": [[p.real, p.imag] for p in self.poles.poles],
                 "max_real": self.poles.max_real,
@@ -229,45 +261,71 @@ class Analysis:
                 "lambda_max_P": ly.lambda_max_P,
                 "lambda_min_PinvQ": ly.lambda_min_PinvQ,
             },
-            "uncertainty": {
-                "c": u.c,
-                "b1": u.b1,
-                "b2": u.b2,
-                "b3": u.b3,
-                "b4": u.b4,
-                "theta": u.theta.tolist() if u.assumption_3_1 else None,
-                "theta_norm": float(np.linalg.norm(u.theta)) if u.assumption_3_1 else None,
-                "lemma_3_1_min": u.lemma_3_1_min,
-                "assumption_3_1": u.assumption_3_1,
-                "assumption_2_2": u.assumption_2_2,
-                "worst": {k: w.as_dict() for k, w in u.worst.items()},
-            },
+            "uncertainty": _uncertainty_dict(self.uncertainty),
             "theorem_2_1": None if self.bounds is None else self.bounds.as_dict(),
             "passed": self.passed,
             "status": "all checks pass" if self.passed else self.failure(),
-            "remark_3_4": {
-                "K1": r4.K1.tolist(),
-                "K2": r4.K2.tolist(),
-                "K3": r4.K3.tolist(),
-                "max_relative_error": r4.max_relative_error,
-                "gains_error": r4.gains_error,
-                "holds": r4.holds,
-                "pid_limit": {k: v.tolist() for k, v in r4.pid_limit.items()},
-                "pd_limit": {k: v.tolist() for k, v in r4.pd_limit.items()},
-            },
-            "remark_3_5": None
-            if self.remark_3_5 is None
-            else {
-                "coefficient_error": self.remark_3_5.coefficient_error,
-                "pole_error": self.remark_3_5.pole_error,
-                "pole_tolerance": self.remark_3_5.pole_tolerance,
-                "holds": self.remark_3_5.holds,
-            },
+            "remark_3_4": _remark_3_4_dict(self.remark_3_4),
+            "remark_3_5": None if self.remark_3_5 is None else _remark_3_5_dict(self.remark_3_5),
             "checks": [
                 {"ref": ref, "statement": s, "passed": bool(ok), "detail": d}
                 for ref, s, ok, d in self.checks()
             ],
         }
+
+    def _design_dict(self) -> dict:
+        """``as_dict()["design"]``: gains (3.9)-(3.11), adaptive law, models, search box."""
+        u, g = self.uncertainty, self.design.gains
+        return {
+            "gains": {k: _jsonable(v) for k, v in g.describe().items()},
+            "adaptive": {k: _jsonable(v) for k, v in self.design.adaptive.describe().items()},
+            "true_model": self.true_model.describe(),
+            "nominal_model": self.nominal_model.describe(),
+            "box_deg": u.box_deg.tolist(),
+            "searched_joints": [j + 1 for j in u.searched],
+            "Q_note": "the paper does not state Q; default identity",
+        }
+
+
+def _uncertainty_dict(u: UncertaintyConstants) -> dict:
+    """``Analysis.as_dict()["uncertainty"]``: c, b1-b4, theta and their worst cases."""
+    return {
+        "c": u.c,
+        "b1": u.b1,
+        "b2": u.b2,
+        "b3": u.b3,
+        "b4": u.b4,
+        "theta": u.theta.tolist() if u.assumption_3_1 else None,
+        "theta_norm": float(np.linalg.norm(u.theta)) if u.assumption_3_1 else None,
+        "lemma_3_1_min": u.lemma_3_1_min,
+        "assumption_3_1": u.assumption_3_1,
+        "assumption_2_2": u.assumption_2_2,
+        "worst": {k: w.as_dict() for k, w in u.worst.items()},
+    }
+
+
+def _remark_3_4_dict(r4: Remark34) -> dict:
+    """``Analysis.as_dict()["remark_3_4"]``: K1-K3 of (3.22)-(3.23) and the PID/PD limits."""
+    return {
+        "K1": r4.K1.tolist(),
+        "K2": r4.K2.tolist(),
+        "K3": r4.K3.tolist(),
+        "max_relative_error": r4.max_relative_error,
+        "gains_error": r4.gains_error,
+        "holds": r4.holds,
+        "pid_limit": {k: v.tolist() for k, v in r4.pid_limit.items()},
+        "pd_limit": {k: v.tolist() for k, v in r4.pd_limit.items()},
+    }
+
+
+def _remark_3_5_dict(r5: Remark35) -> dict:
+    """``Analysis.as_dict()["remark_3_5"]``: the errors of the characteristic polynomial."""
+    return {
+        "coefficient_error": r5.coefficient_error,
+        "pole_error": r5.pole_error,
+        "pole_tolerance": r5.pole_tolerance,
+        "holds": r5.holds,
+    }
 
 
 def _jsonable(value):
@@ -320,43 +378,19 @@ def analyze(design: Design, progress=None, store: UncertaintyStore | None = None
         When an input is invalid (a failing assumption is not an error).
     """
     say = progress or (lambda _msg: None)
-    gains, adaptive, s = design.gains, design.adaptive, design.settings
+    gains, adaptive = design.gains, design.adaptive
     say("poles of A (Assumption 2.1)")
     poles = check_poles(gains)
-    try:
-        gains.check_positive_definite()
-        gains_pd = True
-    except InputError:
-        gains_pd = False
-    A, B = error_system_matrices(gains)
-    if adaptive.Q.shape != A.shape:
-        raise InputError(
-            f"Q is {adaptive.Q.shape[0]}x{adaptive.Q.shape[1]}: A is {A.shape[0]}x{A.shape[1]}"
-        )
-    lyap = None
-    if poles.holds:
-        say("Lyapunov equation (2.5)")
-        try:
-            lyap = solve_lyapunov(A, adaptive.Q)
-        except InputError:
-            lyap = None  # (2.5) has no positive-definite solution: reported by the checks
+    gains_pd = _gains_positive_definite(gains)
+    A, B = error_system_matrices(gains)  # (3.17)
+    lyap = _lyapunov(A, adaptive.Q, poles, say)
     true, nominal = analysed_models(design)
     trajectory = load_trajectory(design.trajectory)
     check_dimensions(design, true, trajectory)
     say("uncertainty constants (sampling + IPOPT)")
     store = store or UncertaintyStore()
-    unc = store.constants(true, nominal, s, trajectory)
-    bounds = None
-    if lyap is not None and unc.assumption_3_1:
-        bounds = theorem_bounds(
-            adaptive.eps,
-            adaptive.leakage,
-            adaptive.L,
-            lyap.lambda_min_P,
-            lyap.lambda_min_PinvQ,
-            unc.c,
-            unc.theta,
-        )
+    unc = store.constants(true, nominal, design.settings, trajectory)
+    bounds = _bounds(adaptive, lyap, unc)
     diagonal = is_diagonal(gains.kp) and is_diagonal(gains.kv)
     return Analysis(
         design=design,
@@ -375,101 +409,44 @@ def analyze(design: Design, progress=None, store: UncertaintyStore | None = None
     )
 
 
-def _mat_text(mat: np.ndarray) -> str:
-    n = mat.shape[0]
-    if is_diagonal(mat):
-        d = np.diag(mat)
-        return (
-            f"{d[0]:.6g} I"
-            if np.all(d == d[0])
-            else "diag(" + ", ".join(f"{x:.6g}" for x in d) + ")"
-        )
-    return "[" + "; ".join(" ".join(f"{x:.6g}" for x in mat[i]) for i in range(n)) + "]"
+def _gains_positive_definite(gains) -> bool:
+    """Whether K_p and K_v are symmetric positive definite, as (3.11) requires."""
+    try:
+        gains.check_positive_definite()
+    except InputError:
+        return False
+    return True
 
 
-def format_text(result: Analysis) -> str:
-    """The analysis as aligned text for a person."""
-    d, u, ly, b = result.design, result.uncertainty, result.lyapunov, result.bounds
-    lines = ["acm-design analyze: design analysis before simulation", ""]
-    lines.append(f"  true arm (environment): {result.true_model.describe()}")
-    lines.append(f"  nominal model (designer): {result.nominal_model.describe()}")
-    g = d.gains.describe()
-    lines.append(
-        f"  gains (3.9)-(3.11): Kp = {g['Kp']}, Kv = {g['Kv']}, alpha (filter pole) = "
-        f"{d.gains.filter_pole:g}, beta = {d.gains.beta:g}, gamma = {d.gains.gamma:g}"
+def _lyapunov(A: np.ndarray, Q: np.ndarray, poles: PoleCheck, say) -> LyapunovSolution | None:
+    """P of the Lyapunov equation (2.5) for A of (3.17); None unless a P = P^T > 0 exists.
+
+    Raises
+    ------
+    InputError
+        If Q is not of the size of A.
+    """
+    if Q.shape != A.shape:
+        raise InputError(f"Q is {Q.shape[0]}x{Q.shape[1]}: A is {A.shape[0]}x{A.shape[1]}")
+    if not poles.holds:
+        return None  # A is not Hurwitz (Assumption 2.1): no positive-definite solution
+    say("Lyapunov equation (2.5)")
+    try:
+        return solve_lyapunov(A, Q)
+    except InputError:
+        return None  # (2.5) has no positive-definite solution: reported by the checks
+
+
+def _bounds(adaptive, lyap: LyapunovSolution | None, unc: UncertaintyConstants):
+    """Theorem 2.1's constants (2.11)-(2.16); None without P (2.5) or with c <= 0 (3.4)."""
+    if lyap is None or not unc.assumption_3_1:
+        return None
+    return theorem_bounds(
+        adaptive.eps,
+        adaptive.leakage,
+        adaptive.L,
+        lyap.lambda_min_P,
+        lyap.lambda_min_PinvQ,
+        unc.c,
+        unc.theta,
     )
-    a = d.adaptive
-    lines.append(
-        f"  adaptive law (2.6)-(2.10): design set {a.name}: eps = {a.eps:g}, "
-        f"lambda (leakage) = {a.leakage:g}, L = {_mat_text(a.L)}"
-    )
-    lines.append(
-        f"  Q of (2.5) = {_mat_text(a.Q)}   (the paper does not state Q; default identity)"
-    )
-    lines += ["", "Poles of A (3.17), Assumption 2.1"]
-    for i, p in enumerate(result.poles.poles):
-        lines.append(f"  {i + 1:2d}  {p.real:14.6f} {p.imag:+14.6f}j")
-    lines.append(f"  stability margin: max Re = {result.poles.max_real:.6g}")
-    lines += ["", "Lyapunov equation (2.5): A^T P + P A = -Q"]
-    if ly is None:
-        lines.append("  not computed: A is not Hurwitz (Assumption 2.1), no positive-definite P")
-    else:
-        lines.append(f"  lambda_m(P) = {ly.lambda_min_P:.6g}   lambda_M(P) = {ly.lambda_max_P:.6g}")
-        lines.append(
-            f"  lambda_m(P^-1 Q) = {ly.lambda_min_PinvQ:.6g}   residual = {ly.residual:.3g}"
-        )
-    box = "  ".join(
-        f"q{j + 1} in [{u.box_deg[j, 0]:.1f}, {u.box_deg[j, 1]:.1f}]" for j in range(len(u.box_deg))
-    )
-    held = [j + 1 for j in range(len(u.box_deg)) if j not in u.searched]
-    lines += ["", f"Uncertainty constants over {box} deg"]
-    if held:
-        lines.append(f"  (joints {held} do not enter D, N: the search is {len(u.searched)}-D)")
-    labels = {
-        "DinvdD": ("max ||D^-1 dD|| = 1 - c", "(3.4)"),
-        "Dinv_min": ("b1 = min ||D^-1||", "(3.5)"),
-        "Dinv_max": ("b2 = max ||D^-1||", "(3.5)"),
-        "b3": ("b3 (Coriolis part)", "(3.6)"),
-        "b4": ("b4 (gravity part)", "(3.6)"),
-        "lemma_3_1": ("min 1 + lambda_m(sym E)", "(3.18)"),
-    }
-    lines.append(
-        f"  {'quantity':28s} {'eq.':7s} {'value':>12s} {'sampled':>12s}  attained at q [deg]"
-    )
-    for key, (label, eq) in labels.items():
-        w = u.worst[key]
-        where = ", ".join(f"{x:.2f}" for x in np.degrees(w.q))
-        lines.append(f"  {label:28s} {eq:7s} {w.value:12.6g} {w.sampled:12.6g}  [{where}]")
-    if u.assumption_3_1:
-        theta = ", ".join(f"{x:.6g}" for x in u.theta)
-        lines.append(f"  c = {u.c:.6g}; theta (Lemma 3.2) = [{theta}]")
-    else:
-        lines.append(f"  c = {u.c:.6g} <= 0: Assumption 3.1 fails, theta (Lemma 3.2) not defined")
-    lines += ["", "Theorem 2.1 constants (2.11)-(2.16)"]
-    if b is None:
-        lines.append("  " + result._why_no_bounds())
-    else:
-        for key in ("l_min", "l_max", "mu", "eps_bar", "d0", "d1", "d2"):
-            lines.append(f"  {key:8s} = {getattr(b, key):.6g}")
-    if b is None:
-        pass
-    elif b.simplified:
-        lines.append(f"  (2.19) d1 = {b.d1_simplified:.6g}   (2.20) d2 = {b.d2_simplified:.6g}")
-    else:
-        lines.append("  (2.19)-(2.20) do not apply: lambda_m(P^-1 Q) < lambda")
-    r4 = result.remark_3_4
-    lines += ["", "Remark 3.4: compensator = K1 s + K2 + K3/(s + alpha)   (3.22)-(3.23)"]
-    lines.append(f"  K1 = {_mat_text(r4.K1)}   K2 = {_mat_text(r4.K2)}   K3 = {_mat_text(r4.K3)}")
-    pid = r4.pid_limit
-    lines.append(
-        f"  PID limit (alpha = 0): K_D = {_mat_text(pid['K_D'])}, K_P = {_mat_text(pid['K_P'])}, "
-        f"K_I = {_mat_text(pid['K_I'])};  PD limit (gamma = 0): K_D = Kv, K_P = Kp"
-    )
-    lines += ["", "Checks"]
-    for ref, statement, ok, detail in result.checks():
-        lines.append(f"  [{'PASS' if ok else 'FAIL'}] {ref:27s} {statement}  ({detail})")
-    lines.append("")
-    lines.append(
-        "verdict: " + ("all checks pass" if result.passed else "FAIL: " + result.failure())
-    )
-    return "\n".join(lines)

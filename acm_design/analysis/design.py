@@ -19,6 +19,7 @@ paper as follows:
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,7 +29,7 @@ from acm_design.analysis.uncertainty import P_THETA
 from acm_design.errors import InputError
 from acm_design.limits import check_entries, check_number
 from acm_design.model.params import model_path, read_toml
-from acm_design.options import DESIGN_OPTIONS
+from acm_design.options import DESIGN_FIELDS, DESIGN_SOURCES, design_field
 
 
 def as_matrix(value, n: int, name: str, limit: str | None = None) -> np.ndarray:
@@ -242,7 +243,9 @@ class AdaptiveParameters:
         }
 
 
-BOXES = ("trajectory", "joint_limits")
+BOXES = design_field("box").choices  # the declared choices (acm_design.options)
+#: the numbers of AnalysisSettings checked against their declared ranges
+ANALYSIS_NUMBERS = ("box_margin_deg", "search_samples", "refine_starts", "seed")
 THETA_SIZE = P_THETA  # p of Lemma 3.2 (theta, phi of (3.21))
 
 
@@ -260,7 +263,7 @@ class AnalysisSettings:
         ``"trajectory"`` or ``"joint_limits"``.
     box_margin_deg : float
         Margin around the trajectory's box [deg].
-    samples : int
+    search_samples : int
         Dense samples of each worst-case search.
     refine_starts : int
         IPOPT refinements from the best samples.
@@ -272,7 +275,7 @@ class AnalysisSettings:
     digits: int | None
     box: str
     box_margin_deg: float
-    samples: int
+    search_samples: int
     refine_starts: int
     seed: int
 
@@ -282,7 +285,7 @@ class AnalysisSettings:
             object.__setattr__(self, "digits", check_number(self.digits, "digits"))
         if self.box not in BOXES:
             raise InputError(f"box = {self.box!r}: expected one of {', '.join(BOXES)}")
-        for name in ("box_margin_deg", "samples", "refine_starts", "seed"):
+        for name in ANALYSIS_NUMBERS:
             object.__setattr__(self, name, check_number(getattr(self, name), name))
 
 
@@ -310,26 +313,50 @@ TOP_LEVEL = (
     "delay",
     "table2",
 )
-GAIN_FIELDS = ("kp", "kv", "filter_pole", "beta", "gamma")
-DESIGN_SET_FIELDS = ("eps", "leakage", "L")
-ANALYSIS_FIELDS = (
-    "design_set",
-    "Q",
-    "theta0",
-    "payload",
-    "digits",
-    "box",
-    "box_margin_deg",
-    "samples",
-    "refine_starts",
-    "seed",
-)
-OVERRIDES = ("kp", "kv", "Lambda", *GAIN_FIELDS[2:], *DESIGN_SET_FIELDS, *ANALYSIS_FIELDS[1:])
-# command-line spelling of each override, for messages
-OPTION = {k: "--" + k.replace("_", "-") for k in OVERRIDES} | {
-    o.name: o.flag
-    for o in DESIGN_OPTIONS  # the declared spellings (acm_design.options)
-}
+
+
+def _fields_of(table: str) -> tuple[str, ...]:
+    """The experiments file's fields of one table, from the declarations (old names too)."""
+    fields = [o for o in (DESIGN_SOURCES[2], *DESIGN_FIELDS) if o.table == table]
+    return tuple(o.name for o in fields) + tuple(o.old_name for o in fields if o.old_name)
+
+
+GAIN_FIELDS = _fields_of("gains")
+DESIGN_SET_FIELDS = _fields_of("design_sets")
+ANALYSIS_FIELDS = _fields_of("analysis")
+#: the keywords of load_design: every design field by name (acm_design.options.DESIGN_FIELDS)
+OVERRIDES = tuple(o.name for o in DESIGN_FIELDS)
+#: how messages name each override: its flag, or its name for a file-only field
+OPTION = {o.name: o.flag or o.name for o in DESIGN_FIELDS}
+
+
+class DeprecatedName(FutureWarning):
+    """An option, a design-file field or a keyword under its old name (renamed; one release)."""
+
+
+def renamed(values: dict, where: str) -> dict:
+    """``values`` with the old names of renamed design fields replaced by the new (warned).
+
+    Parameters
+    ----------
+    values : dict
+        Design fields by name (a design file, a table of the experiments file, keywords).
+    where : str
+        What holds them, for the warning (``"my.toml"``, ``"load_design"``).
+    """
+    out = dict(values)
+    for o in DESIGN_FIELDS:
+        if o.old_name and o.old_name in out:
+            if o.name in out:
+                raise InputError(f"{where}: {o.old_name} and {o.name} both given (the same field)")
+            warnings.warn(
+                f"{where}: {o.old_name!r} is now {o.name!r} (the old name goes in the next "
+                "release)",
+                DeprecatedName,
+                stacklevel=3,
+            )
+            out[o.name] = out.pop(o.old_name)
+    return out
 
 
 def table_of(
@@ -380,14 +407,14 @@ def read_experiments(name_or_path: str | Path = "paper_experiments") -> tuple[di
     sets = table_of(data, "design_sets", where)
     for name in sets:
         table_of(sets, name, where, DESIGN_SET_FIELDS, parent="design_sets.")
-    table_of(data, "analysis", where, ANALYSIS_FIELDS)
+    data["analysis"] = renamed(table_of(data, "analysis", where, ANALYSIS_FIELDS), where)
     for key in ("model", "trajectory"):
         if key in data and (not isinstance(data[key], str) or not data[key].strip()):
             raise InputError(f"{where}: {key} = {data[key]!r}: expected a file name (text)")
     return data, path
 
 
-def _digits(value, label: str) -> int | None:
+def digits_value(value, label: str) -> int | None:
     """``None``/``"none"``/``"exact"`` (true parameters) or a whole number in range."""
     if value is None or (isinstance(value, str) and value.strip().lower() in ("none", "exact")):
         return None
@@ -399,10 +426,105 @@ def _digits(value, label: str) -> int | None:
     return check_number(value, "digits", label)
 
 
-def _need(table: dict, key: str, where: str):
-    if key not in table:
-        raise InputError(f"{where}: missing field '{key}'")
-    return table[key]
+class _Sources:
+    """Where each design field comes from: the overrides, else the file's table, else the
+    declared fallback (:attr:`acm_design.options.Option.fallback`); with the label that
+    names it in messages (``--kp``, ``paper_experiments.toml: gains.kp``)."""
+
+    def __init__(self, overrides: dict, where: str):
+        self.overrides = overrides
+        self.where = where
+
+    def value(self, table: dict, name: str, twhere: str):
+        """(value, label) of the field ``name`` read from ``table`` (or an override)."""
+        if name in self.overrides:
+            return self.overrides[name], OPTION[name]
+        if name in table:
+            return table[name], f"{twhere}.{name}"
+        fallback = design_field(name).fallback
+        if fallback is None:
+            raise InputError(f"{twhere}: missing field '{name}'")
+        return fallback, f"{twhere}.{name} (default)"
+
+    def number(self, table: dict, name: str, twhere: str):
+        """A float or int field, checked against its declared range."""
+        value, label = self.value(table, name, twhere)
+        return check_number(value, name, label)
+
+
+def _gains(data: dict, src: _Sources, n: int) -> Gains:
+    """Gains of (3.9)-(3.11) from ``[gains]``, ``--kp``/``--kv`` or ``--Lambda`` (Theorem 3.1)."""
+    g, gw = data["gains"], f"{src.where}: gains"
+    gval = {k: src.number(g, k, gw) for k in ("filter_pole", "beta", "gamma")}
+    if "Lambda" in src.overrides:
+        if "kp" in src.overrides or "kv" in src.overrides:
+            raise InputError(
+                "--Lambda sets Kv = 2 Lambda and Kp = Lambda^2: do not also give --kp/--kv"
+            )
+        return Gains.from_lambda(src.overrides["Lambda"], n, **gval)
+    mats = {}
+    for key in ("kp", "kv"):
+        value, label = src.value(g, key, gw)
+        mats[key] = as_matrix(value, n, label, limit=key)
+    return Gains(**mats, **gval)
+
+
+def _design_set(data: dict, design_set: str | None, where: str) -> tuple[str, dict]:
+    """(name, table) of the chosen design set of Table 1 (``*``, ``+``, ``#``)."""
+    a = data["analysis"]
+    set_name = design_set if design_set is not None else a.get("design_set", "*")
+    if not isinstance(set_name, str):
+        raise InputError(f"{where}: analysis.design_set = {set_name!r}: expected a name (text)")
+    sets = data["design_sets"]
+    if set_name not in sets:
+        known = ", ".join(repr(k) for k in sets)
+        raise InputError(f"design set {set_name!r} unknown (known: {known})")
+    return set_name, sets[set_name]
+
+
+def _adaptive(data: dict, src: _Sources, n: int, design_set: str | None) -> AdaptiveParameters:
+    """epsilon, lambda, L of (2.7)-(2.9) from the design set, Q of (2.5), theta_hat(t0)."""
+    set_name, ds = _design_set(data, design_set, src.where)
+    a, dwhere, aw = (
+        data["analysis"],
+        f"{src.where}: design_sets.{set_name}",
+        f"{src.where}: analysis",
+    )
+    custom = any(k in src.overrides for k in ("eps", "leakage", "L"))
+    theta_raw, theta_label = src.value(a, "theta0", aw)
+    if isinstance(theta_raw, (str, bool, dict)) or _has_non_number(theta_raw):
+        raise InputError(f"{theta_label} = {theta_raw!r}: expected a list of numbers")
+    theta0 = check_entries(np.atleast_1d(np.asarray(theta_raw, float)), "theta0", theta_label)
+    if theta0.ndim != 1 or theta0.size != THETA_SIZE:
+        raise InputError(
+            f"{theta_label} = {theta_raw!r}: expected {THETA_SIZE} numbers "
+            "(p = 3 entries of phi in (3.21))"
+        )
+    L_raw, L_label = src.value(ds, "L", dwhere)
+    Q_raw, Q_label = src.value(a, "Q", aw)
+    return AdaptiveParameters(
+        eps=src.number(ds, "eps", dwhere),
+        leakage=src.number(ds, "leakage", dwhere),
+        L=as_matrix(L_raw, theta0.size, L_label, limit="L"),
+        Q=as_matrix(Q_raw, 3 * n, Q_label, limit="Q"),  # Q of (2.5): 3n x 3n
+        theta0=theta0,
+        name=f"{set_name} (modified)" if custom else set_name,
+    )
+
+
+def _settings(data: dict, src: _Sources) -> AnalysisSettings:
+    """The analysed environment (payload, rounding) and the worst-case searches' settings."""
+    a, aw = data["analysis"], f"{src.where}: analysis"
+    digits_raw, digits_label = src.value(a, "digits", aw)
+    box, box_label = src.value(a, "box", aw)
+    if box not in BOXES:
+        raise InputError(f"{box_label} = {box!r}: expected one of {', '.join(BOXES)}")
+    return AnalysisSettings(
+        payload=src.number(a, "payload", aw),
+        digits=digits_value(digits_raw, digits_label),
+        box=box,
+        **{k: src.number(a, k, aw) for k in ANALYSIS_NUMBERS},
+    )
 
 
 def load_design(
@@ -413,10 +535,10 @@ def load_design(
 ) -> Design:
     """The paper's design from the experiments file, with optional overrides.
 
-    Every field is validated (type, shape, finiteness, sign, the range of
-    :data:`acm_design.limits.RANGES`) before anything is computed; a message
-    names the file's field (``paper_experiments.toml: gains.kp``) or the
-    option (``--kp``) that is wrong.
+    Every field is validated (type, shape, finiteness, sign, its declared range
+    in :data:`acm_design.limits.RANGES`) before anything is computed; a message
+    names the file's field (``paper_experiments.toml: gains.kp``) or the option
+    (``--kp``) that is wrong.
 
     Parameters
     ----------
@@ -427,96 +549,23 @@ def load_design(
     design_set : str, optional
         ``"*"``, ``"+"`` or ``"#"`` (default: the file's ``analysis.design_set``).
     **overrides
-        Any of ``kp, kv, Lambda, filter_pole, beta, gamma, eps, leakage, L, Q,
-        theta0, payload, digits, box, box_margin_deg, samples, refine_starts,
-        seed`` (None means "keep the file's value").
+        Any design field of :data:`acm_design.options.DESIGN_FIELDS` by name
+        (``kp, kv, Lambda, filter_pole, beta, gamma, eps, leakage, L, Q, theta0,
+        payload, digits, box, box_margin_deg, search_samples, refine_starts,
+        seed``); None means "keep the file's value".
     """
     data, path = read_experiments(name_or_path)
-    where = path.name
-    ov = {k: v for k, v in overrides.items() if v is not None}
+    ov = renamed({k: v for k, v in overrides.items() if v is not None}, "load_design")
     unknown = sorted(set(ov) - set(OVERRIDES))
     if unknown:
         raise InputError(
             f"unknown design option(s): {', '.join(unknown)} (known: {', '.join(OVERRIDES)})"
         )
-    g, a = data["gains"], data["analysis"]
-
-    def pick(table: dict, key: str, twhere: str, default=None):
-        """(value, label) from the overrides, else the file, else the default."""
-        if key in ov:
-            return ov[key], OPTION[key]
-        if key in table:
-            return table[key], f"{twhere}.{key}"
-        if default is None:
-            raise InputError(f"{twhere}: missing field '{key}'")
-        return default, f"{twhere}.{key} (default)"
-
-    def number(table, key, twhere, default=None):
-        value, label = pick(table, key, twhere, default)
-        return check_number(value, key, label)
-
-    gw = f"{where}: gains"
-    gval = {k: number(g, k, gw) for k in ("filter_pole", "beta", "gamma")}
-    if "Lambda" in ov:
-        if "kp" in ov or "kv" in ov:
-            raise InputError(
-                "--Lambda sets Kv = 2 Lambda and Kp = Lambda^2: do not also give --kp/--kv"
-            )
-        gains = Gains.from_lambda(ov["Lambda"], n, **gval)
-    else:
-        mats = {}
-        for key in ("kp", "kv"):
-            value, label = pick(g, key, gw)
-            mats[key] = as_matrix(value, n, label, limit=key)
-        gains = Gains(**mats, **gval)
-
-    set_name = design_set if design_set is not None else a.get("design_set", "*")
-    if not isinstance(set_name, str):
-        raise InputError(f"{where}: analysis.design_set = {set_name!r}: expected a name (text)")
-    sets = data["design_sets"]
-    if set_name not in sets:
-        known = ", ".join(repr(k) for k in sets)
-        raise InputError(f"design set {set_name!r} unknown (known: {known})")
-    ds = sets[set_name]
-    dwhere = f"{where}: design_sets.{set_name}"
-    aw = f"{where}: analysis"
-    custom = any(k in ov for k in ("eps", "leakage", "L"))
-    theta_raw, theta_label = pick(a, "theta0", aw, [0.0, 0.0, 0.0])
-    if isinstance(theta_raw, (str, bool, dict)) or _has_non_number(theta_raw):
-        raise InputError(f"{theta_label} = {theta_raw!r}: expected a list of numbers")
-    theta0 = check_entries(np.atleast_1d(np.asarray(theta_raw, float)), "theta0", theta_label)
-    if theta0.ndim != 1 or theta0.size != THETA_SIZE:
-        raise InputError(
-            f"{theta_label} = {theta_raw!r}: expected {THETA_SIZE} numbers "
-            "(p = 3 entries of phi in (3.21))"
-        )
-    L_raw, L_label = pick(ds, "L", dwhere)
-    Q_raw, Q_label = pick(a, "Q", aw, 1.0)
-    adaptive = AdaptiveParameters(
-        eps=number(ds, "eps", dwhere),
-        leakage=number(ds, "leakage", dwhere),
-        L=as_matrix(L_raw, theta0.size, L_label, limit="L"),
-        Q=as_matrix(Q_raw, 3 * n, Q_label, limit="Q"),
-        theta0=theta0,
-        name=f"{set_name} (modified)" if custom else set_name,
-    )
-    digits_raw, digits_label = pick(a, "digits", aw, 2)
-    box, box_label = pick(a, "box", aw, "trajectory")
-    if box not in BOXES:
-        raise InputError(f"{box_label} = {box!r}: expected one of {', '.join(BOXES)}")
-    settings = AnalysisSettings(
-        payload=number(a, "payload", aw, 5.0),
-        digits=_digits(digits_raw, digits_label),
-        box=box,
-        box_margin_deg=number(a, "box_margin_deg", aw, 5.0),
-        samples=number(a, "samples", aw, 10000),
-        refine_starts=number(a, "refine_starts", aw, 6),
-        seed=number(a, "seed", aw, 1),
-    )
+    src = _Sources(ov, path.name)
     return Design(
-        gains=gains,
-        adaptive=adaptive,
-        settings=settings,
+        gains=_gains(data, src, n),
+        adaptive=_adaptive(data, src, n, design_set),
+        settings=_settings(data, src),
         model=str(data.get("model", "puma560")),
         trajectory=str(data.get("trajectory", "paper_trajectory")),
         source=str(path),

@@ -7,25 +7,69 @@ options); :func:`design_file_text` writes a design back as such a file.
 
 from __future__ import annotations
 
+from dataclasses import fields, replace
 from pathlib import Path
 
-from acm_design.analysis.design import OVERRIDES, Design, _digits, _has_non_number
+from acm_design.analysis.design import (
+    OVERRIDES,
+    AdaptiveParameters,
+    AnalysisSettings,
+    Design,
+    Gains,
+    _has_non_number,
+    digits_value,
+    load_design,
+    load_design_options,
+    renamed,
+)
 from acm_design.errors import InputError
 from acm_design.limits import check_number
 from acm_design.model.params import read_toml
+from acm_design.options import DESIGN_FIELDS, DESIGN_SOURCES, Option, design_field
 
-#: fields a design file (``--design FILE``) may hold: the design options by name
+#: fields a design file (``--design FILE``) may hold: the design fields by name
 DESIGN_FILE_FIELDS = ("design_set", *OVERRIDES)
+#: where each stored design field lives on a Design: the dataclass field of the same name
+#: (Lambda is not stored: it sets kp and kv, Theorem 3.1)
+STORED = {
+    f.name: part
+    for part, cls in (
+        ("gains", Gains),
+        ("adaptive", AdaptiveParameters),
+        ("settings", AnalysisSettings),
+    )
+    for f in fields(cls)
+    if f.name in OVERRIDES
+}
+
+
+def check_field(option: Option, value, label: str) -> None:
+    """The type of one design-file field by its declared kind (one-line error); the value
+    itself is checked by :func:`load_design` like a command-line option."""
+    if option.kind in ("matrix", "vector"):
+        if isinstance(value, (str, bool, dict)) or _has_non_number(value):
+            raise InputError(f"{label} = {value!r}: expected a number, a list or rows")
+    elif option.name == "digits":
+        digits_value(value, label)
+    elif option.kind in ("text", "choice"):
+        if not isinstance(value, str):
+            raise InputError(f"{label} = {value!r}: expected a name (text)")
+        if option.choices and value not in option.choices:
+            raise InputError(f"{label} = {value!r}: expected one of {', '.join(option.choices)}")
+    else:
+        check_number(value, option.range_key, label)
 
 
 def read_design_file(path) -> dict:
-    """A design file: any subset of the design options, as TOML (one-line errors).
+    """A design file: any subset of the design fields, as TOML (one-line errors).
 
     ``kp``, ``kv``, ``Lambda``, ``L``, ``Q`` are a number (x I), a list (a
     diagonal) or a list of rows; ``theta0`` a list of 3; ``digits`` a whole
     number or ``"none"``; ``design_set`` one of the experiments file's.  Unknown
-    keys are refused; the values are validated by :func:`load_design` like the
-    command-line options.  Command-line options override the file.
+    keys are refused; each field's type is checked by its declared kind
+    (:data:`acm_design.options.DESIGN_FIELDS`) and its value by
+    :func:`load_design` like the command-line options.  Command-line options
+    override the file.
 
     Example::
 
@@ -38,74 +82,61 @@ def read_design_file(path) -> dict:
     path = Path(path)
     if path.suffix != ".toml" or not path.is_file():
         raise InputError(f"--design = {str(path)!r}: expected an existing .toml file")
+    old = {o.old_name for o in DESIGN_FIELDS if o.old_name}
     data = read_toml(path)
-    unknown = sorted(set(data) - set(DESIGN_FILE_FIELDS))
+    unknown = sorted(set(data) - set(DESIGN_FILE_FIELDS) - old)
     if unknown:
         raise InputError(
             f"{path.name}: unknown design field(s) {', '.join(unknown)} "
             f"(known: {', '.join(DESIGN_FILE_FIELDS)})"
         )
+    data = renamed(data, path.name)
     if "Lambda" in data and ("kp" in data or "kv" in data):
         raise InputError(f"{path.name}: give Lambda or kp/kv, not both (Theorem 3.1)")
     for key, value in data.items():  # types here, so that messages name the file's field
-        label = f"{path.name}: {key}"
-        if key in ("kp", "kv", "Lambda", "L", "Q", "theta0"):
-            if isinstance(value, (str, bool, dict)) or _has_non_number(value):
-                raise InputError(f"{label} = {value!r}: expected a number, a list or rows")
-        elif key == "digits":
-            _digits(value, label)
-        elif key in ("design_set", "box"):
-            if not isinstance(value, str):
-                raise InputError(f"{label} = {value!r}: expected a name (text)")
-        else:
-            check_number(value, key, label)
+        option = DESIGN_SOURCES[2] if key == "design_set" else design_field(key)
+        check_field(option, value, f"{path.name}: {key}")
     return data
 
 
-def design_file_text(design: Design) -> str:
-    """A design file that reproduces ``design`` (every option written out)."""
-    g, a, s = design.gains, design.adaptive, design.settings
-
-    def mat(m):
-        rows = ("[" + ", ".join(repr(float(x)) for x in row) + "]" for row in m)
+def _toml_value(option: Option, value) -> str:
+    """One stored design field as TOML text, by its declared kind (exact floats: repr)."""
+    if option.kind == "matrix":
+        rows = ("[" + ", ".join(repr(float(x)) for x in row) + "]" for row in value)
         return "[" + ", ".join(rows) + "]"
+    if option.kind == "vector":
+        return "[" + ", ".join(repr(float(x)) for x in value) + "]"
+    if option.name == "digits":
+        return '"none"' if value is None else repr(value)
+    if option.kind in ("text", "choice"):
+        return f'"{value}"'
+    return repr(value)
 
-    lines = [
-        "# acm-design design file: reproduces this design with --design FILE",
-        f"kp = {mat(g.kp)}",
-        f"kv = {mat(g.kv)}",
-        f"filter_pole = {g.filter_pole!r}",
-        f"beta = {g.beta!r}",
-        f"gamma = {g.gamma!r}",
-        f"eps = {a.eps!r}",
-        f"leakage = {a.leakage!r}",
-        f"L = {mat(a.L)}",
-        f"Q = {mat(a.Q)}",
-        f"theta0 = [{', '.join(repr(float(x)) for x in a.theta0)}]",
-        f"payload = {s.payload!r}",
-        f"digits = {s.digits!r}" if s.digits is not None else 'digits = "none"',
-        f'box = "{s.box}"',
-        f"box_margin_deg = {s.box_margin_deg!r}",
-        f"samples = {s.samples!r}",
-    ]
+
+def design_file_text(design: Design) -> str:
+    """A design file that reproduces ``design``: every stored design field, in the
+    declarations' order (:data:`acm_design.options.DESIGN_FIELDS`)."""
+    lines = ["# acm-design design file: reproduces this design with --design FILE"]
+    for option in DESIGN_FIELDS:
+        part = STORED.get(option.name)
+        if part is not None:
+            value = getattr(getattr(design, part), option.name)
+            lines.append(f"{option.name} = {_toml_value(option, value)}")
     return "\n".join(lines) + "\n"
+
+
+#: the settings of how the analysis searches (not part of "the paper's design")
+SEARCH_SETTINGS = ("box", "box_margin_deg", "search_samples", "refine_starts", "seed")
 
 
 def is_papers_design(design: Design) -> bool:
     """Whether ``design`` is its experiments file's own design in its own experiments.
 
     Gains, design parameters (Q, theta_0 included), payload and rounding count;
-    how the analysis searches (box, margin, samples, seed) does not.
+    how the analysis searches (box, margin, samples, refinements, seed) does not.
     """
-    from dataclasses import replace
-
-    from acm_design.analysis.design import load_design
-
     paper = load_design(design.source)
-    same = replace(
-        paper.settings,
-        **{k: getattr(design.settings, k) for k in ("box", "box_margin_deg", "samples", "seed")},
-    )
+    same = replace(paper.settings, **{k: getattr(design.settings, k) for k in SEARCH_SETTINGS})
     return design_file_text(design) == design_file_text(replace(paper, settings=same))
 
 
@@ -121,8 +152,6 @@ def load_design_file(path, experiments="paper_experiments", **options) -> Design
     **options
         Design options by name, as on the command line; they win over the file.
     """
-    from acm_design.analysis.design import load_design_options
-
     return load_design_options(experiments, merged_options(read_design_file(path), options))
 
 

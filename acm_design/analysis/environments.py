@@ -75,7 +75,7 @@ class UncertaintyStore:
             nominal.parameters().tobytes(),
             true.arm.geometry_key(),
             np.asarray(box).tobytes(),
-            settings.samples,
+            settings.search_samples,
             settings.refine_starts,
             settings.seed,
         )
@@ -84,7 +84,7 @@ class UncertaintyStore:
                 true,
                 nominal,
                 box,
-                samples=settings.samples,
+                samples=settings.search_samples,
                 refine_starts=settings.refine_starts,
                 seed=settings.seed,
                 strict=False,

@@ -82,9 +82,43 @@ def epigraph_search(
     iterations : int
         IPOPT's iterations.
     """
+    unit_p = scaling == SCALINGS[0]
+    x, f, g, lbg, ubg = _epigraph_nlp(A, max_condition, unit_p)
+    solver = ca.nlpsol("tighten_q", "ipopt", {"x": x, "f": f, "g": g}, IPOPT_Q_OPTIONS)
+    x0 = _epigraph_start(A, leakage, Q0, max_condition, unit_p)
+    lbx, ubx = _epigraph_box(x.shape[0], A.shape[0], leakage, unit_p)
+    sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    stats = solver.stats()
+    if stats["return_status"] == "NonIpopt_Exception_Thrown":
+        raise KeyboardInterrupt  # CasADi catches a KeyboardInterrupt raised inside IPOPT
+    Q_found = _q_of_solution(A, np.asarray(sol["x"], float).ravel())
+    ok = stats["return_status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    message = f"IPOPT ({scaling}): {stats['return_status']}"
+    return Q_found, ok, message, int(stats["iter_count"])
+
+
+def _epigraph_nlp(A: np.ndarray, max_condition: float, unit_p: bool):
+    """The NLP of the epigraph of d1 (module doc) in P, R1-R3, log s, w (and log p).
+
+    Parameters
+    ----------
+    A : ndarray
+        (3.17).
+    max_condition : float
+        kappa_max of kappa(Q) <= kappa_max.
+    unit_p : bool
+        p = 1 fixed (scaling ``"lambda_m(P) >= 1"``); else log p is a variable
+        and w^T Q w <= 1.
+
+    Returns
+    -------
+    x, f, g : casadi.SX
+        Variables, objective (minimised) and constraints.
+    lbg, ubg : ndarray
+        Bounds of ``g`` (equalities, but w^T Q w <= 1).
+    """
     n = A.shape[0]
     m = n * (n + 1) // 2
-    unit_p = scaling == SCALINGS[0]
     Pv, R1, R2, R3 = (ca.SX.sym(name, m) for name in ("P", "R1", "R2", "R3"))
     log_s, w = ca.SX.sym("log_s"), ca.SX.sym("w", n)
     log_p = ca.SX.sym("log_p")  # a variable only when p is not fixed
@@ -110,38 +144,50 @@ def epigraph_search(
     lbg, ubg = np.zeros(g.shape[0]), np.zeros(g.shape[0])
     if not unit_p:
         lbg[-1] = -np.inf  # w^T Q w <= 1
-    solver = ca.nlpsol("tighten_q", "ipopt", {"x": x, "f": f, "g": g}, IPOPT_Q_OPTIONS)
+    return x, f, g, lbg, ubg
 
+
+def _epigraph_start(
+    A: np.ndarray, leakage: float, Q0: np.ndarray, max_condition: float, unit_p: bool
+) -> np.ndarray:
+    """IPOPT's start: P of (2.5) for Q0 (scaled to lambda_m(P) = 2 when p = 1), factors, s, w."""
+    n = A.shape[0]
     ly0 = solve_lyapunov(A, Q0)  # (2.5) at the start
     k = 2.0 / ly0.lambda_min_P if unit_p else 1.0  # p = 1 fixed: start at lambda_m(P) = 2
     P0, Q0 = k * ly0.P, k * Q0
     p0 = 1.0 if unit_p else 0.5 * ly0.lambda_min_P
     s0 = 0.5 * min(ly0.lambda_min_PinvQ, leakage)
-    il = np.tril_indices(n)
     x0 = [
-        P0[il],
+        P0[np.tril_indices(n)],
         _factor(P0 - p0 * np.eye(n)),
         _factor(Q0 - s0 * P0),
         _factor(max_condition * s0 * p0 * np.eye(n) - Q0),
         [np.log(s0)],
         np.linalg.eigh(Q0)[1][:, 0],
     ]
-    size = x.shape[0]
+    if not unit_p:
+        x0.append([np.log(p0)])
+    return np.concatenate(x0)
+
+
+def _epigraph_box(size: int, n: int, leakage: float, unit_p: bool):
+    """Bounds (lbx, ubx) of the NLP's variables: log s <= log lambda, |log p| bounded."""
+    m = n * (n + 1) // 2
     lbx, ubx = np.full(size, -np.inf), np.full(size, np.inf)
     lbx[4 * m] = -_LOG_RANGE
     ubx[4 * m] = np.log(leakage)  # s <= lambda: (2.12) mu = min(sigma, lambda)/2 >= s/2
     if not unit_p:
-        x0.append([np.log(p0)])
         lbx[-1], ubx[-1] = -_LOG_RANGE, _LOG_RANGE
-    sol = solver(x0=np.concatenate(x0), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-    stats = solver.stats()
-    if stats["return_status"] == "NonIpopt_Exception_Thrown":
-        raise KeyboardInterrupt  # CasADi catches a KeyboardInterrupt raised inside IPOPT
-    xs = np.asarray(sol["x"], float).ravel()
+    return lbx, ubx
+
+
+def _q_of_solution(A: np.ndarray, xs: np.ndarray) -> np.ndarray:
+    """Q = -(A^T P + P A) of (2.5) for the P in the NLP's solution ``xs`` (symmetrised)."""
+    n = A.shape[0]
+    m = n * (n + 1) // 2
+    il = np.tril_indices(n)
     P_found = np.zeros((n, n))
     P_found[il] = xs[:m]
     P_found = P_found + P_found.T - np.diag(np.diag(P_found))
     Q_found = -(A.T @ P_found + P_found @ A)  # (2.5): the Q of the P found
-    ok = stats["return_status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
-    message = f"IPOPT ({scaling}): {stats['return_status']}"
-    return 0.5 * (Q_found + Q_found.T), ok, message, int(stats["iter_count"])
+    return 0.5 * (Q_found + Q_found.T)

@@ -438,6 +438,42 @@ def optimize_q(
     started = time.perf_counter()
     max_condition = _check_options(mode, objective, max_condition)
     Q_design = design.adaptive.Q
+    _check_design_q(Q_design, mode, max_condition)
+    A, unc = _theorem_data(design, store)
+    theorem = _Theorem(design, A, unc.c, unc.theta)
+    bounds_initial, start, identity = _starting_trials(theorem, Q_design)
+    found, notes, success, iterations, method = _run_stages(
+        theorem, start, mode, max_condition, diagonal_start=is_diagonal(Q_design)
+    )
+    best, note = _kept_trial(found, start)
+    notes.append(note)
+    return QOptimization(
+        mode=mode,
+        objective=objective,
+        normalisation=NORMALISATION,
+        method=method,
+        max_condition=max_condition,
+        Q_initial=Q_design.copy(),
+        bounds_initial=bounds_initial,
+        objective_initial=start.d1,
+        objective_identity=identity.d1,
+        success=success,
+        message="; ".join(notes),
+        iterations=iterations,
+        evaluations=theorem.evaluations,
+        seconds=time.perf_counter() - started,
+        **_optimum(design, best),
+    )
+
+
+def _check_design_q(Q_design: np.ndarray, mode: str, max_condition: float) -> None:
+    """The design's Q must suit the search: diagonal for ``"diagonal"``, kappa(Q) in bound.
+
+    Raises
+    ------
+    InputError
+        A non-diagonal Q in the diagonal mode, or kappa(Q) above ``max_condition``.
+    """
     if mode == "diagonal" and not is_diagonal(Q_design):
         raise InputError(
             f"Q = {Q_design.tolist()}: not diagonal, the diagonal mode starts from it "
@@ -448,55 +484,66 @@ def optimize_q(
         raise InputError(
             f"max_condition = {max_condition:g}: below kappa(Q) = {kappa0:.6g} of the design's Q"
         )
-    A, unc = _theorem_data(design, store)
-    theorem = _Theorem(design, A, unc.c, unc.theta)
-    ly_design = solve_lyapunov(A, Q_design)  # (2.5) at the design's Q as given
+
+
+def _starting_trials(theorem: _Theorem, Q_design: np.ndarray):
+    """Theorem 2.1 at the design's Q as given, at it normalised (the start) and at Q = I.
+
+    Returns
+    -------
+    bounds_initial : TheoremBounds
+        (2.11)-(2.16) with P of (2.5) for the design's Q as given.
+    start, identity : _Trial
+        The design's Q and the identity, normalised, with their P and bounds.
+
+    Raises
+    ------
+    InputError
+        If the bounds at the design's Q are not finite.
+    """
+    ly_design = solve_lyapunov(theorem.A, Q_design)  # (2.5) at the design's Q as given
     bounds_initial = theorem.bounds(ly_design)
     start = theorem.trial(Q_design)
-    identity = theorem.trial(np.eye(A.shape[0]))
+    identity = theorem.trial(np.eye(theorem.A.shape[0]))
     if start is None or identity is None:
         raise InputError("Theorem 2.1: the bounds (2.14)-(2.16) at the design's Q are not finite")
+    return bounds_initial, start, identity
 
-    found, notes, success, iterations, method = _run_stages(
-        theorem, start, mode, max_condition, diagonal_start=is_diagonal(Q_design)
-    )
+
+def _kept_trial(found, start: _Trial) -> tuple[_Trial, str]:
+    """The stage result with the smallest d1 (2.15), or the start if none does better.
+
+    Returns
+    -------
+    best : _Trial
+        The Q kept, never worse than ``start``.
+    note : str
+        Which candidate was kept (or why the start was).
+    """
     valid = [(name, t) for name, t in found if t is not None]
     best_name, best = min(valid, key=lambda nt: nt[1].d1, default=(None, None))
     if best is None or best.d1 > start.d1:
         ended = "no valid Q" if best is None else f"d1 = {best.d1:.6g}"
-        notes.append(
+        note = (
             f"the optimiser ended at {ended}, above the start d1 = {start.d1:.6g}: "
             "returning the start"
         )
-        best = start
-    else:
-        notes.append(f"kept the {best_name} (d1 {start.d1:.6g} -> {best.d1:.6g})")
+        return start, note
+    return best, f"kept the {best_name} (d1 {start.d1:.6g} -> {best.d1:.6g})"
 
+
+def _optimum(design: Design, best: _Trial) -> dict:
+    """The :class:`QOptimization` fields of the Q kept: Q, P of (2.5), bounds, figures."""
     Q_opt, ly = best.Q, best.lyapunov
-    new_design = replace(design, adaptive=replace(design.adaptive, Q=Q_opt))
-    return QOptimization(
-        mode=mode,
-        objective=objective,
-        normalisation=NORMALISATION,
-        method=method,
-        max_condition=max_condition,
-        Q_initial=Q_design.copy(),
-        Q_optimal=Q_opt,
-        P_optimal=ly.P,
-        bounds_initial=bounds_initial,
-        bounds_optimal=best.bounds,
-        objective_initial=start.d1,
-        objective_optimal=best.d1,
-        objective_identity=identity.d1,
-        d1_floor=float(np.sqrt(2 * best.bounds.eps_bar)),
-        residual=ly.residual / float(np.linalg.norm(Q_opt, 2)),
-        condition=_condition(Q_opt),
-        lambda_min_P=ly.lambda_min_P,
-        lambda_min_PinvQ=ly.lambda_min_PinvQ,
-        success=success,
-        message="; ".join(notes),
-        iterations=iterations,
-        evaluations=theorem.evaluations,
-        seconds=time.perf_counter() - started,
-        design=new_design,
-    )
+    return {
+        "Q_optimal": Q_opt,
+        "P_optimal": ly.P,
+        "bounds_optimal": best.bounds,
+        "objective_optimal": best.d1,
+        "d1_floor": float(np.sqrt(2 * best.bounds.eps_bar)),  # (2 eps_bar)^(1/2)
+        "residual": ly.residual / float(np.linalg.norm(Q_opt, 2)),  # relative, of (2.5)
+        "condition": _condition(Q_opt),
+        "lambda_min_P": ly.lambda_min_P,
+        "lambda_min_PinvQ": ly.lambda_min_PinvQ,
+        "design": replace(design, adaptive=replace(design.adaptive, Q=Q_opt)),
+    }

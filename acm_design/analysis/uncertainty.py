@@ -12,7 +12,8 @@ For a true model (D, N) and the designer's nominal model (D_o, N_o) with
 * Lemma 3.1 / Assumption 2.2: 1 + lambda_m(sym E) >= c, E = -D^-1 ΔD (3.14).
 
 Each worst case is a global search over a joint-space box: dense sampling,
-then local refinement with CasADi's ``nlpsol`` (IPOPT) from the best samples.
+then local refinement with CasADi's ``nlpsol`` (IPOPT) from the best samples
+(:mod:`acm_design.analysis.uncertainty_refine`).
 Only the joints that enter D and N are searched (for the PUMA q1 does not --
 gravity is along joint 1's axis -- so the searches are over q2, q3); the other
 joints are held at the middle of the box.  Every reported value is recomputed
@@ -28,19 +29,16 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from acm_design.analysis.uncertainty_refine import (
+    Refinement,
+    refined_solutions,
+    refinement_problems,
+)
 from acm_design.errors import InputError
 from acm_design.model.robot import RobotModel
 
 #: p of Lemma 3.2: theta and phi of (3.19)-(3.21) have three entries
 P_THETA = 3
-
-IPOPT_OPTIONS = {
-    "ipopt.print_level": 0,
-    "ipopt.sb": "yes",
-    "ipopt.tol": 1e-12,
-    "ipopt.max_iter": 300,
-    "print_time": False,
-}
 
 
 @dataclass(frozen=True)
@@ -137,17 +135,44 @@ def joint_limit_box(model: RobotModel) -> np.ndarray:
     return np.radians([model.arm.links[j].qlim_deg for j in model.arm.active])
 
 
-def _symbols(true: RobotModel, nominal: RobotModel):
+@dataclass(frozen=True)
+class _Symbols:
+    """SX expressions of the searches in the symbols ``q`` (angles) and ``u`` (a velocity).
+
+    Attributes
+    ----------
+    q, u : casadi.SX
+        The symbols (n entries each).
+    D, Dinv : casadi.SX
+        D(q) of the true arm and its inverse, the matrix of (3.5).
+    M : casadi.SX
+        D^-1 ΔD of (3.4); E = -M of (3.14).
+    dg : casadi.SX
+        Δg(q) = ΔN(q, 0), the gravity part b4 of (3.6).
+    dNc : casadi.SX
+        ΔN(q, u) - ΔN(q, 0), the part b3 of (3.6) quadratic in u.
+    """
+
+    q: ca.SX
+    u: ca.SX
+    D: ca.SX
+    Dinv: ca.SX
+    M: ca.SX
+    dg: ca.SX
+    dNc: ca.SX
+
+
+def _symbols(true: RobotModel, nominal: RobotModel) -> _Symbols:
     """SX expressions of D^-1, M = D^-1 ΔD, Δg, ΔN_c(q, u) for symbols q, u."""
     n = true.n
     q, u = ca.SX.sym("q", n), ca.SX.sym("u", n)
     D = true.inertia(q)
-    dD = D - nominal.inertia(q)
+    dD = D - nominal.inertia(q)  # ΔD of (3.3)
     Dinv = ca.inv(D)
-    M = ca.solve(D, dD)
+    M = ca.solve(D, dD)  # D^-1 ΔD of (3.4)
     dg = true.gravity(q) - nominal.gravity(q)
-    dNc = true.bias(q, u) - nominal.bias(q, u) - dg  # quadratic in u
-    return q, u, D, Dinv, M, dg, dNc
+    dNc = true.bias(q, u) - nominal.bias(q, u) - dg  # quadratic in u (3.6)
+    return _Symbols(q=q, u=u, D=D, Dinv=Dinv, M=M, dg=dg, dNc=dNc)
 
 
 def entering_joints(models, box: np.ndarray, trials: int = 8, seed: int = 0) -> tuple[int, ...]:
@@ -184,20 +209,6 @@ def _random_unit(rng, count: int, n: int) -> np.ndarray:
     return v / np.linalg.norm(v, axis=1, keepdims=True)
 
 
-def _refine(objective, g, x, lbx, ubx, lbg, ubg, starts):
-    """Minimise ``objective`` with IPOPT from each start; return the solutions found."""
-    solver = ca.nlpsol("refine", "ipopt", {"x": x, "f": objective, "g": g}, IPOPT_OPTIONS)
-    found = []
-    for x0 in starts:
-        sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-        if solver.stats()["return_status"] == "NonIpopt_Exception_Thrown":
-            # CasADi catches a KeyboardInterrupt raised inside IPOPT and returns: re-raise it
-            raise KeyboardInterrupt
-        if solver.stats()["success"]:
-            found.append(np.asarray(sol["x"]).ravel())
-    return found
-
-
 def uncertainty_constants(
     true: RobotModel,
     nominal: RobotModel,
@@ -229,14 +240,48 @@ def uncertainty_constants(
     InputError
         If ``strict`` and max ||D^-1 ΔD|| >= 1 (Assumption 3.1 fails).
     """
-    n = true.n
+    box = _checked_box(box, true.n)
+    sym = _symbols(true, nominal)
+    searched = _searched_joints([true, nominal], box)
+    mid = box.mean(axis=1)
+    qs, us = _sample_states(box, mid, searched, samples, seed)
+    sampled = _sampled_values(sym, qs, us)
+    at = _exact_values(sym)
+    measures = _measures(at, *sampled)
+    refinement = refinement_problems(sym, box, mid, searched)
+    worst = {
+        name: _worst_case(name, measure, qs, us, at, refinement, refine_starts)
+        for name, measure in measures.items()
+    }
+    return _constants(worst, box, searched, strict)
+
+
+def _checked_box(box, n: int) -> np.ndarray:
+    """The search box as floats (n x 2), refused unless finite with low <= high.
+
+    Raises
+    ------
+    InputError
+        If the box has the wrong shape, a non-finite entry or a low above its high.
+    """
     box = np.asarray(box, dtype=float)
     if box.shape != (n, 2) or not np.all(np.isfinite(box)) or np.any(box[:, 0] > box[:, 1]):
         raise InputError(
             f"box = {np.degrees(box).tolist()} deg: expected {n} rows [low, high] of finite angles"
         )
-    q, u, D, Dinv, M, dg, dNc = _symbols(true, nominal)
-    searched = entering_joints([true, nominal], box)
+    return box
+
+
+def _searched_joints(models, box: np.ndarray) -> tuple[int, ...]:
+    """The joints searched: those entering D and N (:func:`entering_joints`), of nonzero width.
+
+    Raises
+    ------
+    InputError
+        If a joint that enters D and N has a box of width 0 (Assumptions 3.1-3.2
+        must hold over the joints' range).
+    """
+    searched = entering_joints(models, box)
     flat = [j for j in searched if box[j, 1] - box[j, 0] <= 0]
     if flat:
         j = flat[0]
@@ -245,128 +290,137 @@ def uncertainty_constants(
             f"{np.degrees(box[j, 1]):.4g}] deg has width 0 although q{j + 1} enters D and N "
             "(widen --box-margin; Assumptions 3.1-3.2 must hold over the joints' range)"
         )
-    mid = box.mean(axis=1)
+    return searched
+
+
+def _sample_states(box: np.ndarray, mid: np.ndarray, searched, samples: int, seed: int):
+    """The dense samples: configurations (held joints at ``mid``) and unit directions.
+
+    Returns
+    -------
+    qs : ndarray (samples, n)
+        Configurations, uniform over the box in the searched joints.
+    us : ndarray (samples, n)
+        Unit joint-velocity directions (for b3 of (3.6)).
+    """
+    n = box.shape[0]
     rng = np.random.default_rng(seed)
     qs = np.tile(mid, (samples, 1))
     for j in searched:
         qs[:, j] = rng.uniform(box[j, 0], box[j, 1], samples)
     us = _random_unit(rng, samples, n)
+    return qs, us
 
-    batch = ca.Function("batch", [q, u], [ca.vec(Dinv), ca.vec(M), dg, dNc]).map(samples)
+
+def _sampled_values(sym: _Symbols, qs: np.ndarray, us: np.ndarray):
+    """D^-1, M = D^-1 ΔD, Δg and ΔN_c at every sample, by one mapped CasADi Function.
+
+    Returns
+    -------
+    Dinv, M : ndarray (samples, n, n)
+    dg, dNc : ndarray (samples, n)
+    """
+    samples, n = qs.shape
+    q, u = sym.q, sym.u
+    batch = ca.Function("batch", [q, u], [ca.vec(sym.Dinv), ca.vec(sym.M), sym.dg, sym.dNc])
+    batch = batch.map(samples)
     Dinv_s, M_s, dg_s, dNc_s = (np.asarray(x) for x in batch(qs.T, us.T))
     Dinv_s = Dinv_s.T.reshape(samples, n, n).transpose(0, 2, 1)  # column-major vec
     M_s = M_s.T.reshape(samples, n, n).transpose(0, 2, 1)
     dg_s, dNc_s = dg_s.T, dNc_s.T
+    return Dinv_s, M_s, dg_s, dNc_s
 
-    # Exact values at a configuration, with numpy (the reported numbers).
-    eval_fn = ca.Function("at", [q, u], [Dinv, M, dg, dNc])
+
+def _exact_values(sym: _Symbols):
+    """``at(q, u=None) -> [D^-1, M, Δg, ΔN_c]`` with numpy: the values reported.
+
+    Every reported number is recomputed at the configuration where it is
+    attained (module doc); ``u`` defaults to zero (no velocity).
+    """
+    n = sym.q.numel()
+    eval_fn = ca.Function("at", [sym.q, sym.u], [sym.Dinv, sym.M, sym.dg, sym.dNc])
 
     def at(qv, uv=None):
         uv = np.zeros(n) if uv is None else uv
         return [np.asarray(x) for x in eval_fn(qv, uv)]
 
-    measures = {
-        "DinvdD": (
+    return at
+
+
+def _measures(at, Dinv_s, M_s, dg_s, dNc_s) -> dict:
+    """The six worst cases searched: name -> (exact value, sampled values, sense).
+
+    ``exact(q, u)`` is the measure at one configuration (with :func:`_exact_values`),
+    the sampled values are the same measure at every sample and ``sense`` is
+    +1 for a maximum, -1 for a minimum.
+    """
+    return {
+        "DinvdD": (  # max ||D^-1 ΔD|| = 1 - c of (3.4)
             lambda qv, uv: np.linalg.norm(at(qv)[1], 2),
             np.linalg.norm(M_s, 2, axis=(1, 2)),
             +1,
         ),
-        "Dinv_max": (
+        "Dinv_max": (  # b2 = max ||D^-1|| of (3.5)
             lambda qv, uv: np.linalg.norm(at(qv)[0], 2),
             np.linalg.norm(Dinv_s, 2, axis=(1, 2)),
             +1,
         ),
-        "Dinv_min": (
+        "Dinv_min": (  # b1 = min ||D^-1|| of (3.5)
             lambda qv, uv: np.linalg.norm(at(qv)[0], 2),
             np.linalg.norm(Dinv_s, 2, axis=(1, 2)),
             -1,
         ),
         "b3": (lambda qv, uv: np.linalg.norm(at(qv, uv)[3]), np.linalg.norm(dNc_s, axis=1), +1),
         "b4": (lambda qv, uv: np.linalg.norm(at(qv)[2]), np.linalg.norm(dg_s, axis=1), +1),
-        "lemma_3_1": (
+        "lemma_3_1": (  # min 1 + lambda_m(sym E) of (3.18)
             lambda qv, uv: 1 + _min_sym_eig(-at(qv)[1]),
             1 + np.linalg.eigvalsh(-0.5 * (M_s + M_s.transpose(0, 2, 1))).min(axis=1),
             -1,
         ),
     }
 
-    # Refinement problems over x = [q_searched, v] (v a unit vector where used).
-    k = len(searched)
-    qv_sym = ca.SX.sym("qs", k)
-    v = ca.SX.sym("v", n)
-    q_full = ca.vertcat(*[qv_sym[searched.index(j)] if j in searched else mid[j] for j in range(n)])
 
-    def sub(expr, with_u=False):
-        e = ca.substitute(expr, q, q_full)
-        return ca.substitute(e, u, v) if with_u else e
+def _worst_case(name, measure, qs, us, at, refinement: Refinement, refine_starts) -> WorstCase:
+    """One worst case: the best sample, then IPOPT from the ``refine_starts`` best samples."""
+    exact, values, sense = measure
+    order = np.argsort(-sense * values, kind="stable")
+    best_i = int(order[0])
+    best = WorstCase(
+        value=float(exact(qs[best_i], us[best_i])),
+        q=qs[best_i].copy(),
+        direction=us[best_i].copy() if name == "b3" else None,
+        sampled=float(values[best_i]),
+        refined=False,
+    )
+    if refine_starts and values[best_i] != 0 and refinement.k:
+        found = refined_solutions(name, refinement, qs, us, at, order[:refine_starts])
+        best = _best_refined(name, exact, sense, best, found, refinement)
+    return best
 
-    M_q, Dinv_q, D_q = sub(M), sub(Dinv), sub(D)
-    unit = ca.dot(v, v)
-    problems = {
-        "DinvdD": (-ca.sumsqr(M_q @ v), unit, "v"),
-        "Dinv_max": (-ca.sumsqr(Dinv_q @ v), unit, "v"),
-        "b3": (-ca.sumsqr(sub(dNc, with_u=True)), unit, "u"),
-        "b4": (-ca.sumsqr(sub(dg)), None, None),
-        "lemma_3_1": (-ca.dot(v, M_q @ v), unit, "v"),  # min of v^T E v = -v^T M v
-    }
 
-    worst = {}
-    for name, (exact, values, sense) in measures.items():
-        order = np.argsort(-sense * values, kind="stable")
-        best_i = int(order[0])
-        best = WorstCase(
-            value=float(exact(qs[best_i], us[best_i])),
-            q=qs[best_i].copy(),
-            direction=us[best_i].copy() if name == "b3" else None,
-            sampled=float(values[best_i]),
-            refined=False,
-        )
-        if refine_starts and values[best_i] != 0 and k:
-            starts = order[:refine_starts]
-            if name == "Dinv_min":
-                found = _refine_dinv_min(
-                    D_q, qv_sym, box[list(searched)], qs[starts][:, searched], n
-                )
-            else:
-                obj, g, aux = problems[name]
-                x = ca.vertcat(qv_sym, v) if g is not None else qv_sym
-                lbx = (
-                    np.r_[box[list(searched), 0], -np.ones(n) * 2]
-                    if g is not None
-                    else box[list(searched), 0]
-                )
-                ubx = (
-                    np.r_[box[list(searched), 1], np.ones(n) * 2]
-                    if g is not None
-                    else box[list(searched), 1]
-                )
-                x0s = []
-                for i in starts:
-                    if aux == "u":
-                        aux0 = us[i]
-                    elif aux == "v":
-                        aux0 = _start_direction(name, at(qs[i]))
-                    x0s.append(
-                        np.r_[qs[i, list(searched)], aux0]
-                        if g is not None
-                        else qs[i, list(searched)]
-                    )
-                gg = g if g is not None else ca.SX(0, 1)
-                lbg, ubg = ([1.0], [1.0]) if g is not None else ([], [])
-                found = _refine(obj, gg, x, lbx, ubx, lbg, ubg, x0s)
-            for sol in found:
-                qf = mid.copy()
-                qf[list(searched)] = np.clip(
-                    sol[:k], box[list(searched), 0], box[list(searched), 1]
-                )
-                uf = None
-                if name == "b3":
-                    uf = sol[k:] / np.linalg.norm(sol[k:])
-                val = float(exact(qf, uf))
-                if sense * val > sense * best.value + 1e-15:
-                    best = WorstCase(val, qf, uf, best.sampled, True)
-        worst[name] = best
+def _best_refined(name, exact, sense, best: WorstCase, found, refinement: Refinement):
+    """``best`` replaced by the best IPOPT solution that beats it (recomputed exactly)."""
+    k, sel, box = refinement.k, list(refinement.searched), refinement.box
+    for sol in found:
+        qf = refinement.mid.copy()
+        qf[sel] = np.clip(sol[:k], box[sel, 0], box[sel, 1])
+        uf = None
+        if name == "b3":
+            uf = sol[k:] / np.linalg.norm(sol[k:])
+        val = float(exact(qf, uf))
+        if sense * val > sense * best.value + 1e-15:
+            best = WorstCase(val, qf, uf, best.sampled, True)
+    return best
 
+
+def _constants(worst: dict, box: np.ndarray, searched, strict: bool) -> UncertaintyConstants:
+    """c (3.4), b1, b2 (3.5), b3, b4 (3.6) and theta (Lemma 3.2) from the worst cases.
+
+    Raises
+    ------
+    InputError
+        If ``strict`` and c <= 0 (Assumption 3.1 fails).
+    """
     max_m = worst["DinvdD"].value
     c = 1.0 - max_m  # (3.4)
     if strict and c <= 0:
@@ -397,41 +451,3 @@ def uncertainty_constants(
 def _min_sym_eig(E: np.ndarray) -> float:
     """lambda_m(0.5 (E + E^T)) of Lemma 3.1 (3.18)."""
     return float(np.linalg.eigvalsh(0.5 * (E + E.T)).min())
-
-
-def _start_direction(name: str, values) -> np.ndarray:
-    """The maximising unit vector of the sampled matrix, as IPOPT's start."""
-    Dinv, M = values[0], values[1]
-    if name == "DinvdD":
-        return np.linalg.svd(M)[2][0]
-    if name == "Dinv_max":
-        return np.linalg.eigh(0.5 * (Dinv + Dinv.T))[1][:, -1]
-    return np.linalg.eigh(-0.5 * (M + M.T))[1][:, 0]  # lemma_3_1: smallest eigenvalue
-
-
-def _refine_dinv_min(D_q, qv_sym, box_s, starts, n):
-    """b1: maximise t s.t. D(q) - t I = R R^T (R lower triangular): max lambda_min(D)."""
-    t = ca.SX.sym("t")
-    R = ca.SX.zeros(n, n)
-    entries = []
-    for i in range(n):
-        for j in range(i + 1):
-            s = ca.SX.sym(f"r{i}{j}")
-            R[i, j] = s
-            entries.append(s)
-    diff = D_q - t * ca.SX.eye(n) - R @ R.T
-    g = ca.vertcat(*[diff[i, j] for i in range(n) for j in range(i + 1)])
-    x = ca.vertcat(qv_sym, t, *entries)
-    k = qv_sym.numel()
-    f0 = ca.Function("D", [qv_sym], [D_q])
-    x0s = []
-    for s in starts:
-        Dn = np.asarray(f0(s))
-        t0 = 0.9 * np.linalg.eigvalsh(Dn).min()
-        Rn = np.linalg.cholesky(Dn - t0 * np.eye(n))
-        x0s.append(np.r_[s, t0, [Rn[i, j] for i in range(n) for j in range(i + 1)]])
-    inf = np.inf
-    lbx = np.r_[box_s[:, 0], -inf, -inf * np.ones(len(entries))]
-    ubx = np.r_[box_s[:, 1], inf, inf * np.ones(len(entries))]
-    zeros = np.zeros(g.numel())
-    return [sol[:k] for sol in _refine(-t, g, x, lbx, ubx, zeros, zeros, x0s)]

@@ -4,7 +4,7 @@ Each ``cmd_*`` checks every option before any computation (one-line
 :class:`~acm_design.errors.InputError`) and returns the exit status; the
 parser and the error handling are in :mod:`acm_design.cli`.  The commands are
 grouped by what they do: :mod:`.inspect` (model, trajectory, analyze,
-export-c), :mod:`.runs` (simulate, table, rate-sweep, bench, report),
+export-c), :mod:`.runs` (simulate, table, rate-sweep, report), :mod:`.bench` (bench),
 :mod:`.explore` (sweep, explore), :mod:`.studies` (reproduce,
 delay-sweep); :mod:`.common` holds the shared option handling.
 ``getattr(commands, "cmd_x")`` imports only the module it needs.
@@ -23,7 +23,7 @@ COMMANDS = {
     "cmd_simulate": "runs",
     "cmd_table": "runs",
     "cmd_rate_sweep": "runs",
-    "cmd_bench": "runs",
+    "cmd_bench": "bench",
     "cmd_report": "runs",
     "cmd_sweep": "explore",
     "cmd_reproduce": "studies",

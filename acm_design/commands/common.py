@@ -12,6 +12,7 @@ from acm_design.files import (
     dumps,
 )
 from acm_design.limits import check_number
+from acm_design.model.friction import FRICTION_MODES, FrictionMode, check_mode
 from acm_design.options import DESIGN_OPTIONS
 
 
@@ -138,8 +139,9 @@ def friction_from_args(args) -> dict:
     if mode is None:
         mode = "none"
     elif not mode.strip():
-        raise InputError("--friction: empty (known: none, viscous, coulomb, full)")
-    if vs is not None and mode in ("none", "viscous"):
+        raise InputError(f"--friction: empty (known: {', '.join(FRICTION_MODES)})")
+    mode = check_mode(mode, "--friction")  # the one check of a friction mode
+    if vs is not None and not FrictionMode(mode).coulomb:
         raise InputError(
             f"--friction-vs = {vs!r} with --friction {mode}: it would be ignored (it shapes "
             "the Coulomb term: --friction coulomb or full)"
@@ -190,14 +192,14 @@ DESIGN_OPTION_DESTS = tuple(option.dest for option in DESIGN_OPTIONS)
 
 
 #: design options only the analysis reads (the worst-case searches of Assumptions 3.1-3.2)
-ANALYSIS_ONLY = ("box", "box_margin_deg", "samples")
+ANALYSIS_ONLY = ("box", "box_margin_deg", "search_samples")
 
 
 def note_unused_options(args, sim, experiments) -> list[str]:
     """One note on stderr for each design option given on the command line that changes none
     of ``experiments``: its method does not read it (``Controller.design_options``), no
     environment has a payload (``--payload``) or a rounded model (``--digits``), or only
-    the analysis does (``--box``, ``--box-margin``, ``--samples``).  Returns the notes.
+    the analysis does (``--box``, ``--box-margin``, ``--search-samples``).  Returns the notes.
     """
     one = len(experiments) == 1
     names = experiments[0].name if one else f"the {len(experiments)} runs"

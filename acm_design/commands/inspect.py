@@ -6,6 +6,7 @@ import sys
 
 import numpy as np
 
+from acm_design.analysis.design import digits_value
 from acm_design.commands.common import (
     design_from_args,
     format_matrix,
@@ -22,7 +23,7 @@ def cmd_model(args) -> int:
     from acm_design.model.robot import load_model
 
     payload = check_number(args.payload, "payload", "--payload")
-    digits = None if args.digits is None else check_number(args.digits, "digits", "--digits")
+    digits = digits_value(args.digits, "--digits")
     model = load_model(args.model)
     q_deg = check_entries(parse_floats(args.q, "--q", model.n), "q_deg", "--q")
     qdot_deg = (

@@ -30,12 +30,12 @@ def parse_payload(text: str):
     from acm_design.studies.montecarlo_study import parse_value
 
     lo, sep, hi = text.partition(":")
-    low = _float(lo, "--payload")
-    high = _float(hi, "--payload") if sep else low
+    low = _float(lo, "--payload-range")
+    high = _float(hi, "--payload-range") if sep else low
     if low > high:
-        raise InputError(f"--payload = {text!r}: LO = {low:g} above HI = {high:g} kg")
+        raise InputError(f"--payload-range = {text!r}: LO = {low:g} above HI = {high:g} kg")
     if low < 0:
-        raise InputError(f"--payload = {text!r}: a payload mass is >= 0 kg")
+        raise InputError(f"--payload-range = {text!r}: a payload mass is >= 0 kg")
     table = (
         {"distribution": "fixed", "value": low}
         if low == high
@@ -83,16 +83,14 @@ def parse_spread(text: str, study) -> dict:
     return out
 
 
-def parse_delay(text: str) -> tuple[float, str]:
-    """``T[:MODE]`` -> (T [s], mode); T = 0 turns the delay off."""
+def parse_delay(seconds: float, mode: str | None) -> tuple[float, str]:
+    """``--delay T`` [s] and ``--delay-mode`` (model or loop) -> (T, mode); T = 0: no delay."""
     from acm_design.limits import check_number
+    from acm_design.simulation.delay_mode import DelayMode
     from acm_design.studies.montecarlo_study import STUDY_DELAY_MODES
 
-    t, sep, mode = text.partition(":")
-    seconds = _float(t, "--delay")
-    mode = mode.strip() if sep else "model"
-    if mode not in STUDY_DELAY_MODES:
-        raise InputError(f"--delay = {text!r}: mode {mode!r} unknown (known: model, loop)")
+    mode = "model" if mode is None else mode.strip()
+    mode = DelayMode.parse(mode, "--delay-mode", known=STUDY_DELAY_MODES).value
     if seconds != 0:
         seconds = check_number(seconds, "delay", "--delay")
     return seconds, mode
@@ -101,7 +99,7 @@ def parse_delay(text: str) -> tuple[float, str]:
 def study_from_args(args):
     """The study file (``--study``, default the shipped one) with the options applied."""
     from acm_design.limits import check_number
-    from acm_design.model.friction import FRICTION_MODES
+    from acm_design.model.friction import FrictionMode, check_mode
     from acm_design.studies.montecarlo_study import load_study, study_with
 
     study = load_study("montecarlo" if args.study is None else args.study)
@@ -112,31 +110,29 @@ def study_from_args(args):
         changes["seed"] = check_number(args.seed, "seed", "--seed")
     if args.methods is not None:
         changes["methods"] = tuple(method_list(args.methods))
-    if args.payload is not None:
-        changes["payload_mass"] = parse_payload(args.payload)
+    if args.payload_range is not None:
+        changes["payload_mass"] = parse_payload(args.payload_range)
     if args.payload_position is not None:
         changes["payload_position"] = parse_position(args.payload_position)
     if args.spread is not None:
         changes["parameters"] = parse_spread(args.spread, study)
     if args.friction is not None:
-        if args.friction not in FRICTION_MODES:
-            raise InputError(
-                f"--friction = {args.friction!r}: unknown (known: {', '.join(FRICTION_MODES)})"
-            )
-        changes["friction"] = args.friction
+        changes["friction"] = check_mode(args.friction, "--friction")
     vs = getattr(args, "friction_vs", None)
     if vs is not None:
         from acm_design.limits import check_number
 
         changes["friction_vs"] = check_number(vs, "friction_vs", "--friction-vs")
         mode = changes.get("friction", study.friction)
-        if mode in ("none", "viscous"):
+        if not FrictionMode(mode).coulomb:
             raise InputError(
                 f"--friction-vs = {vs!r} with friction {mode}: it would be ignored (it shapes "
                 "the Coulomb term; add --friction coulomb or full)"
             )
     if args.delay is not None:
-        changes["delay"], changes["delay_mode"] = parse_delay(args.delay)
+        changes["delay"], changes["delay_mode"] = parse_delay(args.delay, args.delay_mode)
+    elif args.delay_mode is not None:
+        raise InputError(f"--delay-mode = {args.delay_mode!r} without --delay: give the delay T")
     if args.tolerance is not None:
         tol = _float(str(args.tolerance), "--tolerance")
         if tol <= 0:
@@ -149,7 +145,7 @@ def study_from_args(args):
 
 
 def _design(args):
-    # montecarlo offers none of the design options (its --payload and --samples are the
+    # montecarlo offers none of the design options (its --payload-range and --samples are the
     # study's): the design is the design file's / experiments file's, none given here
     ns = argparse.Namespace(**{k: None for k in DESIGN_OPTION_DESTS})
     ns.experiments = getattr(args, "experiments", None) or "paper_experiments"

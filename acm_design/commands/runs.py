@@ -1,4 +1,4 @@
-"""Commands that simulate: one run, Table 2, the rate sweep, the benchmark, the report."""
+"""Commands that simulate: one run, Table 2, the rate sweep, the report."""
 
 from __future__ import annotations
 
@@ -24,7 +24,6 @@ from acm_design.files import (
     check_output_dir,
     check_output_file,
 )
-from acm_design.limits import check_number
 
 
 def cmd_simulate(args) -> int:
@@ -52,7 +51,16 @@ def cmd_simulate(args) -> int:
         from acm_design.outputs.plots import plot_run, save_figure
 
         save_figure(plot_run(result), plot_path)
-    summary = {
+    if args.json:
+        print_json(_run_summary(sim, result, continuous, paper))
+    else:
+        _print_run(sim, result, continuous, paper)
+    return 0
+
+
+def _run_summary(sim, result, continuous, paper) -> dict:
+    """``simulate --json``: the run's status, metrics, settings and the paper's values."""
+    return {
         "experiment": result.name,
         "status": result.status,
         "delay_mode": result.delay_mode,
@@ -72,9 +80,11 @@ def cmd_simulate(args) -> int:
             "metrics": None if continuous.metrics is None else continuous.metrics.as_dict(),
         },
     }
-    if args.json:
-        print_json(summary)
-        return 0
+
+
+def _print_run(sim, result, continuous, paper) -> None:
+    """``simulate``'s text: the run's line, its metrics beside the paper's, the continuous
+    design's max P_e for a sampled-data run."""
     delay = f", T = {sim.suite.delay_seconds:g} s" if result.delay_mode != "none" else ""
     if result.sampling:
         sp = result.sampling
@@ -107,7 +117,6 @@ def cmd_simulate(args) -> int:
         ratio = "" if c is None or m is None else f" (sampled/continuous {m.max_pe / c.max_pe:.4g})"
         cont = continuous.status if c is None else f"max P_e {c.max_pe:.6g} mm"
         print(f"  continuous design: {cont}{ratio}")
-    return 0
 
 
 #: options ``simulate --from-sample`` refuses: the study folder fixes them
@@ -308,20 +317,6 @@ def cmd_rate_sweep(args) -> int:
         print_json(data)
     else:
         print(format_rate_sweep(data))
-    return 0
-
-
-def cmd_bench(args) -> int:
-    """``acm-design bench``: compiled vs VM vs a Python RK4 loop over roboticstoolbox-python."""
-    from acm_design.outputs.bench import run_bench
-    from acm_design.outputs.bench_text import format_bench
-
-    repeats = check_number(args.repeats, "repeats", "--repeats")
-    result = run_bench(repeats=repeats, progress=stderr_progress)
-    if args.json:
-        print_json(result)
-    else:
-        print(format_bench(result))
     return 0
 
 

@@ -151,6 +151,12 @@ class Layout:
         return ca.vertcat(*[ca.vec(values[n]) for n in self.names])
 
 
+#: the states a controller whose guarantee is Theorem 2.1 declares (``theorem_2_1``):
+#: x_f of the filter (3.11) (with e, e_dot: x of (3.16)) and the estimate theta_hat of (2.7)
+FILTER_STATE = "xf"
+ESTIMATE_STATE = "theta_hat"
+
+
 class Controller:
     """Base class of the closed loop's controllers (module doc).
 
@@ -196,9 +202,12 @@ class Controller:
         self.parameters = Layout(self.parameter_fields())
         self.diagnostics = Layout(self.diagnostic_fields())
         if self.theorem_2_1 and not (
-            {"xf", "theta_hat"} <= set(self.states.names) and "P" in self.parameters.names
+            {FILTER_STATE, ESTIMATE_STATE} <= set(self.states.names)
+            and "P" in self.parameters.names
         ):
-            raise ValueError(f"{self.key}: Theorem 2.1 needs the states xf, theta_hat and P")
+            raise ValueError(
+                f"{self.key}: Theorem 2.1 needs the states {FILTER_STATE}, {ESTIMATE_STATE} and P"
+            )
 
     def __eq__(self, other):  # the symbolic graph depends on these only
         return isinstance(other, Controller) and self._identity() == other._identity()

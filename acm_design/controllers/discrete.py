@@ -53,6 +53,7 @@ import numpy as np
 
 from acm_design.controllers.base import Controller
 from acm_design.errors import InputError
+from acm_design.integrators import rk4_step
 
 DISCRETIZATIONS = ("euler", "rk4")
 TRAJECTORY_MODES = ("embedded", "input")
@@ -117,10 +118,50 @@ def discrete_step(
         trajectory mode, ``values`` without ``p_nom`` (or the reverse), a
         missing trajectory Function, wrong parameter shapes.
     """
+    period = _check_arguments(
+        controller, trajectory_fn, sample_time, discretization, values, p_nom, trajectory
+    )
+    ins = _inputs(controller, trajectory, sample_time is None, values is None)
+    T = ins["T"] if period is None else period  # the sampling period
+    params, nominal = _parameters(controller, ins, values, p_nom)
+    control = _held_law(controller, trajectory_fn, trajectory, ins, params, nominal)
+    t, x = ins["t"], ins["state"]
+    now = control(t, x)
+    x_next = _next_state(controller, control, now, t, x, T, discretization)
+    outs = {"tau": now["tau"], "state_next": x_next}
+    outs.update({d: now[d] for d in controller.diagnostics.names})
+    return ca.Function(
+        name or f"{controller.key}_discrete",
+        list(ins.values()),
+        [ca.densify(v) for v in outs.values()],  # dense: C and buffer callers index every entry
+        list(ins),
+        list(outs),
+    )
+
+
+def _check_arguments(
+    controller, trajectory_fn, sample_time, discretization, values, p_nom, trajectory
+) -> float | None:
+    """Refuse the arguments of :func:`discrete_step` that cannot make a step (module doc).
+
+    Returns
+    -------
+    float or None
+        The sampling period T [s]; None when ``sample_time`` is None (T an input).
+
+    Raises
+    ------
+    InputError
+        As :func:`discrete_step`'s (the parameters' shapes are checked by
+        :func:`_parameters`).
+    ValueError
+        A diagnostic of the controller named like an output.
+    """
     if sample_time is None:  # T an input (one compiled artifact serves every rate)
         _check_choice_and_period(1.0, discretization, trajectory)
+        period = None
     else:
-        T = _check_choice_and_period(sample_time, discretization, trajectory)
+        period = _check_choice_and_period(sample_time, discretization, trajectory)
     if (values is None) != (p_nom is None):
         raise InputError("discrete step: give both values and p_nom to bake them in, or neither")
     if trajectory == "embedded" and trajectory_fn is None:
@@ -128,7 +169,28 @@ def discrete_step(
     clash = {"tau", "state_next"} & set(controller.diagnostics.names)
     if clash:
         raise ValueError(f"{controller.key}: diagnostics named {sorted(clash)} clash with outputs")
+    return period
 
+
+def _inputs(controller: Controller, trajectory: str, period_input: bool, free: bool) -> dict:
+    """The step's input symbols by name, in the order of :func:`discrete_step`'s inputs.
+
+    Parameters
+    ----------
+    controller : Controller
+        The controller (sizes of its states and parameters, joints n).
+    trajectory : {"embedded", "input"}
+        ``input`` adds the reference samples ``q_d``, ``qdot_d``, ``qddot_d``.
+    period_input : bool
+        Whether the sampling period ``T`` is an input.
+    free : bool
+        Whether ``params`` and ``p_nom`` are inputs (not baked in).
+
+    Returns
+    -------
+    dict
+        ``{name: casadi.MX}``.
+    """
     n, n_p = controller.n, controller.n_params
     sym = ca.MX.sym
     ins = {
@@ -139,25 +201,79 @@ def discrete_step(
     }
     if trajectory == "input":
         ins.update({r: sym(r, n) for r in REFERENCE_NAMES})
-    if sample_time is None:
+    if period_input:
         ins["T"] = sym("T")
-        T = ins["T"]
-    if values is None:
+    if free:
         ins["params"] = sym("params", controller.parameters.size)
         ins["p_nom"] = sym("p_nom", n_p)
-        params, nominal = ins["params"], ins["p_nom"]
-    else:
-        try:
-            params = ca.DM(controller.parameters.pack(values))
-        except ValueError as exc:
-            raise InputError(f"discrete step: parameters of {controller.name}: {exc}") from None
-        nominal = np.asarray(p_nom, dtype=float).ravel()
-        if nominal.size != n_p or not np.all(np.isfinite(nominal)):
-            raise InputError(f"discrete step: p_nom must be {n_p} finite numbers")
-        nominal = ca.DM(nominal)
+    return ins
+
+
+def _parameters(controller: Controller, ins: dict, values, p_nom) -> tuple:
+    """The controller's packed parameters and the nominal model's: inputs, or baked constants.
+
+    Parameters
+    ----------
+    controller : Controller
+        The controller (its parameter layout, ``n_params``).
+    ins : dict
+        The step's input symbols (:func:`_inputs`).
+    values : dict or None
+        The controller's parameters by name (P of (2.5) included) to bake in;
+        None: the inputs ``params`` and ``p_nom``.
+    p_nom : array_like or None
+        The nominal model's parameter vector to bake in with ``values``.
+
+    Returns
+    -------
+    tuple
+        ``(params, nominal)``: casadi.MX inputs or casadi.DM constants.
+
+    Raises
+    ------
+    InputError
+        Parameters that do not fit the controller's layout, or a ``p_nom`` of
+        the wrong size or not finite.
+    """
+    if values is None:
+        return ins["params"], ins["p_nom"]
+    n_p = controller.n_params
+    try:
+        params = ca.DM(controller.parameters.pack(values))
+    except ValueError as exc:
+        raise InputError(f"discrete step: parameters of {controller.name}: {exc}") from None
+    nominal = np.asarray(p_nom, dtype=float).ravel()
+    if nominal.size != n_p or not np.all(np.isfinite(nominal)):
+        raise InputError(f"discrete step: p_nom must be {n_p} finite numbers")
+    return params, ca.DM(nominal)
+
+
+def _held_law(controller: Controller, trajectory_fn, trajectory: str, ins, params, nominal):
+    """The controller's law with the arm state held at its sample: ``control(t, x) -> outputs``.
+
+    Parameters
+    ----------
+    controller : Controller
+        The controller (its ``.function`` is called by name).
+    trajectory_fn : casadi.Function or None
+        ``trajectory(t) -> (q_d, qdot_d, qddot_d)`` (``trajectory="embedded"``).
+    trajectory : {"embedded", "input"}
+        ``embedded``: r(t) at the stage time; ``input``: the sample ``r(t_k)``,
+        held over the period like q and qdot.
+    ins : dict
+        The step's input symbols (:func:`_inputs`).
+    params, nominal : casadi.MX or casadi.DM
+        The controller's packed parameters and p_nom (:func:`_parameters`).
+
+    Returns
+    -------
+    callable
+        ``control(ts, x)``: the law's outputs by name,
+        ``law(ts, x, q_k, qdot_k, r(ts))`` with the model terms (N_o, D_o of
+        (3.7)) at the sampled state too.
+    """
     par = controller.parameters.unpack(params)
     law = controller.function
-    state_names = controller.states.names
 
     def reference(ts):
         if trajectory == "input":
@@ -182,31 +298,43 @@ def discrete_step(
         }
         return law.call(args)
 
+    return control
+
+
+def _next_state(controller: Controller, control, now: dict, t, x, T, discretization: str):
+    """x_{k+1}: the controller's states after one period, the arm state held (module doc).
+
+    Parameters
+    ----------
+    controller : Controller
+        The controller (the names of its states).
+    control : callable
+        ``control(ts, x)`` of :func:`_held_law`.
+    now : dict
+        ``control(t_k, x_k)``, the law's outputs at the sample.
+    t, x : casadi.MX
+        t_k and x_k.
+    T : float or casadi.MX
+        The sampling period.
+    discretization : {"euler", "rk4"}
+        ``euler``: ``x_k + T f(t_k, x_k)``; ``rk4``: classical RK4 over the period.
+
+    Returns
+    -------
+    casadi.MX
+        ``x_{k+1}`` (``x_k`` for a stateless law).
+    """
+
     def rate(out):
         """Packed xdot of the controller's states (empty for a stateless law)."""
-        return ca.vertcat(*[ca.vec(out[f"{s}_dot"]) for s in state_names])
+        return ca.vertcat(*[ca.vec(out[f"{s}_dot"]) for s in controller.states.names])
 
-    t, x = ins["t"], ins["state"]
-    now = control(t, x)
     k1 = rate(now)
-    if not state_names:
-        x_next = x
-    elif discretization == "euler":
-        x_next = x + T * k1
-    else:
-        k2 = rate(control(t + T / 2, x + T / 2 * k1))
-        k3 = rate(control(t + T / 2, x + T / 2 * k2))
-        k4 = rate(control(t + T, x + T * k3))
-        x_next = x + T / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    outs = {"tau": now["tau"], "state_next": x_next}
-    outs.update({d: now[d] for d in controller.diagnostics.names})
-    return ca.Function(
-        name or f"{controller.key}_discrete",
-        list(ins.values()),
-        [ca.densify(v) for v in outs.values()],  # dense: C and buffer callers index every entry
-        list(ins),
-        list(outs),
-    )
+    if not controller.states.names:
+        return x
+    if discretization == "euler":
+        return x + T * k1  # x_{k+1} = x_k + T f(t_k, x_k)
+    return rk4_step(lambda _c, ts, z: rate(control(ts, z)), t, x, T, k1=k1)
 
 
 def _check_choice_and_period(sample_time, discretization, trajectory) -> float:

@@ -6,9 +6,10 @@ The inertial parameters are a *runtime input* (``params``, layout in
 nominal variants and is compiled once.
 
 The equations of motion (3.1), ``D(q) qdd + N(q, qd) = tau``, are derived by
-the recursive Newton-Euler algorithm in link coordinates (:func:`rne_bodies`),
-on the moving bodies' parameters (:func:`lumped_vector`: a function of the
-runtime parameters only, so a closed loop computes it once).  Frozen joints
+the recursive Newton-Euler algorithm in link coordinates (:func:`rne_bodies`,
+on the DH kinematics of :mod:`acm_design.model.kinematics`) on the moving
+bodies' parameters (:func:`lumped_vector`: a function of the runtime
+parameters only, so a closed loop computes it once).  Frozen joints
 (Section 4: joints 4-6) enter with constant angle and zero velocity and
 acceleration, which is exactly the rigid lumping of their links onto the last
 active link; only the torques of the active joints are returned.  ``D`` is the
@@ -19,73 +20,18 @@ Jacobian of the RNE torque with respect to ``qdd`` (the torque is linear in
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from functools import lru_cache
 
 import casadi as ca
 
+from acm_design.model.kinematics import clean_trig, dh_transform, full_joint_vector, link_frames
 from acm_design.model.params import PARAMS_PER_LINK
 
 #: SX Functions merge their common subexpressions (CasADi's ``cse``): the same
 #: numbers from fewer instructions (the trajectory's pieces share powers of t,
 #: the ACM law its gain products)
 SX_OPTIONS = {"cse": True}
-
-
-def _clean(value: float) -> float:
-    """Exact 0/+-1 for the cosines and sines of twists like pi/2 (6e-17 -> 0).
-
-    Deliberate: the float ``cos(pi/2)`` is 6.1e-17, not 0; keeping it would
-    change nothing measurable but would stop CasADi from dropping the zero
-    terms, making every generated expression larger.
-    """
-    for exact in (0.0, 1.0, -1.0):
-        if abs(value - exact) < 1e-12:
-            return exact
-    return value
-
-
-def dh_transform(a: float, d: float, alpha: float, theta) -> ca.SX:
-    """Standard DH link transform ``Rz(theta) Tz(d) Tx(a) Rx(alpha)`` (4x4)."""
-    ct, st = ca.cos(theta), ca.sin(theta)
-    cal, sal = _clean(math.cos(alpha)), _clean(math.sin(alpha))
-    return ca.vertcat(
-        ca.horzcat(ct, -st * cal, st * sal, a * ct),
-        ca.horzcat(st, ct * cal, -ct * sal, a * st),
-        ca.horzcat(0, sal, cal, d),
-        ca.horzcat(0, 0, 0, 1),
-    )
-
-
-def full_joint_vector(q, active, frozen, n_links):
-    """Place the active joint values and the frozen angles in one n_links vector."""
-    frozen_iter = iter(frozen)
-    entries = []
-    for j in range(n_links):
-        entries.append(q[active.index(j)] if j in active else next(frozen_iter))
-    return entries
-
-
-def link_frames(dh, q_all):
-    """Rotations and origins of frames 0..n in the base frame.
-
-    Parameters
-    ----------
-    dh : sequence of (a, d, alpha)
-        Standard DH parameters per link.
-    q_all : sequence
-        Joint angles of every link (symbolic or numeric).
-
-    Returns
-    -------
-    list of (R, o)
-        ``R`` (3x3) and ``o`` (3x1) of frame i, i = 0..n (frame 0 is the base).
-    """
-    T = ca.SX.eye(4)
-    frames = [(T[:3, :3], T[:3, 3])]
-    for (a, d, alpha), theta in zip(dh, q_all, strict=True):
-        T = T @ dh_transform(a, d, alpha, theta)
-        frames.append((T[:3, :3], T[:3, 3]))
-    return frames
 
 
 def _skew_inertia_shift(m, h, o):
@@ -192,7 +138,29 @@ def _rot_out(c, s, cos_alpha, sin_alpha, v):
     return ca.vertcat(c * v[0] - s * y, s * v[0] + c * y, z)
 
 
-def rne_bodies(dh, active, frozen, gravity, q, qd, qdd, bodies, armature):
+@dataclass(frozen=True)
+class Chain:
+    """The geometry the recursion needs: a standard-DH chain, its driven joints and gravity.
+
+    Attributes
+    ----------
+    dh : sequence of (a, d, alpha)
+        Standard DH geometry of all links.
+    active : tuple of int
+        0-based indices of the driven joints.
+    frozen : tuple of float
+        Angles of the other joints [rad] (zero velocity and acceleration).
+    gravity : sequence of float
+        Gravitational acceleration in the base frame [m/s^2].
+    """
+
+    dh: tuple
+    active: tuple
+    frozen: tuple
+    gravity: tuple
+
+
+def rne_bodies(chain: Chain, q, qd, qdd, bodies, armature):
     """Recursive Newton-Euler inverse dynamics in link coordinates, tau of (3.1).
 
     The recursion of Luh, Walker and Paul (J. Dyn. Sys. Meas. Control 1980) for
@@ -205,8 +173,10 @@ def rne_bodies(dh, active, frozen, gravity, q, qd, qdd, bodies, armature):
 
     Parameters
     ----------
-    dh, active, frozen, gravity, q, qd, qdd
-        As :func:`rne`.
+    chain : Chain
+        The DH geometry, driven joints, frozen angles and gravity.
+    q, qd, qdd : casadi.SX
+        Active joint positions, velocities, accelerations (as :func:`rne`).
     bodies : list of (link index, m, h, J)
         The moving bodies (:func:`lumped_bodies`): mass, first moment ``h = m c``
         and inertia ``J`` about the frame origin, in the axes of the link's frame.
@@ -218,24 +188,41 @@ def rne_bodies(dh, active, frozen, gravity, q, qd, qdd, bodies, armature):
     casadi.SX
         Joint torques of the active joints.
     """
-    n = len(dh)
-    q_all = full_joint_vector(q, active, frozen, n)
-    qd_all = full_joint_vector(qd, active, [0.0] * len(frozen), n)
-    qdd_all = full_joint_vector(qdd, active, [0.0] * len(frozen), n)
-    z0 = ca.DM([0.0, 0.0, 1.0])  # joint i turns about z of frame i-1
+    n = len(chain.dh)
+    q_all = full_joint_vector(q, chain.active, chain.frozen, n)
+    qd_all = full_joint_vector(qd, chain.active, [0.0] * len(chain.frozen), n)
+    qdd_all = full_joint_vector(qdd, chain.active, [0.0] * len(chain.frozen), n)
+    forces, moments, turns = _forward_recursion(chain, q_all, qd_all, qdd_all, bodies)
+    tau_all = _backward_recursion(bodies, forces, moments, turns, n)
+    return ca.vertcat(*[tau_all[j] + armature[k] * qdd[k] for k, j in enumerate(chain.active)])
 
-    # Forward recursion, frame i: angular velocity w, acceleration dw, origin acceleration acc.
+
+def _forward_recursion(chain: Chain, q_all, qd_all, qdd_all, bodies):
+    """Outward from the base: each body's force and moment (about its origin) in its frame.
+
+    In frame i: angular velocity w, acceleration dw and origin acceleration
+    acc (gravity entering as the base accelerating upwards), then force
+    ``f = m acc + dw x h + w x (w x h)`` and moment ``J dw + w x (J w) + h x acc``.
+
+    Returns
+    -------
+    forces, moments : list of casadi.SX
+        Per body, in frame i.
+    turns : list of ((cos theta, sin theta, cos alpha, sin alpha), r)
+        Per body: the rotation into frame i and ``r = o_i - o_{i-1}`` in frame i.
+    """
+    z0 = ca.DM([0.0, 0.0, 1.0])  # joint i turns about z of frame i-1
     w = ca.SX.zeros(3)
     dw = ca.SX.zeros(3)
-    acc = -ca.SX(ca.DM(gravity))  # the base accelerates upwards: gravity enters as -g
+    acc = -ca.SX(ca.DM(chain.gravity))  # the base accelerates upwards: gravity enters as -g
     forces, moments, turns = [], [], []
     for i, m, h, J in bodies:
-        a, d, alpha = dh[i]
+        a, d, alpha = chain.dh[i]
         turn = (
             ca.cos(q_all[i]),
             ca.sin(q_all[i]),
-            _clean(math.cos(alpha)),
-            _clean(math.sin(alpha)),
+            clean_trig(math.cos(alpha)),
+            clean_trig(math.sin(alpha)),
         )
         r = ca.DM([a, d * turn[3], d * turn[2]])  # o_i - o_{i-1} in frame i
         dw = _rot_into(*turn, dw + z0 * qdd_all[i] + ca.cross(w, z0 * qd_all[i]))
@@ -244,8 +231,20 @@ def rne_bodies(dh, active, frozen, gravity, q, qd, qdd, bodies, armature):
         forces.append(m * acc + ca.cross(dw, h) + ca.cross(w, ca.cross(w, h)))
         moments.append(J @ dw + ca.cross(w, J @ w) + ca.cross(h, acc))  # about o_i
         turns.append((turn, r))
+    return forces, moments, turns
 
-    # Backward recursion: force and moment (about o_{i-1}) joint i transmits, in frame i.
+
+def _backward_recursion(bodies, forces, moments, turns, n: int) -> list:
+    """Inward from the tip: the torque each joint transmits, tau_i = moment . z_{i-1}.
+
+    The force and moment (about o_{i-1}) that joint i transmits, in frame i,
+    are the body's own plus the outer joint's rotated back from frame i+1.
+
+    Returns
+    -------
+    list
+        Torque per link (None for links without a body: the frozen tail).
+    """
     f = ca.SX.zeros(3)
     moment = ca.SX.zeros(3)
     tau_all = [None] * n
@@ -259,8 +258,7 @@ def rne_bodies(dh, active, frozen, gravity, q, qd, qdd, bodies, armature):
         moment = moments[k] + n_out + ca.cross(r, f)
         tau_all[i] = turn[3] * moment[1] + turn[2] * moment[2]  # moment . z_{i-1}
         outer = turn
-
-    return ca.vertcat(*[tau_all[j] + armature[k] * qdd[k] for k, j in enumerate(active)])
+    return tau_all
 
 
 def rne(dh, active, frozen, gravity, q, qd, qdd, params, body=standard_body):
@@ -298,7 +296,7 @@ def rne(dh, active, frozen, gravity, q, qd, qdd, params, body=standard_body):
     """
     bodies = lumped_bodies(dh, active, frozen, params, body)
     armature = params[PARAMS_PER_LINK * len(dh) :]
-    return rne_bodies(dh, active, frozen, gravity, q, qd, qdd, bodies, armature)
+    return rne_bodies(Chain(dh, active, frozen, gravity), q, qd, qdd, bodies, armature)
 
 
 def lumped_vector(dh, active, frozen, params):
@@ -350,6 +348,41 @@ def equations_of_motion(tau_rne, qdd, tau):
     return D, N, ca.solve(D, tau - N)  # (3.1) solved for qdd
 
 
+@dataclass(frozen=True)
+class _Symbols:
+    """The inputs of the Functions of :func:`build_functions`.
+
+    Attributes
+    ----------
+    q, qd, qdd, tau : casadi.SX
+        Joint positions, velocities, accelerations and torques (n each).
+    p : casadi.SX
+        The runtime parameter vector.
+    lumped : casadi.SX
+        :func:`lumped_vector`'s layout (the moving bodies, then the armature).
+    """
+
+    q: ca.SX
+    qd: ca.SX
+    qdd: ca.SX
+    tau: ca.SX
+    p: ca.SX
+    lumped: ca.SX
+
+
+def _function_symbols(active, n_params: int) -> _Symbols:
+    """The symbols of :class:`_Symbols` for ``len(active)`` driven joints."""
+    n = len(active)
+    q = ca.SX.sym("q", n)
+    qd = ca.SX.sym("qdot", n)
+    qdd = ca.SX.sym("qddot", n)
+    tau = ca.SX.sym("tau", n)
+    p = ca.SX.sym("params", n_params)
+    n_bodies = max(active) + 1
+    lumped = ca.SX.sym("bodies", PARAMS_PER_LINK * n_bodies + n)
+    return _Symbols(q=q, qd=qd, qdd=qdd, tau=tau, p=p, lumped=lumped)
+
+
 @lru_cache(maxsize=16)
 def build_functions(geometry_key, n_params: int) -> dict[str, ca.Function]:
     """Named CasADi Functions of one arm geometry (cached per geometry).
@@ -378,29 +411,37 @@ def build_functions(geometry_key, n_params: int) -> dict[str, ca.Function]:
         parameters.
     """
     dh, gravity, active, frozen, hand_frame, tool_offset = geometry_key
-    n = len(active)
-    q = ca.SX.sym("q", n)
-    qd = ca.SX.sym("qdot", n)
-    qdd = ca.SX.sym("qddot", n)
-    tau = ca.SX.sym("tau", n)
-    p = ca.SX.sym("params", n_params)
+    chain = Chain(dh, active, frozen, gravity)
+    s = _function_symbols(active, n_params)
+    q, qd, qdd, tau, p = s.q, s.qd, s.qdd, s.tau, s.p
 
-    n_bodies = max(active) + 1
-    lumped = ca.SX.sym("bodies", PARAMS_PER_LINK * n_bodies + n)
-    bodies, armature = bodies_of(lumped, n_bodies)
-    tau_b = rne_bodies(dh, active, frozen, gravity, q, qd, qdd, bodies, armature)
+    bodies, armature = bodies_of(s.lumped, max(active) + 1)
+    tau_b = rne_bodies(chain, q, qd, qdd, bodies, armature)
     _, _, accel_b = equations_of_motion(tau_b, qdd, tau)
     tau_rne = rne(dh, active, frozen, gravity, q, qd, qdd, p)
     D, N, accel = equations_of_motion(tau_rne, qdd, tau)
-    G = ca.substitute(N, qd, ca.SX.zeros(n))
+    G = ca.substitute(N, qd, ca.SX.zeros(len(active)))  # (3.1): N at qdot = 0
     V = potential_energy(dh, active, frozen, gravity, q, p)
     T = 0.5 * ca.dot(qd, D @ qd)
+    hand = hand_position(chain, hand_frame, tool_offset, q)
 
-    frames = link_frames(dh, full_joint_vector(q, active, frozen, len(dh)))
+    functions = _dynamics_functions(s, tau_rne, D, N, G, accel)
+    functions |= _lumped_functions(chain, s, tau_b, accel_b)
+    functions |= _energy_functions(s, V, T, hand)
+    return {name: _with_cse(f) for name, f in functions.items()}
+
+
+def hand_position(chain: Chain, hand_frame: int, tool_offset, q):
+    """The hand's position in the base frame: frame ``hand_frame`` plus the tool offset."""
+    frames = link_frames(chain.dh, full_joint_vector(q, chain.active, chain.frozen, len(chain.dh)))
     R, o = frames[hand_frame + 1]
-    hand = o + R @ ca.DM(tool_offset)
+    return o + R @ ca.DM(tool_offset)
 
-    functions = {
+
+def _dynamics_functions(s: _Symbols, tau_rne, D, N, G, accel) -> dict[str, ca.Function]:
+    """The Functions of (3.1) on the runtime parameters: tau, D, N, G and qddot."""
+    q, qd, qdd, tau, p = s.q, s.qd, s.qdd, s.tau, s.p
+    return {
         "inverse_dynamics": ca.Function(
             "inverse_dynamics",
             [q, qd, qdd, p],
@@ -418,10 +459,17 @@ def build_functions(geometry_key, n_params: int) -> dict[str, ca.Function]:
             ["q", "qdot", "tau", "params"],
             ["qddot"],
         ),
+    }
+
+
+def _lumped_functions(chain: Chain, s: _Symbols, tau_b, accel_b) -> dict[str, ca.Function]:
+    """``lumped_parameters`` (:func:`lumped_vector`) and the dynamics (3.1) of the bodies."""
+    q, qd, qdd, tau, lumped = s.q, s.qd, s.qdd, s.tau, s.lumped
+    return {
         "lumped_parameters": ca.Function(
             "lumped_parameters",
-            [p],
-            [lumped_vector(dh, active, frozen, p)],
+            [s.p],
+            [lumped_vector(chain.dh, chain.active, chain.frozen, s.p)],
             ["params"],
             ["bodies"],
         ),
@@ -439,13 +487,19 @@ def build_functions(geometry_key, n_params: int) -> dict[str, ca.Function]:
             ["q", "qdot", "tau", "bodies"],
             ["qddot"],
         ),
+    }
+
+
+def _energy_functions(s: _Symbols, V, T, hand) -> dict[str, ca.Function]:
+    """``potential_energy``, ``kinetic_energy`` and ``hand_position``."""
+    q, qd, p = s.q, s.qd, s.p
+    return {
         "potential_energy": ca.Function("potential_energy", [q, p], [V], ["q", "params"], ["V"]),
         "kinetic_energy": ca.Function(
             "kinetic_energy", [q, qd, p], [T], ["q", "qdot", "params"], ["T"]
         ),
         "hand_position": ca.Function("hand_position", [q], [hand], ["q"], ["p"]),
     }
-    return {name: _with_cse(f) for name, f in functions.items()}
 
 
 def _with_cse(f: ca.Function) -> ca.Function:

@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from enum import Enum
 from functools import lru_cache
 
 import casadi as ca
@@ -52,7 +53,42 @@ import numpy as np
 from acm_design.errors import InputError
 from acm_design.limits import check_number
 
-FRICTION_MODES = ("none", "viscous", "coulomb", "full")
+
+class FrictionMode(str, Enum):
+    """Joint friction of the true arm (never of the controllers' nominal model).
+
+    ``none`` is the paper's (3.1); ``viscous`` the term B only, ``coulomb`` the
+    term Tc only, ``full`` both.  A member equals its text (``FrictionMode.FULL ==
+    "full"``), so files, options and JSON keep the text; :meth:`parse` is the one
+    check of a mode given by a user.
+    """
+
+    NONE = "none"
+    VISCOUS = "viscous"
+    COULOMB = "coulomb"
+    FULL = "full"
+
+    @classmethod
+    def parse(cls, value, label: str = "") -> FrictionMode:
+        """The mode ``value`` names, else a one-line InputError (``label`` names the field)."""
+        try:
+            return cls(value)
+        except ValueError:
+            where = f"{label} = {value!r}: friction mode" if label else f"friction mode {value!r}"
+            raise InputError(f"{where} unknown (known: {', '.join(FRICTION_MODES)})") from None
+
+    @property
+    def viscous(self) -> bool:
+        """Whether the mode has the viscous term B G^2 qdot."""
+        return self in (FrictionMode.VISCOUS, FrictionMode.FULL)
+
+    @property
+    def coulomb(self) -> bool:
+        """Whether the mode has the Coulomb term (the one its v_s shapes)."""
+        return self in (FrictionMode.COULOMB, FrictionMode.FULL)
+
+
+FRICTION_MODES = tuple(m.value for m in FrictionMode)
 FRICTION_FIELDS = ("B", "Tc_plus", "Tc_minus", "v_s", "source")
 DEFAULT_VS = 0.01
 """rad/s: the smooth sign's velocity scale when the file gives none.
@@ -149,11 +185,10 @@ def parse_friction(table: dict, where: str, n: int) -> FrictionData | None:
     )
 
 
-def check_mode(mode) -> str:
-    """``mode`` if it is one of :data:`FRICTION_MODES`, else a one-line InputError."""
-    if not isinstance(mode, str) or mode not in FRICTION_MODES:
-        raise InputError(f"friction mode {mode!r} unknown (known: {', '.join(FRICTION_MODES)})")
-    return mode
+def check_mode(mode, label: str = "") -> str:
+    """``mode`` if it is one of :data:`FRICTION_MODES`, else a one-line InputError
+    (:meth:`FrictionMode.parse`); the text, as files and JSON keep it."""
+    return FrictionMode.parse(mode, label).value
 
 
 def friction_vector(
@@ -177,21 +212,22 @@ def friction_vector(
     InputError
         Unknown mode, a bad v_s, or friction asked of a file without ``[friction]``.
     """
-    check_mode(mode)
+    mode = FrictionMode.parse(mode)
     gear = np.abs(np.asarray(gear_ratios, dtype=float))
     n = gear.size
     if v_s is not None:
         v_s = check_number(v_s, "friction_vs", "friction v_s")
     out = np.zeros(3 * n + 1)
-    if mode == "none":
+    if mode is FrictionMode.NONE:
         return out
     if data is None:
         raise InputError(
-            f"friction mode {mode!r}: the model file has no [friction] table (B, Tc_plus, Tc_minus)"
+            f"friction mode {mode.value!r}: the model file has no [friction] table "
+            "(B, Tc_plus, Tc_minus)"
         )
-    if mode in ("viscous", "full"):
+    if mode.viscous:
         out[:n] = np.asarray(data.B) * gear**2
-    if mode in ("coulomb", "full"):
+    if mode.coulomb:
         out[n : 2 * n] = np.asarray(data.Tc_plus) * gear
         out[2 * n : 3 * n] = np.asarray(data.Tc_minus) * gear
         out[3 * n] = 1.0 / (data.v_s if v_s is None else v_s)

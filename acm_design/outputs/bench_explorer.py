@@ -5,6 +5,10 @@ Theorem 2.1 constants, every check) and re-simulates the compared methods
 ("update"), then redraws the six panels and the canvas ("redraw").  The canvas
 here is Agg with the idle draw deferred to the end of the event, as an
 interactive backend does (TkAgg, QtAgg and ipympl draw with Agg too).
+
+It times a renderer of ``outputs/``, so it lives here; the command passes
+:func:`explorer_latency` to :func:`acm_design.studies.bench.run_bench` (a study
+never imports ``outputs/``).
 """
 
 from __future__ import annotations
@@ -14,6 +18,10 @@ import time
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+from acm_design.outputs.explorer import Explorer
+from acm_design.outputs.explorer_window import SIZE, ExplorerWindow
+from acm_design.outputs.plots import new_figure
 
 #: the slider moves timed: (slider, value as the slider holds it: log10 for log sliders)
 MOVES = (
@@ -35,10 +43,6 @@ class _IdleCanvas(FigureCanvasAgg):
 def explorer_latency(sim, say=lambda _m: None, moves: int | None = None) -> dict:
     """Median update, redraw and total [s] of :data:`MOVES` (the first ``moves``), and a
     payload move's cost."""
-    from acm_design.outputs.explorer import Explorer
-    from acm_design.outputs.explorer_window import SIZE, ExplorerWindow
-    from acm_design.outputs.plots import new_figure
-
     say("timing the explorer's slider moves")
     explorer = Explorer(sim)
     fig = new_figure(SIZE)

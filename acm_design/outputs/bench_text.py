@@ -1,12 +1,13 @@
 """The text of ``acm-design bench`` (:func:`format_bench`): one line per figure, then the targets.
 
-The figures come from :func:`acm_design.outputs.bench.run_bench`; this module
-only formats them.
+The figures come from :func:`acm_design.studies.bench.run_bench` (the document
+of its :class:`~acm_design.studies.bench.BenchResult`); this module only
+formats them, one section renderer per part of the text (:data:`SECTIONS`).
 """
 
 from __future__ import annotations
 
-from acm_design.outputs.bench_startup import BASELINE_INSTRUCTIONS, ISSUE_BASELINE
+from acm_design.studies.bench_startup import BASELINE_INSTRUCTIONS, ISSUE_BASELINE
 
 
 def _count(value) -> str:
@@ -24,20 +25,19 @@ def _s(seconds, width: int = 7) -> str:
     return f"{'--':>{width}}" if seconds is None else f"{seconds:{width}.2f}"
 
 
-def format_bench(r: dict) -> str:
-    """The benchmark as text (figures that were not measured show as ``--``).
+def _header_lines(r: dict) -> list[str]:
+    """The title (experiment, steps, h) and, on the VM, the loud warning.
 
     Parameters
     ----------
     r : dict
-        The result of :func:`run_bench`.
+        The benchmark's document (:meth:`BenchResult.as_dict`, or its JSON parsed).
 
     Returns
     -------
-    str
-        Lines for a terminal.
+    list of str
+        The section's lines.
     """
-    rtb, ratios, agree = r["rtb"], r["ratios"], r["agreement"]
     lines = [
         f"acm-design bench: {r['experiment']}, {r['steps']} RK4 steps of h = {r['step_size']} s"
     ]
@@ -46,7 +46,24 @@ def format_bench(r: dict) -> str:
             "  !! NOT COMPILED: these runs used CasADi's VM (no usable C compiler, see the",
             "  !! warning above): the 'compiled' figures below are the VM's, not generated C.",
         ]
-    lines += [
+    return lines
+
+
+def _loop_lines(r: dict) -> list[str]:
+    """One run three ways: compiled, the same graph on the VM, the roboticstoolbox loop.
+
+    Parameters
+    ----------
+    r : dict
+        The benchmark's document.
+
+    Returns
+    -------
+    list of str
+        The section's lines (the rtb loop's as skipped, with the reason, when it is).
+    """
+    rtb, ratios = r["rtb"], r["ratios"]
+    lines = [
         f"  compiled (generated C)     {_ms(r['compiled_s'])} ms",
         f"  CasADi VM (same graph)     {_ms(r['vm_s'])} ms   "
         f"({ratios['vm_vs_compiled']:.1f}x compiled)",
@@ -61,14 +78,46 @@ def format_bench(r: dict) -> str:
             f"{rtb['steps_measured']} of {rtb['steps_total']} steps",
             f"    ({rtb['measured_s']:.2f} s, {rtb['per_step_s'] * 1e3:.2f} ms per step), scaled",
         ]
-    lines.append(
-        f"  compiled vs VM             max |dP_e| {agree['compiled_vs_vm_max_abs_mm']:.1e} mm"
-    )
+    return lines
+
+
+def _agreement_lines(r: dict) -> list[str]:
+    """Max |dP_e| of the compiled loop against the VM and (when it ran) the rtb loop.
+
+    Parameters
+    ----------
+    r : dict
+        The benchmark's document.
+
+    Returns
+    -------
+    list of str
+        The section's lines.
+    """
+    agree = r["agreement"]
+    lines = [f"  compiled vs VM             max |dP_e| {agree['compiled_vs_vm_max_abs_mm']:.1e} mm"]
     if agree["compiled_vs_rtb_max_abs_mm"] is not None:
         lines.append(
             f"  compiled vs rtb loop       max |dP_e| {agree['compiled_vs_rtb_max_abs_mm']:.1e} mm "
-            f"(first {rtb['steps_measured']} steps)"
+            f"(first {r['rtb']['steps_measured']} steps)"
         )
+    return lines
+
+
+def _cost_lines(r: dict) -> list[str]:
+    """The proposed method's one-time compile (when compiled) and all experiments warm.
+
+    Parameters
+    ----------
+    r : dict
+        The benchmark's document.
+
+    Returns
+    -------
+    list of str
+        The section's lines.
+    """
+    lines = []
     if r["compile_s"] is not None:
         lines.append(
             f"  one-time compile (ACM)     {_s(r['compile_s'], 9)} s    "
@@ -77,37 +126,100 @@ def format_bench(r: dict) -> str:
     lines.append(
         f"  all {r['all_experiments']} paper experiments   {_ms(r['all_warm_s'])} ms   (warm)"
     )
+    return lines
+
+
+def _exported_c_lines(r: dict) -> list[str]:
+    """The exported C step: µs per call and the share of a period, or why it was skipped.
+
+    Parameters
+    ----------
+    r : dict
+        The benchmark's document.
+
+    Returns
+    -------
+    list of str
+        The section's lines (none when it is absent).
+    """
     c = r.get("exported_c") or {}
     if c.get("step_us_mean") is not None:
-        lines.append(
+        return [
             f"  exported C step ({c['method']})    {c['step_us_mean']:9.2f} us per call (mean; max "
             f"{c['step_us_max']:.1f} us): {c['budget_used']:.3%} of a {c['rate_hz']:g} Hz period"
-        )
-    elif c:
-        lines.append(f"  exported C step            skipped: {c.get('skipped')}")
+        ]
+    if c:
+        return [f"  exported C step            skipped: {c.get('skipped')}"]
+    return []
+
+
+def _explorer_lines(r: dict) -> list[str]:
+    """The explorer's slider move (update and redraw) and a payload move, when timed.
+
+    Parameters
+    ----------
+    r : dict
+        The benchmark's document.
+
+    Returns
+    -------
+    list of str
+        The section's lines (none when the explorer was not timed).
+    """
     e = r.get("explorer")
-    if e:
-        lines.append(
-            f"  explorer slider move       {_ms(e['total_median_s'])} ms   (median of "
-            f"{e['moves']}: update {e['update_median_s'] * 1e3:.0f} ms = analysis + "
-            f"{'/'.join(e['methods'])} runs, redraw {e['redraw_median_s'] * 1e3:.0f} ms)"
-        )
-        lines.append(f"    a payload move (new uncertainty constants) {e['payload_move_s']:.2f} s")
+    if not e:
+        return []
+    return [
+        f"  explorer slider move       {_ms(e['total_median_s'])} ms   (median of "
+        f"{e['moves']}: update {e['update_median_s'] * 1e3:.0f} ms = analysis + "
+        f"{'/'.join(e['methods'])} runs, redraw {e['redraw_median_s'] * 1e3:.0f} ms)",
+        f"    a payload move (new uncertainty constants) {e['payload_move_s']:.2f} s",
+    ]
+
+
+def _instruction_lines(r: dict) -> list[str]:
+    """The instructions of one RK4 step per variant, against the recorded baselines.
+
+    Parameters
+    ----------
+    r : dict
+        The benchmark's document.
+
+    Returns
+    -------
+    list of str
+        The section's lines (none when not counted).
+    """
     ins = r.get("step_instructions")
-    if ins:
-        lines.append(
-            "  one RK4 step (SX, expanded) "
-            + ", ".join(
-                f"{v}: {k:,} instructions ({k / base:.2f}x {base:,})"
-                for v, k in ins.items()
-                for base in [BASELINE_INSTRUCTIONS[v]]
-            )
-        )
-        lines.append(
-            f"    baseline: the ACM's step before the link-frame RNE and lumped parameters; "
-            f"plain is {ins['plain'] / ISSUE_BASELINE:.2f}x the ~{ISSUE_BASELINE:,} of an "
-            "earlier step without friction"
-        )
+    if not ins:
+        return []
+    return [
+        "  one RK4 step (SX, expanded) "
+        + ", ".join(
+            f"{v}: {k:,} instructions ({k / base:.2f}x {base:,})"
+            for v, k in ins.items()
+            for base in [BASELINE_INSTRUCTIONS[v]]
+        ),
+        f"    baseline: the ACM's step before the link-frame RNE and lumped parameters; "
+        f"plain is {ins['plain'] / ISSUE_BASELINE:.2f}x the ~{ISSUE_BASELINE:,} of an "
+        "earlier step without friction",
+    ]
+
+
+def _startup_lines(r: dict) -> list[str]:
+    """A cold ``acm-design table`` and the ``-march=native`` build, when measured.
+
+    Parameters
+    ----------
+    r : dict
+        The benchmark's document.
+
+    Returns
+    -------
+    list of str
+        The section's lines (the native build as skipped, with the reason, when it is).
+    """
+    lines = []
     st = r.get("startup") or {}
     if "median_s" in st:
         lines.append(
@@ -123,53 +235,150 @@ def format_bench(r: dict) -> str:
         )
     elif nat:
         lines.append(f"  -march=native build        skipped: {nat['skipped']}")
+    return lines
+
+
+def _montecarlo_lines(r: dict) -> list[str]:
+    """Batch against sequential runs, the study per engine, the interleaved ratio.
+
+    Parameters
+    ----------
+    r : dict
+        The benchmark's document.
+
+    Returns
+    -------
+    list of str
+        The section's lines (none when the study was not timed).
+    """
     mc = r.get("montecarlo")
-    if mc:
-        b = mc["batch"]
-        k = max(b["speedup"], key=lambda x: int(x))
-        lines.append(
-            f"  batch of {b['batch']} runs       {b['batch_s'][k] * 1e3:9.2f} ms per run with "
-            f"{k} threads ({b['speedup'][k]:.2f}x sequential {b['sequential_s'] * 1e3:.2f} ms)"
-        )
-        for engine in ("local", "dask"):
-            e = mc.get(engine) or {}
-            if "skipped" in e:
-                lines.append(f"  Monte Carlo ({engine})        skipped: {e['skipped']}")
-            elif e:
-                lines.append(
-                    f"  Monte Carlo ({engine:5})      {e['seconds_per_run'] * 1e3:9.2f} ms per run "
-                    f"({_count(e['runs_per_second'])} runs/s; {mc['samples']} ACM samples, "
-                    f"{e['relative_to_single_run']:.2f}x one warm single run, timed "
-                    f"{_ms(mc['single_run_s'], 0).strip()} ms before and "
-                    f"{_ms(e['single_run_after_s'], 0).strip()} ms after)"
-                )
-        il = mc.get("interleaved")
-        if il:
+    if not mc:
+        return []
+    b = mc["batch"]
+    k = max(b["speedup"], key=lambda x: int(x))
+    lines = [
+        f"  batch of {b['batch']} runs       {b['batch_s'][k] * 1e3:9.2f} ms per run with "
+        f"{k} threads ({b['speedup'][k]:.2f}x sequential {b['sequential_s'] * 1e3:.2f} ms)"
+    ]
+    for engine in ("local", "dask"):
+        e = mc.get(engine) or {}
+        if "skipped" in e:
+            lines.append(f"  Monte Carlo ({engine})        skipped: {e['skipped']}")
+        elif e:
             lines.append(
-                f"    interleaved: {il['rounds']} rounds of a {il['samples']}-sample study and 10 "
-                f"single runs: {il['ratio']:.2f}x a single run (median; rounds "
-                f"{il['spread'][0]:.2f}-{il['spread'][1]:.2f}), {il['seconds_per_run'] * 1e3:.2f} "
-                f"ms per run against {il['single_run_s'] * 1e3:.2f} ms"
+                f"  Monte Carlo ({engine:5})      {e['seconds_per_run'] * 1e3:9.2f} ms per run "
+                f"({_count(e['runs_per_second'])} runs/s; {mc['samples']} ACM samples, "
+                f"{e['relative_to_single_run']:.2f}x one warm single run, timed "
+                f"{_ms(mc['single_run_s'], 0).strip()} ms before and "
+                f"{_ms(e['single_run_after_s'], 0).strip()} ms after)"
             )
-    lines.append("  per method (fresh cache)     C [kB]  compile [s]  build [s]  warm run [ms]")
+    il = mc.get("interleaved")
+    if il:
+        lines.append(
+            f"    interleaved: {il['rounds']} rounds of a {il['samples']}-sample study and 10 "
+            f"single runs: {il['ratio']:.2f}x a single run (median; rounds "
+            f"{il['spread'][0]:.2f}-{il['spread'][1]:.2f}), {il['seconds_per_run'] * 1e3:.2f} "
+            f"ms per run against {il['single_run_s'] * 1e3:.2f} ms"
+        )
+    return lines
+
+
+def _method_lines(r: dict) -> list[str]:
+    """The per-method table: size of the C, compile, build and one warm run.
+
+    Parameters
+    ----------
+    r : dict
+        The benchmark's document.
+
+    Returns
+    -------
+    list of str
+        The table's heading and one line per method.
+    """
+    lines = ["  per method (fresh cache)     C [kB]  compile [s]  build [s]  warm run [ms]"]
     for row in r["methods"]:
         label = f"{row['method']} ({row['experiment']})"
         lines.append(
             f"    {label:<24} {row['c_kB']:8.0f}  {_s(row['compile_s'], 11)}  "
             f"{_s(row['build_s'], 9)}  {_ms(row['warm_run_s'], 13)}"
         )
-    lines.append(
+    return lines
+
+
+def _target_lines(r: dict) -> list[str]:
+    """Every target: met, NOT met, or ``--`` when not measured.
+
+    Parameters
+    ----------
+    r : dict
+        The benchmark's document.
+
+    Returns
+    -------
+    list of str
+        One line.
+    """
+    return [
         "  targets: "
         + ", ".join(
             f"{k} {'--' if v is None else 'met' if v else 'NOT met'}"
             for k, v in r["targets"].items()
         )
-    )
+    ]
+
+
+def _machine_lines(r: dict) -> list[str]:
+    """Where it ran: CPUs, platform, the libraries' versions and the C toolchain.
+
+    Parameters
+    ----------
+    r : dict
+        The benchmark's document.
+
+    Returns
+    -------
+    list of str
+        The section's lines.
+    """
     m = r["machine"]
-    lines += [
+    return [
         f"  machine: {m['cpus']} CPUs, {m['platform']}",
         f"    Python {m['python']}, NumPy {m['numpy']}, CasADi {m['casadi']}, "
         f"roboticstoolbox {m['roboticstoolbox'] or '--'}; "
         + (f"{m['compiler']} {m['cflags']}" if m["compiler"] else "no C compiler"),
     ]
-    return "\n".join(lines)
+
+
+#: the text's sections, in order: each renders its lines of the benchmark's document
+SECTIONS = (
+    _header_lines,
+    _loop_lines,
+    _agreement_lines,
+    _cost_lines,
+    _exported_c_lines,
+    _explorer_lines,
+    _instruction_lines,
+    _startup_lines,
+    _montecarlo_lines,
+    _method_lines,
+    _target_lines,
+    _machine_lines,
+)
+
+
+def format_bench(r: dict) -> str:
+    """The benchmark as text (figures that were not measured show as ``--``).
+
+    Parameters
+    ----------
+    r : dict
+        The document of :func:`~acm_design.studies.bench.run_bench`'s result
+        (:meth:`~acm_design.studies.bench.BenchResult.as_dict`, or its JSON parsed).
+
+    Returns
+    -------
+    str
+        Lines for a terminal, :data:`SECTIONS` in order.
+    """
+    return "\n".join(line for section in SECTIONS for line in section(r))

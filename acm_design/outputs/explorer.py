@@ -26,10 +26,10 @@ from acm_design.analysis.design import load_design_options
 from acm_design.analysis.design_files import design_file_text, merged_options
 from acm_design.analysis.environments import UncertaintyStore
 from acm_design.errors import InputError
-from acm_design.simulation.closed_loop import DELAY_MODES as LOOP_DELAY_MODES
-from acm_design.studies.sweep import SWEEPABLE
+from acm_design.simulation.delay_mode import ACTING, DelayMode
+from acm_design.studies.sweep import SWEEPABLE, WHOLE
 
-DELAY_MODES = tuple(m for m in LOOP_DELAY_MODES if m != "none")  # the modes a delay acts in
+DELAY_MODES = ACTING  # the modes a delay acts in
 
 
 @dataclass(frozen=True)
@@ -233,9 +233,7 @@ class Explorer:
 
     @staticmethod
     def _delay_mode(mode: str) -> str:
-        if mode not in DELAY_MODES:
-            raise InputError(f"delay mode {mode!r} unknown (known: {', '.join(DELAY_MODES)})")
-        return mode
+        return DelayMode.parse(mode, known=DELAY_MODES).value
 
     def _design(self, changes: dict):
         return load_design_options(self.sim.design.source, merged_options(self.base, changes))
@@ -299,6 +297,6 @@ def parse_set(items) -> dict:
             out[name] = float(value)
         except ValueError:
             raise InputError(f"--set {item!r}: the value must be a number") from None
-        if name in ("digits", "samples"):
+        if name in WHOLE:
             out[name] = int(out[name]) if out[name] == int(out[name]) else out[name]
     return out

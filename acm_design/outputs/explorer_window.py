@@ -29,6 +29,7 @@ import numpy as np
 from matplotlib.ticker import FuncFormatter, NullLocator
 from matplotlib.widgets import Button, RadioButtons, Slider
 
+from acm_design.controllers.base import ESTIMATE_STATE
 from acm_design.errors import CheckFailed, InputError
 from acm_design.outputs.explorer import DELAY_MODES
 
@@ -218,7 +219,7 @@ def _status(run) -> str:
 def _envelope_panel(state, ax):
     env = state.envelope
     if env is None:
-        adaptive = [r for r in state.runs.values() if "theta_hat" in r.signals]
+        adaptive = [r for r in state.runs.values() if ESTIMATE_STATE in r.signals]
         why = (
             "not simulated"
             if not state.runs

@@ -39,12 +39,13 @@ existing non-empty ``out`` without ``force``) is a one-line
 folder is written into a temporary folder beside ``out`` and renamed into
 place; with ``force`` an earlier export is replaced as a whole, and in any
 other non-empty folder the files are replaced one by one (files of one's own
-stay).
+stay).  The options are checked and resolved by :mod:`.export_c_plan`; the
+fixed text of ``NAME.h``, ``example.c`` and ``README.md`` is in template files
+(:mod:`.export_c_templates`).
 """
 
 from __future__ import annotations
 
-import math
 import os
 import re
 import tempfile
@@ -55,15 +56,13 @@ import casadi as ca
 import numpy as np
 
 from acm_design import __version__
-from acm_design.controllers.discrete import (
-    DISCRETIZATIONS,
-    TRAJECTORY_MODES,
-    discrete_step,
-)
-from acm_design.errors import CheckFailed, InputError
+from acm_design.controllers.discrete import discrete_step
+from acm_design.errors import CheckFailed
 from acm_design.files import dumps
+from acm_design.model.dynamics import build_functions
 from acm_design.outputs.export_c_example import example_source, readme
 from acm_design.outputs.export_c_folder import SCHEMA, check_out, install
+from acm_design.outputs.export_c_plan import ExportPlan, plan_export
 from acm_design.outputs.export_c_sources import (
     CField,
     CLayout,
@@ -71,13 +70,9 @@ from acm_design.outputs.export_c_sources import (
     wrapper_header,
     wrapper_source,
 )
-from acm_design.simulation.runspec import SimSettings
 from acm_design.simulation.simulate import Simulator
 
 ALLOCATION = re.compile(r"\b(malloc|calloc|realloc|free)\s*\(")
-PREFIX = re.compile(r"^[A-Za-z][A-Za-z0-9_]{0,31}$")
-#: prefixes whose files would be the export's own (example.c), compared case-insensitively
-RESERVED_PREFIXES = ("example",)
 BUILD_PRODUCTS = ("example", "*.o", "lib*.a")
 
 
@@ -111,59 +106,24 @@ class ExportResult:
     work: dict
     manifest: dict
 
+    @classmethod
+    def of(cls, out: Path, files: dict, manifest: dict) -> ExportResult:
+        """The result of writing ``files`` (name -> text) with ``manifest`` into ``out``."""
+        return cls(
+            out=out,
+            name=manifest["name"],
+            files={f: len(text.encode()) for f, text in sorted(files.items())},
+            sample_time=manifest["sample_time"],
+            steps_per_sample=manifest["steps_per_sample"],
+            work=manifest["work"],
+            manifest=manifest,
+        )
+
     @property
     def c_bytes(self) -> int:
         """Bytes of C (``.c`` and ``.h``) of the controller library alone."""
         lib = (f"{self.name}.c", f"{self.name}.h", f"{self.name}_discrete.c")
         return sum(self.files[f] for f in (*lib, f"{self.name}_discrete.h"))
-
-
-def check_rate(rate_hz, step: float) -> tuple[float, int]:
-    """The sampling period T = M h of a rate, M a whole number >= 1 (else one-line InputError).
-
-    Parameters
-    ----------
-    rate_hz : float
-        Sampling rate [Hz].
-    step : float
-        The integration step h [s] of the example and the Python simulation.
-
-    Returns
-    -------
-    (float, int)
-        T [s] (exactly ``M * step``) and M.
-    """
-    if isinstance(rate_hz, bool) or not isinstance(rate_hz, (int, float, np.integer, np.floating)):
-        raise InputError(f"--rate = {rate_hz!r}: expected a number of Hz")
-    rate = float(rate_hz)
-    if not math.isfinite(rate) or rate <= 0:
-        raise InputError(f"--rate = {rate_hz!r} Hz: must be finite and > 0")
-    m = 1.0 / (rate * step)
-    if round(m) < 1 or abs(m - round(m)) > 1e-9 * m:
-        fastest = 1.0 / step
-        hint = ", ".join(f"{fastest / k:g}" for k in (1, 2, 4, 5, 10, 20))
-        raise InputError(
-            f"--rate = {rate_hz!r} Hz: its period {1.0 / rate:.6g} s is not a whole multiple of "
-            f"the step h = {step:g} s (rates {fastest:g}/k Hz work: {hint}, ...)"
-        )
-    return round(m) * step, int(round(m))
-
-
-def check_prefix(prefix: str) -> str:
-    """A C identifier of up to 32 characters that does not start with ``casadi``."""
-    if not isinstance(prefix, str) or not PREFIX.match(prefix):
-        raise InputError(
-            f"--prefix = {prefix!r}: expected a C identifier (a letter, then letters, digits "
-            "or _; at most 32 characters)"
-        )
-    if prefix.lower().startswith("casadi"):
-        raise InputError(f"--prefix = {prefix!r}: must not start with 'casadi' (CasADi's own)")
-    if prefix.lower() in RESERVED_PREFIXES:
-        raise InputError(
-            f"--prefix = {prefix!r}: reserved ({prefix}.c would be the closed-loop example "
-            "program's own file)"
-        )
-    return prefix
 
 
 def find_allocations(text: str) -> list[str]:
@@ -193,22 +153,11 @@ def _renamed(fn: ca.Function, name: str) -> ca.Function:
 
 
 def _c_fields(fields, docs=None) -> tuple:
+    """The controller's Fields as C struct members (a field without a doc: ``docs`` or its name)."""
     return tuple(
         CField(f.name, f.rows, f.cols, f.unit, f.doc or (docs or {}).get(f.name, f.name))
         for f in fields
     )
-
-
-def _environment_text(env, design) -> str:
-    s = design.settings
-    loaded = env.payload and s.payload > 0
-    true = f"true arm with a {s.payload:g} kg payload at the hand" if loaded else "true arm"
-    rounded = (
-        f"parameters rounded to {s.digits} significant digits"
-        if env.rounded and s.digits
-        else "exact parameters"
-    )
-    return f"{true}; nominal model without payload, {rounded}"
 
 
 def export_sources(
@@ -229,48 +178,59 @@ def export_sources(
     (dict, dict)
         File name -> text, and the manifest (``export.json``'s content).
     """
-    # the cheap checks first: nothing is loaded or computed for a bad option
-    if discretization not in DISCRETIZATIONS:
-        raise InputError(
-            f"--discretization = {discretization!r}: unknown (known: {', '.join(DISCRETIZATIONS)})"
-        )
-    if trajectory not in TRAJECTORY_MODES:
-        raise InputError(
-            f"--trajectory = {trajectory!r}: unknown (known: {', '.join(TRAJECTORY_MODES)})"
-        )
-    step = simulator.settings.step if simulator is not None else SimSettings().step
-    T, M = check_rate(rate_hz, step)
-    if prefix is not None:
-        check_prefix(prefix)
-    sim = simulator or Simulator(design=design, compile=False)
-    design = sim.design
-    method = sim.suite.check_methods([method])[0]
-    name = check_prefix(method.lower() if prefix is None else prefix)
-    env_key = str(environment).strip().upper()
-    if env_key not in sim.suite.environments:
-        known = ", ".join(sim.suite.environments)
-        raise InputError(f"--environment = {environment!r}: unknown (known: {known})")
-    env = sim.suite.environments[env_key]
-    if env.delay:
-        plain = [e.name for e in sim.suite.environments.values() if not e.delay]
-        raise InputError(
-            f"--environment = {env_key}: has a computational delay; the export is the "
-            f"sampled-data controller itself (choose one of {', '.join(plain)})"
-        )
+    plan = plan_export(
+        method, design, rate_hz, discretization, trajectory, prefix, environment, simulator
+    )
+    generator = f"acm-design {__version__} (CasADi {ca.__version__})"
+    files, step_fn = _casadi_files(plan)
+    layout = _layout(plan, step_fn, generator)
+    files.update(_hand_written(layout))
+    _check_allocations(files)
+    command = _command(plan, out_name)
+    manifest = _manifest(plan, files, generator, command)
+    files["README.md"] = readme(layout, _file_roles(plan.name), command)
+    manifest["files"] = {f: len(files[f].encode()) for f in sorted(files)}
+    files["export.json"] = _json_lines(manifest)
+    return files, manifest
 
-    spec = sim.spec(f"{method}/{env_key}")
-    ctrl = spec.controller
-    traj = sim.trajectory.function()
+
+def _casadi_files(plan: ExportPlan) -> tuple[dict, ca.Function]:
+    """The CasADi-generated C: the step, the reference, the true arm (module doc).
+
+    Returns
+    -------
+    (dict, casadi.Function)
+        File name -> text, and the step Function ``NAME_discrete``.
+    """
+    name, spec = plan.name, plan.spec
+    traj = plan.sim.trajectory.function()
     step_fn = discrete_step(
-        ctrl, traj, T, discretization, spec.parameters, spec.p_nom, trajectory, f"{name}_discrete"
+        plan.ctrl,
+        traj,
+        plan.sample_time,
+        plan.discretization,
+        spec.parameters,
+        spec.p_nom,
+        plan.trajectory,
+        f"{name}_discrete",
     )
     reference = _renamed(traj, f"{name}_reference")
-    dyn = _arm_functions(ctrl, spec.p_true, name)
+    dyn = _arm_functions(plan.ctrl, spec.p_true, name)
     files = {}
     files.update(_generate([step_fn], f"{name}_discrete", f"{name}_discrete_i"))
     files.update(_generate([reference], f"{name}_reference", f"{name}_reference_i"))
     files.update(_generate(dyn, f"{name}_arm", f"{name}_arm_i"))
+    return files, step_fn
 
+
+def _io_fields(ctrl, trajectory: str) -> tuple[list, list]:
+    """The members of ``NAME_input`` (the sample; the reference too if an input) and
+    ``NAME_output`` (the torque, then the controller's diagnostics).
+
+    Returns
+    -------
+    (list of CField, list of CField)
+    """
     inputs = [
         CField("t", 1, unit="s", doc="sampling instant t_k"),
         CField("q", ctrl.n, unit="rad", doc="measured joint angles q(t_k)"),
@@ -284,74 +244,120 @@ def export_sources(
         ]
     outputs = [CField("tau", ctrl.n, unit="Nm", doc="joint torques, held until the next sample")]
     outputs += list(_c_fields(ctrl.diagnostics.fields))
-    x0 = ctrl.states.pack({s: spec.initial_state[s] for s in ctrl.states.names})
-    generator = f"acm-design {__version__} (CasADi {ca.__version__})"
-    layout = CLayout(
-        name=name,
-        step_fn=f"{name}_discrete",
+    return inputs, outputs
+
+
+def _layout(plan: ExportPlan, step_fn: ca.Function, generator: str) -> CLayout:
+    """What the hand-written C and the README need to know of the export.
+
+    Parameters
+    ----------
+    plan : ExportPlan
+    step_fn : casadi.Function
+        The generated step (its input and output names, in order).
+    generator : str
+        ``acm-design VERSION (CasADi VERSION)``.
+
+    Returns
+    -------
+    CLayout
+    """
+    ctrl = plan.ctrl
+    inputs, outputs = _io_fields(ctrl, plan.trajectory)
+    return CLayout(
+        name=plan.name,
+        step_fn=f"{plan.name}_discrete",
         inputs=tuple(step_fn.name_in()),
         outputs=tuple(step_fn.name_out()),
         input_fields=tuple(inputs),
         output_fields=tuple(outputs),
         state_fields=_c_fields(ctrl.states.fields),
-        x0=tuple(float(v) for v in x0),
+        x0=tuple(float(v) for v in plan.x0),
         n=ctrl.n,
-        sample_time=T,
-        rate_hz=float(rate_hz),
-        steps_per_sample=M,
-        step=step,
-        horizon=sim.settings.horizon,
-        t0=spec.t0,
-        method=method,
+        sample_time=plan.sample_time,
+        rate_hz=plan.rate_hz,
+        steps_per_sample=plan.steps_per_sample,
+        step=plan.step,
+        horizon=plan.sim.settings.horizon,
+        t0=plan.spec.t0,
+        method=plan.method,
         description=ctrl.description[:1].upper() + ctrl.description[1:],
-        environment=env_key,
-        environment_text=_environment_text(env, design),
-        discretization=discretization,
-        trajectory=trajectory,
+        environment=plan.environment,
+        environment_text=plan.environment_text,
+        discretization=plan.discretization,
+        trajectory=plan.trajectory,
         generator=generator,
         parameters=ctrl.parameters.names,
     )
-    files[f"{name}.h"] = wrapper_header(layout)
-    files[f"{name}.c"] = wrapper_source(layout)
-    files["example.c"] = example_source(layout)
-    files["Makefile"] = makefile(layout)
+
+
+def _hand_written(layout: CLayout) -> dict:
+    """The wrapper ``NAME.h``, ``NAME.c``, the closed loop ``example.c`` and the ``Makefile``."""
+    return {
+        f"{layout.name}.h": wrapper_header(layout),
+        f"{layout.name}.c": wrapper_source(layout),
+        "example.c": example_source(layout),
+        "Makefile": makefile(layout),
+    }
+
+
+def _check_allocations(files: dict) -> None:
+    """``RuntimeError`` if any file calls malloc/calloc/realloc/free (a bug: module doc)."""
     for fname, text in files.items():
         found = find_allocations(text)
         if found:
             raise RuntimeError(f"{fname}: the generated C calls {', '.join(found)}")
-    command = (
-        f"acm-design export-c --out {out_name or name + '_c'} --method {method} "
-        f"--rate {float(rate_hz):g} --discretization {discretization} --trajectory {trajectory} "
-        f"--prefix {name}" + (f" --environment {env_key}" if env_key != "L" else "")
+
+
+def _command(plan: ExportPlan, out_name: str | None) -> str:
+    """The ``acm-design export-c`` command that writes this export again (into ``out_name``)."""
+    return (
+        f"acm-design export-c --out {out_name or plan.name + '_c'} --method {plan.method} "
+        f"--rate {plan.rate_hz:g} --discretization {plan.discretization} "
+        f"--trajectory {plan.trajectory} --prefix {plan.name}"
+        + (f" --environment {plan.environment}" if plan.environment != "L" else "")
     )
-    manifest = {
+
+
+def _manifest(plan: ExportPlan, files: dict, generator: str, command: str) -> dict:
+    """``export.json``'s content: every setting and baked number (``files`` still empty).
+
+    Parameters
+    ----------
+    plan : ExportPlan
+    files : dict of str to str
+        The generated files so far (the step's header gives the work sizes).
+    generator, command : str
+        What generated the export, and how to generate it again.
+
+    Returns
+    -------
+    dict
+    """
+    spec, ctrl = plan.spec, plan.ctrl
+    return {
         "schema": SCHEMA,
         "generator": generator,
-        "name": name,
-        "method": method,
+        "name": plan.name,
+        "method": plan.method,
         "controller": ctrl.key,
-        "environment": env_key,
-        "rate_hz": float(rate_hz),
-        "sample_time": T,
-        "steps_per_sample": M,
-        "step": step,
-        "horizon": sim.settings.horizon,
-        "discretization": discretization,
-        "trajectory": trajectory,
-        "work": _work(files[f"{name}_discrete.h"], f"{name}_discrete"),
+        "environment": plan.environment,
+        "rate_hz": plan.rate_hz,
+        "sample_time": plan.sample_time,
+        "steps_per_sample": plan.steps_per_sample,
+        "step": plan.step,
+        "horizon": plan.sim.settings.horizon,
+        "discretization": plan.discretization,
+        "trajectory": plan.trajectory,
+        "work": _work(files[f"{plan.name}_discrete.h"], f"{plan.name}_discrete"),
         "state": {f.name: list(f.shape) for f in ctrl.states.fields},
-        "initial_state": x0,
+        "initial_state": plan.x0,
         "parameters": {k: np.asarray(v, float).tolist() for k, v in spec.parameters.items()},
         "p_nom": spec.p_nom,
         "p_true": spec.p_true,
         "command": command,
         "files": {},
     }
-    what = _file_roles(name)
-    files["README.md"] = readme(layout, {f: what[f] for f in what}, command)
-    manifest["files"] = {f: len(files[f].encode()) for f in sorted(files)}
-    files["export.json"] = _json_lines(manifest)
-    return files, manifest
 
 
 def _json_lines(manifest: dict) -> str:
@@ -377,8 +383,6 @@ def _work(header: str, fn_name: str) -> dict:
 
 def _arm_functions(ctrl, p_true, name: str) -> list:
     """``NAME_arm_qddot(q, qdot, tau)`` (3.1) and ``NAME_arm_hand(q)``, true parameters built in."""
-    from acm_design.model.dynamics import build_functions
-
     dyn = build_functions(ctrl.geometry_key, ctrl.n_params)
     q, qd, tau = (ca.SX.sym(s, ctrl.n) for s in ("q", "qdot", "tau"))
     qdd = ca.densify(dyn["forward_dynamics"](q, qd, tau, ca.DM(np.asarray(p_true, float))))
@@ -390,6 +394,7 @@ def _arm_functions(ctrl, p_true, name: str) -> list:
 
 
 def _file_roles(name: str) -> dict:
+    """File name -> what it is, in the order of the README's table of files."""
     return {
         f"{name}.h": "the library's interface: structs with units, sizes, the three calls",
         f"{name}.c": f"`{name}_initialize`, `{name}_step`, `{name}_terminate`",
@@ -470,6 +475,39 @@ def export_c(
         sim,
         out_name=out.name,
     )
+    closed_loop = _closed_loop(sim, manifest, rate_hz, discretization, allow_unstable)
+    manifest = {**manifest, "closed_loop": closed_loop}
+    files = {**files, "export.json": _json_lines(manifest)}
+    install(files, out)
+    return ExportResult.of(out, files, manifest)
+
+
+def _closed_loop(sim, manifest: dict, rate_hz, discretization: str, allow_unstable: bool) -> dict:
+    """The verdict on the sampled-data loop the example runs (``closed_loop`` of ``export.json``).
+
+    Parameters
+    ----------
+    sim : Simulator
+    manifest : dict
+        The export's manifest (its method and environment name the run).
+    rate_hz : float
+        Sampling rate [Hz].
+    discretization : str
+        As :func:`export_c`.
+    allow_unstable : bool
+        Return the verdict of a loop that is not stable instead of refusing it.
+
+    Returns
+    -------
+    dict
+        ``run``, ``status`` and the verdict's fields.
+
+    Raises
+    ------
+    CheckFailed
+        The loop is not stable and not ``allow_unstable`` (the message tells how
+        to replay it).
+    """
     run = f"{manifest['method']}/{manifest['environment']}"
     _res, verdict = sim.judge(run, sample_rate=rate_hz, discretization=discretization)
     if verdict.verdict != "stable" and not allow_unstable:
@@ -480,16 +518,4 @@ def export_c(
             f"{run} at {rate_hz:g} Hz ({discretization}) is {verdict.status} in the closed-loop "
             f"example ({replay}); export it at a faster rate or with another design"
         )
-    closed_loop = {"run": run, "status": verdict.status, **verdict.as_dict()}
-    manifest = {**manifest, "closed_loop": closed_loop}
-    files = {**files, "export.json": _json_lines(manifest)}
-    install(files, out)
-    return ExportResult(
-        out=out,
-        name=manifest["name"],
-        files={f: len(text.encode()) for f, text in sorted(files.items())},
-        sample_time=manifest["sample_time"],
-        steps_per_sample=manifest["steps_per_sample"],
-        work=manifest["work"],
-        manifest=manifest,
-    )
+    return {"run": run, "status": verdict.status, **verdict.as_dict()}

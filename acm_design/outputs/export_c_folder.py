@@ -23,6 +23,19 @@ SCHEMA = "acm-design-export-c/1"
 
 
 def check_out(out_dir, force: bool) -> Path:
+    """The folder to write, checked before anything is generated (else one-line InputError).
+
+    Parameters
+    ----------
+    out_dir : path-like
+        ``--out``: a new folder, an empty one, or (with ``force``) any folder.
+    force : bool
+        Accept a non-empty folder.
+
+    Returns
+    -------
+    Path
+    """
     value = str(out_dir)
     out = check_output_dir(out_dir, "--out")
     if out.exists() and any(out.iterdir()) and not force:
@@ -36,6 +49,7 @@ def check_out(out_dir, force: bool) -> Path:
 
 
 def probe(folder: Path) -> bool:
+    """Whether a folder can be created (and removed) in ``folder``."""
     try:
         Path(tempfile.mkdtemp(prefix=".acm-design-probe-", dir=folder)).rmdir()
     except OSError:
@@ -44,6 +58,7 @@ def probe(folder: Path) -> bool:
 
 
 def is_export(folder: Path) -> bool:
+    """Whether ``folder`` holds an export (an ``export.json`` of this schema)."""
     try:
         return json.loads((folder / "export.json").read_text()).get("schema") == SCHEMA
     except (OSError, ValueError, AttributeError):
@@ -59,34 +74,65 @@ def install(files: dict, out: Path) -> None:
         remove_empty(created)
         raise
     try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(stage, 0o777 & ~umask)
-        for fname, text in files.items():
-            try:
-                (stage / fname).write_text(text, encoding="utf-8")
-            except OSError as exc:  # a full disk, a quota: name the file the user asked for
-                raise InputError(f"cannot write {out / fname}: {exc.strerror or exc}") from None
+        _write_stage(files, stage, out)
         with signals_held():
-            if not out.exists() or not any(out.iterdir()):
-                os.rename(stage, out)  # onto a missing or an empty folder: atomic
-            elif is_export(out):  # an earlier export: swap the folders
-                aside = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
-                os.rename(out, aside / "old")
-                try:
-                    os.rename(stage, out)
-                except BaseException:
-                    os.rename(aside / "old", out)
-                    raise
-                shutil.rmtree(aside, ignore_errors=True)
-            else:  # someone's folder: replace our files one by one, keep the others
-                for fname in files:
-                    os.replace(stage / fname, out / fname)
-                stage.rmdir()
+            _move_into_place(files, stage, out)
     except BaseException:
         shutil.rmtree(stage, ignore_errors=True)
         remove_empty(created)
         raise
+
+
+def _write_stage(files: dict, stage: Path, out: Path) -> None:
+    """Write ``files`` into the temporary folder ``stage``, given the umask's permissions.
+
+    Parameters
+    ----------
+    files : dict of str to str
+        File name -> text.
+    stage : Path
+        The temporary folder (``mkdtemp`` made it private).
+    out : Path
+        The folder it becomes (named in a failure's message).
+    """
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(stage, 0o777 & ~umask)
+    for fname, text in files.items():
+        try:
+            (stage / fname).write_text(text, encoding="utf-8")
+        except OSError as exc:  # a full disk, a quota: name the file the user asked for
+            raise InputError(f"cannot write {out / fname}: {exc.strerror or exc}") from None
+
+
+def _move_into_place(files: dict, stage: Path, out: Path) -> None:
+    """The written ``stage`` becomes ``out`` (module doc: swapped, or merged file by file).
+
+    Parameters
+    ----------
+    files : dict of str to str
+        The files in ``stage``.
+    stage : Path
+        The temporary folder beside ``out``.
+    out : Path
+        Missing or empty (renamed onto: atomic), an earlier export (the folders are
+        swapped) or someone's folder (our files replace theirs, the others stay).
+    """
+    if not out.exists() or not any(out.iterdir()):
+        os.rename(stage, out)  # onto a missing or an empty folder: atomic
+    elif is_export(out):  # an earlier export: swap the folders
+        aside = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
+        os.rename(out, aside / "old")
+        try:
+            os.rename(stage, out)
+        except BaseException:
+            os.rename(aside / "old", out)
+            raise
+        shutil.rmtree(aside, ignore_errors=True)
+    else:  # someone's folder: replace our files one by one, keep the others
+        for fname in files:
+            os.replace(stage / fname, out / fname)
+        stage.rmdir()
 
 
 def run_example(folder, cflags: str | None = None, cc: str | None = None, timeout=600) -> dict:

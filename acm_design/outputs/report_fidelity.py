@@ -51,6 +51,46 @@ def interpretation_section(doc, r, figures):
         f"counts {num(fit['penalty'])}, a factor of 100). `acm-design reproduce` runs the full grid "
         "(also over the delay modes and T)."
     )
+    _ranking_table(doc, r)
+    doc.table(
+        ["experiment", "max P_e", "paper", "P_e(1)", "paper", "P_e(2)", "paper"],
+        [
+            [row["experiment"]]
+            + [num(row[k]) for f in ("max_pe", "pe_1", "pe_2") for k in (f, f"paper_{f}")]
+            for row in fit["best_rows"]
+        ],
+        caption=f"The closest interpretation found ({fit['top'][0]['label']}) beside Table 2 [mm]",
+    )
+    if "fit" in figures:
+        doc.figure(
+            figures["fit"],
+            "Distance of each interpretation; the best one's figures against the paper's.",
+        )
+    mode = (r["simulation"].get("friction") or {}).get("mode", "none")
+    here = (
+        "the default (and this report) keeps (3.1); `--friction` runs any command with it"
+        if mode == "none"
+        else f"the default keeps (3.1); this report runs with `{mode}` friction (`--friction`)"
+    )
+    doc.paragraph(
+        "This is the closest interpretation found on this grid, not the paper's model: the paper's "
+        "exact parameter set is not printed. Friction is physically real on a PUMA 560 but absent "
+        f"from the paper's model (3.1): {here}."
+    )
+
+
+def _ranking_table(doc, r):
+    """The top interpretations by distance to Table 2, and this report's model below them.
+
+    Parameters
+    ----------
+    doc : Document
+        The report being written.
+    r : dict
+        The results (``interpretations``; ``simulation.rows`` and ``claims``
+        for this report's model when it is not among the top rows).
+    """
+    fit = r["interpretations"]
     d = fit["default"]
     body = [
         [
@@ -86,31 +126,6 @@ def interpretation_section(doc, r, figures):
         ],
         body,
         caption="Interpretations ranked by their distance to Table 2",
-    )
-    doc.table(
-        ["experiment", "max P_e", "paper", "P_e(1)", "paper", "P_e(2)", "paper"],
-        [
-            [row["experiment"]]
-            + [num(row[k]) for f in ("max_pe", "pe_1", "pe_2") for k in (f, f"paper_{f}")]
-            for row in fit["best_rows"]
-        ],
-        caption=f"The closest interpretation found ({fit['top'][0]['label']}) beside Table 2 [mm]",
-    )
-    if "fit" in figures:
-        doc.figure(
-            figures["fit"],
-            "Distance of each interpretation; the best one's figures against the paper's.",
-        )
-    mode = (r["simulation"].get("friction") or {}).get("mode", "none")
-    here = (
-        "the default (and this report) keeps (3.1); `--friction` runs any command with it"
-        if mode == "none"
-        else f"the default keeps (3.1); this report runs with `{mode}` friction (`--friction`)"
-    )
-    doc.paragraph(
-        "This is the closest interpretation found on this grid, not the paper's model: the paper's "
-        "exact parameter set is not printed. Friction is physically real on a PUMA 560 but absent "
-        f"from the paper's model (3.1): {here}."
     )
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from acm_design.controllers.base import ESTIMATE_STATE
 from acm_design.outputs import plots
 from acm_design.outputs.delay_sweep import plot_delay_sweep
 from acm_design.outputs.rate_sweep import plot_rate_sweep
@@ -32,14 +33,19 @@ def _save(path: Path, size, draw, *args, tight: bool = True, axes: bool = False)
 
 
 def draw_figures(out: Path, results: dict, runs, design) -> dict:
-    """All PNGs of the report; returns {key: path}."""
-    roles, by, sizes = runs.roles, runs.results, plots.SIZES
-    p_run = f"{roles.proposed}/{roles.payload_env}"
-    b_run = f"{roles.baseline}/{roles.payload_env}"
-    rows = results["simulation"]["rows"]
-    two = [roles.proposed, roles.baseline]
-    envs = list(runs.simulator.suite.environments)
-    f = {
+    """All PNGs of the report; returns {key: path} (in the report's order)."""
+    return {
+        **_design_figures(out, runs, design),
+        **_comparison_figures(out, results, runs),
+        **_study_figures(out, results, runs),
+        **_theorem_figure(out, runs),
+    }
+
+
+def _design_figures(out: Path, runs, design) -> dict:
+    """The design's figures: the pole map of A and the compensator's Bode plot."""
+    sizes = plots.SIZES
+    return {
         "poles": _save(
             out / "poles.png", sizes["pole_map"], plots.pole_map, runs.analysis.poles.poles
         ),
@@ -50,15 +56,46 @@ def draw_figures(out: Path, results: dict, runs, design) -> dict:
             design.gains,
         ),
     }
-    f["fig1"] = _series(
-        out, "fig1", p_run, by[p_run], "e", f"Fig. 1: position errors for {p_run} [deg]"
-    )
-    f["fig2"] = _series(
-        out, "fig2", b_run, by[b_run], "e", f"Fig. 2: position errors for {b_run} [deg]"
-    )
-    if "theta_hat" in by[p_run].signals:
+
+
+def _comparison_figures(out: Path, results: dict, runs) -> dict:
+    """The paper's comparison: Figs. 1-3 of the payload runs, every hand error, the torques.
+
+    Parameters
+    ----------
+    out : Path
+        The report folder.
+    results : dict
+        The results (``simulation.rows`` for the torques).
+    runs : ReportRuns
+        The runs behind them (``results``, ``roles``).
+
+    Returns
+    -------
+    dict
+        ``fig1``, ``fig2``, ``fig3`` (a method with estimates), ``hand``,
+        ``torques`` -> path.
+    """
+    roles, by = runs.roles, runs.results
+    p_run = f"{roles.proposed}/{roles.payload_env}"
+    b_run = f"{roles.baseline}/{roles.payload_env}"
+    two = [roles.proposed, roles.baseline]
+    f = {
+        "fig1": _series(
+            out, "fig1", p_run, by[p_run], "e", f"Fig. 1: position errors for {p_run} [deg]"
+        ),
+        "fig2": _series(
+            out, "fig2", b_run, by[b_run], "e", f"Fig. 2: position errors for {b_run} [deg]"
+        ),
+    }
+    if ESTIMATE_STATE in by[p_run].signals:  # the estimate theta_hat of (2.7)
         f["fig3"] = _series(
-            out, "fig3", p_run, by[p_run], "theta_hat", f"Fig. 3: parameter estimates for {p_run}"
+            out,
+            "fig3",
+            p_run,
+            by[p_run],
+            ESTIMATE_STATE,
+            f"Fig. 3: parameter estimates for {p_run}",
         )
     f["hand"] = _save(
         out / "hand-errors-all.png",
@@ -67,23 +104,55 @@ def draw_figures(out: Path, results: dict, runs, design) -> dict:
         list(by.values()),
         two,
     )
-    f["torques"] = _save(out / "torques.png", sizes["torque_bars"], plots.torque_bars, rows, *two)
-    f["baselines"] = _save(
-        out / "baselines.png",
-        sizes["baseline_bars"],
-        plots.baseline_bars,
-        results["baselines"]["rows"],
-        list(roles.methods),
-        envs,
-        tight=False,
+    f["torques"] = _save(
+        out / "torques.png",
+        plots.SIZES["torque_bars"],
+        plots.torque_bars,
+        results["simulation"]["rows"],
+        *two,
     )
+    return f
+
+
+def _study_figures(out: Path, results: dict, runs) -> dict:
+    """The studies beside the comparison: baselines, delays, sampling rates, fit, robustness.
+
+    The fit of the interpretations and the delay over T are the paper's design's only.
+
+    Parameters
+    ----------
+    out : Path
+        The report folder.
+    results : dict
+        The results (``baselines``, ``implementation``, ``interpretations``,
+        ``delay_sweep``).
+    runs : ReportRuns
+        The runs behind them (``delay``, ``robustness``, ``roles``, ``simulator``).
+
+    Returns
+    -------
+    dict
+        ``baselines``, ``delay``, ``rates`` and, when computed, ``fit``,
+        ``delay_sweep``, ``robustness`` -> path.
+    """
+    f = {
+        "baselines": _save(
+            out / "baselines.png",
+            plots.SIZES["baseline_bars"],
+            plots.baseline_bars,
+            results["baselines"]["rows"],
+            list(runs.roles.methods),
+            list(runs.simulator.suite.environments),
+            tight=False,
+        )
+    }
     names = {n for by_name in runs.delay.values() for n in by_name}
     f["delay"] = _save(
         out / "delay-modes.png", (5 * len(names), 3.8), plots.delay_modes, runs.delay
     )
     f["rates"] = _save(
         out / "sample-rates.png",
-        sizes["rate_sweep"],
+        plots.SIZES["rate_sweep"],
         plots.styled(plot_rate_sweep),
         results["implementation"]["rate_sweep"],
         axes=True,
@@ -98,16 +167,24 @@ def draw_figures(out: Path, results: dict, runs, design) -> dict:
         )
     if runs.robustness is not None:
         f["robustness"] = _save(out / "robustness-ecdf.png", (7, 4), _robustness_figure, runs)
+    return f
+
+
+def _theorem_figure(out: Path, runs) -> dict:
+    """The proposed method's payload run against the envelopes of Theorem 2.1, when checked."""
+    p_run = f"{runs.roles.proposed}/{runs.roles.payload_env}"
     chk = runs.checks.get(p_run)
-    if chk is not None:
-        f["theorem"] = _save(
+    if chk is None:
+        return {}
+    return {
+        "theorem": _save(
             out / f"theorem-2-1-{_slug(p_run)}.png",
-            sizes["theorem_envelopes"],
+            plots.SIZES["theorem_envelopes"],
             plots.theorem_envelopes,
             chk,
             p_run,
         )
-    return f
+    }
 
 
 def _robustness_figure(runs, fig):

@@ -206,7 +206,8 @@ def _design(doc, r, figures):
 
 
 def _guarantees(doc, r, figures):
-    u, b = r["analysis"]["uncertainty"], r["analysis"]["theorem_2_1"]
+    """The *Guarantees* section: the uncertainty and Theorem 2.1 constants, checked along the runs."""
+    b = r["analysis"]["theorem_2_1"]
     doc.heading("Guarantees")
     if (r["simulation"].get("friction") or {}).get("mode", "none") != "none":
         doc.paragraph(
@@ -214,6 +215,26 @@ def _guarantees(doc, r, figures):
             "constants below (of the model (3.1)) leave out: the envelopes are checked along the runs, "
             "but Theorem 2.1 does not cover that arm."
         )
+    _uncertainty_table(doc, r)
+    doc.table(
+        ["constant", "value"],
+        [[k, num(b[k])] for k in ("l_min", "l_max", "mu", "eps_bar", "d0", "d1", "d2")],
+        caption="Theorem 2.1 constants (2.11)-(2.16)",
+    )
+    doc.paragraph(
+        "The simplified bounds (2.19)-(2.20) apply only when lambda_m(P^-1 Q) >= lambda: "
+        + (
+            "they do here."
+            if b["simplified"]
+            else "not here, so the general (2.12)-(2.16) are used."
+        )
+    )
+    _theorem_check_table(doc, r, figures)
+
+
+def _uncertainty_table(doc, r):
+    """The constants of Assumptions 3.1-3.2 and Lemmas 3.1-3.2, where their worst cases lie."""
+    u = r["analysis"]["uncertainty"]
     box = r["analysis"]["design"]["box_deg"]
     doc.paragraph(
         "Uncertainty constants of Assumptions 3.1-3.2 and Lemmas 3.1-3.2 for the analysed environment "
@@ -235,19 +256,10 @@ def _guarantees(doc, r, figures):
         + [["theta (Lemma 3.2)", vec(u["theta"]), "-"]],
         caption="Uncertainty constants",
     )
-    doc.table(
-        ["constant", "value"],
-        [[k, num(b[k])] for k in ("l_min", "l_max", "mu", "eps_bar", "d0", "d1", "d2")],
-        caption="Theorem 2.1 constants (2.11)-(2.16)",
-    )
-    doc.paragraph(
-        "The simplified bounds (2.19)-(2.20) apply only when lambda_m(P^-1 Q) >= lambda: "
-        + (
-            "they do here."
-            if b["simplified"]
-            else "not here, so the general (2.12)-(2.16) are used."
-        )
-    )
+
+
+def _theorem_check_table(doc, r, figures):
+    """The simulated error state and parameter error against the envelopes of Theorem 2.1."""
     rows = []
     for name, c in r["theorem_check"].items():
         rows.append(
@@ -274,6 +286,7 @@ def _guarantees(doc, r, figures):
 
 
 def _simulations(doc, r, figures):
+    """The *Simulations* section: Table 2, Figs. 1-3, the torques and the delay interpretations."""
     s = r["simulation"]
     doc.heading("Simulations")
     doc.paragraph(
@@ -283,8 +296,16 @@ def _simulations(doc, r, figures):
     )
     if not _papers(r):
         table_yours(doc, r)
+    _table_2(doc, r)
+    _run_figures(doc, r, figures)
+    _torque_table(doc, r, figures)
+    _delay_table(doc, r, figures)
+
+
+def _table_2(doc, r):
+    """Table 2 reproduced: every experiment's errors beside the paper's (the paper's design only)."""
     body = []
-    for row in s["rows"] if _papers(r) else []:
+    for row in r["simulation"]["rows"] if _papers(r) else []:
         if row["max_pe"] is None:
             body.append([row["experiment"], row["status"], "-", "-", "-", "-", "-", "-", "-", "-"])
             continue
@@ -322,6 +343,10 @@ def _simulations(doc, r, figures):
             body,
             caption="Table 2 reproduced: position errors of the hand [mm]",
         )
+
+
+def _run_figures(doc, r, figures):
+    """Figs. 1-3 of the payload environment's runs and the hand error of every experiment."""
     p, b = proposed_baseline(r)
     env = r["roles"]["payload_env"]
     doc.figure(
@@ -340,12 +365,17 @@ def _simulations(doc, r, figures):
     payload_envs = [e for e, f in r["roles"]["environments"].items() if f["payload"]]
     doc.figure(
         figures["hand"],
-        f"Hand position error P_e(t) of all {len(s['rows'])} experiments (the payload environments "
+        f"Hand position error P_e(t) of all {len(r['simulation']['rows'])} experiments (the payload environments "
         f"{', '.join(payload_envs)} nearly coincide).",
     )
+
+
+def _torque_table(doc, r, figures):
+    """Peak and RMS torques per joint of the proposed method and its baseline, per environment."""
+    p, b = proposed_baseline(r)
     rows = rows_by_run(r)
     torque = []
-    for env in s["ratio"]:
+    for env in r["simulation"]["ratio"]:
         a, c = rows[(p, env)], rows[(b, env)]
         if "tau_max" in a and "tau_max" in c:
             torque.append(
@@ -363,6 +393,10 @@ def _simulations(doc, r, figures):
         caption=f"Torques per joint, {p} vs {b}",
     )
     doc.figure(figures["torques"], f"Peak and RMS torques per joint: {p} (solid) vs {b} (light).")
+
+
+def _delay_table(doc, r, figures):
+    """The delay environment's runs under each delay interpretation, and what each one delays."""
     delay = []
     for mode, runs in r["delay_modes"].items():
         for name, f in runs.items():
@@ -374,7 +408,7 @@ def _simulations(doc, r, figures):
         delay,
         caption="Delay interpretations side by side (the paper does not say what is delayed)",
     )
-    T = num(s["delay_seconds"])
+    T = num(r["simulation"]["delay_seconds"])
     doc.paragraph(
         f"`none`: no delay. `model`: the model terms N_o, D_o of (3.7) use the state {T} s old while "
         f"the compensator and the adaptive law act at once. `loop`: the whole torque reaches the arm "

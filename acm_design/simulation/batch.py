@@ -34,8 +34,8 @@ from acm_design.simulation.batch_graph import (
     envelope_layout,
     horizon_function,
 )
-from acm_design.simulation.closed_loop import DELAY_MODES
 from acm_design.simulation.codegen import STORE
+from acm_design.simulation.delay_mode import DELAY_MODES
 from acm_design.simulation.metrics import PAPER_TIMES, Metrics, value_at
 
 __all__ = [

@@ -117,7 +117,7 @@ def _reduction_layout(controller, delay_steps: int) -> Layout:
 def _chunk_reducer(controller, trajectory_key, chunk: int, delay_steps: int) -> ca.Function:
     """One chunk of the loop plus the reductions of its signals (accumulator in, out)."""
     lay = LoopLayout(controller)
-    nx, n, K, M = lay.nx, controller.n, chunk, delay_steps
+    nx, K, M = lay.nx, chunk, delay_steps
     red = _reduction_layout(controller, M)
     loop = chunk_function(controller, trajectory_key, chunk)
     acc_in = ca.MX.sym("acc", red.size)
@@ -127,42 +127,108 @@ def _chunk_reducer(controller, trajectory_key, chunk: int, delay_steps: int) -> 
     env = envelope_layout(controller)
     env_in = ca.MX.sym("envelope", env.size)
     r = red.unpack(acc_in)
-    if M:  # grid values at t_j - T and t_j + h - T: columns j and j + 1 of the last M steps
-        hist = ca.reshape(r["history"], 2 * nx, M)
-        now, nxt = hist[:, :K], hist[:, 1 : K + 1]
-        delayed = ca.vertcat(now[:nx, :], nxt[:nx, :], now[nx:, :], nxt[nx:, :], ca.MX(1, K))
-    else:
-        delayed = ca.MX(lay.n_delayed, K)
-    out = loop.call({"acc": r["acc"], "delayed": delayed, **fixed})
+    hist = ca.reshape(r["history"], 2 * nx, M) if M else None
+    out = loop.call({"acc": r["acc"], "delayed": _delayed_columns(lay, hist, K), **fixed})
     S = out["signals"]
     sig = {f.name: S[lay.signals.slice(f.name), :] for f in lay.signals.fields}
-
-    k = r["acc"][0] + ca.DM(np.arange(K, dtype=float)).T  # sample indices of the chunk
-    valid = k < n_samples
-    finite = ca.sum1(ca.fabs(S) <= DBL_MAX)  # entries of each column that are finite
-    fast = ca.sum1(ca.fabs(sig["qdot"]) > MAX_JOINT_SPEED)
-    far = ca.sum1(ca.fabs(sig["e"]) > MAX_ERROR)
-    bad = ca.logic_and(valid, (finite < S.size1()) + (fast > 0) + (far > 0) > 0)
+    samples = _ChunkSamples(r["acc"][0], K, n_samples)
+    bad = samples.diverged(S, sig)
     t, pe = sig["t"], sig["hand_error"]
-    last = k == n_samples - 1
-
-    def row_max(values, floor):
-        return ca.vertcat(
-            *[ca.mmax(ca.if_else(valid, values[i, :], floor)) for i in range(values.size1())]
-        )
-
-    def at_last(values):
-        mask = ca.repmat(last, values.size1(), 1)
-        return ca.sum2(ca.if_else(mask, values, 0))
 
     nxt_r = dict(r)
     nxt_r["acc"] = out["acc_next"]
-    nxt_r["diverged"] = ca.fmin(r["diverged"], ca.mmin(ca.if_else(bad, k, NO_INDEX)))
-    nxt_r["max_pe"] = ca.fmax(r["max_pe"], row_max(pe, -1.0))
-    nxt_r["pe_first"] = ca.if_else(r["acc"][0] == 0, pe[0, 0], r["pe_first"])
-    nxt_r["pe_last"] = r["pe_last"] + at_last(pe)
-    nxt_r["prev_t"], nxt_r["prev_pe"] = t[0, K - 1], pe[0, K - 1]
-    nxt_r["t_last"] = ca.fmax(r["t_last"], row_max(t, -1e300))
+    nxt_r["diverged"] = ca.fmin(r["diverged"], ca.mmin(ca.if_else(bad, samples.k, NO_INDEX)))
+    nxt_r.update(_hand_error_reductions(r, samples, t, pe, pe_times))
+    tau = sig["tau"]
+    nxt_r["tau_max"] = ca.fmax(r["tau_max"], samples.row_max(ca.fabs(tau), 0.0))
+    valid_rows = ca.repmat(samples.valid, controller.n, 1)
+    nxt_r["tau_sumsq"] = r["tau_sumsq"] + ca.sum2(ca.if_else(valid_rows, tau**2, 0))
+    if controller.states.size:
+        states = ca.vertcat(*[sig[s] for s in controller.states.names])
+        nxt_r["final_states"] = r["final_states"] + samples.at_last(states)
+    if _has_envelope(controller):
+        nxt_r["envelope"] = _envelope_reduction(r["envelope"], samples, sig, env.unpack(env_in))
+    if M:
+        nxt_r["history"] = ca.vec(ca.horzcat(hist[:, K:], out["history"]))
+    inputs = [acc_in, *fixed.values(), n_samples, pe_times, env_in]
+    return ca.Function(
+        f"{controller.key}_reduce_k{chunk}_m{M}",
+        inputs,
+        [red.pack_symbolic(nxt_r)],
+        ["acc", *fixed, "n_samples", "pe_times", "envelope"],
+        ["acc_next"],
+    )
+
+
+def _delayed_columns(lay: LoopLayout, hist, K: int):
+    """The chunk's input ``delayed``: per step the grid values at t_j - T and t_j + h - T.
+
+    ``hist`` is the accumulator's ``[x; f]`` history of the last M steps as
+    2 nx x M (None without a delay: zeros); the step's values are its columns
+    j and j + 1.
+    """
+    nx = lay.nx
+    if hist is None:
+        return ca.MX(lay.n_delayed, K)
+    now, nxt = hist[:, :K], hist[:, 1 : K + 1]
+    return ca.vertcat(now[:nx, :], nxt[:nx, :], now[nx:, :], nxt[nx:, :], ca.MX(1, K))
+
+
+class _ChunkSamples:
+    """The sample indices of one chunk and reductions over its samples of the run.
+
+    Attributes
+    ----------
+    k : casadi.MX
+        1 x K sample indices of the chunk.
+    valid : casadi.MX
+        Which of them belong to the run (``k < n_samples``).
+    last : casadi.MX
+        Which is the run's last sample (``k == n_samples - 1``).
+    """
+
+    def __init__(self, first, K: int, n_samples):
+        self.k = first + ca.DM(np.arange(K, dtype=float)).T  # sample indices of the chunk
+        self.valid = self.k < n_samples
+        self.last = self.k == n_samples - 1
+
+    def diverged(self, S, sig: dict):
+        """Which samples diverged: a signal not finite, ``|qdot| > MAX_JOINT_SPEED`` or
+        ``|e| > MAX_ERROR`` (:func:`~acm_design.simulation.metrics.find_divergence`)."""
+        finite = ca.sum1(ca.fabs(S) <= DBL_MAX)  # entries of each column that are finite
+        fast = ca.sum1(ca.fabs(sig["qdot"]) > MAX_JOINT_SPEED)
+        far = ca.sum1(ca.fabs(sig["e"]) > MAX_ERROR)
+        return ca.logic_and(self.valid, (finite < S.size1()) + (fast > 0) + (far > 0) > 0)
+
+    def row_max(self, values, floor):
+        """Each row's maximum over the valid samples (``floor`` if there are none)."""
+        return ca.vertcat(
+            *[ca.mmax(ca.if_else(self.valid, values[i, :], floor)) for i in range(values.size1())]
+        )
+
+    def at_last(self, values):
+        """The column of ``values`` at the run's last sample (zeros if it is not in the chunk)."""
+        mask = ca.repmat(self.last, values.size1(), 1)
+        return ca.sum2(ca.if_else(mask, values, 0))
+
+
+def _hand_error_reductions(r: dict, samples: _ChunkSamples, t, pe, pe_times) -> dict:
+    """The reductions of P_e over the chunk: its maximum, its first and last values, the
+    chunk's last sample (for the next segment) and P_e at the Table 2 times.
+
+    ``r``: the accumulator's fields by name, ``t`` and ``pe``: 1 x K times and
+    P_e [mm], ``pe_times``: the times of Table 2's P_e.  P_e at a time ``w`` is
+    ``numpy.interp``'s: on the grid segment ``[t_prev, t)`` holding ``w``, the
+    exact value on a hit, else ``slope * (w - t_prev) + pe_prev``.
+    """
+    K = samples.k.size2()
+    valid, k = samples.valid, samples.k
+    red = {}
+    red["max_pe"] = ca.fmax(r["max_pe"], samples.row_max(pe, -1.0))
+    red["pe_first"] = ca.if_else(r["acc"][0] == 0, pe[0, 0], r["pe_first"])
+    red["pe_last"] = r["pe_last"] + samples.at_last(pe)
+    red["prev_t"], red["prev_pe"] = t[0, K - 1], pe[0, K - 1]
+    red["t_last"] = ca.fmax(r["t_last"], samples.row_max(t, -1e300))
     # numpy.interp on the segment [t_prev, t): exact hit, else slope * (w - t_prev) + pe_prev
     t_prev = ca.horzcat(r["prev_t"], t[:, : K - 1])
     pe_prev = ca.horzcat(r["prev_pe"], pe[:, : K - 1])
@@ -174,36 +240,30 @@ def _chunk_reducer(controller, trajectory_key, chunk: int, delay_steps: int) -> 
         val = ca.if_else(t_prev == w, pe_prev, slope * (w - t_prev) + pe_prev)
         found.append(r["found"][i] + ca.sum2(seg))
         value.append(r["pe_at"][i] + ca.sum2(ca.if_else(seg, val, 0)))
-    nxt_r["found"], nxt_r["pe_at"] = ca.vertcat(*found), ca.vertcat(*value)
-    tau = sig["tau"]
-    nxt_r["tau_max"] = ca.fmax(r["tau_max"], row_max(ca.fabs(tau), 0.0))
-    nxt_r["tau_sumsq"] = r["tau_sumsq"] + ca.sum2(ca.if_else(ca.repmat(valid, n, 1), tau**2, 0))
-    if controller.states.size:
-        states = ca.vertcat(*[sig[s] for s in controller.states.names])
-        nxt_r["final_states"] = r["final_states"] + at_last(states)
-    if _has_envelope(controller):
-        e = env.unpack(env_in)
-        x = ca.vertcat(sig["e"], sig["edot"], sig["xf"])  # x of (3.16)
-        x_norm = ca.sqrt(ca.sum1(x * x))
-        th = sig["theta_hat"] - ca.repmat(e["theta"], 1, K)
-        th_norm = ca.sqrt(ca.sum1(th * th))
-        grow = ca.sqrt(1 + e["a"] * ca.exp(-2 * e["mu"] * (t - e["t0"])))
-        xb, tb = e["d1"] * grow, e["d2"] * grow  # (2.17) for ||x||, (2.18) for ||theta err||
-        outside = ca.logic_and(valid, (x_norm > xb) + (th_norm > tb) > 0)
-        nxt_r["envelope"] = ca.vertcat(
-            r["envelope"][0] + ca.sum2(outside),
-            ca.fmax(r["envelope"][1], row_max(x_norm / xb, 0.0)),
-            ca.fmax(r["envelope"][2], row_max(th_norm / tb, 0.0)),
-        )
-    if M:
-        nxt_r["history"] = ca.vec(ca.horzcat(hist[:, K:], out["history"]))
-    inputs = [acc_in, *fixed.values(), n_samples, pe_times, env_in]
-    return ca.Function(
-        f"{controller.key}_reduce_k{chunk}_m{M}",
-        inputs,
-        [red.pack_symbolic(nxt_r)],
-        ["acc", *fixed, "n_samples", "pe_times", "envelope"],
-        ["acc_next"],
+    red["found"], red["pe_at"] = ca.vertcat(*found), ca.vertcat(*value)
+    return red
+
+
+def _envelope_reduction(previous, samples: _ChunkSamples, sig: dict, e: dict):
+    """The envelope field after the chunk: samples outside (2.17)-(2.18), max ratios.
+
+    ``previous``: the field before the chunk (violations, max ``||x|| / bound``,
+    max ``||theta_hat - theta|| / bound``), ``sig``: the chunk's signals by
+    name, ``e``: the ``envelope`` input unpacked (:func:`envelope_layout`).
+    """
+    K = samples.k.size2()
+    t = sig["t"]
+    x = ca.vertcat(sig["e"], sig["edot"], sig["xf"])  # x of (3.16)
+    x_norm = ca.sqrt(ca.sum1(x * x))
+    th = sig["theta_hat"] - ca.repmat(e["theta"], 1, K)
+    th_norm = ca.sqrt(ca.sum1(th * th))
+    grow = ca.sqrt(1 + e["a"] * ca.exp(-2 * e["mu"] * (t - e["t0"])))
+    xb, tb = e["d1"] * grow, e["d2"] * grow  # (2.17) for ||x||, (2.18) for ||theta err||
+    outside = ca.logic_and(samples.valid, (x_norm > xb) + (th_norm > tb) > 0)
+    return ca.vertcat(
+        previous[0] + ca.sum2(outside),
+        ca.fmax(previous[1], samples.row_max(x_norm / xb, 0.0)),
+        ca.fmax(previous[2], samples.row_max(th_norm / tb, 0.0)),
     )
 
 
@@ -267,22 +327,48 @@ def horizon_function(controller, trajectory_key, chunk: int, n_chunks: int, dela
     red = _reduction_layout(controller, delay_steps)
     ins = {name: ca.MX.sym(name, reducer.sparsity_in(name)) for name in reducer.name_in()[1:]}
     x0 = ca.MX.sym("x0", lay.nx)
+    start = _start_accumulator(red, lay.nx, x0, delay_steps)
+    steps = reducer.mapaccum(f"{controller.key}_chunks", n_chunks, [0], [0])
+    repeated = [ca.repmat(v, 1, n_chunks) for v in ins.values()]
+    final = red.unpack(steps(red.pack_symbolic(start), *repeated)[:, -1])
+    outputs = _horizon_outputs(final, ins["pe_times"])
+    return ca.Function(
+        f"{controller.key}_horizon_k{chunk}_c{n_chunks}_m{delay_steps}",
+        [x0, *ins.values()],
+        [ca.densify(outputs[name]) for name in HORIZON_OUTPUTS],
+        list(HORIZON_INPUTS),
+        list(HORIZON_OUTPUTS),
+    )
+
+
+def _start_accumulator(red: Layout, nx: int, x0, delay_steps: int) -> dict:
+    """The accumulator before the first chunk (fields of :func:`_reduction_layout`).
+
+    Step 0 at ``x0``, no divergence, the maxima at their floors and, with a
+    delay, a history of M steps at rest at ``x0`` before t0 (f = 0).
+    """
     start = {f.name: ca.MX.zeros(f.size) for f in red.fields}
     start["acc"] = ca.vertcat(0, x0)
     start["diverged"] = ca.MX(NO_INDEX)
     start["max_pe"] = start["t_last"] = ca.MX(-1e300)
     if delay_steps:  # rest at x0 before t0 (f = 0)
-        start["history"] = ca.vec(ca.repmat(ca.vertcat(x0, ca.MX.zeros(lay.nx)), 1, delay_steps))
-    steps = reducer.mapaccum(f"{controller.key}_chunks", n_chunks, [0], [0])
-    repeated = [ca.repmat(v, 1, n_chunks) for v in ins.values()]
-    final = red.unpack(steps(red.pack_symbolic(start), *repeated)[:, -1])
+        start["history"] = ca.vec(ca.repmat(ca.vertcat(x0, ca.MX.zeros(nx)), 1, delay_steps))
+    return start
+
+
+def _horizon_outputs(final: dict, pe_times) -> dict:
+    """The run's metrics (:data:`HORIZON_OUTPUTS`) from the accumulator after the last chunk.
+
+    P_e at ``pe_times`` takes ``numpy.interp``'s ends: the last value past the
+    run's end, the first before its start.
+    """
     at = []
     for i in range(len(PAPER_TIMES)):  # numpy.interp's ends: last value past it, first before
-        w = ins["pe_times"][i]
+        w = pe_times[i]
         edge = ca.if_else(w >= final["t_last"], final["pe_last"], final["pe_first"])
         at.append(ca.if_else(final["found"][i] > 0, final["pe_at"][i], edge))
     bad = final["diverged"]
-    outputs = {
+    return {
         "diverged_at": ca.if_else(bad < NO_INDEX, bad, -1),
         "max_pe": final["max_pe"],
         "pe_at": ca.vertcat(*at),
@@ -292,13 +378,6 @@ def horizon_function(controller, trajectory_key, chunk: int, n_chunks: int, dela
         "final_states": final["final_states"],
         "outside": final["envelope"],
     }
-    return ca.Function(
-        f"{controller.key}_horizon_k{chunk}_c{n_chunks}_m{delay_steps}",
-        [x0, *ins.values()],
-        [ca.densify(outputs[name]) for name in HORIZON_OUTPUTS],
-        list(HORIZON_INPUTS),
-        list(HORIZON_OUTPUTS),
-    )
 
 
 def batch_function(

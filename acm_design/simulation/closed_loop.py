@@ -2,7 +2,7 @@
 
 The environment's true arm (3.1), driven by a controller of
 :mod:`acm_design.controllers` that uses the nominal model, integrated by the
-classical fixed-step RK4 (:func:`acm_design.simulation.integrate.rk4_step`).
+classical fixed-step RK4 (:func:`acm_design.integrators.rk4_step`).
 The composer knows a controller only through its interface -- the names and
 shapes of its states, parameters and diagnostics and its named Function,
 called by name -- so every controller composes the same way.  One step is an
@@ -61,15 +61,17 @@ controller's states and diagnostics, all at the start of each step.
 from __future__ import annotations
 
 from functools import lru_cache
+from typing import NamedTuple
 
 import casadi as ca
 
 from acm_design.controllers.base import Controller, Field, Layout
+from acm_design.integrators import rk4_step
 from acm_design.model.dynamics import build_functions
 from acm_design.model.friction import friction_function
-from acm_design.simulation.integrate import rk4_step
+from acm_design.model.trajectory import Trajectory
+from acm_design.simulation.delay_mode import DELAY_MODES
 
-DELAY_MODES = {"none": 0, "model": 1, "loop": 2, "sampled": 3}
 STEP_VARIANTS = ("plain", "loop")  # "sampled" runs in acm_design.simulation.sampled
 
 
@@ -145,31 +147,124 @@ def step_function(controller: Controller, trajectory_fn: ca.Function, variant: s
         raise ValueError(f"step variant {variant!r} unknown")
     dyn = build_functions(controller.geometry_key, controller.n_params)
     lay = LoopLayout(controller)
-    nx = lay.nx
-    acc = ca.MX.sym("acc", lay.n_accum)
-    delayed_in = ca.MX.sym("delayed", lay.n_delayed)
-    t0, h, delay, mode = ca.MX.sym("t0"), ca.MX.sym("h"), ca.MX.sym("delay"), ca.MX.sym("mode")
-    n_lumped = dyn["lumped_parameters"].size1_out(0)
-    bodies_true = ca.MX.sym("bodies_true", n_lumped)
-    friction = ca.MX.sym("friction", 3 * controller.n + 1)
-    tau_friction = friction_function(controller.n)
-    p_nom = ca.MX.sym("p_nom", controller.n_params)
-    bodies_nom = ca.MX.sym("bodies_nom", n_lumped)
-    params = ca.MX.sym("params", lay.parameters.size)
-    par = lay.parameters.unpack(params)
-    law = controller.loop_function
-    state_names = controller.states.names
-
+    ins = _step_inputs(controller, lay, dyn["lumped_parameters"].size1_out(0))
+    acc, h = ins["acc"], ins["h"]
     k = acc[0]
-    x = acc[1 : 1 + nx]
+    x = acc[1 : 1 + lay.nx]
+    t = ins["t0"] + k * h
+    references = _stage_references(trajectory_fn, variant, t, h, ins["delay"])
+    rhs = _loop_rhs(controller, variant, dyn, lay, ins, references)
+    delayed = _delayed_stage_states(ins["delayed"], lay.nx, h)
+    f_now, tau_now, out_now = rhs(0.0, x, delayed[0.0])
+
+    def stage(c, ts, z):
+        return rhs(c, z, delayed[c])[0]  # ts is the stage time of c
+
+    x_next = rk4_step(stage, t, x, h, k1=f_now)
+    acc_next = ca.vertcat(k + 1, x_next)
+    ref = references.at[0.0]  # r(t)
+    signals = _step_signals(controller, lay, dyn["hand_position"], t, x, ref, tau_now, out_now)
+    outputs = [acc_next, signals, ca.vertcat(x, f_now)]
+    return ca.Function(
+        f"{controller.key}_step_{variant}",
+        list(ins.values()),
+        outputs,
+        list(ins),
+        ["acc_next", "signals", "history"],
+    )
+
+
+def _step_inputs(controller: Controller, lay: LoopLayout, n_lumped: int) -> dict:
+    """The input symbols of :func:`step_function` by name, in its input order.
+
+    Parameters
+    ----------
+    controller : Controller
+        The controller (joints n, ``n_params``).
+    lay : LoopLayout
+        Its closed loop's vectors.
+    n_lumped : int
+        Size of the arm's lumped parameters (``bodies_true``, ``bodies_nom``).
+
+    Returns
+    -------
+    dict
+        ``{name: casadi.MX}``: ``acc``, ``delayed``, ``t0``, ``h``, ``delay``,
+        ``mode``, ``bodies_true``, ``friction``, ``p_nom``, ``bodies_nom``, ``params``.
+    """
+    sym = ca.MX.sym
+    ins = {"acc": sym("acc", lay.n_accum), "delayed": sym("delayed", lay.n_delayed)}
+    ins.update({name: sym(name) for name in ("t0", "h", "delay", "mode")})
+    ins["bodies_true"] = sym("bodies_true", n_lumped)
+    ins["friction"] = sym("friction", 3 * controller.n + 1)
+    ins["p_nom"] = sym("p_nom", controller.n_params)
+    ins["bodies_nom"] = sym("bodies_nom", n_lumped)
+    ins["params"] = sym("params", lay.parameters.size)
+    return ins
+
+
+def _delayed_stage_states(delayed_in, nx: int, h) -> dict:
+    """The delayed state at each RK4 stage (by c): at t - T, t + h/2 - T and t + h - T.
+
+    ``delayed_in`` is the step's input ``delayed``: the grid values x and
+    f = dx/dt at t - T and t + h - T (the method of steps, module doc).  The
+    midpoint is their cubic Hermite interpolant, fourth-order accurate like
+    RK4 itself.
+    """
     x_del0, x_del1, f_del0, f_del1 = (delayed_in[i * nx : (i + 1) * nx] for i in range(4))
-    t = t0 + k * h
-    # the stage times of rk4_step (c = 0, 1/2, 1), the same expressions; the
-    # reference is evaluated once per distinct time (k2 and k3 share t + h/2)
+    x_delh = 0.5 * (x_del0 + x_del1) + h * (f_del0 - f_del1) / 8
+    return {0.0: x_del0, 0.5: x_delh, 1.0: x_del1}
+
+
+class _StageReferences(NamedTuple):
+    """The reference r = (q_d, qdot_d, qddot_d) at the RK4 stage times of one step, by c."""
+
+    times: dict  # t + c h for c = 0, 1/2, 1: the stage times of rk4_step (same expressions)
+    at: dict  # r at each (once per distinct time: k2 and k3 share t + h/2)
+    late: dict | None  # r T earlier (the loop variant's torque), else None
+
+
+def _stage_references(trajectory_fn: ca.Function, variant: str, t, h, delay) -> _StageReferences:
+    """The reference at the stage times of :func:`~acm_design.integrators.rk4_step`
+    from t with step h (and T = ``delay`` earlier for the ``loop`` variant)."""
     stage_times = {0.0: t, 0.5: t + h / 2, 1.0: t + h}
     refs = {c: trajectory_fn(t=ts) for c, ts in stage_times.items()}
+    refs_late = None
     if variant == "loop":
         refs_late = {c: trajectory_fn(t=ts - delay) for c, ts in stage_times.items()}
+    return _StageReferences(stage_times, refs, refs_late)
+
+
+def _loop_rhs(controller: Controller, variant: str, dyn, lay: LoopLayout, ins, references):
+    """The closed loop's right-hand side at an RK4 stage: ``rhs(c, z, z_delayed)``.
+
+    Parameters
+    ----------
+    controller : Controller
+        The controller (its ``loop_function`` is called by name).
+    variant : {"plain", "loop"}
+        As :func:`step_function`'s.
+    dyn : dict
+        The arm's Functions (:func:`~acm_design.model.dynamics.build_functions`).
+    lay : LoopLayout
+        The closed loop's vectors.
+    ins : dict
+        The step's input symbols (:func:`_step_inputs`).
+    references : _StageReferences
+        The reference at the step's stage times.
+
+    Returns
+    -------
+    callable
+        ``rhs(c, z, z_delayed) -> (xdot, tau, out)`` at the stage time of c:
+        the packed derivative of the state z, the torque on the arm and the
+        controller's outputs by name; ``z_delayed`` is the state T earlier.
+    """
+    stage_times, refs, refs_late = references
+    par = lay.parameters.unpack(ins["params"])
+    tau_friction = friction_function(controller.n)
+    law = controller.loop_function
+    state_names = controller.states.names
 
     def control(ts, ref, z, z_model) -> dict:
         """The controller's outputs by name at time ts (reference ref), state z, model z_model."""
@@ -183,8 +278,8 @@ def step_function(controller: Controller, trajectory_fn: ca.Function, variant: s
             "q_d": ref["q_d"],
             "qdot_d": ref["qdot_d"],
             "qddot_d": ref["qddot_d"],
-            "p_nom": p_nom,
-            "bodies_nom": bodies_nom,
+            "p_nom": ins["p_nom"],
+            "bodies_nom": ins["bodies_nom"],
             **{s: now[s] for s in state_names},
             **par,
         }
@@ -195,52 +290,42 @@ def step_function(controller: Controller, trajectory_fn: ca.Function, variant: s
         ts = stage_times[c]
         if variant == "loop":
             out = control(ts, refs[c], z, z)
-            tau = control(ts - delay, refs_late[c], z_delayed, z_delayed)["tau"]  # torque T late
+            late = control(ts - ins["delay"], refs_late[c], z_delayed, z_delayed)
+            tau = late["tau"]  # the torque T late
         else:
-            model_state = ca.if_else(mode == DELAY_MODES["model"], z_delayed, z)
+            model_state = ca.if_else(ins["mode"] == DELAY_MODES["model"], z_delayed, z)
             out = control(ts, refs[c], z, model_state)
             tau = out["tau"]
+        q, qdot = now_state["q"], now_state["qdot"]
         qdd = true_arm_acceleration(
-            dyn, tau_friction, now_state["q"], now_state["qdot"], tau, friction, bodies_true
+            dyn, tau_friction, q, qdot, tau, ins["friction"], ins["bodies_true"]
         )
-        deriv = {"q": now_state["qdot"], "qdot": qdd}
+        deriv = {"q": qdot, "qdot": qdd}
         deriv.update({s: out[f"{s}_dot"] for s in state_names})
         return lay.state.pack_symbolic(deriv), tau, out
 
-    # delayed states at t - T, t + h/2 - T (cubic Hermite midpoint), t + h - T
-    x_delh = 0.5 * (x_del0 + x_del1) + h * (f_del0 - f_del1) / 8
-    delayed = {0.0: x_del0, 0.5: x_delh, 1.0: x_del1}
-    f_now, tau_now, out_now = rhs(0.0, x, x_del0)
+    return rhs
 
-    def stage(c, ts, z):
-        return rhs(c, z, delayed[c])[0]  # ts is stage_times[c]
 
-    x_next = rk4_step(stage, t, x, h, k1=f_now)
-    acc_next = ca.vertcat(k + 1, x_next)
+def _step_signals(controller: Controller, lay: LoopLayout, hand, t, x, ref, tau, out):
+    """The recorded signals at the start of a step, packed (:attr:`LoopLayout.signals`).
 
+    ``hand``: the arm's hand position Function, ``ref``: the reference at t,
+    ``tau`` and ``out``: the torque on the arm and the controller's outputs at t.
+    """
     now = lay.state.unpack(x)
-    ref = refs[0.0]
-    hand = dyn["hand_position"]
     signals = {
         "t": t,
         "q": now["q"],
         "qdot": now["qdot"],
         "e": ref["q_d"] - now["q"],  # (3.10)
         "edot": ref["qdot_d"] - now["qdot"],
-        "tau": tau_now,
+        "tau": tau,
         "hand_error": 1000 * ca.norm_2(hand(ref["q_d"]) - hand(now["q"])),  # mm
-        **{s: now[s] for s in state_names},
-        **{d: out_now[d] for d in controller.diagnostics.names},
+        **{s: now[s] for s in controller.states.names},
+        **{d: out[d] for d in controller.diagnostics.names},
     }
-    outputs = [acc_next, lay.signals.pack_symbolic(signals), ca.vertcat(x, f_now)]
-    inputs = [acc, delayed_in, t0, h, delay, mode, bodies_true, friction, p_nom, bodies_nom, params]
-    return ca.Function(
-        f"{controller.key}_step_{variant}",
-        inputs,
-        outputs,
-        [v.name() for v in inputs],
-        ["acc_next", "signals", "history"],
-    )
+    return lay.signals.pack_symbolic(signals)
 
 
 @lru_cache(maxsize=16)
@@ -256,8 +341,6 @@ def chunk_function(controller: Controller, trajectory_key, chunk: int) -> ca.Fun
     steps), ``signals`` and ``history`` (one column per step).  Named
     ``<controller>_loop_k<chunk>``.
     """
-    from acm_design.model.trajectory import Trajectory
-
     times, positions, hold = trajectory_key
     traj = Trajectory(times=times, positions=positions, hold_until=hold).function()
     plain, looped = (step_function(controller, traj, v) for v in STEP_VARIANTS)

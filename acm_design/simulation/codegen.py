@@ -5,14 +5,14 @@ compiles it with the system C compiler into a shared library and loads it
 back with ``ca.external``.  Libraries are cached by the SHA-256 of the
 generated code together with the compiler, its flags and the CasADi version.
 
-Compiler and flags
+Compiler and flags (:mod:`acm_design.simulation.toolchain`)
     ``$CC`` (it may carry arguments, e.g. ``ccache gcc``), else the first of
     cc, gcc, clang on PATH.  Flags (:func:`compiler_flags`): ``-O2``, then
     ``$ACM_DESIGN_CFLAGS`` (shell-split; they add to the defaults, so a later
     ``-O3`` wins over ``-O2``), then ``-fPIC -shared``, which a shared library
     needs and which are therefore always present.
 
-Cache folder (:func:`cache_dir`)
+Cache folder (:mod:`acm_design.simulation.build_folders`)
     ``$ACM_DESIGN_CACHE``, else ``$XDG_CACHE_HOME/acm-design``, else
     ``~/.cache/acm-design``.  It holds ``<name>-<key>.so`` and a ``.json``
     sidecar recording the library's own SHA-256.  A read-only folder still
@@ -47,15 +47,11 @@ Faults never raise
 
 from __future__ import annotations
 
-import errno
 import hashlib
 import json
 import os
-import shlex
 import shutil
 import signal
-import socket
-import stat
 import subprocess
 import tempfile
 import time
@@ -65,15 +61,15 @@ from pathlib import Path
 
 import casadi as ca
 
-from acm_design.errors import InputError
+from acm_design.simulation.build_folders import check_private, fallback_dir, make_build_dir
+from acm_design.simulation.toolchain import (
+    Toolchain,
+    key_parts,
+    split_words,
+    toolchain_key,
+    with_required,
+)
 
-REQUIRED_CFLAGS = ("-fPIC", "-shared")
-DEFAULT_CFLAGS = ("-O2", *REQUIRED_CFLAGS)
-STALE_SECONDS = 3600.0
-"""Age after which a leftover build folder is removed whatever its process."""
-
-_BUILD_PREFIX = ".build-"
-_HOST = hashlib.sha256(socket.gethostname().encode()).hexdigest()[:8]
 _VM = "; running on CasADi's virtual machine instead (same results, slower)"
 
 
@@ -110,93 +106,8 @@ class ArtifactStore:
         return self.loaded[key]
 
 
-def toolchain_key(toolchain) -> tuple | str:
-    """What of a toolchain a loaded artifact depends on (``"vm"`` without one)."""
-    if toolchain is None:
-        return "vm"
-    return (toolchain.compiler, toolchain.cflags, str(toolchain.cache))
-
-
 #: the one documented artifact store of the process
 STORE = ArtifactStore()
-
-
-def _split(text: str) -> list[str]:
-    """Shell-split ``text``; plain whitespace split if its quoting is broken."""
-    try:
-        return shlex.split(text)
-    except ValueError:
-        return text.split()
-
-
-def _with_required(flags) -> tuple[str, ...]:
-    flags = tuple(flags)
-    return flags + tuple(f for f in REQUIRED_CFLAGS if f not in flags)
-
-
-#: flags that make code for one CPU: a library built with them is keyed by the CPU model
-CPU_SPECIFIC = ("-march", "-mcpu", "-mtune=native", "-mavx", "-mfma", "-msse", "-mbmi")
-
-
-def compiler_flags() -> tuple[str, ...]:
-    """Flags for the C compiler.
-
-    Returns
-    -------
-    tuple of str
-        ``-O2``, then ``$ACM_DESIGN_CFLAGS`` (shell-split, added to the
-        defaults: a later ``-O`` wins), then ``-march=$ACM_DESIGN_MARCH`` when
-        set (``native``, or a portable level such as ``x86-64-v3``), then
-        ``-fPIC -shared`` unless already given.
-
-    Raises
-    ------
-    InputError
-        ``$ACM_DESIGN_MARCH`` is not a plain architecture name.
-    """
-    flags = ["-O2", *_split(os.environ.get("ACM_DESIGN_CFLAGS", ""))]
-    march = os.environ.get("ACM_DESIGN_MARCH", "").strip()
-    if march:
-        if not march[0].isalnum() or not all(c.isalnum() or c in "._-" for c in march):
-            raise InputError(
-                f"ACM_DESIGN_MARCH = {march!r}: expected an architecture such as native or "
-                "x86-64-v3"
-            )
-        flags.append(f"-march={march}")
-    return _with_required(tuple(flags))
-
-
-def cpu_identity() -> str:
-    """The CPU for cache keys: machine, model name and a hash of its instruction-set flags.
-
-    The flags (``/proc/cpuinfo``'s ``flags``/``Features``) are what ``-march=native``
-    compiles for; a model name alone is too coarse (clouds report generic names).
-    """
-    import platform
-
-    model, flags = platform.processor(), ""
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as f:
-            for line in f:
-                key, _, value = line.partition(":")
-                key = key.strip().lower()
-                if key in ("model name", "cpu model", "hardware") and model == platform.processor():
-                    model = value.strip()
-                elif key in ("flags", "features") and not flags:
-                    flags = " ".join(sorted(value.split()))
-    except OSError:
-        pass
-    digest = hashlib.sha256(flags.encode()).hexdigest()[:12]
-    return f"{platform.machine()} {model} flags={digest}"
-
-
-def _key_parts(cflags) -> list[str]:
-    """What beyond the source and the compiler a library depends on: the flags, CasADi, and
-    the CPU model when a flag targets one CPU (a shared cache never loads it on another)."""
-    parts = [*cflags, ca.__version__]
-    if any(f.startswith(CPU_SPECIFIC) for f in cflags):
-        parts.append("cpu=" + cpu_identity())
-    return parts
 
 
 @dataclass(frozen=True)
@@ -225,40 +136,6 @@ class Artifact:
     library: Path | None
     key: str
     compile_seconds: float = 0.0
-
-
-def cache_dir() -> Path:
-    """Folder of the compiled-library cache.
-
-    Returns
-    -------
-    Path
-        ``$ACM_DESIGN_CACHE``, else ``$XDG_CACHE_HOME/acm-design``, else
-        ``~/.cache/acm-design`` (it need not exist or be usable: see the module doc).
-    """
-    if os.environ.get("ACM_DESIGN_CACHE"):
-        return Path(os.environ["ACM_DESIGN_CACHE"])
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "acm-design"
-
-
-def find_compiler() -> str | None:
-    """The C compiler to use.
-
-    Returns
-    -------
-    str or None
-        ``$CC`` if set and its first word is an executable program (None if
-        not), else the first of cc, gcc, clang on PATH, else None.
-    """
-    env = os.environ.get("CC")
-    if env:
-        words = _split(env)
-        return env if words and shutil.which(words[0]) else None
-    for name in ("cc", "gcc", "clang"):
-        if shutil.which(name):
-            return name
-    return None
 
 
 def generate_c(function: ca.Function) -> str:
@@ -290,11 +167,13 @@ class _CompilerFault(Exception):
     """The compiler could not build a loadable library (message for the warning)."""
 
 
-def _warn_once(key: tuple, message: str) -> None:
+def _warn_once(key: tuple, message: str, stacklevel: int = 3) -> None:
+    """Warn ``message`` once per ``key`` per process, attributed ``stacklevel`` frames up
+    (3: the caller of the function calling this one, e.g. :func:`compiled`'s caller)."""
     if key in STORE.warned:
         return
     STORE.warned.add(key)
-    warnings.warn(f"acm-design: {message}", RuntimeWarning, stacklevel=3)
+    warnings.warn(f"acm-design: {message}", RuntimeWarning, stacklevel=stacklevel)
 
 
 def _reason(exc: OSError) -> str:
@@ -309,33 +188,6 @@ def _first_line(text: str, build: Path) -> str:
 
 def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
-@dataclass(frozen=True)
-class Toolchain:
-    """How to build: the C compiler, its flags and the cache folder, passed as one object.
-
-    Attributes
-    ----------
-    compiler : str or None
-        Compiler command (None: no usable compiler, run on the VM).
-    cflags : tuple of str
-        Flags (``-fPIC -shared`` always among them).
-    cache : Path
-        Cache folder of compiled libraries.
-    cc_setting : str or None
-        ``$CC`` as given (for the warning when it is unusable).
-    """
-
-    compiler: str | None
-    cflags: tuple
-    cache: Path
-    cc_setting: str | None = None
-
-    @classmethod
-    def from_environment(cls) -> Toolchain:
-        """``$CC`` (else cc, gcc, clang), ``$ACM_DESIGN_CFLAGS``, ``$ACM_DESIGN_CACHE``."""
-        return cls(find_compiler(), compiler_flags(), cache_dir(), os.environ.get("CC"))
 
 
 def compiled(
@@ -363,7 +215,7 @@ def compiled(
         Compiler and cache faults never raise.
     """
     tc = toolchain or Toolchain.from_environment()
-    cflags = _with_required(cflags) if cflags is not None else _with_required(tc.cflags)
+    cflags = with_required(cflags) if cflags is not None else with_required(tc.cflags)
     name = function.name()
     compiler = tc.compiler
     try:
@@ -371,56 +223,114 @@ def compiled(
     except OSError as exc:
         _warn_once(("generate", name), f"cannot generate C for {name} ({_reason(exc)})" + _VM)
         return _vm(function, "vm")
-    key = hashlib.sha256(
-        "\0".join([source, str(compiler), *_key_parts(cflags)]).encode()
-    ).hexdigest()[:24]
+    key = _cache_key(source, compiler, cflags)
     if compiler is None:
-        cc = tc.cc_setting
-        if cc:
-            _warn_once(("cc", cc), f"the C compiler CC={cc!r} is not an executable program" + _VM)
-        else:
-            _warn_once(("cc", None), "no C compiler found (set CC or install gcc)" + _VM)
+        _warn_no_compiler(tc.cc_setting)
         return _vm(function, key)
+    library, loaded, build = _library_place(name, key, Path(tc.cache))
+    if loaded is not None:
+        return Artifact(loaded, compiled=True, built=False, library=library, key=key)
+    if build is None:
+        return _vm(function, key)
+    return _compile_artifact(function, source, compiler, cflags, key, library, build, progress)
 
-    primary = Path(tc.cache)
+
+def _cache_key(source: str, compiler, cflags) -> str:
+    """The library's key: SHA-256 of the generated C, the compiler and
+    :func:`~acm_design.simulation.toolchain.key_parts` (flags, CasADi, the CPU)."""
+    return hashlib.sha256(
+        "\0".join([source, str(compiler), *key_parts(cflags)]).encode()
+    ).hexdigest()[:24]
+
+
+def _warn_no_compiler(cc_setting: str | None) -> None:
+    """Warn (once) that there is no usable C compiler: ``$CC`` not a program, or none found."""
+    if cc_setting:
+        _warn_once(
+            ("cc", cc_setting),
+            f"the C compiler CC={cc_setting!r} is not an executable program" + _VM,
+            stacklevel=4,
+        )
+    else:
+        _warn_once(("cc", None), "no C compiler found (set CC or install gcc)" + _VM, stacklevel=4)
+
+
+def _library_place(name: str, key: str, primary: Path) -> tuple:
+    """Where the library of ``name`` and ``key`` is, or is to be built (module doc).
+
+    Parameters
+    ----------
+    name : str
+        The Function's name.
+    key : str
+        Its :func:`_cache_key`.
+    primary : Path
+        The cache folder.
+
+    Returns
+    -------
+    tuple
+        ``(library, loaded, build)``: the library's path and, if it is cached
+        and loads, the loaded Function (``build`` None); else a fresh build
+        folder next to it (``loaded`` None).  An unusable cache folder: the same
+        in the per-user fallback folder (one warning); that unusable too: both
+        None (one warning; the caller runs on the VM).
+    """
     library = primary / f"{name}-{key}.so"
     loaded = _load(name, library)
     if loaded is not None:
-        return Artifact(loaded, compiled=True, built=False, library=library, key=key)
+        return library, loaded, None
     try:
-        build = _make_build_dir(primary)
+        return library, None, make_build_dir(primary)
     except OSError as exc:
-        fallback = _fallback_dir()
+        fallback = fallback_dir()
         _warn_once(
             ("cache", str(primary)),
             f"cannot use the cache folder {primary} ({_reason(exc)}); using {fallback} instead",
+            stacklevel=4,
         )
         library = fallback / library.name
         try:
-            _check_private(fallback)
+            check_private(fallback)
             loaded = _load(name, library)
             if loaded is not None:
-                return Artifact(loaded, compiled=True, built=False, library=library, key=key)
-            build = _make_build_dir(fallback)
+                return library, loaded, None
+            return library, None, make_build_dir(fallback)
         except OSError as exc2:
             _warn_once(
                 ("cache", str(fallback)),
                 f"cannot use the fallback cache folder {fallback} ({_reason(exc2)})" + _VM,
+                stacklevel=4,
             )
-            return _vm(function, key)
+            return library, None, None
 
+
+def _compile_artifact(
+    function: ca.Function, source, compiler, cflags, key, library: Path, build: Path, progress
+) -> Artifact:
+    """Compile ``source`` in ``build`` into ``library`` and load it (:func:`_build`).
+
+    Returns
+    -------
+    Artifact
+        The library built (``built=True``, with its compile time), or after one
+        warning per distinct compiler or cache-write problem the original
+        Function on the VM.
+    """
+    name = function.name()
     if progress:
         progress(f"compiling {name} ({len(source) // 1024} kB of C) with {compiler}")
     start = time.perf_counter()
     try:
         loaded = _build(name, source, compiler, cflags, key, library, build)
     except _CompilerFault as fault:
-        _warn_once(("compiler", compiler, cflags), f"{fault}" + _VM)
+        _warn_once(("compiler", compiler, cflags), f"{fault}" + _VM, stacklevel=4)
         return _vm(function, key)
     except OSError as exc:
         _warn_once(
             ("cache", str(library.parent), "write"),
             f"cannot write to the cache folder {library.parent} ({_reason(exc)})" + _VM,
+            stacklevel=4,
         )
         return _vm(function, key)
     return Artifact(
@@ -477,7 +387,7 @@ def _build(name, source, compiler, cflags, key, library: Path, build: Path) -> c
         c_file = build / f"{name}.c"
         c_file.write_text(source)
         out = build / library.name
-        cmd = [*_split(compiler), *cflags, str(c_file), "-o", str(out), "-lm"]
+        cmd = [*split_words(compiler), *cflags, str(c_file), "-o", str(out), "-lm"]
         try:
             proc = _run_compiler(cmd)
         except OSError as exc:
@@ -531,70 +441,3 @@ def _load(name: str, library: Path) -> ca.Function | None:
         return ca.external(name, str(library))
     except Exception:  # unloadable: rebuild
         return None
-
-
-def _fallback_dir() -> Path:
-    """Per-user cache folder in the temporary folder."""
-    try:
-        base = tempfile.gettempdir()
-    except OSError:
-        base = os.sep + "tmp"
-    user = os.getuid() if hasattr(os, "getuid") else os.environ.get("USERNAME", "user")
-    return Path(base) / f"acm-design-cache-{user}"
-
-
-def _check_private(folder: Path) -> None:
-    """Create ``folder`` (mode 700); OSError unless it is this user's and nobody else's."""
-    folder.mkdir(mode=0o700, parents=True, exist_ok=True)
-    st = os.lstat(folder)
-    if not stat.S_ISDIR(st.st_mode):
-        raise NotADirectoryError(f"{folder} is not a folder")
-    if hasattr(os, "getuid") and (st.st_uid != os.getuid() or st.st_mode & 0o022):
-        raise PermissionError(errno.EACCES, "not a folder of this user only")
-
-
-def _make_build_dir(folder: Path) -> Path:
-    """A fresh build folder in ``folder`` (created), after removing stale ones."""
-    folder.mkdir(parents=True, exist_ok=True)
-    _sweep(folder)
-    return Path(tempfile.mkdtemp(prefix=f"{_BUILD_PREFIX}{os.getpid()}-{_HOST}-", dir=folder))
-
-
-def _sweep(folder: Path) -> None:
-    """Remove build folders left by killed builds (best effort)."""
-    now = time.time()
-    try:
-        entries = [e for e in os.scandir(folder) if e.name.startswith(_BUILD_PREFIX)]
-    except OSError:
-        return
-    for entry in entries:
-        try:
-            if not _is_stale(entry.name, entry.stat(follow_symlinks=False).st_mtime, now):
-                continue
-            if entry.is_dir(follow_symlinks=False):
-                shutil.rmtree(entry.path, ignore_errors=True)
-            else:
-                os.unlink(entry.path)
-        except OSError:
-            pass
-
-
-def _is_stale(name: str, mtime: float, now: float) -> bool:
-    if now - mtime > STALE_SECONDS:
-        return True
-    parts = name[len(_BUILD_PREFIX) :].split("-")
-    if len(parts) >= 2 and parts[0].isdigit() and parts[1] == _HOST:
-        return not _alive(int(parts[0]))
-    return False  # another host's (or an unknown) build: only its age tells
-
-
-def _alive(pid: int) -> bool:
-    if pid == os.getpid() or os.name != "posix":  # os.kill(pid, 0) would kill on Windows
-        return True
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except OSError:  # e.g. another user's process
-        return True
-    return True

@@ -129,16 +129,9 @@ ENVIRONMENT_FLAGS = ("payload", "rounded", "delay")
 TABLE2_FIGURES = ("max", "at1", "at2")
 
 
-def load_experiments(name_or_path: str | Path = "paper_experiments") -> ExperimentSuite:
-    """Read the environments, the delay and Table 2 from the experiments file.
-
-    Every field is validated: environments are tables of three booleans,
-    ``delay.seconds`` a number in the range of ``limits.RANGES["delay"]``,
-    Table 2 a table ``[table2.METHOD]`` of ``ENV = {max, at1, at2}`` positive
-    numbers for known methods and environments.
-    """
-    data, path = read_experiments(name_or_path)
-    where = path.name
+def _environments(data: dict, where: str) -> dict:
+    """``[environments.NAME]``: each a table of the three booleans of
+    :data:`ENVIRONMENT_FLAGS` (names upper case, unique ignoring case)."""
     envs = table_of(data, "environments", where)
     if not envs:
         raise InputError(f"{where}: [environments] is empty")
@@ -157,10 +150,12 @@ def load_experiments(name_or_path: str | Path = "paper_experiments") -> Experime
         if key in environments:
             raise InputError(f"{where}: environments.{name}: defined twice (names ignore case)")
         environments[key] = Environment(name=key, **flags)
-    delay_table = table_of(data, "delay", where, ("seconds",))
-    if "seconds" not in delay_table:
-        raise InputError(f"{where}: [delay]: missing field 'seconds'")
-    delay = check_number(delay_table["seconds"], "delay", f"{where}: delay.seconds")
+    return environments
+
+
+def _methods(data: dict, where: str) -> dict:
+    """``[methods.NAME]``: each names its controller module (its own fields are checked by
+    that controller)."""
     methods = {}
     for name, _ in table_of(data, "methods", where).items():
         entry = table_of(data["methods"], name, where, parent="methods.")
@@ -170,6 +165,11 @@ def load_experiments(name_or_path: str | Path = "paper_experiments") -> Experime
                 "the name of a module of acm_design/controllers"
             )
         methods[name.upper()] = dict(entry)
+    return methods
+
+
+def _comparison(data: dict, where: str, methods: dict) -> dict:
+    """``[comparison]``: the methods compared, the proposed one and its baseline."""
     comparison = table_of(data, "comparison", where, ("methods", "proposed", "baseline"))
     compared = comparison.get("methods")
     if not isinstance(compared, list) or not all(isinstance(m, str) for m in compared):
@@ -186,6 +186,12 @@ def load_experiments(name_or_path: str | Path = "paper_experiments") -> Experime
             f"{where}: comparison.methods: unknown method(s) {', '.join(unknown)} "
             f"(known: {', '.join(methods)})"
         )
+    return comparison
+
+
+def _table2(data: dict, where: str, methods: dict) -> dict:
+    """``[table2.METHOD]``: the paper's Table 2, ``ENV = {max, at1, at2}`` [mm], each > 0."""
+    envs = data["environments"]
     table2 = {}
     t2 = table_of(data, "table2", where, tuple(methods), required=False)
     for method in t2:
@@ -201,13 +207,33 @@ def load_experiments(name_or_path: str | Path = "paper_experiments") -> Experime
                 if not math.isfinite(value) or value <= 0:
                     raise InputError(f"{fw}.{fig} = {value!r}: must be a finite number > 0 [mm]")
             table2[method][env.upper()] = {k: float(row[k]) for k in TABLE2_FIGURES}
+    return table2
+
+
+def load_experiments(name_or_path: str | Path = "paper_experiments") -> ExperimentSuite:
+    """Read the environments, the delay and Table 2 from the experiments file.
+
+    Every field is validated: environments are tables of three booleans,
+    ``delay.seconds`` a number in the range of ``limits.RANGES["delay"]``,
+    Table 2 a table ``[table2.METHOD]`` of ``ENV = {max, at1, at2}`` positive
+    numbers for known methods and environments.
+    """
+    data, path = read_experiments(name_or_path)
+    where = path.name
+    environments = _environments(data, where)
+    delay_table = table_of(data, "delay", where, ("seconds",))
+    if "seconds" not in delay_table:
+        raise InputError(f"{where}: [delay]: missing field 'seconds'")
+    delay = check_number(delay_table["seconds"], "delay", f"{where}: delay.seconds")
+    methods = _methods(data, where)
+    comparison = _comparison(data, where, methods)
     return ExperimentSuite(
         environments,
         float(delay),
-        table2,
+        _table2(data, where, methods),
         path,
         methods=methods,
-        compared=tuple(m.upper() for m in compared),
+        compared=tuple(m.upper() for m in comparison["methods"]),
         proposed=comparison["proposed"].upper(),
         baseline=comparison["baseline"].upper(),
     )

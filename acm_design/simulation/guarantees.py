@@ -16,6 +16,7 @@ from acm_design.analysis.environments import UncertaintyStore
 from acm_design.analysis.uncertainty import (
     UncertaintyConstants,
 )
+from acm_design.controllers.base import ESTIMATE_STATE, FILTER_STATE
 
 
 @dataclass(frozen=True)
@@ -90,9 +91,9 @@ def theorem_check(
     b = theorem_bounds(a.eps, a.leakage, a.L, lambda_min_P, lambda_min_PinvQ, unc.c, unc.theta)
     sig = result.signals
     t = sig["t"][0]
-    x = np.vstack([sig["e"], sig["edot"], sig["xf"]])  # x of (3.16)
+    x = np.vstack([sig["e"], sig["edot"], sig[FILTER_STATE]])  # x of (3.16)
     x_norm = np.linalg.norm(x, axis=0)
-    th_err = np.linalg.norm(sig["theta_hat"] - unc.theta[:, None], axis=0)
+    th_err = np.linalg.norm(sig[ESTIMATE_STATE] - unc.theta[:, None], axis=0)
     z0 = float(np.hypot(x_norm[0], th_err[0]))
     xb = envelope(b.d1, b.d0, b.mu, z0, t, t[0])  # (2.17)
     tb = envelope(b.d2, b.d0, b.mu, z0, t, t[0])  # (2.18)

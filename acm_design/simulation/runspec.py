@@ -24,7 +24,8 @@ from acm_design.errors import InputError
 from acm_design.limits import check_memory, check_number
 from acm_design.model.friction import check_mode, check_step
 from acm_design.options import FRICTION_OPTIONS, RUN_OPTIONS, default
-from acm_design.simulation.closed_loop import DELAY_MODES, LoopLayout
+from acm_design.simulation.closed_loop import LoopLayout
+from acm_design.simulation.delay_mode import DelayMode
 
 # memory of one sample of the signals and the [x; f] history, per float64 row
 BYTES_PER_ROW = 8
@@ -62,10 +63,7 @@ class SimSettings:
     def __post_init__(self):
         object.__setattr__(self, "step", check_number(self.step, "step", "step h"))
         object.__setattr__(self, "horizon", check_number(self.horizon, "horizon"))
-        if self.delay_mode not in DELAY_MODES:
-            raise InputError(
-                f"delay mode {self.delay_mode!r} unknown (known: {', '.join(DELAY_MODES)})"
-            )
+        DelayMode.parse(self.delay_mode)
         check_mode(self.friction)
         if self.friction_vs is not None:
             vs = check_number(self.friction_vs, "friction_vs", "friction v_s")
@@ -217,8 +215,7 @@ def build_run_spec(
         A friction the model file has no data for, or one too stiff for the
         step (:func:`~acm_design.model.friction.check_step`).
     """
-    if delay_mode not in DELAY_MODES:
-        raise InputError(f"delay mode {delay_mode!r} unknown (known: {', '.join(DELAY_MODES)})")
+    DelayMode.parse(delay_mode)
     values = controller.parameter_values(design, nominal_model)
     controller.parameters.pack(values)  # every parameter, right shapes (fails loudly otherwise)
     t0 = trajectory.times[0]

@@ -24,12 +24,13 @@ import numpy as np
 
 from acm_design.controllers.discrete import discrete_step
 from acm_design.errors import InputError
+from acm_design.integrators import rk4_step
 from acm_design.limits import check_number
 from acm_design.model.dynamics import build_functions
 from acm_design.model.friction import friction_function
+from acm_design.model.trajectory import Trajectory
 from acm_design.simulation.closed_loop import LoopLayout, true_arm_acceleration
 from acm_design.simulation.codegen import STORE, toolchain_key
-from acm_design.simulation.integrate import rk4_step
 from acm_design.simulation.metrics import SimResult, find_divergence, metrics
 
 ARM_SIGNALS = ("t", "q", "qdot", "e", "edot", "hand_error")
@@ -73,49 +74,11 @@ def arm_hold_function(geometry_key, n_params: int, trajectory_key, steps: int) -
     and ``signals`` (:data:`ARM_SIGNALS` rows, one column per step, at the
     start of each step).
     """
-    from acm_design.model.trajectory import Trajectory
-
     times, positions, hold = trajectory_key
     traj = Trajectory(times=times, positions=positions, hold_until=hold).function()
     dyn = build_functions(geometry_key, n_params)
-    n = len(geometry_key[2])
-    acc = ca.SX.sym("acc", 1 + 2 * n)
     lumped = dyn["lumped_parameters"]
-    t0, h, tau, bodies_true, friction = (
-        ca.SX.sym("t0"),
-        ca.SX.sym("h"),
-        ca.SX.sym("tau", n),
-        ca.SX.sym("bodies_true", lumped.sparsity_out("bodies")),
-        ca.SX.sym("friction", 3 * n + 1),
-    )
-    tau_friction = friction_function(n)
-    k, x = acc[0], acc[1:]
-    t = t0 + k * h
-
-    def stage(_c, _ts, z):
-        q, qd = z[:n], z[n:]
-        qdd = true_arm_acceleration(dyn, tau_friction, q, qd, tau, friction, bodies_true)
-        return ca.vertcat(qd, qdd)  # (3.1) with the true arm's friction
-
-    x_next = rk4_step(stage, t, x, h)
-    q, qd = x[:n], x[n:]
-    ref = traj(t=t)
-    hand = dyn["hand_position"]
-    signals = ca.vertcat(
-        t,
-        q,
-        qd,
-        ref["q_d"] - q,  # (3.10)
-        ref["qdot_d"] - qd,
-        1000 * ca.norm_2(hand(ref["q_d"]) - hand(q)),  # P_e [mm]
-    )
-    step_fn = ca.Function(
-        "arm_hold_step",
-        [acc, t0, h, tau, bodies_true, friction],
-        [ca.vertcat(k + 1, x_next), signals],
-        ["acc", "t0", "h", "tau", "bodies_true", "friction"],
-        ["acc_next", "signals"],
-    )
+    step_fn = _arm_hold_step(dyn, traj, len(geometry_key[2]))
     chain = step_fn.mapaccum("arm_hold_steps", steps, [0], [0])
     names = ("acc", "t0", "h", "tau", "p_true", "friction")
     ins = {name: ca.MX.sym(name, step_fn.sparsity_in(i)) for i, name in enumerate(names)}
@@ -135,6 +98,74 @@ def arm_hold_function(geometry_key, n_params: int, trajectory_key, steps: int) -
     )
 
 
+def _arm_hold_step(dyn, traj: ca.Function, n: int) -> ca.Function:
+    """One RK4 step of the true arm (3.1) under a held torque, and its signals (SX).
+
+    Parameters
+    ----------
+    dyn : dict
+        The arm's Functions (:func:`~acm_design.model.dynamics.build_functions`).
+    traj : casadi.Function
+        The reference ``trajectory(t) -> (q_d, qdot_d, qddot_d)``.
+    n : int
+        Joints.
+
+    Returns
+    -------
+    casadi.Function
+        ``arm_hold_step``: inputs ``acc`` ([step counter, q, qdot]), ``t0``,
+        ``h``, ``tau``, ``bodies_true`` (the true arm's lumped parameters),
+        ``friction``; outputs ``acc_next`` and ``signals`` (:func:`_arm_signals`,
+        at the start of the step).
+    """
+    acc = ca.SX.sym("acc", 1 + 2 * n)
+    t0, h, tau, bodies_true, friction = (
+        ca.SX.sym("t0"),
+        ca.SX.sym("h"),
+        ca.SX.sym("tau", n),
+        ca.SX.sym("bodies_true", dyn["lumped_parameters"].sparsity_out("bodies")),
+        ca.SX.sym("friction", 3 * n + 1),
+    )
+    tau_friction = friction_function(n)
+    k, x = acc[0], acc[1:]
+    t = t0 + k * h
+
+    def stage(_c, _ts, z):
+        q, qd = z[:n], z[n:]
+        qdd = true_arm_acceleration(dyn, tau_friction, q, qd, tau, friction, bodies_true)
+        return ca.vertcat(qd, qdd)  # (3.1) with the true arm's friction
+
+    x_next = rk4_step(stage, t, x, h)
+    return ca.Function(
+        "arm_hold_step",
+        [acc, t0, h, tau, bodies_true, friction],
+        [ca.vertcat(k + 1, x_next), _arm_signals(dyn["hand_position"], traj, t, x, n)],
+        ["acc", "t0", "h", "tau", "bodies_true", "friction"],
+        ["acc_next", "signals"],
+    )
+
+
+def _arm_signals(hand: ca.Function, traj: ca.Function, t, x, n: int):
+    """The arm's :data:`ARM_SIGNALS` at time t and state x = [q, qdot], stacked.
+
+    ``hand``: the arm's hand position Function; ``traj``: the reference's.
+    """
+    q, qd = x[:n], x[n:]
+    ref = traj(t=t)
+    return ca.vertcat(
+        t,
+        q,
+        qd,
+        ref["q_d"] - q,  # (3.10)
+        ref["qdot_d"] - qd,
+        1000 * ca.norm_2(hand(ref["q_d"]) - hand(q)),  # P_e [mm]
+    )
+
+
+PERIOD_INPUTS = ("T", "params", "p_nom", "t0", "h", "p_true", "friction")
+"""The inputs of one sampling period besides ``z`` and ``t_k`` (the same every period)."""
+
+
 def periods_function(disc, arm, controller, repeats: int, periods: int) -> ca.Function:
     """``periods`` sampling periods in one call: the discrete step, then ``repeats``
     calls of the held-torque arm Function per period (``mapaccum``, on CasADi's VM).
@@ -146,12 +177,55 @@ def periods_function(disc, arm, controller, repeats: int, periods: int) -> ca.Fu
     (tau, the controller's states and its diagnostics at each sample, one column
     per period).  The same calls in the same order as one period at a time.
     """
+    sym = ca.MX.sym
+    one = _sampled_period(disc, arm, controller, repeats)
+    chain = one.mapaccum("sampled_periods_acc", periods, [0], [0])
+    ins = {"z": sym("z", one.sparsity_in("z")), "t_k": sym("t_k", 1, periods)}
+    ins.update({k: sym(k, one.sparsity_in(k)) for k in PERIOD_INPUTS})
+    out = chain.call(
+        {
+            "z": ins["z"],
+            "t_k": ins["t_k"],
+            **{k: ca.repmat(ins[k], 1, periods) for k in PERIOD_INPUTS},
+        }
+    )
+    return ca.Function(
+        f"sampled_periods_{periods}",
+        list(ins.values()),
+        [out["z_next"][:, -1], out["arm_signals"], out["held"]],
+        list(ins),
+        ["z_next", "arm_signals", "held"],
+    )
+
+
+def _sampled_period(disc, arm, controller, repeats: int) -> ca.Function:
+    """One sampling period: the discrete step at t_k, then the arm under its held torque.
+
+    Parameters
+    ----------
+    disc : casadi.Function
+        The controller's discrete step (:func:`~acm_design.controllers.discrete.discrete_step`,
+        ``T`` an input).
+    arm : casadi.Function
+        The held-torque arm (:func:`arm_hold_function`), called ``repeats`` times.
+    controller : Controller
+        The controller (joints n, its states' size, its diagnostics' names).
+    repeats : int
+        Calls of ``arm`` per period.
+
+    Returns
+    -------
+    casadi.Function
+        ``sampled_period``: inputs ``z``, ``t_k`` and :data:`PERIOD_INPUTS`,
+        outputs ``z_next``, ``arm_signals`` (one column per step) and ``held``
+        (as :func:`periods_function`'s, for one period).
+    """
     n, nx = controller.n, controller.states.size
     sym = ca.MX.sym
-    names = ("T", "params", "p_nom", "t0", "h", "p_true", "friction")
     z, t_k = sym("z", nx + 1 + 2 * n), sym("t_k")
     fixed = {
-        k: sym(k, disc.sparsity_in(k) if k in disc.name_in() else arm.sparsity_in(k)) for k in names
+        k: sym(k, disc.sparsity_in(k) if k in disc.name_in() else arm.sparsity_in(k))
+        for k in PERIOD_INPUTS
     }
     x_c, acc = z[:nx], z[nx:]
     step = disc.call(
@@ -168,35 +242,18 @@ def periods_function(disc, arm, controller, repeats: int, periods: int) -> ca.Fu
         res = arm.call(
             {
                 "acc": acc,
-                "tau": step["tau"],
+                "tau": step["tau"],  # held over the period (zero-order hold)
                 **{k: fixed[k] for k in ("t0", "h", "p_true", "friction")},
             }
         )
         parts.append(res["signals"])
         acc = res["acc_next"]
     held = ca.vertcat(step["tau"], x_c, *[ca.vec(step[d]) for d in controller.diagnostics.names])
-    one = ca.Function(
+    return ca.Function(
         "sampled_period",
         [z, t_k, *fixed.values()],
         [ca.vertcat(step["state_next"], acc), ca.horzcat(*parts), held],
-        ["z", "t_k", *names],
-        ["z_next", "arm_signals", "held"],
-    )
-    chain = one.mapaccum("sampled_periods_acc", periods, [0], [0])
-    ins = {"z": sym("z", z.sparsity()), "t_k": sym("t_k", 1, periods)}
-    ins.update({k: sym(k, v.sparsity()) for k, v in fixed.items()})
-    out = chain.call(
-        {
-            "z": ins["z"],
-            "t_k": ins["t_k"],
-            **{k: ca.repmat(ins[k], 1, periods) for k in names},
-        }
-    )
-    return ca.Function(
-        f"sampled_periods_{periods}",
-        list(ins.values()),
-        [out["z_next"][:, -1], out["arm_signals"], out["held"]],
-        list(ins),
+        ["z", "t_k", *PERIOD_INPUTS],
         ["z_next", "arm_signals", "held"],
     )
 
@@ -222,6 +279,23 @@ def execute_sampled(
     s, controller = spec.settings, spec.controller
     M = sample_steps(rate_hz, s.step)
     T = M * s.step
+    P = max(1, CALL_STEPS // M)  # sampling periods per call
+    chain = _load_periods(controller, trajectory, discretization, M, P, toolchain, progress)
+    lay = LoopLayout(controller)
+    steps = s.n_steps + 1
+    signals = _run_periods(chain, spec, lay, T, M, P, steps)
+    return _sampled_result(spec, lay, lay.signals.unpack(signals[:, :steps]), T, discretization)
+
+
+def _load_periods(controller, trajectory, discretization, M, P, toolchain, progress):
+    """The periods Function of :func:`periods_function` around the two compiled Functions.
+
+    The discrete step (``T`` an input: one artifact per controller and
+    discretization) and the held-torque arm (K = gcd(M, :data:`ARM_CHUNK`)
+    steps per call, a divisor of the period of M steps) are loaded through the
+    store (compiled with ``toolchain``); the glue of ``P`` periods per call runs
+    on the VM.
+    """
     traj_key = trajectory.key()
     disc = STORE.load(  # T is an input: one artifact per controller and discretization
         ("discrete", controller, traj_key, discretization),
@@ -236,10 +310,7 @@ def execute_sampled(
         toolchain,
         progress,
     ).function
-    lay = LoopLayout(controller)
-    steps = s.n_steps + 1
-    P = max(1, CALL_STEPS // M)  # sampling periods per call
-    chain = STORE.load(  # the VM's glue around the two compiled Functions: nothing to compile
+    return STORE.load(  # the VM's glue around the two compiled Functions: nothing to compile
         (
             "sampled_periods",
             controller,
@@ -253,10 +324,22 @@ def execute_sampled(
         lambda: periods_function(disc, arm, controller, M // K, P),
         None,
     ).function
+
+
+def _run_periods(chain, spec, lay: LoopLayout, T: float, M: int, P: int, steps: int):
+    """Every step's signals of the run, ``P`` sampling periods of ``M`` steps per call.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (size of :attr:`LoopLayout.signals`, whole calls of ``P * M``
+        steps): at least ``steps`` columns; NaN after the call where the state
+        stopped being finite.
+    """
+    s, controller = spec.settings, spec.controller
     periods = math.ceil(steps / M)
     calls = math.ceil(periods / P)
     signals = np.zeros((lay.signals.size, calls * P * M))
-    arm_rows = {name: lay.signals.slice(name) for name in ARM_SIGNALS}
     held_rows = ["tau", *controller.states.names, *controller.diagnostics.names]
     params = controller.parameters.pack(spec.parameters)
     x_c = controller.states.pack({k: spec.initial_state[k] for k in controller.states.names})
@@ -274,23 +357,30 @@ def execute_sampled(
         j0 = c * P * M
         t_k = spec.t0 + (np.arange(c * P, (c + 1) * P) * M) * s.step
         out = chain(z=z, t_k=t_k.reshape(1, -1), **fixed)
-        sig = np.asarray(out["arm_signals"])
         held = np.repeat(np.asarray(out["held"]), M, axis=1)  # each sample's, held M steps
-        i = 0
-        for name in ARM_SIGNALS:
-            size = lay.signals[name].size
-            signals[arm_rows[name], j0 : j0 + P * M] = sig[i : i + size]
-            i += size
-        i = 0
-        for name in held_rows:
-            size = lay.signals[name].size
-            signals[lay.signals.slice(name), j0 : j0 + P * M] = held[i : i + size]
-            i += size
+        columns = slice(j0, j0 + P * M)
+        _place_rows(signals, lay, ARM_SIGNALS, np.asarray(out["arm_signals"]), columns)
+        _place_rows(signals, lay, held_rows, held, columns)
         z = np.asarray(out["z_next"]).ravel()
         if not np.all(np.isfinite(z)):
             signals[:, j0 + P * M :] = np.nan
             break
-    rows = lay.signals.unpack(signals[:, :steps])
+    return signals
+
+
+def _place_rows(signals, lay: LoopLayout, names, block, columns: slice) -> None:
+    """Copy ``block``'s rows, the signals ``names`` stacked in order, into their rows of
+    ``signals`` (:attr:`LoopLayout.signals`) at ``columns``."""
+    i = 0
+    for name in names:
+        size = lay.signals[name].size
+        signals[lay.signals.slice(name), columns] = block[i : i + size]
+        i += size
+
+
+def _sampled_result(spec, lay: LoopLayout, rows: dict, T: float, discretization: str):
+    """The SimResult of a sampled-data run's signals (those before a divergence only)."""
+    controller = spec.controller
     bad = find_divergence(rows)
     unstable_at = None if bad is None else float(rows["t"][0, bad])
     if bad is not None:

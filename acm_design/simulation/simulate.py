@@ -28,8 +28,9 @@ from acm_design.analysis.environments import environment_models
 from acm_design.controllers import make_controller
 from acm_design.model.robot import RobotModel, load_model
 from acm_design.model.trajectory import Trajectory, load_trajectory
-from acm_design.simulation.closed_loop import DELAY_MODES, chunk_function
+from acm_design.simulation.closed_loop import chunk_function
 from acm_design.simulation.codegen import STORE, Artifact, Toolchain
+from acm_design.simulation.delay_mode import DELAY_MODES
 from acm_design.simulation.experiments import Experiment, ExperimentSuite, load_experiments
 from acm_design.simulation.metrics import SimResult, find_divergence, metrics
 from acm_design.simulation.runspec import RunSpec, SimSettings, build_run_spec
@@ -42,7 +43,7 @@ __all__ = ["SimResult", "SimSettings", "Simulator", "Verdict", "execute", "load_
 def load_artifact(controller, trajectory: Trajectory, chunk: int, toolchain, progress=None):
     """The chunk Function of ``controller``, compiled (or on the VM), once per process.
 
-    ``toolchain`` is a :class:`~acm_design.simulation.codegen.Toolchain`, or
+    ``toolchain`` is a :class:`~acm_design.simulation.toolchain.Toolchain`, or
     ``None`` for CasADi's VM (no code generation).
     """
     traj_key = trajectory.key()
@@ -119,28 +120,61 @@ def execute(spec: RunSpec, artifact_for) -> SimResult:
     chunk = s.chunk_for(mode, M)
     fn = artifact_for(spec.controller, chunk).function
     steps = s.n_steps + 1  # samples t_0 .. t_N
-    nx = lay.nx
     x0 = lay.state.pack(spec.initial_state)
+    call = _Caller(fn, _fixed_inputs(spec), lay.nx, lay.signals.size, chunk)
+    if mode == "sampled":
+        raise ValueError("the sampled delay mode runs in acm_design.simulation.sampled")
+    signals = _method_of_steps(call, lay, x0, M, chunk, steps)
+    return _result(spec, lay.signals.unpack(signals[:, :steps]))
+
+
+def _fixed_inputs(spec: RunSpec) -> dict:
+    """The chunk Function's inputs that are the same every chunk, by name (numbers)."""
+    s, lay = spec.settings, spec.layout
+    return {
+        "t0": spec.t0,
+        "h": s.step,
+        "delay": spec.delay,
+        "mode": float(DELAY_MODES[spec.delay_mode]),
+        "p_true": spec.p_true,
+        "friction": spec.friction_input,
+        "p_nom": spec.p_nom,
+        "params": lay.parameters.pack(spec.parameters),
+    }
+
+
+def _method_of_steps(call: _Caller, lay, x0, M: int, chunk: int, steps: int) -> np.ndarray:
+    """Every step's signals, chunk by chunk, the delay by the method of steps (T = M h).
+
+    Parameters
+    ----------
+    call : _Caller
+        The chunk Function, bound to the run's fixed inputs.
+    lay : LoopLayout
+        The closed loop's vectors.
+    x0 : ndarray
+        The initial state (packed).
+    M : int
+        Delay steps (0: no delay).
+    chunk : int
+        Steps per call (M > chunk with a delay).
+    steps : int
+        Samples of the run.
+
+    Returns
+    -------
+    ndarray
+        Shape (size of the signals, whole chunks of steps): at least ``steps``
+        columns; NaN after the chunk where the state stopped being finite.
+    """
+    nx = lay.nx
     n_chunks = -(-steps // chunk)
     # history [x_j; f_j] of every step, after M columns of rest before t0
     hist = np.zeros((2 * nx, M + n_chunks * chunk))
     hist[:nx, :M] = x0[:, None]
     signals = np.zeros((lay.signals.size, n_chunks * chunk))
     acc = np.r_[0.0, x0]
-    fixed = {
-        "t0": spec.t0,
-        "h": s.step,
-        "delay": spec.delay,
-        "mode": float(DELAY_MODES[mode]),
-        "p_true": spec.p_true,
-        "friction": spec.friction_input,
-        "p_nom": spec.p_nom,
-        "params": lay.parameters.pack(spec.parameters),
-    }
-    call = _Caller(fn, fixed, nx, lay.signals.size, chunk)
     delayed = np.zeros((4 * nx + 1, chunk))
-    if mode == "sampled":
-        raise ValueError("the sampled delay mode runs in acm_design.simulation.sampled")
     for c in range(n_chunks):
         j0 = c * chunk
         if M:  # grid values at t_j - T and t_j + h - T (column j of hist is step j - M)
@@ -152,7 +186,12 @@ def execute(spec: RunSpec, artifact_for) -> SimResult:
         if not np.all(np.isfinite(acc)):
             signals[:, j0 + chunk :] = np.nan
             break
-    rows = lay.signals.unpack(signals[:, :steps])
+    return signals
+
+
+def _result(spec: RunSpec, rows: dict) -> SimResult:
+    """The SimResult of a run's signals by name (those before a divergence only)."""
+    lay = spec.layout
     bad = find_divergence(rows)
     unstable_at = None if bad is None else float(rows["t"][0, bad])
     if bad is not None:  # keep the samples before the divergence only (no NaN rows)
@@ -163,7 +202,7 @@ def execute(spec: RunSpec, artifact_for) -> SimResult:
         signals=rows,
         unstable_at=unstable_at,
         metrics=None if bad is not None else metrics(rows, spec.controller.states.names),
-        delay_mode=mode,
+        delay_mode=spec.delay_mode,
         units={f.name: f.unit for f in lay.signals.fields},
         friction=dict(spec.friction_info),
     )

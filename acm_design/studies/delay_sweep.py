@@ -20,7 +20,7 @@ from dataclasses import replace
 
 from acm_design.errors import InputError
 from acm_design.limits import number_list
-from acm_design.simulation.closed_loop import DELAY_MODES as LOOP_DELAY_MODES
+from acm_design.simulation.delay_mode import ACTING
 from acm_design.simulation.verdict import judged_row
 
 DEFAULT_DELAYS = (
@@ -34,7 +34,7 @@ DEFAULT_DELAYS = (
     0.03,
     0.05,
 )  # [s]: at least 2 steps of h
-MODES = tuple(m for m in LOOP_DELAY_MODES if m != "none")  # the modes a delay acts in
+MODES = ACTING  # the modes a delay acts in
 CLAIM = (2.0, 3.0)  # "grows 2-3 times"
 
 

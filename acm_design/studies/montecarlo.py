@@ -226,6 +226,48 @@ def run_study(
     progress : callable, optional
         ``progress(Progress)`` after every finished task.
     """
+    batch, workers = _checked_run_options(ctx, engine, workers, batch, scheduler)
+    total = ctx.study.samples
+    tasks = tasks_of(total, batch)
+    start = time.perf_counter()
+
+    def done(results: list) -> None:  # after every finished task
+        if progress:
+            progress(progress_of(len(results) // len(ctx.study.methods), total, start))
+
+    if engine == "local":
+        results = _run_local(ctx, tasks, workers, batch, done)
+    else:
+        results = _run_on_dask(ctx, tasks, workers, batch, scheduler, done)
+    order = {m: k for k, m in enumerate(ctx.study.methods)}
+    results.sort(key=lambda s: (order[s.method], s.index))
+
+    # a sampled violation re-checked as analyze would (nothing to do without candidates)
+    def say(note: str) -> None:  # the re-check takes ~0.35 s per candidate: say so
+        if progress:
+            progress(replace(progress_of(total, total, start), note=note))
+
+    results = confirm_violations(ctx, results, threads=min(workers, cpu_count()), say=say)
+    seconds = time.perf_counter() - start
+    return StudyResult(
+        ctx, tuple(results), _run_facts(ctx, engine, workers, batch, scheduler, seconds)
+    )
+
+
+def _checked_run_options(ctx: StudyContext, engine: str, workers, batch, scheduler):
+    """The engine options of :func:`run_study` checked, with their defaults.
+
+    Returns
+    -------
+    (int, int)
+        The batch (at most the sample count) and the worker count.
+
+    Raises
+    ------
+    InputError
+        An unknown engine, a scheduler without Dask, a batch or worker count
+        out of range, or more results than fit in memory.
+    """
     if engine not in ENGINES:
         raise InputError(f"--engine = {engine!r}: expected one of {', '.join(ENGINES)}")
     if scheduler is not None and engine != "dask":
@@ -237,41 +279,65 @@ def run_study(
     batch = min(batch, total)
     default_workers = 2 if engine == "dask" else cpu_count()
     workers = default_workers if workers is None else check_number(workers, "workers", "--workers")
-    tasks = tasks_of(total, batch)
-    start = time.perf_counter()
+    return batch, workers
+
+
+def _run_local(ctx: StudyContext, tasks: list[range], workers: int, batch: int, done) -> list:
+    """Every task in this process, one after the other (compiled calls on ``workers`` threads).
+
+    The Python work of the neighbour tasks overlaps the compiled calls.
+
+    Parameters
+    ----------
+    ctx : StudyContext
+        The study.
+    tasks : list of range
+        :func:`tasks_of`.
+    workers : int
+        Threads per compiled call.
+    batch : int
+        Runs per compiled call.
+    done : callable
+        ``done(results)`` after every finished task, with the results so far.
+
+    Returns
+    -------
+    list of SampleResult
+        In task order.
+    """
     results: list = []
-    if engine == "local":  # Python work of the neighbour tasks overlaps the compiled calls
-        ev = StudyEvaluator(ctx, workers, batch)
-        with ThreadPoolExecutor(max_workers=1) as pool:
-            pending = None
-            for task in [*tasks, None]:
-                stop_if_signalled()  # an interrupt a library call swallowed stops the study
-                work = None if task is None else ev.prepare(task)
-                outputs = None if pending is None else pending[1].result()
-                nxt = None if work is None else (work, pool.submit(ev.compute, work))
-                if pending is not None:
-                    results.extend(ev.finish(pending[0], outputs))
-                    if progress:
-                        progress(progress_of(len(results) // len(ctx.study.methods), total, start))
-                pending = nxt
-    else:
-        for part in run_dask(ctx, tasks, workers, batch, scheduler):
-            stop_if_signalled()
-            results.extend(part)
-            if progress:
-                progress(progress_of(len(results) // len(ctx.study.methods), total, start))
-    order = {m: k for k, m in enumerate(ctx.study.methods)}
-    results.sort(key=lambda s: (order[s.method], s.index))
+    ev = StudyEvaluator(ctx, workers, batch)
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        pending = None
+        for task in [*tasks, None]:
+            stop_if_signalled()  # an interrupt a library call swallowed stops the study
+            work = None if task is None else ev.prepare(task)
+            outputs = None if pending is None else pending[1].result()
+            nxt = None if work is None else (work, pool.submit(ev.compute, work))
+            if pending is not None:
+                results.extend(ev.finish(pending[0], outputs))
+                done(results)
+            pending = nxt
+    return results
 
-    # a sampled violation re-checked as analyze would (nothing to do without candidates)
-    def say(note: str) -> None:  # the re-check takes ~0.35 s per candidate: say so
-        if progress:
-            progress(replace(progress_of(total, total, start), note=note))
 
-    results = confirm_violations(ctx, results, threads=min(workers, cpu_count()), say=say)
-    seconds = time.perf_counter() - start
-    runs = total * len(ctx.study.methods)
-    run = {
+def _run_on_dask(ctx: StudyContext, tasks, workers: int, batch: int, scheduler, done) -> list:
+    """Every task on a Dask cluster (:func:`~acm_design.studies.montecarlo_dask.run_dask`).
+
+    ``done(results)`` after every finished task, with the results so far.
+    """
+    results: list = []
+    for part in run_dask(ctx, tasks, workers, batch, scheduler):
+        stop_if_signalled()
+        results.extend(part)
+        done(results)
+    return results
+
+
+def _run_facts(ctx: StudyContext, engine: str, workers: int, batch: int, scheduler, seconds):
+    """The ``run`` facts of a :class:`StudyResult`: engine, speed, build (not deterministic)."""
+    runs = ctx.study.samples * len(ctx.study.methods)
+    return {
         "engine": engine,
         "workers": workers,
         "batch": batch,
@@ -284,7 +350,6 @@ def run_study(
         "compiler": None if ctx.toolchain is None else ctx.toolchain.compiler,
         "cflags": None if ctx.toolchain is None else " ".join(ctx.toolchain.cflags),
     }
-    return StudyResult(ctx, tuple(results), run)
 
 
 def sample_spec(ctx: StudyContext, index: int, method: str | None = None):

@@ -9,7 +9,7 @@ method) and yields each task's results as it finishes (``as_completed``).
 
 Compiled artifacts: before submitting, this process builds (or loads) every
 method's batch artifact for one thread per worker in the on-disk cache
-(:func:`~acm_design.simulation.codegen.cache_dir`).  Workers on this machine,
+(:func:`~acm_design.simulation.build_folders.cache_dir`).  Workers on this machine,
 or on machines that share the cache folder (``$ACM_DESIGN_CACHE`` on a shared
 file system), load it from there -- each worker process once, through its own
 artifact store; a worker that cannot see the cache compiles it itself on its

@@ -20,6 +20,7 @@ import numpy as np
 from acm_design.analysis.bounds import theorem_bounds
 from acm_design.analysis.environments import search_box
 from acm_design.analysis.uncertainty import entering_joints
+from acm_design.controllers.base import ESTIMATE_STATE, FILTER_STATE
 from acm_design.simulation.batch import BatchRunner, envelope_input
 from acm_design.simulation.codegen import STORE
 from acm_design.simulation.runspec import SimSettings, build_run_spec
@@ -203,12 +204,12 @@ class StudyEvaluator:
                 P = np.asarray(spec.parameters["P"])
                 q_d, qdot_d, _ = self.sim.trajectory(spec.t0)
                 x0 = spec.initial_state
-                x = np.r_[q_d - x0["q"], qdot_d - x0["qdot"], np.ravel(x0["xf"])]  # (3.16)
+                x = np.r_[q_d - x0["q"], qdot_d - x0["qdot"], np.ravel(x0[FILTER_STATE])]  # (3.16)
                 self.lyapunov[method] = (
                     float(np.linalg.eigvalsh(P).min()),
                     float(np.linalg.eigvals(np.linalg.solve(P, ctx.design.adaptive.Q)).real.min()),
                     float(np.linalg.norm(x)),
-                    np.ravel(x0["theta_hat"]),
+                    np.ravel(x0[ESTIMATE_STATE]),
                 )
 
     def constants(self, arms) -> list[SampledConstants]:

@@ -50,13 +50,14 @@ from scipy.special import ndtri
 
 from acm_design.errors import InputError
 from acm_design.limits import check_number
-from acm_design.model.friction import FRICTION_MODES
+from acm_design.model.friction import FrictionMode, check_mode
 from acm_design.model.params import models_dir, read_toml
+from acm_design.simulation.delay_mode import DelayMode
 
 DISTRIBUTIONS = ("fixed", "uniform", "normal", "log-uniform")
 GROUPS = ("mass", "com", "inertia", "armature")
 NOMINALS = ("rounded", "exact")
-STUDY_DELAY_MODES = ("model", "loop")
+STUDY_DELAY_MODES = (DelayMode.MODEL.value, DelayMode.LOOP.value)  # a study runs continuous
 CLIP = 3.0  # normal draws are clipped to +- CLIP standard deviations
 MAX_LOG_SPREAD = 9.0
 KNOWN = {
@@ -328,13 +329,10 @@ class Study:
             raise InputError(f"nominal = {self.nominal!r}: expected one of {', '.join(NOMINALS)}")
         check_number(self.step, "step", "step")
         check_number(self.horizon, "horizon", "horizon")
-        if self.friction not in FRICTION_MODES:
-            raise InputError(
-                f"friction mode {self.friction!r} unknown (known: {', '.join(FRICTION_MODES)})"
-            )
+        friction = FrictionMode.parse(self.friction)
         if self.friction_vs is not None:
             check_number(self.friction_vs, "friction_vs", "friction.v_s")
-            if self.friction in ("none", "viscous"):
+            if not friction.coulomb:
                 raise InputError(
                     f"friction.v_s = {self.friction_vs!r} with friction mode {self.friction!r}: "
                     "it would be ignored (it shapes the Coulomb term of modes coulomb and full)"
@@ -415,7 +413,7 @@ def parse_study(data: dict, where: str) -> Study:
             g: parse_factor(par.get(g, d.parameters[g].as_dict()), f"{lab}.parameters.{g}")
             for g in GROUPS
         },
-        friction=_choice(mode, f"{lab}.friction.mode", FRICTION_MODES),
+        friction=check_mode(mode, f"{lab}.friction.mode"),
         friction_spread=parse_factor(
             fr.get("spread", d.friction_spread.as_dict()), f"{lab}.friction.spread"
         ),

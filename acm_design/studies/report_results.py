@@ -170,6 +170,9 @@ def fit_section(fit: dict) -> dict:
 def compute_results(design: Design, progress=None, settings=None):
     """Everything the report shows, as (:class:`ReportResults`, :class:`ReportRuns`).
 
+    Each section's results come from a function of its own, called in the
+    report's order (the design analysis first, the sampling-rate study last).
+
     Raises
     ------
     CheckFailed
@@ -179,54 +182,192 @@ def compute_results(design: Design, progress=None, settings=None):
     timings = {}
     start = time.perf_counter()
     store = UncertaintyStore()  # the analysis' constants, reused by the theorem checks
-    say("design analysis (poles, Lyapunov, uncertainty constants)")
-    analysis = analyze(design, store=store)
-    if not analysis.passed:  # a design that fails an assumption is not simulated
-        raise CheckFailed(analysis.failure())
+    analysis = _design_analysis(design, store, say)
     timings["analysis_s"] = time.perf_counter() - start
 
     sim = Simulator(design=design, settings=settings, progress=say)
     roles = Roles.of(sim.suite)
     t0 = time.perf_counter()
-    artifact = sim.artifact(roles.proposed)
-    for method in roles.methods:
-        sim.artifact(method)
-    timings["compile_s"] = sum(sim.artifact(m).compile_seconds for m in roles.methods)
+    artifact, timings["compile_s"] = _build_artifacts(sim, roles)
     timings["build_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
+    comparison = _comparison_runs(sim, roles, say)
+    timings["simulations_s"] = time.perf_counter() - t0
+
+    checks, check_objects = _theorem_checks(sim, roles, comparison.by_name, store, say)
+    papers = is_papers_design(design)
+    papers_runs = _papers_design_runs(sim, design, papers, say)
+    delay, delay_runs = _delay_modes(sim, roles, say)
+    sensitivity = _sensitivity(sim, design, roles, say)
+    what_if = _what_if(sim, design, roles, say)
+    fit, delays = _papers_choices(sim, say) if papers else (None, None)
+    robust, robust_result = _robustness(sim, say, timings)
+    tight = _tightest_guarantee(sim, store, say, timings)
+    rates = _rate_study(sim, roles, say)
+    results_dict = {
+        "design": _design_section(design, papers),
+        "roles": roles.as_dict(sim.suite),
+        "model": model_section(sim, analysis),
+        "analysis": analysis.as_dict(),
+        "theorem_check": checks,
+        "simulation": _simulation_section(sim, roles, comparison, papers_runs),
+        "baselines": baselines_results(comparison.baseline_rows, roles, sim),
+        "implementation": {"rate_sweep": rates, "paper_sampling_period_s": sim.suite.delay_seconds},
+        "delay_modes": delay,
+        "sensitivity": sensitivity,
+        "what_if": what_if,
+        "interpretations": None if fit is None else fit_section(fit),
+        "delay_sweep": delays,
+        "tightest_guarantee": tight,
+        "robustness": robust,
+    }
+    results_dict["claims"] = claims(results_dict) if papers else []  # about the paper's design
+    report = ReportResults(**results_dict)
+    timings["total_s"] = time.perf_counter() - start
+    runs = ReportRuns(
+        results=comparison.by_name,
+        baselines=comparison.every,
+        checks=check_objects,
+        delay=delay_runs,
+        analysis=analysis,
+        artifact=artifact,
+        timings=timings,
+        simulator=sim,
+        robustness=robust_result,
+        roles=roles,
+    )
+    return report, runs
+
+
+def _design_analysis(design: Design, store: UncertaintyStore, say):
+    """The design analysis (poles, Lyapunov, uncertainty constants), which must pass.
+
+    Parameters
+    ----------
+    design : Design
+        The analysed design.
+    store : UncertaintyStore
+        Keeps the uncertainty constants for the theorem checks.
+    say : callable
+        Progress messages.
+
+    Returns
+    -------
+    Analysis
+        :func:`~acm_design.analysis.analyze`'s result.
+
+    Raises
+    ------
+    CheckFailed
+        If a check of the paper's assumptions fails (the design is not simulated).
+    """
+    say("design analysis (poles, Lyapunov, uncertainty constants)")
+    analysis = analyze(design, store=store)
+    if not analysis.passed:  # a design that fails an assumption is not simulated
+        raise CheckFailed(analysis.failure())
+    return analysis
+
+
+def _build_artifacts(sim: Simulator, roles: Roles):
+    """Every method's compiled closed loop, the proposed method's first.
+
+    Returns
+    -------
+    (artifact, float)
+        The proposed method's artifact and the seconds spent compiling them all.
+    """
+    artifact = sim.artifact(roles.proposed)
+    for method in roles.methods:
+        sim.artifact(method)
+    return artifact, sum(sim.artifact(m).compile_seconds for m in roles.methods)
+
+
+@dataclass(frozen=True)
+class _Comparison:
+    """Every method on every environment, and the paper's comparison among them.
+
+    Attributes
+    ----------
+    every : dict
+        Experiment name -> result, every method of the experiments file.
+    by_name : dict
+        Experiment name -> result, the paper's comparison only.
+    rows : list of dict
+        Table 2 rows of the comparison.
+    baseline_rows : list of dict
+        Table 2 rows of every run.
+    """
+
+    every: dict
+    by_name: dict
+    rows: list
+    baseline_rows: list
+
+
+def _comparison_runs(sim: Simulator, roles: Roles, say) -> _Comparison:
+    """Simulate every method in every environment (the experiments file's order)."""
     every = {}
     for exp in sim.suite.experiments(roles.methods):
         say(f"simulating {exp.name}")
         every[exp.name] = sim.run(exp)
     compared = [every[e.name] for e in sim.suite.experiments()]
-    by_name = {r.name: r for r in compared}
-    rows = table_rows(sim.suite, compared)
-    baseline_rows = table_rows(sim.suite, list(every.values()))
-    timings["simulations_s"] = time.perf_counter() - t0
+    return _Comparison(
+        every=every,
+        by_name={r.name: r for r in compared},
+        rows=table_rows(sim.suite, compared),
+        baseline_rows=table_rows(sim.suite, list(every.values())),
+    )
 
+
+def _theorem_checks(sim: Simulator, roles: Roles, by_name: dict, store, say):
+    """Theorem 2.1 along the proposed method's no-delay runs (when it has the guarantee).
+
+    Returns
+    -------
+    (dict, dict)
+        Experiment name -> its ``theorem_check`` section, and -> the live check
+        (only for the runs that were checked).
+    """
     checks, check_objects = {}, {}
-    if sim.controller(roles.proposed).theorem_2_1:  # the proposed method's guarantee
-        say("Theorem 2.1 along the no-delay runs")
-        for env in roles.no_delay:
-            name = f"{roles.proposed}/{env}"
-            res = by_name[name]
-            if res.metrics is None:
-                checks[name] = {"holds": False, "note": res.status}
-                continue
-            chk = theorem_check(sim, name, res, store=store)
-            check_objects[name] = chk
-            checks[name] = _theorem_section(chk)
+    if not sim.controller(roles.proposed).theorem_2_1:  # the proposed method's guarantee
+        return checks, check_objects
+    say("Theorem 2.1 along the no-delay runs")
+    for env in roles.no_delay:
+        name = f"{roles.proposed}/{env}"
+        res = by_name[name]
+        if res.metrics is None:
+            checks[name] = {"holds": False, "note": res.status}
+            continue
+        chk = theorem_check(sim, name, res, store=store)
+        check_objects[name] = chk
+        checks[name] = _theorem_section(chk)
+    return checks, check_objects
 
-    papers = is_papers_design(design)
-    papers_runs = None
-    # the paper's gains and design parameters in your experiments (payload, rounding)
+
+def _papers_design_runs(sim: Simulator, design: Design, papers: bool, say) -> dict | None:
+    """The paper's design on the same experiments, beside the user's design.
+
+    The paper's gains and design parameters with your experiments' settings
+    (payload, rounding); None for the paper's own design or one that equals it.
+    """
     reference = replace(load_design(design.source), settings=design.settings)
-    if not papers and design_file_text(reference) != design_file_text(design):
-        say("the paper's design, for comparison")  # your design beside it, same experiments
-        ref = sim.variant(design=reference)
-        papers_runs = {e.name: figures_of(ref.run(e)) for e in sim.suite.experiments()}
+    if papers or design_file_text(reference) == design_file_text(design):
+        return None
+    say("the paper's design, for comparison")  # your design beside it, same experiments
+    ref = sim.variant(design=reference)
+    return {e.name: figures_of(ref.run(e)) for e in sim.suite.experiments()}
 
+
+def _delay_modes(sim: Simulator, roles: Roles, say):
+    """The delay environment's runs under each delay interpretation, with their verdicts.
+
+    Returns
+    -------
+    (dict, dict)
+        Mode -> experiment -> figures (the ``delay_modes`` section), and
+        mode -> experiment -> result (for the figures).
+    """
     say("delay interpretations")
     delay_names = [f"{m}/{roles.delay_env}" for m in (roles.proposed, roles.baseline)]
     judged = {  # each run with its verdict (a delayed loop may sit at the edge of stability)
@@ -236,7 +377,14 @@ def compute_results(design: Design, progress=None, settings=None):
     delay = {
         mode: {n: figures_of(r, v) for n, (r, v) in runs.items()} for mode, runs in judged.items()
     }
+    return delay, delay_runs
 
+
+def _sensitivity(sim: Simulator, design: Design, roles: Roles, say) -> dict:
+    """The proposed method's runs with each design set of Table 1 (the ``sensitivity`` section).
+
+    The design's own Q and theta_0 are kept; eps, lambda and L are the set's.
+    """
     say("design-set sensitivity")
     sensitivity = {}
     for name in DESIGN_SETS:
@@ -251,7 +399,18 @@ def compute_results(design: Design, progress=None, settings=None):
                 for e in sim.suite.experiments([roles.proposed])
             },
         }
+    return sensitivity
 
+
+def _what_if(sim: Simulator, design: Design, roles: Roles, say) -> list:
+    """The rounded and payload runs under each rounding rule and armature choice.
+
+    Returns
+    -------
+    list of dict
+        One per (digits, armature): the choices and the runs' figures (the
+        ``what_if`` section).
+    """
     say("what-if: rounding rule and armature inertia")
     what_if_names = [
         f"{m}/{env}"
@@ -274,22 +433,44 @@ def compute_results(design: Design, progress=None, settings=None):
                     "runs": {n: figures_of(w.run(n)) for n in what_if_names},
                 }
             )
+    return what_if
 
-    fit = delays = None
-    if papers:  # studies of the paper's own choices: not for your design
-        say("which interpretation of the paper fits Table 2")
-        fit = reproduce(
-            sim,
-            parse_grid(
-                digits=(2, 1),
-                armature=(True, False),
-                delay_modes=(sim.settings.delay_mode,),
-                step=sim.settings.step,
-                default_delay=sim.suite.delay_seconds,
-            ),
-        )
-        say("the delay claim over T")
-        delays = delay_sweep(sim, REPORT_DELAYS)
+
+def _papers_choices(sim: Simulator, say):
+    """Studies of the paper's own choices (not for your design).
+
+    Returns
+    -------
+    (dict, dict)
+        The :func:`~acm_design.studies.reproduce.reproduce` grid of which
+        interpretation fits Table 2, and the delay claim over T
+        (:func:`~acm_design.studies.delay_sweep.delay_sweep`).
+    """
+    say("which interpretation of the paper fits Table 2")
+    fit = reproduce(
+        sim,
+        parse_grid(
+            digits=(2, 1),
+            armature=(True, False),
+            delay_modes=(sim.settings.delay_mode,),
+            step=sim.settings.step,
+            default_delay=sim.suite.delay_seconds,
+        ),
+    )
+    say("the delay claim over T")
+    return fit, delay_sweep(sim, REPORT_DELAYS)
+
+
+def _robustness(sim: Simulator, say, timings: dict):
+    """The Monte Carlo robustness study and its ``robustness`` section.
+
+    Records ``montecarlo_s`` (the study and its summary) in ``timings``.
+
+    Returns
+    -------
+    (dict, StudyResult)
+        The section (study, checks, methods of the summary) and the study.
+    """
     say(f"Monte Carlo robustness ({REPORT_MC_SAMPLES} drawn arms)")
     robust_result = robustness_study(sim)
     t0 = time.perf_counter()
@@ -299,7 +480,15 @@ def compute_results(design: Design, progress=None, settings=None):
         if k in ("study", "checks", "methods")
     }
     timings["montecarlo_s"] = robust_result.run["seconds"] + time.perf_counter() - t0
+    return robust, robust_result
 
+
+def _tightest_guarantee(sim: Simulator, store, say, timings: dict) -> dict:
+    """Theorem 2.1 with the design's Q and the optimised one (the ``tightest_guarantee`` section).
+
+    The optimiser's volatile facts (seconds, evaluations, iterations) move
+    from the section to ``timings``: run.json, not results.json.
+    """
     say("the tightest guarantee over Q")
     tight = tightest_for_report(sim, store, REPORT_MAX_CONDITION)
     if "optimization" in tight:  # volatile (the optimiser's path): run.json, not results.json
@@ -307,66 +496,46 @@ def compute_results(design: Design, progress=None, settings=None):
         timings["tighten_q_s"] = o.pop("seconds")
         timings["tighten_q_evaluations"] = o.pop("evaluations")
         timings["tighten_q_iterations"] = o.pop("iterations")
+    return tight
 
+
+def _rate_study(sim: Simulator, roles: Roles, say) -> dict:
+    """Both methods of the payload environment sampled at :data:`REPORT_RATES` (Euler)."""
     say("sampling-rate study")
-    rates = rate_sweep(
+    return rate_sweep(
         sim, roles.payload_env, [roles.proposed, roles.baseline], REPORT_RATES, "euler"
     )
-    ratios = method_ratios(rows, roles.proposed, roles.baseline)
-    results_dict = {
-        "design": {
-            "gains": design.gains.describe(),
-            "adaptive": {
-                k: (v.tolist() if isinstance(v, np.ndarray) else v)
-                for k, v in design.adaptive.describe().items()
-            },
-            "settings": {
-                k: getattr(design.settings, k) for k in design.settings.__dataclass_fields__
-            },
-            "experiments_file": Path(design.source).name,
-            "is_papers_design": papers,
+
+
+def _design_section(design: Design, papers: bool) -> dict:
+    """The ``design`` section: gains, adaptive parameters, settings, experiments file."""
+    return {
+        "gains": design.gains.describe(),
+        "adaptive": {
+            k: (v.tolist() if isinstance(v, np.ndarray) else v)
+            for k, v in design.adaptive.describe().items()
         },
-        "roles": roles.as_dict(sim.suite),
-        "model": model_section(sim, analysis),
-        "analysis": analysis.as_dict(),
-        "theorem_check": checks,
-        "simulation": {
-            "step": sim.settings.step,
-            "horizon": sim.settings.horizon,
-            "delay_mode": sim.settings.delay_mode,
-            "delay_seconds": sim.suite.delay_seconds,
-            "integrator": "classical RK4, fixed step",
-            "friction": by_name[f"{roles.proposed}/{roles.payload_env}"].friction,
-            "rows": rows,
-            "ratio": ratios,
-            "papers_design": papers_runs,
-        },
-        "baselines": baselines_results(baseline_rows, roles, sim),
-        "implementation": {"rate_sweep": rates, "paper_sampling_period_s": sim.suite.delay_seconds},
-        "delay_modes": delay,
-        "sensitivity": sensitivity,
-        "what_if": what_if,
-        "interpretations": None if fit is None else fit_section(fit),
-        "delay_sweep": delays,
-        "tightest_guarantee": tight,
-        "robustness": robust,
+        "settings": {k: getattr(design.settings, k) for k in design.settings.__dataclass_fields__},
+        "experiments_file": Path(design.source).name,
+        "is_papers_design": papers,
     }
-    results_dict["claims"] = claims(results_dict) if papers else []  # about the paper's design
-    report = ReportResults(**results_dict)
-    timings["total_s"] = time.perf_counter() - start
-    runs = ReportRuns(
-        results=by_name,
-        baselines=every,
-        checks=check_objects,
-        delay=delay_runs,
-        analysis=analysis,
-        artifact=artifact,
-        timings=timings,
-        simulator=sim,
-        robustness=robust_result,
-        roles=roles,
-    )
-    return report, runs
+
+
+def _simulation_section(
+    sim: Simulator, roles: Roles, comparison: _Comparison, papers_runs: dict | None
+) -> dict:
+    """The ``simulation`` section: the settings, Table 2's rows and the methods' ratios."""
+    return {
+        "step": sim.settings.step,
+        "horizon": sim.settings.horizon,
+        "delay_mode": sim.settings.delay_mode,
+        "delay_seconds": sim.suite.delay_seconds,
+        "integrator": "classical RK4, fixed step",
+        "friction": comparison.by_name[f"{roles.proposed}/{roles.payload_env}"].friction,
+        "rows": comparison.rows,
+        "ratio": method_ratios(comparison.rows, roles.proposed, roles.baseline),
+        "papers_design": papers_runs,
+    }
 
 
 def baselines_results(rows: list[dict], roles: Roles, sim: Simulator) -> dict:

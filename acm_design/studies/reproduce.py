@@ -41,7 +41,7 @@ import numpy as np
 from acm_design.errors import InputError
 from acm_design.model.friction import FRICTION_MODES
 from acm_design.model.robot import load_model
-from acm_design.simulation.closed_loop import DELAY_MODES as LOOP_DELAY_MODES
+from acm_design.simulation.delay_mode import ACTING, DelayMode
 from acm_design.simulation.experiments import Roles
 from acm_design.studies.claims import claims
 from acm_design.studies.table import FIGURES, method_ratios, table_rows
@@ -51,7 +51,7 @@ from acm_design.studies.table import FIGURES, method_ratios, table_rows
 TIE_RTOL = 1e-6
 #: |log10 ratio| counted for a figure of an unstable run (a factor of 100)
 UNSTABLE_PENALTY = 2.0
-DELAY_MODES = tuple(m for m in LOOP_DELAY_MODES if m != "none")  # the modes a delay acts in
+DELAY_MODES = ACTING  # the modes a delay acts in
 #: the command's default grid: 2 x 2 x 4 x 3 = 48 interpretations
 DEFAULT_GRID = {
     "digits": (2, 1),
@@ -133,10 +133,7 @@ def parse_grid(
                 f"reproduce: friction {f!r} unknown (known: {', '.join(FRICTION_MODES)})"
             )
     for m in axes["delay_mode"]:
-        if m not in DELAY_MODES:
-            raise InputError(
-                f"reproduce: delay mode {m!r} unknown (known: {', '.join(DELAY_MODES)})"
-            )
+        DelayMode.parse(m, "reproduce", known=DELAY_MODES)
     for T in axes["delay"]:
         k = T / step
         if not 0 < T <= 1.0 or abs(k - round(k)) > 1e-9 or round(k) < 2:
@@ -183,56 +180,15 @@ def reproduce(sim, interpretations, progress=None) -> dict:
     out = []
     for it in interpretations:
         key = (it.digits, it.armature, it.friction, it.Q)
-        if it.armature not in models:
-            models[it.armature] = load_model(sim.design.model).with_armature(it.armature)
-        design = replace(
-            sim.design,
-            settings=replace(sim.design.settings, digits=it.digits),
-            adaptive=replace(sim.design.adaptive, Q=it.Q * np.eye(sim.design.adaptive.Q.shape[0])),
-        )
-        settings = replace(sim.settings, friction=it.friction, delay_mode=it.delay_mode)
-        s = sim.variant(
-            design=design,
-            suite=replace(suite, delay_seconds=it.delay),
-            settings=settings,
-            model=models[it.armature],
-        )
+        s = _interpretation_simulator(sim, it, models)
         if key not in steady:
             say(f"reproduce: {it.label()} (no-delay runs)")
             steady[key] = [s.run(e) for e in no_delay]
         say(f"reproduce: {it.label()}")
         results = steady[key] + [s.run(e) for e in with_delay]
-        rows = table_rows(suite, results)
-        ours, paper = {}, {}
-        for row in rows:
-            for k, _, _ in FIGURES:
-                ours[(row["experiment"], k)] = row[k]
-                paper[(row["experiment"], k)] = row[f"paper_{k}"]
-        ratio = method_ratios(rows, roles["proposed"], roles["baseline"])
-        mini = {"roles": roles, "simulation": {"rows": rows, "ratio": ratio}}
-        out.append(
-            {
-                **asdict(it),
-                "label": it.label(),
-                "distance": distance(ours, paper),
-                "unstable": [r["experiment"] for r in rows if r["max_pe"] is None],
-                "rows": [
-                    {k: r[k] for k in ("experiment", "status", *_figure_keys())} for r in rows
-                ],
-                "claims": {c["id"]: c["confirmed"] for c in claims(mini)},
-            }
-        )
+        out.append(_scored(it, table_rows(suite, results), roles))
     out = rank_by_distance(out)
-    Q0 = sim.design.adaptive.Q
-    q0 = float(Q0[0, 0]) if np.array_equal(Q0, Q0[0, 0] * np.eye(Q0.shape[0])) else None
-    here = Interpretation(
-        sim.design.settings.digits,
-        bool(sim.model.arm.armature),
-        sim.settings.friction,
-        sim.settings.delay_mode,
-        suite.delay_seconds,
-        q0 if q0 is not None else float("nan"),
-    )
+    here = _default_interpretation(sim)
     default = next((r for r in out if r["label"] == here.label()), None)
     return {
         "interpretations": out,
@@ -243,6 +199,87 @@ def reproduce(sim, interpretations, progress=None) -> dict:
         else {"label": default["label"], "rank": default["rank"], "distance": default["distance"]},
         "seconds": time.perf_counter() - start,
     }
+
+
+def _interpretation_simulator(sim, it: Interpretation, models: dict):
+    """A variant of ``sim`` with the choices of ``it`` (its design, settings, delay and arm).
+
+    Parameters
+    ----------
+    sim : Simulator
+        The shared design, experiments file, model file and settings.
+    it : Interpretation
+        The choices.
+    models : dict
+        Armature flag -> arm, filled on first use (one model load per flag).
+
+    Returns
+    -------
+    Simulator
+    """
+    if it.armature not in models:
+        models[it.armature] = load_model(sim.design.model).with_armature(it.armature)
+    design = replace(
+        sim.design,
+        settings=replace(sim.design.settings, digits=it.digits),
+        adaptive=replace(sim.design.adaptive, Q=it.Q * np.eye(sim.design.adaptive.Q.shape[0])),
+    )
+    settings = replace(sim.settings, friction=it.friction, delay_mode=it.delay_mode)
+    return sim.variant(
+        design=design,
+        suite=replace(sim.suite, delay_seconds=it.delay),
+        settings=settings,
+        model=models[it.armature],
+    )
+
+
+def _scored(it: Interpretation, rows: list[dict], roles: dict) -> dict:
+    """One interpretation's entry of the grid: its distance to Table 2, figures and claims.
+
+    Parameters
+    ----------
+    it : Interpretation
+        The choices.
+    rows : list of dict
+        Its Table 2 rows (:func:`~acm_design.studies.table.table_rows`).
+    roles : dict
+        The experiments file's roles (proposed method and baseline).
+
+    Returns
+    -------
+    dict
+        The choices, ``label``, ``distance``, ``unstable``, ``rows``, ``claims``
+        (unranked).
+    """
+    ours, paper = {}, {}
+    for row in rows:
+        for k, _, _ in FIGURES:
+            ours[(row["experiment"], k)] = row[k]
+            paper[(row["experiment"], k)] = row[f"paper_{k}"]
+    ratio = method_ratios(rows, roles["proposed"], roles["baseline"])
+    mini = {"roles": roles, "simulation": {"rows": rows, "ratio": ratio}}
+    return {
+        **asdict(it),
+        "label": it.label(),
+        "distance": distance(ours, paper),
+        "unstable": [r["experiment"] for r in rows if r["max_pe"] is None],
+        "rows": [{k: r[k] for k in ("experiment", "status", *_figure_keys())} for r in rows],
+        "claims": {c["id"]: c["confirmed"] for c in claims(mini)},
+    }
+
+
+def _default_interpretation(sim) -> Interpretation:
+    """The interpretation ``sim`` itself runs (Q scale NaN when its Q is not a multiple of I)."""
+    Q0 = sim.design.adaptive.Q
+    q0 = float(Q0[0, 0]) if np.array_equal(Q0, Q0[0, 0] * np.eye(Q0.shape[0])) else None
+    return Interpretation(
+        sim.design.settings.digits,
+        bool(sim.model.arm.armature),
+        sim.settings.friction,
+        sim.settings.delay_mode,
+        sim.suite.delay_seconds,
+        q0 if q0 is not None else float("nan"),
+    )
 
 
 def rank_by_distance(rows: list[dict]) -> list[dict]:

@@ -22,9 +22,12 @@ from acm_design.analysis.design_files import merged_options
 from acm_design.analysis.environments import UncertaintyStore
 from acm_design.errors import InputError
 from acm_design.limits import check_number
+from acm_design.options import DESIGN_FIELDS
 
 #: parameters a sweep can vary: the scalar design options (matrices as a scalar x I)
 SWEEPABLE = tuple(k for k in OVERRIDES if k not in ("theta0", "box", "refine_starts", "seed"))
+#: the sweepable options that take whole numbers (their declared kind; digits: N or 'none')
+WHOLE = tuple(o.name for o in DESIGN_FIELDS if o.kind == "int") + ("digits",)
 MAX_POINTS = 400
 
 
@@ -53,13 +56,11 @@ def parse_range(text: str, log: bool = False) -> tuple[str, np.ndarray]:
     if log and (start <= 0 or stop <= 0):
         raise InputError(f"sweep {text!r}: --log needs START and STOP > 0")
     values = np.geomspace(start, stop, int(count)) if log else np.linspace(start, stop, int(count))
-    if name in ("digits", "samples"):
+    if name in WHOLE:
         values = np.unique(np.round(values))
     for v in (values[0], values[-1]):  # the same ranges as the options
-        if name not in ("kp", "kv", "L", "Q"):
-            check_number(
-                int(v) if name in ("digits", "samples") else float(v), name, f"sweep {name}"
-            )
+        if name not in ("kp", "kv", "L", "Q"):  # matrices: their entries, by load_design
+            check_number(int(v) if name in WHOLE else float(v), name, f"sweep {name}")
     return name, values
 
 
@@ -88,51 +89,77 @@ def sweep(sim, ranges: dict, experiment: str, base: dict | None = None) -> dict:
     rows = []
     for combo in itertools.product(*ranges.values()):
         values = {
-            k: (int(v) if k in ("digits", "samples") else float(v))
-            for k, v in zip(ranges, combo, strict=True)
+            k: (int(v) if k in WHOLE else float(v)) for k, v in zip(ranges, combo, strict=True)
         }
         design = load_design_options(sim.design.source, merged_options(base or {}, values))
         a = analyze(design, store=store)
-        poles = a.poles.poles
-        b = a.bounds
-        row = {
-            "values": values,
-            "poles": [[p.real, p.imag] for p in poles],
-            "slowest_pole": float(poles.real.max()),
-            "lambda_min_P": None if a.lyapunov is None else a.lyapunov.lambda_min_P,
-            "mu": None if b is None else b.mu,
-            "d0": None if b is None else b.d0,
-            "d1": None if b is None else b.d1,
-            "d2": None if b is None else b.d2,
-            "passed": a.passed,
-            "failure": a.failure(),
-        }
-        if a.poles.holds:
-            res = sim.run(experiment, design=design)
-            m = res.metrics
-            row.update(
-                {
-                    "status": res.status,
-                    "max_pe": m and m.max_pe,
-                    "pe_1": m and m.pe_1,
-                    "pe_2": m and m.pe_2,
-                    "tau_max": None if m is None else list(m.tau_max),
-                }
-            )
-        else:
-            row.update(
-                {
-                    "status": "not simulated: A is not Hurwitz (Assumption 2.1)",
-                    "max_pe": None,
-                    "pe_1": None,
-                    "pe_2": None,
-                    "tau_max": None,
-                }
-            )
+        row = _analysis_row(values, a)
+        row.update(_simulated_figures(sim, experiment, design, a))
         rows.append(row)
     return {
         "experiment": experiment,
         "parameters": list(ranges),
         "friction": sim.settings.friction,
         "rows": rows,
+    }
+
+
+def _analysis_row(values: dict, a) -> dict:
+    """A grid point's analysis: poles, the slowest one, lambda_m(P), Theorem 2.1's constants.
+
+    Parameters
+    ----------
+    values : dict
+        The swept parameters' values at this point.
+    a : Analysis
+        The point's design analysed.
+
+    Returns
+    -------
+    dict
+        ``values``, ``poles``, ``slowest_pole``, ``lambda_min_P``, ``mu``,
+        ``d0``, ``d1``, ``d2`` (None without a Lyapunov solution / bounds),
+        ``passed``, ``failure``.
+    """
+    poles = a.poles.poles
+    b = a.bounds
+    return {
+        "values": values,
+        "poles": [[p.real, p.imag] for p in poles],
+        "slowest_pole": float(poles.real.max()),
+        "lambda_min_P": None if a.lyapunov is None else a.lyapunov.lambda_min_P,
+        "mu": None if b is None else b.mu,
+        "d0": None if b is None else b.d0,
+        "d1": None if b is None else b.d1,
+        "d2": None if b is None else b.d2,
+        "passed": a.passed,
+        "failure": a.failure(),
+    }
+
+
+def _simulated_figures(sim, experiment: str, design, a) -> dict:
+    """A grid point's run of ``experiment``: status and figures (not run when A is not Hurwitz).
+
+    Returns
+    -------
+    dict
+        ``status``, ``max_pe``, ``pe_1``, ``pe_2``, ``tau_max`` (None when
+        unstable or not simulated).
+    """
+    if not a.poles.holds:
+        return {
+            "status": "not simulated: A is not Hurwitz (Assumption 2.1)",
+            "max_pe": None,
+            "pe_1": None,
+            "pe_2": None,
+            "tau_max": None,
+        }
+    res = sim.run(experiment, design=design)
+    m = res.metrics
+    return {
+        "status": res.status,
+        "max_pe": m and m.max_pe,
+        "pe_1": m and m.pe_1,
+        "pe_2": m and m.pe_2,
+        "tau_max": None if m is None else list(m.tau_max),
     }

@@ -10,6 +10,8 @@ text: :func:`acm_design.outputs.table.format_table`.
 
 from __future__ import annotations
 
+from acm_design.controllers.base import ESTIMATE_STATE
+
 FIGURES = (("max_pe", "max", "max P_e"), ("pe_1", "at1", "P_e(1)"), ("pe_2", "at2", "P_e(2)"))
 
 
@@ -44,8 +46,8 @@ def table_rows(suite, results) -> list[dict]:
         if m is not None:
             row["tau_max"] = list(m.tau_max)
             row["tau_rms"] = list(m.tau_rms)
-            if "theta_hat" in m.final_states:
-                row["theta_hat_final"] = m.final_states["theta_hat"]
+            if ESTIMATE_STATE in m.final_states:  # theta_hat of (2.7)
+                row[f"{ESTIMATE_STATE}_final"] = m.final_states[ESTIMATE_STATE]
             if m.notes:
                 row["notes"] = list(m.notes)
         rows.append(row)

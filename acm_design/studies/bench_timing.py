@@ -1,6 +1,8 @@
 """How the benchmark times a call: the median of repeated calls, within a time budget.
 
-Shared by :mod:`acm_design.outputs.bench` and :mod:`acm_design.outputs.bench_startup`.
+Shared by :mod:`acm_design.studies.bench` and the benchmark's other studies
+(:mod:`~acm_design.studies.bench_startup`, :mod:`~acm_design.studies.bench_rtb`,
+:mod:`~acm_design.studies.montecarlo_bench`).
 """
 
 from __future__ import annotations

@@ -17,8 +17,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from acm_design.outputs.bench_timing import EXPERIMENT, timed
+from acm_design.simulation.closed_loop import STEP_VARIANTS, step_function
 from acm_design.simulation.simulate import Simulator
+from acm_design.studies.bench_timing import EXPERIMENT, timed
 
 COMMAND = ("table",)
 TARGET_S = 1.5
@@ -38,8 +39,6 @@ def step_instructions(sim, method: str | None = None) -> dict:
 
     Returns ``{variant: count}`` for :data:`~acm_design.simulation.closed_loop.STEP_VARIANTS`.
     """
-    from acm_design.simulation.closed_loop import STEP_VARIANTS, step_function
-
     ctrl = sim.controller(method or sim.suite.proposed)
     traj = sim.trajectory.function()
     return {v: int(step_function(ctrl, traj, v).expand().n_instructions()) for v in STEP_VARIANTS}

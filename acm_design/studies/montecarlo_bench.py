@@ -1,5 +1,6 @@
 """Throughput of the batch runner and of a Monte Carlo study (for ``bench``; ratios in one run).
 
+:func:`montecarlo_figures` is the benchmark's Monte Carlo section:
 :func:`batch_throughput` times warm sequential :meth:`Simulator.run` calls of
 one experiment against one-call batches of the same spec
 (:class:`~acm_design.simulation.batch.BatchRunner`) with 1 and ``threads``
@@ -11,6 +12,14 @@ from __future__ import annotations
 
 import statistics
 import time
+from dataclasses import replace
+
+from acm_design.errors import InputError
+from acm_design.simulation.batch import BatchRunner
+from acm_design.studies.bench_timing import EXPERIMENT, timed
+from acm_design.studies.montecarlo import make_context, run_study
+from acm_design.studies.montecarlo_dask import prepare_artifacts
+from acm_design.studies.montecarlo_study import load_study, study_with
 
 
 def _median_seconds(fn, repeats: int) -> float:
@@ -39,8 +48,6 @@ def batch_throughput(
         ``batch_s`` ({threads: per run}), ``runs_per_s`` (the same as rates),
         ``speedup`` ({threads: sequential_s / batch_s}).
     """
-    from acm_design.simulation.batch import BatchRunner
-
     spec = sim.spec(experiment)
     sim.run(spec)  # compiled and warm
     counts = sorted({1, threads})
@@ -70,14 +77,8 @@ def study_throughput(ctx, engine: str = "local", workers: int = 2, batch: int = 
     The Dask figure includes starting the local cluster and the workers' first
     import and load of the artifacts (what a user waits for).
     """
-    from dataclasses import replace
-
-    from acm_design.studies.montecarlo import make_context, run_study
-
     batch = min(batch, ctx.study.samples)
     if engine == "dask":
-        from acm_design.studies.montecarlo_dask import prepare_artifacts
-
         prepare_artifacts(ctx, batch)
     else:
         small = replace(ctx.study, samples=batch)
@@ -95,10 +96,6 @@ def interleaved_ratio(ctx, single, rounds: int = 10, samples: int = 100, workers
     ``single()``; each round's ratio is its study's seconds per run over its
     single run's median, and the median round's figures are returned.
     """
-    from dataclasses import replace
-
-    from acm_design.studies.montecarlo import make_context, run_study
-
     small = replace(ctx.study, samples=samples)
     small_ctx = make_context(small, ctx.design, ctx.suite, ctx.model, ctx.toolchain)
     run_study(small_ctx, engine="local", workers=workers, batch=samples)  # warm
@@ -117,3 +114,54 @@ def interleaved_ratio(ctx, single, rounds: int = 10, samples: int = 100, workers
         "samples": samples,
         "spread": [trials[0][0], trials[-1][0]],
     }
+
+
+def montecarlo_figures(sim, samples: int, single_s: float, say) -> dict:
+    """Batch vs sequential runs, and a ``samples``-sample ACM study per run (local, Dask).
+
+    Parameters
+    ----------
+    sim : Simulator
+        The benchmark's simulator (compiled, warm).
+    samples : int
+        Samples of the timed ACM study.
+    single_s : float
+        The median of a warm single run of the benchmark's experiment [s].
+    say : callable
+        ``say(message)`` before each stage.
+
+    Returns
+    -------
+    dict
+        ``batch`` (:func:`batch_throughput`), ``samples``, ``single_run_s``,
+        one entry per engine (:func:`study_throughput` with the single run timed
+        after it and the ratio to both single runs, or ``{"skipped": why}``),
+        and ``interleaved`` (:func:`interleaved_ratio`) when the local study ran.
+    """
+    say("timing one-call batches against sequential runs")
+    batch = batch_throughput(sim)
+    s = sim.settings  # the study runs what the single run ran (h, horizon)
+    study = study_with(
+        load_study(), samples=samples, methods=("ACM",), step=s.step, horizon=s.horizon
+    )
+    ctx = make_context(study, sim.design, sim.suite, sim.model, sim.toolchain)
+    out = {"batch": batch, "samples": samples, "single_run_s": single_s}
+    for engine in ("local", "dask"):
+        say(f"timing a {samples}-sample ACM study ({engine})")
+        try:
+            run = study_throughput(ctx, engine=engine, workers=2, batch=100)
+        except ImportError as exc:  # dask is an optional extra
+            out[engine] = {"skipped": f"{exc} (pip install '.[dask]')"}
+            continue
+        except InputError as exc:
+            out[engine] = {"skipped": str(exc)}
+            continue
+        after, _ = timed(lambda: sim.run(EXPERIMENT), 15)
+        run["single_run_after_s"] = after
+        # against the single runs timed before and after (the machine's speed drifts)
+        run["relative_to_single_run"] = run["seconds_per_run"] / (0.5 * (single_s + after))
+        out[engine] = run
+    if "seconds_per_run" in out["local"]:
+        say("timing studies interleaved with single runs")
+        out["interleaved"] = interleaved_ratio(ctx, lambda: sim.run(EXPERIMENT))
+    return out

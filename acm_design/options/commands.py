@@ -1,0 +1,362 @@
+"""Each command's own options (its shared ones: :mod:`.design`, :mod:`.simulation`)."""
+
+from __future__ import annotations
+
+from acm_design.options.declaration import Option, Range
+from acm_design.options.design import DESIGN_SOURCES, SEED_RANGE, design_field
+from acm_design.options.simulation import (
+    DELAY_OPTIONS,
+    DISCRETIZATION,
+    FRICTION_OPTIONS,
+    RUN_OPTIONS,
+)
+
+#: machine-readable output of a command
+JSON = Option("json", "--json", "flag", "machine-readable output")
+#: a study command's figure
+PLOT = Option("plot", "--plot", "text", "write the figure (png, pdf or svg)")
+
+#: ``analyze``'s own options
+ANALYZE_OPTIONS = (
+    Option(
+        "optimize_q",
+        "--optimize-Q",
+        "choice",
+        "also choose Q of (2.5) (lambda_m(Q) = 1) for the smallest d1 of Theorem 2.1 and "
+        "simulate the design with it",
+        "Q (2.5), d1 (2.15)",
+        choices=("diagonal", "full"),
+        attribute="optimize_q",
+    ),
+    Option(
+        "max_condition",
+        "--max-condition",
+        "float",
+        "with --optimize-Q: bound on kappa(Q) = lambda_M/lambda_m of the Q searched "
+        "(default 1e6; about 10 keeps the ACM loop non-stiff at h = 0.5 ms)",
+    ),
+    JSON,
+)
+
+#: ``export-c``'s own options (its design options: DESIGN_OPTIONS)
+EXPORT_C_OPTIONS = (
+    Option("out", "--out", "text", "folder to write (new, or empty, or --force)", required=True),
+    Option(
+        "method",
+        "--method",
+        "text",
+        "method of the experiments file (default %(default)s)",
+        default="ACM",
+    ),
+    Option(
+        "rate",
+        "--rate",
+        "float",
+        "sampling rate [Hz] (default %(default)s)",
+        unit="Hz",
+        default=1000.0,
+    ),
+    DISCRETIZATION,
+    Option(
+        "trajectory",
+        "--trajectory",
+        "choice",
+        "the 4-3-4 reference inside the step, or q_d, qdot_d, qddot_d as inputs",
+        choices=("embedded", "input"),
+        default="embedded",
+    ),
+    Option("prefix", "--prefix", "text", "C symbol prefix NAME (default: the method, lower case)"),
+    Option(
+        "environment",
+        "--environment",
+        "text",
+        "true arm of example.c (an environment without delay)",
+        default="L",
+    ),
+    Option("force", "--force", "flag", "replace an existing export"),
+    Option(
+        "allow_unstable",
+        "--allow-unstable",
+        "flag",
+        "export even when the closed-loop example is not stable (unstable or marginal; "
+        "refused otherwise, exit 1)",
+    ),
+)
+
+
+#: ``model``'s own options
+MODEL_OPTIONS = (
+    Option("model", "--model", "text", "model name in models/ or a TOML path", default="puma560"),
+    Option("q", "--q", "text", "joint angles [deg], comma-separated", required=True),
+    Option("qdot", "--qdot", "text", "joint velocities [deg/s], comma-separated (default 0)"),
+    design_field("payload").but(help="point-mass payload at the hand [kg]", default=0.0),
+    design_field("digits").but(
+        help="nominal model: round inertial parameters to N significant digits (or 'none')"
+    ),
+    Option("no_armature", "--no-armature", "flag", "leave out the motor inertia Jm*G^2"),
+)
+
+#: ``trajectory``'s own options
+TRAJECTORY_OPTIONS = (
+    Option("file", "--file", "text", "trajectory name or TOML path", default="paper_trajectory"),
+    Option("t", "--t", "text", "times [s], comma-separated (default: the via-point times)"),
+)
+
+#: ``simulate``'s own options
+SIMULATE_OPTIONS = (
+    Option("csv", "--csv", "text", "write every step's signals to this CSV file"),
+    Option(
+        "plot", "--plot", "text", "write a figure (hand error, joint errors, estimates) to a PNG"
+    ),
+    Option(
+        "from_sample",
+        "--from-sample",
+        "text",
+        "DIR:INDEX: re-run one sample of a Monte Carlo study folder alone (the experiment "
+        "is then the METHOD, e.g. simulate ACM --from-sample mc:17)",
+    ),
+)
+
+#: ``table``'s own options
+TABLE_OPTIONS = (
+    Option(
+        "methods",
+        "--methods",
+        "text",
+        "comma-separated methods of the experiments file (default: the paper's ACM,CTM)",
+    ),
+)
+
+#: ``explore``'s own options
+EXPLORE_OPTIONS = (
+    Option("set", "--set", "append", "NAME=VALUE, a design change (repeatable)"),
+    Option(
+        "experiment",
+        "--experiment",
+        "text",
+        "METHOD/ENV: the method shown first and the environment (ACM/L)",
+    ),
+    Option(
+        "environment",
+        "--environment",
+        "text",
+        "environment simulated (default: the payload one, L)",
+    ),
+    Option(
+        "methods", "--methods", "text", "methods compared (default: the proposed one and baseline)"
+    ),
+    DELAY_OPTIONS[0].but(help="delay mode of delay environments: model (default), loop, sampled"),
+    Option(
+        "snapshot",
+        "--snapshot",
+        "text",
+        "no window: write the explorer's figure (png, pdf or svg) and exit",
+    ),
+    Option(
+        "save_design",
+        "--save-design",
+        "text",
+        "write the design as a design file (TOML); in the window, where 'save design' "
+        "writes (default explore_design.toml)",
+    ),
+    Option(
+        "export_dir",
+        "--export-dir",
+        "text",
+        "folder the window's 'export C' button writes (default explore_export)",
+        default="explore_export",
+    ),
+)
+
+#: ``sweep``'s own options
+SWEEP_OPTIONS = (
+    Option(
+        "experiment",
+        "--experiment",
+        "text",
+        "METHOD/ENV simulated (default ACM/L)",
+        default="ACM/L",
+    ),
+    Option("log", "--log", "flag", "log-spaced values"),
+)
+
+#: ``rate-sweep``'s own options
+RATE_SWEEP_OPTIONS = (
+    Option("experiment", "--experiment", "text", "METHOD/ENV (default ACM/L)", default="ACM/L"),
+    Option("methods", "--methods", "text", "comma-separated methods (default: the experiment's)"),
+    Option(
+        "rates",
+        "--rates",
+        "text",
+        "comma-separated rates [Hz] (default 20,50,100,200,500,1000,2000)",
+    ),
+)
+
+#: ``reproduce``'s own options
+REPRODUCE_OPTIONS = (
+    Option(
+        "grid_digits", "--grid-digits", "text", "digits kept in the rounded model (default 2,1)"
+    ),
+    Option(
+        "grid_armature", "--grid-armature", "text", "armature inertia: on, off or on,off (default)"
+    ),
+    Option(
+        "grid_frictions",
+        "--grid-frictions",
+        "text",
+        "friction modes of the true arm (default none,viscous,coulomb,full)",
+    ),
+    Option(
+        "grid_delay_modes", "--grid-delay-modes", "text", "delay modes (default model,loop,sampled)"
+    ),
+    Option(
+        "grid_delays",
+        "--grid-delays",
+        "text",
+        "delays T [s] (default: the experiments file's, 0.05)",
+    ),
+    Option("grid_Q", "--grid-Q", "text", "scales q of Q = q I in (2.5) (default 1: Q = I)"),
+    Option("top", "--top", "int", "rows shown (default 15)", default=15),
+)
+
+#: ``delay-sweep``'s own options
+DELAY_SWEEP_OPTIONS = (
+    Option("delays", "--delays", "text", "delays T [s] (default 0.001,...,0.05)"),
+    Option("delay_modes", "--delay-modes", "text", "delay modes (default model,loop,sampled)"),
+    Option("methods", "--methods", "text", "methods (default: the proposed one and its baseline)"),
+)
+
+#: ``montecarlo``'s own options
+MONTECARLO_OPTIONS = (
+    Option(
+        "study", "--study", "text", "study file (TOML [montecarlo]; default models/montecarlo.toml)"
+    ),
+    Option(
+        "samples",
+        "--samples",
+        "int",
+        "number of samples N (default: the study's)",
+        valid=Range(
+            1,
+            10_000_000,
+            integer=True,
+            why="drawn arms of a study",
+            where="`montecarlo --samples`, `[montecarlo] samples`",
+        ),
+        limit="mc_samples",
+    ),
+    Option(
+        "seed",
+        "--seed",
+        "int",
+        "seed S: sample i draws from SeedSequence(S).spawn(N)[i]",
+        valid=SEED_RANGE,
+    ),
+    Option(
+        "methods", "--methods", "text", "comma-separated methods (default: the study's, ACM,CTM)"
+    ),
+    Option(
+        "payload_range",
+        "--payload-range",
+        "text",
+        "payload mass LO:HI [kg], uniform (M alone: fixed)",
+        unit="kg",
+        aliases=("--payload",),
+    ),
+    Option(
+        "payload_position",
+        "--payload-position",
+        "text",
+        "payload offset R [m]: uniform in [-R, R] per axis",
+    ),
+    Option(
+        "spread",
+        "--spread",
+        "text",
+        "every inertial parameter off by FRACTION[:uniform|normal|log-uniform]",
+    ),
+    FRICTION_OPTIONS[0].but(
+        help="friction of the true arms: none, viscous, coulomb, full", default=None
+    ),
+    FRICTION_OPTIONS[1].but(
+        help="v_s [rad/s] of the Coulomb term's smooth sign (default: the study's or model file's)"
+    ),
+    DELAY_OPTIONS[1].but(help="computational delay T [s] (0: none; default: the study's)"),
+    DELAY_OPTIONS[0].but(
+        help="how the delay acts: model (N_o, D_o late; default) or loop (torque late)"
+    ),
+    Option("tolerance", "--tolerance", "float", "a stable sample fails above this max P_e [mm]"),
+    Option(
+        "engine",
+        "--engine",
+        "choice",
+        "local threads or Dask",
+        choices=("local", "dask"),
+        default="local",
+    ),
+    Option(
+        "dask_scheduler",
+        "--dask-scheduler",
+        "text",
+        "address of a running Dask scheduler (tcp://host:8786)",
+    ),
+    Option(
+        "workers",
+        "--workers",
+        "int",
+        "threads (local; default the CPUs) or Dask workers (2)",
+        valid=Range(
+            1,
+            256,
+            integer=True,
+            why="threads of a compiled call, or Dask worker processes",
+            where="`montecarlo --workers`",
+        ),
+    ),
+    Option(
+        "batch",
+        "--batch",
+        "int",
+        "samples per task / compiled call (100)",
+        default=100,
+        valid=Range(
+            1,
+            100_000,
+            integer=True,
+            why="runs per compiled call, samples per task",
+            where="`montecarlo --batch`",
+        ),
+    ),
+    RUN_OPTIONS[0].but(help="RK4 step h [s] (default: the study's)", default=None),
+    RUN_OPTIONS[1].but(help="final time [s] (default: the study's)", default=None),
+    DESIGN_SOURCES[0],  # --experiments, as every design command has it
+    DESIGN_SOURCES[1].but(help="design file (TOML)"),
+    DESIGN_SOURCES[2],
+)
+
+#: ``montecarlo``'s output folder (after its --json)
+MONTECARLO_OUTPUT_OPTIONS = (
+    Option(
+        "out", "--out", "text", "folder: montecarlo.json, samples.csv, figures, study/design TOML"
+    ),
+)
+
+#: ``report``'s own options
+REPORT_OPTIONS = (
+    Option("out", "--out", "text", "output folder (default reports/)", default="reports"),
+    Option("format", "--format", "text", "md, html or md,html (default)", default="md,html"),
+)
+
+#: ``bench``'s own options
+BENCH_OPTIONS = (
+    Option(
+        "repeats",
+        "--repeats",
+        "int",
+        "timed runs per variant (median)",
+        default=5,
+        valid=Range(
+            1, 1000, integer=True, why="timed runs per benchmark variant", where="`bench --repeats`"
+        ),
+    ),
+)

@@ -1,0 +1,111 @@
+"""The options of every simulation: integration, the true arm's friction, the delay, sampling."""
+
+from __future__ import annotations
+
+from acm_design.options.declaration import Option, Range
+
+#: the integration of every simulation (SimSettings' defaults are these)
+RUN_OPTIONS = (
+    Option(
+        "step",
+        "--step",
+        "float",
+        "RK4 step h [s] (default %(default)s)",
+        "",
+        "s",
+        default=0.0005,
+        valid=Range(1e-6, 0.01, unit="s", why="RK4 step h", where="`--step`"),
+    ),
+    Option(
+        "horizon",
+        "--horizon",
+        "float",
+        "final time [s] (default %(default)s)",
+        "Section 4",
+        "s",
+        default=2.0,
+        valid=Range(0, 1e4, low_open=True, unit="s", why="final time", where="`--horizon`"),
+    ),
+)
+#: the true arm's joint friction (never the controllers' nominal model's)
+FRICTION_OPTIONS = (
+    Option(
+        "friction",
+        "--friction",
+        "text",
+        "joint friction of the true arm: none (the paper's (3.1); default), viscous, "
+        "coulomb, full (roboticstoolbox's Puma560 values)",
+        default="none",
+    ),
+    Option(
+        "friction_vs",
+        "--friction-vs",
+        "float",
+        "v_s [rad/s] of the Coulomb term's smooth sign tanh(qdot/v_s) (default: the model file's)",
+        unit="rad/s",
+        valid=Range(
+            0,
+            10,
+            low_open=True,
+            unit="rad/s",
+            why="velocity scale v_s of the true arm's smooth Coulomb sign tanh(qdot / v_s)",
+            where="`--friction-vs`, `friction.v_s` (model file)",
+        ),
+    ),
+)
+#: how a sampled-data controller's states advance over a period (simulate, table,
+#: rate-sweep, export-c)
+DISCRETIZATION = Option(
+    "discretization",
+    "--discretization",
+    "choice",
+    "how a sampled-data controller's states advance over a period (default %(default)s)",
+    choices=("euler", "rk4"),
+    default="euler",
+)
+#: how the delay of the delay environments acts
+DELAY_OPTIONS = (
+    Option(
+        "delay_mode",
+        "--delay-mode",
+        "text",
+        "how the delay acts (delay environments only): model (N_o, D_o late; default), "
+        "loop (torque late), sampled (controller every T, zero-order hold), none",
+    ),
+    Option(
+        "delay",
+        "--delay",
+        "float",
+        "computational delay T [s] (default: the file's)",
+        "Section 4",
+        "s",
+        valid=Range(
+            0,
+            1,
+            low_open=True,
+            unit="s",
+            why="computational delay T (Section 4: 0.05 s)",
+            where="`--delay`, `delay.seconds`",
+        ),
+    ),
+)
+#: a sampled-data run of simulate and table
+SAMPLING_OPTIONS = (
+    Option(
+        "sample_rate",
+        "--sample-rate",
+        "float",
+        "run the controller sampled-data at this rate [Hz] (zero-order hold; what the "
+        "exported C does); its period must be a whole number of steps",
+        unit="Hz",
+        valid=Range(
+            0,
+            1e6,
+            low_open=True,
+            unit="Hz",
+            why="controller sampling rate; its period must be a whole number of steps h",
+            where="`--sample-rate`",
+        ),
+    ),
+    DISCRETIZATION,
+)
