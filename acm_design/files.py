@@ -2,6 +2,8 @@
 
 Every file the toolkit writes goes through here:
 
+* :class:`JsonDocument` -- the base of a result whose fields are the top-level
+  keys of its documented JSON: ``to_json()`` and ``from_json()`` at the edge.
 * :func:`dumps` -- JSON in which a non-finite float (NaN, inf) becomes
   ``null`` (never the invalid tokens ``NaN``/``Infinity``); numpy scalars and
   arrays become plain numbers and lists.  Callers that can say *why* a value is
@@ -21,6 +23,7 @@ import json
 import math
 import os
 import tempfile
+from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
@@ -48,6 +51,49 @@ def finite(obj):
     if isinstance(obj, Path):
         return str(obj)
     return obj
+
+
+class JsonDocument:
+    """Base of a frozen dataclass result whose fields are its JSON document's top-level keys.
+
+    Each field holds its JSON form (:func:`finite` is applied on construction:
+    numbers, strings, booleans, None, lists and dicts of them), so
+    :meth:`to_json` is the documented document and :meth:`from_json` reads one
+    back: ``type(r).from_json(r.to_json()) == r``.  A subclass whose fields are
+    objects of their own overrides both.
+    """
+
+    def __post_init__(self):
+        for f in fields(self):
+            object.__setattr__(self, f.name, finite(getattr(self, f.name)))
+
+    def to_json(self) -> dict:
+        """The document: one key per field, in the fields' order (plain JSON values)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    @classmethod
+    def from_json(cls, data, where: str = ""):
+        """The result of a document :meth:`to_json` wrote (one-line InputError otherwise).
+
+        Parameters
+        ----------
+        data : dict
+            The document (e.g. ``json.loads`` of a file).
+        where : str
+            What it came from, for messages (a file name).
+        """
+        label = where or cls.__name__
+        if not isinstance(data, dict):
+            raise InputError(f"{label}: expected a JSON object, not {type(data).__name__}")
+        names = [f.name for f in fields(cls)]
+        unknown = sorted(set(data) - set(names))
+        missing = [n for n in names if n not in data]
+        if unknown or missing:
+            parts = ([f"unknown key(s) {', '.join(unknown)}"] if unknown else []) + (
+                [f"missing key(s) {', '.join(missing)}"] if missing else []
+            )
+            raise InputError(f"{label}: not a {cls.__name__} document ({'; '.join(parts)})")
+        return cls(**{n: data[n] for n in names})
 
 
 def dumps(obj, **kwargs) -> str:

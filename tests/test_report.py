@@ -1201,7 +1201,7 @@ def test_a_non_finite_figure_is_null(fast, computed, monkeypatch, tmp_path):
     from acm_design.studies.report_results import ReportResults
 
     results, runs = computed
-    bad = copy.deepcopy(results.as_dict())
+    bad = copy.deepcopy(results.to_json())
     bad["theorem_check"]["ACM/L"]["conservatism"] = float("inf")
     bad["simulation"]["rows"][2]["pe_1"] = float("nan")
     bad = ReportResults(**bad)
@@ -1307,3 +1307,15 @@ def test_the_paper_s_design_in_other_experiments_is_not_set_beside_itself(result
     tables = [str(t) for t in markdown_tables(md) if t[0] and t[0].startswith(("Headline", "Pos"))]
     assert len(tables) == 2 and not any("paper's design" in t for t in tables)
     assert "The design is the paper's; its experiments are not" in md
+
+
+def test_the_report_results_read_back_equal(computed):
+    """ReportResults at the edge: to_json() is results.json's sections, from_json() the same
+    results again; a document of another kind is refused in one line."""
+    from acm_design.studies.report_results import ReportResults
+
+    results, _ = computed
+    document = json.loads(json.dumps(results.to_json()))  # through real JSON text
+    assert ReportResults.from_json(document) == results
+    with pytest.raises(InputError, match=r"results.json: not a ReportResults document \(unknown"):
+        ReportResults.from_json({**document, "extra": 1}, "results.json")

@@ -171,7 +171,7 @@ def write_report(
     out = prepare_out(out)
     wall = time.perf_counter()
     report, runs = compute_results(design, progress, settings)
-    results = report.as_dict()
+    results = report.to_json()
     say = progress or (lambda _m: None)
     target = Path(os.path.realpath(out))
     created = make_parents(target)

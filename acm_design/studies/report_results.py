@@ -25,6 +25,7 @@ from acm_design.analysis.design import Design, load_design
 from acm_design.analysis.design_files import design_file_text, is_papers_design
 from acm_design.analysis.environments import UncertaintyStore
 from acm_design.errors import CheckFailed
+from acm_design.files import JsonDocument
 from acm_design.model.robot import load_model
 from acm_design.simulation.experiments import Roles
 from acm_design.simulation.guarantees import theorem_check
@@ -48,13 +49,13 @@ REPORT_MAX_CONDITION = 10.0  # kappa(Q) of the report's optimised Q: the loop st
 
 
 @dataclass(frozen=True)
-class ReportResults:
+class ReportResults(JsonDocument):
     """Every number the report shows, section by section (the ``results.json`` schema).
 
     Each field is one top-level section of ``results.json`` as documented in
-    :mod:`acm_design.outputs.report`, already JSON-ready; :meth:`as_dict`
-    gives the document that is serialised (with ``schema``, ``figures`` and
-    ``environment`` added by the writer).
+    :mod:`acm_design.outputs.report`, JSON-ready; :meth:`to_json` gives the
+    document that is serialised (with ``schema``, ``figures`` and ``environment``
+    added by the writer), :meth:`from_json` reads those sections back.
     """
 
     design: dict
@@ -73,10 +74,6 @@ class ReportResults:
     delay_sweep: dict | None
     tightest_guarantee: dict
     robustness: dict
-
-    def as_dict(self) -> dict:
-        """The sections as one dict (keys as in ``results.json``)."""
-        return {name: getattr(self, name) for name in self.__dataclass_fields__}
 
 
 @dataclass
