@@ -8,8 +8,10 @@ import numpy as np
 import pytest
 
 from acm_design.analysis import analyze, format_text
+from acm_design.analysis.checks import AnalysisDocument
 from acm_design.analysis.design import load_design
 from acm_design.cli import main
+from acm_design.errors import InputError
 
 
 @pytest.fixture(scope="module")
@@ -110,3 +112,50 @@ def test_design_options_reach_the_analysis(capsys):
     data = json.loads(capsys.readouterr().out)
     assert data["design"]["gains"]["Kp"] == "100 I" and data["design"]["gains"]["Kv"] == "20 I"
     assert data["theorem_2_1"]["l_min"] == 100.0
+
+
+def test_the_document_comes_back_from_json_text(paper):
+    """AnalysisDocument at the edge: to_json() is the documented dict, from_json() reads it
+    back through real JSON text, and a wrong document is a one-line InputError."""
+    doc = paper.to_document()
+    assert list(doc.to_json()) == [
+        "design",
+        "poles",
+        "theorem_3_1",
+        "lyapunov",
+        "uncertainty",
+        "theorem_2_1",
+        "passed",
+        "status",
+        "remark_3_4",
+        "remark_3_5",
+        "checks",
+    ]
+    text = json.dumps(paper.to_json(), allow_nan=False)
+    again = AnalysisDocument.from_json(json.loads(text), "analysis.json")
+    assert again == doc and again.to_json() == paper.to_json()
+    assert json.dumps(again.to_json(), allow_nan=False) == text
+    with pytest.raises(InputError, match=r"^analysis\.json: not a AnalysisDocument document "):
+        AnalysisDocument.from_json({**json.loads(text), "extra": 1}, "analysis.json")
+    missing = {k: v for k, v in json.loads(text).items() if k != "checks"}
+    with pytest.raises(InputError, match="missing key.s. checks"):
+        AnalysisDocument.from_json(missing)
+    with pytest.raises(InputError, match="expected a JSON object, not list"):
+        AnalysisDocument.from_json([])
+
+
+def test_analyze_json_is_the_document(capsys, paper):
+    """``analyze --json`` prints exactly the analysis's document."""
+    assert main(["analyze", "--search-samples", "3000", "--json"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert printed == paper.to_json()
+    assert AnalysisDocument.from_json(printed) == paper.to_document()
+
+
+def test_a_failing_analysis_document_comes_back(capsys):
+    """A design that fails (sections not computed: null) round-trips as well."""
+    assert main(["analyze", "--search-samples", "500", "--kv", "-1", "--json"]) == 1
+    printed = json.loads(capsys.readouterr().out)
+    doc = AnalysisDocument.from_json(printed)
+    assert doc.passed is False and doc.lyapunov is None and doc.theorem_2_1 is None
+    assert doc.to_json() == printed

@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import json
 from dataclasses import replace
 
 import pytest
+from test_report import committed_text, compare_results
 
 from acm_design.cli import main
+from acm_design.errors import InputError
 from acm_design.simulation.simulate import Simulator
-from acm_design.studies.delay_sweep import delay_claim, delay_sweep
+from acm_design.studies.delay_sweep import DelaySweep, delay_claim, delay_sweep
+from acm_design.studies.report_results import REPORT_DELAYS
 
 
 def test_growth_is_the_delay_run_over_the_no_delay_run():
@@ -17,36 +21,56 @@ def test_growth_is_the_delay_run_over_the_no_delay_run():
     ref = sim.run("CTM/L").metrics.max_pe
     other = Simulator(suite=replace(sim.suite, delay_seconds=0.01))
     direct = other.run("CTM/LD", delay_mode="loop").metrics.max_pe
-    run = data["methods"]["CTM"]["modes"]["loop"][1]
+    run = data.methods["CTM"]["modes"]["loop"][1]
     assert run["delay"] == 0.01 and run["max_pe"] == direct
     assert run["growth"] == pytest.approx(direct / ref, rel=1e-15)
-    assert data["methods"]["CTM"]["reference_max_pe"] == ref
+    assert data.methods["CTM"]["reference_max_pe"] == ref
 
 
-def _data(growths, verdict_of_none="unstable"):
+def test_the_sweep_reads_back_and_is_the_report_s_section():
+    """DelaySweep at the edge: its fields are the document's keys in order, from_json() of
+    to_json() through real JSON text is the same sweep, and the report's sweep is the
+    committed results.json's ``delay_sweep`` section (compared as test_report compares)."""
+    sweep = delay_sweep(Simulator(), REPORT_DELAYS)
+    document = json.loads(json.dumps(sweep.to_json()))
+    assert DelaySweep.from_json(document) == sweep
+    assert list(document) == [
+        "environment",
+        "reference",
+        "delays",
+        "modes",
+        "friction",
+        "methods",
+        "claim",
+    ]
+    committed = json.loads(committed_text("results.json"))["delay_sweep"]
+    diffs = compare_results(committed, document, ("delay_sweep",))
+    assert not diffs, "\n".join(diffs[:20])
+    with pytest.raises(InputError, match=r"sweep.json: not a DelaySweep document \(missing"):
+        DelaySweep.from_json({k: v for k, v in document.items() if k != "claim"}, "sweep.json")
+
+
+def _claim(growths, verdict_of_none="unstable"):
+    """:func:`delay_claim` of ACM with one loop run per T = 0.01, 0.05 s of these growths."""
+
     def row(T, g):
         verdict = "stable" if g is not None else verdict_of_none
         return {"delay": T, "growth": g, "max_pe": g, "verdict": verdict}
 
-    return {
-        "delays": [0.01, 0.05],
-        "methods": {
-            "ACM": {
-                "modes": {"loop": [row(T, g) for T, g in zip((0.01, 0.05), growths, strict=True)]}
-            }
-        },
-    }
+    delays = [0.01, 0.05]
+    runs = [row(T, g) for T, g in zip(delays, growths, strict=True)]
+    return delay_claim(delays, {"ACM": {"modes": {"loop": runs}}}, "ACM")
 
 
 def test_the_claim_is_read_off_the_growths():
-    held = delay_claim(_data([1.2, 2.5]), "ACM")
+    held = _claim([1.2, 2.5])
     assert held["holds_at"] == [{"mode": "loop", "delay": 0.05, "growth": 2.5}]
     assert "grows 2-3 times under: loop at T = 0.05 s" in held["statement"]
-    none = delay_claim(_data([1.2, None]), "ACM")
+    none = _claim([1.2, None])
     assert none["holds_at"] == [] and "largest growth is x1.2" in none["statement"]
     assert "unstable under loop from T = 0.05 s" in none["statement"]
     assert "marginal" not in none["statement"]
-    edge = delay_claim(_data([1.2, None], verdict_of_none="marginal"), "ACM")
+    edge = _claim([1.2, None], verdict_of_none="marginal")
     assert "unstable" not in edge["statement"]
     assert "marginal (at the edge of stability) under loop at T = 0.05 s" in edge["statement"]
 

@@ -28,7 +28,13 @@ from acm_design.outputs.montecarlo_plots import draw_ecdf, draw_histogram
 from acm_design.simulation.batch import BatchRunner, envelope_input, run_structure
 from acm_design.simulation.simulate import SimSettings, Simulator
 from acm_design.studies import montecarlo_dask
-from acm_design.studies.montecarlo import make_context, rerun_sample, run_study
+from acm_design.studies.montecarlo import (
+    SampleResult,
+    StudyResult,
+    make_context,
+    rerun_sample,
+    run_study,
+)
 from acm_design.studies.montecarlo_draws import sample_arm, sample_uniforms
 from acm_design.studies.montecarlo_stats import clopper_pearson, method_summary, summary_document
 from acm_design.studies.montecarlo_study import load_study, parse_study, study_with
@@ -152,7 +158,7 @@ def test_samples_independent_of_count_and_rerunnable(study, sim):
 
 def test_local_study_reproduces_single_runs(local, ctx):
     res = local.of("ACM")
-    doc = json.loads(json.dumps(local.as_dict(), allow_nan=False))  # the Python API's form
+    doc = json.loads(json.dumps(local.to_json(), allow_nan=False))  # the Python API's form
     assert [s["index"] for s in doc["samples"]] == list(range(8))
     assert doc["samples"][5]["max_pe"] == res[5].max_pe and doc["run"]["engine"] == "local"
     assert [s.index for s in res] == list(range(8))
@@ -161,6 +167,58 @@ def test_local_study_reproduces_single_runs(local, ctx):
     s5 = res[5]
     assert (alone.metrics.max_pe, alone.metrics.tau_max) == (s5.max_pe, s5.tau_max)
     assert alone.metrics.pe_1 is None and s5.pe_1 is None  # past the 0.3 s horizon
+
+
+#: a study result's document as StudyResult.as_dict wrote it before to_json (the same keys)
+SAMPLE_KEYS = ["index", "method", "status", "unstable_at", "max_pe", "pe_1", "pe_2", "tau_max"]
+SAMPLE_KEYS += ["tau_rms", "failed", "c", "assumption_3_1", "assumption_2_2", "envelope_held"]
+SAMPLE_KEYS += ["envelope_ratio", "envelope_confirmed", "drawn"]
+RUN_KEYS = ["engine", "workers", "batch", "scheduler", "seconds", "runs", "runs_per_second"]
+RUN_KEYS += ["seconds_per_run", "compiler", "cflags"]
+
+
+def test_a_study_result_is_its_json_document_and_reads_back_equal(local):
+    """StudyResult and SampleResult at the edge: to_json() has the keys of the former
+    as_dict(), each sample's fields as they are (status derived); from_json() of it through
+    real JSON text is the same result (the context, not in the document, given beside it)."""
+    document = json.loads(json.dumps(local.to_json(), allow_nan=False))
+    assert list(document) == ["samples", "run"] and list(document["run"]) == RUN_KEYS
+    assert document["run"] == local.run
+    for s, doc in zip(local.samples, document["samples"], strict=True):
+        assert list(doc) == SAMPLE_KEYS and doc["status"] == "stable"
+        assert {k: v for k, v in doc.items() if k != "status"} == {
+            k: list(v) if isinstance(v, tuple) else v for k, v in vars(s).items()
+        }
+        assert SampleResult.from_json(doc) == s
+    again = StudyResult.from_json(document, context=local.context)
+    assert again == local and type(again.samples) is tuple
+    assert summary_document(again) == summary_document(local)
+    assert samples_csv(again) == samples_csv(local)  # the folder's files: the same
+    diverged = replace(local.samples[0], unstable_at=0.105, max_pe=None, tau_max=None)
+    doc = json.loads(json.dumps(diverged.to_json()))
+    assert doc["status"] == "unstable at t = 0.1050 s" and doc["tau_max"] is None
+    assert SampleResult.from_json(doc) == diverged
+
+
+@pytest.mark.parametrize(
+    "change,message",
+    [
+        ({"status": "stable"}, r"samples\[0\]: status 'stable' disagrees with unstable_at = 0.1"),
+        ({"tau_max": None, "extra": 1}, r"samples\[0\]: not a SampleResult document \(unknown"),
+        ({"unstable_at": "soon"}, r"samples\[0\]: not a SampleResult document \(Unknown format"),
+    ],
+)
+def test_a_wrong_study_document_is_refused_in_one_line(local, change, message):
+    sample = {
+        **local.samples[0].to_json(),
+        "unstable_at": 0.1,
+        "status": "unstable at t = 0.1000 s",
+    }
+    document = {"samples": [{**sample, **change}], "run": {}}
+    with pytest.raises(InputError, match=message):
+        StudyResult.from_json(document, "mc.json")
+    with pytest.raises(InputError, match=r"mc.json: not a StudyResult document \(missing key"):
+        StudyResult.from_json({"samples": []}, "mc.json")
 
 
 def test_dask_engine_equals_local(study):

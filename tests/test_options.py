@@ -238,8 +238,8 @@ def test_renamed_options_keep_their_old_spelling_for_one_release(tmp_path, capsy
     """``--samples`` (now ``--search-samples``), the design files' and the API's ``samples``,
     ``montecarlo --payload`` (now ``--payload-range``) and ``--delay T:MODE`` (now
     ``--delay T --delay-mode MODE``): each still works, with a warning naming the new one."""
-    from acm_design.analysis.design import DeprecatedName
     from acm_design.analysis.design_files import read_design_file
+    from acm_design.analysis.experiments_file import DeprecatedName
     from acm_design.cli import DeprecatedOption, _old_delay_spelling, build_parser
 
     analyze = build_parser().commands["analyze"]

@@ -1009,7 +1009,7 @@ def test_a_second_computation_gives_the_same_numbers(report):
     first, _ = _COMPUTED["paper"]
     with another_machine():  # as the first computation
         again, _ = report_mod.compute_results(load_design(), None, None)
-    assert dumps(again.as_dict(), sort_keys=True) == dumps(first.as_dict(), sort_keys=True)
+    assert dumps(again.to_json(), sort_keys=True) == dumps(first.to_json(), sort_keys=True)
 
 
 # --------------------------------------------------------------------- output safety
@@ -1319,3 +1319,31 @@ def test_the_report_results_read_back_equal(computed):
     assert ReportResults.from_json(document) == results
     with pytest.raises(InputError, match=r"results.json: not a ReportResults document \(unknown"):
         ReportResults.from_json({**document, "extra": 1}, "results.json")
+
+
+def test_the_report_s_studies_read_back_and_are_its_sections(computed, results, committed):
+    """The rate sweep, the delay sweep and the grid of interpretations the report ran (live
+    RateSweep, DelaySweep, Reproduction): each reads back from its JSON text, results.json
+    holds their to_json() (the grid's as fit_section), and that is the committed section."""
+    from acm_design.studies.delay_sweep import DelaySweep
+    from acm_design.studies.rate_sweep import RateSweep
+    from acm_design.studies.report_sections import fit_section
+    from acm_design.studies.reproduce import Reproduction
+
+    _, runs = computed
+    studies = (
+        (RateSweep, runs.rate_sweep, ("implementation", "rate_sweep"), None),
+        (DelaySweep, runs.delay_sweep, ("delay_sweep",), None),
+        (Reproduction, runs.reproduction, ("interpretations",), fit_section),
+    )
+    for cls, study, path, section in studies:
+        assert isinstance(study, cls)
+        document = json.loads(json.dumps(study.to_json()))  # through real JSON text
+        assert cls.from_json(document) == study
+        written, golden = results, committed
+        for key in path:
+            written, golden = written[key], golden[key]
+        ours = document if section is None else json.loads(json.dumps(section(study)))
+        assert ours == written, path
+        diffs = compare_results(golden, ours, path)
+        assert not diffs, "\n".join(diffs[:20])

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import json
+import math
+from dataclasses import FrozenInstanceError
+
 import numpy as np
 import pytest
 from conftest import rtb_puma
@@ -9,8 +13,10 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import solve_continuous_lyapunov
 
 from acm_design import InputError, load_trajectory
+from acm_design.cli import main
 from acm_design.simulation.experiments import load_experiments
 from acm_design.simulation.guarantees import theorem_check
+from acm_design.simulation.metrics import Metrics, RunDocument
 from acm_design.simulation.simulate import SimSettings, Simulator
 from acm_design.studies.table import method_ratios, table_rows
 
@@ -587,3 +593,81 @@ def test_sampled_periods_in_one_call_equal_one_period_at_a_time(
     assert set(many.signals) == set(one.signals)
     for key in many.signals:
         np.testing.assert_array_equal(many.signals[key], one.signals[key], err_msg=key)
+
+
+def _through_json_text(doc: dict) -> dict:
+    return json.loads(json.dumps(doc, allow_nan=False))  # NaN/inf would raise here
+
+
+def _floats(obj):
+    if isinstance(obj, dict):
+        for v in obj.values():
+            yield from _floats(v)
+    elif isinstance(obj, list):
+        for v in obj:
+            yield from _floats(v)
+    elif isinstance(obj, float):
+        yield obj
+
+
+def test_run_and_metrics_documents_come_back_from_json_text(sim, table):
+    """SimResult.to_json() is its RunDocument (the keys of the run alone), Metrics.to_json()
+    its figures: both read back through real JSON text; a wrong document is one line."""
+    sampled = sim.run("ACM/L", sample_rate=500.0)
+    for res in (table["ACM/L"], table["ACM/LD"], table["CTM/LD"], sampled):
+        data = _through_json_text(res.to_json())
+        assert list(data) == [
+            "experiment",
+            "status",
+            "delay_mode",
+            "method",
+            "metrics",
+            "friction",
+            "sampling",
+        ]
+        assert RunDocument.from_json(data, "run.json") == res.to_document()
+        assert RunDocument.from_json(data).to_json() == res.to_json()
+        assert Metrics.from_json(data["metrics"]) == res.metrics
+        assert Metrics.from_json(res.metrics.to_json()) == res.metrics
+    assert sampled.to_json()["sampling"]["rate_hz"] == 500.0
+    with pytest.raises(FrozenInstanceError):
+        sampled.metrics = None  # a result is frozen: a changed run is a new one
+    good = _through_json_text(table["ACM/L"].to_json())
+    with pytest.raises(InputError, match=r"^run\.json: not a RunDocument document .unknown"):
+        RunDocument.from_json({**good, "signals": []}, "run.json")
+    bad = {**good, "metrics": {**good["metrics"], "tau_max": "big"}}
+    with pytest.raises(InputError, match=r"^run\.json: metrics: not a Metrics .*tau_max"):
+        RunDocument.from_json(bad, "run.json")
+    with pytest.raises(InputError, match="missing key.s. notes"):
+        Metrics.from_json({k: v for k, v in good["metrics"].items() if k != "notes"})
+
+
+@pytest.mark.parametrize("rate", [None, 100.0])
+def test_a_diverged_runs_document_has_no_nan(sim, rate):
+    """A run that diverges (the whole torque late; a sampled ACM at 100 Hz): status with the
+    time, metrics null, every number finite; it comes back from JSON text."""
+    res = (
+        sim.run("ACM/LD", delay_mode="loop") if rate is None else sim.run("ACM/L", sample_rate=rate)
+    )
+    assert res.unstable_at is not None
+    doc = res.to_json()
+    assert doc["metrics"] is None and doc["status"] == res.status
+    assert doc["status"].startswith("unstable at t = ")
+    assert all(math.isfinite(x) for x in _floats(doc))
+    assert RunDocument.from_json(_through_json_text(doc)) == res.to_document()
+
+
+def test_simulate_json_holds_the_runs_document(sim, table, capsys):
+    """``simulate --json`` is the run's document with the command's own keys around it."""
+    assert main(["simulate", "ACM/LD", "--json"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    run = _through_json_text(table["ACM/LD"].to_json())
+    assert {k: printed[k] for k in run} == run
+    assert set(printed) - set(run) == {
+        "delay_seconds",
+        "paper",
+        "step",
+        "horizon",
+        "design_set",
+        "continuous",
+    }

@@ -9,6 +9,15 @@ import pytest
 from test_error_system import joint_cubic  # det(sI - A_i) of (3.17), expanded by hand
 
 from acm_design.cli import main
+from acm_design.errors import InputError
+from acm_design.files import dumps
+from acm_design.simulation.simulate import Simulator
+from acm_design.studies.sweep import Sweep, sweep
+
+#: the document's keys as ``acm-design sweep --json`` wrote them before Sweep (a plain dict)
+KEYS = ["experiment", "parameters", "friction", "rows"]
+ROW_KEYS = ["values", "poles", "slowest_pole", "lambda_min_P", "mu", "d0", "d1", "d2", "passed"]
+ROW_KEYS += ["failure", "status", "max_pe", "pe_1", "pe_2", "tau_max"]
 
 
 def test_slowest_pole_follows_the_closed_forms(capsys):
@@ -67,13 +76,32 @@ def test_the_other_design_options_hold_at_every_point(capsys, tmp_path):
 
 def test_a_swept_lambda_replaces_a_design_file_s_kp_and_kv():
     """As --Lambda does on the command line: kp/kv of the base give way to the swept Lambda."""
-    import numpy as np
-
     from acm_design.analysis.checks import analyze
     from acm_design.analysis.design import load_design
-    from acm_design.simulation.simulate import Simulator
-    from acm_design.studies.sweep import sweep
 
     data = sweep(Simulator(), {"Lambda": np.array([10.0])}, "ACM/L", base={"kp": 9.0, "kv": 6.0})
-    (row,) = data["rows"]
+    (row,) = data.rows
     assert row["slowest_pole"] == analyze(load_design(Lambda=10.0)).poles.max_real
+
+
+def test_a_sweep_is_its_json_document_and_reads_back_equal(capsys):
+    """Sweep at the edge: the command's --json is to_json() (the keys, in the order of the
+    plain dict before Sweep); from_json() of it through real JSON text is the same result;
+    a stable point and one that diverges (nulls) both survive the trip."""
+    ranges = {"gamma": np.array([100.0, 10000.0])}
+    result = sweep(Simulator(), ranges, "ACM/L", base={"search_samples": 500})
+    argv = ["sweep", "gamma=100:10000:2", "--search-samples", "500", "--json"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert out == dumps(result.to_json(), indent=2) + "\n"  # print_json of the document
+    document = json.loads(out)
+    assert list(document) == KEYS and all(list(r) == ROW_KEYS for r in document["rows"])
+    assert (result.experiment, result.parameters, result.friction) == ("ACM/L", ["gamma"], "none")
+    stable, diverged = result.rows
+    assert stable["status"] == "stable" and stable["max_pe"] > 0 and len(stable["tau_max"]) == 3
+    assert diverged["status"].startswith("unstable at t = ") and diverged["max_pe"] is None
+    assert Sweep.from_json(document) == result
+    with pytest.raises(
+        InputError, match=r"sweep.json: not a Sweep document \(missing key\(s\) rows"
+    ):
+        Sweep.from_json({k: v for k, v in document.items() if k != "rows"}, "sweep.json")

@@ -9,7 +9,14 @@ import pytest
 
 from acm_design.analysis.design import load_design
 from acm_design.cli import main
+from acm_design.errors import InputError
 from acm_design.simulation.simulate import Simulator
+from acm_design.studies.tighten_study import TightenStudy, tighten_study
+
+#: the document's keys as the study wrote them before TightenStudy (a plain dict)
+KEYS = ["optimization", "experiment", "before", "after"]
+RUN_KEYS = ["status", "max_pe", "pe_2", "step", "d1", "mu", "d2", "max_x_norm", "conservatism"]
+RUN_KEYS += ["envelope_holds"]
 
 
 def test_the_optimised_q_is_simulated_as_its_own_design(capsys):
@@ -48,7 +55,7 @@ def test_the_report_s_search_starts_from_any_design_s_q(monkeypatch, Q, mode):
 
     def record(sim, mode, store=None, max_condition=None):
         seen.update(mode=mode, max_condition=max_condition)
-        return {"optimization": {}}
+        return TightenStudy(optimization={}, experiment="ACM/L", before={}, after={})
 
     monkeypatch.setattr(ts, "tighten_study", record)
     design = load_design(Q=Q)
@@ -58,7 +65,6 @@ def test_the_report_s_search_starts_from_any_design_s_q(monkeypatch, Q, mode):
 
 
 def test_a_design_the_search_cannot_start_from_is_said_so(monkeypatch):
-    from acm_design.errors import InputError
     from acm_design.studies import tighten_study as ts
 
     def refuse(*_a, **_k):
@@ -67,3 +73,25 @@ def test_a_design_the_search_cannot_start_from_is_said_so(monkeypatch):
     monkeypatch.setattr(ts, "tighten_study", refuse)
     out = ts.tightest_for_report(Simulator(), None, 10.0)
     assert out == {"not_applicable": "Assumption 2.1 fails"}
+
+
+def test_the_study_is_its_json_document_and_reads_back_equal(capsys):
+    """TightenStudy at the edge: analyze --optimize-Q --json's ``optimize_q`` is to_json()
+    without the search's seconds (the keys, in the order of the plain dict before it), the
+    report's section is to_json(), and from_json() of it through real JSON text is equal."""
+    from acm_design.studies.tighten_study import tightest_for_report
+
+    result = tighten_study(Simulator(), "diagonal", max_condition=10.0)
+    document = json.loads(json.dumps(result.to_json(), allow_nan=False))
+    assert list(document) == KEYS
+    assert list(document["before"]) == RUN_KEYS == list(document["after"])
+    assert result.experiment == "ACM/L" and result.optimization["seconds"] > 0
+    assert TightenStudy.from_json(document) == result
+    assert main(["analyze", "--optimize-Q", "diagonal", "--max-condition", "10", "--json"]) == 0
+    shown = json.loads(capsys.readouterr().out)["optimize_q"]
+    del document["optimization"]["seconds"]  # on stderr: the same design, the same JSON
+    assert shown == document
+    section = tightest_for_report(Simulator(), None, 10.0)
+    assert list(section) == KEYS and section["after"] == document["after"]
+    with pytest.raises(InputError, match=r"q.json: not a TightenStudy document \(unknown key"):
+        TightenStudy.from_json({**document, "extra": 1}, "q.json")

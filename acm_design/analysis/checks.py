@@ -42,10 +42,98 @@ from acm_design.analysis.error_system import (
 )
 from acm_design.analysis.uncertainty import UncertaintyConstants
 from acm_design.errors import InputError
+from acm_design.files import JsonDocument
 from acm_design.model.robot import RobotModel, load_model
 from acm_design.model.trajectory import load_trajectory
 
-__all__ = ["Analysis", "analysed_models", "analyze", "format_text", "is_theorem_3_1_form"]
+__all__ = [
+    "Analysis",
+    "AnalysisDocument",
+    "analysed_models",
+    "analyze",
+    "format_text",
+    "is_theorem_3_1_form",
+]
+
+
+@dataclass(frozen=True)
+class AnalysisDocument(JsonDocument):
+    """An analysis as documented JSON: ``acm-design analyze --json`` (:meth:`Analysis.to_json`).
+
+    One field per top-level key, each in its JSON form; the report's
+    ``results.json`` holds it as the section ``analysis``.
+    ``AnalysisDocument.from_json(analysis.to_json()) == analysis.to_document()``.
+
+    Attributes
+    ----------
+    design : dict
+        What was analysed: ``gains`` (K_p [1/s^2], K_v [1/s] of (3.11),
+        ``filter_pole (alpha)`` [1/s], beta [-] and gamma [1/s] of (3.9), as
+        given), ``adaptive`` (design set, eps of (2.9), ``leakage (lambda)``
+        [1/s] and L of (2.7), Q of (2.5), theta0), ``true_model`` and
+        ``nominal_model`` (descriptions),
+        ``box_deg`` (the searched box: [low, high] per joint [deg]),
+        ``searched_joints`` (1-based joints that enter D and N), ``Q_note``.
+    poles : dict
+        Assumption 2.1 for A of (3.17): ``values`` (its eigenvalues as [re, im]
+        [1/s]), ``max_real`` (the largest real part [1/s]), ``assumption_2_1``
+        (``max_real < 0``).
+    theorem_3_1 : bool or None
+        True when K_v = 2 Lambda, K_p = Lambda^2 for a diagonal Lambda > 0
+        (Theorem 3.1); None when the gains are not of that form.
+    lyapunov : dict or None
+        P = P^T > 0 solving (2.5) A^T P + P A = -Q: ``residual`` (spectral
+        norm of A^T P + P A + Q), ``lambda_min_P``, ``lambda_max_P``,
+        ``lambda_min_PinvQ`` (lambda_m(P^-1 Q) [1/s]); None when A is not
+        Hurwitz or no such P exists.
+    uncertainty : dict
+        Assumptions 3.1, 3.2 on the search box: ``c`` = 1 - max ||D^-1 dD||
+        of (3.4) [-], ``b1``, ``b2`` (bounds of ||D^-1|| of (3.5) [1/(kg m^2)]),
+        ``b3`` [kg m^2], ``b4`` [N m] (||dN|| <= b3 ||qdot||^2 + b4 of (3.6)),
+        ``theta`` (Lemma 3.2's [b2 b3 / c, (1 - c)/c, b2 b4 / c] of (3.21)
+        [-, -, rad/s^2]) and ``theta_norm`` (None both unless Assumption 3.1
+        holds), ``lemma_3_1_min`` (min of 1 + lambda_m(sym E) of (3.18) [-]),
+        ``assumption_3_1``, ``assumption_2_2``, ``worst`` (per constant:
+        ``value``, where it is reached ``q_deg`` [deg], ``direction`` (the unit
+        joint-velocity direction of b3, else None), the best ``sampled`` value
+        and whether IPOPT ``refined`` it).
+    theorem_2_1 : dict or None
+        Theorem 2.1's constants: ``l_min``, ``l_max`` (2.11), ``mu`` (2.12),
+        ``eps_bar`` (2.13), ``d0``, ``d1``, ``d2`` (2.14)-(2.16: d1 bounds
+        ||x|| of (3.16), d2 ||theta_hat - theta|| ultimately), ``simplified``
+        (lambda_m(P^-1 Q) >= lambda) with ``d1_simplified``, ``d2_simplified``
+        of (2.19)-(2.20) (None unless simplified); None when P or c > 0 is
+        missing.
+    passed : bool
+        Whether every check passes.
+    status : str
+        ``"all checks pass"`` or the failing checks with their figures
+        (:meth:`Analysis.failure`).
+    remark_3_4 : dict
+        The compensator (3.22)-(3.23): ``K1``, ``K2``, ``K3`` (per-joint
+        matrices), ``max_relative_error`` of its frequency response [-],
+        ``gains_error``, ``holds``, ``pid_limit`` (alpha = 0: ``K_D``,
+        ``K_P``, ``K_I``), ``pd_limit`` (gamma = 0: ``K_D``, ``K_P``).
+    remark_3_5 : dict or None
+        Remark 3.5's characteristic polynomial at alpha = 0, beta = 1:
+        ``coefficient_error``, ``pole_error``, ``pole_tolerance``, ``holds``;
+        None for non-diagonal gains.
+    checks : list of dict
+        Every check in order: ``ref`` (the paper's equation or assumption),
+        ``statement``, ``passed``, ``detail``.
+    """
+
+    design: dict
+    poles: dict
+    theorem_3_1: bool | None
+    lyapunov: dict | None
+    uncertainty: dict
+    theorem_2_1: dict | None
+    passed: bool
+    status: str
+    remark_3_4: dict
+    remark_3_5: dict | None
+    checks: list
 
 
 @dataclass(frozen=True)
@@ -242,18 +330,18 @@ class Analysis:
             why.append("c <= 0 (Assumption 3.1)")
         return "not computed: " + ", ".join(why)
 
-    def as_dict(self) -> dict:
-        """JSON-ready results with stable keys."""
+    def to_document(self) -> AnalysisDocument:
+        """The analysis as its typed document (``acm-design analyze --json``)."""
         ly = self.lyapunov
-        return {
-            "design": self._design_dict(),
-            "poles": {
+        return AnalysisDocument(
+            design=self._design_dict(),
+            poles={
                 "values": [[p.real, p.imag] for p in self.poles.poles],
                 "max_real": self.poles.max_real,
                 "assumption_2_1": self.poles.holds,
             },
-            "theorem_3_1": self.theorem_3_1,
-            "lyapunov": None
+            theorem_3_1=self.theorem_3_1,
+            lyapunov=None
             if ly is None
             else {
                 "residual": ly.residual,
@@ -261,20 +349,25 @@ class Analysis:
                 "lambda_max_P": ly.lambda_max_P,
                 "lambda_min_PinvQ": ly.lambda_min_PinvQ,
             },
-            "uncertainty": _uncertainty_dict(self.uncertainty),
-            "theorem_2_1": None if self.bounds is None else self.bounds.as_dict(),
-            "passed": self.passed,
-            "status": "all checks pass" if self.passed else self.failure(),
-            "remark_3_4": _remark_3_4_dict(self.remark_3_4),
-            "remark_3_5": None if self.remark_3_5 is None else _remark_3_5_dict(self.remark_3_5),
-            "checks": [
+            uncertainty=_uncertainty_dict(self.uncertainty),
+            theorem_2_1=None if self.bounds is None else self.bounds.as_dict(),
+            passed=self.passed,
+            status="all checks pass" if self.passed else self.failure(),
+            remark_3_4=_remark_3_4_dict(self.remark_3_4),
+            remark_3_5=None if self.remark_3_5 is None else _remark_3_5_dict(self.remark_3_5),
+            checks=[
                 {"ref": ref, "statement": s, "passed": bool(ok), "detail": d}
                 for ref, s, ok, d in self.checks()
             ],
-        }
+        )
+
+    def to_json(self) -> dict:
+        """The documented JSON of :class:`AnalysisDocument` (``analyze --json``, the report's
+        ``results.json`` section ``analysis``): plain JSON values, stable keys."""
+        return self.to_document().to_json()
 
     def _design_dict(self) -> dict:
-        """``as_dict()["design"]``: gains (3.9)-(3.11), adaptive law, models, search box."""
+        """``to_json()["design"]``: gains (3.9)-(3.11), adaptive law, models, search box."""
         u, g = self.uncertainty, self.design.gains
         return {
             "gains": {k: _jsonable(v) for k, v in g.describe().items()},
@@ -288,7 +381,7 @@ class Analysis:
 
 
 def _uncertainty_dict(u: UncertaintyConstants) -> dict:
-    """``Analysis.as_dict()["uncertainty"]``: c, b1-b4, theta and their worst cases."""
+    """``Analysis.to_json()["uncertainty"]``: c, b1-b4, theta and their worst cases."""
     return {
         "c": u.c,
         "b1": u.b1,
@@ -305,7 +398,7 @@ def _uncertainty_dict(u: UncertaintyConstants) -> dict:
 
 
 def _remark_3_4_dict(r4: Remark34) -> dict:
-    """``Analysis.as_dict()["remark_3_4"]``: K1-K3 of (3.22)-(3.23) and the PID/PD limits."""
+    """``Analysis.to_json()["remark_3_4"]``: K1-K3 of (3.22)-(3.23) and the PID/PD limits."""
     return {
         "K1": r4.K1.tolist(),
         "K2": r4.K2.tolist(),
@@ -319,7 +412,7 @@ def _remark_3_4_dict(r4: Remark34) -> dict:
 
 
 def _remark_3_5_dict(r5: Remark35) -> dict:
-    """``Analysis.as_dict()["remark_3_5"]``: the errors of the characteristic polynomial."""
+    """``Analysis.to_json()["remark_3_5"]``: the errors of the characteristic polynomial."""
     return {
         "coefficient_error": r5.coefficient_error,
         "pole_error": r5.pole_error,

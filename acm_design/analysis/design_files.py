@@ -20,8 +20,8 @@ from acm_design.analysis.design import (
     digits_value,
     load_design,
     load_design_options,
-    renamed,
 )
+from acm_design.analysis.experiments_file import renamed
 from acm_design.errors import InputError
 from acm_design.limits import check_number
 from acm_design.model.params import read_toml

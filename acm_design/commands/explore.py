@@ -37,13 +37,13 @@ def cmd_sweep(args) -> int:
         if name in base:
             raise InputError(f"sweep {name}: also given as an option or in the design file")
     sim = simulator_from_args(args, progress=stderr_progress)
-    data = sweep(sim, ranges, args.experiment, base)
+    result = sweep(sim, ranges, args.experiment, base)
     if plot_path:
-        save_plot(plot_path, (11, 4), plot_sweep, data)
+        save_plot(plot_path, (11, 4), plot_sweep, result)
     if args.json:
-        print_json(data)
+        print_json(result.to_json())
     else:
-        print(format_sweep(data))
+        print(format_sweep(result))
     return 0
 
 

@@ -125,13 +125,13 @@ def cmd_analyze(args) -> int:
         sim = Simulator(design=design, progress=stderr_progress)
         tight = tighten_study(sim, args.optimize_q, store=store, max_condition=args.max_condition)
     if args.json:
-        out = result.as_dict()
+        out = result.to_json()
         if tight is not None:  # its time goes to stderr: the same design, the same JSON
             out["optimize_q"] = {
-                **tight,
-                "optimization": {k: v for k, v in tight["optimization"].items() if k != "seconds"},
+                **tight.to_json(),
+                "optimization": {k: v for k, v in tight.optimization.items() if k != "seconds"},
             }
-            print(f"optimize-Q: {tight['optimization']['seconds']:.1f} s", file=sys.stderr)
+            print(f"optimize-Q: {tight.optimization['seconds']:.1f} s", file=sys.stderr)
         print_json(out)
     else:
         print(format_text(result))

@@ -59,26 +59,26 @@ def cmd_simulate(args) -> int:
 
 
 def _run_summary(sim, result, continuous, paper) -> dict:
-    """``simulate --json``: the run's status, metrics, settings and the paper's values."""
+    """``simulate --json``: the run's document (:meth:`SimResult.to_json`) with the command's
+    keys around it (delay, step, horizon, design set, the paper's values, the continuous run)."""
+    run = result.to_json()
+    cont = None if continuous is None else continuous.to_json()
     return {
-        "experiment": result.name,
-        "status": result.status,
-        "delay_mode": result.delay_mode,
+        "experiment": run["experiment"],
+        "status": run["status"],
+        "delay_mode": run["delay_mode"],
         "delay_seconds": sim.suite.delay_seconds if result.delay_mode != "none" else None,
-        "method": result.method,
-        "metrics": None if result.metrics is None else result.metrics.as_dict(),
+        "method": run["method"],
+        "metrics": run["metrics"],
         "paper": paper,
         "step": sim.settings.step,
         "horizon": sim.settings.horizon,
         "design_set": sim.design.adaptive.name,
-        "friction": result.friction,
-        "sampling": result.sampling,
+        "friction": run["friction"],
+        "sampling": run["sampling"],
         "continuous": None
-        if continuous is None
-        else {
-            "status": continuous.status,
-            "metrics": None if continuous.metrics is None else continuous.metrics.as_dict(),
-        },
+        if cont is None
+        else {"status": cont["status"], "metrics": cont["metrics"]},
     }
 
 
@@ -183,7 +183,7 @@ def _simulate_sample(args, csv_path, plot_path) -> int:
         "folder": str(folder),
         "method": result.method,
         "status": result.status,
-        "metrics": None if m is None else m.as_dict(),
+        "metrics": None if m is None else m.to_json(),
         "recorded_max_pe_mm": None
         if recorded is None or not recorded.get("max_pe_mm")
         else float(recorded["max_pe_mm"]),
@@ -304,7 +304,7 @@ def cmd_rate_sweep(args) -> int:
     )
     experiment = suite.get(args.experiment if sep else f"{methods[0]}/{args.experiment}")
     rates = parse_rates(args.rates, sim.settings.step)
-    data = rate_sweep(sim, experiment.environment.name, methods, rates, args.discretization)
+    sweep = rate_sweep(sim, experiment.environment.name, methods, rates, args.discretization)
     if plot_path:
         from acm_design.outputs.plots import SIZES
         from acm_design.outputs.rate_sweep import plot_rate_sweep
@@ -312,11 +312,11 @@ def cmd_rate_sweep(args) -> int:
         def draw(d, fig):  # plot_rate_sweep draws on one Axes
             return plot_rate_sweep(d, fig.subplots())
 
-        save_plot(plot_path, SIZES["rate_sweep"], draw, data)
+        save_plot(plot_path, SIZES["rate_sweep"], draw, sweep)
     if args.json:
-        print_json(data)
+        print_json(sweep.to_json())
     else:
-        print(format_rate_sweep(data))
+        print(format_rate_sweep(sweep))
     return 0
 
 

@@ -68,16 +68,16 @@ def cmd_reproduce(args) -> int:
         step=sim.settings.step,
         default_delay=sim.suite.delay_seconds,
     )
-    data = reproduce(sim, grid, progress=stderr_progress)
+    fit = reproduce(sim, grid, progress=stderr_progress)
     if plot_path:
         from acm_design.outputs.reproduce import plot_reproduce
 
-        save_plot(plot_path, (12, 5), plot_reproduce, data, top=args.top)
-    if args.json:
-        print_json({k: v for k, v in data.items() if k != "seconds"})  # same input, same JSON
-        print(f"reproduce: {data['seconds']:.1f} s", file=sys.stderr)
+        save_plot(plot_path, (12, 5), plot_reproduce, fit, top=args.top)
+    if args.json:  # same input, same JSON: the wall time goes to stderr
+        print_json({k: v for k, v in fit.to_json().items() if k != "seconds"})
+        print(f"reproduce: {fit.seconds:.1f} s", file=sys.stderr)
     else:
-        print(format_reproduce(data, top=args.top))
+        print(format_reproduce(fit, top=args.top))
     return 0
 
 
@@ -90,13 +90,13 @@ def cmd_delay_sweep(args) -> int:
     sim = simulator_from_args(args, progress=stderr_progress)
     modes = _list(args.delay_modes, "--delay-modes") or list(MODES)
     methods = method_list(args.methods) if args.methods else None
-    data = delay_sweep(sim, parse_delays(args.delays, sim.settings.step), modes, methods)
+    sweep = delay_sweep(sim, parse_delays(args.delays, sim.settings.step), modes, methods)
     if plot_path:
         from acm_design.outputs.delay_sweep import plot_delay_sweep
 
-        save_plot(plot_path, (7, 4), plot_delay_sweep, data)
+        save_plot(plot_path, (7, 4), plot_delay_sweep, sweep)
     if args.json:
-        print_json(data)
+        print_json(sweep.to_json())
     else:
-        print(format_delay_sweep(data))
+        print(format_delay_sweep(sweep))
     return 0

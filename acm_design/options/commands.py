@@ -174,7 +174,7 @@ SWEEP_OPTIONS = (
         "experiment",
         "--experiment",
         "text",
-        "METHOD/ENV simulated (default ACM/L)",
+        "METHOD/ENV simulated (default %(default)s)",
         default="ACM/L",
     ),
     Option("log", "--log", "flag", "log-spaced values"),
@@ -182,7 +182,9 @@ SWEEP_OPTIONS = (
 
 #: ``rate-sweep``'s own options
 RATE_SWEEP_OPTIONS = (
-    Option("experiment", "--experiment", "text", "METHOD/ENV (default ACM/L)", default="ACM/L"),
+    Option(
+        "experiment", "--experiment", "text", "METHOD/ENV (default %(default)s)", default="ACM/L"
+    ),
     Option("methods", "--methods", "text", "comma-separated methods (default: the experiment's)"),
     Option(
         "rates",
@@ -216,7 +218,7 @@ REPRODUCE_OPTIONS = (
         "delays T [s] (default: the experiments file's, 0.05)",
     ),
     Option("grid_Q", "--grid-Q", "text", "scales q of Q = q I in (2.5) (default 1: Q = I)"),
-    Option("top", "--top", "int", "rows shown (default 15)", default=15),
+    Option("top", "--top", "int", "rows shown (default %(default)s)", default=15),
 )
 
 #: ``delay-sweep``'s own options
@@ -317,7 +319,7 @@ MONTECARLO_OPTIONS = (
         "batch",
         "--batch",
         "int",
-        "samples per task / compiled call (100)",
+        "samples per task / compiled call (default %(default)s)",
         default=100,
         valid=Range(
             1,
@@ -343,8 +345,10 @@ MONTECARLO_OUTPUT_OPTIONS = (
 
 #: ``report``'s own options
 REPORT_OPTIONS = (
-    Option("out", "--out", "text", "output folder (default reports/)", default="reports"),
-    Option("format", "--format", "text", "md, html or md,html (default)", default="md,html"),
+    Option("out", "--out", "text", "output folder (default %(default)s/)", default="reports"),
+    Option(
+        "format", "--format", "text", "md, html or md,html (default %(default)s)", default="md,html"
+    ),
 )
 
 #: ``bench``'s own options

@@ -1,24 +1,25 @@
-"""Text and figures of :mod:`acm_design.studies.delay_sweep` (renderers: data in, text or
-artists out; nothing here computes a study or writes a file)."""
+"""Text and figures of :mod:`acm_design.studies.delay_sweep` (renderers: a
+:class:`~acm_design.studies.delay_sweep.DelaySweep` in, text or artists out; nothing here
+computes a study or writes a file)."""
 
 from __future__ import annotations
 
 import numpy as np
 from matplotlib.ticker import FuncFormatter
 
-from acm_design.studies.delay_sweep import CLAIM
+from acm_design.studies.delay_sweep import CLAIM, DelaySweep
 
 
-def format_delay_sweep(data: dict) -> str:
+def format_delay_sweep(sweep: DelaySweep) -> str:
     """The sweep as text: max P_e and growth per method, mode and T."""
-    env, ref = data["environment"], data["reference"]
-    fr = data.get("friction", "none")
+    env, ref = sweep.environment, sweep.reference
+    fr = sweep.friction
     lines = [
         f"max P_e [mm] of METHOD/{env} against the delay T; growth = / METHOD/{ref}"
         + ("" if fr == "none" else f"; friction {fr} in the true arm")
     ]
-    head = "  ".join(f"{T:>14g}" for T in data["delays"])
-    for method, m in data["methods"].items():
+    head = "  ".join(f"{T:>14g}" for T in sweep.delays)
+    for method, m in sweep.methods.items():
         lines.append(f"{method} (no delay: {_n(m['reference_max_pe'])} mm)   T [s]: {head}")
         for mode, runs in m["modes"].items():
             cells = "  ".join(
@@ -28,7 +29,7 @@ def format_delay_sweep(data: dict) -> str:
                 for r in runs
             )
             lines.append(f"  {mode:<8}{' ' * 22}{cells}")
-    lines.append(data["claim"]["statement"])
+    lines.append(sweep.claim["statement"])
     return "\n".join(lines)
 
 
@@ -36,14 +37,14 @@ def _n(x) -> str:
     return "--" if x is None else f"{x:.4g}"
 
 
-def plot_delay_sweep(data: dict, fig):
+def plot_delay_sweep(sweep: DelaySweep, fig):
     """Growth of max P_e against T, one line per method and mode; the claim's band shaded."""
     ax = fig.subplots()
     ax.axhspan(*CLAIM, color="C2", alpha=0.12, label="the paper's claim: x2-3")
     styles = {"model": "-", "loop": "--", "sampled": ":"}
     marks = {"model": "x", "loop": "+", "sampled": "1"}  # unstable runs, per delay mode
     unstable = {}
-    methods = list(data["methods"].items())
+    methods = list(sweep.methods.items())
     for k, (method, m) in reversed(list(enumerate(methods))):  # the first method drawn on top
         for mode, runs in m["modes"].items():
             T = np.array([r["delay"] for r in runs])
@@ -91,7 +92,7 @@ def plot_delay_sweep(data: dict, fig):
     ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _p: f"{v * 1e3:g}"))
     ax.xaxis.set_minor_formatter(FuncFormatter(lambda v, _p: ""))
     ax.set_xlabel("computational delay T [ms]")
-    ax.set_ylabel(f"max P_e({data['environment']}) / max P_e({data['reference']})")
+    ax.set_ylabel(f"max P_e({sweep.environment}) / max P_e({sweep.reference})")
     ax.set_title("growth of the maximum hand error with the delay (lower edge: not stable)")
     ax.grid(alpha=0.3, which="both")
     handles, labels = ax.get_legend_handles_labels()

@@ -7,7 +7,12 @@ alone (``simulate --from-sample``).  The summary it holds:
 from __future__ import annotations
 
 import csv
+import errno
 import io
+import json
+import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -83,11 +88,6 @@ def write_study(result, out, figures: bool = True) -> dict:
         ``run`` and, with ``figures``, one ECDF and one histogram per metric
         (``ecdf-max-pe.png`` ...), by name.
     """
-    import errno
-    import os
-    import shutil
-    import tempfile
-
     given = str(out)
     out = Path(os.path.realpath(out))  # a link to a folder: write where it points
     fresh = not out.exists()
@@ -191,8 +191,6 @@ def _key(k: str) -> str:
 
 def load_study_folder(folder, toolchain="environment"):
     """The ``StudyContext`` of a folder that :func:`write_study` wrote (to re-run its samples)."""
-    import json
-
     folder = Path(folder)
     for key in ("summary", "study", "design"):
         if not (folder / FILES[key]).is_file():

@@ -1,21 +1,24 @@
-"""Text and figures of :mod:`acm_design.studies.rate_sweep` (renderers: data in, text or
-artists out; nothing here computes a study or writes a file)."""
+"""Text and figures of :mod:`acm_design.studies.rate_sweep` (renderers: a
+:class:`~acm_design.studies.rate_sweep.RateSweep` in, text or artists out; nothing here
+computes a study or writes a file)."""
 
 from __future__ import annotations
 
 import numpy as np
 from matplotlib.ticker import FuncFormatter, LogFormatter, NullFormatter
 
+from acm_design.studies.rate_sweep import RateSweep
 
-def format_rate_sweep(data: dict) -> str:
+
+def format_rate_sweep(sweep: RateSweep) -> str:
     """The sweep as aligned text."""
-    rates = data["rates"]
+    rates = sweep.rates
     lines = [
-        f"sample-rate sweep: {data['environment']} environment, controller states by "
-        f"{data['discretization']}, max P_e [mm] (x continuous)",
+        f"sample-rate sweep: {sweep.environment} environment, controller states by "
+        f"{sweep.discretization}, max P_e [mm] (x continuous)",
         f"{'method':8s} {'continuous':>11s} " + " ".join(f"{r:>14g}" for r in rates),
     ]
-    for method, m in data["methods"].items():
+    for method, m in sweep.methods.items():
         cells = []
         for r in m["runs"]:
             cells.append(
@@ -26,10 +29,10 @@ def format_rate_sweep(data: dict) -> str:
         cont = "unstable" if m["continuous_max_pe"] is None else f"{m['continuous_max_pe']:.4g}"
         lines.append(f"{method:8s} {cont:>11s} " + " ".join(cells))
     lines.append("")
-    for method, m in data["methods"].items():
+    for method, m in sweep.methods.items():
         lines.append(
             f"{method}: slowest stable rate {_hz(m['slowest_stable_hz'])}; slowest rate within "
-            f"{data['tolerance']:.0%} of the continuous design "
+            f"{sweep.tolerance:.0%} of the continuous design "
             f"{_hz(m['slowest_within_tolerance_hz'])}"
             + (
                 f"; marginal at {', '.join(f'{r:g}' for r in m['marginal_hz'])} Hz"
@@ -44,13 +47,13 @@ def _hz(value) -> str:
     return "none of the tested" if value is None else f"{value:g} Hz"
 
 
-def plot_rate_sweep(data: dict, ax):
+def plot_rate_sweep(sweep: RateSweep, ax):
     """max P_e against the rate per method (log-log), the continuous level dashed.
 
     Returns the artists drawn on ``ax``.
     """
     artists = []
-    for k, (method, m) in enumerate(data["methods"].items()):
+    for k, (method, m) in enumerate(sweep.methods.items()):
         rates = np.array([r["rate_hz"] for r in m["runs"]])
         pe = np.array([np.nan if r["max_pe"] is None else r["max_pe"] for r in m["runs"]])
         (line,) = ax.loglog(rates, pe, "o-", color=f"C{k}", label=method)
@@ -68,11 +71,11 @@ def plot_rate_sweep(data: dict, ax):
     ax.xaxis.set_minor_formatter(NullFormatter())
     ax.yaxis.set_major_formatter(LogFormatter())
     ax.yaxis.set_minor_formatter(LogFormatter(minor_thresholds=(2, 0.5)))
-    ax.set_xticks(sorted({r["rate_hz"] for m in data["methods"].values() for r in m["runs"]}))
+    ax.set_xticks(sorted({r["rate_hz"] for m in sweep.methods.values() for r in m["runs"]}))
     ax.set_xlabel("controller sampling rate [Hz]")
     ax.set_ylabel("max P_e [mm]")
     ax.set_title(
-        f"{data['environment']}: sampled-data vs continuous (dashed); x = not stable at that rate"
+        f"{sweep.environment}: sampled-data vs continuous (dashed); x = not stable at that rate"
     )
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)

@@ -9,6 +9,7 @@ Fig. 1 is ACM/L's joint errors, Fig. 2 CTM/L's, Fig. 3 ACM/L's estimates.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 from acm_design.controllers.base import ESTIMATE_STATE
@@ -124,10 +125,10 @@ def _study_figures(out: Path, results: dict, runs) -> dict:
     out : Path
         The report folder.
     results : dict
-        The results (``baselines``, ``implementation``, ``interpretations``,
-        ``delay_sweep``).
+        The results (``baselines``, ``interpretations``).
     runs : ReportRuns
-        The runs behind them (``delay``, ``robustness``, ``roles``, ``simulator``).
+        The runs and studies behind them (``delay``, ``robustness``, ``roles``,
+        ``simulator``, ``rate_sweep``, ``delay_sweep``, ``reproduction``).
 
     Returns
     -------
@@ -154,16 +155,19 @@ def _study_figures(out: Path, results: dict, runs) -> dict:
         out / "sample-rates.png",
         plots.SIZES["rate_sweep"],
         plots.styled(plot_rate_sweep),
-        results["implementation"]["rate_sweep"],
+        runs.rate_sweep,
         axes=True,
     )
-    if results.get("interpretations"):  # the paper's design only
-        f["fit"] = _save(out / "interpretations.png", (12, 4.6), _fit_figure, results)
+    if runs.reproduction is not None:  # the paper's design only
+        f["fit"] = _save(
+            out / "interpretations.png", (12, 4.6), _fit_figure, results, runs.reproduction
+        )
+    if runs.delay_sweep is not None:  # the paper's design only
         f["delay_sweep"] = _save(
             out / "delay-over-t.png",
             (7, 4),
             plots.styled(plot_delay_sweep),
-            results["delay_sweep"],
+            runs.delay_sweep,
         )
     if runs.robustness is not None:
         f["robustness"] = _save(out / "robustness-ecdf.png", (7, 4), _robustness_figure, runs)
@@ -195,15 +199,15 @@ def _robustness_figure(runs, fig):
     return [ax]
 
 
-def _fit_figure(results, fig):
-    """The report's grid in the form :func:`plot_reproduce` draws."""
+def _fit_figure(results, grid, fig):
+    """The report's part of the grid (its ``interpretations`` section) as :func:`plot_reproduce`
+    draws it: the top rows, the default below them; ``grid`` is the whole Reproduction."""
     fit = results["interpretations"]
     rows = [{**t, "rows": fit["best_rows"] if i == 0 else []} for i, t in enumerate(fit["top"])]
     d = fit["default"]
     if d is not None and all(t["label"] != d["label"] for t in rows):
         rows.append({**d, "rows": []})  # the default, below the top rows
-    data = {"interpretations": rows, "default": d}
-    return plots.styled(plot_reproduce)(data, fig)
+    return plots.styled(plot_reproduce)(replace(grid, interpretations=rows, default=d), fig)
 
 
 def _series(out: Path, key: str, name: str, run, signal: str, title: str) -> Path:

@@ -1,23 +1,25 @@
-"""Text and figures of :mod:`acm_design.studies.reproduce` (renderers: data in, text or
-artists out; nothing here computes a study or writes a file)."""
+"""Text and figures of :mod:`acm_design.studies.reproduce` (renderers: a
+:class:`~acm_design.studies.reproduce.Reproduction` in, text or artists out; nothing here
+computes a study or writes a file)."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from acm_design.studies.reproduce import Reproduction
 from acm_design.studies.table import FIGURES
 
 
-def format_reproduce(data: dict, top: int = 15) -> str:
+def format_reproduce(grid: Reproduction, top: int = 15) -> str:
     """The ranked grid as text (the ``top`` rows, and the default's row)."""
-    rows = data["interpretations"]
+    rows = grid.interpretations
     lines = [
-        f"{len(rows)} interpretations, each on {data['figures']} figures of Table 2; distance = "
-        f"mean |log10(ours/paper)| (unstable: {data['penalty']:g}); {data['seconds']:.1f} s",
+        f"{len(rows)} interpretations, each on {grid.figures} figures of Table 2; distance = "
+        f"mean |log10(ours/paper)| (unstable: {grid.penalty:g}); {grid.seconds:.1f} s",
         f"{'rank':>4}  {'distance':>8}  {'unstable':>8}  interpretation",
     ]
     shown = rows[:top]
-    d = data["default"]
+    d = grid.default
     if d is not None and all(r["label"] != d["label"] for r in shown):
         shown = [*shown, next(r for r in rows if r["label"] == d["label"])]
     for r in shown:
@@ -34,19 +36,19 @@ def format_reproduce(data: dict, top: int = 15) -> str:
     return "\n".join(lines)
 
 
-def plot_reproduce(data: dict, fig, top: int = 20):
+def plot_reproduce(grid: Reproduction, fig, top: int = 20):
     """Distance of the ``top`` interpretations (bars) and the best one's figures vs Table 2."""
     a1, a2 = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.1, 1]})
-    rows = data["interpretations"][:top]
+    rows = grid.interpretations[:top]
     y = np.arange(len(rows))[::-1]
-    d = data["default"]
+    d = grid.default
     colours = ["C1" if d and r["label"] == d["label"] else "C0" for r in rows]
     a1.barh(y, [r["distance"] for r in rows], color=colours)
     a1.set_yticks(y, [r["label"] for r in rows], fontsize=6)
     a1.set_xlabel("distance to Table 2: mean |log10(ours / paper)|")
     a1.set_title("interpretations ranked (orange: the model in use)")
     a1.grid(alpha=0.3, axis="x")
-    best = data["interpretations"][0]
+    best = grid.interpretations[0]
     for k, (key, _, label) in enumerate(FIGURES):
         ours = [r[key] for r in best["rows"]]
         paper = [r[f"paper_{key}"] for r in best["rows"]]

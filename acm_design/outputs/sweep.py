@@ -5,22 +5,20 @@ from __future__ import annotations
 
 import numpy as np
 
+from acm_design.studies.sweep import Sweep
 
-def format_sweep(data: dict) -> str:
+
+def format_sweep(data: Sweep) -> str:
     """The sweep as aligned text."""
-    names = data["parameters"]
+    names = data.parameters
     head = "  ".join(f"{n:>10s}" for n in names)
     lines = [
-        f"sweep of {', '.join(names)}; simulated: {data['experiment']}"
-        + (
-            ""
-            if data.get("friction", "none") == "none"
-            else f" with friction {data['friction']} in the true arm"
-        ),
+        f"sweep of {', '.join(names)}; simulated: {data.experiment}"
+        + ("" if data.friction == "none" else f" with friction {data.friction} in the true arm"),
         f"{head}  {'slowest pole':>12s} {'lambda_m(P)':>11s} {'d1':>10s} {'d2':>10s} "
         f"{'checks':>6s} {'max P_e':>10s}  status",
     ]
-    for r in data["rows"]:
+    for r in data.rows:
         vals = "  ".join(f"{r['values'][n]:10.4g}" for n in names)
 
         def cell(x, w=10):
@@ -34,17 +32,17 @@ def format_sweep(data: dict) -> str:
     return "\n".join(lines)
 
 
-def plot_sweep(data: dict, fig):
+def plot_sweep(data: Sweep, fig):
     """Pole paths (root-locus style), and d1 and max P_e against the first parameter.
 
     Returns the two axes drawn on ``fig``.
     """
     a1, a2 = fig.subplots(1, 2)
-    name = data["parameters"][0]
-    x = np.array([r["values"][name] for r in data["rows"]])
+    name = data.parameters[0]
+    x = np.array([r["values"][name] for r in data.rows])
     order = np.argsort(x)
     colours = (x - x.min()) / (np.ptp(x) or 1.0)
-    for r, c in zip(data["rows"], colours, strict=True):
+    for r, c in zip(data.rows, colours, strict=True):
         p = np.array(r["poles"])
         a1.scatter(p[:, 0], p[:, 1], s=10, color=(c, 0.2, 1 - c))
     a1.axvline(0, color="k", lw=0.8)
@@ -53,10 +51,10 @@ def plot_sweep(data: dict, fig):
     a1.set_title(f"poles of A (3.17) as {name} goes {x.min():g} (blue) -> {x.max():g} (red)")
     a1.grid(alpha=0.3)
     for key, label in (("d1", "d1 (2.15) bound on ||x||"), ("max_pe", "max P_e [mm]")):
-        y = np.array([np.nan if r[key] is None else r[key] for r in data["rows"]], float)
+        y = np.array([np.nan if r[key] is None else r[key] for r in data.rows], float)
         if np.isfinite(y).any():
             a2.semilogy(x[order], y[order], "o-", label=label)
-    bad = [r for r in data["rows"] if r["max_pe"] is None]  # unstable or not simulated
+    bad = [r for r in data.rows if r["max_pe"] is None]  # unstable or not simulated
     if bad:
         xs = [r["values"][name] for r in bad]
         a2.scatter(
@@ -70,7 +68,7 @@ def plot_sweep(data: dict, fig):
             label=f"unstable or not simulated ({len(bad)})",
         )
     a2.set_xlabel(name)
-    a2.set_title(f"guarantee and tracking of {data['experiment']}")
+    a2.set_title(f"guarantee and tracking of {data.experiment}")
     a2.grid(alpha=0.3, which="both")
     a2.legend(fontsize=8)
     return [a1, a2]

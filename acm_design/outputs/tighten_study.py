@@ -3,21 +3,22 @@ artists out; nothing here computes a study or writes a file)."""
 
 from __future__ import annotations
 
+from acm_design.studies.tighten_study import TightenStudy
 
-def format_tighten(data: dict) -> str:
+
+def format_tighten(data: TightenStudy) -> str:
     """The before/after as text."""
-    o = data["optimization"]
+    o = data.optimization
     lines = [
         f"optimize-Q ({o['mode']}, normalised {o['normalisation']}, kappa(Q) <= "
         f"{o['max_condition']:g}): d1 {o['objective_initial']:.4g} -> {o['objective_optimal']:.4g} "
         f"(x{o['improvement']:.3g} tighter; floor sqrt(2 eps_bar) = {o['d1_floor']:.4g}); "
         f"{o['seconds']:.1f} s",
         f"  {o['message']}",
-        f"  {data['experiment']}:{'':14}{'d1':>10} {'max ||x||':>10} {'d1/max||x||':>12} "
+        f"  {data.experiment}:{'':14}{'d1':>10} {'max ||x||':>10} {'d1/max||x||':>12} "
         f"{'mu':>9} {'d2':>9} {'max P_e':>9}",
     ]
-    for key, label in (("before", "the design's Q"), ("after", "optimised Q")):
-        r = data[key]
+    for r, label in ((data.before, "the design's Q"), (data.after, "optimised Q")):
         stiff = r.get("stiff")
         if r["max_pe"] is None:
             also = r.get("also_at")

@@ -90,7 +90,7 @@ class RunMetrics:
             "method": self.method,
             "status": self.status,
             "unstable_at": self.unstable_at,
-            "metrics": None if self.metrics is None else self.metrics.as_dict(),
+            "metrics": None if self.metrics is None else self.metrics.to_json(),
             "envelope": self.envelope,
             "delay_mode": self.delay_mode,
             "friction": dict(self.friction),

@@ -15,7 +15,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from acm_design.analysis.design import read_experiments, table_of
+from acm_design.analysis.experiments_file import read_experiments, table_of
 from acm_design.errors import InputError
 from acm_design.limits import check_number
 

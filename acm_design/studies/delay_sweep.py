@@ -16,9 +16,10 @@ method's growth lies in [2, 3], or that none does in the tested range.
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 from acm_design.errors import InputError
+from acm_design.files import JsonDocument
 from acm_design.limits import number_list
 from acm_design.simulation.delay_mode import ACTING
 from acm_design.simulation.verdict import judged_row
@@ -38,6 +39,44 @@ MODES = ACTING  # the modes a delay acts in
 CLAIM = (2.0, 3.0)  # "grows 2-3 times"
 
 
+@dataclass(frozen=True)
+class DelaySweep(JsonDocument):
+    """The delay claim over T: :func:`delay_sweep`'s result (the ``--json`` document).
+
+    Attributes
+    ----------
+    environment : str
+        The payload environment with the delay (LD) that every run uses.
+    reference : str
+        The same environment without the delay (L): the growth's denominator.
+    delays : list of float
+        The delays T swept [s], in the order run.
+    modes : list of str
+        The delay modes swept (:data:`MODES`).
+    friction : str
+        The true arm's joint friction mode (``none``: the paper's (3.1)).
+    methods : dict
+        Method -> ``reference_max_pe`` (max P_e of METHOD/reference [mm]; None
+        when unstable) and ``modes``: mode -> one row per T (``delay`` [s],
+        ``status``, ``verdict`` with its ``margin`` and ``amplification``
+        (:mod:`acm_design.simulation.verdict`), ``unstable_at`` [s], ``max_pe``
+        [mm], ``growth`` = max_pe / reference_max_pe [-]; figures only for a
+        stable verdict).
+    claim : dict
+        :func:`delay_claim` for the proposed method: ``holds_at`` (``mode``,
+        ``delay`` [s], ``growth`` [-] where the growth is in [2, 3]) and
+        ``statement`` (one sentence).
+    """
+
+    environment: str
+    reference: str
+    delays: list
+    modes: list
+    friction: str
+    methods: dict
+    claim: dict
+
+
 def parse_delays(text: str | None, step: float) -> tuple[float, ...]:
     """``"0.01,0.05"`` -> delays [s], each a positive whole number of steps h (one-line errors)."""
     delays = DEFAULT_DELAYS if text is None else number_list(text, "--delays", "delays [s]")
@@ -51,7 +90,7 @@ def parse_delays(text: str | None, step: float) -> tuple[float, ...]:
     return tuple(sorted(set(delays)))
 
 
-def delay_sweep(sim, delays=DEFAULT_DELAYS, modes=MODES, methods=None) -> dict:
+def delay_sweep(sim, delays=DEFAULT_DELAYS, modes=MODES, methods=None) -> DelaySweep:
     """Max P_e of METHOD/LD against T for each delay mode, and the growth over METHOD/L.
 
     Parameters
@@ -67,13 +106,8 @@ def delay_sweep(sim, delays=DEFAULT_DELAYS, modes=MODES, methods=None) -> dict:
 
     Returns
     -------
-    dict
-        ``environment`` (with delay), ``reference`` (without), ``delays``,
-        ``modes``, and per method: ``reference_max_pe`` and per mode a list of
-        runs (``delay``, ``status``, ``verdict`` with its ``margin`` and
-        ``amplification`` (:mod:`acm_design.simulation.verdict`), ``unstable_at``,
-        ``max_pe``, ``growth``; figures only for a stable verdict); ``claim``
-        (:func:`delay_claim`).
+    DelaySweep
+        The runs per method, mode and T, and the claim for the proposed method.
     """
     suite = sim.suite
     ref_env = suite.environment(payload=True, rounded=False, delay=False).name
@@ -82,14 +116,7 @@ def delay_sweep(sim, delays=DEFAULT_DELAYS, modes=MODES, methods=None) -> dict:
     for mode in modes:
         if mode not in MODES:
             raise InputError(f"delay mode {mode!r} unknown (known: {', '.join(MODES)})")
-    out = {
-        "environment": env,
-        "reference": ref_env,
-        "delays": list(delays),
-        "modes": list(modes),
-        "friction": sim.settings.friction,
-        "methods": {},
-    }
+    per_method = {}
     for method in methods:
         ref = sim.run(f"{method}/{ref_env}")
         ref_pe = None if ref.metrics is None else ref.metrics.max_pe
@@ -101,9 +128,16 @@ def delay_sweep(sim, delays=DEFAULT_DELAYS, modes=MODES, methods=None) -> dict:
                 res, verdict = s.judge(f"{method}/{env}", delay_mode=mode)
                 runs.append(judged_row({"delay": T}, res, verdict, ref_pe, "growth"))
             per_mode[mode] = runs
-        out["methods"][method] = {"reference_max_pe": ref_pe, "modes": per_mode}
-    out["claim"] = delay_claim(out, suite.proposed)
-    return out
+        per_method[method] = {"reference_max_pe": ref_pe, "modes": per_mode}
+    return DelaySweep(
+        environment=env,
+        reference=ref_env,
+        delays=list(delays),
+        modes=list(modes),
+        friction=sim.settings.friction,
+        methods=per_method,
+        claim=delay_claim(delays, per_method, suite.proposed),
+    )
 
 
 def _with_delay(sim, T: float):
@@ -114,9 +148,19 @@ def _with_delay(sim, T: float):
     return sim.variant(suite=replace(sim.suite, delay_seconds=T))
 
 
-def delay_claim(data: dict, method: str) -> dict:
-    """Where ``method``'s growth is in [2, 3]: ``holds_at`` (mode, T) pairs and a sentence."""
-    runs = data["methods"].get(method)
+def delay_claim(delays, methods: dict, method: str) -> dict:
+    """Where ``method``'s growth is in [2, 3]: ``holds_at`` (mode, T) pairs and a sentence.
+
+    Parameters
+    ----------
+    delays : sequence of float
+        The delays T swept [s].
+    methods : dict
+        Method -> its runs, as :attr:`DelaySweep.methods`.
+    method : str
+        The method the claim is about.
+    """
+    runs = methods.get(method)
     if runs is None:
         return {"holds_at": [], "statement": f"{method} was not run"}
     at = [
@@ -134,7 +178,7 @@ def delay_claim(data: dict, method: str) -> dict:
         ),
         default=None,
     )
-    T = ", ".join(f"{t:g}" for t in data["delays"])
+    T = ", ".join(f"{t:g}" for t in delays)
     if at:
         where = "; ".join(f"{a['mode']} at T = {a['delay']:g} s (x{a['growth']:.3g})" for a in at)
         statement = f"{method}'s max P_e grows 2-3 times under: {where}"

@@ -48,7 +48,11 @@ from dataclasses import dataclass, replace
 
 from acm_design.analysis.design import Design, load_design
 from acm_design.errors import InputError, stop_if_signalled
+from acm_design.files import JsonDocument, finite
 from acm_design.limits import check_memory, check_number
+from acm_design.model.robot import load_model
+from acm_design.simulation.codegen import Toolchain
+from acm_design.simulation.experiments import load_experiments
 from acm_design.simulation.runspec import SimSettings
 from acm_design.studies.montecarlo_confirm import confirm_violations
 from acm_design.studies.montecarlo_dask import run_dask
@@ -56,6 +60,7 @@ from acm_design.studies.montecarlo_draws import sample_arm
 from acm_design.studies.montecarlo_evaluate import (
     SampleResult,
     StudyEvaluator,
+    check_document,
     evaluate_samples,
 )
 from acm_design.studies.montecarlo_study import Study
@@ -108,10 +113,6 @@ def make_context(
     ``toolchain="environment"`` (default) takes ``$CC``, ``$ACM_DESIGN_CFLAGS``
     and ``$ACM_DESIGN_CACHE``; None runs CasADi's VM.
     """
-    from acm_design.model.robot import load_model
-    from acm_design.simulation.codegen import Toolchain
-    from acm_design.simulation.experiments import load_experiments
-
     design = design or load_design()
     suite = suite or load_experiments(design.source)
     methods = suite.check_methods(study.methods)
@@ -158,26 +159,61 @@ def progress_of(done: int, total: int, start: float) -> Progress:
 
 
 @dataclass(frozen=True)
-class StudyResult:
+class StudyResult(JsonDocument):
     """A finished study: every sample's results (index order, then method) and the run facts.
+
+    Its document (:meth:`to_json`) is ``{"samples": [...], "run": {...}}``:
+    each sample's :meth:`SampleResult.to_json` and the run facts.  The context
+    (the study, the design, the arm: objects) is not in it; :meth:`from_json`
+    takes it beside the document (a study folder's:
+    :func:`~acm_design.outputs.montecarlo_folder.load_study_folder`).
 
     Attributes
     ----------
-    context : StudyContext
-        What was run.
+    context : StudyContext or None
+        What was run (None: a document read back without it).
     samples : tuple of SampleResult
         Sorted by (method order, index).
     run : dict
-        Engine, workers, batch, seconds, samples per second (not deterministic).
+        ``engine``, ``workers``, ``batch``, ``scheduler``, ``seconds`` [s],
+        ``runs``, ``runs_per_second`` [1/s], ``seconds_per_run`` [s],
+        ``compiler``, ``cflags`` (not deterministic).
     """
 
-    context: StudyContext
+    context: StudyContext | None
     samples: tuple
     run: dict
 
-    def as_dict(self) -> dict:
-        """Every sample's results and the run facts (JSON-ready)."""
-        return {"samples": [s.as_dict() for s in self.samples], "run": dict(self.run)}
+    def __post_init__(self):  # the context stays an object, the run facts in JSON form
+        object.__setattr__(self, "samples", tuple(self.samples))
+        object.__setattr__(self, "run", finite(dict(self.run)))
+
+    def to_json(self) -> dict:
+        """The document: every sample's results and the run facts (not the context)."""
+        return {"samples": [s.to_json() for s in self.samples], "run": dict(self.run)}
+
+    @classmethod
+    def from_json(cls, data, where: str = "", context: StudyContext | None = None):
+        """The result of a document :meth:`to_json` wrote (one-line InputError otherwise).
+
+        Parameters
+        ----------
+        data : dict
+            The document (e.g. ``json.loads`` of it).
+        where : str
+            What it came from, for messages.
+        context : StudyContext, optional
+            What was run (not in the document).
+        """
+        label = where or cls.__name__
+        check_document(data, ("samples", "run"), cls.__name__, label)
+        if not isinstance(data["samples"], list) or not isinstance(data["run"], dict):
+            raise InputError(f"{label}: samples must be a list and run an object")
+        samples = [
+            SampleResult.from_json(s, f"{label}: samples[{i}]")
+            for i, s in enumerate(data["samples"])
+        ]
+        return cls(context, tuple(samples), data["run"])
 
     def of(self, method: str) -> list[SampleResult]:
         """The results of one method, by index."""

@@ -11,7 +11,7 @@ unit of work of either engine (:mod:`acm_design.studies.montecarlo`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from typing import TYPE_CHECKING
 
 import casadi as ca
@@ -21,9 +21,13 @@ from acm_design.analysis.bounds import theorem_bounds
 from acm_design.analysis.environments import search_box
 from acm_design.analysis.uncertainty import entering_joints
 from acm_design.controllers.base import ESTIMATE_STATE, FILTER_STATE
+from acm_design.errors import InputError
+from acm_design.files import JsonDocument, finite
+from acm_design.model.friction import check_step
 from acm_design.simulation.batch import BatchRunner, envelope_input
 from acm_design.simulation.codegen import STORE
 from acm_design.simulation.runspec import SimSettings, build_run_spec
+from acm_design.simulation.simulate import Simulator
 from acm_design.studies.montecarlo_checks import (
     CHECK_OUTPUTS,
     SampledConstants,
@@ -38,9 +42,42 @@ if TYPE_CHECKING:  # the context is built in acm_design.studies.montecarlo
     from acm_design.studies.montecarlo import StudyContext
 
 
+def check_document(data, keys, kind: str, where: str = "") -> None:
+    """One line (:class:`~acm_design.errors.InputError`) unless ``data`` is a JSON object
+    with exactly ``keys``, worded as :meth:`JsonDocument.from_json` words it.
+
+    Parameters
+    ----------
+    data : object
+        The document read.
+    keys : sequence of str
+        Its keys, in their documented order.
+    kind : str
+        The result's class name (``"SampleResult"``).
+    where : str
+        What it came from, for messages (default: ``kind``).
+    """
+    label = where or kind
+    if not isinstance(data, dict):
+        raise InputError(f"{label}: expected a JSON object, not {type(data).__name__}")
+    unknown = sorted(set(data) - set(keys))
+    missing = [k for k in keys if k not in data]
+    if unknown or missing:
+        parts = ([f"unknown key(s) {', '.join(unknown)}"] if unknown else []) + (
+            [f"missing key(s) {', '.join(missing)}"] if missing else []
+        )
+        raise InputError(f"{label}: not a {kind} document ({'; '.join(parts)})")
+
+
 @dataclass(frozen=True)
-class SampleResult:
+class SampleResult(JsonDocument):
     """One sample run by one method (module doc).
+
+    Its document (:meth:`to_json`, one element of a study's ``samples``) has
+    the fields and, after ``method``, the derived ``status`` (``"stable"`` or
+    ``"unstable at t = ... s"``); :meth:`from_json` reads it back.  The fields
+    hold plain Python values (a non-finite number: None), ``tau_max`` and
+    ``tau_rms`` tuples.
 
     Attributes
     ----------
@@ -92,6 +129,11 @@ class SampleResult:
     envelope_ratio: float | None
     envelope_confirmed: bool | None = None
 
+    def __post_init__(self):  # plain numbers as in the document; the torques stay tuples
+        for f in fields(self):
+            value = finite(getattr(self, f.name))
+            object.__setattr__(self, f.name, tuple(value) if isinstance(value, list) else value)
+
     @property
     def stable(self) -> bool:
         """Whether the run stayed bounded."""
@@ -107,8 +149,8 @@ class SampleResult:
         """max_i peak |tau_i| [N m]."""
         return None if self.tau_max is None else max(self.tau_max)
 
-    def as_dict(self) -> dict:
-        """JSON-ready form."""
+    def to_json(self) -> dict:
+        """The document: the fields, ``status`` after ``method``, ``drawn`` last."""
         return {
             "index": self.index,
             "method": self.method,
@@ -128,6 +170,32 @@ class SampleResult:
             "envelope_confirmed": self.envelope_confirmed,
             "drawn": dict(self.drawn),
         }
+
+    @classmethod
+    def from_json(cls, data, where: str = "") -> SampleResult:
+        """The result of a document :meth:`to_json` wrote (one-line InputError otherwise).
+
+        Parameters
+        ----------
+        data : dict
+            The document (e.g. one element of ``json.loads(...)["samples"]``).
+        where : str
+            What it came from, for messages.
+        """
+        label = where or cls.__name__
+        names = [f.name for f in fields(cls)]
+        check_document(data, ["status", *names], cls.__name__, label)
+        try:
+            result = cls(**{n: data[n] for n in names})
+            status = result.to_json()["status"]  # unstable_at a number (or null)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"{label}: not a {cls.__name__} document ({exc})") from None
+        if data["status"] != status:
+            raise InputError(
+                f"{label}: status {data['status']!r} disagrees with unstable_at = "
+                f"{data['unstable_at']!r} ({status!r})"
+            )
+        return result
 
 
 # ------------------------------------------------------------------------- evaluation
@@ -155,8 +223,6 @@ class StudyEvaluator:
     """
 
     def __init__(self, ctx: StudyContext, threads: int, batch: int):
-        from acm_design.simulation.simulate import Simulator
-
         st = ctx.study
         mode = st.delay_mode if st.delay > 0 else "none"
         settings = SimSettings(
@@ -250,9 +316,6 @@ class StudyEvaluator:
         A drawn friction too stiff for RK4 would show as a false "unstable":
         refused, naming the sample (one line).
         """
-        from acm_design.errors import InputError
-        from acm_design.model.friction import check_step
-
         traj = self.sim.trajectory  # the configurations build_run_spec checks at
         times = np.linspace(traj.times[0], traj.times[-1], 21)
         try:

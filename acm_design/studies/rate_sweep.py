@@ -14,12 +14,49 @@ period" is the rate 20 Hz.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
+from acm_design.files import JsonDocument
 from acm_design.limits import number_list
 from acm_design.simulation.sampled import refuse_delayed, sample_steps
 from acm_design.simulation.verdict import judged_row
 
 DEFAULT_RATES = (20.0, 50.0, 100.0, 200.0, 500.0, 1000.0, 2000.0)
 TOLERANCE = 0.10  # within 10 % of the continuous design's max P_e
+
+
+@dataclass(frozen=True)
+class RateSweep(JsonDocument):
+    """The sampling-rate study: :func:`rate_sweep`'s result (the ``--json`` document).
+
+    Attributes
+    ----------
+    environment : str
+        The environment every run uses.
+    rates : list of float
+        The controller's sampling rates tested [Hz], in the order run.
+    discretization : str
+        How the sampled-data controller's states advance over a period
+        (``euler`` or ``rk4``).
+    tolerance : float
+        The relative excess of max P_e over the continuous run still counted
+        as close [-] (:data:`TOLERANCE`: 0.10, 10 %).
+    methods : dict
+        Method -> ``continuous_status``, ``continuous_max_pe`` (max P_e of the
+        continuous-time run [mm]; None when unstable), ``runs`` (one per rate:
+        ``rate_hz`` [Hz], ``status``, ``verdict`` with its ``margin`` and
+        ``amplification`` (:mod:`acm_design.simulation.verdict`),
+        ``unstable_at`` [s], ``max_pe`` [mm], ``relative`` to the continuous
+        [-]; figures only for a stable verdict), ``slowest_stable_hz`` and
+        ``slowest_within_tolerance_hz`` [Hz] (None when no tested rate
+        qualifies), ``marginal_hz`` (rates at the edge of stability [Hz]).
+    """
+
+    environment: str
+    rates: list
+    discretization: str
+    tolerance: float
+    methods: dict
 
 
 def parse_rates(text: str | None, step: float) -> tuple[float, ...]:
@@ -30,27 +67,29 @@ def parse_rates(text: str | None, step: float) -> tuple[float, ...]:
     return tuple(sorted(set(rates)))
 
 
-def rate_sweep(sim, environment: str, methods, rates, discretization: str = "euler") -> dict:
+def rate_sweep(sim, environment: str, methods, rates, discretization: str = "euler") -> RateSweep:
     """Max P_e and stability of ``METHOD/environment`` at every rate, beside the continuous run.
+
+    Parameters
+    ----------
+    sim : Simulator
+        Design, experiments file and settings.
+    environment : str
+        The environment's name (one without the delay).
+    methods : sequence of str
+        The methods run.
+    rates : sequence of float
+        Sampling rates [Hz].
+    discretization : str
+        ``euler`` or ``rk4``: how the controller's states advance over a period.
 
     Returns
     -------
-    dict
-        ``environment``, ``rates``, ``discretization``, ``tolerance`` and per
-        method: ``continuous_max_pe``, ``runs`` (one per rate: ``rate_hz``,
-        ``status``, ``verdict`` with its ``margin`` and ``amplification``
-        (:mod:`acm_design.simulation.verdict`), ``unstable_at``, ``max_pe``,
-        ``relative`` to the continuous; figures only for a stable verdict),
-        ``slowest_stable_hz``, ``slowest_within_tolerance_hz`` (None when no
-        tested rate qualifies), ``marginal_hz`` (rates at the edge of stability).
+    RateSweep
+        Per method the continuous run and one run per rate, and the slowest
+        rates that qualify.
     """
-    out = {
-        "environment": environment,
-        "rates": list(rates),
-        "discretization": discretization,
-        "tolerance": TOLERANCE,
-        "methods": {},
-    }
+    per_method = {}
     env = sim.suite.get(f"{sim.suite.proposed}/{environment}").environment
     if env.delay:  # every run would be refused after the continuous one
         without = [e.name for e in sim.suite.environments.values() if not e.delay]
@@ -69,7 +108,7 @@ def rate_sweep(sim, environment: str, methods, rates, discretization: str = "eul
             for r in runs
             if r["relative"] is not None and r["relative"] <= 1 + TOLERANCE
         ]
-        out["methods"][method] = {
+        per_method[method] = {
             "continuous_status": continuous.status,
             "continuous_max_pe": ref,
             "runs": runs,
@@ -77,7 +116,13 @@ def rate_sweep(sim, environment: str, methods, rates, discretization: str = "eul
             "slowest_within_tolerance_hz": _slowest_from_top(runs, close),
             "marginal_hz": [r["rate_hz"] for r in runs if r["verdict"] == "marginal"],
         }
-    return out
+    return RateSweep(
+        environment=environment,
+        rates=list(rates),
+        discretization=discretization,
+        tolerance=TOLERANCE,
+        methods=per_method,
+    )
 
 
 def _slowest_from_top(runs, close) -> float | None:

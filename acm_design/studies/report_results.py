@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
-from pathlib import Path
 
 import numpy as np
 
@@ -31,18 +30,26 @@ from acm_design.simulation.experiments import Roles
 from acm_design.simulation.guarantees import theorem_check
 from acm_design.simulation.simulate import Simulator
 from acm_design.studies.claims import claims
-from acm_design.studies.delay_sweep import delay_sweep
+from acm_design.studies.delay_sweep import DelaySweep, delay_sweep
 from acm_design.studies.montecarlo_stats import summary_document
-from acm_design.studies.rate_sweep import rate_sweep
-from acm_design.studies.reproduce import parse_grid, reproduce
-from acm_design.studies.table import method_ratios, table_rows
+from acm_design.studies.rate_sweep import RateSweep, rate_sweep
+from acm_design.studies.report_sections import (
+    baselines_results,
+    design_section,
+    figures_of,
+    fit_section,
+    model_section,
+    simulation_section,
+    theorem_section,
+)
+from acm_design.studies.reproduce import Interpretation, Reproduction, parse_grid, reproduce
+from acm_design.studies.table import table_rows
 from acm_design.studies.tighten_study import tightest_for_report
 
 DESIGN_SETS = ("*", "+", "#")
 DELAY_MODES_SHOWN = ("none", "model", "loop", "sampled")
 REPORT_RATES = (20.0, 50.0, 100.0, 200.0, 500.0, 1000.0)  # Hz: the paper's 20 Hz up to 1 kHz
 REPORT_DELAYS = (0.002, 0.004, 0.01, 0.05)  # s: the delay claim over T
-FIT_TOP = 5  # interpretations listed in the report
 #: drawn arms of the report's robustness study: one batch of the command's default size
 REPORT_MC_SAMPLES = 100
 REPORT_MAX_CONDITION = 10.0  # kappa(Q) of the report's optimised Q: the loop stays non-stiff
@@ -90,40 +97,10 @@ class ReportRuns:
     simulator: Simulator
     roles: Roles
     robustness: object = None
-
-
-def figures_of(res, verdict=None) -> dict:
-    """Status and Table 2 figures of a run (null figures when unstable).
-
-    With a :class:`~acm_design.simulation.verdict.Verdict` the status is the
-    verdict (``marginal`` too) with its margin, and only a stable verdict has figures.
-    """
-    m = res.metrics
-    out = {"status": "stable" if m else "unstable", "unstable_at": res.unstable_at}
-    if verdict is not None:
-        out = {
-            "status": verdict.verdict,
-            **verdict.as_dict(),
-            "unstable_at": verdict.unstable_at if verdict.verdict == "unstable" else None,
-        }
-        m = m if verdict.verdict == "stable" else None
-    return {**out, "max_pe": m and m.max_pe, "pe_1": m and m.pe_1, "pe_2": m and m.pe_2}
-
-
-def _theorem_section(chk) -> dict:
-    return {
-        "holds": chk.holds,
-        "conservatism": chk.conservatism,
-        "d0": chk.bounds.d0,
-        "d1": chk.bounds.d1,
-        "d2": chk.bounds.d2,
-        "mu": chk.bounds.mu,
-        "c": chk.constants.c,
-        "theta": chk.constants.theta.tolist(),
-        "theta_norm": float(np.linalg.norm(chk.constants.theta)),
-        "max_x_norm": float(chk.x_norm.max()),
-        "max_theta_error": float(chk.theta_error_norm.max()),
-    }
+    # the studies whose to_json() the results hold (the last two: None for your design)
+    rate_sweep: RateSweep | None = None
+    delay_sweep: DelaySweep | None = None
+    reproduction: Reproduction | None = None
 
 
 def robustness_context(sim):
@@ -147,21 +124,6 @@ def robustness_study(sim):
     from acm_design.studies.montecarlo import run_study
 
     return run_study(robustness_context(sim), engine="local", batch=REPORT_MC_SAMPLES)
-
-
-def fit_section(fit: dict) -> dict:
-    """The report's part of a :func:`~acm_design.studies.reproduce.reproduce` grid."""
-    rows = fit["interpretations"]
-    keep = ("rank", "label", "distance", "unstable", "claims")
-    return {
-        "count": len(rows),
-        "penalty": fit["penalty"],
-        "figures": fit["figures"],
-        "top": [{k: r[k] for k in keep} for r in rows[:FIT_TOP]],
-        "best_rows": rows[0]["rows"],
-        "default": fit["default"],
-        "grid": sorted({r["label"].split(", delay")[0] for r in rows}),
-    }
 
 
 def compute_results(design: Design, progress=None, settings=None):
@@ -203,19 +165,28 @@ def compute_results(design: Design, progress=None, settings=None):
     tight = _tightest_guarantee(sim, store, say, timings)
     rates = _rate_study(sim, roles, say)
     results_dict = {
-        "design": _design_section(design, papers),
+        "design": design_section(design, papers),
         "roles": roles.as_dict(sim.suite),
         "model": model_section(sim, analysis),
-        "analysis": analysis.as_dict(),
+        "analysis": analysis.to_json(),
         "theorem_check": checks,
-        "simulation": _simulation_section(sim, roles, comparison, papers_runs),
+        "simulation": simulation_section(
+            sim,
+            roles,
+            comparison.rows,
+            comparison.by_name[f"{roles.proposed}/{roles.payload_env}"].friction,
+            papers_runs,
+        ),
         "baselines": baselines_results(comparison.baseline_rows, roles, sim),
-        "implementation": {"rate_sweep": rates, "paper_sampling_period_s": sim.suite.delay_seconds},
+        "implementation": {
+            "rate_sweep": rates.to_json(),
+            "paper_sampling_period_s": sim.suite.delay_seconds,
+        },
         "delay_modes": delay,
         "sensitivity": sensitivity,
         "what_if": what_if,
         "interpretations": None if fit is None else fit_section(fit),
-        "delay_sweep": delays,
+        "delay_sweep": None if delays is None else delays.to_json(),
         "tightest_guarantee": tight,
         "robustness": robust,
     }
@@ -233,6 +204,9 @@ def compute_results(design: Design, progress=None, settings=None):
         simulator=sim,
         robustness=robust_result,
         roles=roles,
+        rate_sweep=rates,
+        delay_sweep=delays,
+        reproduction=fit,
     )
     return report, runs
 
@@ -338,7 +312,7 @@ def _theorem_checks(sim: Simulator, roles: Roles, by_name: dict, store, say):
             continue
         chk = theorem_check(sim, name, res, store=store)
         check_objects[name] = chk
-        checks[name] = _theorem_section(chk)
+        checks[name] = theorem_section(chk)
     return checks, check_objects
 
 
@@ -438,24 +412,26 @@ def _papers_choices(sim: Simulator, say):
 
     Returns
     -------
-    (dict, dict)
+    (Reproduction, DelaySweep)
         The :func:`~acm_design.studies.reproduce.reproduce` grid of which
         interpretation fits Table 2, and the delay claim over T
         (:func:`~acm_design.studies.delay_sweep.delay_sweep`).
     """
     say("which interpretation of the paper fits Table 2")
-    fit = reproduce(
-        sim,
-        parse_grid(
-            digits=(2, 1),
-            armature=(True, False),
-            delay_modes=(sim.settings.delay_mode,),
-            step=sim.settings.step,
-            default_delay=sim.suite.delay_seconds,
-        ),
-    )
+    fit = reproduce(sim, report_grid(sim))
     say("the delay claim over T")
     return fit, delay_sweep(sim, REPORT_DELAYS)
+
+
+def report_grid(sim: Simulator) -> list[Interpretation]:
+    """The report's 16 interpretations: digits 2/1, armature on/off, each friction; sim's delay."""
+    return parse_grid(
+        digits=(2, 1),
+        armature=(True, False),
+        delay_modes=(sim.settings.delay_mode,),
+        step=sim.settings.step,
+        default_delay=sim.suite.delay_seconds,
+    )
 
 
 def _robustness(sim: Simulator, say, timings: dict):
@@ -496,93 +472,9 @@ def _tightest_guarantee(sim: Simulator, store, say, timings: dict) -> dict:
     return tight
 
 
-def _rate_study(sim: Simulator, roles: Roles, say) -> dict:
+def _rate_study(sim: Simulator, roles: Roles, say) -> RateSweep:
     """Both methods of the payload environment sampled at :data:`REPORT_RATES` (Euler)."""
     say("sampling-rate study")
     return rate_sweep(
         sim, roles.payload_env, [roles.proposed, roles.baseline], REPORT_RATES, "euler"
     )
-
-
-def _design_section(design: Design, papers: bool) -> dict:
-    """The ``design`` section: gains, adaptive parameters, settings, experiments file."""
-    return {
-        "gains": design.gains.describe(),
-        "adaptive": {
-            k: (v.tolist() if isinstance(v, np.ndarray) else v)
-            for k, v in design.adaptive.describe().items()
-        },
-        "settings": {k: getattr(design.settings, k) for k in design.settings.__dataclass_fields__},
-        "experiments_file": Path(design.source).name,
-        "is_papers_design": papers,
-    }
-
-
-def _simulation_section(
-    sim: Simulator, roles: Roles, comparison: _Comparison, papers_runs: dict | None
-) -> dict:
-    """The ``simulation`` section: the settings, Table 2's rows and the methods' ratios."""
-    return {
-        "step": sim.settings.step,
-        "horizon": sim.settings.horizon,
-        "delay_mode": sim.settings.delay_mode,
-        "delay_seconds": sim.suite.delay_seconds,
-        "integrator": "classical RK4, fixed step",
-        "friction": comparison.by_name[f"{roles.proposed}/{roles.payload_env}"].friction,
-        "rows": comparison.rows,
-        "ratio": method_ratios(comparison.rows, roles.proposed, roles.baseline),
-        "papers_design": papers_runs,
-    }
-
-
-def baselines_results(rows: list[dict], roles: Roles, sim: Simulator) -> dict:
-    """Every method on every environment, and each method's max P_e relative to the proposed."""
-    by = {(r["method"], r["environment"]): r for r in rows}
-    relative = {}
-    for method in roles.methods:
-        relative[method] = {}
-        for env in sim.suite.environments:
-            ours, theirs = by[(method, env)]["max_pe"], by[(roles.proposed, env)]["max_pe"]
-            relative[method][env] = None if ours is None or theirs is None else ours / theirs
-    return {
-        "methods": {
-            m: {
-                "controller": sim.suite.methods[m]["controller"],
-                "description": sim.controller(m).description,
-            }
-            for m in roles.methods
-        },
-        "rows": rows,
-        "relative_max_pe": relative,
-    }
-
-
-def model_section(sim: Simulator, analysis) -> dict:
-    """Parameter source, variants and the deliberate choices."""
-    arm = sim.model.arm
-    worst = analysis.uncertainty.worst["DinvdD"]
-    return {
-        "name": arm.name,
-        "file": Path(arm.path).name,
-        "source": arm.source,
-        "variants": {
-            "true": sim.model.describe(),
-            "payload": sim.model.with_payload(sim.design.settings.payload).describe(),
-            "nominal": (
-                sim.model.rounded(sim.design.settings.digits).describe()
-                if sim.design.settings.digits
-                else sim.model.describe()
-            ),
-        },
-        "payload_kg": sim.design.settings.payload,
-        "rounding": {
-            "digits": sim.design.settings.digits,
-            "rule": "significant digits, half away from zero on the decimal value; "
-            "masses, centres of mass, inertia entries, motor inertias",
-        },
-        "armature": sim.model.armature,
-        "hand_point": {"frame": arm.hand_frame + 1, "tool_offset_m": list(arm.tool_offset)},
-        "frozen_joints_rad": list(arm.frozen_rad),
-        "max_DinvdD": worst.value,
-        "max_DinvdD_q_deg": np.degrees(worst.q).tolist(),
-    }

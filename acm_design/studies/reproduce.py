@@ -39,6 +39,7 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 
 from acm_design.errors import InputError
+from acm_design.files import JsonDocument
 from acm_design.model.friction import FRICTION_MODES
 from acm_design.model.robot import load_model
 from acm_design.simulation.delay_mode import ACTING, DelayMode
@@ -79,6 +80,43 @@ class Interpretation:
             f"{self.friction}, delay {self.delay_mode} {self.delay:g} s"
             + ("" if self.Q == 1.0 else f", Q = {self.Q:g} I")
         )
+
+
+@dataclass(frozen=True)
+class Reproduction(JsonDocument):
+    """The ranked grid of interpretations: :func:`reproduce`'s result.
+
+    The command's ``--json`` document is :meth:`to_json` without ``seconds``
+    (the same input gives the same JSON).
+
+    Attributes
+    ----------
+    interpretations : list of dict
+        The interpretations ranked by distance, nearest first; each: the
+        choices (``digits``, ``armature``, ``friction``, ``delay_mode``,
+        ``delay`` [s], ``Q`` [-], as :class:`Interpretation`), ``label``,
+        ``distance`` to Table 2 (mean |log10(ours / paper)| [-]),
+        ``unstable`` (the experiments that are), ``rows`` (per experiment:
+        ``status`` and the figures max P_e, P_e(1), P_e(2) [mm] beside the
+        paper's), ``claims`` (claim id -> confirmed) and ``rank`` (ties share
+        one, :func:`rank_by_distance`).
+    penalty : float
+        The |log10 ratio| counted for a figure of an unstable run [-]
+        (:data:`UNSTABLE_PENALTY`).
+    figures : int
+        The figures of Table 2 each distance is the mean over [-].
+    default : dict or None
+        The toolkit's own interpretation (the simulator's settings):
+        ``label``, ``rank``, ``distance`` [-]; None when it is not in the grid.
+    seconds : float
+        Wall-clock time of the grid [s] (volatile: not in ``--json``).
+    """
+
+    interpretations: list
+    penalty: float
+    figures: int
+    default: dict | None
+    seconds: float
 
 
 def distance(ours: dict, paper: dict, penalty: float = UNSTABLE_PENALTY) -> float:
@@ -147,7 +185,7 @@ def parse_grid(
     return out
 
 
-def reproduce(sim, interpretations, progress=None) -> dict:
+def reproduce(sim, interpretations, progress=None) -> Reproduction:
     """Run every interpretation and rank them by their distance to Table 2.
 
     Parameters
@@ -162,11 +200,8 @@ def reproduce(sim, interpretations, progress=None) -> dict:
 
     Returns
     -------
-    dict
-        ``interpretations`` ranked (each: the choices, ``label``, ``distance``,
-        ``unstable`` runs, ``rows`` with the 36 figures, ``claims``), ``penalty``,
-        ``default`` (the toolkit's default interpretation: its rank and
-        distance, when it is in the grid), ``seconds``.
+    Reproduction
+        The interpretations ranked, and the default's rank and distance.
     """
     say = progress or (lambda _m: None)
     start = time.perf_counter()
@@ -190,15 +225,15 @@ def reproduce(sim, interpretations, progress=None) -> dict:
     out = rank_by_distance(out)
     here = _default_interpretation(sim)
     default = next((r for r in out if r["label"] == here.label()), None)
-    return {
-        "interpretations": out,
-        "penalty": UNSTABLE_PENALTY,
-        "figures": len(FIGURES) * len(exps),
-        "default": None
+    return Reproduction(
+        interpretations=out,
+        penalty=UNSTABLE_PENALTY,
+        figures=len(FIGURES) * len(exps),
+        default=None
         if default is None
         else {"label": default["label"], "rank": default["rank"], "distance": default["distance"]},
-        "seconds": time.perf_counter() - start,
-    }
+        seconds=time.perf_counter() - start,
+    )
 
 
 def _interpretation_simulator(sim, it: Interpretation, models: dict):

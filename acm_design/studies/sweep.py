@@ -7,20 +7,23 @@ Theorem 2.1, the verdict of every check -- and one experiment is simulated
 constants do not depend on the gains, so they are computed once per
 (payload, digits) and reused.
 
-:func:`sweep` computes (data); its text and figure are
-:mod:`acm_design.outputs.sweep`'s.
+:func:`sweep` computes (a :class:`Sweep`, the document of ``acm-design sweep
+--json``); its text and figure are :mod:`acm_design.outputs.sweep`'s.
 """
 
 from __future__ import annotations
 
 import itertools
+from dataclasses import dataclass
 
 import numpy as np
 
+from acm_design.analysis.checks import analyze
 from acm_design.analysis.design import OVERRIDES, load_design_options
 from acm_design.analysis.design_files import merged_options
 from acm_design.analysis.environments import UncertaintyStore
 from acm_design.errors import InputError
+from acm_design.files import JsonDocument
 from acm_design.limits import check_number
 from acm_design.options import DESIGN_FIELDS
 
@@ -64,7 +67,40 @@ def parse_range(text: str, log: bool = False) -> tuple[str, np.ndarray]:
     return name, values
 
 
-def sweep(sim, ranges: dict, experiment: str, base: dict | None = None) -> dict:
+@dataclass(frozen=True)
+class Sweep(JsonDocument):
+    """The design analysed and simulated at every grid point (``acm-design sweep --json``).
+
+    Each field is a top-level key of the document, in JSON form
+    (:class:`~acm_design.files.JsonDocument`: ``to_json()``, ``from_json()``).
+
+    Attributes
+    ----------
+    experiment : str
+        ``METHOD/ENV`` simulated at every point.
+    parameters : list of str
+        The swept parameters, in the grid's order (the last one varies fastest).
+    friction : str
+        Friction of the true arm in the runs (``"none"``, ``"viscous"``, ...).
+    rows : list of dict
+        One per grid point, in grid order: ``values`` ({parameter: value}, in
+        the option's unit), ``poles`` ([[Re, Im]] of A (3.17) [1/s]),
+        ``slowest_pole`` (max Re [1/s]), ``lambda_min_P`` (lambda_m(P) of
+        (2.5)), ``mu``, ``d0``, ``d1``, ``d2`` (Theorem 2.1, (2.12), (2.14)-(2.16);
+        d1 bounds ||x|| and d2 ||theta_tilde|| ultimately, in x's and theta's
+        units), ``passed`` and ``failure`` (every check; the first failing one
+        or None), ``status`` of the run, ``max_pe``, ``pe_1``, ``pe_2`` [mm]
+        and ``tau_max`` (peak |tau_i| [N m]); null where there is no Lyapunov
+        solution, no bounds, or no stable run.
+    """
+
+    experiment: str
+    parameters: list
+    friction: str
+    rows: list
+
+
+def sweep(sim, ranges: dict, experiment: str, base: dict | None = None) -> Sweep:
     """Analyse and simulate every grid point of ``ranges`` ({name: values}).
 
     Parameters
@@ -78,9 +114,12 @@ def sweep(sim, ranges: dict, experiment: str, base: dict | None = None) -> dict:
     base : dict, optional
         The other design options, fixed (as given on the command line / in a
         design file; ``design_set`` among them).
-    """
-    from acm_design.analysis.checks import analyze
 
+    Returns
+    -------
+    Sweep
+        Every grid point's analysis and run.
+    """
     points = int(np.prod([len(v) for v in ranges.values()]))
     if points > MAX_POINTS:
         raise InputError(f"sweep: {points} grid points, more than {MAX_POINTS}")
@@ -96,12 +135,12 @@ def sweep(sim, ranges: dict, experiment: str, base: dict | None = None) -> dict:
         row = _analysis_row(values, a)
         row.update(_simulated_figures(sim, experiment, design, a))
         rows.append(row)
-    return {
-        "experiment": experiment,
-        "parameters": list(ranges),
-        "friction": sim.settings.friction,
-        "rows": rows,
-    }
+    return Sweep(
+        experiment=experiment,
+        parameters=list(ranges),
+        friction=sim.settings.friction,
+        rows=rows,
+    )
 
 
 def _analysis_row(values: dict, a) -> dict:

@@ -11,30 +11,62 @@ the guarantee) and the tracking error.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from acm_design.analysis.design import is_diagonal
 from acm_design.analysis.environments import UncertaintyStore
+from acm_design.analysis.tighten import MAX_CONDITION, optimize_q
 from acm_design.errors import InputError
+from acm_design.files import JsonDocument
+from acm_design.simulation.guarantees import theorem_check
 
 #: a diverging run is retried once with the step divided by this (a stiff loop, not an unstable one)
 STIFF_RETRY = 5
 
 
-def tighten_study(sim, mode: str = "diagonal", store=None, max_condition=None) -> dict:
+@dataclass(frozen=True)
+class TightenStudy(JsonDocument):
+    """The design's Q and the optimised one, each simulated (``analyze --optimize-Q --json``'s
+    ``optimize_q``, the report's ``tightest_guarantee``).
+
+    Each field is a top-level key of the document, in JSON form
+    (:class:`~acm_design.files.JsonDocument`: ``to_json()``, ``from_json()``).
+
+    Attributes
+    ----------
+    optimization : dict
+        The search (:meth:`~acm_design.analysis.tighten.QOptimization.as_dict`):
+        mode, normalisation, kappa(Q) bound, Q and P found, d1 before and
+        after, the floor sqrt(2 eps_bar), ``seconds`` [s] of the search ...
+    experiment : str
+        ``METHOD/ENV`` simulated: the proposed method in the payload environment.
+    before, after : dict
+        The run with the design's Q and with the optimised one: ``status``,
+        ``step`` (h of the run [s]), ``max_pe``, ``pe_2`` [mm] (None when
+        unstable) and, for a stable run, Theorem 2.1 along it: ``d1``, ``mu``,
+        ``d2`` (with the environment's constants), ``max_x_norm`` (max ||x||),
+        ``conservatism`` (d1 / max ||x||, dimensionless), ``envelope_holds``.
+        ``after`` may add ``stiff`` (``step`` [s], ``status``: the run at the
+        setting's step diverged, the finer one did not) or ``also_at`` (the
+        finer step diverged too).
+    """
+
+    optimization: dict
+    experiment: str
+    before: dict
+    after: dict
+
+
+def tighten_study(sim, mode: str = "diagonal", store=None, max_condition=None) -> TightenStudy:
     """Before/after of :func:`optimize_q` on ``sim``'s design (module doc).
 
     Returns
     -------
-    dict
-        ``optimization`` (:meth:`QOptimization.as_dict`), ``experiment`` and
-        ``before``/``after``: ``d1``, ``mu``, ``d2``, ``max_x_norm``,
-        ``conservatism`` (d1 / max ||x||), ``envelope_holds``, ``max_pe``,
-        ``pe_2``, ``status``.
+    TightenStudy
+        The search and both runs.
     """
-    from acm_design.analysis.tighten import MAX_CONDITION, optimize_q
-    from acm_design.simulation.guarantees import theorem_check
-
     store = store or UncertaintyStore()
     kappa = MAX_CONDITION if max_condition is None else max_condition
     opt = optimize_q(sim.design, mode=mode, store=store, max_condition=kappa)
@@ -66,7 +98,7 @@ def tighten_study(sim, mode: str = "diagonal", store=None, max_condition=None) -
                 envelope_holds=chk.holds,
             )
         out[key] = row
-    return out
+    return TightenStudy(**out)
 
 
 def tightest_for_report(sim, store, max_condition: float) -> dict:
@@ -75,10 +107,16 @@ def tightest_for_report(sim, store, max_condition: float) -> dict:
     A diagonal Q is searched over diagonal Q's, any other over full ones; the
     bound on kappa(Q) is ``max_condition`` or the design's own kappa(Q) if larger.
     A design the search cannot start from gives ``{"not_applicable": reason}``.
+
+    Returns
+    -------
+    dict
+        The report's ``tightest_guarantee`` section: :meth:`TightenStudy.to_json`
+        (or the reason).
     """
     Q = sim.design.adaptive.Q
     try:
-        return tighten_study(
+        study = tighten_study(
             sim,
             "diagonal" if is_diagonal(Q) else "full",
             store=store,
@@ -86,3 +124,4 @@ def tightest_for_report(sim, store, max_condition: float) -> dict:
         )
     except InputError as exc:
         return {"not_applicable": str(exc)}
+    return study.to_json()
