@@ -6,13 +6,11 @@ import json
 from dataclasses import replace
 
 import pytest
-from test_report import committed_text, compare_results
 
 from acm_design.cli import main
 from acm_design.errors import InputError
 from acm_design.simulation.simulate import Simulator
 from acm_design.studies.delay_sweep import DelaySweep, delay_claim, delay_sweep
-from acm_design.studies.report_results import REPORT_DELAYS
 
 
 def test_growth_is_the_delay_run_over_the_no_delay_run():
@@ -27,11 +25,11 @@ def test_growth_is_the_delay_run_over_the_no_delay_run():
     assert data.methods["CTM"]["reference_max_pe"] == ref
 
 
-def test_the_sweep_reads_back_and_is_the_report_s_section():
-    """DelaySweep at the edge: its fields are the document's keys in order, from_json() of
-    to_json() through real JSON text is the same sweep, and the report's sweep is the
-    committed results.json's ``delay_sweep`` section (compared as test_report compares)."""
-    sweep = delay_sweep(Simulator(), REPORT_DELAYS)
+def test_the_sweep_reads_back_equal():
+    """DelaySweep at the edge: its fields are the document's keys in order and from_json() of
+    to_json() through real JSON text is the same sweep (the report's sweep against the
+    committed section: test_report's test_the_report_s_studies_read_back_and_are_its_sections)."""
+    sweep = delay_sweep(Simulator(), (0.01,), modes=("loop",))
     document = json.loads(json.dumps(sweep.to_json()))
     assert DelaySweep.from_json(document) == sweep
     assert list(document) == [
@@ -43,9 +41,6 @@ def test_the_sweep_reads_back_and_is_the_report_s_section():
         "methods",
         "claim",
     ]
-    committed = json.loads(committed_text("results.json"))["delay_sweep"]
-    diffs = compare_results(committed, document, ("delay_sweep",))
-    assert not diffs, "\n".join(diffs[:20])
     with pytest.raises(InputError, match=r"sweep.json: not a DelaySweep document \(missing"):
         DelaySweep.from_json({k: v for k, v in document.items() if k != "claim"}, "sweep.json")
 

@@ -179,7 +179,7 @@ RUN_KEYS += ["seconds_per_run", "compiler", "cflags"]
 
 def test_a_study_result_is_its_json_document_and_reads_back_equal(local):
     """StudyResult and SampleResult at the edge: to_json() has the keys of the former
-    as_dict(), each sample's fields as they are (status derived); from_json() of it through
+    to_json(), each sample's fields as they are (status derived); from_json() of it through
     real JSON text is the same result (the context, not in the document, given beside it)."""
     document = json.loads(json.dumps(local.to_json(), allow_nan=False))
     assert list(document) == ["samples", "run"] and list(document["run"]) == RUN_KEYS
@@ -293,7 +293,7 @@ def test_written_folder_reruns_a_sample(local, tmp_path, capsys):
     rows = paths["samples"].read_text().splitlines()
     assert len(rows) == 9 and rows[0].startswith("sample,method,status")
     again = load_study_folder(tmp_path / "mc")
-    assert again.study.as_dict() == local.context.study.as_dict()
+    assert again.study.to_json() == local.context.study.to_json()
     result = rerun_from(f"{tmp_path / 'mc'}:3")
     assert result.metrics.max_pe == local.of("ACM")[3].max_pe
     # the same through the command line, beside the folder's record
@@ -523,7 +523,7 @@ def test_the_studys_friction_vs_reaches_every_run(study, tmp_path):
     assert spec.friction_input[-1] == pytest.approx(1 / 0.37)  # the input holds 1 / v_s
     (tmp_path / "s.toml").write_text(study_toml(smooth))
     assert load_study(tmp_path / "s.toml").friction_vs == 0.37  # the written study keeps it
-    assert "v_s" not in study.as_dict()["friction"]  # unset: the model file's, not written
+    assert "v_s" not in study.to_json()["friction"]  # unset: the model file's, not written
 
 
 def test_a_drawn_friction_too_stiff_for_the_step_is_refused_naming_the_sample(study):

@@ -6,13 +6,10 @@ import json
 import math
 
 import pytest
-from test_report import committed_text, compare_results
 
 from acm_design.cli import main
 from acm_design.errors import InputError
 from acm_design.simulation.simulate import Simulator
-from acm_design.studies.report_results import report_grid
-from acm_design.studies.report_sections import fit_section
 from acm_design.studies.reproduce import (
     UNSTABLE_PENALTY,
     Interpretation,
@@ -68,29 +65,24 @@ def test_a_two_point_grid_equals_two_direct_table_runs(capsys):
     assert best["distance"] <= second["distance"]
 
 
-def test_the_grid_reads_back_and_is_the_report_s_section(capsys):
+def test_the_grid_reads_back_and_is_the_command_s_json(capsys):
     """Reproduction at the edge: its fields are the document's keys in order, from_json() of
-    to_json() through real JSON text is the same grid, the report's grid gives the committed
-    results.json's ``interpretations`` section (compared as test_report compares), and the
-    command's ``--json`` is the document without its wall time."""
-    sim = Simulator()
-    fit = reproduce(sim, report_grid(sim))
+    to_json() through real JSON text is the same grid, and the command's ``--json`` is the
+    document without its wall time (the report's grid against the committed section:
+    test_report's test_the_report_s_studies_read_back_and_are_its_sections)."""
+    grid = parse_grid(
+        digits=[2], armature=["on"], friction=["none", "viscous"], delay_modes=["model"]
+    )
+    fit = reproduce(Simulator(), grid)
     document = json.loads(json.dumps(fit.to_json()))
     assert Reproduction.from_json(document) == fit
     assert list(document) == ["interpretations", "penalty", "figures", "default", "seconds"]
-    committed = json.loads(committed_text("results.json"))["interpretations"]
-    section = json.loads(json.dumps(fit_section(fit)))
-    diffs = compare_results(committed, section, ("interpretations",))
-    assert not diffs, "\n".join(diffs[:20])
     with pytest.raises(InputError, match=r"grid.json: not a Reproduction document \(unknown"):
         Reproduction.from_json({**document, "extra": 1}, "grid.json")
     argv = ["reproduce", "--grid-digits", "2", "--grid-armature", "on", "--grid-frictions"]
     assert main([*argv, "none,viscous", "--grid-delay-modes", "model", "--json"]) == 0
     printed = json.loads(capsys.readouterr().out)
-    rows = {r["label"]: r for r in fit.interpretations}
-    assert list(printed) == ["interpretations", "penalty", "figures", "default"]
-    for row in printed["interpretations"]:  # the same runs, ranked within the smaller grid
-        assert {**row, "rank": None} == {**rows[row["label"]], "rank": None}
+    assert printed == {k: v for k, v in document.items() if k != "seconds"}
 
 
 def test_the_grid_is_checked():

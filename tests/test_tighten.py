@@ -197,15 +197,15 @@ def test_the_new_design_analyses_to_the_same_bounds(which, request, design, stor
 def test_deterministic(design, store, diagonal, full):
     skip = {"seconds"}
     for first in (diagonal,):  # (the full mode's IPOPT runs with fixed options too)
-        again = optimize_q(design, mode=first.mode, store=store).as_dict()
-        base = first.as_dict()
+        again = optimize_q(design, mode=first.mode, store=store).to_json()
+        base = first.to_json()
         assert {k: v for k, v in base.items() if k not in skip} == {
             k: v for k, v in again.items() if k not in skip
         }
 
 
-def test_as_dict_is_finite_json(full):
-    data = full.as_dict()
+def test_to_json_is_finite_json(full):
+    data = full.to_json()
     text = json.dumps(data, allow_nan=False)
     assert json.loads(text)["objective_optimal"] == full.objective_optimal
     assert {"Q_optimal", "P_optimal", "bounds_initial", "bounds_optimal", "residual"} <= set(data)

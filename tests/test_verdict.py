@@ -65,7 +65,7 @@ def test_the_verdict_follows_both_runs_and_the_amplification():
     assert v.verdict == "marginal" and "its perturbed twin alone diverges" in v.margin
     v = _judged(_result(base, unstable_at=0.2), _result(base))
     assert v.verdict == "marginal" and "the run alone diverges" in v.margin
-    assert set(v.as_dict()) == {"verdict", "margin", "amplification"}
+    assert set(v.to_json()) == {"verdict", "margin", "amplification"}
 
 
 def test_a_chattering_sampled_loop_at_the_edge_is_marginal(sim):

@@ -45,7 +45,7 @@ class TheoremBounds:
     d1_simplified: float | None
     d2_simplified: float | None
 
-    def as_dict(self) -> dict:
+    def to_json(self) -> dict:
         """Plain-dict form."""
         return asdict(self)
 

@@ -350,7 +350,7 @@ class Analysis:
                 "lambda_min_PinvQ": ly.lambda_min_PinvQ,
             },
             uncertainty=_uncertainty_dict(self.uncertainty),
-            theorem_2_1=None if self.bounds is None else self.bounds.as_dict(),
+            theorem_2_1=None if self.bounds is None else self.bounds.to_json(),
             passed=self.passed,
             status="all checks pass" if self.passed else self.failure(),
             remark_3_4=_remark_3_4_dict(self.remark_3_4),
@@ -393,7 +393,7 @@ def _uncertainty_dict(u: UncertaintyConstants) -> dict:
         "lemma_3_1_min": u.lemma_3_1_min,
         "assumption_3_1": u.assumption_3_1,
         "assumption_2_2": u.assumption_2_2,
-        "worst": {k: w.as_dict() for k, w in u.worst.items()},
+        "worst": {k: w.to_json() for k, w in u.worst.items()},
     }
 
 

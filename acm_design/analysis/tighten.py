@@ -192,7 +192,7 @@ class QOptimization:
         """objective_initial / objective_optimal (>= 1)."""
         return self.objective_initial / self.objective_optimal
 
-    def as_dict(self) -> dict:
+    def to_json(self) -> dict:
         """JSON-ready form: arrays as lists, bounds as dicts, the design by its file."""
         out = {}
         for f in fields(self):
@@ -200,7 +200,7 @@ class QOptimization:
             if isinstance(value, np.ndarray):
                 value = value.tolist()
             elif isinstance(value, TheoremBounds):
-                value = value.as_dict()
+                value = value.to_json()
             if f.name == "design":
                 out["design_source"] = Path(value.source).name  # not the machine's path
             else:

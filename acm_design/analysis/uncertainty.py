@@ -65,7 +65,7 @@ class WorstCase:
     sampled: float
     refined: bool
 
-    def as_dict(self) -> dict:
+    def to_json(self) -> dict:
         """Plain-dict form (configuration in degrees)."""
         return {
             "value": self.value,

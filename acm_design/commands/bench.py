@@ -24,7 +24,7 @@ def cmd_bench(args) -> int:
     repeats = check_number(args.repeats, "repeats", "--repeats")
     result = bench_study.run_bench(repeats=repeats, progress=stderr_progress, probes=PROBES)
     if args.json:
-        print_json(result.as_dict())
+        print_json(result.to_json())
     else:
-        print(format_bench(result.as_dict()))
+        print(format_bench(result.to_json()))
     return 0

@@ -31,7 +31,7 @@ def _header_lines(r: dict) -> list[str]:
     Parameters
     ----------
     r : dict
-        The benchmark's document (:meth:`BenchResult.as_dict`, or its JSON parsed).
+        The benchmark's document (:meth:`BenchResult.to_json`, or its JSON parsed).
 
     Returns
     -------
@@ -374,7 +374,7 @@ def format_bench(r: dict) -> str:
     ----------
     r : dict
         The document of :func:`~acm_design.studies.bench.run_bench`'s result
-        (:meth:`~acm_design.studies.bench.BenchResult.as_dict`, or its JSON parsed).
+        (:meth:`~acm_design.studies.bench.BenchResult.to_json`, or its JSON parsed).
 
     Returns
     -------

@@ -518,4 +518,4 @@ def _closed_loop(sim, manifest: dict, rate_hz, discretization: str, allow_unstab
             f"{run} at {rate_hz:g} Hz ({discretization}) is {verdict.status} in the closed-loop "
             f"example ({replay}); export it at a faster rate or with another design"
         )
-    return {"run": run, "status": verdict.status, **verdict.as_dict()}
+    return {"run": run, "status": verdict.status, **verdict.to_json()}

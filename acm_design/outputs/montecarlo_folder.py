@@ -170,7 +170,7 @@ def study_toml(study) -> str:
             return "{ " + ", ".join(f"{k} = {value(x)}" for k, x in v.items()) + " }"
         return repr(v)
 
-    d = study.as_dict()
+    d = study.to_json()
     lines = ["# acm-design Monte Carlo study (acm-design montecarlo --study FILE)", "[montecarlo]"]
     tables = {}
     for key, v in d.items():

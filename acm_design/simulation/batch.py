@@ -83,7 +83,7 @@ class RunMetrics:
         """``stable`` or ``unstable at t = ... s``."""
         return "stable" if self.unstable_at is None else f"unstable at t = {self.unstable_at:.4f} s"
 
-    def as_dict(self) -> dict:
+    def to_json(self) -> dict:
         """JSON-ready form."""
         return {
             "name": self.name,

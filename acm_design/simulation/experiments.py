@@ -290,7 +290,7 @@ class Roles:
             delay_twins=twins,
         )
 
-    def as_dict(self, suite=None) -> dict:
+    def to_json(self, suite=None) -> dict:
         """JSON-ready (with ``suite``: each environment's flags too)."""
         flags = {}
         if suite is not None:

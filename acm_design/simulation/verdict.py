@@ -107,7 +107,7 @@ class Verdict:
             return f"unstable at t = {self.unstable_at:.4f} s"
         return f"marginal ({self.margin})"
 
-    def as_dict(self) -> dict:
+    def to_json(self) -> dict:
         """JSON-ready form (``verdict``, ``margin`` text, ``amplification``)."""
         return {
             "verdict": self.verdict,
@@ -164,7 +164,7 @@ def judged_row(row: dict, result, verdict: Verdict, reference: float | None, rat
     return {
         **row,
         "status": verdict.status,
-        **verdict.as_dict(),
+        **verdict.to_json(),
         "unstable_at": verdict.unstable_at if verdict.verdict == "unstable" else None,
         "max_pe": pe,
         ratio: None if pe is None or not reference else pe / reference,

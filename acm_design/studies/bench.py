@@ -80,7 +80,7 @@ class BenchResult:
 
     Timings are in seconds, agreements in mm; figures that were not measured
     are None (never NaN).  Each field is one top-level key of the document,
-    already JSON-ready; :meth:`as_dict` gives the document.
+    already JSON-ready; :meth:`to_json` gives the document.
 
     Attributes
     ----------
@@ -131,7 +131,7 @@ class BenchResult:
     machine: dict
     targets: dict
 
-    def as_dict(self) -> dict:
+    def to_json(self) -> dict:
         """The sections as one dict (keys in the order of the fields: the JSON document)."""
         return {name: getattr(self, name) for name in self.__dataclass_fields__}
 

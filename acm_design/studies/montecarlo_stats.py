@@ -191,7 +191,7 @@ def summary_document(result) -> dict:
     d = ctx.design
     return {
         "schema": SCHEMA,
-        "study": ctx.study.as_dict(),
+        "study": ctx.study.to_json(),
         "design": {
             "experiments": experiments_ref(d.source),
             "design_set": d.adaptive.name,

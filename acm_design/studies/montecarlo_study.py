@@ -143,7 +143,7 @@ class ValueDistribution:
         a, b = np.asarray(self.a), np.asarray(self.b)
         return a if self.kind in ("fixed", "uniform", "log-uniform") else a - CLIP * b
 
-    def as_dict(self) -> dict:
+    def to_json(self) -> dict:
         """The TOML table of this distribution."""
         names = VALUE_FIELDS[self.kind]
         values = (self.a,) if self.kind == "fixed" else (self.a, self.b)
@@ -191,7 +191,7 @@ def parse_value(
     dist = ValueDistribution(kind, a, b)
     if nonnegative and dist.low.min() < 0:
         raise InputError(
-            f"{label} = {dist.as_dict()}: can draw {dist.low.min():g} < 0 (a mass is >= 0; "
+            f"{label} = {dist.to_json()}: can draw {dist.low.min():g} < 0 (a mass is >= 0; "
             f"a normal one is clipped at mean - {CLIP:g} std)"
         )
     return dist
@@ -228,7 +228,7 @@ class FactorDistribution:
         """Whether it draws anything but 1."""
         return self.kind != "fixed" and self.spread > 0
 
-    def as_dict(self) -> dict:
+    def to_json(self) -> dict:
         """The TOML table of this distribution."""
         return {"distribution": self.kind, "spread": self.spread}
 
@@ -346,7 +346,7 @@ class Study:
         if sorted(self.parameters) != sorted(GROUPS):
             raise InputError(f"parameters: expected the groups {', '.join(GROUPS)}")
 
-    def as_dict(self) -> dict:
+    def to_json(self) -> dict:
         """The study as the ``[montecarlo]`` table (JSON- and TOML-ready)."""
         return {
             "samples": self.samples,
@@ -358,13 +358,13 @@ class Study:
             "horizon": self.horizon,
             "check_points": self.check_points,
             "payload": {
-                "mass": self.payload_mass.as_dict(),
-                "position": self.payload_position.as_dict(),
+                "mass": self.payload_mass.to_json(),
+                "position": self.payload_position.to_json(),
             },
-            "parameters": {g: self.parameters[g].as_dict() for g in GROUPS},
+            "parameters": {g: self.parameters[g].to_json() for g in GROUPS},
             "friction": {
                 "mode": self.friction,
-                "spread": self.friction_spread.as_dict(),
+                "spread": self.friction_spread.to_json(),
                 **({} if self.friction_vs is None else {"v_s": self.friction_vs}),
             },
             "delay": {"seconds": self.delay, "mode": self.delay_mode},
@@ -390,8 +390,8 @@ def parse_study(data: dict, where: str) -> Study:
     methods = mc.get("methods", list(d.methods))
     if not isinstance(methods, list) or not all(isinstance(m, str) for m in methods):
         raise InputError(f"{lab}.methods = {methods!r}: expected a list of method names")
-    mass = pay.get("mass", d.payload_mass.as_dict())
-    position = pay.get("position", d.payload_position.as_dict())
+    mass = pay.get("mass", d.payload_mass.to_json())
+    position = pay.get("position", d.payload_position.to_json())
     mode = fr.get("mode", "none")
     delay_mode = dl.get("mode", "model")
     return Study(
@@ -410,12 +410,12 @@ def parse_study(data: dict, where: str) -> Study:
         payload_mass=parse_value(mass, f"{lab}.payload.mass", 1, "payload", nonnegative=True),
         payload_position=parse_value(position, f"{lab}.payload.position", 3, "payload_offset"),
         parameters={
-            g: parse_factor(par.get(g, d.parameters[g].as_dict()), f"{lab}.parameters.{g}")
+            g: parse_factor(par.get(g, d.parameters[g].to_json()), f"{lab}.parameters.{g}")
             for g in GROUPS
         },
         friction=check_mode(mode, f"{lab}.friction.mode"),
         friction_spread=parse_factor(
-            fr.get("spread", d.friction_spread.as_dict()), f"{lab}.friction.spread"
+            fr.get("spread", d.friction_spread.to_json()), f"{lab}.friction.spread"
         ),
         friction_vs=None
         if fr.get("v_s") is None

@@ -166,7 +166,7 @@ def compute_results(design: Design, progress=None, settings=None):
     rates = _rate_study(sim, roles, say)
     results_dict = {
         "design": design_section(design, papers),
-        "roles": roles.as_dict(sim.suite),
+        "roles": roles.to_json(sim.suite),
         "model": model_section(sim, analysis),
         "analysis": analysis.to_json(),
         "theorem_check": checks,

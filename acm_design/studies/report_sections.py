@@ -31,7 +31,7 @@ def figures_of(res, verdict=None) -> dict:
     if verdict is not None:
         out = {
             "status": verdict.verdict,
-            **verdict.as_dict(),
+            **verdict.to_json(),
             "unstable_at": verdict.unstable_at if verdict.verdict == "unstable" else None,
         }
         m = m if verdict.verdict == "stable" else None

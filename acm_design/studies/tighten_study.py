@@ -37,7 +37,7 @@ class TightenStudy(JsonDocument):
     Attributes
     ----------
     optimization : dict
-        The search (:meth:`~acm_design.analysis.tighten.QOptimization.as_dict`):
+        The search (:meth:`~acm_design.analysis.tighten.QOptimization.to_json`):
         mode, normalisation, kappa(Q) bound, Q and P found, d1 before and
         after, the floor sqrt(2 eps_bar), ``seconds`` [s] of the search ...
     experiment : str
@@ -72,7 +72,7 @@ def tighten_study(sim, mode: str = "diagonal", store=None, max_condition=None) -
     opt = optimize_q(sim.design, mode=mode, store=store, max_condition=kappa)
     suite = sim.suite
     name = f"{suite.proposed}/{suite.environment(payload=True, rounded=False, delay=False).name}"
-    out = {"optimization": opt.as_dict(), "experiment": name}
+    out = {"optimization": opt.to_json(), "experiment": name}
     for key, design in (("before", sim.design), ("after", opt.design)):
         res = sim.run(name, design=design)
         row = {"status": res.status, "max_pe": None, "pe_2": None, "step": sim.settings.step}
