@@ -22,7 +22,7 @@ from pathlib import Path
 import pytest
 
 from acm_design.cli import main
-from acm_design.model.params import models_dir, read_toml
+from acm_design.model.data_files import models_dir, read_toml
 
 ACM = sys.executable, "-m", "acm_design.cli"
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from acm_design import InputError, load_model
-from acm_design.model.params import lump_point_mass, round_significant
+from acm_design.model.variants import lump_point_mass, round_significant
 
 PUMA = Path(__file__).parents[1] / "models" / "puma560.toml"
 

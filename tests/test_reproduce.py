@@ -71,7 +71,7 @@ def test_the_grid_reads_back_and_is_the_command_s_json(capsys):
     document without its wall time (the report's grid against the committed section:
     test_report's test_the_report_s_studies_read_back_and_are_its_sections)."""
     grid = parse_grid(
-        digits=[2], armature=["on"], friction=["none", "viscous"], delay_modes=["model"]
+        digits=[2], armature=[True], friction=["none", "viscous"], delay_modes=["model"]
     )
     fit = reproduce(Simulator(), grid)
     document = json.loads(json.dumps(fit.to_json()))

@@ -218,7 +218,7 @@ def dh_potential_energy(q):
     """Potential energy of the payload-free PUMA written out from the data (test's own)."""
     from pathlib import Path
 
-    from acm_design.model.params import tomllib  # tomllib, or tomli on Python 3.10
+    from acm_design.model.data_files import tomllib  # tomllib, or tomli on Python 3.10
 
     data = tomllib.loads((Path(__file__).parents[1] / "models" / "puma560.toml").read_text())
     T = ca.SX.eye(4)

@@ -24,7 +24,7 @@ from acm_design.analysis.design import (
 from acm_design.analysis.experiments_file import renamed
 from acm_design.errors import InputError
 from acm_design.limits import check_number
-from acm_design.model.params import read_toml
+from acm_design.model.data_files import read_toml
 from acm_design.options import DESIGN_FIELDS, DESIGN_SOURCES, Option, design_field
 
 #: fields a design file (``--design FILE``) may hold: the design fields by name

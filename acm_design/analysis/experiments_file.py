@@ -16,7 +16,7 @@ import warnings
 from pathlib import Path
 
 from acm_design.errors import InputError
-from acm_design.model.params import model_path, read_toml
+from acm_design.model.data_files import model_path, read_toml
 from acm_design.options import DESIGN_FIELDS, DESIGN_SOURCES
 
 TOP_LEVEL = (

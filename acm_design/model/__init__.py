@@ -1,6 +1,8 @@
 """Stage 1, the arm: data files, the symbolic dynamics and the reference trajectory.
 
-``params`` (model files, rounding, payload lumping, the parameter vector),
+``data_files`` (where data files are, TOML reading), ``params`` (model files
+read and validated: ``Link``, ``ArmData``), ``variants`` (rounding, payload
+lumping, the parameter vector: (3.2)-(3.3)), ``kinematics`` (DH frames),
 ``dynamics`` (symbolic RNE, D, N, G, regressor), ``friction`` (the true arm's
 joint friction, not part of (3.1)), ``robot`` (``RobotModel`` and its
 variants), ``trajectory`` (the 4-3-4 reference).

@@ -1,4 +1,4 @@
-"""Arm data: reading and validating model files, rounding, payload lumping.
+"""Arm data: model files read and validated into frozen dataclasses.
 
 A model file (``models/puma560.toml``) holds the standard-DH geometry and the
 inertial parameters of every link.  This module turns it into frozen
@@ -6,11 +6,14 @@ dataclasses, checks each field (one-line :class:`~acm_design.errors.InputError`
 naming the field and the value), and provides the two operations that create
 the paper's variants (3.2)-(3.3) from the true data:
 
-* :func:`round_significant` -- the nominal model's rounding rule;
-* :func:`lump_point_mass` -- a point-mass payload merged into the last link.
+* :func:`~acm_design.model.variants.round_significant` -- the nominal model's
+  rounding rule;
+* :func:`~acm_design.model.variants.lump_point_mass` -- a point-mass payload
+  merged into the last link.
 
-The runtime parameter vector of the CasADi Functions (see
-:func:`parameter_vector`) is laid out as, for each link ``i`` (base to tip)::
+The runtime parameter vector of the CasADi Functions
+(:func:`~acm_design.model.variants.parameter_vector`) is laid out as, for each
+link ``i`` (base to tip)::
 
     [m, cx, cy, cz, Ixx, Iyy, Izz, Ixy, Iyz, Ixz]     (10 per link)
 
@@ -22,22 +25,14 @@ active joint.
 from __future__ import annotations
 
 import math
-import sys
-from dataclasses import dataclass, replace
-from decimal import ROUND_HALF_UP, Decimal
-from importlib import resources
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from acm_design.errors import InputError
-from acm_design.limits import check_number
+from acm_design.model.data_files import model_path, read_toml
 from acm_design.model.friction import FRICTION_FIELDS, FrictionData, parse_friction
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - exercised on Python 3.10 only
-    import tomli as tomllib
 
 PARAMS_PER_LINK = 10
 LINK_PARAM_NAMES = ("m", "cx", "cy", "cz", "Ixx", "Iyy", "Izz", "Ixy", "Iyz", "Ixz")
@@ -171,97 +166,6 @@ class ArmData:
             self.hand_frame,
             self.tool_offset,
         )
-
-
-# --------------------------------------------------------------------------- files
-
-
-def models_dir() -> Path:
-    """Folder of the shipped data files.
-
-    In a source checkout this is the repository's ``models/``; in an installed
-    toolkit, the same files shipped as the package ``acm_design.models``.
-    """
-    checkout = Path(__file__).resolve().parents[2] / "models"
-    if (checkout / "puma560.toml").is_file():
-        return checkout
-    return Path(str(resources.files("acm_design.models")))
-
-
-FILE_KINDS = {
-    "model": "link",  # a kind of data file and a top-level key that marks it
-    "experiments": "gains",
-    "trajectory": "trajectory",
-}
-
-
-def model_path(name_or_path: str | Path, kind: str = "model") -> Path:
-    """Resolve a data-file name (``"puma560"``) or a file path to a path.
-
-    Parameters
-    ----------
-    name_or_path : str or Path
-        A shipped file's name (``models/<name>.toml``) or a path.
-    kind : str
-        ``"model"``, ``"experiments"`` or ``"trajectory"``: names the file in
-        messages and lists the shipped files of that kind.
-
-    Raises
-    ------
-    InputError
-        If neither a file of that path nor a shipped file of that name exists.
-    """
-    text = str(name_or_path)
-    if not text.strip():
-        raise InputError(f"{kind} file: empty name")
-    path = Path(text)
-    if path.suffix == ".toml" or path.exists() or "/" in text:
-        if path.is_dir():
-            raise InputError(f"{kind} file {text!r}: is a folder, expected a TOML file")
-        if not path.is_file():
-            raise InputError(f"{kind} file not found: {text}")
-        return path
-    shipped = models_dir() / f"{text}.toml"
-    if not shipped.is_file():
-        known = ", ".join(available_files(kind))
-        raise InputError(f"unknown {kind} file {text!r} (shipped: {known}; or give a .toml path)")
-    return Path(str(shipped))
-
-
-def available_files(kind: str = "model") -> list[str]:
-    """Names of the shipped data files of one kind in ``models/``."""
-    marker = FILE_KINDS[kind]
-    return sorted(p.stem for p in models_dir().glob("*.toml") if _has_key(p, marker))
-
-
-def available_models() -> list[str]:
-    """Names of the model files shipped in ``models/``."""
-    return available_files("model")
-
-
-def _has_key(path: Path, key: str) -> bool:
-    try:
-        return key in tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return False
-
-
-def read_toml(path: Path) -> dict:
-    """Read a TOML file, turning syntax errors into one-line InputErrors."""
-    try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{path.name}: not valid TOML: {exc}") from None
-    except RecursionError:
-        raise InputError(f"{path.name}: not valid TOML: nested too deeply") from None
-    except UnicodeDecodeError as exc:
-        raise InputError(
-            f"{path.name}: not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset "
-            f"{exc.start}); TOML files must be UTF-8"
-        ) from None
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read: {exc.strerror}") from None
 
 
 class Fields:
@@ -512,89 +416,3 @@ def load_arm(name_or_path: str | Path) -> ArmData:
     """Read and validate a model file given by name or path."""
     path = model_path(name_or_path, "model")
     return parse_arm(read_toml(path), path)
-
-
-# ----------------------------------------------------------------------- variants
-
-
-def round_significant(value: float, digits: int) -> float:
-    """Round ``value`` to ``digits`` significant decimal digits, half away from zero.
-
-    This is the nominal model's rounding rule (Section 4: "rounding off each
-    value of the true inertial parameters in its second significant digit").
-    It works on the shortest decimal representation of the float, so
-    ``round_significant(0.0125, 2) == 0.013`` (not the binary-rounding 0.012).
-
-    Parameters
-    ----------
-    value : float
-        Number to round; zero stays zero.
-    digits : int
-        Significant digits to keep (>= 1).
-    """
-    if isinstance(digits, bool) or not isinstance(digits, int):
-        raise InputError(f"digits = {digits!r}: expected a whole number of significant digits")
-    check_number(digits, "digits")
-    if value == 0.0:
-        return 0.0
-    dec = Decimal(repr(float(value)))
-    quantum = Decimal(1).scaleb(dec.adjusted() - digits + 1)
-    return float(dec.quantize(quantum, rounding=ROUND_HALF_UP))
-
-
-def round_link(link: Link, digits: int) -> Link:
-    """Round a link's inertial parameters (mass, com, inertia entries, Jm).
-
-    Geometry (a, d, alpha), the gear ratio and the joint limits are kept.
-    """
-    r = lambda x: round_significant(x, digits)  # noqa: E731
-    return replace(
-        link,
-        mass=r(link.mass),
-        com=tuple(r(c) for c in link.com),
-        inertia=tuple(tuple(r(x) for x in row) for row in link.inertia),
-        motor_inertia=r(link.motor_inertia),
-    )
-
-
-def lump_point_mass(link: Link, mass: float, point) -> Link:
-    """Merge a point mass rigidly into a link (parallel-axis theorem).
-
-    Parameters
-    ----------
-    link : Link
-        The carrying link.
-    mass : float
-        Point mass [kg], >= 0.
-    point : array_like
-        Its position in the link frame [m].
-
-    Returns
-    -------
-    Link
-        The composite body: total mass, combined centre of mass and the
-        inertia about that centre of mass.
-    """
-    if mass == 0.0:
-        return link
-    p = np.asarray(point, dtype=float)
-    c = np.asarray(link.com)
-    total = link.mass + mass
-    com = (link.mass * c + mass * p) / total
-
-    def shift(m, r):
-        return m * (np.dot(r, r) * np.eye(3) - np.outer(r, r))
-
-    inertia = np.asarray(link.inertia) + shift(link.mass, c - com) + shift(mass, p - com)
-    return replace(
-        link,
-        mass=total,
-        com=tuple(float(x) for x in com),
-        inertia=tuple(tuple(float(x) for x in row) for row in inertia),
-    )
-
-
-def parameter_vector(links, active, armature: bool) -> np.ndarray:
-    """The runtime parameter vector of the symbolic Functions (layout in module doc)."""
-    arm = [links[j].motor_inertia * links[j].gear_ratio ** 2 if armature else 0.0 for j in active]
-    return np.concatenate([np.concatenate([lk.vector() for lk in links]), np.asarray(arm)])

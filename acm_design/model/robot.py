@@ -29,6 +29,7 @@ import numpy as np
 
 from acm_design.errors import InputError
 from acm_design.model import params as _params
+from acm_design.model import variants
 from acm_design.model.dynamics import build_functions
 from acm_design.model.friction import friction_function, friction_vector
 
@@ -105,7 +106,7 @@ class RobotModel:
         inertias are rounded (half away from zero, on the decimal value);
         geometry and gear ratios are not.  A payload, if any, is kept as is.
         """
-        _params.round_significant(1.0, digits)  # validates digits
+        variants.round_significant(1.0, digits)  # validates digits
         return replace(self, digits=digits)
 
     def with_armature(self, on: bool) -> RobotModel:
@@ -126,11 +127,11 @@ class RobotModel:
         """Links of this variant (rounded, payload lumped into the last link)."""
         links = list(self.arm.links)
         if self.digits is not None:
-            links = [_params.round_link(lk, self.digits) for lk in links]
+            links = [variants.round_link(lk, self.digits) for lk in links]
         if self.payload_mass > 0:
             hf = self.arm.hand_frame
             point = np.asarray(self.arm.tool_offset) + np.asarray(self.payload_offset)
-            links[hf] = _params.lump_point_mass(links[hf], self.payload_mass, point)
+            links[hf] = variants.lump_point_mass(links[hf], self.payload_mass, point)
         return tuple(links)
 
     def parameters(self) -> np.ndarray:
@@ -140,7 +141,7 @@ class RobotModel:
     @cached_property
     def _parameters(self) -> np.ndarray:
         # computed once per variant: every dynamics call needs it
-        return _params.parameter_vector(self.links(), self.arm.active, self.armature)
+        return variants.parameter_vector(self.links(), self.arm.active, self.armature)
 
     @property
     def functions(self) -> dict[str, ca.Function]:

@@ -63,7 +63,7 @@ FILES = {
 
 def experiments_ref(source) -> str:
     """How a study folder names its experiments file: a shipped one by name, else the copy."""
-    from acm_design.model.params import models_dir
+    from acm_design.model.data_files import models_dir
 
     source = Path(source)
     shipped = models_dir() / source.name

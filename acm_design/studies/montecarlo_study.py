@@ -50,8 +50,8 @@ from scipy.special import ndtri
 
 from acm_design.errors import InputError
 from acm_design.limits import check_number
+from acm_design.model.data_files import models_dir, read_toml
 from acm_design.model.friction import FrictionMode, check_mode
-from acm_design.model.params import models_dir, read_toml
 from acm_design.simulation.delay_mode import DelayMode
 
 DISTRIBUTIONS = ("fixed", "uniform", "normal", "log-uniform")
