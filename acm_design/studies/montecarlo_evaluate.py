@@ -263,6 +263,7 @@ class StudyEvaluator:
         build = lambda: check_function(arm.geometry_key(), arm.n_params, st.check_points)  # noqa: E731
         self.check = STORE.load(key, build, ctx.toolchain).function
         self._checks = {}
+        self._friction_q = None
         self.runner = BatchRunner(self.sim.trajectory, ctx.toolchain, batch, threads)
         self.lyapunov = {}  # lambda_m(P), lambda_m(P^-1 Q) of (2.5), ||x(t0)||, theta_hat(t0)
         for method, spec in self.specs.items():
@@ -310,22 +311,41 @@ class StudyEvaluator:
         z0 = float(np.hypot(x_norm, np.linalg.norm(theta0 - const.theta)))
         return envelope_input(spec.controller, b, z0, const.theta, spec.t0)
 
-    def _check_friction(self, arm: SampleArm, friction, v_s) -> None:
-        """The sample's friction on the sample's arm must suit the step (as build_run_spec's).
+    #: configurations along the reference where a sample's friction is checked (as
+    #: build_run_spec checks the base arm's)
+    FRICTION_CHECK_POINTS = 21
+
+    def _check_frictions(self, arms, base) -> None:
+        """Each sample's friction on its arm must suit the step (as build_run_spec's).
 
         A drawn friction too stiff for RK4 would show as a false "unstable":
-        refused, naming the sample (one line).
+        refused, naming the sample (one line).  D(q) of every arm at the
+        :data:`FRICTION_CHECK_POINTS` configurations comes from one mapped call.
         """
-        traj = self.sim.trajectory  # the configurations build_run_spec checks at
-        times = np.linspace(traj.times[0], traj.times[-1], 21)
-        try:
-            inertias = [arm.model.inertia(traj(t)[0]) for t in times]
-            check_step(friction, inertias, self.ctx.study.step, v_s)
-        except InputError as exc:
-            raise InputError(
-                f"sample {arm.index} (its drawn friction): {exc}; use a smaller --step or a "
-                "smaller [montecarlo.friction] spread"
-            ) from None
+        k = self.FRICTION_CHECK_POINTS
+        if self._friction_q is None:  # the reference's configurations, once per study
+            traj = self.sim.trajectory
+            times = np.linspace(traj.times[0], traj.times[-1], k)
+            self._friction_q = np.column_stack([traj(t)[0] for t in times])
+        n = self.base.n
+        mapped = self.base.functions["inertia"].map(k * len(arms))
+        q = np.tile(self._friction_q, (1, len(arms)))
+        p = np.repeat(np.column_stack([a.parameters() for a in arms]), k, axis=1)
+        D = np.asarray(mapped(q, p)).reshape(n, len(arms), k, n)  # D(q) blocks, column-major
+        for j, arm in enumerate(arms):
+            inertias = [D[:, j, i, :] for i in range(k)]
+            try:
+                check_step(
+                    self._friction(base, arm),
+                    inertias,
+                    self.ctx.study.step,
+                    base.friction_info["v_s"],
+                )
+            except InputError as exc:
+                raise InputError(
+                    f"sample {arm.index} (its drawn friction): {exc}; use a smaller --step or a "
+                    "smaller [montecarlo.friction] spread"
+                ) from None
 
     def spec(self, method: str, arm: SampleArm):
         """The run spec of a sample for a method."""
@@ -353,8 +373,7 @@ class StudyEvaluator:
         arms = [sample_arm(st, self.base, int(i)) for i in indices]
         base = next(iter(self.specs.values()))  # every method's true arm has the same friction
         if base.friction is not None:
-            for arm in arms:
-                self._check_friction(arm, self._friction(base, arm), base.friction_info["v_s"])
+            self._check_frictions(arms, base)
         consts = self.constants(arms)
         work = []
         for method in st.methods:
