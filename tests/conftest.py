@@ -128,9 +128,9 @@ def another_machine():
         q = spec.initial_state["q"] * (1.0 + OTHER_MACHINE)
         return replace(spec, initial_state={**spec.initial_state, "q": q})
 
-    import scipy.linalg
+    from acm_design.analysis import error_system
 
-    lyapunov = scipy.linalg.solve_continuous_lyapunov
+    lyapunov = error_system.lyapunov_p
 
     def lyapunov_shifted(a, q):  # another LAPACK's last bits in P of (2.5), kept symmetric
         P = np.asarray(lyapunov(a, q))
@@ -139,7 +139,7 @@ def another_machine():
 
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(RobotModel, "_parameters", shifted)
-        mp.setattr(scipy.linalg, "solve_continuous_lyapunov", lyapunov_shifted)
+        mp.setattr(error_system, "lyapunov_p", lyapunov_shifted)
         mp.setattr(simulate_mod, "build_run_spec", build_shifted)
         mp.setenv("ACM_DESIGN_MARCH", "native")
         yield

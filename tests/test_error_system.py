@@ -5,6 +5,7 @@ from __future__ import annotations
 import control
 import numpy as np
 import pytest
+import scipy.linalg
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -67,12 +68,11 @@ def test_lyapunov_paper(paper_gains):
     assert np.linalg.eigvalsh(sol.P).min() > 0
     assert np.linalg.norm(A.T @ sol.P + sol.P @ A + np.eye(9), 2) < 1e-9
     assert sol.residual < 1e-9
-    # independent solvers: the Kronecker form of (2.5) solved as a linear system, and
-    # python-control's lyap (MATLAB's A X + X A^T + Q = 0, called with A^T)
+    # independent solvers (ours is the Kronecker form solved by LU): SciPy's Bartels-Stewart
+    # and python-control's lyap (MATLAB's A X + X A^T + Q = 0, called with A^T)
     n = A.shape[0]
-    K = np.kron(np.eye(n), A.T) + np.kron(A.T, np.eye(n))  # vec(A^T P + P A), column-major
-    P_ref = np.linalg.solve(K, -np.eye(n).reshape(-1, order="F")).reshape(n, n, order="F")
-    np.testing.assert_allclose(sol.P, P_ref, rtol=1e-8, atol=1e-12)
+    P_ref = scipy.linalg.solve_continuous_lyapunov(A.T, -np.eye(n))
+    np.testing.assert_allclose(sol.P, P_ref, rtol=1e-10, atol=1e-14)
     np.testing.assert_allclose(sol.P, control.lyap(A.T, np.eye(n)), rtol=1e-10, atol=1e-14)
     eig = np.linalg.eigvalsh(P_ref)
     assert sol.lambda_min_P == pytest.approx(eig.min(), rel=1e-8)

@@ -136,14 +136,39 @@ class LyapunovSolution:
     lambda_min_PinvQ: float
 
 
-def solve_lyapunov(A: np.ndarray, Q: np.ndarray) -> LyapunovSolution:
-    """Solve (2.5) ``A^T P + P A = -Q`` with SciPy's Bartels-Stewart solver.
+def lyapunov_p(A: np.ndarray, Q: np.ndarray) -> np.ndarray:
+    """P of (2.5) ``A^T P + P A = -Q`` from its Kronecker form, by NumPy's LU solve.
 
-    ``scipy.linalg.solve_continuous_lyapunov(A^T, -Q)`` -- the solver
-    python-control's ``lyap`` calls without slycot (bit for bit the same P),
-    used directly so that a simulation does not import python-control (1.5 s
-    of a cold ``acm-design table``).  The residual is checked, and the
-    analysis' tests compare P with ``control.lyap``.
+    With column-major ``vec``, ``vec(A^T P) = (I kron A^T) vec(P)`` and
+    ``vec(P A) = (A^T kron I) vec(P)``, so (2.5) is the linear system
+    ``(I kron A^T + A^T kron I) vec(P) = -vec(Q)`` of size (3n)^2; it is
+    regular exactly when no two eigenvalues of A sum to zero, which a Hurwitz A
+    (Assumption 2.1) guarantees.
+
+    Parameters
+    ----------
+    A, Q : ndarray (m, m)
+        A of (3.17) and Q of (2.5).
+
+    Returns
+    -------
+    ndarray (m, m)
+        P (symmetric to round-off).
+    """
+    m = A.shape[0]
+    eye = np.eye(m)
+    kronecker = np.kron(eye, A.T) + np.kron(A.T, eye)
+    vec_p = np.linalg.solve(kronecker, -np.asarray(Q, dtype=float).reshape(-1, order="F"))
+    return vec_p.reshape(m, m, order="F")
+
+
+def solve_lyapunov(A: np.ndarray, Q: np.ndarray) -> LyapunovSolution:
+    """Solve (2.5) ``A^T P + P A = -Q`` for P (:func:`lyapunov_p`), checked.
+
+    NumPy only, so that a simulation imports neither python-control nor SciPy
+    (SciPy's import alone is ~0.3 s of a cold ``acm-design table``).  The
+    residual is checked here, and the analysis' tests compare P with
+    python-control's ``lyap`` (SciPy's Bartels-Stewart solver) to 1e-10.
 
     Raises
     ------
@@ -151,15 +176,13 @@ def solve_lyapunov(A: np.ndarray, Q: np.ndarray) -> LyapunovSolution:
         If A is not Hurwitz (Assumption 2.1) or the solution is not symmetric
         positive definite.
     """
-    from scipy.linalg import solve_continuous_lyapunov
-
     worst = float(np.linalg.eigvals(A).real.max())
     if worst >= 0:  # no P > 0 exists; SciPy would only warn and perturb A
         raise InputError(
             f"(2.5): A has an eigenvalue with real part {worst:+.4g}, so no P > 0 solves "
             "A^T P + P A = -Q -- Assumption 2.1 must hold (K_p, K_v positive definite)"
         )
-    P = np.asarray(solve_continuous_lyapunov(A.T, -Q))  # (2.5): A^T P + P A = -Q
+    P = lyapunov_p(A, Q)  # (2.5): A^T P + P A = -Q
     P = 0.5 * (P + P.T)
     residual = float(np.linalg.norm(A.T @ P + P @ A + Q, 2))
     eig = np.linalg.eigvalsh(P)
