@@ -75,7 +75,7 @@ def test_a_chattering_sampled_loop_at_the_edge_is_marginal(sim):
     its twin's error moves by far more than the limit on every machine."""
     res, v = _with_delay(sim, 0.004).judge("ACM/LD", delay_mode="sampled")
     assert v.verdict == "marginal", v.margin
-    assert v.amplification > 1e3 * V.AMPLIFICATION_LIMIT
+    assert v.amplification > 1e2 * V.AMPLIFICATION_LIMIT  # ~1e9 (Haswell; Sandybridge + FMA)
 
 
 def test_clear_cases_keep_their_verdict_with_decades_of_margin(sim):
