@@ -64,6 +64,7 @@ WRITE_ERRORS = frozenset(
 _PARSE = {
     "matrix": lambda o: {},
     "text": lambda o: {},
+    "whole_or_none": lambda o: {},
     "float": lambda o: {"type": float},
     "int": lambda o: {"type": int},
     "choice": lambda o: {"choices": list(o.choices)},
@@ -81,6 +82,12 @@ def _deprecated(option, action_class):
 
     class Deprecated(action_class):
         def __call__(self, parser, namespace, values, option_string=None):
+            given = namespace.__dict__.setdefault("_spellings_given", {})
+            if self.dest in given and given[self.dest] != option_string:
+                raise InputError(
+                    f"{given[self.dest]} and {option_string} are the same option: give it once"
+                )
+            given[self.dest] = option_string
             if option_string in option.aliases:
                 warnings.warn(
                     f"{option_string} is now {option.flag} (the old spelling goes in the next "
@@ -112,10 +119,9 @@ def add_options(p, options) -> None:
         if option.aliases:
             base = _ACTIONS.get(option.kind, argparse._StoreAction)
             extra["action"] = _deprecated(option, base)
-        text = option.help + (
-            f" ({', '.join(option.aliases)}: deprecated)" if option.aliases else ""
+        p.add_argument(
+            option.flag, *option.aliases, dest=option.dest, help=option.help_text, **extra
         )
-        p.add_argument(option.flag, *option.aliases, dest=option.dest, help=text, **extra)
 
 
 def add_design_options(p: argparse.ArgumentParser) -> None:
@@ -336,6 +342,7 @@ def main(argv: list[str] | None = None) -> int:
             parser = build_parser()
             args = parser.parse_args(argv)
             args.argv = argv
+            vars(args).pop("_spellings_given", None)  # the spelling check's record (_deprecated)
             command = parser.commands[args.command]  # what each option is when not given
             args.defaults = {dest: command.get_default(dest) for dest in vars(args)}
             check_mplbackend()
@@ -349,6 +356,9 @@ def main(argv: list[str] | None = None) -> int:
         except InputError as exc:
             if signals.received is not None:  # a signal a library call turned into this
                 return _signalled(signals)
+            print(f"acm-design: error: {_one_line(exc)}", file=sys.stderr)
+            return 2
+        except Warning as exc:  # a warning made an error (python -W error, PYTHONWARNINGS)
             print(f"acm-design: error: {_one_line(exc)}", file=sys.stderr)
             return 2
         except CheckFailed as exc:
@@ -420,6 +430,10 @@ def _old_delay_spelling(argv: list[str]) -> list[str]:
     ``--delay T --delay-mode MODE``, with a warning; kept for one release."""
     if not argv or argv[0] != "montecarlo":
         return argv
+    old = [t for i, t in enumerate(argv) if i and argv[i - 1] == "--delay" and ":" in t]
+    old += [t for t in argv if t.startswith("--delay=") and ":" in t]
+    if old and any(t == "--delay-mode" or t.startswith("--delay-mode=") for t in argv):
+        raise InputError(f"--delay {old[0]} gives a mode already: do not also give --delay-mode")
     out = []
     for i, tok in enumerate(argv):
         before = argv[i - 1] if i else ""

@@ -19,11 +19,12 @@ Every file the toolkit writes goes through here:
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 import os
 import tempfile
-from dataclasses import fields
+from dataclasses import MISSING, fields
 from pathlib import Path
 
 import numpy as np
@@ -68,8 +69,9 @@ class JsonDocument:
             object.__setattr__(self, f.name, finite(getattr(self, f.name)))
 
     def to_json(self) -> dict:
-        """The document: one key per field, in the fields' order (plain JSON values)."""
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+        """The document: one key per field, in the fields' order (plain JSON values; a copy,
+        so that changing it leaves the frozen result as it was)."""
+        return copy.deepcopy({f.name: getattr(self, f.name) for f in fields(self)})
 
     @classmethod
     def from_json(cls, data, where: str = ""):
@@ -87,13 +89,14 @@ class JsonDocument:
             raise InputError(f"{label}: expected a JSON object, not {type(data).__name__}")
         names = [f.name for f in fields(cls)]
         unknown = sorted(set(data) - set(names))
-        missing = [n for n in names if n not in data]
+        optional = {f.name for f in fields(cls) if f.default is not MISSING}
+        missing = [n for n in names if n not in data and n not in optional]
         if unknown or missing:
             parts = ([f"unknown key(s) {', '.join(unknown)}"] if unknown else []) + (
                 [f"missing key(s) {', '.join(missing)}"] if missing else []
             )
             raise InputError(f"{label}: not a {cls.__name__} document ({'; '.join(parts)})")
-        return cls(**{n: data[n] for n in names})
+        return cls(**{n: data[n] for n in names if n in data})
 
 
 def dumps(obj, **kwargs) -> str:

@@ -96,7 +96,7 @@ OPTION_CASES = [
     (["simulate", "ACM/LD", "--delay", "0.0503"], "not a multiple of the step"),
     (["simulate", "ACM/L", "--delay", "0.01"], "--delay = 0.01: ACM/L has no computational delay"),
     (["simulate", "ACM/L", "--delay-mode", "loop"], "--delay-mode = 'loop': ACM/L has no"),
-    (["simulate", "ACM/LD", "--delay-mode", "soon"], "delay mode 'soon' unknown"),
+    (["simulate", "ACM/LD", "--delay-mode", "soon"], "--delay-mode = 'soon': delay mode unknown"),
     (["table", "--design-set", "?"], "design set '?' unknown"),
     (["table", "--delay", "-1"], "--delay = -1.0 s: must be in (0, 1]"),
     # bench and report
@@ -110,7 +110,7 @@ OPTION_CASES = [
     (["table", "--methods", "acm,,ctm"], "--methods = 'acm,,ctm': an empty method name"),
     (["simulate", "ACM/LD", "--delay-mode", "none", "--delay", "0.03"], "it would be ignored"),
     (["analyze", "--box", "joint_limits", "--box-margin", "9"], "widens the trajectory's box"),
-    (["simulate", "ACM/L", "--delay-mode="], "--delay-mode: empty"),
+    (["simulate", "ACM/L", "--delay-mode="], "--delay-mode = '': delay mode unknown"),
     # sampled data, C export, rate sweep
     (["simulate", "ACM/L", "--sample-rate", "300"], "is not a whole multiple of the step"),
     (["simulate", "ACM/L", "--sample-rate", "0"], "--sample-rate = 0.0 Hz: must be in (0"),

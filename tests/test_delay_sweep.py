@@ -74,4 +74,4 @@ def test_bad_delays_are_refused(capsys):
     assert main(["delay-sweep", "--delays", "0.0001"]) == 2
     assert "whole number (>= 2) of steps" in capsys.readouterr().err
     assert main(["delay-sweep", "--delay-modes", "late"]) == 2
-    assert "delay mode 'late'" in capsys.readouterr().err
+    assert "--delay-modes = 'late': delay mode unknown" in capsys.readouterr().err

@@ -150,7 +150,10 @@ def test_snapshot_is_the_window_canvas(capsys, tmp_path, sim):
         (["explore", "--set", "gamma=1e308", "--snapshot", "x.png"], "--gamma = 1e+308"),
         (["explore", "--experiment", "ACM", "--snapshot", "x.png"], "expected METHOD/ENV"),
         (["explore", "--environment", "Q", "--snapshot", "x.png"], "environment 'Q' unknown"),
-        (["explore", "--delay-mode", "late", "--snapshot", "x.png"], "delay mode 'late'"),
+        (
+            ["explore", "--delay-mode", "late", "--snapshot", "x.png"],
+            "--delay-mode = 'late': delay mode unknown",
+        ),
         (["explore"], "no display for the window"),
     ],
 )

@@ -43,3 +43,15 @@ def test_a_document_holds_its_json_form_and_reads_back_equal():
 def test_a_wrong_document_is_refused_in_one_line(data, message):
     with pytest.raises(InputError, match=message):
         Sweep.from_json(data, "sweep.json")
+
+
+def test_a_document_is_a_copy_and_a_defaulted_field_may_be_absent():
+    @dataclass(frozen=True)
+    class Timed(JsonDocument):
+        rows: list
+        seconds: float | None = None
+
+    r = Timed([{"max_pe": 1.0}], 2.5)
+    r.to_json()["rows"][0]["max_pe"] = -1.0  # changing the document leaves the result
+    assert r.rows == [{"max_pe": 1.0}]
+    assert Timed.from_json({"rows": []}) == Timed([])  # e.g. a --json without its wall time

@@ -191,9 +191,18 @@ def test_every_number_option_has_its_range():
             assert o.valid is not None, o.name
 
 
+def _changed(option):
+    """A value inside a number field's declared range, away from its fallback (for a field
+    added after this test was written)."""
+    low, high = option.valid.low, min(option.valid.high, option.valid.low + 10.0)
+    value = low + 0.37 * (high - low)
+    return round(value) if option.kind == "int" else value
+
+
 def _every_field_changed():
-    """A design in which every stored field differs from the paper's."""
-    return load_design(
+    """A design in which every stored field differs from the paper's (a number field declared
+    later gets a value of its declared range)."""
+    explicit = dict(
         kp=[300.0, 350.0, 400.0],
         kv=[[30.0, 1.0, 0.0], [1.0, 35.0, 0.0], [0.0, 0.0, 40.0]],
         filter_pole=0.02,
@@ -212,6 +221,12 @@ def _every_field_changed():
         refine_starts=3,
         seed=9,
     )
+    later = {
+        o.name: _changed(o)
+        for o in DESIGN_FIELDS
+        if o.name not in explicit and o.name != "Lambda" and o.kind in ("float", "int")
+    }
+    return load_design(**explicit, **later)
 
 
 def test_a_written_design_file_reads_back_equal_in_every_field(tmp_path):
@@ -262,3 +277,59 @@ def test_renamed_options_keep_their_old_spelling_for_one_release(tmp_path, capsy
     args = montecarlo.parse_args(argv[1:])
     assert (args.delay, args.delay_mode) == (0.05, "loop")
     assert _old_delay_spelling(["simulate", "--delay", "0.05"]) == ["simulate", "--delay", "0.05"]
+
+
+def test_an_old_spelling_is_one_option_with_its_new_one(tmp_path, capsys):
+    """Both spellings at once, an old ``--delay T:MODE`` beside ``--delay-mode``: refused in
+    one line; an old field name in a sweep range, ``explore --set`` and a design file's
+    keyword; a warning made an error (``-W error``) is one line too, exit 2."""
+    import subprocess
+    import sys
+
+    from acm_design.analysis.design_files import load_design_file
+    from acm_design.analysis.experiments_file import DeprecatedName
+    from acm_design.cli import main
+    from acm_design.outputs.explorer import parse_set
+    from acm_design.studies.sweep import parse_range
+
+    assert main(["analyze", "--samples", "500", "--search-samples", "600"]) == 2
+    assert "--samples and --search-samples are the same option" in capsys.readouterr().err
+    assert main(["montecarlo", "--delay", "0.05:loop", "--delay-mode", "model"]) == 2
+    assert "gives a mode already" in capsys.readouterr().err
+    with pytest.warns(DeprecatedName, match="'samples' is now 'search_samples'"):
+        assert parse_range("samples=100:200:2")[0] == "search_samples"
+    with pytest.warns(DeprecatedName):
+        assert parse_set(["samples=500"]) == {"search_samples": 500}
+    path = tmp_path / "d.toml"
+    path.write_text("gamma = 60.0\n")
+    with pytest.warns(DeprecatedName):
+        assert load_design_file(path, samples=700).settings.search_samples == 700
+    path.write_text("theta0 = [1.0]\n")
+    with pytest.raises(InputError, match=r"^d.toml: theta0 = \[1.0\]: expected 3 numbers"):
+        load_design_file(path)
+    done = subprocess.run(
+        [sys.executable, "-W", "error", "-m", "acm_design.cli", "analyze", "--samples", "500"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert done.returncode == 2 and done.stderr.count("\n") == 1, done.stderr
+    assert done.stderr.startswith("acm-design: error: --samples is now --search-samples")
+
+
+def test_an_old_field_in_an_experiments_file_warns_once(tmp_path):
+    import warnings
+
+    from acm_design.analysis.experiments_file import read_experiments
+    from acm_design.model.data_files import models_dir
+
+    text = (models_dir() / "paper_experiments.toml").read_text()
+    path = tmp_path / "old.toml"
+    path.write_text(text.replace("search_samples = 10000", "samples = 10000"))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("default")
+        for _ in range(3):  # read by load_design and load_experiments, say
+            assert read_experiments(path)[0]["analysis"]["search_samples"] == 10000
+    assert len(caught) == 1 and "old.toml: 'samples' is now 'search_samples'" in str(
+        caught[0].message
+    )

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 
 import pytest
 
@@ -83,6 +84,7 @@ def test_the_grid_reads_back_and_is_the_command_s_json(capsys):
     assert main([*argv, "none,viscous", "--grid-delay-modes", "model", "--json"]) == 0
     printed = json.loads(capsys.readouterr().out)
     assert printed == {k: v for k, v in document.items() if k != "seconds"}
+    assert Reproduction.from_json(printed) == replace(fit, seconds=None)  # --json reads back
 
 
 def test_the_grid_is_checked():
@@ -93,8 +95,8 @@ def test_the_grid_is_checked():
     )
     for kwargs, message in (
         ({"digits": [7]}, "digits = 7"),
-        ({"friction": ["sticky"]}, "friction 'sticky'"),
-        ({"delay_modes": ["late"]}, "delay mode 'late'"),
+        ({"friction": ["sticky"]}, "friction = 'sticky': friction mode unknown"),
+        ({"delay_modes": ["late"]}, "reproduce: delay_modes = 'late': delay mode unknown"),
         ({"delays": [0.0003]}, "delay T = 0.0003"),
         ({"Q": [0.0]}, "Q scale = 0.0"),
     ):
@@ -107,7 +109,7 @@ def test_the_grid_is_checked():
     [
         (["reproduce", "--grid-armature", "maybe"], "--grid-armature = 'maybe'"),
         (["reproduce", "--grid-digits", "2,,1"], "an empty entry"),
-        (["reproduce", "--grid-frictions", "sticky"], "friction 'sticky'"),
+        (["reproduce", "--grid-frictions", "sticky"], "friction = 'sticky': friction mode unknown"),
         (["reproduce", "--top", "0"], "--top = 0"),
         (["reproduce", "--plot", "x.gif"], "--plot"),
     ],

@@ -638,8 +638,8 @@ def test_run_and_metrics_documents_come_back_from_json_text(sim, table):
     bad = {**good, "metrics": {**good["metrics"], "tau_max": "big"}}
     with pytest.raises(InputError, match=r"^run\.json: metrics: not a Metrics .*tau_max"):
         RunDocument.from_json(bad, "run.json")
-    with pytest.raises(InputError, match="missing key.s. notes"):
-        Metrics.from_json({k: v for k, v in good["metrics"].items() if k != "notes"})
+    with pytest.raises(InputError, match="missing key.s. max_pe"):
+        Metrics.from_json({k: v for k, v in good["metrics"].items() if k != "max_pe"})
 
 
 @pytest.mark.parametrize("rate", [None, 100.0])

@@ -19,7 +19,7 @@ paper as follows:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +28,7 @@ from acm_design.analysis.experiments_file import read_experiments, renamed
 from acm_design.analysis.uncertainty import P_THETA
 from acm_design.errors import InputError
 from acm_design.limits import check_entries, check_number
-from acm_design.options import DESIGN_FIELDS, design_field
+from acm_design.options import DESIGN_FIELDS, DESIGN_SOURCES, design_field
 
 
 def as_matrix(value, n: int, name: str, limit: str | None = None) -> np.ndarray:
@@ -243,8 +243,18 @@ class AdaptiveParameters:
 
 
 BOXES = design_field("box").choices  # the declared choices (acm_design.options)
-#: the numbers of AnalysisSettings checked against their declared ranges
-ANALYSIS_NUMBERS = ("box_margin_deg", "search_samples", "refine_starts", "seed")
+DESIGN_SET = DESIGN_SOURCES[2]  # the design set's declaration (its fallback: "*")
+
+
+def _numbers_of(settings) -> list[str]:
+    """The fields of a settings dataclass declared as numbers (checked against their ranges)."""
+    return [
+        f.name
+        for f in fields(settings)
+        if f.name in OVERRIDES and design_field(f.name).kind in ("float", "int")
+    ]
+
+
 THETA_SIZE = P_THETA  # p of Lemma 3.2 (theta, phi of (3.21))
 
 
@@ -279,12 +289,11 @@ class AnalysisSettings:
     seed: int
 
     def __post_init__(self):
-        object.__setattr__(self, "payload", check_number(self.payload, "payload"))
         if self.digits is not None:
             object.__setattr__(self, "digits", check_number(self.digits, "digits"))
         if self.box not in BOXES:
             raise InputError(f"box = {self.box!r}: expected one of {', '.join(BOXES)}")
-        for name in ANALYSIS_NUMBERS:
+        for name in _numbers_of(self):
             object.__setattr__(self, name, check_number(getattr(self, name), name))
 
 
@@ -338,33 +347,75 @@ class _Sources:
             raise InputError(f"{twhere}: missing field '{name}'")
         return fallback, f"{twhere}.{name} (default)"
 
-    def number(self, table: dict, name: str, twhere: str):
-        """A float or int field, checked against its declared range."""
-        value, label = self.value(table, name, twhere)
-        return check_number(value, name, label)
+
+def field_value(option, value, label: str, sizes: dict):
+    """A design field's value checked by its declaration: kind, size and range.
+
+    Parameters
+    ----------
+    option : Option
+        The field's declaration (:data:`acm_design.options.DESIGN_FIELDS`).
+    value : object
+        As a file, an option or the API gives it.
+    label : str
+        How messages name it (``--kp``, ``paper_experiments.toml: gains.kp``).
+    sizes : dict
+        ``{"n": joints, "p": estimated parameters, "3n": error states}``.
+    """
+    if option.kind == "matrix":
+        return as_matrix(value, sizes[option.size], label, limit=option.range_key)
+    if option.kind == "vector":
+        if isinstance(value, (str, bool, dict)) or _has_non_number(value):
+            raise InputError(f"{label} = {value!r}: expected a list of numbers")
+        arr = check_entries(np.atleast_1d(np.asarray(value, float)), option.range_key, label)
+        if arr.ndim != 1 or arr.size != sizes[option.size]:
+            raise InputError(
+                f"{label} = {value!r}: expected {sizes[option.size]} numbers ({option.symbol})"
+            )
+        return arr
+    if option.kind == "whole_or_none":
+        return digits_value(value, label)
+    if option.kind == "choice":
+        if value not in option.choices:
+            raise InputError(f"{label} = {value!r}: expected one of {', '.join(option.choices)}")
+        return value
+    return check_number(value, option.range_key, label)
 
 
-def _gains(data: dict, src: _Sources, n: int) -> Gains:
+def _part(cls, src: _Sources, tables: dict, sizes: dict, skip=()) -> dict:
+    """The declared design fields of one of the Design's dataclasses, read and checked.
+
+    ``tables`` maps an :attr:`~acm_design.options.Option.table` to (the file's
+    table, its name in messages); every field of ``cls`` that is a declared
+    design field comes from there (or an override, or its fallback).
+    """
+    out = {}
+    for f in fields(cls):
+        if f.name in OVERRIDES and f.name not in skip:
+            option = design_field(f.name)
+            table, twhere = tables[option.table]
+            value, label = src.value(table, f.name, twhere)
+            out[f.name] = field_value(option, value, label, sizes)
+    return out
+
+
+def _gains(data: dict, src: _Sources, sizes: dict) -> Gains:
     """Gains of (3.9)-(3.11) from ``[gains]``, ``--kp``/``--kv`` or ``--Lambda`` (Theorem 3.1)."""
-    g, gw = data["gains"], f"{src.where}: gains"
-    gval = {k: src.number(g, k, gw) for k in ("filter_pole", "beta", "gamma")}
+    tables = {"gains": (data["gains"], f"{src.where}: gains")}
     if "Lambda" in src.overrides:
         if "kp" in src.overrides or "kv" in src.overrides:
             raise InputError(
                 "--Lambda sets Kv = 2 Lambda and Kp = Lambda^2: do not also give --kp/--kv"
             )
-        return Gains.from_lambda(src.overrides["Lambda"], n, **gval)
-    mats = {}
-    for key in ("kp", "kv"):
-        value, label = src.value(g, key, gw)
-        mats[key] = as_matrix(value, n, label, limit=key)
-    return Gains(**mats, **gval)
+        rest = _part(Gains, src, tables, sizes, skip=("kp", "kv"))
+        return Gains.from_lambda(src.overrides["Lambda"], sizes["n"], **rest)
+    return Gains(**_part(Gains, src, tables, sizes))
 
 
 def _design_set(data: dict, design_set: str | None, where: str) -> tuple[str, dict]:
     """(name, table) of the chosen design set of Table 1 (``*``, ``+``, ``#``)."""
     a = data["analysis"]
-    set_name = design_set if design_set is not None else a.get("design_set", "*")
+    set_name = design_set if design_set is not None else a.get("design_set", DESIGN_SET.fallback)
     if not isinstance(set_name, str):
         raise InputError(f"{where}: analysis.design_set = {set_name!r}: expected a name (text)")
     sets = data["design_sets"]
@@ -374,49 +425,24 @@ def _design_set(data: dict, design_set: str | None, where: str) -> tuple[str, di
     return set_name, sets[set_name]
 
 
-def _adaptive(data: dict, src: _Sources, n: int, design_set: str | None) -> AdaptiveParameters:
+def _adaptive(data: dict, src: _Sources, sizes: dict, design_set: str | None):
     """epsilon, lambda, L of (2.7)-(2.9) from the design set, Q of (2.5), theta_hat(t0)."""
     set_name, ds = _design_set(data, design_set, src.where)
-    a, dwhere, aw = (
-        data["analysis"],
-        f"{src.where}: design_sets.{set_name}",
-        f"{src.where}: analysis",
-    )
-    custom = any(k in src.overrides for k in ("eps", "leakage", "L"))
-    theta_raw, theta_label = src.value(a, "theta0", aw)
-    if isinstance(theta_raw, (str, bool, dict)) or _has_non_number(theta_raw):
-        raise InputError(f"{theta_label} = {theta_raw!r}: expected a list of numbers")
-    theta0 = check_entries(np.atleast_1d(np.asarray(theta_raw, float)), "theta0", theta_label)
-    if theta0.ndim != 1 or theta0.size != THETA_SIZE:
-        raise InputError(
-            f"{theta_label} = {theta_raw!r}: expected {THETA_SIZE} numbers "
-            "(p = 3 entries of phi in (3.21))"
-        )
-    L_raw, L_label = src.value(ds, "L", dwhere)
-    Q_raw, Q_label = src.value(a, "Q", aw)
+    tables = {
+        "design_sets": (ds, f"{src.where}: design_sets.{set_name}"),
+        "analysis": (data["analysis"], f"{src.where}: analysis"),
+    }
+    custom = any(k in src.overrides for k in OVERRIDES if design_field(k).table == "design_sets")
     return AdaptiveParameters(
-        eps=src.number(ds, "eps", dwhere),
-        leakage=src.number(ds, "leakage", dwhere),
-        L=as_matrix(L_raw, theta0.size, L_label, limit="L"),
-        Q=as_matrix(Q_raw, 3 * n, Q_label, limit="Q"),  # Q of (2.5): 3n x 3n
-        theta0=theta0,
+        **_part(AdaptiveParameters, src, tables, sizes),
         name=f"{set_name} (modified)" if custom else set_name,
     )
 
 
-def _settings(data: dict, src: _Sources) -> AnalysisSettings:
+def _settings(data: dict, src: _Sources, sizes: dict) -> AnalysisSettings:
     """The analysed environment (payload, rounding) and the worst-case searches' settings."""
-    a, aw = data["analysis"], f"{src.where}: analysis"
-    digits_raw, digits_label = src.value(a, "digits", aw)
-    box, box_label = src.value(a, "box", aw)
-    if box not in BOXES:
-        raise InputError(f"{box_label} = {box!r}: expected one of {', '.join(BOXES)}")
-    return AnalysisSettings(
-        payload=src.number(a, "payload", aw),
-        digits=digits_value(digits_raw, digits_label),
-        box=box,
-        **{k: src.number(a, k, aw) for k in ANALYSIS_NUMBERS},
-    )
+    tables = {"analysis": (data["analysis"], f"{src.where}: analysis")}
+    return AnalysisSettings(**_part(AnalysisSettings, src, tables, sizes))
 
 
 def load_design(
@@ -454,10 +480,11 @@ def load_design(
             f"unknown design option(s): {', '.join(unknown)} (known: {', '.join(OVERRIDES)})"
         )
     src = _Sources(ov, path.name)
+    sizes = {"n": n, "p": THETA_SIZE, "3n": 3 * n}  # matrix and vector sizes (Option.size)
     return Design(
-        gains=_gains(data, src, n),
-        adaptive=_adaptive(data, src, n, design_set),
-        settings=_settings(data, src),
+        gains=_gains(data, src, sizes),
+        adaptive=_adaptive(data, src, sizes, design_set),
+        settings=_settings(data, src, sizes),
         model=str(data.get("model", "puma560")),
         trajectory=str(data.get("trajectory", "paper_trajectory")),
         source=str(path),

@@ -12,12 +12,14 @@ from pathlib import Path
 
 from acm_design.analysis.design import (
     OVERRIDES,
+    THETA_SIZE,
     AdaptiveParameters,
     AnalysisSettings,
     Design,
     Gains,
     _has_non_number,
     digits_value,
+    field_value,
     load_design,
     load_design_options,
 )
@@ -49,7 +51,9 @@ def check_field(option: Option, value, label: str) -> None:
     if option.kind in ("matrix", "vector"):
         if isinstance(value, (str, bool, dict)) or _has_non_number(value):
             raise InputError(f"{label} = {value!r}: expected a number, a list or rows")
-    elif option.name == "digits":
+        if option.kind == "vector" and option.size == "p":  # its length is known here
+            field_value(option, value, label, {"p": THETA_SIZE})
+    elif option.kind == "whole_or_none":
         digits_value(value, label)
     elif option.kind in ("text", "choice"):
         if not isinstance(value, str):
@@ -106,7 +110,7 @@ def _toml_value(option: Option, value) -> str:
         return "[" + ", ".join(rows) + "]"
     if option.kind == "vector":
         return "[" + ", ".join(repr(float(x)) for x in value) + "]"
-    if option.name == "digits":
+    if option.kind == "whole_or_none":
         return '"none"' if value is None else repr(value)
     if option.kind in ("text", "choice"):
         return f'"{value}"'
@@ -126,7 +130,7 @@ def design_file_text(design: Design) -> str:
 
 
 #: the settings of how the analysis searches (not part of "the paper's design")
-SEARCH_SETTINGS = ("box", "box_margin_deg", "search_samples", "refine_starts", "seed")
+SEARCH_SETTINGS = tuple(o.name for o in DESIGN_FIELDS if o.search)
 
 
 def is_papers_design(design: Design) -> bool:
@@ -152,6 +156,7 @@ def load_design_file(path, experiments="paper_experiments", **options) -> Design
     **options
         Design options by name, as on the command line; they win over the file.
     """
+    options = renamed(options, "load_design_file")  # old keyword names, as the file's
     return load_design_options(experiments, merged_options(read_design_file(path), options))
 
 

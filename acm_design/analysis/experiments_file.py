@@ -63,14 +63,33 @@ def renamed(values: dict, where: str) -> dict:
         if o.old_name and o.old_name in out:
             if o.name in out:
                 raise InputError(f"{where}: {o.old_name} and {o.name} both given (the same field)")
-            warnings.warn(
-                f"{where}: {o.old_name!r} is now {o.name!r} (the old name goes in the next "
-                "release)",
-                DeprecatedName,
-                stacklevel=3,
-            )
+            _warn_renamed(o, where)
             out[o.name] = out.pop(o.old_name)
     return out
+
+
+def current_name(name: str, where: str) -> str:
+    """The design field's name for ``name``: itself, or the new name of an old one (warned).
+
+    For the places that name a field in text (``sweep samples=10:100:3``,
+    ``explore --set samples=500``).
+    """
+    for o in DESIGN_FIELDS:
+        if o.old_name and name == o.old_name:
+            _warn_renamed(o, where)
+            return o.name
+    return name
+
+
+def _warn_renamed(option, where: str) -> None:
+    """One warning per holder and field (the same text from the same line: Python's
+    warning filter shows it once, however many readers meet the file)."""
+    warnings.warn(
+        f"{where}: {option.old_name!r} is now {option.name!r} (the old name goes in the next "
+        "release)",
+        DeprecatedName,
+        stacklevel=1,
+    )
 
 
 def table_of(

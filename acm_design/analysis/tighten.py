@@ -93,8 +93,9 @@ from acm_design.analysis.error_system import (
 from acm_design.analysis.q_epigraph import SCALINGS, epigraph_search
 from acm_design.errors import InputError
 from acm_design.model.trajectory import load_trajectory
+from acm_design.options import OPTIMIZE_Q
 
-MODES = ("diagonal", "full")
+MODES = OPTIMIZE_Q.choices  # --optimize-Q's, declared once (acm_design.options)
 OBJECTIVES = ("d1",)
 NORMALISATION = "lambda_min(Q) = 1"
 #: largest condition number of Q allowed (kappa(Q) <= max_condition); the default

@@ -14,6 +14,7 @@ from acm_design.files import (
 from acm_design.limits import check_number
 from acm_design.model.friction import FRICTION_MODES, FrictionMode, check_mode
 from acm_design.options import DESIGN_OPTIONS
+from acm_design.simulation.delay_mode import DelayMode
 
 
 def parse_floats(text: str, name: str, count: int | None = None) -> np.ndarray:
@@ -103,8 +104,8 @@ def simulator_from_args(args, progress=None, experiment: str | None = None):
     from acm_design.simulation.simulate import SimSettings, Simulator
 
     delay, delay_mode = getattr(args, "delay", None), getattr(args, "delay_mode", None)
-    if delay_mode == "":
-        raise InputError("--delay-mode: empty (known: none, model, loop, sampled)")
+    if delay_mode is not None:  # the one check of a delay mode, naming the option
+        delay_mode = DelayMode.parse(delay_mode.strip(), "--delay-mode").value
     design = design_from_args(args)
     suite = load_experiments(args.experiments)
     if delay is not None:

@@ -111,8 +111,8 @@ def cmd_analyze(args) -> int:
     kappa = getattr(args, "max_condition", None)
     if kappa is not None and not args.optimize_q:
         raise InputError(f"--max-condition = {kappa!r} without --optimize-Q: it would be ignored")
-    if kappa is not None and not 1.0 <= kappa <= 1e8:  # checked before the analysis runs
-        raise InputError(f"--max-condition = {kappa!r}: expected a number in [1, 1e+08]")
+    if kappa is not None:  # its declared range, checked before the analysis runs
+        check_number(kappa, "max_condition", "--max-condition")
     from acm_design.analysis.environments import UncertaintyStore
 
     store = UncertaintyStore()

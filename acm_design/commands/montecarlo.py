@@ -13,6 +13,20 @@ from acm_design.commands.common import (
 )
 from acm_design.errors import InputError
 from acm_design.files import check_output_dir
+from acm_design.limits import check_number
+from acm_design.model.friction import FrictionMode, check_mode
+from acm_design.simulation.delay_mode import DelayMode
+from acm_design.studies.montecarlo import ENGINES, make_context, run_study
+from acm_design.studies.montecarlo_stats import summary_document
+from acm_design.studies.montecarlo_study import (
+    DISTRIBUTIONS,
+    GROUPS,
+    STUDY_DELAY_MODES,
+    load_study,
+    parse_factor,
+    parse_value,
+    study_with,
+)
 
 
 def _float(text: str, option: str) -> float:
@@ -27,7 +41,6 @@ def _float(text: str, option: str) -> float:
 
 def parse_payload(text: str):
     """``LO:HI`` [kg] (uniform; ``M`` or ``M:M`` fixed) -> a ValueDistribution."""
-    from acm_design.studies.montecarlo_study import parse_value
 
     lo, sep, hi = text.partition(":")
     low = _float(lo, "--payload-range")
@@ -49,7 +62,6 @@ def parse_payload(text: str):
 
 def parse_position(text: str):
     """``R`` [m]: the payload uniform in [-R, R] on each axis of the hand frame (0: fixed)."""
-    from acm_design.studies.montecarlo_study import parse_value
 
     r = _float(text, "--payload-position")
     if r < 0:
@@ -63,7 +75,6 @@ def parse_position(text: str):
 
 def parse_spread(text: str, study) -> dict:
     """``FRACTION[:DISTRIBUTION]`` -> every parameter group's factor distribution."""
-    from acm_design.studies.montecarlo_study import DISTRIBUTIONS, GROUPS, parse_factor
 
     frac, sep, kind = text.partition(":")
     spread = _float(frac, "--spread")
@@ -85,9 +96,6 @@ def parse_spread(text: str, study) -> dict:
 
 def parse_delay(seconds: float, mode: str | None) -> tuple[float, str]:
     """``--delay T`` [s] and ``--delay-mode`` (model or loop) -> (T, mode); T = 0: no delay."""
-    from acm_design.limits import check_number
-    from acm_design.simulation.delay_mode import DelayMode
-    from acm_design.studies.montecarlo_study import STUDY_DELAY_MODES
 
     mode = "model" if mode is None else mode.strip()
     mode = DelayMode.parse(mode, "--delay-mode", known=STUDY_DELAY_MODES).value
@@ -98,9 +106,6 @@ def parse_delay(seconds: float, mode: str | None) -> tuple[float, str]:
 
 def study_from_args(args):
     """The study file (``--study``, default the shipped one) with the options applied."""
-    from acm_design.limits import check_number
-    from acm_design.model.friction import FrictionMode, check_mode
-    from acm_design.studies.montecarlo_study import load_study, study_with
 
     study = load_study("montecarlo" if args.study is None else args.study)
     changes = {}
@@ -120,8 +125,6 @@ def study_from_args(args):
         changes["friction"] = check_mode(args.friction, "--friction")
     vs = getattr(args, "friction_vs", None)
     if vs is not None:
-        from acm_design.limits import check_number
-
         changes["friction_vs"] = check_number(vs, "friction_vs", "--friction-vs")
         mode = changes.get("friction", study.friction)
         if not FrictionMode(mode).coulomb:
@@ -134,10 +137,7 @@ def study_from_args(args):
     elif args.delay_mode is not None:
         raise InputError(f"--delay-mode = {args.delay_mode!r} without --delay: give the delay T")
     if args.tolerance is not None:
-        tol = _float(str(args.tolerance), "--tolerance")
-        if tol <= 0:
-            raise InputError(f"--tolerance = {args.tolerance!r}: must be > 0 mm")
-        changes["tolerance_mm"] = tol
+        changes["tolerance_mm"] = check_number(args.tolerance, "tolerance_mm", "--tolerance")
     for key in ("step", "horizon"):
         if getattr(args, key, None) is not None:
             changes[key] = _float(str(getattr(args, key)), f"--{key}")
@@ -218,8 +218,6 @@ def _print_text(doc: dict, run: dict) -> None:
 def cmd_montecarlo(args) -> int:
     """``acm-design montecarlo``: every option checked, the study run, summary printed/written."""
     from acm_design.outputs.montecarlo_folder import write_study
-    from acm_design.studies.montecarlo import ENGINES, make_context, run_study
-    from acm_design.studies.montecarlo_stats import summary_document
 
     out = None if getattr(args, "out", None) is None else check_output_dir(args.out, "--out")
     engine = getattr(args, "engine", None) or "local"

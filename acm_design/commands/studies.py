@@ -14,6 +14,7 @@ from acm_design.commands.common import (
 )
 from acm_design.errors import InputError
 from acm_design.files import IMAGE_FORMATS, check_output_file
+from acm_design.limits import check_number
 
 
 def _list(text: str | None, name: str, convert=str) -> list | None:
@@ -44,8 +45,7 @@ def cmd_reproduce(args) -> int:
     from acm_design.studies.reproduce import parse_grid, reproduce
 
     plot_path = None if args.plot is None else check_output_file(args.plot, "--plot", IMAGE_FORMATS)
-    if args.top < 1:
-        raise InputError(f"--top = {args.top}: must be at least 1")
+    check_number(args.top, "top", "--top")  # its declared range
     for option, value, axis in (
         ("--digits", args.digits, "--grid-digits"),
         ("--Q", args.Q, "--grid-Q"),
@@ -84,11 +84,14 @@ def cmd_reproduce(args) -> int:
 def cmd_delay_sweep(args) -> int:
     """``acm-design delay-sweep``: max P_e against the delay T for each delay mode."""
     from acm_design.outputs.delay_sweep import format_delay_sweep
+    from acm_design.simulation.delay_mode import DelayMode
     from acm_design.studies.delay_sweep import MODES, delay_sweep, parse_delays
 
     plot_path = None if args.plot is None else check_output_file(args.plot, "--plot", IMAGE_FORMATS)
     sim = simulator_from_args(args, progress=stderr_progress)
     modes = _list(args.delay_modes, "--delay-modes") or list(MODES)
+    for mode in modes:  # the one check of a delay mode, naming the option
+        DelayMode.parse(mode, "--delay-modes", known=MODES)
     methods = method_list(args.methods) if args.methods else None
     sweep = delay_sweep(sim, parse_delays(args.delays, sim.settings.step), modes, methods)
     if plot_path:

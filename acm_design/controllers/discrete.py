@@ -54,9 +54,10 @@ import numpy as np
 from acm_design.controllers.base import Controller
 from acm_design.errors import InputError
 from acm_design.integrators import rk4_step
+from acm_design.options import DISCRETIZATION, EXPORT_TRAJECTORY
 
-DISCRETIZATIONS = ("euler", "rk4")
-TRAJECTORY_MODES = ("embedded", "input")
+DISCRETIZATIONS = DISCRETIZATION.choices  # declared once (acm_design.options)
+TRAJECTORY_MODES = EXPORT_TRAJECTORY.choices
 REFERENCE_NAMES = ("q_d", "qdot_d", "qddot_d")
 
 

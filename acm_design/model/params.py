@@ -3,13 +3,9 @@
 A model file (``models/puma560.toml``) holds the standard-DH geometry and the
 inertial parameters of every link.  This module turns it into frozen
 dataclasses, checks each field (one-line :class:`~acm_design.errors.InputError`
-naming the field and the value), and provides the two operations that create
-the paper's variants (3.2)-(3.3) from the true data:
-
-* :func:`~acm_design.model.variants.round_significant` -- the nominal model's
-  rounding rule;
-* :func:`~acm_design.model.variants.lump_point_mass` -- a point-mass payload
-  merged into the last link.
+naming the field and the value).  The paper's variants (3.2)-(3.3) are made
+from these data by :mod:`acm_design.model.variants` (the nominal model's
+rounding rule, a point-mass payload merged into the last link).
 
 The runtime parameter vector of the CasADi Functions
 (:func:`~acm_design.model.variants.parameter_vector`) is laid out as, for each

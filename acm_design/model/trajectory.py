@@ -26,7 +26,7 @@ import numpy as np
 
 from acm_design.errors import InputError
 from acm_design.limits import check_entries
-from acm_design.model.data_files import read_toml
+from acm_design.model.data_files import model_path, read_toml
 from acm_design.model.dynamics import SX_OPTIONS
 from acm_design.model.params import Fields
 
@@ -219,7 +219,6 @@ def load_trajectory(name_or_path: str | Path = "paper_trajectory") -> Trajectory
     The file has a ``[trajectory]`` table with ``times`` [s], ``positions_deg``
     (one row of joint angles per point, degrees) and ``hold_until`` [s].
     """
-    from acm_design.model.data_files import model_path
 
     path = model_path(name_or_path, "trajectory")
     data = read_toml(path)

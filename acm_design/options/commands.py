@@ -15,32 +15,69 @@ from acm_design.options.simulation import (
 JSON = Option("json", "--json", "flag", "machine-readable output")
 #: a study command's figure
 PLOT = Option("plot", "--plot", "text", "write the figure (png, pdf or svg)")
+#: the methods a command runs (comma-separated names of the experiments file's [methods])
+METHODS = Option("methods", "--methods", "text", "comma-separated methods of the experiments file")
+#: the experiment a command simulates: a method of the experiments file and an environment
+EXPERIMENT = Option("experiment", "--experiment", "text", "METHOD/ENV of the experiments file")
+#: the environment (true arm) a command simulates
+ENVIRONMENT = Option("environment", "--environment", "text", "environment of the experiments file")
+#: the folder a command writes
+OUT = Option("out", "--out", "text", "folder to write")
+
+#: declared once: its choices are also OPTIMIZE_Q.choices where the code needs them
+OPTIMIZE_Q = Option(
+    "optimize_q",
+    "--optimize-Q",
+    "choice",
+    "also choose Q of (2.5) (lambda_m(Q) = 1) for the smallest d1 of Theorem 2.1 and "
+    "simulate the design with it",
+    "Q (2.5), d1 (2.15)",
+    choices=("diagonal", "full"),
+    attribute="optimize_q",
+)
+
+#: declared once: its choices are also EXPORT_TRAJECTORY.choices where the code needs them
+EXPORT_TRAJECTORY = Option(
+    "trajectory",
+    "--trajectory",
+    "choice",
+    "the 4-3-4 reference inside the step, or q_d, qdot_d, qddot_d as inputs",
+    choices=("embedded", "input"),
+    default="embedded",
+)
+
+#: declared once: its choices are also ENGINE.choices where the code needs them
+ENGINE = Option(
+    "engine",
+    "--engine",
+    "choice",
+    "local threads or Dask",
+    choices=("local", "dask"),
+    default="local",
+)
 
 #: ``analyze``'s own options
 ANALYZE_OPTIONS = (
-    Option(
-        "optimize_q",
-        "--optimize-Q",
-        "choice",
-        "also choose Q of (2.5) (lambda_m(Q) = 1) for the smallest d1 of Theorem 2.1 and "
-        "simulate the design with it",
-        "Q (2.5), d1 (2.15)",
-        choices=("diagonal", "full"),
-        attribute="optimize_q",
-    ),
+    OPTIMIZE_Q,
     Option(
         "max_condition",
         "--max-condition",
         "float",
         "with --optimize-Q: bound on kappa(Q) = lambda_M/lambda_m of the Q searched "
         "(default 1e6; about 10 keeps the ACM loop non-stiff at h = 0.5 ms)",
+        valid=Range(
+            1.0,
+            1e8,
+            why="kappa(Q) = lambda_M/lambda_m bound of the Q searched",
+            where="`analyze --max-condition`",
+        ),
     ),
     JSON,
 )
 
 #: ``export-c``'s own options (its design options: DESIGN_OPTIONS)
 EXPORT_C_OPTIONS = (
-    Option("out", "--out", "text", "folder to write (new, or empty, or --force)", required=True),
+    OUT.but(help="folder to write (new, or empty, or --force)", required=True),
     Option(
         "method",
         "--method",
@@ -57,22 +94,9 @@ EXPORT_C_OPTIONS = (
         default=1000.0,
     ),
     DISCRETIZATION,
-    Option(
-        "trajectory",
-        "--trajectory",
-        "choice",
-        "the 4-3-4 reference inside the step, or q_d, qdot_d, qddot_d as inputs",
-        choices=("embedded", "input"),
-        default="embedded",
-    ),
+    EXPORT_TRAJECTORY,
     Option("prefix", "--prefix", "text", "C symbol prefix NAME (default: the method, lower case)"),
-    Option(
-        "environment",
-        "--environment",
-        "text",
-        "true arm of example.c (an environment without delay)",
-        default="L",
-    ),
+    ENVIRONMENT.but(help="true arm of example.c (an environment without delay)", default="L"),
     Option("force", "--force", "flag", "replace an existing export"),
     Option(
         "allow_unstable",
@@ -105,9 +129,7 @@ TRAJECTORY_OPTIONS = (
 #: ``simulate``'s own options
 SIMULATE_OPTIONS = (
     Option("csv", "--csv", "text", "write every step's signals to this CSV file"),
-    Option(
-        "plot", "--plot", "text", "write a figure (hand error, joint errors, estimates) to a PNG"
-    ),
+    PLOT.but(help="write a figure (hand error, joint errors, estimates): png, pdf or svg"),
     Option(
         "from_sample",
         "--from-sample",
@@ -119,32 +141,17 @@ SIMULATE_OPTIONS = (
 
 #: ``table``'s own options
 TABLE_OPTIONS = (
-    Option(
-        "methods",
-        "--methods",
-        "text",
-        "comma-separated methods of the experiments file (default: the paper's ACM,CTM)",
+    METHODS.but(
+        help="comma-separated methods of the experiments file (default: the paper's ACM,CTM)"
     ),
 )
 
 #: ``explore``'s own options
 EXPLORE_OPTIONS = (
     Option("set", "--set", "append", "NAME=VALUE, a design change (repeatable)"),
-    Option(
-        "experiment",
-        "--experiment",
-        "text",
-        "METHOD/ENV: the method shown first and the environment (ACM/L)",
-    ),
-    Option(
-        "environment",
-        "--environment",
-        "text",
-        "environment simulated (default: the payload one, L)",
-    ),
-    Option(
-        "methods", "--methods", "text", "methods compared (default: the proposed one and baseline)"
-    ),
+    EXPERIMENT.but(help="METHOD/ENV: the method shown first and the environment (ACM/L)"),
+    ENVIRONMENT.but(help="environment simulated (default: the payload one, L)"),
+    METHODS.but(help="methods compared (default: the proposed one and baseline)"),
     DELAY_OPTIONS[0].but(help="delay mode of delay environments: model (default), loop, sampled"),
     Option(
         "snapshot",
@@ -170,22 +177,14 @@ EXPLORE_OPTIONS = (
 
 #: ``sweep``'s own options
 SWEEP_OPTIONS = (
-    Option(
-        "experiment",
-        "--experiment",
-        "text",
-        "METHOD/ENV simulated (default %(default)s)",
-        default="ACM/L",
-    ),
+    EXPERIMENT.but(help="METHOD/ENV simulated (default %(default)s)", default="ACM/L"),
     Option("log", "--log", "flag", "log-spaced values"),
 )
 
 #: ``rate-sweep``'s own options
 RATE_SWEEP_OPTIONS = (
-    Option(
-        "experiment", "--experiment", "text", "METHOD/ENV (default %(default)s)", default="ACM/L"
-    ),
-    Option("methods", "--methods", "text", "comma-separated methods (default: the experiment's)"),
+    EXPERIMENT.but(help="METHOD/ENV (default %(default)s)", default="ACM/L"),
+    METHODS.but(help="comma-separated methods (default: the experiment's)"),
     Option(
         "rates",
         "--rates",
@@ -218,14 +217,23 @@ REPRODUCE_OPTIONS = (
         "delays T [s] (default: the experiments file's, 0.05)",
     ),
     Option("grid_Q", "--grid-Q", "text", "scales q of Q = q I in (2.5) (default 1: Q = I)"),
-    Option("top", "--top", "int", "rows shown (default %(default)s)", default=15),
+    Option(
+        "top",
+        "--top",
+        "int",
+        "rows shown (default %(default)s)",
+        default=15,
+        valid=Range(
+            1, 1e6, integer=True, why="rows of the ranking shown", where="`reproduce --top`"
+        ),
+    ),
 )
 
 #: ``delay-sweep``'s own options
 DELAY_SWEEP_OPTIONS = (
     Option("delays", "--delays", "text", "delays T [s] (default 0.001,...,0.05)"),
     Option("delay_modes", "--delay-modes", "text", "delay modes (default model,loop,sampled)"),
-    Option("methods", "--methods", "text", "methods (default: the proposed one and its baseline)"),
+    METHODS.but(help="methods (default: the proposed one and its baseline)"),
 )
 
 #: ``montecarlo``'s own options
@@ -254,9 +262,7 @@ MONTECARLO_OPTIONS = (
         "seed S: sample i draws from SeedSequence(S).spawn(N)[i]",
         valid=SEED_RANGE,
     ),
-    Option(
-        "methods", "--methods", "text", "comma-separated methods (default: the study's, ACM,CTM)"
-    ),
+    METHODS.but(help="comma-separated methods (default: the study's, ACM,CTM)"),
     Option(
         "payload_range",
         "--payload-range",
@@ -287,15 +293,23 @@ MONTECARLO_OPTIONS = (
     DELAY_OPTIONS[0].but(
         help="how the delay acts: model (N_o, D_o late; default) or loop (torque late)"
     ),
-    Option("tolerance", "--tolerance", "float", "a stable sample fails above this max P_e [mm]"),
     Option(
-        "engine",
-        "--engine",
-        "choice",
-        "local threads or Dask",
-        choices=("local", "dask"),
-        default="local",
+        "tolerance",
+        "--tolerance",
+        "float",
+        "a stable sample fails above this max P_e [mm]",
+        unit="mm",
+        valid=Range(
+            0,
+            1e6,
+            low_open=True,
+            unit="mm",
+            why="max P_e above which a stable sample fails",
+            where="`montecarlo --tolerance`, `[montecarlo] tolerance_mm`",
+        ),
+        limit="tolerance_mm",
     ),
+    ENGINE,
     Option(
         "dask_scheduler",
         "--dask-scheduler",
@@ -338,14 +352,12 @@ MONTECARLO_OPTIONS = (
 
 #: ``montecarlo``'s output folder (after its --json)
 MONTECARLO_OUTPUT_OPTIONS = (
-    Option(
-        "out", "--out", "text", "folder: montecarlo.json, samples.csv, figures, study/design TOML"
-    ),
+    OUT.but(help="folder: montecarlo.json, samples.csv, figures, study/design TOML"),
 )
 
 #: ``report``'s own options
 REPORT_OPTIONS = (
-    Option("out", "--out", "text", "output folder (default %(default)s/)", default="reports"),
+    OUT.but(help="output folder (default %(default)s/)", default="reports"),
     Option(
         "format", "--format", "text", "md, html or md,html (default %(default)s)", default="md,html"
     ),

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 #: how a value is read: from the command line, a design file or the Python API
-KINDS = ("matrix", "vector", "float", "int", "text", "choice", "flag", "append")
+KINDS = ("matrix", "vector", "float", "int", "whole_or_none", "text", "choice", "flag", "append")
 
 
 @dataclass(frozen=True)
@@ -54,9 +54,10 @@ class Option:
         The command line's spelling (``"--filter-pole"``); ``""`` for a field
         that only a file or the Python API sets (``theta0``).  Its argparse
         attribute is :attr:`dest`.
-    kind : {"matrix", "vector", "float", "int", "text", "choice", "flag", "append"}
+    kind : {"matrix", "vector", "float", "int", "whole_or_none", "text", "choice", "flag", "append"}
         ``matrix``: a scalar (x I), a diagonal ``a,b,c`` or JSON rows;
-        ``vector``: a list of numbers (files and API only); ``flag``: on when
+        ``vector``: a list of numbers (files and API only); ``whole_or_none``:
+        a whole number or ``none`` (``digits``); ``flag``: on when
         given; ``append``: text, repeatable (a list).
     help : str
         One line for ``--help`` and README.
@@ -83,6 +84,12 @@ class Option:
         design set) or ``"analysis"``; "" for none.
     fallback : object
         A design field's value when neither an option nor a file gives one.
+    size : {"", "n", "p", "3n"}
+        A matrix's or vector's size: the joints n, the estimated parameters p
+        of (3.21) or the error states 3n of (3.16).
+    search : bool
+        How the worst-case searches of Assumptions 3.1-3.2 run: not part of a
+        design's identity (``is_papers_design`` ignores it).
     aliases : tuple of str
         Old command-line spellings, accepted for one release with a warning.
     old_name : str
@@ -103,6 +110,8 @@ class Option:
     limit: str = ""
     table: str = ""
     fallback: object = None
+    size: str = ""
+    search: bool = False
     aliases: tuple = ()
     old_name: str = ""
 

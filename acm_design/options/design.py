@@ -48,6 +48,7 @@ DESIGN_FIELDS = (
             where="`--kp`, `gains.kp`",
         ),
         table="gains",
+        size="n",
     ),
     Option(
         "kv",
@@ -62,6 +63,7 @@ DESIGN_FIELDS = (
             where="`--kv`, `gains.kv`",
         ),
         table="gains",
+        size="n",
     ),
     Option(
         "Lambda",
@@ -75,6 +77,7 @@ DESIGN_FIELDS = (
             why="Theorem 3.1: Lambda = diag(lambda_i), lambda_i > 0",
             where="`--Lambda`",
         ),
+        size="n",
     ),
     Option(
         "filter_pole",
@@ -149,6 +152,7 @@ DESIGN_FIELDS = (
             where="`--L`, `design_sets.*.L`",
         ),
         table="design_sets",
+        size="p",
     ),
     Option(
         "Q",
@@ -163,6 +167,7 @@ DESIGN_FIELDS = (
             where="`--Q`, `analysis.Q`",
         ),
         table="analysis",
+        size="3n",
         fallback=1.0,
     ),
     Option(
@@ -173,6 +178,7 @@ DESIGN_FIELDS = (
         "theta_hat(t0) (2.7)",
         valid=Range(-1e9, 1e9, why="theta_hat(t0) of (2.7)", where="`analysis.theta0` (3 entries)"),
         table="analysis",
+        size="p",
         fallback=(0.0, 0.0, 0.0),
     ),
     Option(
@@ -195,7 +201,7 @@ DESIGN_FIELDS = (
     Option(
         "digits",
         "--digits",
-        "text",
+        "whole_or_none",
         "nominal model's significant digits, or 'none'",
         valid=Range(
             1,
@@ -215,6 +221,7 @@ DESIGN_FIELDS = (
         "Assumptions 3.1-3.2",
         choices=("trajectory", "joint_limits"),
         table="analysis",
+        search=True,
         fallback="trajectory",
     ),
     Option(
@@ -232,6 +239,7 @@ DESIGN_FIELDS = (
             where="`--box-margin`, `analysis.box_margin_deg`",
         ),
         table="analysis",
+        search=True,
         fallback=5.0,
     ),
     Option(
@@ -248,6 +256,7 @@ DESIGN_FIELDS = (
             where="`--search-samples`, `analysis.search_samples`",
         ),
         table="analysis",
+        search=True,
         fallback=10000,
         aliases=("--samples",),
         old_name="samples",
@@ -265,6 +274,7 @@ DESIGN_FIELDS = (
             where="`analysis.refine_starts`",
         ),
         table="analysis",
+        search=True,
         fallback=6,
     ),
     Option(
@@ -274,6 +284,7 @@ DESIGN_FIELDS = (
         "seed of the worst-case searches' sampling (results are deterministic)",
         valid=SEED_RANGE,
         table="analysis",
+        search=True,
         fallback=1,
     ),
 )

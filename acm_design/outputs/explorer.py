@@ -25,6 +25,7 @@ import numpy as np
 from acm_design.analysis.design import load_design_options
 from acm_design.analysis.design_files import design_file_text, merged_options
 from acm_design.analysis.environments import UncertaintyStore
+from acm_design.analysis.experiments_file import current_name
 from acm_design.errors import InputError
 from acm_design.simulation.delay_mode import ACTING, DelayMode
 from acm_design.studies.sweep import SWEEPABLE, WHOLE
@@ -174,6 +175,7 @@ class Explorer:
     # ----------------------------------------------------------------- moves
     def set(self, **changes) -> ExplorerState:
         """Change design options (``gamma=50``, ``payload=3``); returns the new state."""
+        changes = {current_name(k, "explore"): v for k, v in changes.items()}
         unknown = sorted(set(changes) - set(SWEEPABLE))
         if unknown:
             raise InputError(
@@ -286,7 +288,7 @@ def parse_set(items) -> dict:
     out = {}
     for item in items or []:
         name, sep, value = item.partition("=")
-        name = name.strip()
+        name = current_name(name.strip(), f"--set {item!r}")
         if not sep or name not in SWEEPABLE:
             raise InputError(
                 f"--set {item!r}: expected NAME=VALUE with NAME one of {', '.join(SWEEPABLE)}"

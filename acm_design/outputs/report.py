@@ -10,7 +10,7 @@ and ``run.json``.
 
 Files
 -----
-``results.json`` (``"schema": "acm-design-report/3"``) holds every number the
+``results.json`` (``"schema": "acm-design-report/4"``) holds every number the
 report shows and nothing that changes from one run to the next: two runs of
 the same command on the same machine give byte-identical ``results.json``,
 Markdown, HTML and PNGs.  Keys:
@@ -73,7 +73,8 @@ timings and cache use beside the versions; ``/2`` keeps the stable part as
 ``id``; later additions (``design.is_papers_design``,
 ``simulation.papers_design``, ``interpretations``, ``delay_sweep``,
 ``tightest_guarantee``) only add
-keys.
+keys; ``/4`` renames ``design.settings.samples`` to ``search_samples`` (the
+option ``--samples`` of the worst-case searches became ``--search-samples``).
 
 Output safety
 -------------
@@ -127,7 +128,7 @@ from acm_design.outputs.report_install import (
 from acm_design.outputs.report_text import build_document
 from acm_design.studies.report_results import compute_results
 
-SCHEMA = "acm-design-report/3"
+SCHEMA = "acm-design-report/4"
 RUN_SCHEMA = "acm-design-run/1"
 # files a report writes under fixed names (the PNGs are listed in results.json "figures")
 FORMATS = ("md", "html")

@@ -5,18 +5,11 @@ compiles it with the system C compiler into a shared library and loads it
 back with ``ca.external``.  Libraries are cached by the SHA-256 of the
 generated code together with the compiler, its flags and the CasADi version.
 
-Compiler and flags (:mod:`acm_design.simulation.toolchain`)
-    ``$CC`` (it may carry arguments, e.g. ``ccache gcc``), else the first of
-    cc, gcc, clang on PATH.  Flags (:func:`compiler_flags`): ``-O2``, then
-    ``$ACM_DESIGN_CFLAGS`` (shell-split; they add to the defaults, so a later
-    ``-O3`` wins over ``-O2``), then ``-fPIC -shared``, which a shared library
-    needs and which are therefore always present.
-
-Cache folder (:mod:`acm_design.simulation.build_folders`)
-    ``$ACM_DESIGN_CACHE``, else ``$XDG_CACHE_HOME/acm-design``, else
-    ``~/.cache/acm-design``.  It holds ``<name>-<key>.so`` and a ``.json``
-    sidecar recording the library's own SHA-256.  A read-only folder still
-    serves the libraries already in it.
+The compiler and its flags are a :class:`~acm_design.simulation.toolchain.Toolchain`
+(:mod:`acm_design.simulation.toolchain`); the cache folder and the build folders
+in it are :mod:`acm_design.simulation.build_folders`.  The cache holds
+``<name>-<key>.so`` and a ``.json`` sidecar recording the library's own
+SHA-256; a read-only folder still serves the libraries already in it.
 
 Concurrency, corruption and crashes
     Each build compiles in its own folder ``.build-<pid>-<host>-<random>``
@@ -26,7 +19,7 @@ Concurrency, corruption and crashes
     before loading: a mismatch or a failing load rebuilds.  A build killed
     mid-way leaves its folder behind; the next build removes such folders once
     their process is gone (same host) or they are older than an hour
-    (:data:`STALE_SECONDS`).
+    (:data:`~acm_design.simulation.build_folders.STALE_SECONDS`).
 
 Faults never raise
     Each one gives one ``RuntimeWarning`` per distinct problem per process (a

@@ -39,8 +39,8 @@ class DelayMode(str, Enum):
             mode = None
         if mode not in known:
             names = ", ".join(k.value for k in known)
-            where = f"{label}: " if label else ""
-            raise InputError(f"{where}delay mode {value!r} unknown (known: {names})")
+            where = f"{label} = {value!r}: delay mode" if label else f"delay mode {value!r}"
+            raise InputError(f"{where} unknown (known: {names})")
         return mode
 
 

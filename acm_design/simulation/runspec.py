@@ -22,7 +22,7 @@ import numpy as np
 
 from acm_design.errors import InputError
 from acm_design.limits import check_memory, check_number
-from acm_design.model.friction import check_mode, check_step
+from acm_design.model.friction import FrictionMode, check_mode, check_step
 from acm_design.options import FRICTION_OPTIONS, RUN_OPTIONS, default
 from acm_design.simulation.closed_loop import LoopLayout
 from acm_design.simulation.delay_mode import DelayMode
@@ -226,7 +226,7 @@ def build_run_spec(
     }
     friction = true_model.friction_input(settings.friction, settings.friction_vs)
     v_s = None
-    if settings.friction in ("coulomb", "full"):
+    if FrictionMode(settings.friction).coulomb:
         v_s = settings.friction_vs or true_model.arm.friction.v_s
     if settings.friction != "none":  # RK4 must take it where the arm goes (along the reference)
         times = np.linspace(trajectory.times[0], trajectory.times[-1], 21)

@@ -51,6 +51,7 @@ from acm_design.errors import InputError, stop_if_signalled
 from acm_design.files import JsonDocument, finite
 from acm_design.limits import check_memory, check_number
 from acm_design.model.robot import load_model
+from acm_design.options import ENGINE
 from acm_design.simulation.codegen import Toolchain
 from acm_design.simulation.experiments import load_experiments
 from acm_design.simulation.runspec import SimSettings
@@ -76,7 +77,7 @@ __all__ = [
     "run_study",
 ]
 
-ENGINES = ("local", "dask")
+ENGINES = ENGINE.choices  # --engine's, declared once (acm_design.options)
 DEFAULT_BATCH = 100
 
 

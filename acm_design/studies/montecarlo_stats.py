@@ -43,7 +43,10 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import beta
 
+from acm_design.controllers import make_controller
 from acm_design.errors import InputError
+from acm_design.model.data_files import models_dir
+from acm_design.studies.montecarlo_checks import envelope_applies
 
 SCHEMA = "acm-design-montecarlo/1"
 QUANTILES = (5, 50, 95, 99)
@@ -63,7 +66,6 @@ FILES = {
 
 def experiments_ref(source) -> str:
     """How a study folder names its experiments file: a shipped one by name, else the copy."""
-    from acm_design.model.data_files import models_dir
 
     source = Path(source)
     shipped = models_dir() / source.name
@@ -178,8 +180,6 @@ def method_summary(results, tolerance_mm: float, envelope_checked: bool = False)
 
 
 def _checks_envelope(ctx, method: str) -> bool:
-    from acm_design.controllers import make_controller
-    from acm_design.studies.montecarlo_checks import envelope_applies
 
     arm = (ctx.model.arm.geometry_key(), ctx.model.arm.n_params)
     return envelope_applies(ctx.study, make_controller(method, ctx.suite.methods[method], arm))

@@ -324,7 +324,7 @@ class Study:
         check_number(self.check_points, "check_points", "check_points")
         if not self.methods or not all(isinstance(m, str) and m.strip() for m in self.methods):
             raise InputError(f"methods = {list(self.methods)!r}: expected method names")
-        _number(self.tolerance_mm, "tolerance_mm", 0.0, 1e6, low_open=True)
+        check_number(self.tolerance_mm, "tolerance_mm", "tolerance_mm")  # its declared range
         if self.nominal not in NOMINALS:
             raise InputError(f"nominal = {self.nominal!r}: expected one of {', '.join(NOMINALS)}")
         check_number(self.step, "step", "step")

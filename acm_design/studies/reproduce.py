@@ -40,7 +40,7 @@ import numpy as np
 
 from acm_design.errors import InputError
 from acm_design.files import JsonDocument
-from acm_design.model.friction import FRICTION_MODES
+from acm_design.model.friction import FRICTION_MODES, check_mode
 from acm_design.model.robot import load_model
 from acm_design.simulation.delay_mode import ACTING, DelayMode
 from acm_design.simulation.experiments import Roles
@@ -108,15 +108,16 @@ class Reproduction(JsonDocument):
     default : dict or None
         The toolkit's own interpretation (the simulator's settings):
         ``label``, ``rank``, ``distance`` [-]; None when it is not in the grid.
-    seconds : float
-        Wall-clock time of the grid [s] (volatile: not in ``--json``).
+    seconds : float or None
+        Wall-clock time of the grid [s] (volatile: not in ``--json``, so a
+        document read back from the command's output has None).
     """
 
     interpretations: list
     penalty: float
     figures: int
     default: dict | None
-    seconds: float
+    seconds: float | None = None
 
 
 def distance(ours: dict, paper: dict, penalty: float = UNSTABLE_PENALTY) -> float:
@@ -166,12 +167,9 @@ def parse_grid(
         if d not in (1, 2, 3, 4):
             raise InputError(f"reproduce: digits = {d!r}: expected 1, 2, 3 or 4")
     for f in axes["friction"]:
-        if f not in FRICTION_MODES:
-            raise InputError(
-                f"reproduce: friction {f!r} unknown (known: {', '.join(FRICTION_MODES)})"
-            )
+        check_mode(f, "reproduce: friction")
     for m in axes["delay_mode"]:
-        DelayMode.parse(m, "reproduce", known=DELAY_MODES)
+        DelayMode.parse(m, "reproduce: delay_modes", known=DELAY_MODES)
     for T in axes["delay"]:
         k = T / step
         if not 0 < T <= 1.0 or abs(k - round(k)) > 1e-9 or round(k) < 2:

@@ -22,6 +22,7 @@ from acm_design.analysis.checks import analyze
 from acm_design.analysis.design import OVERRIDES, load_design_options
 from acm_design.analysis.design_files import merged_options
 from acm_design.analysis.environments import UncertaintyStore
+from acm_design.analysis.experiments_file import current_name
 from acm_design.errors import InputError
 from acm_design.files import JsonDocument
 from acm_design.limits import check_number
@@ -37,7 +38,7 @@ MAX_POINTS = 400
 def parse_range(text: str, log: bool = False) -> tuple[str, np.ndarray]:
     """``"gamma=0:100:11"`` -> ("gamma", 11 values from 0 to 100; log-spaced with ``log``)."""
     name, sep, spec = text.partition("=")
-    name = name.strip()
+    name = current_name(name.strip(), f"sweep {text!r}")
     if not sep or name not in SWEEPABLE:
         raise InputError(
             f"sweep {text!r}: expected NAME=START:STOP:N with NAME one of {', '.join(SWEEPABLE)}"
