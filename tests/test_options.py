@@ -288,11 +288,12 @@ def test_an_old_spelling_is_one_option_with_its_new_one(tmp_path, capsys):
 
     from acm_design.analysis.design_files import load_design_file
     from acm_design.analysis.experiments_file import DeprecatedName
-    from acm_design.cli import main
+    from acm_design.cli import DeprecatedOption, main
     from acm_design.outputs.explorer import parse_set
     from acm_design.studies.sweep import parse_range
 
-    assert main(["analyze", "--samples", "500", "--search-samples", "600"]) == 2
+    with pytest.warns(DeprecatedOption):
+        assert main(["analyze", "--samples", "500", "--search-samples", "600"]) == 2
     assert "--samples and --search-samples are the same option" in capsys.readouterr().err
     assert main(["montecarlo", "--delay", "0.05:loop", "--delay-mode", "model"]) == 2
     assert "gives a mode already" in capsys.readouterr().err

@@ -263,28 +263,49 @@ class _Theorem:
         return PENALTY if t is None else float(np.log(t.d1))
 
 
-def _diagonal_search(theorem: _Theorem, Q0: np.ndarray, max_condition: float):
-    """Nelder-Mead over s of Q = diag(exp(s - min s)), s in [0, log kappa_max]."""
-    n = Q0.shape[0]
-    top = float(np.log(max_condition))
-    s0 = np.log(np.diag(Q0) / np.diag(Q0).min())
-    step = top / 4 if top > 0 else 0.0
+def _nelder_mead(fun, s0: np.ndarray, top: float, step: float):
+    """One Nelder-Mead search from ``s0`` in the box [0, top]^n, with a fixed initial
+    simplex stepping ``step`` into the box along each coordinate."""
     simplex = [s0]
-    for i in range(n):  # fixed initial simplex, stepping into the box
+    for i in range(s0.size):
         v = s0.copy()
         v[i] = v[i] + step if v[i] + step <= top else v[i] - step
         simplex.append(v)
+    return minimize(
+        fun,
+        s0,
+        method="Nelder-Mead",
+        bounds=[(0.0, top)] * s0.size,
+        options=NELDER_MEAD_OPTIONS | {"initial_simplex": np.array(simplex)},
+    )
+
+
+#: Nelder-Mead searches at most, each restarted from the last one's point with a fresh
+#: simplex: a simplex that collapsed on a ridge (where round-off of 1e-12 decides which
+#: side it falls) starts again, so every machine ends at the same optimum
+RESTARTS = 4
+
+
+def _diagonal_search(theorem: _Theorem, Q0: np.ndarray, max_condition: float):
+    """Nelder-Mead over s of Q = diag(exp(s - min s)), s in [0, log kappa_max], restarted
+    from its end point until a restart improves log d1 by no more than CONVERGED_LOG_D1."""
+    top = float(np.log(max_condition))
+    s0 = np.log(np.diag(Q0) / np.diag(Q0).min())
+    step = top / 4 if top > 0 else 0.0
 
     def fun(s):
         return theorem.log_d1(np.diag(np.exp(s - s.min())))
 
-    res = minimize(
-        fun,
-        s0,
-        method="Nelder-Mead",
-        bounds=[(0.0, top)] * n,
-        options=NELDER_MEAD_OPTIONS | {"initial_simplex": np.array(simplex)},
-    )
+    res = _nelder_mead(fun, s0, top, step)
+    iterations = int(res.nit)
+    for _ in range(RESTARTS - 1):
+        again = _nelder_mead(fun, res.x - res.x.min(), top, step)
+        iterations += int(again.nit)
+        improved = again.fun < res.fun - CONVERGED_LOG_D1
+        if again.fun <= res.fun:
+            res = again
+        if not improved:
+            break
     x = res.x - res.x.min()
     # a coordinate the simplex left within SNAP of a bound of the box is put on it, if d1 is
     # not worse there by more than CONVERGED_LOG_D1: an optimum on the box's edge
@@ -303,7 +324,7 @@ def _diagonal_search(theorem: _Theorem, Q0: np.ndarray, max_condition: float):
         if converged
         else f"Nelder-Mead: not converged ({res.message})"
     )
-    return Q, converged, message, int(res.nit)
+    return Q, converged, message, iterations
 
 
 def _run_stages(theorem: _Theorem, start: _Trial, mode: str, max_condition: float, diagonal_start):
