@@ -91,6 +91,8 @@ def test_reduced_bench_json_has_no_nan(capsys, reduced_cli):
     assert r["methods"][0]["c_kB"] > 10 and r["methods"][0]["compile_s"] is None
     text = bench_text.format_bench(r)
     assert "NOT COMPILED" in text and "measured on 5 of 100 steps" in text
+    load = r["machine"]["load_before"]  # the machine's load is printed beside its figures
+    assert load is None or (load >= 0 and f"load average {load:g} before" in text)
 
 
 def test_without_roboticstoolbox_the_baseline_is_skipped(capsys, no_rtb, reduced_cli):

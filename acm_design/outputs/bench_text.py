@@ -342,8 +342,10 @@ def _machine_lines(r: dict) -> list[str]:
         The section's lines.
     """
     m = r["machine"]
+    before, after = m.get("load_before"), m.get("load_after")
+    load = "" if before is None else f"; load average {before:g} before, {after:g} after"
     return [
-        f"  machine: {m['cpus']} CPUs, {m['platform']}",
+        f"  machine: {m['cpus']} CPUs, {m['platform']}{load}",
         f"    Python {m['python']}, NumPy {m['numpy']}, CasADi {m['casadi']}, "
         f"roboticstoolbox {m['roboticstoolbox'] or '--'}; "
         + (f"{m['compiler']} {m['cflags']}" if m["compiler"] else "no C compiler"),

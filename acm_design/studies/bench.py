@@ -29,7 +29,7 @@ import platform
 import tempfile
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import casadi as ca
@@ -370,6 +370,14 @@ def _feature_figures(
     return {"exported_c": c_step, "explorer": explorer, "montecarlo": montecarlo}
 
 
+def _load() -> float | None:
+    """The machine's 1-minute load average (None where the platform has none)."""
+    try:
+        return round(os.getloadavg()[0], 2)
+    except (AttributeError, OSError):
+        return None
+
+
 def _machine(sim: Simulator, rtb_version) -> dict:
     """Where the benchmark ran: CPUs, platform, the libraries' versions, the C toolchain.
 
@@ -516,6 +524,7 @@ def run_bench(
         figures that were not measured are None (never NaN).
     """
     say = progress or (lambda _m: None)
+    load_before = _load()
     settings = SimSettings() if horizon is None else SimSettings(horizon=horizon)
     sim = Simulator(settings=settings, compile=compile, progress=say)
     methods = list(sim.suite.methods) if methods is None else sim.suite.check_methods(methods)
@@ -532,4 +541,6 @@ def run_bench(
         montecarlo_samples=montecarlo_samples,
         single_s=loop["compiled_s"],
     )
-    return _bench_result(sim, repeats, rows, is_compiled, {**loop, **suite, **features})
+    result = _bench_result(sim, repeats, rows, is_compiled, {**loop, **suite, **features})
+    load = {"load_before": load_before, "load_after": _load()}  # 1-minute load averages
+    return replace(result, machine={**result.machine, **load})
