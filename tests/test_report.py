@@ -956,6 +956,12 @@ def test_a_flip_to_or_from_marginal_is_accepted_and_nothing_else():
 
 
 # ------------------------------------------------------------ determinism, run.json
+
+#: run.json's timings that are no phase of the computation (its sum, parts of a phase, the
+#: figures drawn after it)
+NOT_PHASES = ("total_s", "compile_s", "figures_s")
+
+
 def test_results_json_is_finite_and_has_nothing_volatile(report, results):
     def refuse(token):
         raise AssertionError(f"non-finite {token} in results.json")
@@ -976,6 +982,10 @@ def test_results_json_is_finite_and_has_nothing_volatile(report, results):
     run = json.loads((report / "run.json").read_text(encoding="utf-8"), parse_constant=refuse)
     assert run["schema"] == report_mod.RUN_SCHEMA
     assert {"date", "timings", "wall_s", "cache"} <= set(run)
+    t = run["timings"]  # every phase timed: together they are the computation's total
+    phases = sum(v for k, v in t.items() if k.endswith("_s") and k not in NOT_PHASES)
+    assert 0.9 * t["total_s"] <= phases <= t["total_s"] + 0.01
+    assert 0 < t["figures_s"] <= run["wall_s"] - t["total_s"] + 0.01
     md = (report / "design-report.md").read_text(encoding="utf-8")
     assert run["date"] not in md and "run.json" in md
     assert (report / ".gitignore").read_text() == "run.json\n"

@@ -56,7 +56,8 @@ Markdown, HTML and PNGs.  Keys:
   machine, so a comparison across machines leaves it out.
 
 ``run.json`` (``"schema": "acm-design-run/1"``) holds what changes with every
-run: ``date``, ``timings`` (seconds per phase, and the Q optimiser's evaluation and
+run: ``date``, ``timings`` (seconds per phase of the computation, ``total_s`` for
+all of it, ``figures_s`` for drawing the figures, and the Q optimiser's evaluation and
 iteration counts: its path, which round-off moves), ``wall_s`` and ``cache``
 (``built_now``: whether this run compiled the library).  A report folder that
 is new or holds only a report gets a ``.gitignore`` naming it (an existing
@@ -181,7 +182,9 @@ def write_report(
         try:
             say("drawing figures")
             results["schema"] = SCHEMA
+            t = time.perf_counter()
             figures = draw_figures(stage, results, runs, design)
+            runs.timings["figures_s"] = time.perf_counter() - t  # drawing and saving the PNGs
             results["figures"] = [p.name for p in figures.values()]
             results["environment"] = environment_section(command, runs)
             doc = build_document(results, figures)

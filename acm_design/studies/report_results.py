@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
+from functools import partial
 
 import numpy as np
 
@@ -154,16 +155,19 @@ def compute_results(design: Design, progress=None, settings=None):
     comparison = _comparison_runs(sim, roles, say)
     timings["simulations_s"] = time.perf_counter() - t0
 
-    checks, check_objects = _theorem_checks(sim, roles, comparison.by_name, store, say)
+    timed = partial(_timed, timings)  # every phase's wall time goes to run.json
+    checks, check_objects = timed(
+        "theorem_checks_s", _theorem_checks, sim, roles, comparison.by_name, store, say
+    )
     papers = is_papers_design(design)
-    papers_runs = _papers_design_runs(sim, design, papers, say)
-    delay, delay_runs = _delay_modes(sim, roles, say)
-    sensitivity = _sensitivity(sim, design, roles, say)
-    what_if = _what_if(sim, design, roles, say)
-    fit, delays = _papers_choices(sim, say) if papers else (None, None)
+    papers_runs = timed("papers_design_s", _papers_design_runs, sim, design, papers, say)
+    delay, delay_runs = timed("delay_modes_s", _delay_modes, sim, roles, say)
+    sensitivity = timed("sensitivity_s", _sensitivity, sim, design, roles, say)
+    what_if = timed("what_if_s", _what_if, sim, design, roles, say)
+    fit, delays = timed("papers_choices_s", _papers_choices, sim, say) if papers else (None, None)
     robust, robust_result = _robustness(sim, say, timings)
     tight = _tightest_guarantee(sim, store, say, timings)
-    rates = _rate_study(sim, roles, say)
+    rates = timed("rate_sweep_s", _rate_study, sim, roles, say)
     results_dict = {
         "design": design_section(design, papers),
         "roles": roles.to_json(sim.suite),
@@ -209,6 +213,14 @@ def compute_results(design: Design, progress=None, settings=None):
         reproduction=fit,
     )
     return report, runs
+
+
+def _timed(timings: dict, key: str, fn, *args):
+    """``fn(*args)``, its wall time stored as ``timings[key]`` [s] (run.json's timings)."""
+    t = time.perf_counter()
+    out = fn(*args)
+    timings[key] = time.perf_counter() - t
+    return out
 
 
 def _design_analysis(design: Design, store: UncertaintyStore, say):
