@@ -18,7 +18,7 @@ point (the paper holds until 2 s).  The data -- points and times -- live in
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 from pathlib import Path
 
 import casadi as ca
@@ -172,31 +172,10 @@ class Trajectory:
         """``trajectory(t) -> (q_d, qdot_d, qddot_d)`` as a named CasADi Function.
 
         Before t0 it rests at the start point; after tf it holds the end point.
+        Built once per :meth:`key` in a process (a Function is immutable: every
+        caller may share it).
         """
-        t = ca.SX.sym("t")
-        pieces = self.coefficients
-        t0, t1, t2, tf = self.times
-        starts = (t0, t1, t2)
-        out = []
-        for derivative in (0, 1, 2):
-            rows = []
-            for j in range(self.n):
-                vals = [_poly(pieces[k][j], t - starts[k], derivative) for k in range(3)]
-                rest0 = float(self.positions[0, j]) if derivative == 0 else 0.0
-                restf = float(self.positions[3, j]) if derivative == 0 else 0.0
-                expr = ca.if_else(
-                    t < t0,
-                    rest0,
-                    ca.if_else(
-                        t < t1,
-                        vals[0],
-                        ca.if_else(t < t2, vals[1], ca.if_else(t <= tf, vals[2], restf)),
-                    ),
-                )
-                rows.append(expr)
-            out.append(ca.vertcat(*rows))
-        names = ["q_d", "qdot_d", "qddot_d"]
-        return ca.Function("trajectory", [t], out, ["t"], names, SX_OPTIONS)
+        return _reference_function(self.key())
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Numeric q_d(t), qdot_d(t), qddot_d(t) [rad, rad/s, rad/s^2]."""
@@ -211,6 +190,38 @@ class Trajectory:
     @cached_property
     def _function(self) -> ca.Function:
         return self.function()
+
+
+@lru_cache(maxsize=32)
+def _reference_function(key: tuple) -> ca.Function:
+    """:meth:`Trajectory.function` of a :meth:`Trajectory.key` (the piecewise (4-3-4) reference)."""
+    times, positions, _hold = key
+    positions = np.array(positions, dtype=float)
+    n = positions.shape[1]
+    t = ca.SX.sym("t")
+    pieces = solve_434(times, positions)
+    t0, t1, t2, tf = times
+    starts = (t0, t1, t2)
+    out = []
+    for derivative in (0, 1, 2):
+        rows = []
+        for j in range(n):
+            vals = [_poly(pieces[k][j], t - starts[k], derivative) for k in range(3)]
+            rest0 = float(positions[0, j]) if derivative == 0 else 0.0
+            restf = float(positions[3, j]) if derivative == 0 else 0.0
+            expr = ca.if_else(
+                t < t0,
+                rest0,
+                ca.if_else(
+                    t < t1,
+                    vals[0],
+                    ca.if_else(t < t2, vals[1], ca.if_else(t <= tf, vals[2], restf)),
+                ),
+            )
+            rows.append(expr)
+        out.append(ca.vertcat(*rows))
+    names = ["q_d", "qdot_d", "qddot_d"]
+    return ca.Function("trajectory", [t], out, ["t"], names, SX_OPTIONS)
 
 
 def load_trajectory(name_or_path: str | Path = "paper_trajectory") -> Trajectory:

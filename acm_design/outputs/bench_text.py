@@ -7,8 +7,6 @@ formats them, one section renderer per part of the text (:data:`SECTIONS`).
 
 from __future__ import annotations
 
-from acm_design.studies.bench_startup import BASELINE_INSTRUCTIONS, ISSUE_BASELINE
-
 
 def _count(value) -> str:
     """A rate to the unit, ``--`` for None (a run too short to time)."""
@@ -178,7 +176,7 @@ def _explorer_lines(r: dict) -> list[str]:
 
 
 def _instruction_lines(r: dict) -> list[str]:
-    """The instructions of one RK4 step per variant, against the recorded baselines.
+    """The instructions of one RK4 step per variant, and against the textbook step.
 
     Parameters
     ----------
@@ -193,21 +191,19 @@ def _instruction_lines(r: dict) -> list[str]:
     ins = r.get("step_instructions")
     if not ins:
         return []
+    variants = {k: v for k, v in ins.items() if k != "state_update"}
+    u = ins["state_update"]
     return [
         "  one RK4 step (SX, expanded) "
-        + ", ".join(
-            f"{v}: {k:,} instructions ({k / base:.2f}x {base:,})"
-            for v, k in ins.items()
-            for base in [BASELINE_INSTRUCTIONS[v]]
-        ),
-        f"    baseline: the ACM's step before the link-frame RNE and lumped parameters; "
-        f"plain is {ins['plain'] / ISSUE_BASELINE:.2f}x the ~{ISSUE_BASELINE:,} of an "
-        "earlier step without friction",
+        + ", ".join(f"{v}: {k:,} instructions" for v, k in variants.items()),
+        f"    its state update {u['closed_loop']:,} instructions, {u['ratio']:.2f}x the "
+        f"textbook step's {u['textbook']:,} (built now: the dynamics from the runtime "
+        "parameters at every stage, a reference per stage)",
     ]
 
 
 def _startup_lines(r: dict) -> list[str]:
-    """A cold ``acm-design table`` and the ``-march=native`` build, when measured.
+    """Cold ``acm-design table`` and ``--help``, and the ``-march=native`` build, when measured.
 
     Parameters
     ----------
@@ -220,12 +216,14 @@ def _startup_lines(r: dict) -> list[str]:
         The section's lines (the native build as skipped, with the reason, when it is).
     """
     lines = []
-    st = r.get("startup") or {}
-    if "median_s" in st:
-        lines.append(
-            f"  cold `acm-design {st['command']}`   {_ms(st['median_s'])} ms   "
-            "(a new process, the cache warm)"
-        )
+    for st in (r.get("startup") or {}).values():
+        label = f"cold `acm-design {st['command']}`"
+        if "median_s" in st:
+            lines.append(
+                f"  {label:<26} {_ms(st['median_s'])} ms   (a new process, the cache warm)"
+            )
+        else:
+            lines.append(f"  {label:<26} skipped: {st['skipped']}")
     nat = r.get("native") or {}
     if "run_s" in nat:
         lines.append(
@@ -235,6 +233,33 @@ def _startup_lines(r: dict) -> list[str]:
         )
     elif nat:
         lines.append(f"  -march=native build        skipped: {nat['skipped']}")
+    return lines
+
+
+def _report_lines(r: dict) -> list[str]:
+    """``acm-design report`` with an empty compile cache and warm, when timed.
+
+    Parameters
+    ----------
+    r : dict
+        The benchmark's document.
+
+    Returns
+    -------
+    list of str
+        One line per run.
+    """
+    lines = []
+    for run, rep in (r.get("report") or {}).items():
+        if "skipped" in rep:
+            lines.append(f"  report ({run})              skipped: {rep['skipped']}")
+            continue
+        ahead = rep["compiled_ahead"]
+        built = f"; {ahead} libraries compiled beside the computations" if ahead else ""
+        lines.append(
+            f"  report ({run:4})              {_s(rep['wall_s'])} s    (a new process: "
+            f"computations {rep['compute_s']:.1f} s, figures {rep['figures_s']:.1f} s{built})"
+        )
     return lines
 
 
@@ -280,6 +305,16 @@ def _montecarlo_lines(r: dict) -> list[str]:
             f"{il['spread'][0]:.2f}-{il['spread'][1]:.2f}), {il['seconds_per_run'] * 1e3:.2f} "
             f"ms per run against {il['single_run_s'] * 1e3:.2f} ms"
         )
+    prof = mc.get("profile")
+    if prof:
+        lines.append(
+            f"    where a {prof['samples']}-sample local study's {prof['seconds']:.2f} s go "
+            "(cProfile, own time; the compiled calls run in a worker thread):"
+        )
+        lines += [
+            f"      {row['share'] * 100:5.1f}%  {row['own_s']:6.3f} s  {row['function']}"
+            for row in prof["top"]
+        ]
     return lines
 
 
@@ -362,6 +397,7 @@ SECTIONS = (
     _explorer_lines,
     _instruction_lines,
     _startup_lines,
+    _report_lines,
     _montecarlo_lines,
     _method_lines,
     _target_lines,

@@ -59,7 +59,10 @@ Markdown, HTML and PNGs.  Keys:
 run: ``date``, ``timings`` (seconds per phase of the computation, ``total_s`` for
 all of it, ``figures_s`` for drawing the figures, and the Q optimiser's evaluation and
 iteration counts: its path, which round-off moves), ``wall_s`` and ``cache``
-(``built_now``: whether this run compiled the library).  A report folder that
+(``built_now``: whether this run compiled the proposed method's library;
+``compiled_ahead``: how many libraries the report compiled in the background,
+beside its computations; ``compiled_on_demand``: the names of those it compiled
+only when a section asked).  A report folder that
 is new or holds only a report gets a ``.gitignore`` naming it (an existing
 ``.gitignore`` is kept as it is), so a committed report stays clean.
 
@@ -255,7 +258,7 @@ def run_section(runs: dict, wall: float) -> dict:
         "schema": RUN_SCHEMA,
         "date": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC"),
         "timings": {k: round(v, 3) for k, v in runs.timings.items()},
-        "cache": {"built_now": runs.artifact.built},
+        "cache": {"built_now": runs.artifact.built, **(runs.builds or {})},
         "wall_s": round(wall, 3),
     }
 

@@ -136,19 +136,24 @@ class BatchRunner:
         self.threads = check_number(threads, "workers", "threads")
         self._progress = progress
 
-    def artifact(self, controller, chunk: int, n_chunks: int, delay_steps: int):
-        """The compiled batch Function of a structure (built or loaded once per process)."""
+    def job(self, controller, chunk: int, n_chunks: int, delay_steps: int) -> tuple:
+        """``(key, build)`` of the batch Function of a structure, for the artifact store."""
         traj_key = self.trajectory.key()
         key = ("batch", controller, traj_key, chunk, n_chunks, delay_steps)
         key = (*key, self.batch, self.threads)
-        return STORE.load(
-            key,
-            lambda: batch_function(
-                controller, traj_key, chunk, n_chunks, delay_steps, self.batch, self.threads
-            ),
-            self.toolchain,
-            self._progress,
+        batch, threads = self.batch, self.threads
+        return key, lambda: batch_function(
+            controller, traj_key, chunk, n_chunks, delay_steps, batch, threads
         )
+
+    def artifact(self, controller, chunk: int, n_chunks: int, delay_steps: int):
+        """The compiled batch Function of a structure (built or loaded once per process)."""
+        key, build = self.job(controller, chunk, n_chunks, delay_steps)
+        return STORE.load(key, build, self.toolchain, self._progress)
+
+    def jobs(self, specs) -> list[tuple]:
+        """``(key, build)`` of every batch Function the specs need (:meth:`job`)."""
+        return [self.job(*key) for key in dict.fromkeys(run_structure(spec) for spec in specs)]
 
     def prepare(self, specs) -> list:
         """Build or load the artifacts the specs need (e.g. before workers start); their list."""

@@ -49,6 +49,7 @@ import subprocess
 import tempfile
 import time
 import warnings
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -75,28 +76,85 @@ class ArtifactStore:
         Closed-loop Functions loaded in this process, keyed by everything they
         depend on (controller, arm geometry, trajectory, chunk length,
         toolchain); filled by :func:`acm_design.simulation.simulate.load_artifact`.
+    pending : dict
+        Compilations started by :meth:`prefetch` and not yet loaded, by the same keys.
+    built_on_demand : list of str
+        Functions :meth:`load` compiled when asked (not prefetched), in order.
     warned : set
         Compiler and cache problems already warned about (one warning each).
     """
 
     def __init__(self):
         self.loaded: dict = {}
+        self.pending: dict = {}
+        self.built_on_demand: list = []
         self.warned: set = set()
+        self._pool: ThreadPoolExecutor | None = None
 
     def load(self, key: tuple, build, toolchain, progress=None) -> Artifact:
         """The artifact of ``key``: ``build()`` compiled with ``toolchain`` (None: the VM), once.
 
         ``key`` must name everything the Function depends on; the toolchain is
-        added to it here.
+        added to it here.  A compilation :meth:`prefetch` started is waited for.
         """
         key = (*key, toolchain_key(toolchain))
         if key not in self.loaded:
-            fn = build()
-            if toolchain is None:
+            if key in self.pending:
+                self.loaded[key] = _finish(self.pending.pop(key))
+            elif toolchain is None:
+                fn = build()
                 self.loaded[key] = Artifact(fn, compiled=False, built=False, library=None, key="vm")
             else:
-                self.loaded[key] = compiled(fn, progress=progress, toolchain=toolchain)
+                self.loaded[key] = art = compiled(build(), progress=progress, toolchain=toolchain)
+                if art.built:
+                    self.built_on_demand.append(art.function.name())
         return self.loaded[key]
+
+    def prefetch(self, jobs, toolchain, progress=None) -> int:
+        """Start compiling ``jobs`` in the background; :meth:`load` of one waits for it.
+
+        Each job is ``(key, build)`` as :meth:`load` takes them.  The graphs and
+        their C are made here, in the calling thread (CasADi's symbolic
+        objects are not thread-safe); only the compilers run in the
+        background, one thread per CPU, while the caller goes on computing.
+        Libraries are loaded by :meth:`load`, in the caller's thread.  A job
+        whose library is cached is simply loaded; nothing is done without a
+        toolchain (CasADi's VM).
+
+        Parameters
+        ----------
+        jobs : iterable of (tuple, callable)
+            The artifacts' keys and builders.
+        toolchain : Toolchain or None
+            Compiler, flags and cache folder.
+        progress : callable, optional
+            ``progress(message)`` as each compilation starts.
+
+        Returns
+        -------
+        int
+            The compilations started.
+        """
+        if toolchain is None:
+            return 0
+        started = 0
+        for key, build in jobs:
+            full = (*key, toolchain_key(toolchain))
+            if full in self.loaded or full in self.pending:
+                continue
+            step = _start(build(), None, progress, toolchain, self._executor())
+            if isinstance(step, Artifact):
+                self.loaded[full] = step
+            else:
+                self.pending[full] = step
+                started += 1
+        return started
+
+    def _executor(self) -> ThreadPoolExecutor:
+        if self._pool is None:
+            workers = max(1, os.cpu_count() or 1)
+            self._pool = ThreadPoolExecutor(workers, thread_name_prefix="acm-design-cc")
+        return self._pool
 
 
 #: the one documented artifact store of the process
@@ -207,6 +265,42 @@ def compiled(
         cache problem, see the module doc) the original Function on CasADi's VM.
         Compiler and cache faults never raise.
     """
+    return _finish(_start(function, cflags, progress, toolchain, None))
+
+
+@dataclass
+class _Compilation:
+    """One compilation under way (:func:`_start`): what it builds, and its result to come.
+
+    ``result`` is a future of :func:`_build_library` (the library's SHA-256),
+    or None for a compilation that runs when :func:`_finish` asks for it.
+    """
+
+    function: ca.Function
+    source: str
+    compiler: str
+    cflags: list
+    key: str
+    library: Path
+    build: Path
+    result: Future | None = None
+    seconds: float = 0.0
+
+    def run(self) -> str:
+        """Compile and move the library into place (thread-safe: files and a process only)."""
+        start = time.perf_counter()
+        try:
+            return _build_library(self)
+        finally:
+            self.seconds = time.perf_counter() - start
+
+
+def _start(function, cflags, progress, toolchain, pool) -> Artifact | _Compilation:
+    """:func:`compiled` up to the compiler: a loaded or VM Artifact, or a compilation.
+
+    With a ``pool`` (a thread pool) the compiler is started in it; without, the
+    compilation runs in :func:`_finish`.
+    """
     tc = toolchain or Toolchain.from_environment()
     cflags = with_required(cflags) if cflags is not None else with_required(tc.cflags)
     name = function.name()
@@ -214,7 +308,7 @@ def compiled(
     try:
         source = generate_c(function)
     except OSError as exc:
-        _warn_once(("generate", name), f"cannot generate C for {name} ({_reason(exc)})" + _VM)
+        _warn_once(("generate", name), f"cannot generate C for {name} ({_reason(exc)})" + _VM, 4)
         return _vm(function, "vm")
     key = _cache_key(source, compiler, cflags)
     if compiler is None:
@@ -225,7 +319,12 @@ def compiled(
         return Artifact(loaded, compiled=True, built=False, library=library, key=key)
     if build is None:
         return _vm(function, key)
-    return _compile_artifact(function, source, compiler, cflags, key, library, build, progress)
+    if progress:
+        progress(f"compiling {name} ({len(source) // 1024} kB of C) with {compiler}")
+    job = _Compilation(function, source, compiler, cflags, key, library, build)
+    if pool is not None:
+        job.result = pool.submit(job.run)
+    return job
 
 
 def _cache_key(source: str, compiler, cflags) -> str:
@@ -242,10 +341,10 @@ def _warn_no_compiler(cc_setting: str | None) -> None:
         _warn_once(
             ("cc", cc_setting),
             f"the C compiler CC={cc_setting!r} is not an executable program" + _VM,
-            stacklevel=4,
+            stacklevel=5,
         )
     else:
-        _warn_once(("cc", None), "no C compiler found (set CC or install gcc)" + _VM, stacklevel=4)
+        _warn_once(("cc", None), "no C compiler found (set CC or install gcc)" + _VM, stacklevel=5)
 
 
 def _library_place(name: str, key: str, primary: Path) -> tuple:
@@ -280,7 +379,7 @@ def _library_place(name: str, key: str, primary: Path) -> tuple:
         _warn_once(
             ("cache", str(primary)),
             f"cannot use the cache folder {primary} ({_reason(exc)}); using {fallback} instead",
-            stacklevel=4,
+            stacklevel=5,
         )
         library = fallback / library.name
         try:
@@ -293,15 +392,13 @@ def _library_place(name: str, key: str, primary: Path) -> tuple:
             _warn_once(
                 ("cache", str(fallback)),
                 f"cannot use the fallback cache folder {fallback} ({_reason(exc2)})" + _VM,
-                stacklevel=4,
+                stacklevel=5,
             )
             return library, None, None
 
 
-def _compile_artifact(
-    function: ca.Function, source, compiler, cflags, key, library: Path, build: Path, progress
-) -> Artifact:
-    """Compile ``source`` in ``build`` into ``library`` and load it (:func:`_build`).
+def _finish(step: Artifact | _Compilation) -> Artifact:
+    """The Artifact of :func:`_start`'s step: the compilation waited for (or run) and loaded.
 
     Returns
     -------
@@ -310,29 +407,29 @@ def _compile_artifact(
         warning per distinct compiler or cache-write problem the original
         Function on the VM.
     """
-    name = function.name()
-    if progress:
-        progress(f"compiling {name} ({len(source) // 1024} kB of C) with {compiler}")
-    start = time.perf_counter()
+    if isinstance(step, Artifact):
+        return step
+    function, library, compiler = step.function, step.library, step.compiler
     try:
-        loaded = _build(name, source, compiler, cflags, key, library, build)
+        digest = step.run() if step.result is None else step.result.result()
+        loaded = _load_built(function.name(), library, digest, compiler, step.build)
     except _CompilerFault as fault:
-        _warn_once(("compiler", compiler, cflags), f"{fault}" + _VM, stacklevel=4)
-        return _vm(function, key)
+        _warn_once(("compiler", compiler, step.cflags), f"{fault}" + _VM, stacklevel=4)
+        return _vm(function, step.key)
     except OSError as exc:
         _warn_once(
             ("cache", str(library.parent), "write"),
             f"cannot write to the cache folder {library.parent} ({_reason(exc)})" + _VM,
             stacklevel=4,
         )
-        return _vm(function, key)
+        return _vm(function, step.key)
     return Artifact(
         loaded,
         compiled=True,
         built=True,
         library=library,
-        key=key,
-        compile_seconds=time.perf_counter() - start,
+        key=step.key,
+        compile_seconds=step.seconds,
     )
 
 
@@ -370,17 +467,19 @@ def _vm(function: ca.Function, key: str) -> Artifact:
     return Artifact(function, compiled=False, built=False, library=None, key=key)
 
 
-def _build(name, source, compiler, cflags, key, library: Path, build: Path) -> ca.Function:
-    """Compile in ``build`` (removed afterwards), move into place and load.
+def _build_library(job: _Compilation) -> str:
+    """Compile ``job`` in its build folder (removed afterwards) and move the library into place.
 
-    Raises _CompilerFault for the compiler's faults, OSError for the file system's.
+    Returns the library's SHA-256.  Raises _CompilerFault for the compiler's
+    faults, OSError for the file system's.
     """
+    name, compiler, build, library = job.function.name(), job.compiler, job.build, job.library
     sidecar = library.with_suffix(".json")
     try:
         c_file = build / f"{name}.c"
-        c_file.write_text(source)
+        c_file.write_text(job.source)
         out = build / library.name
-        cmd = [*split_words(compiler), *cflags, str(c_file), "-o", str(out), "-lm"]
+        cmd = [*split_words(compiler), *job.cflags, str(c_file), "-o", str(out), "-lm"]
         try:
             proc = _run_compiler(cmd)
         except OSError as exc:
@@ -401,12 +500,20 @@ def _build(name, source, compiler, cflags, key, library: Path, build: Path) -> c
         digest = _sha256(out)
         tmp_side = build / sidecar.name
         tmp_side.write_text(
-            json.dumps({"sha256": digest, "key": key, "compiler": compiler, "cflags": cflags})
+            json.dumps(
+                {"sha256": digest, "key": job.key, "compiler": compiler, "cflags": job.cflags}
+            )
         )
         os.replace(out, library)  # atomic: concurrent builders write identical files
         os.replace(tmp_side, sidecar)
     finally:
         shutil.rmtree(build, ignore_errors=True)
+    return digest
+
+
+def _load_built(name: str, library: Path, digest: str, compiler, build: Path) -> ca.Function:
+    """Load a library just built; one that does not load is removed (_CompilerFault)."""
+    sidecar = library.with_suffix(".json")
     try:
         return ca.external(name, str(library))
     except Exception as exc:  # any load failure means a broken library

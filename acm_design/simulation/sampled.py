@@ -287,6 +287,30 @@ def execute_sampled(
     return _sampled_result(spec, lay, lay.signals.unpack(signals[:, :steps]), T, discretization)
 
 
+def sampled_jobs(controller, trajectory, discretization: str, M: int) -> list[tuple]:
+    """``(key, build)`` of the two compiled Functions of a sampled run with a period of M steps.
+
+    The discrete step (``T`` an input: one artifact per controller and
+    discretization) and the held-torque arm (K = gcd(M, :data:`ARM_CHUNK`)
+    steps per call); for the artifact store (:func:`_load_periods` loads them,
+    :meth:`~acm_design.simulation.codegen.ArtifactStore.prefetch` compiles
+    them ahead of the runs).
+    """
+    traj_key = trajectory.key()
+    K = math.gcd(M, ARM_CHUNK)  # arm steps per compiled call: a divisor of the period
+    geometry, n_params = controller.geometry_key, controller.n_params
+    return [
+        (
+            ("discrete", controller, traj_key, discretization),
+            lambda: discrete_step(controller, trajectory.function(), None, discretization),
+        ),
+        (
+            ("arm_hold", geometry, n_params, traj_key, K),
+            lambda: arm_hold_function(geometry, n_params, traj_key, K),
+        ),
+    ]
+
+
 def _load_periods(controller, trajectory, discretization, M, P, toolchain, progress):
     """The periods Function of :func:`periods_function` around the two compiled Functions.
 
@@ -297,19 +321,12 @@ def _load_periods(controller, trajectory, discretization, M, P, toolchain, progr
     on the VM.
     """
     traj_key = trajectory.key()
-    disc = STORE.load(  # T is an input: one artifact per controller and discretization
-        ("discrete", controller, traj_key, discretization),
-        lambda: discrete_step(controller, trajectory.function(), None, discretization),
-        toolchain,
-        progress,
-    ).function
-    K = math.gcd(M, ARM_CHUNK)  # arm steps per compiled call: a divisor of the period
-    arm = STORE.load(
-        ("arm_hold", controller.geometry_key, controller.n_params, traj_key, K),
-        lambda: arm_hold_function(controller.geometry_key, controller.n_params, traj_key, K),
-        toolchain,
-        progress,
-    ).function
+    (disc_key, disc_build), (arm_key, arm_build) = sampled_jobs(
+        controller, trajectory, discretization, M
+    )
+    disc = STORE.load(disc_key, disc_build, toolchain, progress).function
+    arm = STORE.load(arm_key, arm_build, toolchain, progress).function
+    K = math.gcd(M, ARM_CHUNK)
     return STORE.load(  # the VM's glue around the two compiled Functions: nothing to compile
         (
             "sampled_periods",

@@ -34,10 +34,27 @@ from acm_design.simulation.delay_mode import DELAY_MODES
 from acm_design.simulation.experiments import Experiment, ExperimentSuite, load_experiments
 from acm_design.simulation.metrics import SimResult, find_divergence, metrics
 from acm_design.simulation.runspec import RunSpec, SimSettings, build_run_spec
-from acm_design.simulation.sampled import execute_sampled, refuse_delayed
+from acm_design.simulation.sampled import (
+    execute_sampled,
+    refuse_delayed,
+    sample_steps,
+    sampled_jobs,
+)
 from acm_design.simulation.verdict import Verdict, judge
 
 __all__ = ["SimResult", "SimSettings", "Simulator", "Verdict", "execute", "load_artifact"]
+
+
+def loop_job(controller, trajectory: Trajectory, chunk: int) -> tuple:
+    """``(key, build)`` of the chunk Function of ``controller``, for the artifact store.
+
+    :func:`load_artifact` loads it; :meth:`~acm_design.simulation.codegen.ArtifactStore.prefetch`
+    compiles it ahead of the runs.
+    """
+    traj_key = trajectory.key()
+    return ("loop", controller, traj_key, chunk), lambda: chunk_function(
+        controller, traj_key, chunk
+    )
 
 
 def load_artifact(controller, trajectory: Trajectory, chunk: int, toolchain, progress=None):
@@ -46,13 +63,7 @@ def load_artifact(controller, trajectory: Trajectory, chunk: int, toolchain, pro
     ``toolchain`` is a :class:`~acm_design.simulation.toolchain.Toolchain`, or
     ``None`` for CasADi's VM (no code generation).
     """
-    traj_key = trajectory.key()
-    return STORE.load(
-        ("loop", controller, traj_key, chunk),
-        lambda: chunk_function(controller, traj_key, chunk),
-        toolchain,
-        progress,
-    )
+    return STORE.load(*loop_job(controller, trajectory, chunk), toolchain, progress)
 
 
 class _Caller:
@@ -366,16 +377,44 @@ class Simulator:
             if isinstance(experiment, RunSpec)
             else self.spec(experiment, adaptive, delay_mode, step, design, friction)
         )
+        sampling = self._sampling(spec, sample_rate, discretization)
+        if sampling is not None:
+            return execute_sampled(spec, self.trajectory, *sampling, self.toolchain, self._progress)
+        return execute(spec, self._artifact)
+
+    def _sampling(self, spec: RunSpec, sample_rate, discretization: str):
+        """``(rate [Hz], discretization)`` of a sampled-data run of ``spec``; None: continuous."""
         if sample_rate is not None and spec.delay_mode != "none":
             without = [e.name for e in self.suite.environments.values() if not e.delay]
             refuse_delayed(spec.name, spec.delay, without)
-        if sample_rate is not None or spec.delay_mode == "sampled":
-            rate = sample_rate if sample_rate is not None else 1.0 / spec.delay
-            disc = discretization if sample_rate is not None else "euler"
-            return execute_sampled(
-                spec, self.trajectory, rate, disc, self.toolchain, self._progress
-            )
-        return execute(spec, self._artifact)
+        if sample_rate is not None:
+            return sample_rate, discretization
+        if spec.delay_mode == "sampled":
+            return 1.0 / spec.delay, "euler"
+        return None
+
+    def jobs(
+        self,
+        experiment: Experiment | str | RunSpec,
+        sample_rate: float | None = None,
+        discretization: str = "euler",
+        **options,
+    ) -> list[tuple]:
+        """``(key, build)`` of the compiled Functions :meth:`run` needs for this run.
+
+        For :meth:`~acm_design.simulation.codegen.ArtifactStore.prefetch`
+        (``STORE.prefetch(sim.jobs(...), sim.toolchain)``): their compilers
+        can start before the run.  Arguments as :meth:`run`'s (``options``:
+        :meth:`spec`'s).
+        """
+        spec = experiment if isinstance(experiment, RunSpec) else self.spec(experiment, **options)
+        sampling = self._sampling(spec, sample_rate, discretization)
+        if sampling is not None:
+            rate, disc = sampling
+            M = sample_steps(rate, spec.settings.step)
+            return sampled_jobs(spec.controller, self.trajectory, disc, M)
+        chunk = spec.settings.chunk_for(spec.delay_mode, spec.delay_steps)
+        return [loop_job(spec.controller, self.trajectory, chunk)]
 
     def judge(
         self,

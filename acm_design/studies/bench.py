@@ -41,14 +41,19 @@ from acm_design.simulation.runspec import SimSettings
 from acm_design.simulation.simulate import Simulator
 from acm_design.studies.bench_rtb import RTB_STEPS, rtb_baseline
 from acm_design.studies.bench_startup import (
-    BASELINE_INSTRUCTIONS,
-    cold_command_seconds,
+    REPORT_TARGETS_S,
+    TARGETS_S,
     native_build,
+    report_seconds,
+    startup_seconds,
     step_instructions,
 )
-from acm_design.studies.bench_startup import TARGET_S as STARTUP_TARGET_S
 from acm_design.studies.bench_timing import EXPERIMENT, timed
 from acm_design.studies.montecarlo_bench import montecarlo_figures
+
+#: the local Monte Carlo study's runs per second to reach: twice the 55 runs/s measured when
+#: issue 23 was filed (1,000 runs, 2-core machine, idle)
+LOCAL_RUNS_TARGET = 110.0
 
 
 @dataclass(frozen=True)
@@ -100,7 +105,11 @@ class BenchResult:
     exported_c, explorer, montecarlo, native, startup, step_instructions
         The exported C step, the explorer's latency, batch and Monte Carlo
         throughput, the ``-march=native`` build, a cold ``acm-design table``
-        and the instructions of one RK4 step.
+        and ``--help``, and the instructions of one RK4 step against the
+        textbook step.
+    report : dict or None
+        ``acm-design report`` with an empty compile cache and warm
+        (:func:`~acm_design.studies.bench_startup.report_seconds`).
     all_experiments, all_warm_s
         The paper's experiments, and all of them run warm.
     machine, targets : dict
@@ -125,6 +134,7 @@ class BenchResult:
     native: dict | None
     startup: dict | None
     step_instructions: dict
+    report: dict | None
     all_experiments: int
     all_warm_s: float
     agreement: dict
@@ -270,8 +280,8 @@ def _loop_figures(sim, settings, repeats: int, rtb_steps: int, is_compiled: bool
     native = native_build(sim, settings, res, t_compiled, repeats, say) if is_compiled else None
     say("counting the instructions of one RK4 step")
     instructions = step_instructions(sim)
-    say("timing a cold acm-design table")
-    startup = cold_command_seconds(_few(repeats)) if cold else None
+    say("timing a cold acm-design table and --help")
+    startup = startup_seconds(_few(repeats)) if cold else None
     say("timing the CasADi VM")
     vm = Simulator(settings=settings, compile=False)
     t_vm, res_vm = timed(lambda: vm.run(EXPERIMENT), _few(repeats))
@@ -406,6 +416,11 @@ def _machine(sim: Simulator, rtb_version) -> dict:
     }
 
 
+def _below(figure: dict | None, key: str, limit: float):
+    """``figure[key] < limit``, or None when the figure was not measured."""
+    return None if not figure or key not in figure else figure[key] < limit
+
+
 def _targets(figures: dict) -> dict:
     """Each of the benchmark's targets: met (True), not met (False) or not measured (None).
 
@@ -413,7 +428,7 @@ def _targets(figures: dict) -> dict:
     ----------
     figures : dict
         The measured :class:`BenchResult` fields (``ratios``, ``all_warm_s``,
-        ``explorer``, ``startup``, ``montecarlo``, ``step_instructions``).
+        ``explorer``, ``startup``, ``montecarlo``, ``report``).
 
     Returns
     -------
@@ -421,21 +436,27 @@ def _targets(figures: dict) -> dict:
         The :class:`BenchResult` field ``targets``: {target: verdict}.
     """
     vs_rtb, vs_vm = figures["ratios"]["rtb_vs_compiled"], figures["ratios"]["vm_vs_compiled"]
-    explorer, startup = figures["explorer"], figures["startup"]
-    montecarlo, instructions = figures["montecarlo"], figures["step_instructions"]
+    startup, report = figures["startup"] or {}, figures["report"] or {}
+    montecarlo = figures["montecarlo"] or {}
+    interleaved, local = montecarlo.get("interleaved"), montecarlo.get("local") or {}
+    rate = local.get("runs_per_second")
     return {
         "rtb/compiled>=100": None if vs_rtb is None else vs_rtb >= 100,
         "vm/compiled>=10": vs_vm >= 10,
         "all<1s": figures["all_warm_s"] < 1.0,
-        "explorer update<100ms": None if explorer is None else explorer["update_median_s"] < 0.1,
-        "cold table<1.5s": None
-        if not startup or "median_s" not in startup
-        else startup["median_s"] < STARTUP_TARGET_S,
-        "study per-run<=0.55 single": None
-        if montecarlo is None or "interleaved" not in montecarlo
-        else montecarlo["interleaved"]["ratio"] <= 0.55,
-        "step instructions<=0.7 baseline": instructions["plain"]
-        <= 0.7 * BASELINE_INSTRUCTIONS["plain"],
+        "explorer update<100ms": _below(figures["explorer"], "update_median_s", 0.1),
+        **{
+            f"cold {name}<{limit:g}s": _below(startup.get(name), "median_s", limit)
+            for name, limit in TARGETS_S.items()
+        },
+        **{
+            f"report {run}<={limit:g}s": _below(report.get(run), "wall_s", limit + 1e-9)
+            for run, limit in REPORT_TARGETS_S.items()
+        },
+        "study per-run<=0.5 single": None if not interleaved else interleaved["ratio"] <= 0.5,
+        f"local study>={LOCAL_RUNS_TARGET:g} runs/s": None
+        if rate is None
+        else rate >= LOCAL_RUNS_TARGET,
     }
 
 
@@ -487,6 +508,7 @@ def run_bench(
     explorer_moves: int | None = None,
     montecarlo_samples: int = 1000,
     probes: RendererProbes | None = None,
+    report: bool = True,
 ) -> BenchResult:
     """All figures of the benchmark (module doc).
 
@@ -516,6 +538,9 @@ def run_bench(
     probes : RendererProbes, optional
         The timings of ``outputs/`` renderers (the explorer, the exported C);
         default: none, those figures are not measured.
+    report : bool
+        Time ``acm-design report`` cold and warm (the full horizon only; about
+        a minute).
 
     Returns
     -------
@@ -541,6 +566,8 @@ def run_bench(
         montecarlo_samples=montecarlo_samples,
         single_s=loop["compiled_s"],
     )
-    result = _bench_result(sim, repeats, rows, is_compiled, {**loop, **suite, **features})
+    timed_report = report_seconds(say) if report and horizon is None else None
+    figures = {**loop, **suite, **features, "report": timed_report}
+    result = _bench_result(sim, repeats, rows, is_compiled, figures)
     load = {"load_before": load_before, "load_after": _load()}  # 1-minute load averages
     return replace(result, machine={**result.machine, **load})

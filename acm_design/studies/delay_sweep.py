@@ -140,6 +140,23 @@ def delay_sweep(sim, delays=DEFAULT_DELAYS, modes=MODES, methods=None) -> DelayS
     )
 
 
+def delay_sweep_jobs(sim, delays=DEFAULT_DELAYS, modes=MODES, methods=None) -> list[tuple]:
+    """``(key, build)`` of the compiled Functions :func:`delay_sweep` runs (same arguments).
+
+    For :meth:`~acm_design.simulation.codegen.ArtifactStore.prefetch`.
+    """
+    suite = sim.suite
+    ref_env = suite.environment(payload=True, rounded=False, delay=False).name
+    env = suite.environment(payload=True, rounded=False, delay=True).name
+    jobs = []
+    for method in suite.check_methods(methods or [suite.proposed, suite.baseline]):
+        jobs += sim.jobs(f"{method}/{ref_env}")
+        for mode in modes:
+            for T in delays:
+                jobs += _with_delay(sim, T).jobs(f"{method}/{env}", delay_mode=mode)
+    return jobs
+
+
 def _with_delay(sim, T: float):
     """The simulator with another delay T (same artifacts: T is a runtime input)."""
 

@@ -291,6 +291,17 @@ def run_study(
     )
 
 
+def local_study_jobs(ctx: StudyContext, workers: int | None = None, batch: int = DEFAULT_BATCH):
+    """``(key, build)`` of every compiled Function :func:`run_study` (local engine) needs.
+
+    For :meth:`~acm_design.simulation.codegen.ArtifactStore.prefetch`: the
+    compilers can start while something else runs.  Same options as
+    :func:`run_study`.
+    """
+    batch, workers = _checked_run_options(ctx, "local", workers, batch, None)
+    return StudyEvaluator(ctx, workers, batch).jobs()
+
+
 def _checked_run_options(ctx: StudyContext, engine: str, workers, batch, scheduler):
     """The engine options of :func:`run_study` checked, with their defaults.
 

@@ -10,6 +10,8 @@ is done (and excluded) before timing; each figure is the median of ``repeats``.
 
 from __future__ import annotations
 
+import cProfile
+import pstats
 import statistics
 import time
 from dataclasses import replace
@@ -116,6 +118,41 @@ def interleaved_ratio(ctx, single, rounds: int = 10, samples: int = 100, workers
     }
 
 
+def study_profile(ctx, workers: int = 2, batch: int = 100, top: int = 8) -> dict:
+    """Where a local study's time goes: ``cProfile`` of one :func:`run_study`, its top functions.
+
+    The profile sees the calling thread only: the compiled batch calls run in
+    the study's worker thread, so the main thread's waiting for them shows as
+    lock acquisition (``<method 'acquire'...>``).
+
+    Returns
+    -------
+    dict
+        ``seconds`` (the profiled study), ``samples`` and ``top``: per function
+        (``module:line(name)``) its own time [s] and share of the study, the
+        largest first.
+    """
+    profile = cProfile.Profile()
+    start = time.perf_counter()
+    profile.enable()
+    run_study(ctx, engine="local", workers=workers, batch=batch)
+    profile.disable()
+    seconds = time.perf_counter() - start
+    stats = pstats.Stats(profile).stats  # {(file, line, name): (cc, nc, tottime, cumtime, ...)}
+    rows = sorted(stats.items(), key=lambda kv: kv[1][2], reverse=True)[:top]
+
+    def label(where) -> str:
+        file, line, name = where
+        module = file.rsplit("/", 1)[-1] if file != "~" else ""
+        return f"{module}:{line}({name})" if module else name
+
+    return {
+        "seconds": seconds,
+        "samples": ctx.study.samples,
+        "top": [{"function": label(k), "own_s": v[2], "share": v[2] / seconds} for k, v in rows],
+    }
+
+
 def montecarlo_figures(sim, samples: int, single_s: float, say) -> dict:
     """Batch vs sequential runs, and a ``samples``-sample ACM study per run (local, Dask).
 
@@ -136,7 +173,8 @@ def montecarlo_figures(sim, samples: int, single_s: float, say) -> dict:
         ``batch`` (:func:`batch_throughput`), ``samples``, ``single_run_s``,
         one entry per engine (:func:`study_throughput` with the single run timed
         after it and the ratio to both single runs, or ``{"skipped": why}``),
-        and ``interleaved`` (:func:`interleaved_ratio`) when the local study ran.
+        and ``interleaved`` (:func:`interleaved_ratio`) and ``profile``
+        (:func:`study_profile`) when the local study ran.
     """
     say("timing one-call batches against sequential runs")
     batch = batch_throughput(sim)
@@ -164,4 +202,6 @@ def montecarlo_figures(sim, samples: int, single_s: float, say) -> dict:
     if "seconds_per_run" in out["local"]:
         say("timing studies interleaved with single runs")
         out["interleaved"] = interleaved_ratio(ctx, lambda: sim.run(EXPERIMENT))
+        say("profiling a local study")
+        out["profile"] = study_profile(ctx)
     return out

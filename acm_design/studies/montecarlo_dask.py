@@ -21,6 +21,7 @@ compiled map differs.
 from __future__ import annotations
 
 import asyncio
+import atexit
 import logging
 
 from acm_design.errors import InputError
@@ -53,6 +54,45 @@ def prepare_artifacts(ctx, batch: int) -> None:
 
     ev = StudyEvaluator(ctx, 1, batch)
     ev.runner.prepare(ev.specs.values())
+
+
+#: the local clusters of this process by worker count, each ``(Client, LocalCluster)``: started
+#: once and reused by every later study (their workers keep the artifacts they loaded); closed
+#: when the process exits, or dropped after a study that failed or was interrupted
+_LOCAL_CLUSTERS: dict = {}
+
+
+def local_client(workers: int):
+    """The ``(Client, LocalCluster)`` of this process's local cluster of ``workers`` workers.
+
+    Started on first use (:func:`connect`) and reused by later studies while it
+    runs; closed at exit (:func:`close_local_clusters`).
+    """
+    entry = _LOCAL_CLUSTERS.get(workers)
+    if entry is not None and entry[0].status == "running":
+        return entry
+    if entry is not None:
+        _close(*_LOCAL_CLUSTERS.pop(workers))
+    if not _LOCAL_CLUSTERS:
+        atexit.register(close_local_clusters)
+    entry = _LOCAL_CLUSTERS[workers] = connect(None, workers)
+    return entry
+
+
+def close_local_clusters() -> None:
+    """Close every local cluster :func:`local_client` started (quietly)."""
+    quiet_shutdown()
+    while _LOCAL_CLUSTERS:
+        _close(*_LOCAL_CLUSTERS.popitem()[1])
+
+
+def _close(client, cluster) -> None:
+    try:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    except Exception:  # a cluster already gone: nothing left to close  # noqa: S110
+        pass
 
 
 def connect(scheduler: str | None, workers: int):
@@ -125,15 +165,22 @@ def _result(distributed, future):
 
 
 def run_dask(ctx, tasks, workers: int, batch: int, scheduler: str | None = None):
-    """Yield the results of each task (a list of SampleResult) as it finishes (module doc)."""
+    """Yield the results of each task (a list of SampleResult) as it finishes (module doc).
+
+    Without ``scheduler`` the process's local cluster of ``workers`` workers
+    runs it (:func:`local_client`: started by the first study, reused by the
+    next); the study's context is sent to the workers once (``scatter``).
+    """
     distributed = _dask()
 
-    client, cluster = connect(scheduler, workers)
+    client, cluster = connect(scheduler, workers) if scheduler else local_client(workers)
     pending = set()
     try:
         prepare_artifacts(ctx, batch)
+        shared = _shared(client, ctx)
         pending = {
-            client.submit(evaluate_samples, ctx, list(task), 1, batch, pure=False) for task in tasks
+            client.submit(evaluate_samples, shared, list(task), 1, batch, pure=False)
+            for task in tasks
         }
         timeout = NO_PROGRESS_TIMEOUT + TIMEOUT_PER_RUN * batch * len(ctx.study.methods)
         while pending:
@@ -142,11 +189,11 @@ def run_dask(ctx, tasks, workers: int, batch: int, scheduler: str | None = None)
                     pending, timeout=timeout, return_when="FIRST_COMPLETED"
                 )
             except (TimeoutError, asyncio.TimeoutError):  # (distinct before Python 3.11)
-                workers = len(client.scheduler_info().get("workers", {}))
+                connected = len(client.scheduler_info().get("workers", {}))
                 raise InputError(
                     f"--engine dask: no task finished in {timeout:g} s "
-                    f"({workers} worker{'s' if workers != 1 else ''} connected"
-                    + ("" if workers else "; start workers for the scheduler")
+                    f"({connected} worker{'s' if connected != 1 else ''} connected"
+                    + ("" if connected else "; start workers for the scheduler")
                     + ")"
                 ) from None
             for future in done:
@@ -155,11 +202,27 @@ def run_dask(ctx, tasks, workers: int, batch: int, scheduler: str | None = None)
         quiet_shutdown()
         if pending:
             client.cancel(list(pending))
+        if cluster is not None:  # not reused after a failure
+            _LOCAL_CLUSTERS.pop(workers, None)
+            _close(client, cluster)
         raise
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        if scheduler:  # a client of somebody's scheduler is this study's only
+            client.close()
+
+
+def _shared(client, ctx):
+    """``ctx`` sent to every worker once (``scatter``): a future the tasks take instead.
+
+    With no worker connected yet (a scheduler whose workers start later) the
+    context goes with each task instead.
+    """
+    if not client.scheduler_info().get("workers"):
+        return ctx
+    try:
+        return client.scatter(ctx, broadcast=True, hash=False)
+    except (TimeoutError, asyncio.TimeoutError):  # the workers left meanwhile
+        return ctx
 
 
 def quiet_shutdown() -> None:

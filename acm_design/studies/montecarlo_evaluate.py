@@ -261,7 +261,8 @@ class StudyEvaluator:
         arm = self.base.arm
         key = ("mc_check", arm.geometry_key(), arm.n_params, st.check_points)
         build = lambda: check_function(arm.geometry_key(), arm.n_params, st.check_points)  # noqa: E731
-        self.check = STORE.load(key, build, ctx.toolchain).function
+        self._check_job = (key, build)
+        self._check = None
         self._checks = {}
         self._friction_q = None
         self.runner = BatchRunner(self.sim.trajectory, ctx.toolchain, batch, threads)
@@ -278,6 +279,17 @@ class StudyEvaluator:
                     float(np.linalg.norm(x)),
                     np.ravel(x0[ESTIMATE_STATE]),
                 )
+
+    @property
+    def check(self) -> ca.Function:
+        """The compiled check of the sampled arms (:func:`check_function`), loaded on first use."""
+        if self._check is None:
+            self._check = STORE.load(*self._check_job, self.ctx.toolchain).function
+        return self._check
+
+    def jobs(self) -> list[tuple]:
+        """``(key, build)`` of every compiled Function the study runs, for the artifact store."""
+        return [self._check_job, *self.runner.jobs(self.specs.values())]
 
     def constants(self, arms) -> list[SampledConstants]:
         """The sampled uncertainty constants of each arm: one compiled call for all.

@@ -67,6 +67,22 @@ def parse_rates(text: str | None, step: float) -> tuple[float, ...]:
     return tuple(sorted(set(rates)))
 
 
+def rate_sweep_jobs(sim, environment: str, methods, rates, discretization: str = "euler"):
+    """``(key, build)`` of the compiled Functions :func:`rate_sweep` runs (same arguments).
+
+    For :meth:`~acm_design.simulation.codegen.ArtifactStore.prefetch`.
+    """
+    if sim.suite.get(f"{sim.suite.proposed}/{environment}").environment.delay:
+        return []  # rate_sweep refuses it
+    jobs = []
+    for method in sim.suite.check_methods(methods):
+        name = f"{method}/{environment}"
+        jobs += sim.jobs(name)
+        for rate in rates:
+            jobs += sim.jobs(name, sample_rate=rate, discretization=discretization)
+    return jobs
+
+
 def rate_sweep(sim, environment: str, methods, rates, discretization: str = "euler") -> RateSweep:
     """Max P_e and stability of ``METHOD/environment`` at every rate, beside the continuous run.
 

@@ -27,13 +27,14 @@ from acm_design.analysis.environments import UncertaintyStore
 from acm_design.errors import CheckFailed
 from acm_design.files import JsonDocument
 from acm_design.model.robot import load_model
+from acm_design.simulation.codegen import STORE
 from acm_design.simulation.experiments import Roles
 from acm_design.simulation.guarantees import theorem_check
 from acm_design.simulation.simulate import Simulator
 from acm_design.studies.claims import claims
-from acm_design.studies.delay_sweep import DelaySweep, delay_sweep
+from acm_design.studies.delay_sweep import DelaySweep, delay_sweep, delay_sweep_jobs
 from acm_design.studies.montecarlo_stats import summary_document
-from acm_design.studies.rate_sweep import RateSweep, rate_sweep
+from acm_design.studies.rate_sweep import RateSweep, rate_sweep, rate_sweep_jobs
 from acm_design.studies.report_sections import (
     baselines_results,
     design_section,
@@ -102,6 +103,8 @@ class ReportRuns:
     rate_sweep: RateSweep | None = None
     delay_sweep: DelaySweep | None = None
     reproduction: Reproduction | None = None
+    # the libraries compiled: ahead (STORE.prefetch: a count), on demand (their names)
+    builds: dict | None = None
 
 
 def robustness_context(sim):
@@ -127,6 +130,30 @@ def robustness_study(sim):
     return run_study(robustness_context(sim), engine="local", batch=REPORT_MC_SAMPLES)
 
 
+def report_jobs(sim: Simulator, roles: Roles, papers: bool) -> list[tuple]:
+    """``(key, build)`` of every compiled Function the report runs, in the order it needs them.
+
+    :func:`compute_results` hands them to
+    :meth:`~acm_design.simulation.codegen.ArtifactStore.prefetch` first, so the
+    compilers run beside the report's computations (one per CPU) instead of
+    one after another as each section asks; a Function missing here is still
+    compiled when asked (``STORE.built_on_demand`` names it; a test checks
+    there is none).
+    """
+    from acm_design.studies.montecarlo import local_study_jobs
+
+    jobs = [job for exp in sim.suite.experiments(roles.methods) for job in sim.jobs(exp)]
+    delayed = [f"{m}/{roles.delay_env}" for m in (roles.proposed, roles.baseline)]
+    for mode in DELAY_MODES_SHOWN:
+        jobs += [job for name in delayed for job in sim.jobs(name, delay_mode=mode)]
+    if papers:
+        jobs += delay_sweep_jobs(sim, REPORT_DELAYS)
+    jobs += local_study_jobs(robustness_context(sim), batch=REPORT_MC_SAMPLES)
+    methods = [roles.proposed, roles.baseline]
+    jobs += rate_sweep_jobs(sim, roles.payload_env, methods, REPORT_RATES, "euler")
+    return jobs
+
+
 def compute_results(design: Design, progress=None, settings=None):
     """Everything the report shows, as (:class:`ReportResults`, :class:`ReportRuns`).
 
@@ -148,6 +175,9 @@ def compute_results(design: Design, progress=None, settings=None):
     sim = Simulator(design=design, settings=settings, progress=say)
     roles = Roles.of(sim.suite)
     t0 = time.perf_counter()
+    papers = is_papers_design(design)
+    on_demand = len(STORE.built_on_demand)
+    ahead = STORE.prefetch(report_jobs(sim, roles, papers), sim.toolchain, say)  # in the background
     artifact, timings["compile_s"] = _build_artifacts(sim, roles)
     timings["build_s"] = time.perf_counter() - t0
 
@@ -159,7 +189,6 @@ def compute_results(design: Design, progress=None, settings=None):
     checks, check_objects = timed(
         "theorem_checks_s", _theorem_checks, sim, roles, comparison.by_name, store, say
     )
-    papers = is_papers_design(design)
     papers_runs = timed("papers_design_s", _papers_design_runs, sim, design, papers, say)
     delay, delay_runs = timed("delay_modes_s", _delay_modes, sim, roles, say)
     sensitivity = timed("sensitivity_s", _sensitivity, sim, design, roles, say)
@@ -197,6 +226,7 @@ def compute_results(design: Design, progress=None, settings=None):
     results_dict["claims"] = claims(results_dict) if papers else []  # about the paper's design
     report = ReportResults(**results_dict)
     timings["total_s"] = time.perf_counter() - start
+    builds = {"compiled_ahead": ahead, "compiled_on_demand": STORE.built_on_demand[on_demand:]}
     runs = ReportRuns(
         results=comparison.by_name,
         baselines=comparison.every,
@@ -211,6 +241,7 @@ def compute_results(design: Design, progress=None, settings=None):
         rate_sweep=rates,
         delay_sweep=delays,
         reproduction=fit,
+        builds=builds,
     )
     return report, runs
 
