@@ -5,10 +5,10 @@
 
 Every time, size and count README gives comes from this block: the test suite
 (``python -m pytest`` with an empty compile cache: its count, wall time and
-slowest test), ``acm-design report`` (cold: an empty compile cache, then warm),
-and ``acm-design bench --json`` (compile cost per controller, one run compiled,
-on the VM and in a Python loop over roboticstoolbox, the exported C step, the
-explorer, Monte Carlo throughput, a cold ``table``), with the machine (CPU,
+slowest test) and ``acm-design bench --json`` (compile cost per controller, one
+run compiled, on the VM and in a Python loop over roboticstoolbox, the exported
+C step, the explorer, Monte Carlo throughput, a cold ``table`` and ``--help``,
+``acm-design report`` cold and warm), with the machine (CPU,
 cores, load average before and after) they were measured on.  It takes about
 five minutes on a 2-core machine; run it idle.  Nothing here is a test: the
 figures are the machine's, never asserted.
@@ -78,28 +78,19 @@ def suite() -> dict:
     }
 
 
-def report() -> dict:
-    with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "report"
-        env = {"ACM_DESIGN_CACHE": str(Path(tmp) / "cache")}
-        cold, _ = _run([BIN / "acm-design", "report", "--out", out], env)
-        warm, _ = _run([BIN / "acm-design", "report", "--out", out], env)
-        run = json.loads((out / "run.json").read_text())
-    return {"cold_s": cold, "warm_s": warm, "compute_warm_s": run["timings"]["total_s"]}
-
-
 def bench() -> dict:
     _, out = _run([BIN / "acm-design", "bench", "--json"])
     return json.loads(out)
 
 
-def block(s: dict, r: dict, b: dict, machine: dict) -> str:
+def block(s: dict, b: dict, machine: dict) -> str:
     per = {m["method"]: m for m in b["methods"]}
     compile_ = ", ".join(f"{k} {v['compile_s']:.1f} s" for k, v in per.items())
     mc = b.get("montecarlo") or {}
     local, dask = mc.get("local") or {}, mc.get("dask") or {}
-    rtb = b["rtb"]
+    rtb, rep, start = b["rtb"], b["report"], b["startup"]
     ex, explorer = b["exported_c"], b["explorer"]
+    update = b["step_instructions"]["state_update"]
     rows = [
         (
             "test suite, `python -m pytest` (empty compile cache)",
@@ -109,9 +100,10 @@ def block(s: dict, r: dict, b: dict, machine: dict) -> str:
         ),
         (
             "`acm-design report`, empty compile cache / warm",
-            f"{r['cold_s']:.0f} s / {r['warm_s']:.0f} s (computing {r['compute_warm_s']:.0f} s "
-            "of it, the rest drawing and writing)",
-            "wall time",
+            f"{rep['cold']['wall_s']:.0f} s / {rep['warm']['wall_s']:.0f} s (computing "
+            f"{rep['cold']['compute_s']:.0f} s / {rep['warm']['compute_s']:.0f} s of it, "
+            f"figures {rep['warm']['figures_s']:.0f} s)",
+            "bench",
         ),
         ("compile, once per controller", compile_, "bench"),
         (
@@ -146,15 +138,22 @@ def block(s: dict, r: dict, b: dict, machine: dict) -> str:
         ),
         (
             "Monte Carlo, 1000 ACM samples: local / Dask",
-            f"{local.get('runs_per_second', 0):.0f} / {dask.get('runs_per_second', 0):.0f} runs/s",
+            f"{local.get('runs_per_second', 0):.0f} / {dask.get('runs_per_second', 0):.0f} runs/s"
+            f"; a study's time per run {mc['interleaved']['ratio']:.2f}x a single run's "
+            "(interleaved rounds, local)",
             "bench",
         ),
         (
-            "cold `acm-design table` (a new process, libraries cached)",
-            f"{b['startup']['median_s']:.2f} s",
+            "cold `acm-design table` / `--help` (a new process, libraries cached)",
+            f"{start['table']['median_s']:.2f} s / {start['help']['median_s']:.2f} s",
             "bench",
         ),
-        ("one RK4 step", f"{b['step_instructions']['plain']:,} SX instructions", "bench"),
+        (
+            "one RK4 step",
+            f"{b['step_instructions']['plain']:,} SX instructions; its state update "
+            f"{update['ratio']:.2f}x the textbook step's",
+            "bench",
+        ),
     ]
     lines = [
         BEGIN,
@@ -198,13 +197,13 @@ def main() -> int:
     pending = f"{BEGIN}\n*Measured on {machine['date']}: measurement under way*\n{END}"
     README.write_text(replace_block(text, pending), encoding="utf-8")
     try:
-        s, r, b = suite(), report(), bench()
+        s, b = suite(), bench()
     except BaseException:
         README.write_text(text, encoding="utf-8")  # as it was
         raise
     machine["load_after"] = _load()
-    README.write_text(replace_block(text, block(s, r, b, machine)), encoding="utf-8")
-    print(block(s, r, b, machine))
+    README.write_text(replace_block(text, block(s, b, machine)), encoding="utf-8")
+    print(block(s, b, machine))
     return 0
 
 

@@ -345,6 +345,40 @@ def test_unusable_fallback_runs_on_the_vm(why, tmp_path, monkeypatch, reference)
     np.testing.assert_allclose(outputs(art.function), reference, rtol=0, atol=1e-12)
 
 
+# --------------------------------------------------------------- compiling ahead
+
+
+def test_prefetched_functions_compile_in_the_background_and_load_on_demand(cache, reference):
+    """STORE.prefetch starts the compilers; load() waits for them: the same library, numbers."""
+    store = codegen.ArtifactStore()
+    tc = toolchain.Toolchain.from_environment()
+    jobs = [(("tiny", k), lambda k=k: tiny(f"tiny{k}", 1.0 + k)) for k in range(3)]
+    assert store.prefetch(jobs, tc) == 3 and len(store.pending) == 3
+    assert store.prefetch(jobs, tc) == 0  # under way: not started twice
+    arts = [store.load(key, build, tc) for key, build in jobs]
+    assert store.pending == {} and store.built_on_demand == []
+    assert all(a.compiled and a.built and a.library.is_file() for a in arts)
+    assert all(a.compile_seconds > 0 for a in arts)
+    np.testing.assert_allclose(outputs(arts[0].function), reference, rtol=0, atol=1e-12)
+    again = codegen.ArtifactStore()  # a new process: the libraries come from the cache
+    assert again.prefetch(jobs, tc) == 0 and again.load(*jobs[1], tc).built is False
+    assert again.load(("tiny", "other"), lambda: tiny("other", 9.0), tc).built
+    assert again.built_on_demand == ["other"]
+
+
+def test_a_prefetched_function_whose_compiler_fails_runs_on_the_vm(cache, monkeypatch):
+    """A compiler failing in the background: one warning when the artifact is loaded, the VM."""
+    monkeypatch.setenv("CC", "false")
+    store = codegen.ArtifactStore()
+    tc = toolchain.Toolchain.from_environment()
+    assert store.prefetch([(("tiny",), tiny)], tc) == 1
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        art = store.load(("tiny",), tiny, tc)
+    assert not art.compiled and len(caught) == 1 and "'false'" in str(caught[0].message)
+    assert not list(cache.glob("*.so"))
+
+
 # --------------------------------------------------------------- the closed loop
 
 

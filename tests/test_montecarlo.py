@@ -239,6 +239,23 @@ def test_dask_engine_equals_local(study):
     assert summary_document(dask) == summary_document(local)
 
 
+def test_later_dask_studies_reuse_the_process_s_local_cluster(ctx):
+    """Without a scheduler, the first Dask study starts a local cluster and the next reuses it
+    (its workers keep the libraries they loaded); closing leaves none behind."""
+    pytest.importorskip("dask.distributed")
+    from acm_design.studies import montecarlo_dask
+
+    try:
+        first = run_study(ctx, engine="dask", workers=1, batch=4)
+        client, cluster = montecarlo_dask._LOCAL_CLUSTERS[1]
+        second = run_study(ctx, engine="dask", workers=1, batch=4)
+        assert montecarlo_dask._LOCAL_CLUSTERS[1][0] is client and client.status == "running"
+        assert second.samples == first.samples
+    finally:
+        montecarlo_dask.close_local_clusters()
+    assert montecarlo_dask._LOCAL_CLUSTERS == {} and client.status == "closed"
+
+
 def test_a_scheduler_without_workers_gives_up_in_one_line(ctx, monkeypatch):
     """No task can finish: the study stops after NO_PROGRESS_TIMEOUT, naming the cause."""
     distributed = pytest.importorskip("dask.distributed")

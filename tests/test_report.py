@@ -24,8 +24,12 @@ from acm_design.outputs import plots
 from acm_design.outputs.report_format import env_text, num
 from acm_design.outputs.report_format import vec as _vec
 from acm_design.outputs.report_text import build_document
+from acm_design.simulation.codegen import STORE
+from acm_design.simulation.experiments import Roles
+from acm_design.simulation.simulate import Simulator
 from acm_design.simulation.toolchain import compiler_flags, find_compiler
 from acm_design.simulation.verdict import AMPLIFICATION_LIMIT
+from acm_design.studies.report_results import report_jobs
 
 ROOT = Path(__file__).parents[1]
 SECTIONS = [
@@ -51,25 +55,14 @@ _COMPUTED = {}  # what the `report` fixture's run computed, reused by `computed`
 
 @pytest.fixture(scope="module")
 def native_artifacts():
-    """Every compiled artifact the report uses, built as another machine's (an FMA build,
-    conftest.another_machine) -- first, so that the report fixture below only computes."""
-    from acm_design.simulation.simulate import Simulator
-    from acm_design.studies.montecarlo import cpu_count
-    from acm_design.studies.montecarlo_evaluate import StudyEvaluator
-    from acm_design.studies.report_results import REPORT_DELAYS, REPORT_MC_SAMPLES
-    from acm_design.studies.report_results import robustness_context as mc_context
-
+    """Every compiled artifact the report uses (report_jobs), built as another machine's (an
+    FMA build, conftest.another_machine) -- first, so that the report fixture below only
+    computes, and compiles nothing on demand if report_jobs names everything it runs."""
     with another_machine():
         sim = Simulator()
-        suite, s = sim.suite, sim.settings
-        built = [sim.artifact(m) for m in suite.methods]
-        for T in REPORT_DELAYS:  # the delay sweep's chunk lengths
-            chunk = s.chunk_for("loop", s.delay_steps(T))
-            built += [sim.artifact(m, chunk) for m in (suite.proposed, suite.baseline)]
-        for m in (suite.proposed, suite.baseline):  # the sampled-data Functions
-            sim.run(f"{m}/L", sample_rate=1000)
-        ev = StudyEvaluator(mc_context(sim), cpu_count(), REPORT_MC_SAMPLES)
-        built += ev.runner.prepare(ev.specs.values())
+        jobs = report_jobs(sim, Roles.of(sim.suite), papers=True)
+        STORE.prefetch(jobs, sim.toolchain)  # the compilers in the background, as the report's
+        built = [STORE.load(key, build, sim.toolchain) for key, build in jobs]
         flags = codegen_flags()
     return built, flags
 
@@ -986,6 +979,8 @@ def test_results_json_is_finite_and_has_nothing_volatile(report, results):
     phases = sum(v for k, v in t.items() if k.endswith("_s") and k not in NOT_PHASES)
     assert 0.9 * t["total_s"] <= phases <= t["total_s"] + 0.01
     assert 0 < t["figures_s"] <= run["wall_s"] - t["total_s"] + 0.01
+    # report_jobs names every library the report runs (all built ahead by native_artifacts)
+    assert run["cache"]["compiled_on_demand"] == []
     md = (report / "design-report.md").read_text(encoding="utf-8")
     assert run["date"] not in md and "run.json" in md
     assert (report / ".gitignore").read_text() == "run.json\n"

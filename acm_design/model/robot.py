@@ -175,6 +175,12 @@ class RobotModel:
         """Inertia matrix D(q) of (3.1), n x n [kg m^2]."""
         return self._call("inertia", as_joint_vector(q, self.n, "q"))
 
+    def inertias(self, qs) -> list[np.ndarray]:
+        """D(q) of (3.1) at each column of ``qs`` (n x k) [kg m^2]: one mapped call."""
+        qs = np.asarray(qs, dtype=float).reshape(self.n, -1)
+        D = np.asarray(self.functions["inertia"].map(qs.shape[1])(qs, self._parameters))
+        return [D[:, j * self.n : (j + 1) * self.n] for j in range(qs.shape[1])]
+
     def bias(self, q, qdot):
         """N(q, qdot) of (3.1): Coriolis, centrifugal and gravity torques [N m]."""
         return self._call(

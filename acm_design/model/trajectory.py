@@ -187,6 +187,13 @@ class Trajectory:
             raise InputError(f"t = {t!r}: expected a finite time in seconds")
         return tuple(np.asarray(v).reshape(-1) for v in self._function(float(t)))
 
+    def positions_at(self, times) -> np.ndarray:
+        """q_d at each of ``times`` [rad], n x len(times): one mapped call."""
+        times = np.asarray(times, dtype=float).reshape(-1)
+        if not np.all(np.isfinite(times)):
+            raise InputError(f"times = {times!r}: expected finite times in seconds")
+        return np.asarray(self._function.map(times.size)(times.reshape(1, -1))[0])
+
     @cached_property
     def _function(self) -> ca.Function:
         return self.function()

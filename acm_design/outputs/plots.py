@@ -18,6 +18,7 @@ from pathlib import Path
 import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import LogLocator
 
 from acm_design.errors import InputError
 from acm_design.files import write_bytes, write_text
@@ -156,12 +157,28 @@ def plot_run(result, fig=None):
     return fig
 
 
+#: minor ticks of a logarithmic axis: 2 and 5 of each decade (matplotlib's default, 2 to 9,
+#: draws eight minor grid lines per decade, and making their ticks is most of the time a
+#: figure with log axes takes to lay out and draw)
+LOG_MINOR_SUBS = (2.0, 5.0)
+
+
+def _log_minor_ticks(fig) -> None:
+    """Every logarithmic axis of ``fig`` with its minor ticks at :data:`LOG_MINOR_SUBS`."""
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            if axis.get_scale() == "log":
+                axis.set_minor_locator(LogLocator(base=10.0, subs=LOG_MINOR_SUBS))
+
+
 def save_figure(fig, path, tight: bool = True) -> Path:
     """Save a figure atomically and deterministically (no software/date metadata), close it.
 
-    The format follows the suffix (png, pdf, svg).
+    The format follows the suffix (png, pdf, svg).  Logarithmic axes get their
+    minor ticks at 2 and 5 of each decade (:data:`LOG_MINOR_SUBS`).
     """
     path = Path(path)
+    _log_minor_ticks(fig)
     fmt = path.suffix.lower().lstrip(".") or "png"
     metadata = {"Software": None} if fmt == "png" else {"Creator": None}
     if fmt in ("pdf", "svg"):

@@ -230,7 +230,7 @@ def build_run_spec(
         v_s = settings.friction_vs or true_model.arm.friction.v_s
     if settings.friction != "none":  # RK4 must take it where the arm goes (along the reference)
         times = np.linspace(trajectory.times[0], trajectory.times[-1], 21)
-        inertias = [true_model.inertia(trajectory(t)[0]) for t in times]
+        inertias = true_model.inertias(trajectory.positions_at(times))
         check_step(friction, inertias, settings.step, v_s)
     spec = RunSpec(
         name=name,
