@@ -129,7 +129,13 @@ def test_the_textbook_step_computes_the_closed_loop_s_next_state():
     common = {"h": 5e-4, "p_true": spec.p_true, "friction": spec.friction_input}
     common |= {"p_nom": spec.p_nom, "params": lay.parameters.pack(spec.parameters)}
     ours = loop(
-        acc=np.r_[0.0, x0], delayed=np.zeros(lay.n_delayed), t0=0.3, delay=0.0, mode=0.0, **common
+        acc=np.r_[0.0, x0],
+        delayed=np.zeros(lay.n_delayed),
+        live=1.0,
+        t0=0.3,
+        delay=0.0,
+        mode=0.0,
+        **common,
     )["acc_next"]
     theirs = textbook_step(ctrl, traj)(x=x0, t=0.3, **common)["x_next"]
     np.testing.assert_allclose(np.ravel(ours)[1:], np.ravel(theirs), rtol=1e-12, atol=1e-12)

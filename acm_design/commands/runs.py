@@ -355,11 +355,14 @@ def cmd_report(args) -> int:
         f"checks: {len(results['analysis']['checks']) - len(verdicts)} of "
         f"{len(results['analysis']['checks'])} pass; {claims}"
     )
-    cache = "compiled now" if results["run"]["cache"]["built_now"] else "cached artifact reused"
-    print(
-        f"time: {total:.1f} s cold ({cache}, compile {compile_s:.1f} s); "
-        f"warm (without compiling) {total - compile_s:.1f} s"
+    cache = results["run"]["cache"]
+    ahead = cache.get("compiled_ahead", 0) + len(cache.get("compiled_on_demand", []))
+    built = (
+        f"{ahead} libraries compiled, {compile_s:.1f} s of compiler time beside the computations"
+        if ahead
+        else "every library from the compile cache"
     )
+    print(f"time: {total:.1f} s ({built}; figures {t.get('figures_s', 0.0):.1f} s)")
     return 0
 
 

@@ -164,10 +164,14 @@ LOG_MINOR_SUBS = (2.0, 5.0)
 
 
 def _log_minor_ticks(fig) -> None:
-    """Every logarithmic axis of ``fig`` with its minor ticks at :data:`LOG_MINOR_SUBS`."""
+    """Every logarithmic axis of ``fig`` with its minor ticks at :data:`LOG_MINOR_SUBS`.
+
+    Only an axis with matplotlib's own minor locator of a log scale: one a plot
+    chose (the explorer's none) is kept.
+    """
     for ax in fig.axes:
         for axis in (ax.xaxis, ax.yaxis):
-            if axis.get_scale() == "log":
+            if axis.get_scale() == "log" and type(axis.get_minor_locator()) is LogLocator:
                 axis.set_minor_locator(LogLocator(base=10.0, subs=LOG_MINOR_SUBS))
 
 

@@ -56,13 +56,14 @@ Markdown, HTML and PNGs.  Keys:
   machine, so a comparison across machines leaves it out.
 
 ``run.json`` (``"schema": "acm-design-run/1"``) holds what changes with every
-run: ``date``, ``timings`` (seconds per phase of the computation, ``total_s`` for
-all of it, ``figures_s`` for drawing the figures, and the Q optimiser's evaluation and
-iteration counts: its path, which round-off moves), ``wall_s`` and ``cache``
-(``built_now``: whether this run compiled the proposed method's library;
-``compiled_ahead``: how many libraries the report compiled in the background,
-beside its computations; ``compiled_on_demand``: the names of those it compiled
-only when a section asked).  A report folder that
+run: ``date``, ``timings`` (seconds per phase of the computation, ``total_s``
+for all of it, ``figures_s`` for drawing the figures, ``compile_s`` for the
+compilers of every library built in this run, which run beside the phases, and
+the Q optimiser's evaluation and iteration counts: its path, which round-off
+moves), ``wall_s`` and ``cache`` (``built_now``: whether this run compiled the
+proposed method's library; ``compiled_ahead``: how many libraries the report
+compiled in the background, beside its computations; ``compiled_on_demand``:
+the names of those it compiled only when a section asked).  A report folder that
 is new or holds only a report gets a ``.gitignore`` naming it (an existing
 ``.gitignore`` is kept as it is), so a committed report stays clean.
 

@@ -128,7 +128,10 @@ def _chunk_reducer(controller, trajectory_key, chunk: int, delay_steps: int) -> 
     env_in = ca.MX.sym("envelope", env.size)
     r = red.unpack(acc_in)
     hist = ca.reshape(r["history"], 2 * nx, M) if M else None
-    out = loop.call({"acc": r["acc"], "delayed": _delayed_columns(lay, hist, K), **fixed})
+    live = ca.DM.ones(1, K)  # every step of the chunk runs
+    out = loop.call(
+        {"acc": r["acc"], "delayed": _delayed_columns(lay, hist, K), "live": live, **fixed}
+    )
     S = out["signals"]
     sig = {f.name: S[lay.signals.slice(f.name), :] for f in lay.signals.fields}
     samples = _ChunkSamples(r["acc"][0], K, n_samples)

@@ -330,29 +330,50 @@ def _step_signals(controller: Controller, lay: LoopLayout, hand, t, x, ref, tau,
 
 @lru_cache(maxsize=16)
 def chunk_function(controller: Controller, trajectory_key, chunk: int) -> ca.Function:
-    """``chunk`` closed-loop steps of one controller as one Function (``mapaccum``).
+    """Up to ``chunk`` closed-loop steps of one controller as one Function (``mapaccum``).
 
     ``trajectory_key`` is ``(times, positions tuple, hold_until)`` of the
     reference; the trajectory is built into the code.  Inputs ``acc``,
-    ``delayed`` (one column per step), ``t0``, ``h``, ``delay``, ``mode``,
-    ``p_true``, ``friction``, ``p_nom``, ``params`` (as :func:`step_function`,
-    with the parameter vectors in the runtime layout: their lumped parameters
-    are computed here, once per chunk); outputs ``acc_next`` (after ``chunk``
-    steps), ``signals`` and ``history`` (one column per step).  Named
-    ``<controller>_loop_k<chunk>``.
+    ``delayed`` (one column per step), ``live`` (one entry per step: 1 runs
+    the step, 0 leaves the state as it is and records zeros), ``t0``, ``h``,
+    ``delay``, ``mode``, ``p_true``, ``friction``, ``p_nom``, ``params`` (as
+    :func:`step_function`, with the parameter vectors in the runtime layout:
+    their lumped parameters are computed here, once per chunk); outputs
+    ``acc_next`` (after the chunk), ``signals`` and ``history`` (one column per
+    step).  Named ``<controller>_loop_k<chunk>``.
+
+    With ``live`` a run can take fewer steps per call than ``chunk`` (a delay
+    of M <= chunk steps needs M - 1 at most, the method of steps) from the
+    same compiled library: an idle step is a branch that copies the state,
+    not a step computed and thrown away.
     """
     times, positions, hold = trajectory_key
     traj = Trajectory(times=times, positions=positions, hold_until=hold).function()
     plain, looped = (step_function(controller, traj, v) for v in STEP_VARIANTS)
-    # evaluate only the branch of the delay mode (the loop branch costs twice as much)
-    switch = ca.Function.conditional(f"{controller.key}_switch", [plain, looped], plain)
     step_ins = [ca.MX.sym(plain.name_in(i), plain.sparsity_in(i)) for i in range(plain.n_in())]
-    branch = step_ins[plain.index_in("mode")] == DELAY_MODES["loop"]
+    acc_in = step_ins[plain.index_in("acc")]
+    idle = ca.Function(  # a step not taken: the state as it is, nothing recorded
+        f"{controller.key}_idle",
+        step_ins,
+        [
+            acc_in,
+            ca.MX.zeros(plain.sparsity_out("signals")),
+            ca.MX.zeros(plain.sparsity_out("history")),
+        ],
+        plain.name_in(),
+        plain.name_out(),
+    )
+    # evaluate only the branch taken: the delay mode's (the loop branch costs twice as much),
+    # or none for an idle step
+    switch = ca.Function.conditional(f"{controller.key}_switch", [plain, looped], idle)
+    live = ca.MX.sym("live")
+    is_loop = step_ins[plain.index_in("mode")] == DELAY_MODES["loop"]
+    branch = ca.if_else(live, is_loop, len(STEP_VARIANTS))  # 0 plain, 1 loop, 2 idle
     step = ca.Function(
         f"{controller.key}_step_any",
-        step_ins,
+        [*step_ins, live],
         switch(branch, *step_ins),
-        plain.name_in(),
+        [*plain.name_in(), "live"],
         plain.name_out(),
     )
     acc_map = step.mapaccum(f"{controller.key}_steps", chunk, [0], [0])
@@ -362,6 +383,7 @@ def chunk_function(controller: Controller, trajectory_key, chunk: int) -> ca.Fun
     ins = {
         "acc": sym("acc", plain.sparsity_in("acc")),
         "delayed": sym("delayed", plain.sparsity_in("delayed").size1(), chunk),
+        "live": sym("live", 1, chunk),
         **{name: sym(name) for name in ("t0", "h", "delay", "mode")},
         "p_true": sym("p_true", n_p),
         "friction": sym("friction", plain.sparsity_in("friction")),
@@ -370,12 +392,13 @@ def chunk_function(controller: Controller, trajectory_key, chunk: int) -> ca.Fun
     }
     lumped = build_functions(controller.geometry_key, n_p)["lumped_parameters"]
     per_step = {
-        **{k: v for k, v in ins.items() if k not in ("acc", "delayed", "p_true")},
+        **{k: v for k, v in ins.items() if k not in ("acc", "delayed", "live", "p_true")},
         "bodies_true": lumped(params=ins["p_true"])["bodies"],
         "bodies_nom": lumped(params=ins["p_nom"])["bodies"],
     }
     args = {k: ca.repmat(v, 1, chunk) for k, v in per_step.items()}
-    out = acc_map.call({"acc": ins["acc"], "delayed": ins["delayed"], **args})
+    mapped = {"acc": ins["acc"], "delayed": ins["delayed"], "live": ins["live"]}
+    out = acc_map.call({**mapped, **args})
     # dense outputs: the runner binds them to dense buffers (a structural zero, e.g. a
     # parameter the dynamics never see, would otherwise shift every later entry)
     acc_last = ca.densify(out["acc_next"][:, -1])

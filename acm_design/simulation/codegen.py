@@ -80,6 +80,8 @@ class ArtifactStore:
         Compilations started by :meth:`prefetch` and not yet loaded, by the same keys.
     built_on_demand : list of str
         Functions :meth:`load` compiled when asked (not prefetched), in order.
+    compile_log : list of (str, float)
+        Every library this process built, with its compiler's seconds, in the order loaded.
     warned : set
         Compiler and cache problems already warned about (one warning each).
     """
@@ -88,6 +90,7 @@ class ArtifactStore:
         self.loaded: dict = {}
         self.pending: dict = {}
         self.built_on_demand: list = []
+        self.compile_log: list = []
         self.warned: set = set()
         self._pool: ThreadPoolExecutor | None = None
 
@@ -100,14 +103,17 @@ class ArtifactStore:
         key = (*key, toolchain_key(toolchain))
         if key not in self.loaded:
             if key in self.pending:
-                self.loaded[key] = _finish(self.pending.pop(key))
+                self.loaded[key] = art = _finish(self.pending.pop(key))
             elif toolchain is None:
                 fn = build()
                 self.loaded[key] = Artifact(fn, compiled=False, built=False, library=None, key="vm")
+                return self.loaded[key]
             else:
                 self.loaded[key] = art = compiled(build(), progress=progress, toolchain=toolchain)
                 if art.built:
                     self.built_on_demand.append(art.function.name())
+            if art.built:
+                self.compile_log.append((art.function.name(), art.compile_seconds))
         return self.loaded[key]
 
     def prefetch(self, jobs, toolchain, progress=None) -> int:

@@ -75,11 +75,14 @@ class _Caller:
     missing (CasADi < 3.6).
     """
 
-    def __init__(self, fn, fixed: dict, nx: int, n_signals: int, chunk: int):
+    def __init__(self, fn, fixed: dict, nx: int, n_signals: int, chunk: int, steps: int):
         self.fn = fn
         self.fixed = fixed
         self.acc = np.zeros(1 + nx)
         self.delayed = np.zeros((chunk, 4 * nx + 1))  # C-order (K, r) = column-major (r, K)
+        self.live = np.zeros(chunk)  # the first ``steps`` steps of each call run
+        self.live[:steps] = 1.0
+        self.steps = steps
         self.out = {
             "acc_next": np.zeros(1 + nx),
             "signals": np.zeros((chunk, n_signals)),
@@ -97,23 +100,29 @@ class _Caller:
             self.buffer, self.trigger = fn.buffer()
             self.buffer.set_arg(fn.index_in("acc"), memoryview(self.acc))
             self.buffer.set_arg(fn.index_in("delayed"), memoryview(self.delayed))
+            self.buffer.set_arg(fn.index_in("live"), memoryview(self.live))
             for name, arr in self._keep.items():
                 self.buffer.set_arg(fn.index_in(name), memoryview(arr))
             for name, arr in self.out.items():
                 self.buffer.set_res(fn.index_out(name), memoryview(arr))
 
     def __call__(self, acc, delayed):
+        """``steps`` steps from ``acc`` (``delayed``: one column per step): the next ``acc``,
+        and the steps' signals and history (one column per step)."""
+        m = self.steps
         if self.buffer is None:
-            res = self.fn(acc=acc, delayed=delayed, **self.fixed)
+            padded = np.zeros((self.delayed.shape[1], self.delayed.shape[0]))
+            padded[:, :m] = delayed
+            res = self.fn(acc=acc, delayed=padded, live=self.live, **self.fixed)
             return (
                 np.asarray(res["acc_next"]).ravel(),
-                np.asarray(res["signals"]),
-                np.asarray(res["history"]),
+                np.asarray(res["signals"])[:, :m],
+                np.asarray(res["history"])[:, :m],
             )
         self.acc[:] = acc
-        self.delayed[:] = delayed.T
+        self.delayed[:m] = delayed.T
         self.trigger()
-        return self.out["acc_next"].copy(), self.out["signals"].T, self.out["history"].T
+        return self.out["acc_next"].copy(), self.out["signals"][:m].T, self.out["history"][:m].T
 
 
 def execute(spec: RunSpec, artifact_for) -> SimResult:
@@ -128,11 +137,11 @@ def execute(spec: RunSpec, artifact_for) -> SimResult:
     """
     s, mode, lay = spec.settings, spec.delay_mode, spec.layout
     M = spec.delay_steps
-    chunk = s.chunk_for(mode, M)
-    fn = artifact_for(spec.controller, chunk).function
+    chunk = s.chunk_for(mode, M)  # steps per call: the artifact's s.chunk, or fewer (live)
+    fn = artifact_for(spec.controller, s.chunk).function
     steps = s.n_steps + 1  # samples t_0 .. t_N
     x0 = lay.state.pack(spec.initial_state)
-    call = _Caller(fn, _fixed_inputs(spec), lay.nx, lay.signals.size, chunk)
+    call = _Caller(fn, _fixed_inputs(spec), lay.nx, lay.signals.size, s.chunk, chunk)
     if mode == "sampled":
         raise ValueError("the sampled delay mode runs in acm_design.simulation.sampled")
     signals = _method_of_steps(call, lay, x0, M, chunk, steps)
@@ -413,8 +422,7 @@ class Simulator:
             rate, disc = sampling
             M = sample_steps(rate, spec.settings.step)
             return sampled_jobs(spec.controller, self.trajectory, disc, M)
-        chunk = spec.settings.chunk_for(spec.delay_mode, spec.delay_steps)
-        return [loop_job(spec.controller, self.trajectory, chunk)]
+        return [loop_job(spec.controller, self.trajectory, spec.settings.chunk)]
 
     def judge(
         self,

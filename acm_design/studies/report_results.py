@@ -176,9 +176,9 @@ def compute_results(design: Design, progress=None, settings=None):
     roles = Roles.of(sim.suite)
     t0 = time.perf_counter()
     papers = is_papers_design(design)
-    on_demand = len(STORE.built_on_demand)
+    on_demand, logged = len(STORE.built_on_demand), len(STORE.compile_log)
     ahead = STORE.prefetch(report_jobs(sim, roles, papers), sim.toolchain, say)  # in the background
-    artifact, timings["compile_s"] = _build_artifacts(sim, roles)
+    artifact = _build_artifacts(sim, roles)
     timings["build_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -226,6 +226,8 @@ def compute_results(design: Design, progress=None, settings=None):
     results_dict["claims"] = claims(results_dict) if papers else []  # about the paper's design
     report = ReportResults(**results_dict)
     timings["total_s"] = time.perf_counter() - start
+    compiled_now = STORE.compile_log[logged:]
+    timings["compile_s"] = sum(seconds for _name, seconds in compiled_now)  # beside the phases
     builds = {"compiled_ahead": ahead, "compiled_on_demand": STORE.built_on_demand[on_demand:]}
     runs = ReportRuns(
         results=comparison.by_name,
@@ -284,17 +286,11 @@ def _design_analysis(design: Design, store: UncertaintyStore, say):
 
 
 def _build_artifacts(sim: Simulator, roles: Roles):
-    """Every method's compiled closed loop, the proposed method's first.
-
-    Returns
-    -------
-    (artifact, float)
-        The proposed method's artifact and the seconds spent compiling them all.
-    """
+    """Every method's compiled closed loop, the proposed method's first; the proposed one's."""
     artifact = sim.artifact(roles.proposed)
     for method in roles.methods:
         sim.artifact(method)
-    return artifact, sum(sim.artifact(m).compile_seconds for m in roles.methods)
+    return artifact
 
 
 @dataclass(frozen=True)
