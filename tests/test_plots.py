@@ -77,3 +77,29 @@ def test_save_figure_is_the_only_writer_and_is_deterministic(tmp_path):
     plots.pole_map(np.array([-1 + 0j]), fig=fig)
     b = plots.save_figure(fig, tmp_path / "b.png").read_bytes()
     assert a == b and a[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_log_axes_are_labelled_in_plain_text_as_matplotlib_chooses(tmp_path):
+    """The saved figure's log labels: matplotlib's ticks and numbers, Unicode instead of TeX;
+    minor ticks at 2 and 5 of each decade; an axis a plot set up itself is left alone."""
+    fig = plots.new_figure((4, 3))
+    wide, narrow, own = fig.subplots(1, 3)
+    wide.loglog([1e-3, 1e4], [1e-5, 10])
+    narrow.semilogy([0, 1], [0.3, 0.9])
+    own.semilogy([0, 1], [0.3, 0.9])
+    own.yaxis.set_minor_locator(matplotlib.ticker.NullLocator())
+    own.yaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda v, _p: f"{v:g}"))
+    plots.save_figure(fig, tmp_path / "log.png")
+    assert (tmp_path / "log.png").stat().st_size > 0
+
+    def labels(axis, minor=False):
+        ticks = axis.get_minorticklabels() if minor else axis.get_majorticklabels()
+        return [t.get_text() for t in ticks if t.get_text()]
+
+    assert "10⁻³" in labels(wide.xaxis) and "10⁴" in labels(wide.xaxis)
+    assert "10⁻⁵" in labels(wide.yaxis) and not any("$" in s for s in labels(wide.yaxis))
+    minor = list(wide.xaxis.get_minor_locator().tick_values(1.0, 10.0))
+    assert 2.0 in minor and 5.0 in minor and 3.0 not in minor
+    assert "3×10⁻¹" in labels(narrow.yaxis, minor=True)
+    assert isinstance(own.yaxis.get_minor_locator(), matplotlib.ticker.NullLocator)
+    assert not any("⁻" in s for s in labels(own.yaxis))

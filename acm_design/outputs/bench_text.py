@@ -297,6 +297,22 @@ def _montecarlo_lines(r: dict) -> list[str]:
                 f"{_ms(mc['single_run_s'], 0).strip()} ms before and "
                 f"{_ms(e['single_run_after_s'], 0).strip()} ms after)"
             )
+    d, even = mc.get("dask") or {}, mc.get("dask_break_even")
+    if "again" in d:
+        lines.append(
+            f"    Dask again on its running cluster: {d['again']['seconds_per_run'] * 1e3:.2f} ms "
+            f"per run; starting the cluster {d['start_s']:.1f} s"
+        )
+    if even:
+        lines.append(
+            "    Dask pays off on this machine from "
+            + (
+                f"~{_count(even['runs'])} runs in a process's first study (its start-up "
+                "over the time a run saves)"
+                if even["faster_per_run"]
+                else "no study size (its runs are not faster than the local engine's)"
+            )
+        )
     il = mc.get("interleaved")
     if il:
         lines.append(

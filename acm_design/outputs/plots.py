@@ -13,12 +13,13 @@ from __future__ import annotations
 import csv
 import functools
 import io
+import re
 from pathlib import Path
 
 import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
-from matplotlib.ticker import LogLocator
+from matplotlib.ticker import LogFormatterSciNotation, LogLocator
 
 from acm_design.errors import InputError
 from acm_design.files import write_bytes, write_text
@@ -163,26 +164,59 @@ def plot_run(result, fig=None):
 LOG_MINOR_SUBS = (2.0, 5.0)
 
 
-def _log_minor_ticks(fig) -> None:
-    """Every logarithmic axis of ``fig`` with its minor ticks at :data:`LOG_MINOR_SUBS`.
+_SUPERSCRIPTS = str.maketrans("0123456789-", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻")
+_MATHTEXT_LABEL = re.compile(r"^\$\\mathdefault\{(?:([0-9.]+)\\times)?10\^\{(-?[0-9]+)\}\}\$$")
 
-    Only an axis with matplotlib's own minor locator of a log scale: one a plot
-    chose (the explorer's none) is kept.
+
+class PlainLogFormatter(LogFormatterSciNotation):
+    """matplotlib's labels of a log axis (which ticks, which numbers) in plain text.
+
+    ``10⁻³`` and ``2×10⁻¹`` with Unicode superscripts instead of mathtext:
+    the same look, without parsing a TeX string per label (the mathtext parser
+    was a third of the time a report figure with log axes took to lay out and
+    draw).  A label that is not of that form is left as matplotlib writes it.
+    """
+
+    def __call__(self, x, pos=None):
+        label = super().__call__(x, pos)
+        found = _MATHTEXT_LABEL.match(label)
+        if found is None:
+            return label
+        mantissa, exponent = found.groups()
+        power = "10" + exponent.translate(_SUPERSCRIPTS)
+        return power if mantissa is None else f"{mantissa}×{power}"
+
+
+def _log_axes(fig) -> None:
+    """Every logarithmic axis of ``fig`` with matplotlib's own ticks: plainer and faster.
+
+    Minor ticks at :data:`LOG_MINOR_SUBS` and labels in plain text
+    (:class:`PlainLogFormatter`).  Ticks a plot chose itself (the explorer's)
+    are kept.
     """
     for ax in fig.axes:
         for axis in (ax.xaxis, ax.yaxis):
-            if axis.get_scale() == "log" and type(axis.get_minor_locator()) is LogLocator:
+            if axis.get_scale() != "log":
+                continue
+            if type(axis.get_minor_locator()) is LogLocator:
                 axis.set_minor_locator(LogLocator(base=10.0, subs=LOG_MINOR_SUBS))
+            for get, put in (
+                (axis.get_major_formatter, axis.set_major_formatter),
+                (axis.get_minor_formatter, axis.set_minor_formatter),
+            ):
+                old = get()
+                if type(old) is LogFormatterSciNotation:
+                    put(PlainLogFormatter(old._base, old.labelOnlyBase, old.minor_thresholds))
 
 
 def save_figure(fig, path, tight: bool = True) -> Path:
     """Save a figure atomically and deterministically (no software/date metadata), close it.
 
     The format follows the suffix (png, pdf, svg).  Logarithmic axes get their
-    minor ticks at 2 and 5 of each decade (:data:`LOG_MINOR_SUBS`).
+    minor ticks at 2 and 5 of each decade and plain-text labels (:func:`_log_axes`).
     """
     path = Path(path)
-    _log_minor_ticks(fig)
+    _log_axes(fig)
     fmt = path.suffix.lower().lstrip(".") or "png"
     metadata = {"Software": None} if fmt == "png" else {"Creator": None}
     if fmt in ("pdf", "svg"):

@@ -20,7 +20,7 @@ from acm_design.errors import InputError
 from acm_design.simulation.batch import BatchRunner
 from acm_design.studies.bench_timing import EXPERIMENT, timed
 from acm_design.studies.montecarlo import make_context, run_study
-from acm_design.studies.montecarlo_dask import prepare_artifacts
+from acm_design.studies.montecarlo_dask import close_local_clusters, prepare_artifacts
 from acm_design.studies.montecarlo_study import load_study, study_with
 
 
@@ -76,18 +76,49 @@ def batch_throughput(
 def study_throughput(ctx, engine: str = "local", workers: int = 2, batch: int = 100) -> dict:
     """Seconds per run of a whole study (``run_study``), its artifacts compiled beforehand.
 
-    The Dask figure includes starting the local cluster and the workers' first
-    import and load of the artifacts (what a user waits for).
+    The Dask figure includes starting the process's local cluster and the
+    workers' first import and load of the artifacts (what a user waits for in
+    a first study); ``again`` is the same study once more on that cluster
+    (what every later study of the process costs), and ``start_s`` the
+    difference of the two.
     """
     batch = min(batch, ctx.study.samples)
     if engine == "dask":
+        close_local_clusters()  # the first study starts its cluster, as in a new process
         prepare_artifacts(ctx, batch)
     else:
         small = replace(ctx.study, samples=batch)
         small_ctx = make_context(small, ctx.design, ctx.suite, ctx.model, ctx.toolchain)
         run_study(small_ctx, engine="local", workers=workers, batch=batch)
     result = run_study(ctx, engine=engine, workers=workers, batch=batch)
-    return {**result.run, "samples": ctx.study.samples, "methods": list(ctx.study.methods)}
+    out = {**result.run, "samples": ctx.study.samples, "methods": list(ctx.study.methods)}
+    if engine == "dask":
+        again = run_study(ctx, engine=engine, workers=workers, batch=batch).run
+        out["again"] = {k: again[k] for k in ("seconds", "runs_per_second", "seconds_per_run")}
+        out["start_s"] = max(0.0, result.run["seconds"] - again["seconds"])
+        close_local_clusters()
+    return out
+
+
+def dask_break_even(local: dict, dask: dict) -> dict:
+    """From which study size Dask pays off on this machine, from :func:`study_throughput`'s.
+
+    A study of n runs takes ``n t_local`` locally and ``start + n t_dask`` on a
+    new cluster (``n t_dask`` on a running one): Dask is faster from
+    ``start / (t_local - t_dask)`` runs when its runs are faster, never when not.
+
+    Returns
+    -------
+    dict
+        ``runs``: the break-even size of a first study (None: never), and
+        ``faster_per_run``: whether Dask's runs are faster than the local engine's.
+    """
+    t_local, t_dask = local["seconds_per_run"], dask["again"]["seconds_per_run"]
+    faster = t_dask < t_local
+    return {
+        "faster_per_run": faster,
+        "runs": dask["start_s"] / (t_local - t_dask) if faster else None,
+    }
 
 
 def interleaved_ratio(ctx, single, rounds: int = 10, samples: int = 100, workers: int = 2):
@@ -173,6 +204,7 @@ def montecarlo_figures(sim, samples: int, single_s: float, say) -> dict:
         ``batch`` (:func:`batch_throughput`), ``samples``, ``single_run_s``,
         one entry per engine (:func:`study_throughput` with the single run timed
         after it and the ratio to both single runs, or ``{"skipped": why}``),
+        ``dask_break_even`` (:func:`dask_break_even`) when both engines ran,
         and ``interleaved`` (:func:`interleaved_ratio`) and ``profile``
         (:func:`study_profile`) when the local study ran.
     """
@@ -199,6 +231,8 @@ def montecarlo_figures(sim, samples: int, single_s: float, say) -> dict:
         # against the single runs timed before and after (the machine's speed drifts)
         run["relative_to_single_run"] = run["seconds_per_run"] / (0.5 * (single_s + after))
         out[engine] = run
+    if "seconds_per_run" in out["local"] and "again" in out["dask"]:
+        out["dask_break_even"] = dask_break_even(out["local"], out["dask"])
     if "seconds_per_run" in out["local"]:
         say("timing studies interleaved with single runs")
         out["interleaved"] = interleaved_ratio(ctx, lambda: sim.run(EXPERIMENT))
