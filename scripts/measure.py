@@ -144,6 +144,11 @@ def block(s: dict, b: dict, machine: dict) -> str:
             "bench",
         ),
         (
+            "Dask: starting its cluster / a study on the running cluster / pays off from",
+            _dask_row(mc),
+            "bench",
+        ),
+        (
             "cold `acm-design table` / `--help` (a new process, libraries cached)",
             f"{start['table']['median_s']:.2f} s / {start['help']['median_s']:.2f} s",
             "bench",
@@ -167,6 +172,18 @@ def block(s: dict, b: dict, machine: dict) -> str:
         END,
     ]
     return "\n".join(lines)
+
+
+def _dask_row(mc: dict) -> str:
+    dask, even = mc.get("dask") or {}, mc.get("dask_break_even")
+    if "again" not in dask or not even:
+        return "not measured (" + dask.get("skipped", "no Dask study") + ")"
+    pays = (
+        f"~{even['runs']:.0f} runs in a first study"
+        if even["faster_per_run"]
+        else "no study size (its runs are not faster)"
+    )
+    return f"{dask['start_s']:.1f} s / {dask['again']['runs_per_second']:.0f} runs/s / {pays}"
 
 
 def replace_block(text: str, new: str) -> str:
