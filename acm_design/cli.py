@@ -305,8 +305,15 @@ class _Signals:
         return self
 
     def _handle(self, signum, _frame):
-        self.received = signum
+        stopping = self.received is not None  # the command already stops for a signal
+        self.received = self.received or signum
         SIGNALLED.append(signum)
+        if stopping:
+            # A signal the command already acts on (a library raised KeyboardInterrupt before
+            # this handler ran, so it was still pending), or one more during the clean-up: not
+            # raised again, or it would escape main() -- signal.signal() in __exit__ runs a
+            # pending handler -- and end the process by the signal instead of its exit status.
+            return
         raise Terminated if signum == signal.SIGTERM else KeyboardInterrupt
 
     def __exit__(self, *_exc):

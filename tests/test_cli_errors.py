@@ -496,6 +496,21 @@ def test_signal_ends_in_one_line(tmp_path, sig, status, word):
     assert os.listdir(tmp_path) == []
 
 
+def test_a_signal_still_pending_when_the_command_stops_does_not_escape():
+    """A library raised KeyboardInterrupt before the handler ran (the signal still pending):
+    the command stops with its status, and the handler, run late (at the latest by
+    signal.signal() restoring the handlers), records the signal without raising again --
+    raised, it would end the process by the signal (status -2) instead of exit status 130."""
+    from acm_design.cli import _Signals
+
+    with _Signals() as signals:
+        signals.received = signal.SIGINT  # as main() does for a KeyboardInterrupt it caught
+        os.kill(os.getpid(), signal.SIGINT)  # the same signal, pending
+        for _ in range(100):  # bytecode: the pending handler runs here
+            pass
+    assert signals.received == signal.SIGINT
+
+
 def test_interrupted_write_leaves_no_file(tmp_path, monkeypatch):
     from acm_design import files
 
