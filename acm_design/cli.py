@@ -257,13 +257,20 @@ SUBCOMMANDS = (
 )
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The ``acm-design`` argument parser with all subcommands (:data:`SUBCOMMANDS`)."""
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The ``acm-design`` argument parser with all subcommands (:data:`SUBCOMMANDS`).
+
+    ``only``: the subcommand whose options are added (the others are named,
+    with their help line, but empty): what :func:`main` parses needs no more,
+    and ``acm-design --help`` starts faster.  Default: every subcommand's.
+    """
     parser = _Parser(prog="acm-design", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     parser.commands = sub.choices  # name -> its parser (the defaults of a command: main)
     for name, text, positional, parts in SUBCOMMANDS:
         p = sub.add_parser(name, help=text)
+        if only is not None and name != only:
+            continue
         if positional is not None:
             dest, what = positional
             p.add_argument(dest, help=what, **({"nargs": "+"} if dest == "ranges" else {}))
@@ -346,7 +353,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             argv = _join_negative_values(list(sys.argv[1:] if argv is None else argv))
             argv = _old_delay_spelling(argv)
-            parser = build_parser()
+            parser = build_parser(only=next((a for a in argv if not a.startswith("-")), ""))
             args = parser.parse_args(argv)
             args.argv = argv
             vars(args).pop("_spellings_given", None)  # the spelling check's record (_deprecated)
