@@ -137,3 +137,36 @@ def test_the_design_option_list_is_the_parsers():
     dests = {a.dest for a in parser._actions} - {"help", "experiments", "design", "design_set"}
     assert set(DESIGN_OPTION_DESTS) == dests
     assert len(DESIGN_OPTION_DESTS) == len(set(DESIGN_OPTION_DESTS))
+
+
+# ------------------------------------------------------------ another arm
+
+
+SIX = ("--arm", "puma560_6dof", "--reference", "puma560_6dof_trajectory")
+
+
+def test_the_six_joint_puma_passes_analyze_and_runs_every_method(capsys):
+    """n comes from the arm: --arm with a six-joint model and its reference, the paper's
+    design (its gains are scalars x I) -- analyze passes; each method runs, the ACM still
+    estimating 3 parameters (the paper: "independent of the number of joints")."""
+    code, out, err = run(capsys, "analyze", *SIX)
+    assert code == 0 and "verdict: all checks pass" in out, err
+    assert "Poles of A (3.17)" in out and "  18 " in out  # 3n = 18 error states
+    for method in ("ACM", "CTM", "PID"):
+        code, out, err = run(capsys, "simulate", f"{method}/L", *SIX, "--json")
+        assert code == 0, err
+        result = json.loads(out)
+        assert result["status"] == "stable" and len(result["metrics"]["tau_max"]) == 6
+        if method == "ACM":
+            assert len(result["metrics"]["final_states"]["theta_hat"]) == 3
+
+
+def test_a_reference_for_another_joint_count_is_one_line(capsys):
+    code, _out, err = run(capsys, "analyze", "--arm", "puma560_6dof")
+    assert code == 2
+    assert err.strip() == (
+        "acm-design: error: paper_trajectory.toml: the trajectory has 3 joints, the model "
+        "puma560_6dof.toml has 6 driven joints (give a reference for 6 joints: --reference)"
+    )
+    code, _out, err = run(capsys, "analyze", "--arm", "nowhere")
+    assert code == 2 and "unknown model file 'nowhere'" in err and err.count("\n") == 1

@@ -11,6 +11,7 @@ from acm_design.cli import add_design_options
 from acm_design.commands.common import DESIGN_OPTION_DESTS, design_options
 from acm_design.errors import InputError
 from acm_design.limits import RANGES
+from acm_design.model.data_files import models_dir
 from acm_design.options import DESIGN_FIELDS, DESIGN_OPTIONS, Option, all_options, options_table
 
 #: overrides of load_design that only a design file or the Python API sets
@@ -199,10 +200,16 @@ def _changed(option):
     return round(value) if option.kind == "int" else value
 
 
-def _every_field_changed():
+def _every_field_changed(folder):
     """A design in which every stored field differs from the paper's (a number field declared
-    later gets a value of its declared range)."""
+    later gets a value of its declared range; the arm and the reference: files in ``folder``
+    derived from or copied from the paper's)."""
+    arm, reference = folder / "arm.toml", folder / "reference.toml"
+    arm.write_text('base = "puma560"\nname = "arm"\n')
+    reference.write_text((models_dir() / "paper_trajectory.toml").read_text())
     explicit = dict(
+        arm=str(arm),
+        reference=str(reference),
         kp=[300.0, 350.0, 400.0],
         kv=[[30.0, 1.0, 0.0], [1.0, 35.0, 0.0], [0.0, 0.0, 40.0]],
         filter_pole=0.02,
@@ -234,10 +241,16 @@ def test_a_written_design_file_reads_back_equal_in_every_field(tmp_path):
 
     import numpy as np
 
-    from acm_design.analysis.design_files import STORED, design_file_text, load_design_file
+    from acm_design.analysis.design_files import (
+        FILES,
+        STORED,
+        design_file_text,
+        load_design_file,
+    )
 
-    design = _every_field_changed()
-    assert set(STORED) == {o.name for o in DESIGN_FIELDS} - {"Lambda"}  # Lambda sets kp, kv
+    design = _every_field_changed(tmp_path)
+    every = {o.name for o in DESIGN_FIELDS} - {"Lambda"}  # Lambda sets kp, kv
+    assert set(STORED) | set(FILES) == every and not set(STORED) & set(FILES)
     path = tmp_path / "d.toml"
     path.write_text(design_file_text(design))
     back = load_design_file(path)
@@ -246,6 +259,9 @@ def test_a_written_design_file_reads_back_equal_in_every_field(tmp_path):
         mine, read, papers = (getattr(getattr(d, part), name) for d in (design, back, paper))
         assert np.array_equal(np.asarray(read, dtype=object), np.asarray(mine, dtype=object)), name
         assert not np.array_equal(np.asarray(mine, object), np.asarray(papers, object)), name
+    for name, attribute in FILES.items():
+        mine, read, papers = (getattr(d, attribute) for d in (design, back, paper))
+        assert read == mine != papers, name
     assert dataclasses.replace(back, source=design.source).settings == design.settings
 
 

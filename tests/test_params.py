@@ -52,7 +52,8 @@ def test_bad_model_file(tmp_path, old, new, message):
 
 
 def test_unknown_model_name():
-    with pytest.raises(InputError, match=r"unknown model file 'puma999' \(shipped: puma560;"):
+    shipped = r"\(shipped: puma560, puma560_6dof;"
+    with pytest.raises(InputError, match=r"unknown model file 'puma999' " + shipped):
         load_model("puma999")
 
 
@@ -117,3 +118,32 @@ def test_parameter_names_match_vector():
     assert model.parameters()[-3] == pytest.approx(200e-6 * 62.6111**2)
     assert np.all(model.with_armature(False).parameters()[-3:] == 0)
     assert re.fullmatch(r"link6\.Ixz", names[59])
+
+
+# ------------------------------------------------------------ derived model files
+
+
+@pytest.mark.parametrize(
+    "base,match",
+    [
+        ('base = 3\nname = "x"', r"x.toml: base = 3: expected a model file's name or path"),
+        ('base = "nowhere"', r"unknown model file 'nowhere'"),
+        ('base = "x.toml"', r"x.toml: base = 'x.toml': the model files derive from each other"),
+    ],
+)
+def test_a_bad_base_of_a_derived_model_file_is_one_line(tmp_path, base, match):
+    path = tmp_path / "x.toml"
+    path.write_text(base + "\n")
+    with pytest.raises(InputError, match=match):
+        load_model(path)
+
+
+def test_a_derived_model_file_replaces_tables_and_adds_source_notes(tmp_path):
+    (tmp_path / "x.toml").write_text(
+        'base = "puma560"\nname = "x"\n[source]\nnote = "mine"\n'
+        "[joints]\nactive = [1, 2]\nfrozen_rad = [0.1, 0.0, 0.0, 0.0]\n"
+        "[friction]\nB = [0.0, 0.0]\nTc_plus = [0.0, 0.0]\nTc_minus = [0.0, 0.0]\nv_s = 0.01\n"
+    )
+    arm = load_model(tmp_path / "x.toml").arm
+    assert (arm.name, arm.active, arm.frozen_rad) == ("x", (0, 1), (0.1, 0.0, 0.0, 0.0))
+    assert arm.source["note"] == "mine" and "inertial" in arm.source  # the base's notes kept

@@ -302,3 +302,30 @@ def test_bad_input_one_line(call, match):
     with pytest.raises(InputError, match=match) as info:
         call(load_model())
     assert "\n" not in str(info.value)
+
+
+# ------------------------------------------------------------ the six-joint PUMA
+
+
+def test_six_joint_puma_equals_roboticstoolbox(rng):
+    """puma560_6dof (derived from puma560.toml: all six joints driven): D, N, G and the hand
+    against roboticstoolbox's Puma560 with every joint moving, 1e-9 relative."""
+    model, ref = load_model("puma560_6dof"), rtb_puma()
+    assert model.n == 6 and model.arm.links == load_model("puma560").arm.links  # one source
+    worst = 0.0
+    for _ in range(N_STATES):
+        q, qd = rng.uniform(-np.pi, np.pi, 6), rng.uniform(-3, 3, 6)
+        D_ref, N_ref = ref.inertia(q), ref.rne(q, qd, np.zeros(6))
+        worst = max(worst, np.abs(model.inertia(q) - D_ref).max() / np.abs(D_ref).max())
+        worst = max(worst, np.abs(model.bias(q, qd) - N_ref).max() / np.abs(N_ref).max())
+        np.testing.assert_allclose(model.gravity(q), ref.gravload(q), rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(model.hand_position(q), ref.fkine(q).t, rtol=0, atol=1e-12)
+    assert worst < 1e-9
+
+
+def test_six_joint_puma_holds_roboticstoolbox_friction():
+    rtb = pytest.importorskip("roboticstoolbox")
+    friction = load_model("puma560_6dof").arm.friction
+    for j, lk in enumerate(rtb.models.DH.Puma560().links):
+        assert friction.B[j] == lk.B
+        assert (friction.Tc_plus[j], friction.Tc_minus[j]) == tuple(lk.Tc)

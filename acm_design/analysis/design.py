@@ -28,6 +28,7 @@ from acm_design.analysis.experiments_file import read_experiments, renamed
 from acm_design.analysis.uncertainty import P_THETA
 from acm_design.errors import InputError
 from acm_design.limits import check_entries, check_number
+from acm_design.model.params import load_arm
 from acm_design.options import DESIGN_FIELDS, DESIGN_SOURCES, design_field
 
 
@@ -447,7 +448,7 @@ def _settings(data: dict, src: _Sources, sizes: dict) -> AnalysisSettings:
 
 def load_design(
     name_or_path: str | Path = "paper_experiments",
-    n: int = 3,
+    n: int | None = None,
     design_set: str | None = None,
     **overrides,
 ) -> Design:
@@ -462,8 +463,8 @@ def load_design(
     ----------
     name_or_path : str or Path
         Experiments file.
-    n : int
-        Number of joints.
+    n : int, optional
+        Number of joints (default: the driven joints of the file's ``model``).
     design_set : str, optional
         ``"*"``, ``"+"`` or ``"#"`` (default: the file's ``analysis.design_set``).
     **overrides
@@ -480,15 +481,31 @@ def load_design(
             f"unknown design option(s): {', '.join(unknown)} (known: {', '.join(OVERRIDES)})"
         )
     src = _Sources(ov, path.name)
+    model = _file_name(ov, "arm", data.get("model", "puma560"), f"{path.name}: model")
+    trajectory = _file_name(
+        ov, "reference", data.get("trajectory", "paper_trajectory"), f"{path.name}: trajectory"
+    )
+    if n is None:  # the joint count comes from the arm
+        n = len(load_arm(model).active)
     sizes = {"n": n, "p": THETA_SIZE, "3n": 3 * n}  # matrix and vector sizes (Option.size)
     return Design(
         gains=_gains(data, src, sizes),
         adaptive=_adaptive(data, src, sizes, design_set),
         settings=_settings(data, src, sizes),
-        model=str(data.get("model", "puma560")),
-        trajectory=str(data.get("trajectory", "paper_trajectory")),
+        model=model,
+        trajectory=trajectory,
         source=str(path),
     )
+
+
+def _file_name(overrides: dict, name: str, default, label: str) -> str:
+    """The arm's or the trajectory's file: the option's (``--arm``), else the experiments
+    file's (a name or a path; whether it exists is checked where it is loaded)."""
+    value = overrides.get(name, default)
+    label = OPTION[name] if name in overrides else label
+    if not isinstance(value, str) or not value.strip():
+        raise InputError(f"{label} = {value!r}: expected a file's name or path")
+    return value
 
 
 def check_dimensions(design: Design, model, trajectory) -> None:
@@ -497,7 +514,8 @@ def check_dimensions(design: Design, model, trajectory) -> None:
     if trajectory.n != n:
         raise InputError(
             f"{Path(str(trajectory.source)).name}: the trajectory has {trajectory.n} joints, "
-            f"the model {Path(model.arm.path).name} has {n} driven joints"
+            f"the model {Path(model.arm.path).name} has {n} driven joints "
+            f"(give a reference for {n} joints: --reference)"
         )
     if design.gains.n != n:
         raise InputError(

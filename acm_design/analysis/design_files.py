@@ -43,6 +43,8 @@ STORED = {
     for f in fields(cls)
     if f.name in OVERRIDES
 }
+#: the design fields that are files of the Design itself: the arm (its ``model``), the reference
+FILES = {"arm": "model", "reference": "trajectory"}
 
 
 def check_field(option: Option, value, label: str) -> None:
@@ -123,9 +125,13 @@ def design_file_text(design: Design) -> str:
     lines = ["# acm-design design file: reproduces this design with --design FILE"]
     for option in DESIGN_FIELDS:
         part = STORED.get(option.name)
-        if part is not None:
+        if option.name in FILES:
+            value = getattr(design, FILES[option.name])
+        elif part is not None:
             value = getattr(getattr(design, part), option.name)
-            lines.append(f"{option.name} = {_toml_value(option, value)}")
+        else:
+            continue
+        lines.append(f"{option.name} = {_toml_value(option, value)}")
     return "\n".join(lines) + "\n"
 
 

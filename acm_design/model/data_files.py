@@ -33,9 +33,9 @@ def models_dir() -> Path:
 
 
 FILE_KINDS = {
-    "model": "link",  # a kind of data file and a top-level key that marks it
-    "experiments": "gains",
-    "trajectory": "trajectory",
+    "model": ("link", "base"),  # a kind of data file and the top-level keys that mark it
+    "experiments": ("gains",),
+    "trajectory": ("trajectory",),
 }
 
 
@@ -74,8 +74,10 @@ def model_path(name_or_path: str | Path, kind: str = "model") -> Path:
 
 def available_files(kind: str = "model") -> list[str]:
     """Names of the shipped data files of one kind in ``models/``."""
-    marker = FILE_KINDS[kind]
-    return sorted(p.stem for p in models_dir().glob("*.toml") if _has_key(p, marker))
+    markers = FILE_KINDS[kind]
+    return sorted(
+        p.stem for p in models_dir().glob("*.toml") if any(_has_key(p, m) for m in markers)
+    )
 
 
 def available_models() -> list[str]:

@@ -408,7 +408,44 @@ def _source_notes(source: dict, tables) -> dict:
     return notes
 
 
+#: sections a derived model file merges into its base's entry by entry (the others replace)
+MERGED_SECTIONS = ("source",)
+
+
+def model_data(path: Path, seen: tuple = ()) -> dict:
+    """A model file's content, a derived file's (``base = "puma560"``) resolved into its base's.
+
+    A derived model file names the file it varies (``base``: a shipped name
+    or a path, relative to the derived file's folder) and gives only what it
+    changes: each top-level table or key it has replaces the base's (its
+    ``[joints]``, ``[friction]``, ``name``...), its ``[source]`` notes are added
+    to the base's; the ``[[link]]`` data stay in the base file, their one
+    source.  A base may itself be derived; a cycle is refused in one line.
+    """
+    data = read_toml(path)
+    base = data.get("base")
+    if base is None:
+        return data
+    where = path.name
+    if not isinstance(base, str) or not base.strip():
+        raise InputError(f"{where}: base = {base!r}: expected a model file's name or path")
+    beside = path.parent / base
+    base_path = model_path(beside if beside.suffix == ".toml" and beside.is_file() else base)
+    if base_path.resolve() in (*seen, path.resolve()):
+        raise InputError(f"{where}: base = {base!r}: the model files derive from each other")
+    parent = model_data(base_path, (*seen, path.resolve()))
+    merged = dict(parent)
+    for key, value in data.items():
+        if key == "base":
+            continue
+        if key in MERGED_SECTIONS and isinstance(value, dict):
+            merged[key] = {**parent.get(key, {}), **value}
+        else:
+            merged[key] = value
+    return merged
+
+
 def load_arm(name_or_path: str | Path) -> ArmData:
-    """Read and validate a model file given by name or path."""
+    """Read and validate a model file given by name or path (:func:`model_data`)."""
     path = model_path(name_or_path, "model")
-    return parse_arm(read_toml(path), path)
+    return parse_arm(model_data(path), path)

@@ -36,6 +36,21 @@ SEED_RANGE = Range(
 #: every design field, in the order of a design file; the command line has those with a flag
 DESIGN_FIELDS = (
     Option(
+        "arm",
+        "--arm",
+        "text",
+        "the arm: a shipped model file's name or a TOML path (default: the experiments "
+        "file's `model`); its driven joints are n",
+    ),
+    Option(
+        "reference",
+        "--reference",
+        "text",
+        "the reference trajectory q_d: a shipped trajectory file's name or a TOML path "
+        "(default: the experiments file's `trajectory`)",
+        "q_d (3.10)",
+    ),
+    Option(
         "kp",
         "--kp",
         "matrix",
