@@ -237,18 +237,7 @@ def _startup_lines(r: dict) -> list[str]:
 
 
 def _report_lines(r: dict) -> list[str]:
-    """``acm-design report`` with an empty compile cache and warm, when timed.
-
-    Parameters
-    ----------
-    r : dict
-        The benchmark's document.
-
-    Returns
-    -------
-    list of str
-        One line per run.
-    """
+    """One line per run of ``acm-design report`` (empty compile cache, warm) in ``r``."""
     lines = []
     for run, rep in (r.get("report") or {}).items():
         if "skipped" in rep:
