@@ -170,3 +170,14 @@ def test_a_reference_for_another_joint_count_is_one_line(capsys):
     )
     code, _out, err = run(capsys, "analyze", "--arm", "nowhere")
     assert code == 2 and "unknown model file 'nowhere'" in err and err.count("\n") == 1
+
+
+def test_montecarlo_takes_the_arm_and_says_its_joint_limit(capsys, tmp_path):
+    """montecarlo --arm reaches the study; its sampled assumption check (closed-form
+    eigenvalues) is for 1-3 driven joints: the six-joint arm is refused in one line."""
+    out = tmp_path / "mc"
+    code, _out, err = run(capsys, "montecarlo", "--samples", "2", "--out", str(out), *SIX)
+    assert code == 2 and not out.exists()
+    assert err.strip() == (
+        "acm-design: error: the sampled assumption check supports 1-3 driven joints, not 6"
+    )

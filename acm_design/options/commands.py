@@ -348,6 +348,8 @@ MONTECARLO_OPTIONS = (
     DESIGN_SOURCES[0],  # --experiments, as every design command has it
     DESIGN_SOURCES[1].but(help="design file (TOML)"),
     DESIGN_SOURCES[2],
+    design_field("arm"),
+    design_field("reference"),
 )
 
 #: ``montecarlo``'s output folder (after its --json)
