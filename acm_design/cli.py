@@ -302,6 +302,8 @@ class _Signals:
     def __init__(self):
         self.received = None
         self.previous = {}
+        self.raised = False  # this handler raised for a signal
+        self.stopping = False  # main() is ending the command (it caught what stops it)
 
     def __enter__(self):
         for sig in self.EXIT:
@@ -312,18 +314,22 @@ class _Signals:
         return self
 
     def _handle(self, signum, _frame):
-        stopping = self.received is not None  # the command already stops for a signal
+        # A signal main() already acts on -- it is ending the command, or it recorded a
+        # KeyboardInterrupt a library raised before this handler ran (the signal still
+        # pending) -- is recorded, not raised: raised then, it would escape main()
+        # (signal.signal() in __exit__ runs a pending handler) and end the process by the
+        # signal instead of its exit status.  Any other signal raises, also a second one
+        # after a library swallowed the first.
+        acted_on = self.stopping or (self.received is not None and not self.raised)
         self.received = self.received or signum
         SIGNALLED.append(signum)
-        if stopping:
-            # A signal the command already acts on (a library raised KeyboardInterrupt before
-            # this handler ran, so it was still pending), or one more during the clean-up: not
-            # raised again, or it would escape main() -- signal.signal() in __exit__ runs a
-            # pending handler -- and end the process by the signal instead of its exit status.
+        if acted_on:
             return
+        self.raised = True
         raise Terminated if signum == signal.SIGTERM else KeyboardInterrupt
 
     def __exit__(self, *_exc):
+        self.stopping = True
         for sig, handler in self.previous.items():
             signal.signal(sig, handler)
         SIGNALLED.clear()
@@ -349,6 +355,7 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``acm-design`` console script (exit status: module doc)."""
     old_format = warnings.formatwarning
     warnings.formatwarning = _warning_line
+    finished = False
     with _Signals() as signals:
         try:
             argv = _join_negative_values(list(sys.argv[1:] if argv is None else argv))
@@ -366,6 +373,8 @@ def main(argv: list[str] | None = None) -> int:
             if signals.received is not None:  # a signal a library swallowed: honour it
                 status, word = _Signals.EXIT[signals.received]
                 print(f"acm-design: {word}", file=sys.stderr)
+            else:
+                finished = True
             return status
         except InputError as exc:
             if signals.received is not None:  # a signal a library call turned into this
@@ -394,6 +403,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"acm-design: error: cannot {verb}{where}: {why}", file=sys.stderr)
             return 2
         except (KeyboardInterrupt, Exception):
+            signals.stopping = True
             if isinstance(sys.exc_info()[1], Terminated):
                 signals.received = signal.SIGTERM
             elif isinstance(sys.exc_info()[1], KeyboardInterrupt):
@@ -404,7 +414,18 @@ def main(argv: list[str] | None = None) -> int:
             print(f"acm-design: {word}", file=sys.stderr)
             return status
         finally:
+            signals.stopping = True
             warnings.formatwarning = old_format
+            if not finished:  # an error or a signal: no compiler left running in the background
+                _cancel_background_compiles()
+
+
+def _cancel_background_compiles() -> None:
+    """:meth:`~acm_design.simulation.codegen.ArtifactStore.cancel` of the store, if the
+    command imported it (nothing is imported here: ``--help`` stays light)."""
+    codegen = sys.modules.get("acm_design.simulation.codegen")
+    if codegen is not None:
+        codegen.STORE.cancel()
 
 
 #: matplotlib's own backends (``MPLBACKEND``, case-insensitive): known without importing it
@@ -506,5 +527,24 @@ def _silence_stdout() -> None:
         pass
 
 
+def entry() -> int:
+    """The ``acm-design`` console script: :func:`main`, and after a command a signal stopped
+    (exit status 130 or 143) SIGINT and SIGTERM ignored while the interpreter shuts down.
+
+    Python resets its signal handlers to the defaults during finalisation: a signal
+    delivered then (a repeated Ctrl-C, or one the kernel held back while a library
+    blocked it) would end the process by the signal instead of the status the command
+    chose and printed.
+    """
+    status = main()
+    if status in {code for code, _word in _Signals.EXIT.values()}:
+        for sig in _Signals.EXIT:
+            try:
+                signal.signal(sig, signal.SIG_IGN)
+            except ValueError:  # not the main thread
+                pass
+    return status
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    sys.exit(entry())

@@ -511,6 +511,41 @@ def test_a_signal_still_pending_when_the_command_stops_does_not_escape():
     assert signals.received == signal.SIGINT
 
 
+def test_a_second_signal_after_a_swallowed_one_still_stops_the_command():
+    """A library swallowed the first Ctrl-C (the command goes on): the next one raises."""
+    from acm_design.cli import _Signals
+
+    with _Signals():
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(100):
+                pass
+        except KeyboardInterrupt:
+            pass  # as a library that swallows it
+        with pytest.raises(KeyboardInterrupt):
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(100):
+                pass
+
+
+def test_the_console_script_ignores_signals_while_exiting_after_one_stopped_it(monkeypatch):
+    """entry(): after a command a signal stopped, a later SIGINT/SIGTERM (the interpreter's
+    shutdown) cannot end the process by the signal; after a normal run nothing changes."""
+    from acm_design import cli
+
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        monkeypatch.setattr(cli, "main", lambda: 0)
+        assert cli.entry() == 0 and signal.getsignal(signal.SIGINT) == previous[signal.SIGINT]
+        monkeypatch.setattr(cli, "main", lambda: 130)
+        assert cli.entry() == 130
+        assert signal.getsignal(signal.SIGINT) == signal.SIG_IGN
+        assert signal.getsignal(signal.SIGTERM) == signal.SIG_IGN
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
 def test_interrupted_write_leaves_no_file(tmp_path, monkeypatch):
     from acm_design import files
 

@@ -379,6 +379,29 @@ def test_a_prefetched_function_whose_compiler_fails_runs_on_the_vm(cache, monkey
     assert not list(cache.glob("*.so"))
 
 
+def test_cancelled_background_compilations_end_at_once_and_leave_nothing(
+    cache, tmp_path, monkeypatch
+):
+    """An error or Ctrl-C after prefetch: STORE.cancel drops the queued compilations and kills
+    the running compilers, so the process need not wait for them (30 s each here)."""
+    slow = sh_script(tmp_path / "slow-cc", "sleep 30\n")
+    monkeypatch.setenv("CC", slow)
+    store = codegen.ArtifactStore()
+    tc = toolchain.Toolchain.from_environment()
+    jobs = [(("tiny", k), lambda k=k: tiny(f"tiny{k}", 1.0 + k)) for k in range(4)]
+    assert store.prefetch(jobs, tc) == 4
+    time.sleep(0.5)  # the first compilers run
+    start = time.perf_counter()
+    store.cancel()
+    store._pool.shutdown(wait=True)  # what the interpreter waits for at exit
+    assert time.perf_counter() - start < 10
+    assert store.pending == {} and not list(cache.glob("*.so")) and leftovers(cache) == []
+    with warnings.catch_warnings(record=True):
+        warnings.simplefilter("always")
+        again = store.load(*jobs[0], toolchain.Toolchain("true", ("-O2",), cache, None))
+    assert not again.compiled  # asked for later: compiled anew (here by a compiler that fails)
+
+
 # --------------------------------------------------------------- the closed loop
 
 

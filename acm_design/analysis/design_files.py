@@ -7,6 +7,7 @@ options); :func:`design_file_text` writes a design back as such a file.
 
 from __future__ import annotations
 
+import json
 from dataclasses import fields, replace
 from pathlib import Path
 
@@ -115,7 +116,7 @@ def _toml_value(option: Option, value) -> str:
     if option.kind == "whole_or_none":
         return '"none"' if value is None else repr(value)
     if option.kind in ("text", "choice"):
-        return f'"{value}"'
+        return json.dumps(str(value))  # a TOML basic string: quotes, backslashes escaped
     return repr(value)
 
 

@@ -355,11 +355,11 @@ def cmd_report(args) -> int:
         f"checks: {len(results['analysis']['checks']) - len(verdicts)} of "
         f"{len(results['analysis']['checks'])} pass; {claims}"
     )
-    cache = results["run"]["cache"]
-    ahead = cache.get("compiled_ahead", 0) + len(cache.get("compiled_on_demand", []))
+    built_now = results["run"]["cache"].get("compiled", 0)
     built = (
-        f"{ahead} libraries compiled, {compile_s:.1f} s of compiler time beside the computations"
-        if ahead
+        f"{built_now} libraries compiled, {compile_s:.1f} s of compiler time beside the "
+        "computations"
+        if built_now
         else "every library from the compile cache"
     )
     print(f"time: {total:.1f} s ({built}; figures {t.get('figures_s', 0.0):.1f} s)")

@@ -415,8 +415,9 @@ MERGED_SECTIONS = ("source",)
 def model_data(path: Path, seen: tuple = ()) -> dict:
     """A model file's content, a derived file's (``base = "puma560"``) resolved into its base's.
 
-    A derived model file names the file it varies (``base``: a shipped name
-    or a path, relative to the derived file's folder) and gives only what it
+    A derived model file names the file it varies (``base``: a ``.toml`` file
+    beside the derived file, else a shipped name or a path from the working
+    folder) and gives only what it
     changes: each top-level table or key it has replaces the base's (its
     ``[joints]``, ``[friction]``, ``name``...), its ``[source]`` notes are added
     to the base's; the ``[[link]]`` data stay in the base file, their one

@@ -62,8 +62,9 @@ compilers of every library built in this run, which run beside the phases, and
 the Q optimiser's evaluation and iteration counts: its path, which round-off
 moves), ``wall_s`` and ``cache`` (``built_now``: whether this run compiled the
 proposed method's library; ``compiled_ahead``: how many libraries the report
-compiled in the background, beside its computations; ``compiled_on_demand``:
-the names of those it compiled only when a section asked).  A report folder that
+started compiling in the background, beside its computations;
+``compiled_on_demand``: the names of those it compiled only when a section
+asked; ``compiled``: how many libraries this run built).  A report folder that
 is new or holds only a report gets a ``.gitignore`` naming it (an existing
 ``.gitignore`` is kept as it is), so a committed report stays clean.
 

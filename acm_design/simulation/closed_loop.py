@@ -345,7 +345,10 @@ def chunk_function(controller: Controller, trajectory_key, chunk: int) -> ca.Fun
     With ``live`` a run can take fewer steps per call than ``chunk`` (a delay
     of M <= chunk steps needs M - 1 at most, the method of steps) from the
     same compiled library: an idle step is a branch that copies the state,
-    not a step computed and thrown away.
+    not a step computed and thrown away -- but each call still pays for all
+    ``chunk`` steps' inputs and dispatch, so a run with a delay of a few steps
+    takes about twice or three times as long as with a library of its own
+    length would (no compile for any delay instead).  ``live`` defaults to 1.
     """
     times, positions, hold = trajectory_key
     traj = Trajectory(times=times, positions=positions, hold_until=hold).function()
@@ -408,4 +411,5 @@ def chunk_function(controller: Controller, trajectory_key, chunk: int) -> ca.Fun
         [acc_last, ca.densify(out["signals"]), ca.densify(out["history"])],
         list(ins),
         ["acc_next", "signals", "history"],
+        {"default_in": [1.0 if name == "live" else 0.0 for name in ins]},  # every step runs
     )

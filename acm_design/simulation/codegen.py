@@ -158,9 +158,22 @@ class ArtifactStore:
 
     def _executor(self) -> ThreadPoolExecutor:
         if self._pool is None:
-            workers = max(1, os.cpu_count() or 1)
+            usable = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
+            workers = max(1, len(usable) if usable else os.cpu_count() or 1)
             self._pool = ThreadPoolExecutor(workers, thread_name_prefix="acm-design-cc")
         return self._pool
+
+    def cancel(self) -> None:
+        """Stop every compilation :meth:`prefetch` started and nobody loaded (an error or
+        an interrupt): the queued ones are dropped, the running compilers killed (their
+        build folders removed), so that the process exits at once instead of waiting for
+        them.  Their artifacts are compiled again if asked for later."""
+        pending, self.pending = self.pending, {}
+        for job in pending.values():
+            job.cancelled = True
+            if job.result is not None and job.result.cancel():  # queued: never to run
+                shutil.rmtree(job.build, ignore_errors=True)
+            job.kill()  # running: its thread removes the build folder
 
 
 #: the one documented artifact store of the process
@@ -283,6 +296,7 @@ class _Compilation:
     """
 
     function: ca.Function
+    name: str
     source: str
     compiler: str
     cflags: list
@@ -291,14 +305,34 @@ class _Compilation:
     build: Path
     result: Future | None = None
     seconds: float = 0.0
+    process: subprocess.Popen | None = None
+    cancelled: bool = False
 
     def run(self) -> str:
-        """Compile and move the library into place (thread-safe: files and a process only)."""
+        """Compile and move the library into place (thread-safe: files and a process only;
+        ``function`` is not touched here)."""
         start = time.perf_counter()
         try:
+            if self.cancelled:
+                raise _CompilerFault("the compilation was cancelled")
             return _build_library(self)
         finally:
             self.seconds = time.perf_counter() - start
+
+    def started(self, process: subprocess.Popen) -> None:
+        """Record the compiler's process (:meth:`kill` ends it); one cancelled meanwhile is
+        killed at once."""
+        self.process = process
+        if self.cancelled:
+            self.kill()
+
+    def kill(self) -> None:
+        """End the compiler's process group, if it runs."""
+        if self.process is not None and self.process.poll() is None:
+            try:
+                os.killpg(self.process.pid, signal.SIGKILL)
+            except (ProcessLookupError, PermissionError):
+                pass
 
 
 def _start(function, cflags, progress, toolchain, pool) -> Artifact | _Compilation:
@@ -327,7 +361,7 @@ def _start(function, cflags, progress, toolchain, pool) -> Artifact | _Compilati
         return _vm(function, key)
     if progress:
         progress(f"compiling {name} ({len(source) // 1024} kB of C) with {compiler}")
-    job = _Compilation(function, source, compiler, cflags, key, library, build)
+    job = _Compilation(function, name, source, compiler, cflags, key, library, build)
     if pool is not None:
         job.result = pool.submit(job.run)
     return job
@@ -442,11 +476,13 @@ def _finish(step: Artifact | _Compilation) -> Artifact:
 COMPILE_TIMEOUT = 600.0  # s: a compiler that takes longer is given up (the VM runs instead)
 
 
-def _run_compiler(cmd) -> subprocess.CompletedProcess:
+def _run_compiler(cmd, started=None) -> subprocess.CompletedProcess:
     """Run the compiler in its own process group; on a timeout or an interrupt kill the group.
 
     Killing the group also ends the compiler's children (``cc1``, ``as``), which a
     signal to the driver alone would leave running with their temporary files.
+    ``started(process)`` is told the compiler's process (a background compilation's
+    :meth:`_Compilation.kill` ends it).
     """
     with subprocess.Popen(
         cmd,
@@ -457,6 +493,8 @@ def _run_compiler(cmd) -> subprocess.CompletedProcess:
         errors="replace",
         start_new_session=True,
     ) as proc:
+        if started is not None:
+            started(proc)
         try:
             out, err = proc.communicate(timeout=COMPILE_TIMEOUT)
         except BaseException:  # a timeout, SIGINT, SIGTERM: no compiler left behind
@@ -479,7 +517,7 @@ def _build_library(job: _Compilation) -> str:
     Returns the library's SHA-256.  Raises _CompilerFault for the compiler's
     faults, OSError for the file system's.
     """
-    name, compiler, build, library = job.function.name(), job.compiler, job.build, job.library
+    name, compiler, build, library = job.name, job.compiler, job.build, job.library
     sidecar = library.with_suffix(".json")
     try:
         c_file = build / f"{name}.c"
@@ -487,7 +525,7 @@ def _build_library(job: _Compilation) -> str:
         out = build / library.name
         cmd = [*split_words(compiler), *job.cflags, str(c_file), "-o", str(out), "-lm"]
         try:
-            proc = _run_compiler(cmd)
+            proc = _run_compiler(cmd, job.started)
         except OSError as exc:
             raise _CompilerFault(
                 f"cannot run the C compiler {compiler!r} ({_reason(exc)})"

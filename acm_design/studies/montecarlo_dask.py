@@ -48,12 +48,14 @@ def _dask():
 
 
 def prepare_artifacts(ctx, batch: int) -> None:
-    """Build or load the one-thread batch artifacts of every method (the shared cache)."""
+    """Build or load the one-thread batch artifacts of every method and the sampled check
+    (the shared cache), before any worker starts: none compiles them itself."""
     if ctx.toolchain is None:
         return
 
     ev = StudyEvaluator(ctx, 1, batch)
     ev.runner.prepare(ev.specs.values())
+    ev.check  # noqa: B018 (loaded: built into the cache if it is not there)
 
 
 #: the local clusters of this process by worker count, each ``(Client, LocalCluster)``: started

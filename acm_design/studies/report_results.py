@@ -228,7 +228,11 @@ def compute_results(design: Design, progress=None, settings=None):
     timings["total_s"] = time.perf_counter() - start
     compiled_now = STORE.compile_log[logged:]
     timings["compile_s"] = sum(seconds for _name, seconds in compiled_now)  # beside the phases
-    builds = {"compiled_ahead": ahead, "compiled_on_demand": STORE.built_on_demand[on_demand:]}
+    builds = {
+        "compiled_ahead": ahead,
+        "compiled_on_demand": STORE.built_on_demand[on_demand:],
+        "compiled": len(compiled_now),
+    }
     runs = ReportRuns(
         results=comparison.by_name,
         baselines=comparison.every,
@@ -361,7 +365,8 @@ def _papers_design_runs(sim: Simulator, design: Design, papers: bool, say) -> di
     The paper's gains and design parameters with your experiments' settings
     (payload, rounding); None for the paper's own design or one that equals it.
     """
-    reference = replace(load_design(design.source), settings=design.settings)
+    paper = load_design(design.source, arm=design.model, reference=design.trajectory)
+    reference = replace(paper, settings=design.settings)  # on your arm, with your reference
     if papers or design_file_text(reference) == design_file_text(design):
         return None
     say("the paper's design, for comparison")  # your design beside it, same experiments
