@@ -36,6 +36,11 @@ IMAGE_FORMATS = ("png", "pdf", "svg")
 
 def finite(obj):
     """A JSON-ready copy of ``obj``: numpy to Python, non-finite floats to None."""
+    kind = type(obj)  # the common plain types first (a study's results are mostly these)
+    if kind is float:
+        return obj if math.isfinite(obj) else None
+    if kind is str or kind is int or obj is None:
+        return obj
     if isinstance(obj, dict):
         return {str(k): finite(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):

@@ -280,9 +280,8 @@ def check_step(vector, inertias, step: float, v_s: float | None) -> None:
     slope = rest_slope(vector)
     if not slope.any():
         return
-    rate = max(
-        float(np.max(np.linalg.eigvals(np.linalg.solve(D, np.diag(slope))).real)) for D in inertias
-    )
+    stacked = np.asarray(inertias, dtype=float)  # (configurations, n, n): one batched solve
+    rate = float(np.max(np.linalg.eigvals(np.linalg.solve(stacked, np.diag(slope))).real))
     if step * rate > RK4_LIMIT:
         larger = "" if v_s is None else f" or v_s >= ~{v_s * step * rate / RK4_LIMIT:.2g} rad/s"
         raise InputError(
