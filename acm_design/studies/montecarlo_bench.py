@@ -121,20 +121,25 @@ def dask_break_even(local: dict, dask: dict) -> dict:
     }
 
 
-def interleaved_ratio(ctx, single, rounds: int = 10, samples: int = 100, workers: int = 2):
+def interleaved_ratio(
+    ctx, single, rounds: int = 10, samples: int = 200, workers: int = 2, batch: int = 100
+):
     """Per-run time of a local study over one warm single run, robust to a drifting machine.
 
-    ``rounds`` times: a ``samples``-sample study (one task: no overlap of the
-    next task's preparation, so slightly pessimistic), then ten calls of
+    ``rounds`` times: a ``samples``-sample study in tasks of ``batch`` (the
+    issue's measure: 200 ACM samples, so that a task's preparation overlaps the
+    previous task's compiled runs as in any larger study; the last task's
+    figures are not overlapped, so slightly pessimistic), then ten calls of
     ``single()``; each round's ratio is its study's seconds per run over its
     single run's median, and the median round's figures are returned.
     """
     small = replace(ctx.study, samples=samples)
     small_ctx = make_context(small, ctx.design, ctx.suite, ctx.model, ctx.toolchain)
-    run_study(small_ctx, engine="local", workers=workers, batch=samples)  # warm
+    batch = min(batch, samples)
+    run_study(small_ctx, engine="local", workers=workers, batch=batch)  # warm
     trials = []
     for _ in range(rounds):
-        per_run = run_study(small_ctx, engine="local", workers=workers, batch=samples).run
+        per_run = run_study(small_ctx, engine="local", workers=workers, batch=batch).run
         one = _median_seconds(single, 10)
         trials.append((per_run["seconds_per_run"] / one, per_run["seconds_per_run"], one))
     trials.sort()
@@ -145,6 +150,7 @@ def interleaved_ratio(ctx, single, rounds: int = 10, samples: int = 100, workers
         "single_run_s": one,
         "rounds": rounds,
         "samples": samples,
+        "batch": batch,
         "spread": [trials[0][0], trials[-1][0]],
     }
 
