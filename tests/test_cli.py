@@ -172,12 +172,12 @@ def test_a_reference_for_another_joint_count_is_one_line(capsys):
     assert code == 2 and "unknown model file 'nowhere'" in err and err.count("\n") == 1
 
 
-def test_montecarlo_takes_the_arm_and_says_its_joint_limit(capsys, tmp_path):
-    """montecarlo --arm reaches the study; its sampled assumption check (closed-form
-    eigenvalues) is for 1-3 driven joints: the six-joint arm is refused in one line."""
+def test_montecarlo_runs_on_the_six_joint_arm(capsys, tmp_path):
+    """montecarlo --arm reaches the study: its sampled assumption check takes the six-joint
+    arm's eigenvalues in NumPy (tests/test_montecarlo.py checks them)."""
     out = tmp_path / "mc"
-    code, _out, err = run(capsys, "montecarlo", "--samples", "2", "--out", str(out), *SIX)
-    assert code == 2 and not out.exists()
-    assert err.strip() == (
-        "acm-design: error: the sampled assumption check supports 1-3 driven joints, not 6"
-    )
+    code, text, err = run(capsys, "montecarlo", "--samples", "3", "--out", str(out), *SIX)
+    assert code == 0, err
+    assert "Assumptions 3.1/2.2 held (sampled): 3/3" in text
+    header = (out / "samples.csv").read_text().splitlines()[0].split(",")
+    assert "tau_max6_Nm" in header and "tau_max7_Nm" not in header  # six joints' torques

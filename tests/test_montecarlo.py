@@ -18,6 +18,7 @@ from scipy.stats import binomtest
 
 from acm_design.analysis.bounds import TheoremBounds
 from acm_design.errors import InputError
+from acm_design.model.robot import load_model
 from acm_design.outputs.montecarlo_folder import (
     load_study_folder,
     rerun_from,
@@ -35,6 +36,7 @@ from acm_design.studies.montecarlo import (
     rerun_sample,
     run_study,
 )
+from acm_design.studies.montecarlo_checks import check_function, reduced_outputs
 from acm_design.studies.montecarlo_draws import sample_arm, sample_uniforms
 from acm_design.studies.montecarlo_stats import clopper_pearson, method_summary, summary_document
 from acm_design.studies.montecarlo_study import load_study, parse_study, study_with
@@ -770,3 +772,35 @@ def test_an_interrupted_dask_study_shuts_down_quietly(ctx, capfd):
     finally:
         for name, level in levels.items():
             logging.getLogger(name).setLevel(level)
+
+
+# ------------------------------------------------------------ the sampled check, any n
+
+
+@pytest.mark.parametrize("name", ["puma560", "puma560_6dof"])
+def test_the_sampled_check_equals_a_numpy_reduction_for_three_and_six_joints(name):
+    """The sampled constants of (3.4)-(3.6) and Lemma 3.1 (3.18) -- closed-form eigenvalues
+    for 3 joints, NumPy's for 6 -- against the same maxima taken here from the model's
+    D, N and G at each point with numpy.linalg."""
+    true, nominal = load_model(name).with_payload(5.0), load_model(name).rounded(2)
+    n, points = true.n, 12
+    rng = np.random.default_rng(3)
+    q, u = rng.uniform(-1.5, 1.5, (n, points)), rng.normal(size=(n, points))
+    check = check_function(true.arm.geometry_key(), true.arm.n_params, points)
+    out = check(q=q, u=u, p_true=true.parameters(), p_nom=nominal.parameters())
+    got = {k: float(v[0]) for k, v in reduced_outputs(out, n, 1).items()}
+    ref = {"DinvdD": 0.0, "Dinv": 0.0, "dNc": 0.0, "dg": 0.0, "lemma_3_1": np.inf}
+    for j in range(points):
+        D, dD = true.inertia(q[:, j]), true.inertia(q[:, j]) - nominal.inertia(q[:, j])
+        M, inv = np.linalg.solve(D, dD), np.linalg.inv(D)
+        dg = true.gravity(q[:, j]) - nominal.gravity(q[:, j])
+        dN = true.bias(q[:, j], u[:, j]) - nominal.bias(q[:, j], u[:, j]) - dg
+        ref["DinvdD"] = max(ref["DinvdD"], np.linalg.norm(M, 2))
+        ref["Dinv"] = max(ref["Dinv"], np.linalg.eigvalsh(0.5 * (inv + inv.T))[-1])
+        ref["dNc"], ref["dg"] = (
+            max(ref["dNc"], np.linalg.norm(dN)),
+            max(ref["dg"], np.linalg.norm(dg)),
+        )
+        ref["lemma_3_1"] = min(ref["lemma_3_1"], 1 + np.linalg.eigvalsh(-0.5 * (M + M.T))[0])
+    for key, value in ref.items():
+        assert got[key] == pytest.approx(value, rel=1e-9, abs=1e-12), key

@@ -6,8 +6,10 @@ N, u a unit direction, drawn once from ``default_rng(CHECK_SEED)``), the
 uncertainty terms of one true arm against the nominal model and reduces them
 over the points inside one compiled call: max ``||D^-1 dD||``, max
 ``||D^-1||``, max ``||dN(q, u) - dN(q, 0)||``, max ``||dg||`` and min
-``1 + lambda_m(sym(-D^-1 dD))`` -- the 2-norms and eigenvalues of the 3 x 3
-matrices in closed form (:func:`symmetric_eigen_range`).
+``1 + lambda_m(sym(-D^-1 dD))`` -- the 2-norms and eigenvalues of matrices of
+up to 3 x 3 in closed form (:func:`symmetric_eigen_range`); for a larger arm the
+compiled call returns the matrices and :func:`reduced_outputs` takes their
+eigenvalues with NumPy.
 :func:`sampled_constants` turns them into c, b2-b4 and theta of Lemma 3.2
 (:class:`SampledConstants`).  These are maxima over the points, not the
 guaranteed worst cases of ``analyze`` (no IPOPT refinement): a cheap check
@@ -54,6 +56,9 @@ def symmetric_eigen_range(A):
 
 
 CHECK_OUTPUTS = ("DinvdD", "Dinv", "dNc", "dg", "lemma_3_1")
+#: the largest arm whose check reduces in closed form (:func:`symmetric_eigen_range`); a
+#: larger one returns its matrices and :func:`reduced_outputs` takes their eigenvalues
+CLOSED_FORM_JOINTS = 3
 
 
 def check_function(geometry_key, n_params: int, points: int) -> ca.Function:
@@ -69,31 +74,64 @@ def check_function(geometry_key, n_params: int, points: int) -> ca.Function:
     q, u = ca.SX.sym("q", n), ca.SX.sym("u", n)
     pt, pn = ca.SX.sym("p_true", n_params), ca.SX.sym("p_nom", n_params)
     D = dyn["inertia"](q, pt)
-    M = ca.solve(D, D - dyn["inertia"](q, pn))  # D^-1 dD
+    M = ca.solve(D, D - dyn["inertia"](q, pn))  # D^-1 dD of (3.4)
     dg = dyn["gravity"](q, pt) - dyn["gravity"](q, pn)
     dNc = dyn["bias"](q, u, pt) - dyn["bias"](q, u, pn) - dg
     Dinv = ca.inv(D)
-    values = [
-        ca.sqrt(ca.fmax(0, symmetric_eigen_range(M.T @ M)[1])),
-        symmetric_eigen_range(0.5 * (Dinv + Dinv.T))[1],
-        ca.norm_2(dNc),
-        ca.norm_2(dg),
-        1 + symmetric_eigen_range(-0.5 * (M + M.T))[0],
-    ]
-    one = ca.Function(
-        "mc_check", [q, u, pt, pn], values, ["q", "u", "p_true", "p_nom"], list(CHECK_OUTPUTS)
-    )
+    if n > CLOSED_FORM_JOINTS:  # the matrices; their eigenvalues in NumPy (reduced_outputs)
+        names = ["M", "Dinv_sym", "dNc", "dg"]
+        values = [M, 0.5 * (Dinv + Dinv.T), ca.norm_2(dNc), ca.norm_2(dg)]
+    else:
+        names = list(CHECK_OUTPUTS)
+        values = [
+            ca.sqrt(ca.fmax(0, symmetric_eigen_range(M.T @ M)[1])),
+            symmetric_eigen_range(0.5 * (Dinv + Dinv.T))[1],
+            ca.norm_2(dNc),
+            ca.norm_2(dg),
+            1 + symmetric_eigen_range(-0.5 * (M + M.T))[0],  # (3.18)
+        ]
+    one = ca.Function("mc_check", [q, u, pt, pn], values, ["q", "u", "p_true", "p_nom"], names)
     mapped = one.map(points)
     ins = [ca.MX.sym("q", n, points), ca.MX.sym("u", n, points)]
     ins += [ca.MX.sym("p_true", n_params), ca.MX.sym("p_nom", n_params)]
     rows = mapped.call(ins)
     outs = [
-        ca.mmin(r) if name == "lemma_3_1" else ca.mmax(r)
-        for name, r in zip(CHECK_OUTPUTS, rows, strict=True)
+        r if r.size1() > 1 else ca.mmin(r) if name == "lemma_3_1" else ca.mmax(r)
+        for name, r in zip(names, rows, strict=True)
     ]
-    return ca.Function(
-        f"mc_check_p{points}", ins, outs, ["q", "u", "p_true", "p_nom"], list(CHECK_OUTPUTS)
-    )
+    return ca.Function(f"mc_check_p{points}", ins, outs, ["q", "u", "p_true", "p_nom"], names)
+
+
+def reduced_outputs(outputs: dict, n: int, arms: int) -> dict:
+    """:data:`CHECK_OUTPUTS` of each of ``arms`` arms from the check's outputs, by name.
+
+    ``outputs``: the check mapped over the arms.  An arm of at most
+    :data:`CLOSED_FORM_JOINTS` joints gives them already (one entry per arm);
+    a larger one gives, per arm and point, D^-1 dD and sym(D^-1) side by side,
+    whose extreme eigenvalues are taken here (``numpy.linalg``).
+
+    Returns
+    -------
+    dict
+        Name -> one value per arm.
+    """
+    if n <= CLOSED_FORM_JOINTS:
+        return {k: np.asarray(outputs[k]).reshape(-1) for k in CHECK_OUTPUTS}
+
+    def stack(name):  # n x (n points arms), matrices side by side -> (arms, points, n, n)
+        return (
+            np.asarray(outputs[name]).reshape(n, -1, n).transpose(1, 0, 2).reshape(arms, -1, n, n)
+        )
+
+    M, S = stack("M"), stack("Dinv_sym")
+    per_arm = lambda x: np.asarray(x).reshape(arms, -1)  # noqa: E731
+    return {
+        "DinvdD": np.linalg.norm(M, 2, axis=(-2, -1)).max(axis=1),  # max ||D^-1 dD|| (3.4)
+        "Dinv": np.linalg.eigvalsh(S)[..., -1].max(axis=1),  # max ||D^-1|| (3.5)
+        "dNc": per_arm(outputs["dNc"]).max(axis=1),
+        "dg": per_arm(outputs["dg"]).max(axis=1),
+        "lemma_3_1": 1 + np.linalg.eigvalsh(-0.5 * (M + M.swapaxes(-1, -2)))[..., 0].min(axis=1),
+    }
 
 
 def check_points(box: np.ndarray, searched, count: int) -> tuple[np.ndarray, np.ndarray]:

@@ -34,6 +34,7 @@ from acm_design.studies.montecarlo_checks import (
     check_function,
     check_points,
     envelope_applies,
+    reduced_outputs,
     sampled_constants,
 )
 from acm_design.studies.montecarlo_draws import SampleArm, sample_arm
@@ -304,7 +305,7 @@ class StudyEvaluator:
             p_true=np.column_stack([a.parameters() for a in arms]),
             p_nom=self.nominal.parameters(),
         )
-        columns = {k: np.asarray(v).reshape(-1) for k, v in out.items()}
+        columns = reduced_outputs(out, self.base.n, len(arms))
         return [
             sampled_constants({k: columns[k][j] for k in CHECK_OUTPUTS}) for j in range(len(arms))
         ]
