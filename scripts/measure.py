@@ -140,7 +140,7 @@ def block(s: dict, b: dict, machine: dict) -> str:
             "Monte Carlo, 1000 ACM samples: local / Dask",
             f"{local.get('runs_per_second', 0):.0f} / {dask.get('runs_per_second', 0):.0f} runs/s"
             f"; a study's time per run {mc['interleaved']['ratio']:.2f}x a single run's "
-            "(interleaved rounds, local)",
+            "(local, its fixed start-up left out; interleaved rounds)",
             "bench",
         ),
         (

@@ -196,8 +196,9 @@ def test_every_section_of_a_full_bench_is_formatted(capsys, reduced_cli):
                 "ratio": 0.5,
                 "seconds_per_run": 0.0068,
                 "single_run_s": 0.0136,
+                "fixed_s": 0.05,
                 "rounds": 10,
-                "samples": 100,
+                "samples": [100, 300],
                 "spread": [0.36, 0.8],
             },
             "profile": {
@@ -220,6 +221,7 @@ def test_every_section_of_a_full_bench_is_formatted(capsys, reduced_cli):
         " 48.0%   1.200 s  batch.py:12(run)",
         "Monte Carlo (local)           4.40 ms per run (-- runs/s",
         "Monte Carlo (dask)        skipped: Dask missing",
-        "interleaved: 10 rounds of a 100-sample study",
+        "interleaved: 10 rounds of a 100- and a 300-sample study",
+        "the fixed start-up of 0.05 s left out) 0.50x a single run",
     ):
         assert part in text, part

@@ -304,11 +304,14 @@ def _montecarlo_lines(r: dict) -> list[str]:
         )
     il = mc.get("interleaved")
     if il:
+        small, big = il["samples"]
         lines.append(
-            f"    interleaved: {il['rounds']} rounds of a {il['samples']}-sample study and 10 "
-            f"single runs: {il['ratio']:.2f}x a single run (median; rounds "
-            f"{il['spread'][0]:.2f}-{il['spread'][1]:.2f}), {il['seconds_per_run'] * 1e3:.2f} "
-            f"ms per run against {il['single_run_s'] * 1e3:.2f} ms"
+            f"    interleaved: {il['rounds']} rounds of a {small}- and a {big}-sample study and "
+            f"10 single runs: a run's time (their difference over {big - small} runs, the fixed "
+            f"start-up of {il['fixed_s']:.2f} s left out) {il['ratio']:.2f}x a single run "
+            f"(median; rounds {il['spread'][0]:.2f}-{il['spread'][1]:.2f}), "
+            f"{il['seconds_per_run'] * 1e3:.2f} ms per run against "
+            f"{il['single_run_s'] * 1e3:.2f} ms"
         )
     prof = mc.get("profile")
     if prof:

@@ -122,35 +122,45 @@ def dask_break_even(local: dict, dask: dict) -> dict:
 
 
 def interleaved_ratio(
-    ctx, single, rounds: int = 10, samples: int = 200, workers: int = 2, batch: int = 100
+    ctx, single, rounds: int = 10, samples: int = 100, more: int = 300, workers: int = 2
 ):
     """Per-run time of a local study over one warm single run, robust to a drifting machine.
 
-    ``rounds`` times: a ``samples``-sample study in tasks of ``batch`` (the
-    issue's measure: 200 ACM samples, so that a task's preparation overlaps the
-    previous task's compiled runs as in any larger study; the last task's
-    figures are not overlapped, so slightly pessimistic), then ten calls of
-    ``single()``; each round's ratio is its study's seconds per run over its
-    single run's median, and the median round's figures are returned.
+    The issue's measure (ACM only, fixed start-up removed): ``rounds`` times, a
+    ``samples``- and a ``more``-sample study (tasks of 100: a task's
+    preparation overlaps the previous task's compiled runs), then ten calls of
+    ``single()``.  A round's time per run is the two studies' difference over
+    their ``more - samples`` extra runs (what a run adds: the study's fixed
+    start-up, its first preparation and last summary cancel), its ratio that
+    over the round's single-run median; the median round's figures are
+    returned, with the fixed start-up the difference leaves out.
     """
-    small = replace(ctx.study, samples=samples)
-    small_ctx = make_context(small, ctx.design, ctx.suite, ctx.model, ctx.toolchain)
-    batch = min(batch, samples)
+    small_ctx, big_ctx = (
+        make_context(replace(ctx.study, samples=k), ctx.design, ctx.suite, ctx.model, ctx.toolchain)
+        for k in (samples, more)
+    )
+    batch = min(100, samples)
     run_study(small_ctx, engine="local", workers=workers, batch=batch)  # warm
     trials = []
     for _ in range(rounds):
-        per_run = run_study(small_ctx, engine="local", workers=workers, batch=batch).run
+        start = time.perf_counter()
+        run_study(small_ctx, engine="local", workers=workers, batch=batch)
+        t_small = time.perf_counter() - start
+        start = time.perf_counter()
+        run_study(big_ctx, engine="local", workers=workers, batch=batch)
+        t_big = time.perf_counter() - start
+        per_run = (t_big - t_small) / (more - samples)
         one = _median_seconds(single, 10)
-        trials.append((per_run["seconds_per_run"] / one, per_run["seconds_per_run"], one))
+        trials.append((per_run / one, per_run, one, t_small - samples * per_run))
     trials.sort()
-    ratio, per_run, one = trials[len(trials) // 2]
+    ratio, per_run, one, fixed = trials[len(trials) // 2]
     return {
         "ratio": ratio,
         "seconds_per_run": per_run,
         "single_run_s": one,
+        "fixed_s": fixed,
         "rounds": rounds,
-        "samples": samples,
-        "batch": batch,
+        "samples": [samples, more],
         "spread": [trials[0][0], trials[-1][0]],
     }
 

@@ -102,6 +102,19 @@ def check_function(geometry_key, n_params: int, points: int) -> ca.Function:
     return ca.Function(f"mc_check_p{points}", ins, outs, ["q", "u", "p_true", "p_nom"], names)
 
 
+def path_inertia_function(geometry_key, n_params: int, points: int) -> ca.Function:
+    """``mc_path_D_p<points>``: D(q) of (3.1) of one arm at ``points`` configurations.
+
+    Inputs ``q`` (n x points) and ``params``; output ``D`` (n x n points, the
+    matrices side by side): the friction check along the reference, compiled.
+    """
+    inertia = build_functions(geometry_key, n_params)["inertia"]
+    n = len(geometry_key[2])
+    q, p = ca.MX.sym("q", n, points), ca.MX.sym("params", n_params)
+    D = inertia.map(points)(q, p)
+    return ca.Function(f"mc_path_D_p{points}", [q, p], [D], ["q", "params"], ["D"])
+
+
 def reduced_outputs(outputs: dict, n: int, arms: int) -> dict:
     """:data:`CHECK_OUTPUTS` of each of ``arms`` arms from the check's outputs, by name.
 

@@ -25,6 +25,7 @@ import atexit
 import logging
 
 from acm_design.errors import InputError
+from acm_design.simulation.codegen import STORE
 from acm_design.studies.montecarlo_evaluate import StudyEvaluator, evaluate_samples
 
 CONNECT_TIMEOUT = "5s"
@@ -54,8 +55,8 @@ def prepare_artifacts(ctx, batch: int) -> None:
         return
 
     ev = StudyEvaluator(ctx, 1, batch)
-    ev.runner.prepare(ev.specs.values())
-    ev.check  # noqa: B018 (loaded: built into the cache if it is not there)
+    for job in ev.jobs():  # the batches, the sampled check, the friction path
+        STORE.load(*job, ctx.toolchain)
 
 
 #: the local clusters of this process by worker count, each ``(Client, LocalCluster)``: started

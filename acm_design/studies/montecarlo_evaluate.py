@@ -34,6 +34,7 @@ from acm_design.studies.montecarlo_checks import (
     check_function,
     check_points,
     envelope_applies,
+    path_inertia_function,
     reduced_outputs,
     sampled_constants,
 )
@@ -264,6 +265,12 @@ class StudyEvaluator:
         build = lambda: check_function(arm.geometry_key(), arm.n_params, st.check_points)  # noqa: E731
         self._check_job = (key, build)
         self._check = None
+        k, geometry = self.FRICTION_CHECK_POINTS, arm.geometry_key()
+        self._path_job = (
+            ("mc_path_D", geometry, arm.n_params, k),
+            lambda: path_inertia_function(geometry, arm.n_params, k),
+        )
+        self._path_inertia = None
         self._checks = {}
         self._friction_q = None
         self.runner = BatchRunner(self.sim.trajectory, ctx.toolchain, batch, threads)
@@ -288,9 +295,18 @@ class StudyEvaluator:
             self._check = STORE.load(*self._check_job, self.ctx.toolchain).function
         return self._check
 
+    @property
+    def path_inertia(self) -> ca.Function:
+        """The compiled D(q) along the reference (:func:`path_inertia_function`), on first use."""
+        if self._path_inertia is None:
+            self._path_inertia = STORE.load(*self._path_job, self.ctx.toolchain).function
+        return self._path_inertia
+
     def jobs(self) -> list[tuple]:
         """``(key, build)`` of every compiled Function the study runs, for the artifact store."""
-        return [self._check_job, *self.runner.jobs(self.specs.values())]
+        friction = next(iter(self.specs.values())).friction is not None
+        path = [self._path_job] if friction else []
+        return [self._check_job, *path, *self.runner.jobs(self.specs.values())]
 
     def constants(self, arms) -> list[SampledConstants]:
         """The sampled uncertainty constants of each arm: one compiled call for all.
@@ -332,21 +348,19 @@ class StudyEvaluator:
         """Each sample's friction on its arm must suit the step (as build_run_spec's).
 
         A drawn friction too stiff for RK4 would show as a false "unstable":
-        refused, naming the sample (one line).  D(q) of every arm at the
-        :data:`FRICTION_CHECK_POINTS` configurations comes from one mapped call.
+        refused, naming the sample (one line).  D(q) of an arm at the
+        :data:`FRICTION_CHECK_POINTS` configurations comes from one compiled call
+        (:attr:`path_inertia`).
         """
         k = self.FRICTION_CHECK_POINTS
         if self._friction_q is None:  # the reference's configurations, once per study
             traj = self.sim.trajectory
             times = np.linspace(traj.times[0], traj.times[-1], k)
             self._friction_q = np.column_stack([traj(t)[0] for t in times])
-        n = self.base.n
-        mapped = self.base.functions["inertia"].map(k * len(arms))
-        q = np.tile(self._friction_q, (1, len(arms)))
-        p = np.repeat(np.column_stack([a.parameters() for a in arms]), k, axis=1)
-        D = np.asarray(mapped(q, p)).reshape(n, len(arms), k, n)  # D(q) blocks, column-major
-        for j, arm in enumerate(arms):
-            inertias = [D[:, j, i, :] for i in range(k)]
+        n, path = self.base.n, self.path_inertia
+        for arm in arms:
+            D = np.asarray(path(self._friction_q, arm.parameters())).reshape(n, k, n)
+            inertias = [D[:, i, :] for i in range(k)]  # the blocks, column-major
             try:
                 check_step(
                     self._friction(base, arm),
