@@ -33,7 +33,9 @@ from acm_design.simulation.guarantees import theorem_check
 from acm_design.simulation.simulate import Simulator
 from acm_design.studies.claims import claims
 from acm_design.studies.delay_sweep import DelaySweep, delay_sweep, delay_sweep_jobs
+from acm_design.studies.montecarlo import local_study_jobs, make_context, run_study
 from acm_design.studies.montecarlo_stats import summary_document
+from acm_design.studies.montecarlo_study import load_study, study_with
 from acm_design.studies.rate_sweep import RateSweep, rate_sweep, rate_sweep_jobs
 from acm_design.studies.report_sections import (
     baselines_results,
@@ -110,9 +112,6 @@ class ReportRuns:
 def robustness_context(sim):
     """The report's Monte Carlo study: the default study file, :data:`REPORT_MC_SAMPLES` arms,
     with the report's friction of the true arm when it has one (a ``StudyContext``)."""
-    from acm_design.studies.montecarlo import make_context
-    from acm_design.studies.montecarlo_study import load_study, study_with
-
     study = study_with(
         load_study(),
         samples=REPORT_MC_SAMPLES,
@@ -125,8 +124,6 @@ def robustness_context(sim):
 
 def robustness_study(sim):
     """:func:`robustness_context` run on the local engine, one batch."""
-    from acm_design.studies.montecarlo import run_study
-
     return run_study(robustness_context(sim), engine="local", batch=REPORT_MC_SAMPLES)
 
 
@@ -140,8 +137,6 @@ def report_jobs(sim: Simulator, roles: Roles, papers: bool) -> list[tuple]:
     compiled when asked (``STORE.built_on_demand`` names it; a test checks
     there is none).
     """
-    from acm_design.studies.montecarlo import local_study_jobs
-
     jobs = [job for exp in sim.suite.experiments(roles.methods) for job in sim.jobs(exp)]
     delayed = [f"{m}/{roles.delay_env}" for m in (roles.proposed, roles.baseline)]
     for mode in DELAY_MODES_SHOWN:
