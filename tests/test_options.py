@@ -202,13 +202,25 @@ def _changed(option):
 
 def _every_field_changed(folder):
     """A design in which every stored field differs from the paper's (a number field declared
-    later gets a value of its declared range; the arm and the reference: files in ``folder``
-    derived from or copied from the paper's)."""
-    arm, reference = folder / "arm.toml", folder / "reference.toml"
-    arm.write_text('base = "puma560"\nname = "arm"\n')
+    later gets a value of its declared range; the arm: a URDF of four joints, one locked; the
+    reference: a file in ``folder`` copied from the paper's)."""
+    arm, reference = folder / "arm.urdf", folder / "reference.toml"
+    links = "".join(
+        f'<link name="l{i}"><inertial><mass value="{1 + i}"/><origin xyz="0.1 0 0.05"/>'
+        f'<inertia ixx="0.02" iyy="0.03" izz="0.04" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+        for i in range(5)
+    )
+    joints = "".join(
+        f'<joint name="j{i}" type="revolute"><parent link="l{i - 1}"/><child link="l{i}"/>'
+        f'<origin xyz="0.3 0 0.1" rpy="{0.5 * i} 0 0"/><axis xyz="0 {i % 2} {1 - i % 2}"/>'
+        f'<limit lower="-3" upper="3" effort="100" velocity="3"/></joint>'
+        for i in range(1, 5)
+    )
+    arm.write_text(f'<robot name="arm">{links}{joints}</robot>')
     reference.write_text((models_dir() / "paper_trajectory.toml").read_text())
     explicit = dict(
         arm=str(arm),
+        locked="j4=0.25",
         reference=str(reference),
         kp=[300.0, 350.0, 400.0],
         kv=[[30.0, 1.0, 0.0], [1.0, 35.0, 0.0], [0.0, 0.0, 40.0]],

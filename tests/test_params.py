@@ -52,7 +52,7 @@ def test_bad_model_file(tmp_path, old, new, message):
 
 
 def test_unknown_model_name():
-    shipped = r"\(shipped: puma560, puma560_6dof;"
+    shipped = r"\(shipped: panda, puma560, puma560_6dof, ur5;"
     with pytest.raises(InputError, match=r"unknown model file 'puma999' " + shipped):
         load_model("puma999")
 

@@ -43,7 +43,7 @@ from acm_design.analysis.error_system import (
 from acm_design.analysis.uncertainty import UncertaintyConstants
 from acm_design.errors import InputError
 from acm_design.files import JsonDocument
-from acm_design.model.robot import RobotModel, load_model
+from acm_design.model.robot import RobotModel
 from acm_design.model.trajectory import load_trajectory
 
 __all__ = [
@@ -435,7 +435,7 @@ def analysed_models(design: Design, base: RobotModel | None = None):
     ``digits`` (the paper's "LP") -- through the one rule of
     :func:`acm_design.analysis.environments.environment_models`.
     """
-    base = base or load_model(design.model)
+    base = base or design.true_arm()
     return environment_models(base, payload=True, rounded=True, settings=design.settings)
 
 

@@ -28,7 +28,9 @@ from acm_design.analysis.experiments_file import read_experiments, renamed
 from acm_design.analysis.uncertainty import P_THETA
 from acm_design.errors import InputError
 from acm_design.limits import check_entries, check_number
-from acm_design.model.params import load_arm
+from acm_design.model.arm_files import load_arm
+from acm_design.model.robot import RobotModel, load_model
+from acm_design.model.urdf import locked_text, parse_locked
 from acm_design.options import DESIGN_FIELDS, DESIGN_SOURCES, design_field
 
 
@@ -300,7 +302,12 @@ class AnalysisSettings:
 
 @dataclass(frozen=True)
 class Design:
-    """Everything the analysis needs: gains, adaptive parameters, settings, data names."""
+    """Everything the analysis needs: gains, adaptive parameters, settings, data names.
+
+    ``model`` and ``trajectory`` name the arm's and the reference's files;
+    ``locked`` the arm's URDF joints held fixed (``"name=value,..."``, rad or m;
+    empty for none); ``source`` the experiments file.
+    """
 
     gains: Gains
     adaptive: AdaptiveParameters
@@ -308,6 +315,11 @@ class Design:
     model: str
     trajectory: str
     source: str
+    locked: str = ""
+
+    def true_arm(self) -> RobotModel:
+        """The arm of this design (:attr:`model`, its URDF joints :attr:`locked` held fixed)."""
+        return load_model(self.model, locked=parse_locked(self.locked))
 
 
 #: the keywords of load_design: every design field by name (acm_design.options.DESIGN_FIELDS)
@@ -485,8 +497,9 @@ def load_design(
     trajectory = _file_name(
         ov, "reference", data.get("trajectory", "paper_trajectory"), f"{path.name}: trajectory"
     )
+    locked = locked_text(parse_locked(ov.get("locked", data.get("locked", "")), OPTION["locked"]))
     if n is None:  # the joint count comes from the arm
-        n = len(load_arm(model).active)
+        n = len(load_arm(model, parse_locked(locked)).active)
     sizes = {"n": n, "p": THETA_SIZE, "3n": 3 * n}  # matrix and vector sizes (Option.size)
     return Design(
         gains=_gains(data, src, sizes),
@@ -494,6 +507,7 @@ def load_design(
         settings=_settings(data, src, sizes),
         model=model,
         trajectory=trajectory,
+        locked=locked,
         source=str(path),
     )
 

@@ -27,7 +27,8 @@ from acm_design.analysis.design import (
 from acm_design.analysis.experiments_file import renamed
 from acm_design.errors import InputError
 from acm_design.limits import check_number
-from acm_design.model.data_files import read_toml
+from acm_design.model.data_files import models_dir, read_toml
+from acm_design.model.urdf import locked_text, parse_locked
 from acm_design.options import DESIGN_FIELDS, DESIGN_SOURCES, Option, design_field
 
 #: fields a design file (``--design FILE``) may hold: the design fields by name
@@ -45,7 +46,7 @@ STORED = {
     if f.name in OVERRIDES
 }
 #: the design fields that are files of the Design itself: the arm (its ``model``), the reference
-FILES = {"arm": "model", "reference": "trajectory"}
+FILES = {"arm": "model", "locked": "locked", "reference": "trajectory"}
 
 
 def check_field(option: Option, value, label: str) -> None:
@@ -65,6 +66,11 @@ def check_field(option: Option, value, label: str) -> None:
             raise InputError(f"{label} = {value!r}: expected one of {', '.join(option.choices)}")
     else:
         check_number(value, option.range_key, label)
+
+
+def shipped_designs() -> list[str]:
+    """Names of the design files shipped in ``models/`` (``*_design.toml``)."""
+    return sorted(p.stem for p in models_dir().glob("*_design.toml"))
 
 
 def read_design_file(path) -> dict:
@@ -87,8 +93,14 @@ def read_design_file(path) -> dict:
         payload = 3.0
     """
     path = Path(path)
+    shipped = models_dir() / f"{path}.toml"
+    if path.suffix != ".toml" and not path.exists() and "/" not in str(path) and shipped.is_file():
+        path = shipped  # a shipped design file by name (models/ur5_design.toml: "ur5_design")
     if path.suffix != ".toml" or not path.is_file():
-        raise InputError(f"--design = {str(path)!r}: expected an existing .toml file")
+        raise InputError(
+            f"--design = {str(path)!r}: expected an existing .toml file or a shipped design's "
+            f"name ({', '.join(shipped_designs())})"
+        )
     old = {o.old_name for o in DESIGN_FIELDS if o.old_name}
     data = read_toml(path)
     unknown = sorted(set(data) - set(DESIGN_FILE_FIELDS) - old)
@@ -100,6 +112,8 @@ def read_design_file(path) -> dict:
     data = renamed(data, path.name)
     if "Lambda" in data and ("kp" in data or "kv" in data):
         raise InputError(f"{path.name}: give Lambda or kp/kv, not both (Theorem 3.1)")
+    if isinstance(data.get("locked"), dict):  # locked = {name = value} as a TOML table
+        data["locked"] = locked_text(parse_locked(data["locked"], f"{path.name}: locked"))
     for key, value in data.items():  # types here, so that messages name the file's field
         option = DESIGN_SOURCES[2] if key == "design_set" else design_field(key)
         check_field(option, value, f"{path.name}: {key}")

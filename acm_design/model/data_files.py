@@ -33,7 +33,7 @@ def models_dir() -> Path:
 
 
 FILE_KINDS = {
-    "model": ("link", "base"),  # a kind of data file and the top-level keys that mark it
+    "model": ("link", "base", "urdf"),  # a kind of data file and the top-level keys that mark it
     "experiments": ("gains",),
     "trajectory": ("trajectory",),
 }

@@ -29,21 +29,43 @@ import numpy as np
 from acm_design.errors import InputError
 from acm_design.model.data_files import model_path, read_toml
 from acm_design.model.friction import FRICTION_FIELDS, FrictionData, parse_friction
+from acm_design.model.kinematics import JointChain
 
 PARAMS_PER_LINK = 10
 LINK_PARAM_NAMES = ("m", "cx", "cy", "cz", "Ixx", "Iyy", "Izz", "Ixy", "Iyz", "Ixz")
 
 
 @dataclass(frozen=True)
+class JointLimits:
+    """A joint's limits as a URDF ``<limit>`` gives them (None: not given).
+
+    Attributes
+    ----------
+    lower, upper : float or None
+        Position limits [rad, or m for a prismatic joint].
+    velocity : float or None
+        Speed limit [rad/s or m/s].
+    effort : float or None
+        Torque limit [N m, or N].
+    """
+
+    lower: float | None = None
+    upper: float | None = None
+    velocity: float | None = None
+    effort: float | None = None
+
+
+@dataclass(frozen=True)
 class Link:
-    """One link of a standard-DH revolute chain.
+    """One link of the arm: its inertial data, and its DH geometry for a model file's chain.
 
     Attributes
     ----------
     a, d : float
-        DH link length and offset [m].
+        DH link length and offset [m] (0 for an arm read from URDF, whose
+        geometry is :attr:`ArmData.chain`).
     alpha : float
-        DH link twist [rad].
+        DH link twist [rad] (0 for an arm read from URDF).
     mass : float
         Link mass [kg].
     com : tuple of float
@@ -55,7 +77,10 @@ class Link:
     gear_ratio : float
         Gear ratio ``G`` (its sign is a direction convention).
     qlim_deg : tuple of float
-        Joint limits [deg].
+        Joint limits [deg] (a prismatic joint's: its limits in m, times 180/pi,
+        so that ``np.radians`` gives them in m).
+    limits : JointLimits or None
+        The URDF's ``<limit>`` of the joint (None for a model file's link).
     """
 
     a: float
@@ -67,6 +92,7 @@ class Link:
     motor_inertia: float
     gear_ratio: float
     qlim_deg: tuple[float, float]
+    limits: JointLimits | None = None
 
     def vector(self) -> np.ndarray:
         """The link's 10 entries of the runtime parameter vector."""
@@ -115,6 +141,9 @@ class ArmData:
         File the data came from.
     friction : FrictionData or None
         The true arm's joint friction, ``[friction]`` (:mod:`acm_design.model.friction`).
+    chain : JointChain or None
+        The geometry of an arm read from URDF (:mod:`acm_design.model.urdf`); None
+        for a standard-DH model file (the links' ``a, d, alpha``).
     """
 
     name: str
@@ -131,6 +160,7 @@ class ArmData:
     source: dict
     path: str
     friction: FrictionData | None = None
+    chain: JointChain | None = None
 
     @property
     def n_links(self) -> int:
@@ -154,8 +184,9 @@ class ArmData:
 
     def geometry_key(self) -> tuple:
         """Everything the symbolic Functions depend on besides the parameters."""
+        dh = tuple((lk.a, lk.d, lk.alpha) for lk in self.links)
         return (
-            tuple((lk.a, lk.d, lk.alpha) for lk in self.links),
+            dh if self.chain is None else self.chain,
             self.gravity,
             self.active,
             self.frozen_rad,
@@ -203,7 +234,7 @@ class Fields:
         return tuple(sub.vector(str(i), 3) for i in range(3))
 
 
-def _check_inertia(inertia, where: str, waiver: str | None = None) -> None:
+def check_inertia(inertia, where: str, waiver: str | None = None) -> None:
     """Symmetric, positive semi-definite and -- unless waived -- physically realisable.
 
     The principal moments of a rigid body about its centre of mass satisfy the
@@ -303,7 +334,7 @@ def parse_link(table: dict, where: str) -> Link:
     waiver = table.get("inertia_waiver")
     if waiver is not None and (not isinstance(waiver, str) or not waiver.strip()):
         raise InputError(f"{where}.inertia_waiver = {waiver!r}: expected a reason (text)")
-    _check_inertia(inertia, where, waiver)
+    check_inertia(inertia, where, waiver)
     qlim = _bounded(f.vector("qlim_deg", 2), BOUNDS["angle_deg"], f"{where}.qlim_deg", "deg")
     if qlim[0] >= qlim[1]:
         raise InputError(f"{where}.qlim_deg = {list(qlim)}: lower limit must be below upper")
@@ -444,9 +475,3 @@ def model_data(path: Path, seen: tuple = ()) -> dict:
         else:
             merged[key] = value
     return merged
-
-
-def load_arm(name_or_path: str | Path) -> ArmData:
-    """Read and validate a model file given by name or path (:func:`model_data`)."""
-    path = model_path(name_or_path, "model")
-    return parse_arm(model_data(path), path)

@@ -30,6 +30,7 @@ import numpy as np
 from acm_design.errors import InputError
 from acm_design.model import params as _params
 from acm_design.model import variants
+from acm_design.model.arm_files import load_arm
 from acm_design.model.dynamics import build_functions
 from acm_design.model.friction import friction_function, friction_vector
 
@@ -266,13 +267,17 @@ def _to_numpy(out):
     return arr.reshape(-1) if 1 in arr.shape else arr
 
 
-def load_model(name_or_path: str | Path = "puma560") -> RobotModel:
-    """Load the true arm from a shipped model name or a TOML file path.
+def load_model(name_or_path: str | Path = "puma560", locked: dict | None = None) -> RobotModel:
+    """Load the true arm from a shipped model name, a model file (TOML) or a URDF file.
 
     Parameters
     ----------
     name_or_path : str or Path
-        ``"puma560"`` (a file in ``models/``) or the path of a model file.
+        ``"puma560"`` (a file in ``models/``), the path of a model file, or of a
+        URDF file (:mod:`acm_design.model.arm_files`).
+    locked : dict, optional
+        URDF joints held fixed: joint name -> value [rad, or m for a prismatic
+        joint] (:mod:`acm_design.model.urdf`).
 
     Returns
     -------
@@ -284,7 +289,7 @@ def load_model(name_or_path: str | Path = "puma560") -> RobotModel:
     InputError
         Unknown name, unreadable file, or a field that is missing or invalid.
     """
-    arm = _params.load_arm(name_or_path)
+    arm = load_arm(name_or_path, locked)
     model = RobotModel(arm=arm, armature=arm.armature)
     D = model.inertia(np.zeros(model.n))
     if not np.linalg.eigvalsh(0.5 * (D + D.T)).min() > 0:

@@ -39,8 +39,15 @@ DESIGN_FIELDS = (
         "arm",
         "--arm",
         "text",
-        "the arm: a shipped model file's name or a TOML path (default: the experiments "
-        "file's `model`); its driven joints are n",
+        "the arm: a shipped model file's name, a TOML or a URDF path (default: the "
+        "experiments file's `model`); its driven joints are n",
+    ),
+    Option(
+        "locked",
+        "--locked",
+        "text",
+        "URDF joints held fixed, NAME=VALUE[,NAME=VALUE...] [rad or m] (default: none); "
+        "the other movable joints are driven",
     ),
     Option(
         "reference",

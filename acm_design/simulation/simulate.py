@@ -26,7 +26,7 @@ import numpy as np
 from acm_design.analysis.design import Design, check_dimensions, load_design
 from acm_design.analysis.environments import environment_models
 from acm_design.controllers import make_controller
-from acm_design.model.robot import RobotModel, load_model
+from acm_design.model.robot import RobotModel
 from acm_design.model.trajectory import Trajectory, load_trajectory
 from acm_design.simulation.closed_loop import chunk_function
 from acm_design.simulation.codegen import STORE, Artifact, Toolchain
@@ -263,7 +263,7 @@ class Simulator:
         self.design = design or load_design()
         self.suite = suite or load_experiments(self.design.source)
         self.settings = settings or SimSettings()
-        self.model: RobotModel = model or load_model(self.design.model)
+        self.model: RobotModel = model or self.design.true_arm()
         self.trajectory: Trajectory = load_trajectory(self.design.trajectory)
         check_dimensions(self.design, self.model, self.trajectory)
         self.toolchain = (toolchain or Toolchain.from_environment()) if compile else None

@@ -50,7 +50,6 @@ from acm_design.analysis.design import Design, load_design
 from acm_design.errors import InputError, stop_if_signalled
 from acm_design.files import JsonDocument, finite
 from acm_design.limits import check_memory, check_number
-from acm_design.model.robot import load_model
 from acm_design.options import ENGINE
 from acm_design.simulation.codegen import Toolchain
 from acm_design.simulation.experiments import load_experiments
@@ -118,7 +117,7 @@ def make_context(
     suite = suite or load_experiments(design.source)
     methods = suite.check_methods(study.methods)
     study = replace(study, methods=methods)
-    model = model or load_model(design.model)
+    model = model or design.true_arm()
     settings = SimSettings(
         step=study.step,
         horizon=study.horizon,

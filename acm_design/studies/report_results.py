@@ -26,7 +26,6 @@ from acm_design.analysis.design_files import design_file_text, is_papers_design
 from acm_design.analysis.environments import UncertaintyStore
 from acm_design.errors import CheckFailed
 from acm_design.files import JsonDocument
-from acm_design.model.robot import load_model
 from acm_design.simulation.codegen import STORE
 from acm_design.simulation.experiments import Roles
 from acm_design.simulation.guarantees import theorem_check
@@ -434,7 +433,7 @@ def _what_if(sim: Simulator, design: Design, roles: Roles, say) -> list:
             w = Simulator(
                 design=d,
                 settings=sim.settings,
-                model=load_model(design.model).with_armature(armature),
+                model=design.true_arm().with_armature(armature),
             )
             what_if.append(
                 {

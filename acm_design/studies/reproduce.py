@@ -41,7 +41,6 @@ import numpy as np
 from acm_design.errors import InputError
 from acm_design.files import JsonDocument
 from acm_design.model.friction import FRICTION_MODES, check_mode
-from acm_design.model.robot import load_model
 from acm_design.simulation.delay_mode import ACTING, DelayMode
 from acm_design.simulation.experiments import Roles
 from acm_design.studies.claims import claims
@@ -251,7 +250,7 @@ def _interpretation_simulator(sim, it: Interpretation, models: dict):
     Simulator
     """
     if it.armature not in models:
-        models[it.armature] = load_model(sim.design.model).with_armature(it.armature)
+        models[it.armature] = sim.design.true_arm().with_armature(it.armature)
     design = replace(
         sim.design,
         settings=replace(sim.design.settings, digits=it.digits),
