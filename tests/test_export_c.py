@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from acm_design.analysis.design_files import load_design_file
 from acm_design.controllers.discrete import discrete_step
 from acm_design.errors import CheckFailed, InputError
 from acm_design.model.dynamics import build_functions
@@ -619,3 +620,27 @@ def test_a_template_with_a_missing_value_fails():
     """No silent gap: every placeholder must be given."""
     with pytest.raises(KeyError):
         render("NAME.h", name="x")
+
+
+# ------------------------------------------------------------ a 7-joint URDF arm
+def test_panda_export_compiles_strictly_and_equals_the_python_loop(tmp_path):
+    """The 7-joint Panda (URDF): the exported ACM compiles with the strict flags, has no
+    allocation, and its closed loop in C equals the Python sampled-data loop to 1e-9."""
+    panda = Simulator(design=load_design_file("panda_design"), compile=False)
+    assert panda.model.n == 7
+    export = export_c(tmp_path / "panda", "ACM", rate_hz=RATE, simulator=panda)
+    cc = _compiler()
+    for source in sorted(export.out.glob("*.c")):
+        cmd = [*cc, "-std=c99", *STRICT, "-c", str(source), "-o", str(tmp_path / "x.o")]
+        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=export.out)
+        assert proc.returncode == 0, f"{source.name}: {proc.stderr[:2000]}"
+    _check_nm(export.out, export.name)
+    proc = _start_make(export.out)
+    want = python_sampled_loop(panda, "ACM", "euler", "embedded")
+    stdout, stderr = proc.communicate(timeout=300)
+    assert proc.returncode == 0, stderr
+    got = json.loads(stdout.strip().splitlines()[-1])
+    assert got["stable"] is True and got["status"] == 0 and len(got["tau_max"]) == 7
+    for k in ("max_pe", "pe_1", "pe_2"):
+        assert got[k] == pytest.approx(want[k], rel=1e-9), k
+    np.testing.assert_allclose(got["tau_max"], want["tau_max"], rtol=1e-9)

@@ -8,6 +8,7 @@ the results dict, so the Markdown and ``results.json`` agree by construction
 from __future__ import annotations
 
 from acm_design.outputs.document import Document
+from acm_design.outputs.report_arm import arm_name, hand_text, is_paper_arm, joints_text
 from acm_design.outputs.report_fidelity import (
     delay_section,
     fit_sentence,
@@ -31,13 +32,14 @@ from acm_design.outputs.report_studies import (
 )
 from acm_design.studies.claims import claim
 
-TITLE = "Design report: adaptive robust control of the PUMA 560"
+TITLE = "Design report: adaptive robust control of the {arm}"
 
 
 def build_document(r: dict, figures: dict) -> Document:
     """The whole report as a :class:`~acm_design.outputs.document.Document`."""
     mine = "" if _papers(r) else ", your design"
-    doc = Document(f"{TITLE} ({r['roles']['proposed']} vs {r['roles']['baseline']}{mine})")
+    title = TITLE.format(arm=arm_name(r))
+    doc = Document(f"{title} ({r['roles']['proposed']} vs {r['roles']['baseline']}{mine})")
     _summary(doc, r)
     _model(doc, r)
     _design(doc, r, figures)
@@ -71,8 +73,8 @@ def _summary(doc, r):
     g = d["gains"]
     doc.paragraph(
         ("Designed" if _papers(r) else "Your design")
-        + f": the adaptive control method (ACM) of Sections 2-3 for the first {len(a['poles']['values']) // 3} joints of a "
-        f"PUMA 560 -- nonlinear feedback (3.7) with the nominal model, the linear compensator (3.9) "
+        + f": the adaptive control method (ACM) of Sections 2-3 for {joints_text(r, a)} -- "
+        "nonlinear feedback (3.7) with the nominal model, the linear compensator (3.9) "
         f"with filter (3.11) (Kp = {g['Kp']}, Kv = {g['Kv']}, alpha = {g['filter_pole (alpha)']}, "
         f"beta = {g['beta']}, gamma = {g['gamma']}) and the adaptive robust control (2.6)-(2.10) "
         f"(design set {d['adaptive']['design set']}: eps = {d['adaptive']['eps']}, "
@@ -121,11 +123,18 @@ def _summary(doc, r):
 def _model(doc, r):
     m = r["model"]
     doc.heading("Model")
-    doc.paragraph(
-        f"Parameters from `models/{m['file']}`: {m['source'].get('inertial', '')}; "
-        f"kinematics: {m['source'].get('kinematics', '')}; motors: "
-        f"{m['source'].get('motor', '')}."
-    )
+    if m.get("urdf"):
+        doc.paragraph(
+            f"Arm from `{m['file']}`: {m['description']}; URDF: {m['source'].get('urdf', '')} "
+            f"(driven joints: {m['source'].get('joints', '')}); fixed and locked joints merged "
+            "into their parent body, gravity -9.81 m/s² along the base's z."
+        )
+    else:
+        doc.paragraph(
+            f"Parameters from `models/{m['file']}`: {m['source'].get('inertial', '')}; "
+            f"kinematics: {m['source'].get('kinematics', '')}; motors: "
+            f"{m['source'].get('motor', '')}."
+        )
     doc.bullets(
         [
             f"True arm: {m['variants']['true']}.",
@@ -135,9 +144,7 @@ def _model(doc, r):
             "are not rounded.",
             "Armature: reflected motor inertia Jm G^2 on the diagonal of D "
             f"({'on' if m['armature'] else 'off'}). Friction: {_friction_text(r['simulation'])}.",
-            f"Hand point: origin of frame {m['hand_point']['frame']} plus tool offset "
-            f"{m['hand_point']['tool_offset_m']} m (the wrist centre); joints 4-6 frozen at "
-            f"{m['frozen_joints_rad']} rad.",
+            hand_text(r),
         ]
     )
     doc.table(
@@ -467,14 +474,21 @@ def _deviations(doc, r):
     s, m = r["simulation"], r["model"]
     doc.bullets(
         [
-            "Parameter set: roboticstoolbox-python's Puma560 (Armstrong, Khatib & Burdick 1986 via Corke & "
-            "Armstrong-Helouvry 1994); the paper cites [17], [18], whose exact numbers it does not print.",
+            (
+                "Parameter set: roboticstoolbox-python's Puma560 (Armstrong, Khatib & Burdick 1986 "
+                "via Corke & Armstrong-Helouvry 1994); the paper cites [17], [18], whose exact "
+                "numbers it does not print."
+                if is_paper_arm(r)
+                else f"Arm: {r['model']['description']} (`{r['model']['file']}`), not the paper's "
+                "PUMA 560: every number here is of this arm."
+            ),
             f"Q of the Lyapunov equation (2.5) is not stated in the paper: Q = {_q_text(r)}.",
             f"Delay model: `{s['delay_mode']}` in Table 2 (other interpretations in **Simulations**).",
             f"Rounding rule: {m['rounding']['digits']} significant digits kept (the paper's phrase is "
             "ambiguous: 'rounding off in its second significant digit' may also mean keeping one).",
-            f"Armature inertia Jm G^2 {'included' if m['armature'] else 'excluded'}; hand point at the "
-            "wrist centre (origin of frame 6).",
+            f"Armature inertia Jm G^2 {'included' if m['armature'] else 'excluded'}; "
+            + hand_text(r)[0].lower()
+            + hand_text(r)[1:],
             f"Integration: {s['integrator']}, h = {s['step']} s (halving h changes Table 2 by < 0.1 %).",
             f"Friction: {_friction_text(s)}.",
             *([fit_sentence(r)] if r.get("interpretations") else []),

@@ -15,24 +15,31 @@ def _cell(value, fmt="{:.4g}") -> str:
 
 
 def format_table(rows: list[dict], ratios: dict, proposed: str, baseline: str) -> str:
-    """Aligned text of the reproduced Table 2."""
+    """Aligned text of the reproduced Table 2 (without the paper's columns when no row has
+    a paper value: another arm or task than the paper's)."""
     width = max([11, *(len(r["experiment"]) + 1 for r in rows)])
-    head = (
-        f"{'experiment':{width}s} {'max P_e':>10s} {'paper':>9s} {'ratio':>7s} "
-        f"{'P_e(1)':>10s} {'paper':>9s} {'ratio':>7s} {'P_e(2)':>10s} {'paper':>9s} {'ratio':>7s}"
+    papers = any(r.get(f"paper_{key}") is not None for r in rows for key, _, _ in FIGURES)
+    columns = [(name, "paper", "ratio") for name in ("max P_e", "P_e(1)", "P_e(2)")]
+    head = f"{'experiment':{width}s} " + " ".join(
+        f"{ours:>10s} {paper:>9s} {ratio:>7s}" if papers else f"{ours:>10s}"
+        for ours, paper, ratio in columns
     )
-    lines = ["Table 2 reproduced: position errors of the hand [mm] (ours, paper, ours/paper)", head]
+    title = (
+        "Table 2 reproduced: position errors of the hand [mm] (ours, paper, ours/paper)"
+        if papers
+        else "Position errors of the hand [mm] (the experiments file's Table 2 is of its own arm "
+        "and reference, not of these: no paper columns)"
+    )
+    lines = [title, head]
     for r in rows:
         if r["max_pe"] is None:
             lines.append(f"{r['experiment']:{width}s} {r['status']}")
             continue
         cells = []
         for key, _, _ in FIGURES:
-            cells += [
-                _cell(r[key], "{:10.4g}"),
-                _cell(r[f"paper_{key}"], "{:9.4g}"),
-                _cell(r[f"ratio_{key}"], "{:7.3g}"),
-            ]
+            cells.append(_cell(r[key], "{:10.4g}"))
+            if papers:
+                cells += [_cell(r[f"paper_{key}"], "{:9.4g}"), _cell(r[f"ratio_{key}"], "{:7.3g}")]
         lines.append(f"{r['experiment']:{width}s} " + " ".join(cells))
     notes = sorted({n for r in rows for n in r.get("notes", [])})
     lines += [f"  note: {n}" for n in notes]

@@ -12,7 +12,7 @@ stored beside them.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from acm_design.analysis.experiments_file import read_experiments, table_of
@@ -69,6 +69,8 @@ class ExperimentSuite:
         ``table2[method][env] = {"max", "at1", "at2"}`` in mm (the paper's).
     path : Path
         The file.
+    arm, reference : str
+        The file's ``model`` and ``trajectory``: the task Table 2's numbers are of.
     """
 
     environments: dict
@@ -79,6 +81,16 @@ class ExperimentSuite:
     compared: tuple
     proposed: str
     baseline: str
+    arm: str = "puma560"
+    reference: str = "paper_trajectory"
+
+    def for_task(self, arm: str, reference: str) -> ExperimentSuite:
+        """This suite for a design on ``arm`` and ``reference``: without Table 2 unless
+        they are the file's own (the paper's numbers are of the PUMA 560 on its trajectory,
+        not of another arm's or task's)."""
+        if (arm, reference) == (self.arm, self.reference):
+            return self
+        return replace(self, table2={})
 
     def experiments(self, methods=None) -> list[Experiment]:
         """Experiments of ``methods`` (default: the paper's comparison), method by method."""
@@ -236,6 +248,8 @@ def load_experiments(name_or_path: str | Path = "paper_experiments") -> Experime
         compared=tuple(m.upper() for m in comparison["methods"]),
         proposed=comparison["proposed"].upper(),
         baseline=comparison["baseline"].upper(),
+        arm=str(data.get("model", "puma560")),
+        reference=str(data.get("trajectory", "paper_trajectory")),
     )
 
 

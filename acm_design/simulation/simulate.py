@@ -261,7 +261,8 @@ class Simulator:
         toolchain: Toolchain | None = None,
     ):
         self.design = design or load_design()
-        self.suite = suite or load_experiments(self.design.source)
+        suite = suite or load_experiments(self.design.source)
+        self.suite = suite.for_task(self.design.model, self.design.trajectory)
         self.settings = settings or SimSettings()
         self.model: RobotModel = model or self.design.true_arm()
         self.trajectory: Trajectory = load_trajectory(self.design.trajectory)

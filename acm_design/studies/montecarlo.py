@@ -114,7 +114,7 @@ def make_context(
     and ``$ACM_DESIGN_CACHE``; None runs CasADi's VM.
     """
     design = design or load_design()
-    suite = suite or load_experiments(design.source)
+    suite = (suite or load_experiments(design.source)).for_task(design.model, design.trajectory)
     methods = suite.check_methods(study.methods)
     study = replace(study, methods=methods)
     model = model or design.true_arm()

@@ -130,6 +130,9 @@ def model_section(sim: Simulator, analysis) -> dict:
     worst = analysis.uncertainty.worst["DinvdD"]
     return {
         "name": arm.name,
+        "description": arm.description,
+        "n_driven": arm.n_active,
+        "urdf": arm.chain is not None,
         "file": Path(arm.path).name,
         "source": arm.source,
         "variants": {
@@ -150,6 +153,7 @@ def model_section(sim: Simulator, analysis) -> dict:
         "armature": sim.model.armature,
         "hand_point": {"frame": arm.hand_frame + 1, "tool_offset_m": list(arm.tool_offset)},
         "frozen_joints_rad": list(arm.frozen_rad),
+        "frozen_joints": [j + 1 for j in range(arm.n_links) if j not in arm.active],
         "max_DinvdD": worst.value,
         "max_DinvdD_q_deg": np.degrees(worst.q).tolist(),
     }
