@@ -32,7 +32,7 @@ from pathlib import Path
 from acm_design.errors import InputError
 from acm_design.model.data_files import model_path
 from acm_design.model.friction import parse_friction
-from acm_design.model.params import ArmData, Fields, model_data, parse_arm
+from acm_design.model.params import ArmData, Fields, model_data, parse_arm, section
 from acm_design.model.urdf import urdf_arm
 
 #: the top-level keys and tables of a model file that names a URDF
@@ -77,18 +77,9 @@ def load_arm(name_or_path: str | Path, locked: dict | None = None) -> ArmData:
     return _urdf_model_file(data, path, locked or {})
 
 
-def _table(data: dict, key: str, where: str) -> dict:
-    table = data.get(key, {})
-    if not isinstance(table, dict):
-        raise InputError(f"{where}: {key} = {table!r}: expected a table [{key}]")
-    known = URDF_FILE_FIELDS[key]
-    unknown = sorted(set(table) - set(known)) if known is not None else []
-    if unknown:
-        raise InputError(
-            f"{where}: [{key}] has unknown field(s) {', '.join(unknown)} "
-            f"(known: {', '.join(known)})"
-        )
-    return table
+def _section(data: dict, key: str, where: str) -> dict:
+    """A table of a model file that names a URDF (:data:`URDF_FILE_FIELDS`), key-checked."""
+    return section(data, key, where, False, URDF_FILE_FIELDS)
 
 
 def _urdf_model_file(data: dict, path: Path, locked: dict) -> ArmData:
@@ -106,13 +97,13 @@ def _urdf_model_file(data: dict, path: Path, locked: dict) -> ArmData:
     urdf_path = path.parent / urdf
     if not urdf_path.is_file():
         raise InputError(f"{where}: urdf = {urdf!r}: no such file ({urdf_path})")
-    joints = _table(data, "joints", where)
+    joints = _section(data, "joints", where)
     file_locked = joints.get("locked", {})
     if not isinstance(file_locked, dict):
         raise InputError(f"{where}: joints.locked = {file_locked!r}: expected {{name = value}}")
     for name in file_locked:
         Fields(file_locked, f"{where}: joints.locked").number(name)
-    hand = Fields(_table(data, "hand", where), f"{where}: hand")
+    hand = Fields(_section(data, "hand", where), f"{where}: hand")
     link = hand.table.get("link")
     if link is not None and not isinstance(link, str):
         raise InputError(f"{where}: hand.link = {link!r}: expected a link's name")
@@ -124,9 +115,9 @@ def _urdf_model_file(data: dict, path: Path, locked: dict) -> ArmData:
         label="--locked" if locked else f"{where}: joints.locked",
         tool_offset=offset,
     )
-    payload = Fields(_table(data, "payload", where), f"{where}: payload")
-    friction = _table(data, "friction", where)
-    source = {**arm.source, **_table(data, "source", where)}
+    payload = Fields(_section(data, "payload", where), f"{where}: payload")
+    friction = _section(data, "friction", where)
+    source = {**arm.source, **_section(data, "source", where)}
     return replace(
         arm,
         name=str(data.get("name", arm.name)),

@@ -293,8 +293,9 @@ def _bounded(values, bound: float, label: str, unit: str):
     return values
 
 
-def _section(data: dict, key: str, where: str, required: bool) -> dict:
-    """A top-level table of the model file, type- and key-checked."""
+def section(data: dict, key: str, where: str, required: bool, sections: dict = SECTIONS) -> dict:
+    """A top-level table of a model file, type- and key-checked (``sections``: table ->
+    its known fields, None for free-form)."""
     if key not in data:
         if required:
             raise InputError(f"{where}: missing table [{key}]")
@@ -302,7 +303,7 @@ def _section(data: dict, key: str, where: str, required: bool) -> dict:
     table = data[key]
     if not isinstance(table, dict):
         raise InputError(f"{where}: {key} = {table!r}: expected a table [{key}]")
-    known = SECTIONS[key]
+    known = sections[key]
     unknown = sorted(set(table) - set(known)) if known is not None else []
     if unknown:
         raise InputError(
@@ -361,7 +362,7 @@ def parse_arm(data: dict, path: Path) -> ArmData:
             f"{where}: unknown top-level key(s) {', '.join(unknown)} "
             f"(known: {', '.join(TOP_FIELDS)})"
         )
-    sections = {k: _section(data, k, where, k in ("gravity", "joints", "hand")) for k in SECTIONS}
+    sections = {k: section(data, k, where, k in ("gravity", "joints", "hand")) for k in SECTIONS}
     top = Fields(data, where)
     tables = top.get("link")
     if not isinstance(tables, list) or not tables:
