@@ -37,7 +37,7 @@ _LAZY = {
     "RobotModel": "acm_design.model.robot",
     "load_model": "acm_design.model.robot",
     "Trajectory": "acm_design.model.trajectory",
-    "load_trajectory": "acm_design.model.trajectory",
+    "load_trajectory": "acm_design.model.trajectory_files",
     "analyze": "acm_design.analysis.checks",
     "load_design": "acm_design.analysis.design",
     "load_design_file": "acm_design.analysis.design_files",

@@ -181,7 +181,12 @@ SUBCOMMANDS = (
         None,
         (MODEL_OPTIONS, (JSON,)),
     ),
-    ("trajectory", "the 4-3-4 reference trajectory q_d(t)", None, (TRAJECTORY_OPTIONS, (JSON,))),
+    (
+        "trajectory",
+        "a reference trajectory q_d(t) (4-3-4, via points or CSV)",
+        None,
+        (TRAJECTORY_OPTIONS, (JSON,)),
+    ),
     (
         "analyze",
         "poles, Lyapunov P, uncertainty constants, Theorem 2.1 bounds",

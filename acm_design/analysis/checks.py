@@ -30,7 +30,7 @@ import numpy as np
 from acm_design.analysis.bounds import TheoremBounds, theorem_bounds
 from acm_design.analysis.checks_text import format_text
 from acm_design.analysis.compensator import Remark34, Remark35, check_remark_3_4, check_remark_3_5
-from acm_design.analysis.design import Design, check_dimensions, is_diagonal
+from acm_design.analysis.design import Design, check_task, is_diagonal
 from acm_design.analysis.environments import UncertaintyStore, environment_models
 from acm_design.analysis.error_system import (
     LyapunovSolution,
@@ -44,7 +44,7 @@ from acm_design.analysis.uncertainty import UncertaintyConstants
 from acm_design.errors import InputError
 from acm_design.files import JsonDocument
 from acm_design.model.robot import RobotModel
-from acm_design.model.trajectory import load_trajectory
+from acm_design.model.trajectory_files import load_trajectory
 
 __all__ = [
     "Analysis",
@@ -479,7 +479,7 @@ def analyze(design: Design, progress=None, store: UncertaintyStore | None = None
     lyap = _lyapunov(A, adaptive.Q, poles, say)
     true, nominal = analysed_models(design)
     trajectory = load_trajectory(design.trajectory)
-    check_dimensions(design, true, trajectory)
+    check_task(design, true, trajectory)
     say("uncertainty constants (sampling + IPOPT)")
     store = store or UncertaintyStore()
     unc = store.constants(true, nominal, design.settings, trajectory)

@@ -30,6 +30,7 @@ from acm_design.errors import InputError
 from acm_design.limits import check_entries, check_number
 from acm_design.model.arm_files import load_arm
 from acm_design.model.robot import RobotModel, load_model
+from acm_design.model.trajectory_limits import check_reference
 from acm_design.model.urdf import locked_text, parse_locked
 from acm_design.options import DESIGN_FIELDS, DESIGN_SOURCES, design_field
 
@@ -536,6 +537,19 @@ def check_dimensions(design: Design, model, trajectory) -> None:
             f"{Path(design.source).name}: the gains are {design.gains.n}x{design.gains.n}, "
             f"the model {Path(model.arm.path).name} has {n} driven joints"
         )
+
+
+def check_task(design: Design, model, trajectory) -> None:
+    """:func:`check_dimensions`, then the reference within the arm's limits.
+
+    The limits (:func:`acm_design.model.trajectory_limits.check_reference`) are
+    checked on the arm carrying the design's payload: the heaviest arm the
+    simulations follow the reference with.
+    """
+    check_dimensions(design, model, trajectory)
+    payload = design.settings.payload
+    loaded = model.with_payload(payload) if payload else model
+    check_reference(loaded, trajectory, Path(str(trajectory.source)).name)
 
 
 def load_design_options(name_or_path, options: dict) -> Design:

@@ -82,7 +82,7 @@ from scipy.optimize import minimize
 
 from acm_design.analysis.bounds import TheoremBounds, theorem_bounds
 from acm_design.analysis.checks import analysed_models
-from acm_design.analysis.design import SPD_FLOOR, Design, check_dimensions, is_diagonal
+from acm_design.analysis.design import SPD_FLOOR, Design, check_task, is_diagonal
 from acm_design.analysis.environments import UncertaintyStore
 from acm_design.analysis.error_system import (
     LyapunovSolution,
@@ -92,7 +92,7 @@ from acm_design.analysis.error_system import (
 )
 from acm_design.analysis.q_epigraph import SCALINGS, epigraph_search
 from acm_design.errors import InputError
-from acm_design.model.trajectory import load_trajectory
+from acm_design.model.trajectory_files import load_trajectory
 from acm_design.options import OPTIMIZE_Q
 
 MODES = OPTIMIZE_Q.choices  # --optimize-Q's, declared once (acm_design.options)
@@ -391,7 +391,7 @@ def _theorem_data(design: Design, store: UncertaintyStore | None):
         raise InputError(f"Q is {Q.shape[0]}x{Q.shape[1]}: A is {A.shape[0]}x{A.shape[1]}")
     true, nominal = analysed_models(design)
     trajectory = load_trajectory(design.trajectory)
-    check_dimensions(design, true, trajectory)
+    check_task(design, true, trajectory)
     unc = (store or UncertaintyStore()).constants(true, nominal, design.settings, trajectory)
     if not unc.assumption_3_1:
         raise InputError(

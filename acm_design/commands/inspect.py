@@ -71,31 +71,37 @@ def cmd_model(args) -> int:
 
 def cmd_trajectory(args) -> int:
     """``acm-design trajectory``: q_d, qdot_d, qddot_d at given times."""
-    from acm_design.model.trajectory import load_trajectory
+    from acm_design.model.trajectory_files import load_trajectory
 
     traj = load_trajectory(args.file)
     if args.t is not None:
         times = check_entries(parse_floats(args.t, "--t"), "t", "--t")
     else:
         times = np.array(sorted(set(traj.times) | {traj.hold_until}))
+    # angles shown in deg, lengths (a prismatic joint's, by its file's unit) in m
+    units = traj.units or ("rad",) * traj.n
+    length = np.array([u in ("m", "mm") for u in units])
+    scale = np.where(length, 1.0, 180 / np.pi)
     rows = []
     for t in times:
         q, v, a = traj(float(t))
         rows.append(
             {
                 "t": float(t),
-                "q_d_deg": np.degrees(q).tolist(),
-                "qdot_d_deg_s": np.degrees(v).tolist(),
-                "qddot_d_deg_s2": np.degrees(a).tolist(),
+                "q_d_deg": (q * scale).tolist(),
+                "qdot_d_deg_s": (v * scale).tolist(),
+                "qddot_d_deg_s2": (a * scale).tolist(),
             }
         )
+    shown = ["m" if x else "deg" for x in length]
     if args.json:
-        print_json({"source": traj.source, "samples": rows})
+        print_json({"source": traj.source, "kind": traj.kind, "units": shown, "samples": rows})
         return 0
     n = traj.n
-    head = ["t [s]"] + [f"q{j + 1} [deg]" for j in range(n)]
-    head += [f"qd{j + 1} [deg/s]" for j in range(n)] + [f"qdd{j + 1} [deg/s2]" for j in range(n)]
-    print("4-3-4 reference trajectory (Section 4) from", traj.source)
+    head = ["t [s]"] + [f"q{j + 1} [{shown[j]}]" for j in range(n)]
+    head += [f"qd{j + 1} [{shown[j]}/s]" for j in range(n)]
+    head += [f"qdd{j + 1} [{shown[j]}/s2]" for j in range(n)]
+    print(f"{traj.kind} reference trajectory from", traj.source)
     print(" ".join(f"{h:>14}" for h in head))
     for r in rows:
         vals = [r["t"], *r["q_d_deg"], *r["qdot_d_deg_s"], *r["qddot_d_deg_s2"]]

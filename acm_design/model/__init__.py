@@ -9,6 +9,7 @@ variants), ``trajectory`` (the 4-3-4 reference).
 """
 
 from acm_design.model.robot import RobotModel, load_model
-from acm_design.model.trajectory import Trajectory, load_trajectory
+from acm_design.model.trajectory import Trajectory
+from acm_design.model.trajectory_files import load_trajectory
 
 __all__ = ["RobotModel", "Trajectory", "load_model", "load_trajectory"]

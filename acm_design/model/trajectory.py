@@ -12,23 +12,19 @@ points (h1, h2 and h3 at their ends: 6), zero velocity and acceleration at t0
 and tf (4), and continuity of velocity and acceleration at t1 and t2 (4).
 Before t0 the trajectory rests at the start point, after tf it holds the end
 point (the paper holds until 2 s).  The data -- points and times -- live in
-``models/paper_trajectory.toml``.
+``models/paper_trajectory.toml`` (read by :mod:`acm_design.model.trajectory_files`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
 from acm_design.errors import InputError
-from acm_design.limits import check_entries
-from acm_design.model.data_files import model_path, read_toml
 from acm_design.model.dynamics import SX_OPTIONS
-from acm_design.model.params import Fields
 
 # polynomial degree of the three pieces
 DEGREES = (4, 3, 4)
@@ -127,12 +123,16 @@ class Trajectory:
         End of the experiment horizon [s]; the end point is held after tf.
     source : str
         Where the data came from.
+    units : tuple of str
+        Each joint's unit in the file (``"deg"``, ``"rad"``, ``"m"``, ``"mm"``;
+        empty: not from a file); the positions are in rad or m whatever it was.
     """
 
     times: tuple[float, float, float, float]
     positions: np.ndarray
     hold_until: float
     source: str = "-"
+    units: tuple[str, ...] = ()
 
     def __post_init__(self):
         t = np.asarray(self.times, dtype=float)
@@ -164,6 +164,11 @@ class Trajectory:
         return self.positions.shape[1]
 
     @property
+    def kind(self) -> str:
+        """``"4-3-4"``: how the pieces are made (as a trajectory file's ``kind``)."""
+        return "4-3-4"
+
+    @property
     def coefficients(self) -> list[np.ndarray]:
         """Per-piece coefficient arrays (see :func:`solve_434`)."""
         return solve_434(self.times, self.positions)
@@ -175,7 +180,7 @@ class Trajectory:
         Built once per :meth:`key` in a process (a Function is immutable: every
         caller may share it).
         """
-        return _reference_function(self.key())
+        return reference_434(self.key())
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Numeric q_d(t), qdot_d(t), qddot_d(t) [rad, rad/s, rad/s^2]."""
@@ -200,7 +205,7 @@ class Trajectory:
 
 
 @lru_cache(maxsize=32)
-def _reference_function(key: tuple) -> ca.Function:
+def reference_434(key: tuple) -> ca.Function:
     """:meth:`Trajectory.function` of a :meth:`Trajectory.key` (the piecewise (4-3-4) reference)."""
     times, positions, _hold = key
     positions = np.array(positions, dtype=float)
@@ -229,42 +234,3 @@ def _reference_function(key: tuple) -> ca.Function:
         out.append(ca.vertcat(*rows))
     names = ["q_d", "qdot_d", "qddot_d"]
     return ca.Function("trajectory", [t], out, ["t"], names, SX_OPTIONS)
-
-
-def load_trajectory(name_or_path: str | Path = "paper_trajectory") -> Trajectory:
-    """Read a 4-3-4 trajectory from ``models/NAME.toml`` or a file path.
-
-    The file has a ``[trajectory]`` table with ``times`` [s], ``positions_deg``
-    (one row of joint angles per point, degrees) and ``hold_until`` [s].
-    """
-
-    path = model_path(name_or_path, "trajectory")
-    data = read_toml(path)
-    where = path.name
-    unknown = sorted(set(data) - {"trajectory", "source", "name", "description"})
-    if unknown:
-        raise InputError(f"{where}: unknown top-level key(s) {', '.join(unknown)}")
-    table = data.get("trajectory")
-    if not isinstance(table, dict):
-        raise InputError(f"{where}: missing table [trajectory]")
-    unknown = sorted(set(table) - {"times", "positions_deg", "hold_until"})
-    if unknown:
-        raise InputError(f"{where}: trajectory: unknown field(s) {', '.join(unknown)}")
-    f = Fields(table, f"{where}: trajectory")
-    times = f.vector("times", 4)
-    check_entries(times, "t", f"{where}: trajectory.times")
-    rows = f.get("positions_deg")
-    if not isinstance(rows, list) or len(rows) != 4 or not all(isinstance(r, list) for r in rows):
-        raise InputError(
-            f"{where}: trajectory.positions_deg = {rows!r}: expected 4 rows of joint angles [deg]"
-        )
-    width = len(rows[0])
-    if width < 1:
-        raise InputError(f"{where}: trajectory.positions_deg: rows must not be empty")
-    pos = Fields({str(i): r for i, r in enumerate(rows)}, f"{where}: trajectory.positions_deg")
-    positions_deg = np.array([pos.vector(str(i), width) for i in range(4)])
-    check_entries(positions_deg, "q_deg", f"{where}: trajectory.positions_deg")
-    positions = np.radians(positions_deg)
-    hold = f.number("hold_until")
-    check_entries([hold], "t", f"{where}: trajectory.hold_until")
-    return Trajectory(times=times, positions=positions, hold_until=hold, source=str(path))

@@ -122,7 +122,9 @@ MODEL_OPTIONS = (
 
 #: ``trajectory``'s own options
 TRAJECTORY_OPTIONS = (
-    Option("file", "--file", "text", "trajectory name or TOML path", default="paper_trajectory"),
+    Option(
+        "file", "--file", "text", "trajectory name, TOML or CSV path", default="paper_trajectory"
+    ),
     Option("t", "--t", "text", "times [s], comma-separated (default: the via-point times)"),
 )
 

@@ -53,7 +53,7 @@ DESIGN_FIELDS = (
         "reference",
         "--reference",
         "text",
-        "the reference trajectory q_d: a shipped trajectory file's name or a TOML path "
+        "the reference trajectory q_d: a shipped trajectory file's name, a TOML or a CSV path "
         "(default: the experiments file's `trajectory`)",
         "q_d (3.10)",
     ),

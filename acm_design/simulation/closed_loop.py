@@ -69,7 +69,7 @@ from acm_design.controllers.base import Controller, Field, Layout
 from acm_design.integrators import rk4_step
 from acm_design.model.dynamics import build_functions
 from acm_design.model.friction import friction_function
-from acm_design.model.trajectory import Trajectory
+from acm_design.model.trajectory_files import reference_function
 from acm_design.simulation.delay_mode import DELAY_MODES
 
 STEP_VARIANTS = ("plain", "loop")  # "sampled" runs in acm_design.simulation.sampled
@@ -332,7 +332,7 @@ def _step_signals(controller: Controller, lay: LoopLayout, hand, t, x, ref, tau,
 def chunk_function(controller: Controller, trajectory_key, chunk: int) -> ca.Function:
     """Up to ``chunk`` closed-loop steps of one controller as one Function (``mapaccum``).
 
-    ``trajectory_key`` is ``(times, positions tuple, hold_until)`` of the
+    ``trajectory_key`` is the :meth:`key` of the
     reference; the trajectory is built into the code.  Inputs ``acc``,
     ``delayed`` (one column per step), ``live`` (one entry per step: 1 runs
     the step, 0 leaves the state as it is and records zeros), ``t0``, ``h``,
@@ -350,8 +350,7 @@ def chunk_function(controller: Controller, trajectory_key, chunk: int) -> ca.Fun
     takes about twice or three times as long as with a library of its own
     length would (no compile for any delay instead).  ``live`` defaults to 1.
     """
-    times, positions, hold = trajectory_key
-    traj = Trajectory(times=times, positions=positions, hold_until=hold).function()
+    traj = reference_function(trajectory_key)
     plain, looped = (step_function(controller, traj, v) for v in STEP_VARIANTS)
     step_ins = [ca.MX.sym(plain.name_in(i), plain.sparsity_in(i)) for i in range(plain.n_in())]
     acc_in = step_ins[plain.index_in("acc")]

@@ -28,7 +28,7 @@ from acm_design.integrators import rk4_step
 from acm_design.limits import check_number
 from acm_design.model.dynamics import build_functions
 from acm_design.model.friction import friction_function
-from acm_design.model.trajectory import Trajectory
+from acm_design.model.trajectory_files import reference_function
 from acm_design.simulation.closed_loop import LoopLayout, true_arm_acceleration
 from acm_design.simulation.codegen import STORE, toolchain_key
 from acm_design.simulation.metrics import SimResult, find_divergence, metrics
@@ -74,8 +74,7 @@ def arm_hold_function(geometry_key, n_params: int, trajectory_key, steps: int) -
     and ``signals`` (:data:`ARM_SIGNALS` rows, one column per step, at the
     start of each step).
     """
-    times, positions, hold = trajectory_key
-    traj = Trajectory(times=times, positions=positions, hold_until=hold).function()
+    traj = reference_function(trajectory_key)
     dyn = build_functions(geometry_key, n_params)
     lumped = dyn["lumped_parameters"]
     step_fn = _arm_hold_step(dyn, traj, len(geometry_key[2]))

@@ -23,11 +23,11 @@ from dataclasses import replace
 
 import numpy as np
 
-from acm_design.analysis.design import Design, check_dimensions, load_design
+from acm_design.analysis.design import Design, check_task, load_design
 from acm_design.analysis.environments import environment_models
 from acm_design.controllers import make_controller
 from acm_design.model.robot import RobotModel
-from acm_design.model.trajectory import Trajectory, load_trajectory
+from acm_design.model.trajectory_files import Reference, load_trajectory
 from acm_design.simulation.closed_loop import chunk_function
 from acm_design.simulation.codegen import STORE, Artifact, Toolchain
 from acm_design.simulation.delay_mode import DELAY_MODES
@@ -45,7 +45,7 @@ from acm_design.simulation.verdict import Verdict, judge
 __all__ = ["SimResult", "SimSettings", "Simulator", "Verdict", "execute", "load_artifact"]
 
 
-def loop_job(controller, trajectory: Trajectory, chunk: int) -> tuple:
+def loop_job(controller, trajectory: Reference, chunk: int) -> tuple:
     """``(key, build)`` of the chunk Function of ``controller``, for the artifact store.
 
     :func:`load_artifact` loads it; :meth:`~acm_design.simulation.codegen.ArtifactStore.prefetch`
@@ -57,7 +57,7 @@ def loop_job(controller, trajectory: Trajectory, chunk: int) -> tuple:
     )
 
 
-def load_artifact(controller, trajectory: Trajectory, chunk: int, toolchain, progress=None):
+def load_artifact(controller, trajectory: Reference, chunk: int, toolchain, progress=None):
     """The chunk Function of ``controller``, compiled (or on the VM), once per process.
 
     ``toolchain`` is a :class:`~acm_design.simulation.toolchain.Toolchain`, or
@@ -265,8 +265,8 @@ class Simulator:
         self.suite = suite.for_task(self.design.model, self.design.trajectory)
         self.settings = settings or SimSettings()
         self.model: RobotModel = model or self.design.true_arm()
-        self.trajectory: Trajectory = load_trajectory(self.design.trajectory)
-        check_dimensions(self.design, self.model, self.trajectory)
+        self.trajectory: Reference = load_trajectory(self.design.trajectory)
+        check_task(self.design, self.model, self.trajectory)
         self.toolchain = (toolchain or Toolchain.from_environment()) if compile else None
         self._progress = progress
         self._controllers = {}
