@@ -203,7 +203,8 @@ def _changed(option):
 def _every_field_changed(folder):
     """A design in which every stored field differs from the paper's (a number field declared
     later gets a value of its declared range; the arm: a URDF of four joints, one locked; the
-    reference: a file in ``folder`` copied from the paper's)."""
+    true arm: a perturbation of it; the reference: a file in ``folder`` copied from the
+    paper's)."""
     arm, reference = folder / "arm.urdf", folder / "reference.toml"
     links = "".join(
         f'<link name="l{i}"><inertial><mass value="{1 + i}"/><origin xyz="0.1 0 0.05"/>'
@@ -218,9 +219,12 @@ def _every_field_changed(folder):
     )
     arm.write_text(f'<robot name="arm">{links}{joints}</robot>')
     reference.write_text((models_dir() / "paper_trajectory.toml").read_text())
+    true = folder / "true.toml"  # the simulated arm: the designer's, 10 % heavier
+    true.write_text('arm = "arm.urdf"\n[perturbation]\nmass_scale = 1.1\n')
     explicit = dict(
         arm=str(arm),
         locked="j4=0.25",
+        true_arm=str(true),
         reference=str(reference),
         kp=[300.0, 350.0, 400.0],
         kv=[[30.0, 1.0, 0.0], [1.0, 35.0, 0.0], [0.0, 0.0, 40.0]],

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import re
 import sys
 from pathlib import Path
 
@@ -226,3 +227,70 @@ def test_the_length_check_sees_a_long_function(tmp_path, monkeypatch):
     (tmp_path / "m.py").write_text(f"def f():\n{body}\n")
     monkeypatch.setattr(sys.modules[__name__], "PACKAGE", tmp_path)
     assert _function_lengths()[0] == (LONGEST + 2, "m.py:f")
+
+
+# ------------------------------------------------------------------- no literal joint count
+#: a joint count written as a number: an array sized 3, 6 or 7, a range over them, n set to,
+#: defaulted to or compared with one, a slice or reshape by one
+JOINT_COUNT = re.compile(
+    r"\b(zeros|ones|eye|identity|empty|full)\(\s*(3|6|7)\b|range\((3|6|7)\)"
+    r"|\bn(_\w+)?\s*(:\s*int\s*)?=\s*(3|6|7)\b|\bn(_\w+)?\s*(==|!=|<=|>=|<|>)\s*(3|6|7)\b"
+    r"|\[:(3|6|7)\]|\[(3|6|7):\]|reshape\((3|6|7)\b"
+)
+#: modules about 3-D space (positions, rotations, inertia tensors): their 3s are not joints
+SPATIAL = {"kinematics", "rigid_body", "urdf", "dh_chain", "joint_chain", "params", "variants"}
+#: the literal 3s, 6s and 7s that are not a joint count, each with why (module, code)
+NOT_A_JOINT_COUNT = {
+    ("model/trajectory.py", "for piece in range(3):"): "the 4-3-4 has three pieces",
+    ("model/trajectory.py", "offsets[k + 1]] for k in range(3)]"): "the 4-3-4's three pieces",
+    ("model/trajectory.py", "starts[k], derivative) for k in range(3)]"): "the three pieces",
+    ("model/friction.py", "np.zeros(3 * n + 1)"): "B, Tc+, Tc- per joint and v_s",
+    ("simulation/runspec.py", "np.zeros(3 * n + 1)"): "B, Tc+, Tc- per joint and v_s",
+    ("studies/montecarlo_draws.py", "reshape(3, n)"): "B, Tc+, Tc- per joint",
+    ("outputs/explorer_window.py", "for j in range(3)]"): "the window's 2 x 3 grid of plots",
+    ("studies/montecarlo_confirm.py", "np.full(3, np.inf)"): "theta of (2.7) has 3 entries",
+    ("studies/montecarlo_checks.py", "np.full(3, np.inf)"): "theta of (2.7) has 3 entries",
+    ("analysis/uncertainty.py", "np.full(3, np.inf)"): "theta of (2.7) has 3 entries",
+    ("analysis/design.py", "np.zeros(3))"): "theta_hat(t0) of (2.7): 3 entries for any n",
+    ("studies/montecarlo_checks.py", "ca.SX.eye(3)"): "the closed-form 3x3 eigenvalues",
+    ("studies/montecarlo_checks.py", "if n != 3:"): "closed-form eigenvalues up to 3 joints",
+    ("studies/bench_rtb.py", "np.eye(3)"): "a link's inertia tensor (3-D)",
+    ("studies/bench_rtb.py", "np.zeros(3), np.zeros(6)"): "RTB's PUMA: its frozen joints",
+}
+
+
+def literal_joint_counts(root: Path) -> list[tuple[str, str]]:
+    """``(module, line)`` of every :data:`JOINT_COUNT` match outside :data:`SPATIAL` modules."""
+    found = []
+    for path in sorted(root.rglob("*.py")):
+        rel = path.relative_to(root).as_posix()
+        if path.stem in SPATIAL and rel.startswith("model/"):
+            continue
+        for line in path.read_text(encoding="utf-8").splitlines():
+            code = line.split("#", 1)[0]
+            if JOINT_COUNT.search(code):
+                found.append((rel, code.strip()))
+    return found
+
+
+def test_no_literal_joint_count():
+    """n comes from the arm: no number of joints is written in the library (issue 20)."""
+    unexplained = [
+        (rel, code)
+        for rel, code in literal_joint_counts(PACKAGE)
+        if not any(rel == m and snippet in code for m, snippet in NOT_A_JOINT_COUNT)
+    ]
+    assert not unexplained, unexplained
+    # every allowance is still used: a stale one would hide a new literal on its line
+    used = {
+        (m, s)
+        for m, s in NOT_A_JOINT_COUNT
+        for rel, code in literal_joint_counts(PACKAGE)
+        if rel == m and s in code
+    }
+    assert used == set(NOT_A_JOINT_COUNT), set(NOT_A_JOINT_COUNT) - used
+
+
+def test_the_joint_count_check_finds_one(tmp_path):
+    (tmp_path / "mod.py").write_text("def f(n: int = 3):\n    q = np.zeros(6)\n    return q[:7]\n")
+    assert len(literal_joint_counts(tmp_path)) == 3

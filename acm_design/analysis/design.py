@@ -305,9 +305,11 @@ class AnalysisSettings:
 class Design:
     """Everything the analysis needs: gains, adaptive parameters, settings, data names.
 
-    ``model`` and ``trajectory`` name the arm's and the reference's files;
-    ``locked`` the arm's URDF joints held fixed (``"name=value,..."``, rad or m;
-    empty for none); ``source`` the experiments file.
+    ``model`` and ``trajectory`` name the arm's (the designer's) and the
+    reference's files; ``locked`` the arm's URDF joints held fixed
+    (``"name=value,..."``, rad or m; empty for none); ``true_model`` the file of
+    the simulated arm when it is not the designer's (empty: the same);
+    ``source`` the experiments file.
     """
 
     gains: Gains
@@ -317,10 +319,22 @@ class Design:
     trajectory: str
     source: str
     locked: str = ""
+    true_model: str = ""
 
     def true_arm(self) -> RobotModel:
-        """The arm of this design (:attr:`model`, its URDF joints :attr:`locked` held fixed)."""
-        return load_model(self.model, locked=parse_locked(self.locked))
+        """The simulated arm of this design, its designer's model attached.
+
+        :attr:`model` with its URDF joints :attr:`locked` held fixed; with a
+        :attr:`true_model`, that file's arm (the same joints locked) whose
+        :meth:`~acm_design.model.robot.RobotModel.nominal` is :attr:`model`'s
+        (the uncertainty of (3.3) is their difference, plus the environment's
+        payload and rounding).
+        """
+        locked = parse_locked(self.locked)
+        arm = load_model(self.model, locked=locked)
+        if not self.true_model:
+            return arm
+        return load_model(self.true_model, locked=locked).with_nominal(arm.arm, OPTION["true_arm"])
 
 
 #: the keywords of load_design: every design field by name (acm_design.options.DESIGN_FIELDS)
@@ -499,6 +513,10 @@ def load_design(
         ov, "reference", data.get("trajectory", "paper_trajectory"), f"{path.name}: trajectory"
     )
     locked = locked_text(parse_locked(ov.get("locked", data.get("locked", "")), OPTION["locked"]))
+    true_model = ov.get("true_arm", data.get("true_model", ""))
+    if not isinstance(true_model, str):
+        label = OPTION["true_arm"] if "true_arm" in ov else f"{path.name}: true_model"
+        raise InputError(f"{label} = {true_model!r}: expected a model file's name or path")
     if n is None:  # the joint count comes from the arm
         n = len(load_arm(model, parse_locked(locked)).active)
     sizes = {"n": n, "p": THETA_SIZE, "3n": 3 * n}  # matrix and vector sizes (Option.size)
@@ -509,6 +527,7 @@ def load_design(
         model=model,
         trajectory=trajectory,
         locked=locked,
+        true_model=true_model.strip(),
         source=str(path),
     )
 

@@ -45,8 +45,9 @@ STORED = {
     for f in fields(cls)
     if f.name in OVERRIDES
 }
-#: the design fields that are files of the Design itself: the arm (its ``model``), the reference
-FILES = {"arm": "model", "locked": "locked", "reference": "trajectory"}
+#: the design fields that are files of the Design itself: the arm (its ``model``), its locked
+#: joints, the true arm, the reference
+FILES = {"arm": "model", "locked": "locked", "true_arm": "true_model", "reference": "trajectory"}
 
 
 def check_field(option: Option, value, label: str) -> None:

@@ -28,7 +28,9 @@ def environment_models(base, payload: bool, rounded: bool, settings):
     Parameters
     ----------
     base : RobotModel
-        The arm of the model file (no payload, exact parameters).
+        The true arm of the model file (no payload, exact parameters), its
+        designer's model attached when it is another file's
+        (:meth:`~acm_design.model.robot.RobotModel.nominal`).
     payload, rounded : bool
         The environment's flags: unknown payload on the true arm; nominal
         parameters rounded.
@@ -36,7 +38,7 @@ def environment_models(base, payload: bool, rounded: bool, settings):
         ``payload`` [kg] and ``digits`` of the design.
     """
     true = base.with_payload(settings.payload) if payload and settings.payload > 0 else base
-    nominal = base.rounded(settings.digits) if rounded and settings.digits is not None else base
+    nominal = base.nominal(settings.digits if rounded else None)
     return true, nominal
 
 

@@ -21,6 +21,7 @@ from acm_design.options import DESIGN_FIELDS, DESIGN_SOURCES
 
 TOP_LEVEL = (
     "model",
+    "true_model",
     "trajectory",
     "gains",
     "design_sets",
@@ -141,7 +142,7 @@ def read_experiments(name_or_path: str | Path = "paper_experiments") -> tuple[di
     for name in sets:
         table_of(sets, name, where, DESIGN_SET_FIELDS, parent="design_sets.")
     data["analysis"] = renamed(table_of(data, "analysis", where, ANALYSIS_FIELDS), where)
-    for key in ("model", "trajectory"):
+    for key in ("model", "true_model", "trajectory"):
         if key in data and (not isinstance(data[key], str) or not data[key].strip()):
             raise InputError(f"{where}: {key} = {data[key]!r}: expected a file name (text)")
     return data, path

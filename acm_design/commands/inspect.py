@@ -21,10 +21,11 @@ from acm_design.limits import check_entries, check_number
 def cmd_model(args) -> int:
     """``acm-design model``: D, N, gravity and hand position at one state."""
     from acm_design.model.robot import load_model
+    from acm_design.model.urdf import parse_locked
 
     payload = check_number(args.payload, "payload", "--payload")
     digits = digits_value(args.digits, "--digits")
-    model = load_model(args.model)
+    model = load_model(args.model, locked=parse_locked(args.locked or "", "--locked"))
     q_deg = check_entries(parse_floats(args.q, "--q", model.n), "q_deg", "--q")
     qdot_deg = (
         check_entries(parse_floats(args.qdot, "--qdot", model.n), "qdot_deg_s", "--qdot")

@@ -7,6 +7,9 @@
   ``locked`` held fixed);
 * a model file with ``[[link]]`` tables (or ``base = ...``, a derived one):
   :func:`acm_design.model.params.parse_arm`, standard DH;
+* a perturbation file, ``arm = "..."`` and ``[perturbation]``: that arm with
+  its masses, inertias, point masses and friction changed
+  (:mod:`acm_design.model.perturbation`; a true arm against the designer's);
 * a model file with ``urdf = "file.urdf"`` (a path beside the TOML file): that
   URDF, with what URDF cannot say given in TOML::
 
@@ -33,6 +36,7 @@ from acm_design.errors import InputError
 from acm_design.model.data_files import model_path
 from acm_design.model.friction import parse_friction
 from acm_design.model.params import ArmData, Fields, model_data, parse_arm, section
+from acm_design.model.perturbation import perturbed_arm
 from acm_design.model.urdf import urdf_arm
 
 #: the top-level keys and tables of a model file that names a URDF
@@ -67,6 +71,8 @@ def load_arm(name_or_path: str | Path, locked: dict | None = None) -> ArmData:
     if path.suffix.lower() == ".urdf":
         return urdf_arm(path, locked)
     data = model_data(path)
+    if "arm" in data or "perturbation" in data:
+        return _perturbation_file(data, path, locked)
     if "urdf" not in data:
         if locked:
             raise InputError(
@@ -75,6 +81,28 @@ def load_arm(name_or_path: str | Path, locked: dict | None = None) -> ArmData:
             )
         return parse_arm(data, path)
     return _urdf_model_file(data, path, locked or {})
+
+
+def _perturbation_file(data: dict, path: Path, locked: dict | None) -> ArmData:
+    """A perturbation file: its ``arm`` (a path beside it, or a shipped name), perturbed."""
+    where = path.name
+    base = data.get("arm")
+    if not isinstance(base, str) or not base.strip():
+        raise InputError(f"{where}: arm = {base!r}: expected the nominal arm's file (name or path)")
+    beside = path.parent / base
+    nominal_path = model_path(beside if beside.is_file() else base, "model")
+    if nominal_path.resolve() in (*_PERTURBING, path.resolve()):
+        raise InputError(f"{where}: arm = {base!r}: the perturbation files perturb each other")
+    _PERTURBING.append(path.resolve())
+    try:
+        nominal = load_arm(nominal_path, locked)
+    finally:
+        _PERTURBING.pop()
+    return replace(perturbed_arm(data, where, nominal), path=str(path))
+
+
+#: the perturbation files being loaded (a chain of them must not loop)
+_PERTURBING: list[Path] = []
 
 
 def _section(data: dict, key: str, where: str) -> dict:

@@ -33,7 +33,12 @@ def models_dir() -> Path:
 
 
 FILE_KINDS = {
-    "model": ("link", "base", "urdf"),  # a kind of data file and the top-level keys that mark it
+    "model": (
+        "link",
+        "base",
+        "urdf",
+        "perturbation",
+    ),  # a kind of data file and the top-level keys that mark it
     "experiments": ("gains",),
     "trajectory": ("trajectory",),
 }

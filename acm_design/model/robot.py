@@ -8,7 +8,10 @@ is just another parameter vector for the same Functions:
 * ``model.with_payload(5.0)`` -- true arm + point-mass payload at the hand
   point (D_p, N_p of (3.2));
 * ``model.rounded(2)`` -- the nominal model D_o, N_o known to the designer:
-  every inertial parameter rounded to 2 significant digits.
+  every inertial parameter rounded to 2 significant digits;
+* ``true.with_nominal(nominal.arm)`` -- a true arm whose designer's model
+  comes from another file (a CAD URDF as nominal, identified values as true):
+  :meth:`nominal` and :meth:`rounded` are then that file's parameters.
 
 The paper's "rounding off each value ... in its second significant digit" is
 ambiguous: it may keep two significant digits (``rounded(2)``, the default) or
@@ -71,6 +74,10 @@ class RobotModel:
         Significant digits of the nominal rounding (None: true values).
     armature : bool
         Whether the reflected motor inertia ``Jm G^2`` is on D's diagonal.
+    nominal_arm : ArmData or None
+        The designer's arm when it is not :attr:`arm` (same joints and geometry,
+        other inertial parameters or friction); None: the designer's model is
+        this arm's data (the paper's case).
     """
 
     arm: _params.ArmData
@@ -78,6 +85,7 @@ class RobotModel:
     payload_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     digits: int | None = None
     armature: bool = True
+    nominal_arm: _params.ArmData | None = None
 
     # ------------------------------------------------------------------ variants
     def with_payload(self, mass: float | None = None, offset=None) -> RobotModel:
@@ -106,9 +114,50 @@ class RobotModel:
         Masses, centre-of-mass coordinates, inertia-tensor entries and motor
         inertias are rounded (half away from zero, on the decimal value);
         geometry and gear ratios are not.  A payload, if any, is kept as is.
+        With a :attr:`nominal_arm`, its parameters are the ones rounded.
         """
         variants.round_significant(1.0, digits)  # validates digits
-        return replace(self, digits=digits)
+        return self.nominal(digits)
+
+    def nominal(self, digits: int | None = None) -> RobotModel:
+        """The designer's model D_o, N_o of (3.3): the nominal arm's data (this arm's when
+        there is no :attr:`nominal_arm`), rounded to ``digits`` if given."""
+        if self.nominal_arm is None:
+            return replace(self, digits=digits)
+        return replace(self, arm=self.nominal_arm, nominal_arm=None, digits=digits)
+
+    def with_nominal(self, nominal: _params.ArmData, label: str = "--true-arm") -> RobotModel:
+        """This arm as the true one, ``nominal`` the designer's (module doc).
+
+        Raises
+        ------
+        InputError
+            The two arms differ in more than inertial parameters and friction:
+            joint count, joint geometry, gravity or hand point (``label`` names
+            the option in the message).
+        """
+        ours, theirs = self.arm.geometry_key(), nominal.geometry_key()
+        if ours != theirs:
+            parts = (
+                "the joints' geometry",
+                "gravity",
+                "the driven joints",
+                "the frozen joints",
+                "the hand link",
+                "the tool offset",
+            )
+            what = next(p for p, a, b in zip(parts, ours, theirs, strict=True) if a != b)
+            raise InputError(
+                f"{label} = {Path(self.arm.path).name}: {what} differs from the arm "
+                f"{Path(nominal.path).name}'s (a true arm may differ from the designer's in "
+                "inertial parameters and friction only)"
+            )
+        if len(self.arm.links) != len(nominal.links):
+            raise InputError(
+                f"{label} = {Path(self.arm.path).name}: {len(self.arm.links)} bodies, the arm "
+                f"{Path(nominal.path).name} has {len(nominal.links)}"
+            )
+        return replace(self, nominal_arm=nominal)
 
     def with_armature(self, on: bool) -> RobotModel:
         """This variant with the reflected motor inertia on (True) or off."""
@@ -152,6 +201,8 @@ class RobotModel:
     def describe(self) -> str:
         """One-line description of the variant."""
         parts = [self.arm.name]
+        if self.nominal_arm is not None:
+            parts[0] += f" (the designer's model: {self.nominal_arm.name})"
         parts.append(
             "true parameters" if self.digits is None else f"rounded to {self.digits} sig. digits"
         )

@@ -192,9 +192,15 @@ def _positions(table: dict, f: Fields, where: str, rows_expected: int):
         units = ("deg",) * width
     else:
         units = _unit_list(f.get("units"), width, f"{where}: trajectory.units")
-    scale = np.array([UNITS[u][0] for u in units])
-    check_entries(values * scale * 180 / np.pi, "q_deg", f"{where}: trajectory.{key}")
-    return values * scale, units
+    check_entries(_as_degrees(values, units), "q_deg", f"{where}: trajectory.{key}")
+    return values * np.array([UNITS[u][0] for u in units]), units
+
+
+def _as_degrees(values: np.ndarray, units) -> np.ndarray:
+    """Positions in deg (a length: in m times 180/pi, as a model file's limits), for the
+    range check; values in deg are returned as they are (messages show the file's)."""
+    factor = np.array([1.0 if u == "deg" else UNITS[u][0] * 180 / np.pi for u in units])
+    return values if np.all(factor == 1.0) else values * factor
 
 
 def _csv_file(table: dict, f: Fields, path: Path, hold):
@@ -272,7 +278,7 @@ def _csv_reference(path: Path, units, spacing, tolerance, hold, where: str):
     )
     scale = np.array([UNITS[u][0] for u in units])
     check_entries(t, "t", f"{where}: t")
-    check_entries(q * scale * 180 / np.pi, "q_deg", f"{where}: positions")
+    check_entries(_as_degrees(q, units), "q_deg", f"{where}: positions")
     if tolerance is None:
         tol_si = np.full(n, TOLERANCE_SI)
     elif tolerance.size in (1, n):

@@ -110,7 +110,14 @@ EXPORT_C_OPTIONS = (
 
 #: ``model``'s own options
 MODEL_OPTIONS = (
-    Option("model", "--model", "text", "model name in models/ or a TOML path", default="puma560"),
+    Option(
+        "model",
+        "--model",
+        "text",
+        "the arm: a shipped model file's name, a TOML or a URDF path",
+        default="puma560",
+    ),
+    design_field("locked"),
     Option("q", "--q", "text", "joint angles [deg], comma-separated", required=True),
     Option("qdot", "--qdot", "text", "joint velocities [deg/s], comma-separated (default 0)"),
     design_field("payload").but(help="point-mass payload at the hand [kg]", default=0.0),

@@ -50,6 +50,15 @@ DESIGN_FIELDS = (
         "the other movable joints are driven",
     ),
     Option(
+        "true_arm",
+        "--true-arm",
+        "text",
+        "the simulated (true) arm when it is not the designer's --arm: a model file with the "
+        "same joints and geometry (identified values; a perturbation file: `arm` plus "
+        "`[perturbation]`); default: the experiments file's `true_model`, else the arm itself",
+        "D, N vs D_o, N_o (3.3)",
+    ),
+    Option(
         "reference",
         "--reference",
         "text",

@@ -69,8 +69,9 @@ class ExperimentSuite:
         ``table2[method][env] = {"max", "at1", "at2"}`` in mm (the paper's).
     path : Path
         The file.
-    arm, reference : str
-        The file's ``model`` and ``trajectory``: the task Table 2's numbers are of.
+    arm, reference, true_arm : str
+        The file's ``model``, ``trajectory`` and ``true_model`` (empty: the arm
+        itself): the task Table 2's numbers are of.
     """
 
     environments: dict
@@ -83,12 +84,13 @@ class ExperimentSuite:
     baseline: str
     arm: str = "puma560"
     reference: str = "paper_trajectory"
+    true_arm: str = ""
 
-    def for_task(self, arm: str, reference: str) -> ExperimentSuite:
-        """This suite for a design on ``arm`` and ``reference``: without Table 2 unless
-        they are the file's own (the paper's numbers are of the PUMA 560 on its trajectory,
-        not of another arm's or task's)."""
-        if (arm, reference) == (self.arm, self.reference):
+    def for_task(self, arm: str, reference: str, true_arm: str = "") -> ExperimentSuite:
+        """This suite for a design on ``arm`` and ``reference`` (simulating ``true_arm``, empty:
+        the arm itself): without Table 2 unless they are the file's own (the paper's numbers
+        are of the PUMA 560 on its trajectory, not of another arm's or task's)."""
+        if (arm, reference, true_arm) == (self.arm, self.reference, self.true_arm):
             return self
         return replace(self, table2={})
 
@@ -250,6 +252,7 @@ def load_experiments(name_or_path: str | Path = "paper_experiments") -> Experime
         baseline=comparison["baseline"].upper(),
         arm=str(data.get("model", "puma560")),
         reference=str(data.get("trajectory", "paper_trajectory")),
+        true_arm=str(data.get("true_model", "")),
     )
 
 

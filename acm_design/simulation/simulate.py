@@ -262,7 +262,9 @@ class Simulator:
     ):
         self.design = design or load_design()
         suite = suite or load_experiments(self.design.source)
-        self.suite = suite.for_task(self.design.model, self.design.trajectory)
+        self.suite = suite.for_task(
+            self.design.model, self.design.trajectory, self.design.true_model
+        )
         self.settings = settings or SimSettings()
         self.model: RobotModel = model or self.design.true_arm()
         self.trajectory: Reference = load_trajectory(self.design.trajectory)

@@ -114,7 +114,9 @@ def make_context(
     and ``$ACM_DESIGN_CACHE``; None runs CasADi's VM.
     """
     design = design or load_design()
-    suite = (suite or load_experiments(design.source)).for_task(design.model, design.trajectory)
+    suite = (suite or load_experiments(design.source)).for_task(
+        design.model, design.trajectory, design.true_model
+    )
     methods = suite.check_methods(study.methods)
     study = replace(study, methods=methods)
     model = model or design.true_arm()

@@ -240,10 +240,8 @@ class StudyEvaluator:
         )
         self.ctx, self.base = ctx, ctx.model
         s = ctx.design.settings
-        if st.nominal == "rounded" and s.digits is not None:
-            self.nominal = self.base.rounded(s.digits)
-        else:
-            self.nominal = self.base
+        # the designer's model: the design's nominal arm (another file's, if the true arm is)
+        self.nominal = self.base.nominal(s.digits if st.nominal == "rounded" else None)
         self.specs = {}
         for method in st.methods:
             self.specs[method] = build_run_spec(
