@@ -15,7 +15,7 @@ from __future__ import annotations
 import casadi as ca
 
 from acm_design.analysis.uncertainty import P_THETA
-from acm_design.controllers.base import Controller, Field
+from acm_design.controllers.base import ESTIMATE_STATE, Controller, Field
 from acm_design.controllers.compensator_law import (
     COMPENSATOR_OPTIONS,
     compensator_fields,
@@ -56,6 +56,7 @@ class ACM(Controller):
     description = "adaptive control method (3.7), (3.9)-(3.11), (2.6)-(2.10)"
     design_options = COMPENSATOR_OPTIONS + ("eps", "leakage", "L", "Q", "theta0")
     theorem_2_1 = True  # (3.16) with (2.6)-(2.10): Theorem 3.1
+    estimates = (ESTIMATE_STATE,)  # theta_hat of (2.7): p of Lemma 3.2, whatever the arm
 
     def state_fields(self):
         return [

@@ -185,6 +185,10 @@ class Controller:
     #: states hold x_f of (3.11) (with e, e_dot: x of (3.16)) and theta_hat of (2.7), and
     #: P of (2.5) is a parameter (checked by :meth:`__init__`)
     theorem_2_1: bool = False
+    #: the states that estimate unknown parameters (the adaptive states; checked by
+    #: :meth:`__init__` to be states): theta_hat of (2.7) for the ACM, the regressor's
+    #: parameters for Slotine-Li, none for CTM and PID
+    estimates: tuple[str, ...] = ()
 
     def __init__(self, name: str, arm, entry: dict | None = None):
         self.name = name
@@ -208,6 +212,9 @@ class Controller:
             raise ValueError(
                 f"{self.key}: Theorem 2.1 needs the states {FILTER_STATE}, {ESTIMATE_STATE} and P"
             )
+        unknown = sorted(set(self.estimates) - set(self.states.names))
+        if unknown:
+            raise ValueError(f"{self.key}: estimates {unknown} are not states")
 
     def __eq__(self, other):  # the symbolic graph depends on these only
         return isinstance(other, Controller) and self._identity() == other._identity()
@@ -260,6 +267,11 @@ class Controller:
         return {f.name: np.zeros(f.shape) for f in self.states.fields}
 
     # ---------------------------------------------------------------- generic
+    @property
+    def n_estimated(self) -> int:
+        """How many parameters the controller estimates: the size of its :attr:`estimates`."""
+        return sum(self.states[name].size for name in self.estimates)
+
     @property
     def output_names(self) -> tuple[str, ...]:
         """``tau``, the state derivatives, the diagnostics."""

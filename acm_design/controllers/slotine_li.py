@@ -34,6 +34,7 @@ class SlotineLi(Controller):
     key = "slotine_li"
     description = "Slotine-Li adaptive control: tau = Y a_hat - K_D s, a_hat_dot = -Gamma Y^T s"
     entry_fields = ("Lambda", "KD", "Gamma")
+    estimates = ("a_hat",)  # one per column of the regressor Y
 
     def state_fields(self):
         return [Field("a_hat", self.n_params, doc="estimate of the barycentric parameters")]
