@@ -36,6 +36,7 @@ from acm_design.options import (
     EXPLORE_OPTIONS,
     EXPORT_C_OPTIONS,
     FRICTION_OPTIONS,
+    JOINT_SCALING_OPTIONS,
     JSON,
     MODEL_OPTIONS,
     MONTECARLO_OPTIONS,
@@ -235,6 +236,12 @@ SUBCOMMANDS = (
         "the delay claim over T: max P_e against the delay, per delay mode",
         None,
         (DELAY_SWEEP_OPTIONS, DESIGN, RUN, FRICTION, OUTPUT),
+    ),
+    (
+        "joint-scaling",
+        "the paper's 'independent of the number of joints': parameters, states, errors per arm",
+        None,
+        (JOINT_SCALING_OPTIONS, RUN, OUTPUT),
     ),
     (
         "montecarlo",

@@ -336,7 +336,13 @@ def cmd_report(args) -> int:
     settings = SimSettings(**friction_from_args(args))
     command = "acm-design " + " ".join(shlex.quote(a) for a in (args.argv or []))
     results = write_report(
-        design, out, formats, progress=stderr_progress, command=command, settings=settings
+        design,
+        out,
+        formats,
+        progress=stderr_progress,
+        command=command,
+        settings=settings,
+        scaling=args.joint_scaling,
     )
     total = time.perf_counter() - start
     t = results["run"]["timings"]

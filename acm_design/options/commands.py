@@ -363,6 +363,30 @@ REPORT_OPTIONS = (
     Option(
         "format", "--format", "text", "md, html or md,html (default %(default)s)", default="md,html"
     ),
+    Option(
+        "joint_scaling",
+        "--joint-scaling",
+        "flag",
+        "also run every method on each shipped arm for the section on the number of joints "
+        "(without it: the counts only; its libraries take minutes to compile once)",
+    ),
+)
+
+#: ``joint-scaling``'s own options (with the run options and --json, --plot)
+JOINT_SCALING_OPTIONS = (
+    Option(
+        "designs",
+        "--designs",
+        "text",
+        "comma-separated designs: paper (the experiments file's own) or design files, "
+        "shipped ones by name (default: paper and every shipped design)",
+    ),
+    Option(
+        "counts_only",
+        "--counts-only",
+        "flag",
+        "only the counts the controllers declare (no regressor rank, no runs)",
+    ),
 )
 
 #: ``bench``'s own options

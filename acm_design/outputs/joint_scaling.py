@@ -32,17 +32,18 @@ def _adaptive(data: dict) -> list[str]:
 
 def count_table(data: dict) -> tuple[list, list]:
     """Header and rows of the counts: per arm n, bodies, each adaptive method's estimated
-    parameters, 10 n, the regressor's columns and rank, each method's states."""
+    parameters, 10 n, the regressor's columns and rank (when measured: with the runs), each
+    method's states."""
     adaptive = _adaptive(data)
     stateful = list(data["findings"]["states_grow"])
+    regressor = data["errors_measured"]  # its columns and rank: with the runs
     header = [
         "arm",
         "n",
         "bodies",
         *(f"{m} estimated" for m in adaptive),
         "10 n",
-        "Y columns",
-        "Y rank",
+        *(("Y columns", "Y rank") if regressor else ()),
         *(f"{m} states" for m in stateful),
     ]
     rows = []
@@ -55,8 +56,7 @@ def count_table(data: dict) -> tuple[list, list]:
                 num(a["bodies"]),
                 *(num(meth[m]["estimated"]) for m in adaptive),
                 num(a["ten_per_link"]),
-                num(a["regressor_columns"]),
-                num(a["regressor_rank"]),
+                *((num(a["regressor_columns"]), num(a["regressor_rank"])) if regressor else ()),
                 *(num(meth[m]["states"]) for m in stateful),
             ]
         )
@@ -236,6 +236,7 @@ def plot_joint_scaling(data: dict, ax_counts, ax_errors=None) -> list:
         ns, [a["ten_per_link"] for a in data["arms"]], "k--", lw=0.8, label="10 n"
     )
     artists.append(ten)
+    ax_counts.set_xticks(sorted(set(ns)))
     ax_counts.set_xlabel("driven joints n")
     ax_counts.set_ylabel("parameters estimated")
     ax_counts.grid(alpha=0.3)
@@ -251,6 +252,7 @@ def plot_joint_scaling(data: dict, ax_counts, ax_errors=None) -> list:
                     a["arm"], (a["n"], a["methods"][data["proposed"]]["max_pe"] or 1.0), fontsize=7
                 )
             )
+        ax_errors.set_xticks(sorted(set(ns)))
         ax_errors.set_xlabel("driven joints n")
         ax_errors.set_ylabel(f"max P_e on {data['environment']} [mm]")
         ax_errors.grid(alpha=0.3, which="both")

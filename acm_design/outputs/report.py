@@ -48,6 +48,10 @@ Markdown, HTML and PNGs.  Keys:
   and ``before``/``after`` bounds and runs);
 * ``claims`` -- ``id``, statement, confirmed, evidence (a null figure comes
   with a ``note``);
+* ``joint_scaling`` -- :mod:`acm_design.studies.joint_scaling` on the reference arms
+  (the 3- and 6-joint PUMA 560, UR5, Panda): the parameters each method estimates and
+  its states per arm; the regressor's rank and the maximum hand errors only with
+  ``--joint-scaling`` (``errors_measured``);
 * ``figures`` -- the PNG file names;
 * ``environment`` -- ``command``, ``versions``, ``platform`` (system,
   architecture, C library; not the kernel build) and ``artifact``
@@ -78,7 +82,7 @@ timings and cache use beside the versions; ``/2`` keeps the stable part as
 ``simulation.acm_ctm_ratio`` to ``simulation.ratio`` and gives each claim an
 ``id``; later additions (``design.is_papers_design``,
 ``simulation.papers_design``, ``interpretations``, ``delay_sweep``,
-``tightest_guarantee``) only add
+``tightest_guarantee``, ``joint_scaling``) only add
 keys; ``/4`` renames ``design.settings.samples`` to ``search_samples`` (the
 option ``--samples`` of the worst-case searches became ``--search-samples``).
 
@@ -160,7 +164,13 @@ def prepare_out(out) -> Path:
 
 
 def write_report(
-    design: Design, out, formats=FORMATS, progress=None, command: str = "", settings=None
+    design: Design,
+    out,
+    formats=FORMATS,
+    progress=None,
+    command: str = "",
+    settings=None,
+    scaling: bool = False,
 ) -> dict:
     """Compute everything and write the report files into ``out``.
 
@@ -170,14 +180,15 @@ def write_report(
     folder behind.
 
     ``settings`` (:class:`~acm_design.simulation.runspec.SimSettings`) sets the
-    true arm's friction (default: none, the paper's model).
+    true arm's friction (default: none, the paper's model); ``scaling``
+    (``--joint-scaling``) adds the joint-scaling study's runs to its counts.
 
     Returns the results dict as written to ``results.json``, plus ``"run"``:
     the contents of ``run.json`` (date, timings, wall time, cache use).
     """
     out = prepare_out(out)
     wall = time.perf_counter()
-    report, runs = compute_results(design, progress, settings)
+    report, runs = compute_results(design, progress, settings, scaling)
     results = report.to_json()
     say = progress or (lambda _m: None)
     target = Path(os.path.realpath(out))

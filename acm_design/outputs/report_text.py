@@ -8,6 +8,7 @@ the results dict, so the Markdown and ``results.json`` agree by construction
 from __future__ import annotations
 
 from acm_design.outputs.document import Document
+from acm_design.outputs.joint_scaling import joint_scaling_section
 from acm_design.outputs.report_arm import arm_name, hand_text, is_paper_arm, joints_text
 from acm_design.outputs.report_fidelity import (
     delay_section,
@@ -46,6 +47,8 @@ def build_document(r: dict, figures: dict) -> Document:
     _guarantees(doc, r, figures)
     _simulations(doc, r, figures)
     baselines_section(doc, r, figures)
+    if r.get("joint_scaling"):  # the paper's "independent of the number of joints"
+        joint_scaling_section(doc, r["joint_scaling"])
     implementation_section(doc, r, figures)
     robustness_section(doc, r, figures)
     _sensitivity(doc, r)

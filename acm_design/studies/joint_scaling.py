@@ -20,6 +20,7 @@ numbers; the text, table and figure are :mod:`acm_design.outputs.joint_scaling`'
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -90,6 +91,14 @@ def parse_designs(text: str | None) -> list[str]:
         raise InputError(f"--designs = {text!r}: an empty entry")
     if len(set(names)) != len(names):
         raise InputError(f"--designs = {text!r}: a design named twice")
+    shipped = shipped_designs()
+    for name in names:
+        path = Path(name)
+        if name not in (PAPERS, *shipped) and not (path.suffix == ".toml" and path.is_file()):
+            raise InputError(
+                f"--designs = {text!r}: {name!r} is not {PAPERS}, an existing .toml file or a "
+                f"shipped design ({', '.join(shipped)})"
+            )
     return names
 
 
@@ -98,13 +107,17 @@ def load_named(name: str):
     return load_design() if name == PAPERS else load_design_file(name)
 
 
-def simulators(names, settings=None, compile: bool = True, progress=None) -> list:
+def simulators(names, settings=None, compile: bool = True, progress=None, toolchain=None):
     """``(name, Simulator)`` of each design (the designs checked, nothing compiled)."""
     return [
         (
             name,
             Simulator(
-                design=load_named(name), settings=settings, compile=compile, progress=progress
+                design=load_named(name),
+                settings=settings,
+                compile=compile,
+                progress=progress,
+                toolchain=toolchain,
             ),
         )
         for name in names
@@ -184,7 +197,12 @@ def arm_row(name: str, sim, environment: str, counts_only: bool) -> dict:
 
 
 def joint_scaling(
-    names=None, counts_only: bool = False, settings=None, compile: bool = True, progress=None
+    names=None,
+    counts_only: bool = False,
+    settings=None,
+    compile: bool = True,
+    progress=None,
+    toolchain=None,
 ) -> JointScaling:
     """Parameter and state counts of every method on each design's arm, and its runs.
 
@@ -200,6 +218,8 @@ def joint_scaling(
         Compiled closed loops (default) or CasADi's VM.
     progress : callable, optional
         ``progress(message)`` before each design's runs.
+    toolchain : Toolchain, optional
+        Compiler, flags, cache (default: from the environment variables).
 
     Returns
     -------
@@ -207,7 +227,9 @@ def joint_scaling(
         One row per design, ordered by n (then as named), and the :func:`findings`.
     """
     say = progress or (lambda _m: None)
-    sims = simulators(names or default_designs(), settings, compile, progress)
+    sims = simulators(
+        names or default_designs(), settings, compile and not counts_only, progress, toolchain
+    )
     proposed = sims[0][1].suite.proposed
     methods = list(sims[0][1].suite.methods)
     for name, sim in sims[1:]:

@@ -32,6 +32,12 @@ from acm_design.simulation.guarantees import theorem_check
 from acm_design.simulation.simulate import Simulator
 from acm_design.studies.claims import claims
 from acm_design.studies.delay_sweep import DelaySweep, delay_sweep, delay_sweep_jobs
+from acm_design.studies.joint_scaling import (
+    default_designs,
+    joint_scaling,
+    joint_scaling_jobs,
+    simulators,
+)
 from acm_design.studies.montecarlo import local_study_jobs, make_context, run_study
 from acm_design.studies.montecarlo_stats import summary_document
 from acm_design.studies.montecarlo_study import load_study, study_with
@@ -84,6 +90,7 @@ class ReportResults(JsonDocument):
     delay_sweep: dict | None
     tightest_guarantee: dict
     robustness: dict
+    joint_scaling: dict | None = None
 
 
 @dataclass
@@ -126,8 +133,9 @@ def robustness_study(sim):
     return run_study(robustness_context(sim), engine="local", batch=REPORT_MC_SAMPLES)
 
 
-def report_jobs(sim: Simulator, roles: Roles, papers: bool) -> list[tuple]:
-    """``(key, build)`` of every compiled Function the report runs, in the order it needs them.
+def report_jobs(sim: Simulator, roles: Roles, papers: bool, scaling: bool = False) -> list[tuple]:
+    """``(key, build)`` of every compiled Function the report runs, in the order it needs them
+    (``scaling``: also the runs of the joint-scaling study, last).
 
     :func:`compute_results` hands them to
     :meth:`~acm_design.simulation.codegen.ArtifactStore.prefetch` first, so the
@@ -145,14 +153,21 @@ def report_jobs(sim: Simulator, roles: Roles, papers: bool) -> list[tuple]:
     jobs += local_study_jobs(robustness_context(sim), batch=REPORT_MC_SAMPLES)
     methods = [roles.proposed, roles.baseline]
     jobs += rate_sweep_jobs(sim, roles.payload_env, methods, REPORT_RATES, "euler")
+    if scaling:
+        sims = simulators(
+            default_designs(), compile=sim.toolchain is not None, toolchain=sim.toolchain
+        )
+        jobs += joint_scaling_jobs(sims)
     return jobs
 
 
-def compute_results(design: Design, progress=None, settings=None):
+def compute_results(design: Design, progress=None, settings=None, scaling: bool = False):
     """Everything the report shows, as (:class:`ReportResults`, :class:`ReportRuns`).
 
     Each section's results come from a function of its own, called in the
-    report's order (the design analysis first, the sampling-rate study last).
+    report's order (the design analysis first, the sampling-rate study, then the
+    joint-scaling study last: its counts only, unless ``scaling`` -- then every
+    method's run on each reference arm too, whose libraries take minutes to compile).
 
     Raises
     ------
@@ -171,7 +186,8 @@ def compute_results(design: Design, progress=None, settings=None):
     t0 = time.perf_counter()
     papers = is_papers_design(design)
     on_demand, logged = len(STORE.built_on_demand), len(STORE.compile_log)
-    ahead = STORE.prefetch(report_jobs(sim, roles, papers), sim.toolchain, say)  # in the background
+    jobs = report_jobs(sim, roles, papers, scaling)
+    ahead = STORE.prefetch(jobs, sim.toolchain, say)  # in the background
     artifact = _build_artifacts(sim, roles)
     timings["build_s"] = time.perf_counter() - t0
 
@@ -191,6 +207,7 @@ def compute_results(design: Design, progress=None, settings=None):
     robust, robust_result = _robustness(sim, say, timings)
     tight = _tightest_guarantee(sim, store, say, timings)
     rates = timed("rate_sweep_s", _rate_study, sim, roles, say)
+    scaled = timed("joint_scaling_s", _joint_scaling, sim, scaling, say)
     results_dict = {
         "design": design_section(design, papers),
         "roles": roles.to_json(sim.suite),
@@ -216,6 +233,7 @@ def compute_results(design: Design, progress=None, settings=None):
         "delay_sweep": None if delays is None else delays.to_json(),
         "tightest_guarantee": tight,
         "robustness": robust,
+        "joint_scaling": scaled.to_json(),
     }
     results_dict["claims"] = claims(results_dict) if papers else []  # about the paper's design
     report = ReportResults(**results_dict)
@@ -515,4 +533,16 @@ def _rate_study(sim: Simulator, roles: Roles, say) -> RateSweep:
     say("sampling-rate study")
     return rate_sweep(
         sim, roles.payload_env, [roles.proposed, roles.baseline], REPORT_RATES, "euler"
+    )
+
+
+def _joint_scaling(sim: Simulator, scaling: bool, say):
+    """The joint-scaling study on the reference arms: the counts, and with ``scaling`` the
+    runs (compiled with the report's toolchain, or on the VM as the report's)."""
+    say("joint scaling: parameters estimated per arm" + (" and the runs" if scaling else ""))
+    return joint_scaling(
+        counts_only=not scaling,
+        compile=sim.toolchain is not None,
+        toolchain=sim.toolchain,
+        progress=say,
     )
