@@ -134,9 +134,9 @@ def verdict(data: dict) -> list[str]:
         ]
         owners = " and ".join(f"{m}'s" for m in fewer)
         than = f", fewer than {owners} on every arm" if fewer else ""
+        only = "; only its estimated parameters are independent of n" if f["independent"][p] else ""
         out.append(
-            f"{p}'s controller state does grow with n: {_span(states)} states in all{than}; "
-            "only its estimated parameters are independent of n."
+            f"{p}'s controller state does grow with n: {_span(states)} states in all{than}{only}."
         )
     if "max_pe" not in f:
         out.append(
