@@ -39,6 +39,7 @@ SECTIONS = [
     "Guarantees",
     "Simulations",
     "Baselines",
+    "Independent of the number of joints?",
     "Implementation",
     "Robustness",
     "Sensitivity",
@@ -457,6 +458,20 @@ def expected_tables(r):
         }
         for method, m in ds["methods"].items()
         for mode, runs in m["modes"].items()
+    }
+    js = r["joint_scaling"]  # the default report: the counts only
+    ex["Parameters estimated and controller states per arm"] = {
+        a["arm"]: {
+            "n": str(a["n"]),
+            "bodies": str(a["bodies"]),
+            "ACM estimated": str(a["methods"]["ACM"]["estimated"]),
+            "SL estimated": str(a["methods"]["SL"]["estimated"]),
+            "10 n": str(a["ten_per_link"]),
+            "ACM states": str(a["methods"]["ACM"]["states"]),
+            "PID states": str(a["methods"]["PID"]["states"]),
+            "SL states": str(a["methods"]["SL"]["states"]),
+        }
+        for a in js["arms"]
     }
     return ex
 
