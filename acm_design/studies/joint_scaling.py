@@ -30,6 +30,7 @@ from acm_design.errors import InputError
 from acm_design.files import JsonDocument
 from acm_design.model.dynamics import regressor_functions
 from acm_design.model.params import PARAMS_PER_LINK
+from acm_design.simulation.codegen import STORE
 from acm_design.simulation.simulate import Simulator
 
 #: the name of the experiments file's own design (the paper's: its arm and reference)
@@ -239,6 +240,8 @@ def joint_scaling(
                 f"({', '.join(sim.suite.methods)} against {', '.join(methods)})"
             )
     env = scaling_environment(sims[0][1])
+    if not counts_only:  # the compilers beside the runs, one per CPU (none on the VM)
+        STORE.prefetch(joint_scaling_jobs(sims), sims[0][1].toolchain, progress)
     arms = []
     for name, sim in sims:
         if not counts_only:
