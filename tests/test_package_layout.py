@@ -5,6 +5,7 @@ from __future__ import annotations
 import ast
 import re
 import sys
+import tokenize
 from pathlib import Path
 
 import pytest
@@ -266,11 +267,28 @@ def literal_joint_counts(root: Path) -> list[tuple[str, str]]:
         rel = path.relative_to(root).as_posix()
         if path.stem in SPATIAL and rel.startswith("model/"):
             continue
-        for line in path.read_text(encoding="utf-8").splitlines():
-            code = line.split("#", 1)[0]
+        for code in _code_lines(path):
             if JOINT_COUNT.search(code):
                 found.append((rel, code.strip()))
     return found
+
+
+def _code_lines(path: Path) -> list[str]:
+    """The module's lines with its strings (docstrings, messages) and comments blanked."""
+    lines = path.read_text(encoding="utf-8").splitlines()
+    blank = [list(line) for line in lines]
+    with open(path, "rb") as fh:
+        for tok in tokenize.tokenize(fh.readline):
+            if tok.type in (tokenize.STRING, tokenize.COMMENT) or tok.type == getattr(
+                tokenize, "FSTRING_MIDDLE", -1
+            ):
+                (r0, c0), (r1, c1) = tok.start, tok.end
+                for r in range(r0, r1 + 1):
+                    row = blank[r - 1]
+                    start = c0 if r == r0 else 0
+                    end = c1 if r == r1 else len(row)
+                    row[start:end] = " " * (end - start)
+    return ["".join(row) for row in blank]
 
 
 def test_no_literal_joint_count():
