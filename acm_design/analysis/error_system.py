@@ -12,6 +12,7 @@ Lyapunov equation ``A^T P + P A = -Q`` (2.5) (the solver python-control's
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -155,10 +156,26 @@ def lyapunov_p(A: np.ndarray, Q: np.ndarray) -> np.ndarray:
     ndarray (m, m)
         P (symmetric to round-off).
     """
-    m = A.shape[0]
+    A = np.ascontiguousarray(A, dtype=float)
+    Q = np.ascontiguousarray(Q, dtype=float)
+    return _kronecker_solution(A.shape, A.tobytes(), Q.tobytes()).copy()
+
+
+@lru_cache(maxsize=64)
+def _kronecker_solution(shape: tuple, a_bytes: bytes, q_bytes: bytes) -> np.ndarray:
+    """:func:`lyapunov_p` of the bytes of A and Q, kept: the solve costs O((3n)^6).
+
+    Every run of the ACM solves (2.5) for its parameter P
+    (:meth:`~acm_design.controllers.acm.ACM.parameter_values`); for the 7-joint
+    Panda the 441 x 441 solve took about 35 ms, more than the compiled run
+    itself.  The same A and Q give the same P to the last bit, solved once.
+    """
+    m = shape[0]
+    A = np.frombuffer(a_bytes, dtype=float).reshape(shape)
+    Q = np.frombuffer(q_bytes, dtype=float).reshape(shape)
     eye = np.eye(m)
     kronecker = np.kron(eye, A.T) + np.kron(A.T, eye)
-    vec_p = np.linalg.solve(kronecker, -np.asarray(Q, dtype=float).reshape(-1, order="F"))
+    vec_p = np.linalg.solve(kronecker, -Q.reshape(-1, order="F"))
     return vec_p.reshape(m, m, order="F")
 
 

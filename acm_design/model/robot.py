@@ -173,8 +173,9 @@ class RobotModel:
         return out if isinstance(out, (ca.SX, ca.MX)) else float(np.asarray(out).reshape(()))
 
     def inertia(self, q):
-        """Inertia matrix D(q) of (3.1), n x n [kg m^2]."""
-        return self._call("inertia", as_joint_vector(q, self.n, "q"))
+        """Inertia matrix D(q) of (3.1), n x n [kg m^2] (a 1 x 1 matrix for one joint)."""
+        D = self._call("inertia", as_joint_vector(q, self.n, "q"))
+        return D if isinstance(D, (ca.SX, ca.MX)) else D.reshape(self.n, self.n)
 
     def inertias(self, qs) -> list[np.ndarray]:
         """D(q) of (3.1) at each column of ``qs`` (n x k) [kg m^2]: one mapped call."""
