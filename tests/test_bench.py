@@ -14,10 +14,11 @@ import numpy as np
 import pytest
 
 from acm_design.cli import main
+from acm_design.model.robot import load_model
 from acm_design.outputs import bench_text
 from acm_design.simulation.closed_loop import LoopLayout, chunk_function
 from acm_design.simulation.simulate import Simulator
-from acm_design.studies import bench, bench_rtb
+from acm_design.studies import bench, bench_pinocchio, bench_rtb, bench_scaling, bench_timing
 from acm_design.studies.bench_startup import step_instructions
 from acm_design.studies.bench_textbook import textbook_step
 
@@ -30,7 +31,10 @@ REDUCED = {
     "compile": False,
     "explorer_moves": 1,
     "montecarlo_samples": 0,
+    "scaling": None,  # its own tests below
 }
+#: the scaling study on the Panda with 1 and 2 driven joints only
+SMALL = bench_scaling.ScalingPlan(joints=(1, 2), shipped=())
 
 
 def _no_constants(name):
@@ -225,3 +229,78 @@ def test_every_section_of_a_full_bench_is_formatted(capsys, reduced_cli):
         "the fixed start-up of 0.05 s left out) 0.50x a single run",
     ):
         assert part in text, part
+
+
+@pytest.mark.parametrize(
+    "name,locked",
+    [
+        ("puma560", None),  # standard DH, joints 4-6 frozen, armature on
+        ("puma560_6dof", None),
+        ("ur5", None),
+        ("panda", None),
+        ("panda", {"panda_joint7": 0.5, "panda_joint6": 1.2}),  # locked beyond the file's
+    ],
+)
+def test_pinocchio_model_is_the_same_arm(name, locked):
+    """Pinocchio's aba and rnea equal D^-1 (tau - N) and D qdd + N to 1e-9 (what is timed)."""
+    pin = pytest.importorskip("pinocchio")
+    ours = load_model(name, locked=locked)
+    theirs = bench_pinocchio.pinocchio_arm(pin, ours, locked)
+    assert theirs.nv == ours.n
+    agree = bench_pinocchio.agreement(pin, theirs, ours)
+    assert agree["agrees"] and agree["forward"] < 1e-9 and agree["inverse"] < 1e-9, agree
+
+
+def test_scaling_study_rows():
+    """The study's structure on 1 and 2 joints (VM, 50 ms): rows, agreement, counts, text."""
+    pytest.importorskip("pinocchio")
+    r = bench_scaling.scaling_figures(SMALL, repeats=1, horizon=0.05, compile=False)
+    assert [row["n"] for row in r["rows"]] == [1, 2]
+    assert [row["arm"] for row in r["rows"]] == ["panda 1", "panda 1-2"]
+    for row in r["rows"]:
+        pin = row["pinocchio"]
+        assert pin["skipped"] is None and pin["agreement"]["agrees"], pin
+        assert max(pin["agreement"]["forward"], pin["agreement"]["inverse"]) < 1e-9
+        assert pin["rhs_s"] > 0 and row["ratio"] > 0 and row["rhs_us"] > 0
+        assert row["compiled"] is False and row["c_kB"] > 10 and not row["target"]
+    one, two = r["rows"]
+    for key in ("forward_dynamics_instructions", "inverse_dynamics_instructions"):
+        assert 0 < one[key] < two[key], key
+    assert one["step_instructions"]["plain"] < two["step_instructions"]["plain"]
+    assert r["steps"] == 100 and r["targets_not_slower"] is None  # no shipped arm measured
+    text = bench_text.format_scaling({"scaling": r, "machine": bench_timing.machine(None, None)})
+    assert "panda 1-2" in text and "symbolic solve" in text and "not measured" in text
+    json.dumps(r, allow_nan=False)
+
+
+def test_family_arm_locks_the_rest_at_the_reference_start(tmp_path):
+    arm = bench_scaling.family_arm(2, tmp_path)
+    model = arm.design.true_arm()
+    assert model.n == 2 and arm.locked["panda_joint4"] == pytest.approx(np.radians(-135))
+    assert set(arm.locked) == {f"panda_joint{j}" for j in range(3, 8)}
+    full = bench_scaling.family_arm(load_model("panda").n, tmp_path)
+    assert full.target and full.locked == {} and full.label == "panda"
+
+
+def test_without_pinocchio_its_figures_are_skipped(monkeypatch):
+    monkeypatch.setitem(sys.modules, "pinocchio", None)
+    plan = bench_scaling.ScalingPlan(joints=(1,), shipped=())
+    r = bench_scaling.scaling_figures(plan, repeats=1, horizon=0.01, compile=False)
+    assert r["pinocchio"] == {"version": None, "skipped": bench_pinocchio.PINOCCHIO_MISSING}
+    row = r["rows"][0]
+    assert (
+        row["pinocchio"] == {"skipped": bench_pinocchio.PINOCCHIO_MISSING} and row["ratio"] is None
+    )
+    text = bench_text.format_scaling({"scaling": r, "machine": bench_timing.machine(None, None)})
+    assert "Pinocchio skipped: " + bench_pinocchio.PINOCCHIO_MISSING in text
+
+
+def test_scaling_only_command(capsys, monkeypatch):
+    """``bench --scaling-only --json``: the study's document alone (here one joint)."""
+    small = bench_scaling.ScalingPlan(joints=(1,), shipped=())
+    original = bench_scaling.scaling_document
+    monkeypatch.setattr(bench_scaling, "scaling_document", lambda **kw: original(**kw, plan=small))
+    assert main(["bench", "--scaling-only", "--repeats", "1", "--json"]) == 0
+    r = _parse(capsys.readouterr().out)
+    assert set(r) == {"scaling", "machine"} and r["scaling"]["rows"][0]["n"] == 1
+    assert r["machine"]["cpus"] >= 1

@@ -12,16 +12,25 @@ from acm_design.commands.common import print_json, stderr_progress
 from acm_design.limits import check_number
 from acm_design.outputs.bench_explorer import explorer_latency
 from acm_design.outputs.bench_export_c import exported_step
-from acm_design.outputs.bench_text import format_bench
+from acm_design.outputs.bench_text import format_bench, format_scaling
 from acm_design.studies import bench as bench_study
+from acm_design.studies import bench_scaling
 
 #: what the benchmark times of ``outputs/`` (a study never imports it)
 PROBES = bench_study.RendererProbes(explorer=explorer_latency, exported_c=exported_step)
 
 
 def cmd_bench(args) -> int:
-    """``acm-design bench``: compiled vs VM vs a Python RK4 loop over roboticstoolbox-python."""
+    """``acm-design bench``: compiled vs VM vs a Python RK4 loop over roboticstoolbox-python
+    (``--scaling-only``: the compiled run against n beside Pinocchio, alone)."""
     repeats = check_number(args.repeats, "repeats", "--repeats")
+    if args.scaling_only:
+        doc = bench_scaling.scaling_document(repeats=repeats, progress=stderr_progress)
+        if args.json:
+            print_json(doc)
+        else:
+            print(format_scaling(doc))
+        return 0
     result = bench_study.run_bench(repeats=repeats, progress=stderr_progress, probes=PROBES)
     if args.json:
         print_json(result.to_json())

@@ -377,4 +377,11 @@ BENCH_OPTIONS = (
             1, 1000, integer=True, why="timed runs per benchmark variant", where="`bench --repeats`"
         ),
     ),
+    Option(
+        "scaling_only",
+        "--scaling-only",
+        "flag",
+        "time only the compiled run against n (the Panda with 1 to 7 joints, the PUMA, the UR5) "
+        "beside Pinocchio (about 15 s warm)",
+    ),
 )

@@ -326,6 +326,67 @@ def _montecarlo_lines(r: dict) -> list[str]:
     return lines
 
 
+def _scaling_row(row: dict) -> str:
+    """One arm of the study against n: times, Pinocchio's, instructions, size of the C."""
+    pin = row["pinocchio"]
+    theirs = "--" if pin.get("rhs_s") is None else f"{pin['rhs_s'] * 1e6:.2f}"
+    ratio = "--" if row["ratio"] is None else f"{row['ratio']:.2f}"
+    return (
+        f"    {row['arm']:<13} {row['n']:>2} {_ms(row['run_s'], 9)} {row['rhs_us']:9.2f} "
+        f"{theirs:>10} {ratio:>6} {row['step_instructions']['plain']:>9,} "
+        f"{row['forward_dynamics_instructions']:>8,} {row['inverse_dynamics_instructions']:>7,} "
+        f"{row['c_kB']:7.0f}"
+    )
+
+
+def _scaling_lines(r: dict) -> list[str]:
+    """The compiled run and one right-hand side against n, beside Pinocchio's rnea + aba.
+
+    Parameters
+    ----------
+    r : dict
+        The benchmark's document.
+
+    Returns
+    -------
+    list of str
+        The section's lines (none when the study was not run).
+    """
+    sc = r.get("scaling")
+    if not sc:
+        return []
+    pin = sc["pinocchio"]
+    where = (
+        f"Pinocchio {pin['version']}: rnea + aba per call pair from Python, after both "
+        "dynamics agreed to 1e-9"
+        if pin["skipped"] is None
+        else f"Pinocchio skipped: {pin['skipped']}"
+    )
+    verdict = {None: "not measured", True: "yes", False: "NO"}[sc["targets_not_slower"]]
+    lines = [
+        f"  against n ({sc['experiment']}, {sc['steps']} RK4 steps, 4 right-hand sides each; "
+        f"{where})",
+        "    arm            n  run [ms]  RHS [us] Pinocchio  ratio  step [SX]  D^-1(..)     RNE "
+        " C [kB]",
+    ]
+    lines += [_scaling_row(row) for row in sc["rows"]]
+    skipped = {row["pinocchio"]["skipped"] for row in sc["rows"]} - {None, pin["skipped"]}
+    lines += [f"    Pinocchio skipped: {why}" for why in sorted(skipped)]
+    lines.append(
+        "    RHS: the run over 4 x steps (controller, arm, reference, signals, chunk calls); "
+        "step, D^-1(..), RNE: SX instructions"
+    )
+    lines.append(
+        "      of one RK4 step, of the forward dynamics and of the inverse dynamics; C: the "
+        "generated C of the chunk"
+    )
+    lines.append(
+        f"    forward dynamics: {sc['forward_dynamics']}; the shipped design files' arms no "
+        f"slower per RHS than Pinocchio: {verdict}"
+    )
+    return lines
+
+
 def _method_lines(r: dict) -> list[str]:
     """The per-method table: size of the C, compile, build and one warm run.
 
@@ -407,6 +468,7 @@ SECTIONS = (
     _startup_lines,
     _report_lines,
     _montecarlo_lines,
+    _scaling_lines,
     _method_lines,
     _target_lines,
     _machine_lines,
@@ -428,3 +490,20 @@ def format_bench(r: dict) -> str:
         Lines for a terminal, :data:`SECTIONS` in order.
     """
     return "\n".join(line for section in SECTIONS for line in section(r))
+
+
+def format_scaling(r: dict) -> str:
+    """``acm-design bench --scaling-only`` as text: the study against n and the machine.
+
+    Parameters
+    ----------
+    r : dict
+        :func:`~acm_design.studies.bench_scaling.scaling_document`'s document.
+
+    Returns
+    -------
+    str
+        Lines for a terminal.
+    """
+    lines = ["acm-design bench --scaling-only: the compiled closed loop against n"]
+    return "\n".join(lines + _scaling_lines(r) + _machine_lines(r))

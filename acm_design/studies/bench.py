@@ -15,7 +15,9 @@ method of the experiments file (in a fresh cache folder: graph, size of the
 generated C, compile time), one warm run per method and all the paper's
 experiments warm, the start-up and build figures
 (:mod:`acm_design.studies.bench_startup`), batch and Monte Carlo throughput
-(:mod:`acm_design.studies.montecarlo_bench`), and what the command's
+(:mod:`acm_design.studies.montecarlo_bench`), the compiled run against the
+number of joints beside Pinocchio (:mod:`acm_design.studies.bench_scaling`),
+and what the command's
 :class:`RendererProbes` time of ``outputs/``: the exported C step and the
 explorer's slider-move latency.  :func:`run_bench` returns a
 :class:`BenchResult`; its text is :func:`acm_design.outputs.bench_text.format_bench`.
@@ -24,15 +26,12 @@ Speed is measured here, never asserted in tests.
 
 from __future__ import annotations
 
-import os
-import platform
 import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-import casadi as ca
 import numpy as np
 
 from acm_design.simulation.closed_loop import chunk_function
@@ -40,6 +39,7 @@ from acm_design.simulation.codegen import Toolchain, compiled, generate_c
 from acm_design.simulation.runspec import SimSettings
 from acm_design.simulation.simulate import Simulator
 from acm_design.studies.bench_rtb import RTB_STEPS, rtb_baseline
+from acm_design.studies.bench_scaling import ALL_ARMS, ScalingPlan, scaling_figures
 from acm_design.studies.bench_startup import (
     REPORT_TARGETS_S,
     TARGETS_S,
@@ -48,7 +48,7 @@ from acm_design.studies.bench_startup import (
     startup_seconds,
     step_instructions,
 )
-from acm_design.studies.bench_timing import EXPERIMENT, timed
+from acm_design.studies.bench_timing import EXPERIMENT, load_average, machine, timed
 from acm_design.studies.montecarlo_bench import montecarlo_figures
 
 #: the local Monte Carlo study's runs per second to reach: twice the 55 runs/s measured when
@@ -110,6 +110,9 @@ class BenchResult:
     report : dict or None
         ``acm-design report`` with an empty compile cache and warm
         (:func:`~acm_design.studies.bench_startup.report_seconds`).
+    scaling : dict or None
+        The compiled run and one RHS against n, beside Pinocchio's rnea + aba
+        (:func:`~acm_design.studies.bench_scaling.scaling_figures`).
     all_experiments, all_warm_s
         The paper's experiments, and all of them run warm.
     machine, targets : dict
@@ -135,6 +138,7 @@ class BenchResult:
     startup: dict | None
     step_instructions: dict
     report: dict | None
+    scaling: dict | None
     all_experiments: int
     all_warm_s: float
     agreement: dict
@@ -380,42 +384,6 @@ def _feature_figures(
     return {"exported_c": c_step, "explorer": explorer, "montecarlo": montecarlo}
 
 
-def _load() -> float | None:
-    """The machine's 1-minute load average (None where the platform has none)."""
-    try:
-        return round(os.getloadavg()[0], 2)
-    except (AttributeError, OSError):
-        return None
-
-
-def _machine(sim: Simulator, rtb_version) -> dict:
-    """Where the benchmark ran: CPUs, platform, the libraries' versions, the C toolchain.
-
-    Parameters
-    ----------
-    sim : Simulator
-        The benchmark's simulator (its toolchain, None without a C compiler).
-    rtb_version : str or None
-        roboticstoolbox-python's version (None when it was not used).
-
-    Returns
-    -------
-    dict
-        The :class:`BenchResult` field ``machine``.
-    """
-    tc = sim.toolchain
-    return {
-        "cpus": os.cpu_count(),
-        "platform": platform.platform(),
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "casadi": ca.__version__,
-        "roboticstoolbox": rtb_version,
-        "compiler": None if tc is None else tc.compiler,
-        "cflags": None if tc is None else " ".join(tc.cflags),
-    }
-
-
 def _below(figure: dict | None, key: str, limit: float):
     """``figure[key] < limit``, or None when the figure was not measured."""
     return None if not figure or key not in figure else figure[key] < limit
@@ -457,6 +425,7 @@ def _targets(figures: dict) -> dict:
         f"local study>={LOCAL_RUNS_TARGET:g} runs/s": None
         if rate is None
         else rate >= LOCAL_RUNS_TARGET,
+        "shipped arms' RHS<=pinocchio": (figures["scaling"] or {}).get("targets_not_slower"),
     }
 
 
@@ -492,7 +461,7 @@ def _bench_result(sim: Simulator, repeats: int, rows, is_compiled: bool, figures
         compile_s=None if acm is None else acm["compile_s"],
         build_total_s=None if acm is None else acm["build_s"],
         methods=rows,
-        machine=_machine(sim, figures["rtb"]["version"]),
+        machine=machine(sim.toolchain, figures["rtb"]["version"]),
         targets=_targets(figures),
         **figures,
     )
@@ -509,6 +478,7 @@ def run_bench(
     montecarlo_samples: int = 1000,
     probes: RendererProbes | None = None,
     report: bool = True,
+    scaling: ScalingPlan | None = ALL_ARMS,
 ) -> BenchResult:
     """All figures of the benchmark (module doc).
 
@@ -541,6 +511,8 @@ def run_bench(
     report : bool
         Time ``acm-design report`` cold and warm (the full horizon only; about
         a minute).
+    scaling : ScalingPlan or None
+        The arms of the study against n (None skips it; about 15 s warm).
 
     Returns
     -------
@@ -549,7 +521,7 @@ def run_bench(
         figures that were not measured are None (never NaN).
     """
     say = progress or (lambda _m: None)
-    load_before = _load()
+    load_before = load_average()
     settings = SimSettings() if horizon is None else SimSettings(horizon=horizon)
     sim = Simulator(settings=settings, compile=compile, progress=say)
     methods = list(sim.suite.methods) if methods is None else sim.suite.check_methods(methods)
@@ -567,7 +539,10 @@ def run_bench(
         single_s=loop["compiled_s"],
     )
     timed_report = report_seconds(say) if report and horizon is None else None
-    figures = {**loop, **suite, **features, "report": timed_report}
+    against_n = (
+        None if scaling is None else scaling_figures(scaling, repeats, horizon, compile, say)
+    )
+    figures = {**loop, **suite, **features, "report": timed_report, "scaling": against_n}
     result = _bench_result(sim, repeats, rows, is_compiled, figures)
-    load = {"load_before": load_before, "load_after": _load()}  # 1-minute load averages
+    load = {"load_before": load_before, "load_after": load_average()}  # 1-minute load averages
     return replace(result, machine={**result.machine, **load})
