@@ -9,7 +9,9 @@ import pytest
 
 from acm_design.analysis import analyze, format_text
 from acm_design.analysis.checks import AnalysisDocument
+from acm_design.analysis.checks_text import format_stages
 from acm_design.analysis.design import load_design
+from acm_design.analysis.environments import UncertaintyStore
 from acm_design.cli import main
 from acm_design.errors import InputError
 
@@ -58,6 +60,7 @@ def test_json_keys_stable(capsys):
         "checks",
         "passed",
         "status",
+        "stages",  # the command's: the wall time of each stage (not the document's)
     }
     assert data["passed"] is True and data["status"] == "all checks pass"
     assert len(data["poles"]["values"]) == 9
@@ -148,6 +151,7 @@ def test_analyze_json_is_the_document(capsys, paper):
     """``analyze --json`` prints exactly the analysis's document."""
     assert main(["analyze", "--search-samples", "3000", "--json"]) == 0
     printed = json.loads(capsys.readouterr().out)
+    assert [s["key"] for s in printed.pop("stages")] == [s.key for s in paper.stages]
     assert printed == paper.to_json()
     assert AnalysisDocument.from_json(printed) == paper.to_document()
 
@@ -156,6 +160,63 @@ def test_a_failing_analysis_document_comes_back(capsys):
     """A design that fails (sections not computed: null) round-trips as well."""
     assert main(["analyze", "--search-samples", "500", "--kv", "-1", "--json"]) == 1
     printed = json.loads(capsys.readouterr().out)
+    assert printed.pop("stages")[0]["key"] == "error_system"
     doc = AnalysisDocument.from_json(printed)
     assert doc.passed is False and doc.lyapunov is None and doc.theorem_2_1 is None
     assert doc.to_json() == printed
+
+
+#: the analysis' stages in order (those of the uncertainty constants one level down)
+STAGE_KEYS = [
+    ("error_system", 0),
+    ("lyapunov", 0),
+    ("models", 0),
+    ("box", 0),
+    ("uncertainty", 0),
+    ("uncertainty_expressions", 1),
+    ("uncertainty_joints", 1),
+    ("uncertainty_sampling", 1),
+    ("uncertainty_refinement", 1),
+    *((f"refine_{k}", 2) for k in ("DinvdD", "Dinv_max", "Dinv_min", "b3", "b4", "lemma_3_1")),
+    ("bounds", 0),
+    ("remarks", 0),
+]
+
+
+def test_every_stage_is_timed_with_what_it_did(paper):
+    """The stages' times (issue 20.6), their sample counts and what the refinement improved."""
+    assert [(s.key, s.depth) for s in paper.stages] == STAGE_KEYS
+    by_key = {s.key: s for s in paper.stages}
+    assert all(s.seconds >= 0 for s in paper.stages)
+    assert by_key["uncertainty_sampling"].detail == "3000 samples of the 2-D box, 6 worst cases"
+    assert by_key["uncertainty_joints"].detail == "2 of 3 searched (q1 held)"
+    assert by_key["box"].detail == "trajectory, margin 5 deg"
+    parts = sum(s.seconds for s in paper.stages if s.depth == 1)
+    assert parts <= by_key["uncertainty"].seconds
+    refined = [s for s in paper.stages if s.depth == 2]
+    worst = paper.uncertainty.worst
+    for s in refined:  # each says what IPOPT made of its best sample
+        w = worst[s.key.removeprefix("refine_")]
+        assert ("refined to" in s.detail) == w.refined, (s, w)
+    better = sum(w.refined for w in worst.values())
+    assert by_key["uncertainty_refinement"].detail.endswith(f"{better} of 6")
+    assert "stages" not in paper.to_json() and "stages" not in json.dumps(paper.to_json())
+    text = format_stages(paper)
+    assert (
+        "global sampling" in text
+        and "3000 samples" in text
+        and text.splitlines()[-1].split()[0] == "total"
+    )
+
+
+def test_kept_constants_are_not_timed_again():
+    """A second analysis from the same store reuses the constants and says so."""
+    store = UncertaintyStore()
+    design = load_design(search_samples=300, refine_starts=1)
+    first = analyze(design, store=store)
+    again = analyze(design, store=store)
+    assert again.uncertainty is first.uncertainty
+    stage = next(s for s in again.stages if s.key == "uncertainty")
+    assert stage.detail == "kept from an earlier computation"
+    assert not any(s.key.startswith("refine_") for s in again.stages)
+    assert first.to_json() == again.to_json()  # the stages never enter the document

@@ -23,11 +23,17 @@ checks pass and :meth:`Analysis.failure` gives the one-line summary that
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from acm_design.analysis.bounds import TheoremBounds, theorem_bounds
+from acm_design.analysis.checks_json import (
+    jsonable,
+    remark_3_4_dict,
+    remark_3_5_dict,
+    uncertainty_dict,
+)
 from acm_design.analysis.checks_text import format_text
 from acm_design.analysis.compensator import Remark34, Remark35, check_remark_3_4, check_remark_3_5
 from acm_design.analysis.design import Design, check_dimensions, is_diagonal
@@ -40,6 +46,7 @@ from acm_design.analysis.error_system import (
     hurwitz_hints,
     solve_lyapunov,
 )
+from acm_design.analysis.stages import Stage, run_stage
 from acm_design.analysis.uncertainty import UncertaintyConstants
 from acm_design.errors import InputError
 from acm_design.files import JsonDocument
@@ -162,6 +169,9 @@ class Analysis:
         K_p and K_v symmetric positive definite, as (3.11) requires.
     remark_3_4, remark_3_5 : Remark34, Remark35 or None
         The compensator checks (3.5 only for diagonal gains).
+    stages : tuple of Stage
+        The wall time of each stage and what it did
+        (:mod:`acm_design.analysis.stages`; never part of the document).
     """
 
     design: Design
@@ -177,6 +187,7 @@ class Analysis:
     remark_3_4: Remark34
     remark_3_5: Remark35 | None
     gains_positive_definite: bool = True
+    stages: tuple = field(default=(), repr=False, compare=False)
 
     @property
     def passed(self) -> bool:
@@ -349,12 +360,12 @@ class Analysis:
                 "lambda_max_P": ly.lambda_max_P,
                 "lambda_min_PinvQ": ly.lambda_min_PinvQ,
             },
-            uncertainty=_uncertainty_dict(self.uncertainty),
+            uncertainty=uncertainty_dict(self.uncertainty),
             theorem_2_1=None if self.bounds is None else self.bounds.to_json(),
             passed=self.passed,
             status="all checks pass" if self.passed else self.failure(),
-            remark_3_4=_remark_3_4_dict(self.remark_3_4),
-            remark_3_5=None if self.remark_3_5 is None else _remark_3_5_dict(self.remark_3_5),
+            remark_3_4=remark_3_4_dict(self.remark_3_4),
+            remark_3_5=None if self.remark_3_5 is None else remark_3_5_dict(self.remark_3_5),
             checks=[
                 {"ref": ref, "statement": s, "passed": bool(ok), "detail": d}
                 for ref, s, ok, d in self.checks()
@@ -370,61 +381,14 @@ class Analysis:
         """``to_json()["design"]``: gains (3.9)-(3.11), adaptive law, models, search box."""
         u, g = self.uncertainty, self.design.gains
         return {
-            "gains": {k: _jsonable(v) for k, v in g.describe().items()},
-            "adaptive": {k: _jsonable(v) for k, v in self.design.adaptive.describe().items()},
+            "gains": {k: jsonable(v) for k, v in g.describe().items()},
+            "adaptive": {k: jsonable(v) for k, v in self.design.adaptive.describe().items()},
             "true_model": self.true_model.describe(),
             "nominal_model": self.nominal_model.describe(),
             "box_deg": u.box_deg.tolist(),
             "searched_joints": [j + 1 for j in u.searched],
             "Q_note": "the paper does not state Q; default identity",
         }
-
-
-def _uncertainty_dict(u: UncertaintyConstants) -> dict:
-    """``Analysis.to_json()["uncertainty"]``: c, b1-b4, theta and their worst cases."""
-    return {
-        "c": u.c,
-        "b1": u.b1,
-        "b2": u.b2,
-        "b3": u.b3,
-        "b4": u.b4,
-        "theta": u.theta.tolist() if u.assumption_3_1 else None,
-        "theta_norm": float(np.linalg.norm(u.theta)) if u.assumption_3_1 else None,
-        "lemma_3_1_min": u.lemma_3_1_min,
-        "assumption_3_1": u.assumption_3_1,
-        "assumption_2_2": u.assumption_2_2,
-        "worst": {k: w.to_json() for k, w in u.worst.items()},
-    }
-
-
-def _remark_3_4_dict(r4: Remark34) -> dict:
-    """``Analysis.to_json()["remark_3_4"]``: K1-K3 of (3.22)-(3.23) and the PID/PD limits."""
-    return {
-        "K1": r4.K1.tolist(),
-        "K2": r4.K2.tolist(),
-        "K3": r4.K3.tolist(),
-        "max_relative_error": r4.max_relative_error,
-        "gains_error": r4.gains_error,
-        "holds": r4.holds,
-        "pid_limit": {k: v.tolist() for k, v in r4.pid_limit.items()},
-        "pd_limit": {k: v.tolist() for k, v in r4.pd_limit.items()},
-    }
-
-
-def _remark_3_5_dict(r5: Remark35) -> dict:
-    """``Analysis.to_json()["remark_3_5"]``: the errors of the characteristic polynomial."""
-    return {
-        "coefficient_error": r5.coefficient_error,
-        "pole_error": r5.pole_error,
-        "pole_tolerance": r5.pole_tolerance,
-        "holds": r5.holds,
-    }
-
-
-def _jsonable(value):
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    return value
 
 
 def analysed_models(design: Design, base: RobotModel | None = None):
@@ -472,19 +436,26 @@ def analyze(design: Design, progress=None, store: UncertaintyStore | None = None
     """
     say = progress or (lambda _msg: None)
     gains, adaptive = design.gains, design.adaptive
+    stages: list[Stage] = []
     say("poles of A (Assumption 2.1)")
-    poles = check_poles(gains)
-    gains_pd = _gains_positive_definite(gains)
-    A, B = error_system_matrices(gains)  # (3.17)
-    lyap = _lyapunov(A, adaptive.Q, poles, say)
-    true, nominal = analysed_models(design)
-    trajectory = load_trajectory(design.trajectory)
-    check_dimensions(design, true, trajectory)
+    poles, gains_pd, (A, B) = run_stage(
+        stages, "error_system", "error system (3.17), poles of A", _error_system, gains
+    )
+    lyap = run_stage(
+        stages, "lyapunov", "Lyapunov equation (2.5)", _lyapunov, A, adaptive.Q, poles, say
+    )
+    true, nominal, trajectory = run_stage(
+        stages, "models", "true arm, nominal model, reference", _models, design
+    )
     say("uncertainty constants (sampling + IPOPT)")
-    store = store or UncertaintyStore()
-    unc = store.constants(true, nominal, design.settings, trajectory)
-    bounds = _bounds(adaptive, lyap, unc)
+    unc = _uncertainty(
+        store or UncertaintyStore(), design.settings, true, nominal, trajectory, stages
+    )
+    bounds = run_stage(
+        stages, "bounds", "Theorem 2.1 constants (2.11)-(2.16)", _bounds, adaptive, lyap, unc
+    )
     diagonal = is_diagonal(gains.kp) and is_diagonal(gains.kv)
+    remarks = run_stage(stages, "remarks", "Remarks 3.4, 3.5", _remarks, gains, diagonal)
     return Analysis(
         design=design,
         true_model=true,
@@ -496,10 +467,59 @@ def analyze(design: Design, progress=None, store: UncertaintyStore | None = None
         lyapunov=lyap,
         uncertainty=unc,
         bounds=bounds,
-        remark_3_4=check_remark_3_4(gains),
-        remark_3_5=check_remark_3_5(gains) if diagonal else None,
+        remark_3_4=remarks[0],
+        remark_3_5=remarks[1],
         gains_positive_definite=gains_pd,
+        stages=tuple(stages),
     )
+
+
+def _uncertainty(store, settings, true, nominal, trajectory, stages: list):
+    """The uncertainty constants from ``store``, their stages appended to ``stages``."""
+    margin = f", margin {settings.box_margin_deg:g} deg" if settings.box == "trajectory" else ""
+    run_stage(
+        stages,
+        "box",
+        "search box",
+        store.box,
+        settings,
+        trajectory,
+        true,
+        detail=settings.box + margin,
+    )
+    kept = store.holds(true, nominal, settings, trajectory)
+    unc = run_stage(
+        stages,
+        "uncertainty",
+        "uncertainty constants (3.4)-(3.6)",
+        store.constants,
+        true,
+        nominal,
+        settings,
+        trajectory,
+        detail="kept from an earlier computation" if kept else "",
+    )
+    if not kept:
+        stages += [replace(st, depth=st.depth + 1) for st in unc.stages]
+    return unc
+
+
+def _error_system(gains):
+    """Assumption 2.1's poles, (3.11)'s definiteness and A, B of (3.17)."""
+    return check_poles(gains), _gains_positive_definite(gains), error_system_matrices(gains)
+
+
+def _models(design: Design):
+    """The analysed (true arm, nominal model) and the reference, their sizes checked."""
+    true, nominal = analysed_models(design)
+    trajectory = load_trajectory(design.trajectory)
+    check_dimensions(design, true, trajectory)
+    return true, nominal, trajectory
+
+
+def _remarks(gains, diagonal: bool):
+    """Remark 3.4, and Remark 3.5 for diagonal gains (None otherwise)."""
+    return check_remark_3_4(gains), check_remark_3_5(gains) if diagonal else None
 
 
 def _gains_positive_definite(gains) -> bool:

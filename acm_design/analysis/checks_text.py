@@ -4,7 +4,7 @@
 :func:`~acm_design.analysis.checks.analyze` -- the design, the poles of A
 (3.17), the Lyapunov P of (2.5), the uncertainty constants (3.4)-(3.6),
 (3.18), the constants of Theorem 2.1, Remark 3.4 -- then every check and the
-verdict.
+verdict; :func:`format_stages` the wall time of each stage (``analyze`` prints it after).
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from acm_design.analysis.design import is_diagonal
+from acm_design.analysis.uncertainty import WORST_CASES
 
 if TYPE_CHECKING:
     from acm_design.analysis.checks import Analysis
@@ -102,18 +103,10 @@ def _uncertainty_text(u: UncertaintyConstants) -> list[str]:
     lines = [f"Uncertainty constants over {box} deg"]
     if held:
         lines.append(f"  (joints {held} do not enter D, N: the search is {len(u.searched)}-D)")
-    labels = {
-        "DinvdD": ("max ||D^-1 dD|| = 1 - c", "(3.4)"),
-        "Dinv_min": ("b1 = min ||D^-1||", "(3.5)"),
-        "Dinv_max": ("b2 = max ||D^-1||", "(3.5)"),
-        "b3": ("b3 (Coriolis part)", "(3.6)"),
-        "b4": ("b4 (gravity part)", "(3.6)"),
-        "lemma_3_1": ("min 1 + lambda_m(sym E)", "(3.18)"),
-    }
     lines.append(
         f"  {'quantity':28s} {'eq.':7s} {'value':>12s} {'sampled':>12s}  attained at q [deg]"
     )
-    for key, (label, eq) in labels.items():
+    for key, (label, eq) in WORST_CASES.items():
         w = u.worst[key]
         where = ", ".join(f"{x:.2f}" for x in np.degrees(w.q))
         lines.append(f"  {label:28s} {eq:7s} {w.value:12.6g} {w.sampled:12.6g}  [{where}]")
@@ -163,3 +156,25 @@ def _checks_text(result: Analysis) -> list[str]:
         "verdict: " + ("all checks pass" if result.passed else "FAIL: " + result.failure())
     )
     return lines
+
+
+def format_stages(result: Analysis) -> str:
+    """The wall time of each stage of the analysis and what it did (``analyze``'s last section).
+
+    Parameters
+    ----------
+    result : Analysis
+        An analysis whose :attr:`~acm_design.analysis.checks.Analysis.stages` were timed.
+
+    Returns
+    -------
+    str
+        One line per stage (the refinement's worst cases indented below it), then the total.
+    """
+    lines = ["Stage times (wall clock; `analyze --json`: stages)"]
+    for st in result.stages:
+        label = ("  " * st.depth + st.label)[:40]
+        lines.append(f"  {label:40s} {st.seconds:8.3f} s  {st.detail}".rstrip())
+    total = sum(st.seconds for st in result.stages if st.depth == 0)
+    lines.append(f"  {'total':40s} {total:8.3f} s")
+    return "\n".join(lines)

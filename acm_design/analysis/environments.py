@@ -67,10 +67,9 @@ class UncertaintyStore:
             self._boxes[key] = search_box(settings, trajectory, true)
         return self._boxes[key]
 
-    def constants(self, true, nominal, settings, trajectory) -> UncertaintyConstants:
-        """c, b1-b4, theta of (true, nominal) over the settings' box (not strict on c)."""
-        box = self.box(settings, trajectory, true)
-        key = (
+    def _key(self, true, nominal, settings, box) -> tuple:
+        """Everything the constants depend on: both parameter vectors, the box, the sampling."""
+        return (
             true.parameters().tobytes(),
             nominal.parameters().tobytes(),
             true.arm.geometry_key(),
@@ -79,6 +78,16 @@ class UncertaintyStore:
             settings.refine_starts,
             settings.seed,
         )
+
+    def holds(self, true, nominal, settings, trajectory) -> bool:
+        """Whether :meth:`constants` of these arguments are computed already (kept)."""
+        box = self.box(settings, trajectory, true)
+        return self._key(true, nominal, settings, box) in self._done
+
+    def constants(self, true, nominal, settings, trajectory) -> UncertaintyConstants:
+        """c, b1-b4, theta of (true, nominal) over the settings' box (not strict on c)."""
+        box = self.box(settings, trajectory, true)
+        key = self._key(true, nominal, settings, box)
         if key not in self._done:
             self._done[key] = uncertainty_constants(
                 true,

@@ -24,11 +24,13 @@ the true minimum) that sampling plus refinement make tight.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import time
+from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
 
+from acm_design.analysis.stages import Stage, run_stage
 from acm_design.analysis.uncertainty_refine import (
     Refinement,
     refined_solutions,
@@ -39,6 +41,15 @@ from acm_design.model.robot import RobotModel
 
 #: p of Lemma 3.2: theta and phi of (3.19)-(3.21) have three entries
 P_THETA = 3
+#: the worst cases searched, in the order of the text: (label, equation)
+WORST_CASES = {
+    "DinvdD": ("max ||D^-1 dD|| = 1 - c", "(3.4)"),
+    "Dinv_min": ("b1 = min ||D^-1||", "(3.5)"),
+    "Dinv_max": ("b2 = max ||D^-1||", "(3.5)"),
+    "b3": ("b3 (Coriolis part)", "(3.6)"),
+    "b4": ("b4 (gravity part)", "(3.6)"),
+    "lemma_3_1": ("min 1 + lambda_m(sym E)", "(3.18)"),
+}
 
 
 @dataclass(frozen=True)
@@ -97,6 +108,9 @@ class UncertaintyConstants:
         Searched box [deg].
     searched : tuple of int
         0-based joints that enter D and N (the others are held fixed).
+    stages : tuple of Stage
+        How long each stage of the search took and what it did
+        (:mod:`acm_design.analysis.stages`; not compared, never in a document).
     """
 
     c: float
@@ -109,6 +123,7 @@ class UncertaintyConstants:
     worst: dict = field(repr=False)
     box_deg: np.ndarray = field(repr=False)
     searched: tuple = ()
+    stages: tuple = field(default=(), repr=False, compare=False)
 
     @property
     def assumption_3_1(self) -> bool:
@@ -241,19 +256,122 @@ def uncertainty_constants(
         If ``strict`` and max ||D^-1 ΔD|| >= 1 (Assumption 3.1 fails).
     """
     box = _checked_box(box, true.n)
-    sym = _symbols(true, nominal)
-    searched = _searched_joints([true, nominal], box)
+    stages = []
+    what = f"D, D^-1, D^-1 dD, dg, dN_c of {true.n} joints in q, u"
+    sym = run_stage(
+        stages, "uncertainty_expressions", "expressions (SX)", _symbols, true, nominal, detail=what
+    )
+    searched = run_stage(
+        stages,
+        "uncertainty_joints",
+        "joints that enter D, N",
+        _searched_joints,
+        [true, nominal],
+        box,
+        detail=lambda s: _joints_detail(s, true.n),
+    )
     mid = box.mean(axis=1)
+    what = f"{samples} samples of the {len(searched)}-D box, {len(WORST_CASES)} worst cases"
+    qs, us, at, measures = run_stage(
+        stages,
+        "uncertainty_sampling",
+        "global sampling",
+        _global_sampling,
+        sym,
+        box,
+        mid,
+        searched,
+        samples,
+        seed,
+        detail=what,
+    )
+    worst, refined = _refined_worst_cases(
+        sym, box, mid, searched, (qs, us, at, measures), refine_starts
+    )
+    constants = _constants(worst, box, searched, strict)
+    return replace(constants, stages=(*stages, *refined))
+
+
+def _joints_detail(searched, n: int) -> str:
+    """:attr:`Stage.detail` of the joints searched: how many, and those held."""
+    held = [f"q{j + 1}" for j in range(n) if j not in searched]
+    return f"{len(searched)} of {n} searched" + (f" ({', '.join(held)} held)" if held else "")
+
+
+def _global_sampling(sym, box, mid, searched, samples: int, seed: int):
+    """The dense samples, every measure at each of them, and the exact evaluator.
+
+    Returns
+    -------
+    tuple
+        ``(qs, us, at, measures)``: :func:`_sample_states`, :func:`_exact_values`,
+        :func:`_measures`.
+    """
     qs, us = _sample_states(box, mid, searched, samples, seed)
     sampled = _sampled_values(sym, qs, us)
     at = _exact_values(sym)
-    measures = _measures(at, *sampled)
+    return qs, us, at, _measures(at, *sampled)
+
+
+def _refined_worst_cases(sym, box, mid, searched, sampling, refine_starts: int):
+    """Each worst case from its best samples, refined by IPOPT; and the refinement's stages.
+
+    Parameters
+    ----------
+    sym : _Symbols
+        The searches' expressions.
+    box, mid : ndarray
+        The box [rad] and the held joints' angles.
+    searched : tuple of int
+        The searched joints.
+    sampling : tuple
+        :func:`_global_sampling`'s ``(qs, us, at, measures)``.
+    refine_starts : int
+        IPOPT starts per worst case.
+
+    Returns
+    -------
+    tuple
+        ``(worst, stages)``: {name: WorstCase}, and the refinement's
+        :class:`~acm_design.analysis.stages.Stage` followed by one per worst case.
+    """
+    qs, us, at, measures = sampling
+    start = time.perf_counter()
     refinement = refinement_problems(sym, box, mid, searched)
-    worst = {
-        name: _worst_case(name, measure, qs, us, at, refinement, refine_starts)
-        for name, measure in measures.items()
-    }
-    return _constants(worst, box, searched, strict)
+    worst, parts = {}, []
+    for name, measure in measures.items():
+        worst[name] = run_stage(
+            parts,
+            f"refine_{name}",
+            WORST_CASES[name][0],
+            _worst_case,
+            name,
+            measure,
+            qs,
+            us,
+            at,
+            refinement,
+            refine_starts,
+            detail=_refined_detail,
+        )
+    better = [WORST_CASES[k][0] for k, w in worst.items() if w.refined]
+    detail = (
+        f"IPOPT from the {refine_starts} best samples of each worst case; better than the "
+        f"samples: {len(better)} of {len(worst)}"
+        if refine_starts and refinement.k
+        else "none (sampling only)"
+    )
+    total = Stage(
+        "uncertainty_refinement", "refinement (IPOPT)", time.perf_counter() - start, detail
+    )
+    return worst, [total, *(replace(p, depth=1) for p in parts)]
+
+
+def _refined_detail(w: WorstCase) -> str:
+    """:attr:`Stage.detail` of one worst case: the best sample, and what IPOPT made of it."""
+    if w.refined:
+        return f"sampled {w.sampled:.6g}, refined to {w.value:.6g}"
+    return f"sampled {w.sampled:.6g}, kept (IPOPT found no better point)"
 
 
 def _checked_box(box, n: int) -> np.ndarray:

@@ -106,6 +106,7 @@ def cmd_trajectory(args) -> int:
 def cmd_analyze(args) -> int:
     """``acm-design analyze``: every design check and the Theorem 2.1 bounds."""
     from acm_design.analysis import analyze, format_text
+    from acm_design.analysis.checks_text import format_stages
 
     design = design_from_args(args)
     kappa = getattr(args, "max_condition", None)
@@ -125,7 +126,8 @@ def cmd_analyze(args) -> int:
         sim = Simulator(design=design, progress=stderr_progress)
         tight = tighten_study(sim, args.optimize_q, store=store, max_condition=args.max_condition)
     if args.json:
-        out = result.to_json()
+        out = result.to_json()  # the analysis' document, then its stages' times (they vary)
+        out["stages"] = [stage.to_json() for stage in result.stages]
         if tight is not None:  # its time goes to stderr: the same design, the same JSON
             out["optimize_q"] = {
                 **tight.to_json(),
@@ -135,6 +137,8 @@ def cmd_analyze(args) -> int:
         print_json(out)
     else:
         print(format_text(result))
+        print()
+        print(format_stages(result))
         if tight is not None:
             from acm_design.outputs.tighten_study import format_tighten
 

@@ -64,7 +64,12 @@ moves), ``wall_s`` and ``cache`` (``built_now``: whether this run compiled the
 proposed method's library; ``compiled_ahead``: how many libraries the report
 started compiling in the background, beside its computations;
 ``compiled_on_demand``: the names of those it compiled only when a section
-asked; ``compiled``: how many libraries this run built).  A report folder that
+asked; ``compiled``: how many libraries this run built) and
+``analysis_stages``: the design analysis (the phase ``analysis_s``) stage by
+stage, as ``acm-design analyze`` prints it (:mod:`acm_design.analysis.stages`:
+``key``, ``label``, ``seconds``, ``detail`` -- the samples, the joints
+searched, what IPOPT refined -- and ``depth``, 1 or 2 for a part of the stage
+above it).  A report folder that
 is new or holds only a report gets a ``.gitignore`` naming it (an existing
 ``.gitignore`` is kept as it is), so a committed report stays clean.
 
@@ -262,6 +267,10 @@ def run_section(runs: dict, wall: float) -> dict:
         "timings": {k: round(v, 3) for k, v in runs.timings.items()},
         "cache": {"built_now": runs.artifact.built, **(runs.builds or {})},
         "wall_s": round(wall, 3),
+        "analysis_stages": [
+            {**stage.to_json(), "seconds": round(stage.seconds, 3)}
+            for stage in runs.analysis.stages
+        ],
     }
 
 

@@ -143,10 +143,13 @@ def _random_states(n: int, count: int, seed: int):
     """``count`` random (q, qdot, qddot, tau) of ``n`` joints (angles in +-pi)."""
     rng = np.random.default_rng(seed)
     return [
-        (rng.uniform(-np.pi, np.pi, n), *(rng.uniform(-3, 3, n) for _ in range(2)),
-         rng.uniform(-20, 20, n))
+        (
+            rng.uniform(-np.pi, np.pi, n),
+            *(rng.uniform(-3, 3, n) for _ in range(2)),
+            rng.uniform(-20, 20, n),
+        )
         for _ in range(count)
-    ]  # fmt: skip
+    ]
 
 
 def agreement(pin, pin_model, model: RobotModel, states: int = 20, seed: int = 0) -> dict:
