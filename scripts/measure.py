@@ -8,7 +8,9 @@ Every time, size and count README gives comes from this block: the test suite
 slowest test) and ``acm-design bench --json`` (compile cost per controller, one
 run compiled, on the VM and in a Python loop over roboticstoolbox, the exported
 C step, the explorer, Monte Carlo throughput, a cold ``table`` and ``--help``,
-``acm-design report`` cold and warm), with the machine (CPU,
+``acm-design report`` cold and warm, one right-hand side against n beside
+Pinocchio), ``acm-design analyze`` of each shipped design (its wall time and the
+uncertainty search's), with the machine (CPU,
 cores, load average before and after) they were measured on.  It takes about
 five minutes on a 2-core machine; run it idle.  Nothing here is a test: the
 figures are the machine's, never asserted.
@@ -83,7 +85,43 @@ def bench() -> dict:
     return json.loads(out)
 
 
-def block(s: dict, b: dict, machine: dict) -> str:
+#: the designs whose ``analyze`` is timed ("": the paper's)
+ANALYZED = ("", "puma560_6dof_design", "ur5_design", "panda_design")
+
+
+def analyze() -> dict:
+    """Per design: ``analyze``'s process wall time, and its stages' (``--json`` stages)."""
+    out = {}
+    for design in ANALYZED:
+        wall, text = _run(
+            [BIN / "acm-design", "analyze", "--json", *(["--design", design] if design else [])]
+        )
+        stages = {st["key"]: st["seconds"] for st in json.loads(text)["stages"]}
+        out[design.removesuffix("_design") or "puma560"] = {"wall_s": wall, **stages}
+    return out
+
+
+def _scaling_row(b: dict) -> str:
+    """One RHS per arm, ours / Pinocchio's [us] (``bench``'s scaling section)."""
+    sc = b.get("scaling") or {}
+    cells = []
+    for row in sc.get("rows", []):
+        theirs = row["pinocchio"].get("rhs_s")
+        pin = "--" if theirs is None else f"{theirs * 1e6:.2f}"
+        cells.append(f"{row['arm']} {row['rhs_us']:.2f} / {pin}")
+    return "; ".join(cells) + " us" if cells else "not measured"
+
+
+def _analyze_row(a: dict) -> str:
+    """``analyze`` per design: the process, and the search's sampling + refinement [s]."""
+    return "; ".join(
+        f"{name} {t['wall_s']:.1f} s ({t['uncertainty_sampling']:.1f} s + "
+        f"{t['uncertainty_refinement']:.1f} s)"
+        for name, t in a.items()
+    )
+
+
+def block(s: dict, b: dict, a: dict, machine: dict) -> str:
     per = {m["method"]: m for m in b["methods"]}
     compile_ = ", ".join(f"{k} {v['compile_s']:.1f} s" for k, v in per.items())
     mc = b.get("montecarlo") or {}
@@ -159,6 +197,17 @@ def block(s: dict, b: dict, machine: dict) -> str:
             f"{update['ratio']:.2f}x the textbook step's",
             "bench",
         ),
+        (
+            "one right-hand side of ACM/L, compiled / Pinocchio's `rnea` + `aba` (Panda with "
+            "1-7 joints, PUMA, 6-joint PUMA, UR5)",
+            _scaling_row(b),
+            "bench",
+        ),
+        (
+            "`acm-design analyze` per design (its search: global sampling + IPOPT refinement)",
+            _analyze_row(a),
+            "analyze",
+        ),
     ]
     lines = [
         BEGIN,
@@ -214,13 +263,13 @@ def main() -> int:
     pending = f"{BEGIN}\n*Measured on {machine['date']}: measurement under way*\n{END}"
     README.write_text(replace_block(text, pending), encoding="utf-8")
     try:
-        s, b = suite(), bench()
+        s, b, a = suite(), bench(), analyze()
     except BaseException:
         README.write_text(text, encoding="utf-8")  # as it was
         raise
     machine["load_after"] = _load()
-    README.write_text(replace_block(text, block(s, b, machine)), encoding="utf-8")
-    print(block(s, b, machine))
+    README.write_text(replace_block(text, block(s, b, a, machine)), encoding="utf-8")
+    print(block(s, b, a, machine))
     return 0
 
 
