@@ -114,8 +114,8 @@ def verdict(data: dict) -> list[str]:
             locked = any(a["bodies"] > a["n"] for a in data["arms"])
             notes.insert(
                 0,
-                f"10 per rigid body{' (locked ones included)' if locked else ''} and one motor "
-                "inertia per joint",
+                f"10 per rigid body{', locked ones included,' if locked else ''} and one "
+                "motor inertia per joint",
             )
         if None not in ranks:
             notes.append(

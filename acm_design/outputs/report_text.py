@@ -543,8 +543,8 @@ def _search(r) -> str:
     """The uncertainty search's size: its samples, its box's dimension, the IPOPT starts."""
     s, searched = r["design"]["settings"], r["analysis"]["design"]["searched_joints"]
     return (
-        f"{s['search_samples']} samples of the {len(searched)}-D box "
-        f"(IPOPT from the {s['refine_starts']} best of each worst case)"
+        f"{s['search_samples']} samples of the {len(searched)}-D box, IPOPT from the "
+        f"{s['refine_starts']} best of each worst case"
     )
 
 
@@ -567,10 +567,10 @@ def _reproducibility(doc, r):
             "The date, the timings and whether the compiled library was built in this run are in "
             "`run.json` beside it, which changes with every run and is meant to stay out of version "
             "control (the report folder's `.gitignore`). Its `timings` give each phase of the "
-            "computation and its `analysis_stages` each stage of the design analysis (the error "
-            "system, the Lyapunov equation, the search box, the uncertainty constants' "
-            f"global sampling ({_search(r)}) and their refinement, each worst case apart, "
-            "Theorem 2.1's constants), as `acm-design analyze` prints them.",
+            "computation and its `analysis_stages` each stage of the design analysis, as "
+            "`acm-design analyze` prints them: the error system, the Lyapunov equation, the "
+            "search box, the uncertainty constants' global sampling and their refinement "
+            f"({_search(r)}; each worst case apart) and Theorem 2.1's constants.",
             "Two runs of the same command on the same machine give byte-identical `results.json`, "
             "Markdown, HTML and figures. On another machine (other BLAS, compiler) the numbers agree "
             "to about 1e-6 relative, and the round-off diagnostics (Lyapunov residual, Remark 3.4/3.5 "
