@@ -1047,7 +1047,9 @@ def fast(monkeypatch, computed):
     """write_report on precomputed results, figures stubbed (the moves are under test)."""
     results, runs = computed
     monkeypatch.setattr(
-        report_mod, "compute_results", lambda _d, _p=None, _s=None: (copy.deepcopy(results), runs)
+        report_mod,
+        "compute_results",
+        lambda _d, _p=None, _s=None, _scaling=False: (copy.deepcopy(results), runs),
     )
 
     def draws_nothing(*_args, **_kw):
@@ -1225,7 +1227,9 @@ def test_a_non_finite_figure_is_null(fast, computed, monkeypatch, tmp_path):
     bad["theorem_check"]["ACM/L"]["conservatism"] = float("inf")
     bad["simulation"]["rows"][2]["pe_1"] = float("nan")
     bad = ReportResults(**bad)
-    monkeypatch.setattr(report_mod, "compute_results", lambda _d, _p=None, _s=None: (bad, runs))
+    monkeypatch.setattr(
+        report_mod, "compute_results", lambda _d, _p=None, _s=None, _scaling=False: (bad, runs)
+    )
     fast(tmp_path / "out")
 
     def refuse(token):

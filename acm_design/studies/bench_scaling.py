@@ -37,7 +37,7 @@ from acm_design.analysis.design import Design, load_design
 from acm_design.analysis.design_files import load_design_file
 from acm_design.errors import InputError
 from acm_design.model.dynamics import build_functions
-from acm_design.model.trajectory import load_trajectory
+from acm_design.model.trajectory_files import load_trajectory
 from acm_design.model.urdf import locked_text
 from acm_design.simulation.closed_loop import chunk_function
 from acm_design.simulation.codegen import Toolchain, generate_c
