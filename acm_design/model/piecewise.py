@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import cached_property, lru_cache
+from functools import lru_cache
 
 import casadi as ca
 import numpy as np
@@ -33,6 +33,7 @@ from scipy.interpolate import BSpline, make_interp_spline
 
 from acm_design.errors import InputError
 from acm_design.model.dynamics import SX_OPTIONS
+from acm_design.model.reference import ReferenceCalls
 
 #: the spline kinds of a via-point file and their degree
 DEGREES = {"quintic": 5, "cubic": 3}
@@ -43,7 +44,7 @@ MAX_PIECES = 400
 
 
 @dataclass(frozen=True)
-class PiecewiseTrajectory:
+class PiecewiseTrajectory(ReferenceCalls):
     """A reference q_d(t) of n joints made of polynomial pieces.
 
     Attributes
@@ -113,27 +114,6 @@ class PiecewiseTrajectory:
     def function(self) -> ca.Function:
         """``trajectory(t) -> (q_d, qdot_d, qddot_d)`` as a named CasADi Function."""
         return piecewise_function(self.key())
-
-    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Numeric q_d(t), qdot_d(t), qddot_d(t)."""
-        if (
-            isinstance(t, bool)
-            or not isinstance(t, (int, float, np.floating))
-            or not np.isfinite(t)
-        ):
-            raise InputError(f"t = {t!r}: expected a finite time in seconds")
-        return tuple(np.asarray(v).reshape(-1) for v in self._function(float(t)))
-
-    def positions_at(self, times) -> np.ndarray:
-        """q_d at each of ``times``, n x len(times): one mapped call."""
-        times = np.asarray(times, dtype=float).reshape(-1)
-        if not np.all(np.isfinite(times)):
-            raise InputError(f"times = {times!r}: expected finite times in seconds")
-        return np.asarray(self._function.map(times.size)(times.reshape(1, -1))[0])
-
-    @cached_property
-    def _function(self) -> ca.Function:
-        return self.function()
 
 
 @lru_cache(maxsize=32)

@@ -18,13 +18,14 @@ point (the paper holds until 2 s).  The data -- points and times -- live in
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property, lru_cache
+from functools import lru_cache
 
 import casadi as ca
 import numpy as np
 
 from acm_design.errors import InputError
 from acm_design.model.dynamics import SX_OPTIONS
+from acm_design.model.reference import ReferenceCalls
 
 # polynomial degree of the three pieces
 DEGREES = (4, 3, 4)
@@ -110,7 +111,7 @@ def _poly(c, s, derivative):
 
 
 @dataclass(frozen=True)
-class Trajectory:
+class Trajectory(ReferenceCalls):
     """A 4-3-4 trajectory for n joints.
 
     Attributes
@@ -181,27 +182,6 @@ class Trajectory:
         caller may share it).
         """
         return reference_434(self.key())
-
-    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Numeric q_d(t), qdot_d(t), qddot_d(t) [rad, rad/s, rad/s^2]."""
-        if (
-            isinstance(t, bool)
-            or not isinstance(t, (int, float, np.floating))
-            or not np.isfinite(t)
-        ):
-            raise InputError(f"t = {t!r}: expected a finite time in seconds")
-        return tuple(np.asarray(v).reshape(-1) for v in self._function(float(t)))
-
-    def positions_at(self, times) -> np.ndarray:
-        """q_d at each of ``times`` [rad], n x len(times): one mapped call."""
-        times = np.asarray(times, dtype=float).reshape(-1)
-        if not np.all(np.isfinite(times)):
-            raise InputError(f"times = {times!r}: expected finite times in seconds")
-        return np.asarray(self._function.map(times.size)(times.reshape(1, -1))[0])
-
-    @cached_property
-    def _function(self) -> ca.Function:
-        return self.function()
 
 
 @lru_cache(maxsize=32)
