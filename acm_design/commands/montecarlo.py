@@ -145,11 +145,12 @@ def study_from_args(args):
 
 
 def _design(args):
-    # montecarlo offers none of the design options but the arm and its reference (its
-    # --payload-range and --samples are the study's): the design is the design file's /
-    # experiments file's
+    # montecarlo offers none of the design options but the arm (its locked joints, the true
+    # arm) and its reference (its --payload-range and --samples are the study's): the design
+    # is the design file's / experiments file's
     ns = argparse.Namespace(**{k: None for k in DESIGN_OPTION_DESTS})
-    ns.arm, ns.reference = getattr(args, "arm", None), getattr(args, "reference", None)
+    for key in ("arm", "locked", "true_arm", "reference"):
+        setattr(ns, key, getattr(args, key, None))
     ns.experiments = getattr(args, "experiments", None) or "paper_experiments"
     ns.design = getattr(args, "design", None)
     ns.design_set = getattr(args, "design_set", None)

@@ -358,6 +358,8 @@ MONTECARLO_OPTIONS = (
     DESIGN_SOURCES[1].but(help="design file (TOML)"),
     DESIGN_SOURCES[2],
     design_field("arm"),
+    design_field("locked"),
+    design_field("true_arm"),
     design_field("reference"),
 )
 
