@@ -44,6 +44,26 @@ FIELD_RANGES: dict[str, Range] = {
         why="payload offset from the hand point, hand frame",
         where="`montecarlo --payload-position`, `[montecarlo.payload] position`",
     ),
+    "perturbation_scale": Range(
+        1e-3,
+        1e3,
+        why="factor on a body's mass or inertia of the true arm",
+        where="a perturbation file's `mass_scale`, `inertia_scale`",
+    ),
+    "body_mass": Range(
+        0,
+        1e3,
+        unit="kg",
+        why="point mass on a body of the true arm",
+        where="a perturbation file's `[[perturbation.payload]] mass`",
+    ),
+    "body_offset": Range(
+        -10,
+        10,
+        unit="m",
+        why="position of a point mass in its body's frame",
+        where="a perturbation file's `[[perturbation.payload]] offset`",
+    ),
     # Monte Carlo studies
     "check_points": Range(
         1,

@@ -220,3 +220,41 @@ def test_kept_constants_are_not_timed_again():
     assert stage.detail == "kept from an earlier computation"
     assert not any(s.key.startswith("refine_") for s in again.stages)
     assert first.to_json() == again.to_json()  # the stages never enter the document
+
+
+def test_search_box_of_a_prismatic_joint_in_mm_and_inside_its_limits(tmp_path):
+    """The trajectory box: a prismatic joint widened by box_margin_deg millimetres, and no
+    joint beyond the limits its URDF gives."""
+    import textwrap
+
+    from acm_design import load_model
+    from acm_design.analysis.environments import search_box
+    from acm_design.model.piecewise import via_points
+
+    path = tmp_path / "two.urdf"
+    path.write_text(
+        textwrap.dedent("""\
+        <robot name="two">
+          <link name="base"/>
+          <joint name="turn" type="revolute">
+            <parent link="base"/><child link="l1"/><axis xyz="0 0 1"/>
+            <limit lower="-1" upper="0.5" effort="100" velocity="5"/>
+          </joint>
+          <link name="l1"><inertial><mass value="1"/>
+            <inertia ixx="0.1" iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/></inertial></link>
+          <joint name="slide" type="prismatic">
+            <parent link="l1"/><child link="l2"/><axis xyz="1 0 0"/>
+            <limit lower="0" upper="0.3" effort="100" velocity="2"/>
+          </joint>
+          <link name="l2"><inertial><mass value="1"/>
+            <inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
+        </robot>
+        """)
+    )
+    model = load_model(path)
+    reference = via_points([0.0, 1.0], [[0.0, 0.1], [0.48, 0.2]], "quintic")
+    settings = load_design().settings  # box "trajectory", 5 deg
+    box = search_box(settings, reference, model)
+    margin = np.radians(settings.box_margin_deg)
+    np.testing.assert_allclose(box[0], [-margin, 0.5])  # clipped at the upper limit
+    np.testing.assert_allclose(box[1], [0.1 - 0.005, 0.2 + 0.005])  # 5 mm

@@ -28,7 +28,7 @@ def test_uniform_mass_scale_scales_D_and_N(tmp_path, rng):
     path = write(tmp_path / "heavy.toml", 'arm = "ur5"\n[perturbation]\nmass_scale = 1.1\n')
     true = load_model(path).with_nominal(load_model("ur5").arm)
     nominal = true.nominal()
-    assert nominal.arm.name == "ur5" and true.arm.name == "ur5, perturbed"
+    assert nominal.arm.name == "ur5" and true.arm.name == "heavy"
     for _ in range(5):
         q, qd = rng.uniform(-np.pi, np.pi, 6), rng.uniform(-2, 2, 6)
         np.testing.assert_allclose(
@@ -115,18 +115,31 @@ def test_paper_arm_with_a_true_arm_has_no_table2(tmp_path):
 
 
 BAD = {
-    "geometry": ('arm = "panda"\n[perturbation]\n', "--true-arm"),
+    "geometry": ('arm = "panda"\n[perturbation]\n', "--true-arm = bad.toml: 7 driven joints"),
     "body range": (
         'arm = "ur5"\n[[perturbation.payload]]\nbody = 9\nmass = 1.0\n',
         "perturbation.payload[1].body = 9: expected a body from 1 to 6",
     ),
-    "factor sign": ('arm = "ur5"\n[perturbation]\nmass_scale = -1\n', "factors must be > 0"),
+    "factor sign": (
+        'arm = "ur5"\n[perturbation]\nmass_scale = -1\n',
+        "in [0.001, 1000] (factor on a body",
+    ),
     "factor count": (
         'arm = "ur5"\n[perturbation]\ninertia_scale = [1, 2]\n',
         "expected one factor or 6",
     ),
     "unknown": ('arm = "ur5"\n[perturbation]\nscale = 2\n', "unknown field(s) scale"),
-    "no arm": ("[perturbation]\nmass_scale = 1.1\n", "arm = None: expected the nominal arm's"),
+    "huge factor": ('arm = "ur5"\n[perturbation]\nmass_scale = 1e200\n', "mass_scale = [1e+200]"),
+    "huge mass": (
+        'arm = "ur5"\n[[perturbation.payload]]\nbody = 2\nmass = 1e12\n',
+        "payload[1].mass = 1000000000000.0 kg: must be in [0, 1000] kg",
+    ),
+    "far offset": (
+        'arm = "ur5"\n[[perturbation.payload]]\nbody = 2\nmass = 1\noffset = [0, 0, 50]\n',
+        "payload[1].offset",
+    ),
+    "other joints": ('arm = "panda"\n', "7 driven joints and 7 bodies, the arm ur5.toml has 6"),
+    "no arm": ("[perturbation]\nmass_scale = 1.1\n", "missing field 'arm'"),
     "itself": ('arm = "bad.toml"\n[perturbation]\n', "perturb each other"),
 }
 
@@ -139,3 +152,41 @@ def test_bad_true_arm_one_line(case, tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 2 and message in err and "Traceback" not in err, err
     assert err.count("\n") == 1
+
+
+def test_empty_or_misnamed_true_arm(tmp_path, capsys):
+    """An empty --true-arm is refused (not read as "none"); an experiments file's true_model
+    that does not fit is named as that field."""
+    code = main(["analyze", "--true-arm", " "])
+    assert code == 2 and "--true-arm = ' ': expected a model file" in capsys.readouterr().err
+    experiments = (models_dir() / "paper_experiments.toml").read_text()
+    path = write(tmp_path / "exp.toml", 'true_model = "ur5"\n' + experiments)
+    code = main(["analyze", "--experiments", str(path)])
+    err = capsys.readouterr().err
+    assert code == 2 and "exp.toml: true_model = ur5.toml: 6 driven joints" in err
+
+
+def test_design_file_paths_beside_it(tmp_path, monkeypatch):
+    """A design file's relative arm, true arm and reference are found beside it first."""
+    folder = tmp_path / "d"
+    folder.mkdir()
+    write(folder / "heavy.toml", 'arm = "ur5"\n[perturbation]\nmass_scale = 1.1\n')
+    write(
+        folder / "mine.toml",
+        'arm = "ur5"\nreference = "ur5_trajectory"\npayload = 1.0\ntrue_arm = "heavy.toml"\n',
+    )
+    monkeypatch.chdir(tmp_path)  # not the design file's folder
+    design = load_design_file(folder / "mine.toml")
+    assert design.true_model == str(folder / "heavy.toml")
+    assert design.true_arm().arm.name == "heavy"
+
+
+def test_same_true_arm_same_analysis(tmp_path):
+    """mass_scale = 1: the true arm is the designer's; the analysis' numbers are the same."""
+    from acm_design.analysis.checks import analyze
+
+    path = write(tmp_path / "same.toml", 'arm = "ur5"\n[perturbation]\nmass_scale = 1.0\n')
+    plain = analyze(load_design_file(UR5_DESIGN))
+    same = analyze(load_design_file(UR5_DESIGN, true_arm=str(path)))
+    a, b = plain.uncertainty, same.uncertainty
+    assert (a.c, a.b1, a.b2, a.b3, a.b4) == (b.c, b.b1, b.b2, b.b3, b.b4)

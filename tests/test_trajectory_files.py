@@ -159,3 +159,42 @@ def test_shipped_examples_load_and_the_csv_is_the_via_points(name, kind):
     times = np.linspace(0, 2, 101)
     err = np.degrees(np.abs(tr.positions_at(times) - via.positions_at(times))).max()
     assert err < 1e-3
+
+
+def test_a_bom_is_not_a_header(tmp_path):
+    """A UTF-8 BOM before a headerless CSV: its first row is a sample, not a header."""
+    t = np.linspace(0, 1, 201)
+    q = 0.3 * (10 * t**3 - 15 * t**4 + 6 * t**5)
+    rows = "\n".join(f"{a:.6f},{b:.9f}" for a, b in zip(t, q, strict=True))
+    path = tmp_path / "bom.csv"
+    path.write_bytes(b"\xef\xbb\xbf" + rows.encode())
+    tr = load_trajectory(str(path))
+    assert tr.times[0] == 0.0 and tr.n == 1
+
+
+def test_a_column_named_in_degrees_is_not_read_as_radians(tmp_path):
+    path = write(tmp_path / "deg.csv", "t,q1_deg\n0,0\n0.5,10\n1,10\n")
+    with pytest.raises(InputError, match=r"column 'q1_deg' is in deg, read as rad"):
+        load_trajectory(str(path))
+
+
+def test_a_missed_sample_is_shown_in_the_files_units(tmp_path):
+    t = np.linspace(0, 1, 401)
+    q = np.where(t > 0.5, 10.0, 0.0)  # a step: the fit cannot follow it
+    np.savetxt(tmp_path / "step.csv", np.column_stack([t, q]), delimiter=",")
+    toml = write(
+        tmp_path / "step.toml",
+        '[trajectory]\nkind = "csv"\nfile = "step.csv"\nunits = "deg"\ntolerance = 0.5\n',
+    )
+    with pytest.raises(InputError, match=r"deg \(off by [0-9.]+ > tolerance 0\.5 deg\)"):
+        load_trajectory(toml)
+
+
+def test_the_piece_limit_counts_pieces(tmp_path):
+    from acm_design.model.piecewise import MAX_PIECES, fitted_samples
+
+    t = np.linspace(0, 1, 20 * MAX_PIECES)
+    q = (10 * t**3 - 15 * t**4 + 6 * t**5)[:, None]
+    fitted_samples(t, q, 1.0 / MAX_PIECES, 1e-3)  # exactly the limit
+    with pytest.raises(InputError, match=f"gives {MAX_PIECES + 1} pieces"):
+        fitted_samples(t, q, 1.0 / (MAX_PIECES + 1), 1e-3)

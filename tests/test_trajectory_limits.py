@@ -3,6 +3,7 @@ the time; the torque is checked against a pendulum's closed form."""
 
 from __future__ import annotations
 
+import json
 import textwrap
 
 import numpy as np
@@ -150,3 +151,65 @@ def test_analyze_refuses_in_one_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 2 and "fast.toml: joint swing at t = " in err and "Traceback" not in err
     assert err.count("\n") == 1
+
+
+def test_a_long_reference_is_checked_in_bounded_memory(tmp_path, monkeypatch):
+    """A 1000 s reference: at most MAX_SAMPLES points, evaluated CHUNK at a time (a small
+    chunk here: the chunks' seams must not change the verdict or the torque found)."""
+    import acm_design.model.trajectory_limits as limits
+
+    model = load_model(pendulum(tmp_path, effort=30.0))
+    long = via_points([0.0, 1000.0], [[0.0], [1.0]], "quintic")
+    assert limits.sample_times(long.times).size <= limits.MAX_SAMPLES
+    check_reference(model, long, "long.toml")
+    fast = via_points([0.0, 0.25], [[0.0], [1.0]], "quintic")
+    with pytest.raises(InputError) as whole:
+        check_reference(model, fast, "fast.toml")
+    limits._first_problem.cache_clear()
+    monkeypatch.setattr(limits, "CHUNK", 7)
+    with pytest.raises(InputError) as chunked:
+        check_reference(model, fast, "fast.toml")
+    assert str(chunked.value) == str(whole.value)
+
+
+def test_model_reads_a_prismatic_joint_in_metres(tmp_path, capsys):
+    """``model --q``: a prismatic joint's entry is its position in m (the hand moves by it)."""
+    path = tmp_path / "slider.urdf"
+    path.write_text(
+        textwrap.dedent("""\
+        <robot name="slider">
+          <link name="base"/>
+          <joint name="slide" type="prismatic">
+            <parent link="base"/><child link="cart"/><axis xyz="1 0 0"/>
+            <limit lower="-1" upper="1" effort="100" velocity="2"/>
+          </joint>
+          <link name="cart">
+            <inertial><mass value="1"/>
+              <inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>
+          </link>
+        </robot>
+        """)
+    )
+    assert main(["model", "--model", str(path), "--q", "0.25", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["hand_position_m"][0] == pytest.approx(0.25, abs=1e-12)
+    assert main(["model", "--model", str(path), "--q", "0.25"]) == 0
+    assert "q    [deg; joint 1 in m]" in capsys.readouterr().out
+
+
+def test_task_files_are_never_unused_options(capsys):
+    """--reference and --true-arm change every run: no "does not apply" note for them."""
+    code = main(
+        [
+            "simulate",
+            "ACM/L",
+            "--horizon",
+            "0.01",
+            "--reference",
+            "paper_trajectory",
+            "--true-arm",
+            "puma560",
+        ]
+    )
+    err = capsys.readouterr().err
+    assert code == 0 and "does not apply" not in err

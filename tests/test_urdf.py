@@ -356,6 +356,8 @@ def test_locked_text_round_trip():
     for bad in ("a", "a=x", "a=nan", 3):
         with pytest.raises(InputError, match="--locked"):
             parse_locked(bad)
+    with pytest.raises(InputError, match="--locked: elbow is given twice"):
+        parse_locked("elbow=0,elbow=1.5")
 
 
 def test_design_file_locks_joints(tmp_path):

@@ -56,6 +56,7 @@ def _design_text(result: Analysis) -> list[str]:
     d = result.design
     lines = [f"  true arm (environment): {result.true_model.describe()}"]
     lines.append(f"  nominal model (designer): {result.nominal_model.describe()}")
+    lines.append(f"  reference q_d (3.10): {result.design.trajectory}")
     g = d.gains.describe()
     lines.append(
         f"  gains (3.9)-(3.11): Kp = {g['Kp']}, Kv = {g['Kv']}, alpha (filter pole) = "

@@ -29,7 +29,8 @@ from acm_design.analysis.uncertainty import P_THETA
 from acm_design.errors import InputError
 from acm_design.limits import check_entries, check_number
 from acm_design.model.arm_files import load_arm
-from acm_design.model.robot import RobotModel, load_model
+from acm_design.model.data_files import beside
+from acm_design.model.robot import RobotModel, check_same_joints, load_model
 from acm_design.model.trajectory_limits import check_reference
 from acm_design.model.urdf import locked_text, parse_locked
 from acm_design.options import DESIGN_FIELDS, DESIGN_SOURCES, design_field
@@ -337,6 +338,8 @@ class Design:
         return load_model(self.true_model, locked=locked).with_nominal(arm.arm, OPTION["true_arm"])
 
 
+#: the experiments file's keys that name the task's files
+TASK_KEYS = ("model", "true_model", "trajectory")
 #: the keywords of load_design: every design field by name (acm_design.options.DESIGN_FIELDS)
 OVERRIDES = tuple(o.name for o in DESIGN_FIELDS)
 #: how messages name each override: its flag, or its name for a file-only field
@@ -508,17 +511,17 @@ def load_design(
             f"unknown design option(s): {', '.join(unknown)} (known: {', '.join(OVERRIDES)})"
         )
     src = _Sources(ov, path.name)
+    # the experiments file's own files: beside it first (as a design file's)
+    data = {k: beside(path.parent, v) if k in TASK_KEYS else v for k, v in data.items()}
     model = _file_name(ov, "arm", data.get("model", "puma560"), f"{path.name}: model")
     trajectory = _file_name(
         ov, "reference", data.get("trajectory", "paper_trajectory"), f"{path.name}: trajectory"
     )
     locked = locked_text(parse_locked(ov.get("locked", data.get("locked", "")), OPTION["locked"]))
-    true_model = ov.get("true_arm", data.get("true_model", ""))
-    if not isinstance(true_model, str):
-        label = OPTION["true_arm"] if "true_arm" in ov else f"{path.name}: true_model"
-        raise InputError(f"{label} = {true_model!r}: expected a model file's name or path")
+    arm = load_arm(model, parse_locked(locked))
+    true_model = _true_model(ov, data, path, arm, locked)
     if n is None:  # the joint count comes from the arm
-        n = len(load_arm(model, parse_locked(locked)).active)
+        n = len(arm.active)
     sizes = {"n": n, "p": THETA_SIZE, "3n": 3 * n}  # matrix and vector sizes (Option.size)
     return Design(
         gains=_gains(data, src, sizes),
@@ -527,9 +530,22 @@ def load_design(
         model=model,
         trajectory=trajectory,
         locked=locked,
-        true_model=true_model.strip(),
+        true_model=true_model,
         source=str(path),
     )
+
+
+def _true_model(overrides: dict, data: dict, path: Path, arm, locked: str) -> str:
+    """The true arm's file (``--true-arm``, else the experiments file's ``true_model``; empty:
+    the arm itself), checked now against the designer's arm: the same joints and geometry."""
+    given = "true_arm" in overrides
+    value = overrides["true_arm"] if given else data.get("true_model", "")
+    label = OPTION["true_arm"] if given else f"{path.name}: true_model"
+    if not isinstance(value, str) or (given and not value.strip()):
+        raise InputError(f"{label} = {value!r}: expected a model file's name or path")
+    if value.strip():
+        check_same_joints(load_arm(value.strip(), parse_locked(locked)), arm, label)
+    return value.strip()
 
 
 def _file_name(overrides: dict, name: str, default, label: str) -> str:

@@ -27,7 +27,7 @@ from acm_design.analysis.design import (
 from acm_design.analysis.experiments_file import renamed
 from acm_design.errors import InputError
 from acm_design.limits import check_number
-from acm_design.model.data_files import models_dir, read_toml
+from acm_design.model.data_files import beside, models_dir, read_toml
 from acm_design.model.urdf import locked_text, parse_locked
 from acm_design.options import DESIGN_FIELDS, DESIGN_SOURCES, Option, design_field
 
@@ -113,6 +113,9 @@ def read_design_file(path) -> dict:
     data = renamed(data, path.name)
     if "Lambda" in data and ("kp" in data or "kv" in data):
         raise InputError(f"{path.name}: give Lambda or kp/kv, not both (Theorem 3.1)")
+    for key in ("arm", "true_arm", "reference"):  # a file beside the design file first
+        if key in data:
+            data[key] = beside(path.parent, data[key])
     if isinstance(data.get("locked"), dict):  # locked = {name = value} as a TOML table
         data["locked"] = locked_text(parse_locked(data["locked"], f"{path.name}: locked"))
     for key, value in data.items():  # types here, so that messages name the file's field
@@ -143,6 +146,8 @@ def design_file_text(design: Design) -> str:
         part = STORED.get(option.name)
         if option.name in FILES:
             value = getattr(design, FILES[option.name])
+            if option.name == "true_arm" and not value:
+                continue  # the arm itself: no line (an empty true_arm is refused)
         elif part is not None:
             value = getattr(getattr(design, part), option.name)
         else:

@@ -20,6 +20,7 @@ from acm_design.analysis.uncertainty import (
     trajectory_box,
     uncertainty_constants,
 )
+from acm_design.model.trajectory_limits import prismatic_joints
 
 
 def environment_models(base, payload: bool, rounded: bool, settings):
@@ -43,10 +44,27 @@ def environment_models(base, payload: bool, rounded: bool, settings):
 
 
 def search_box(settings, trajectory, true_model) -> np.ndarray:
-    """The joint box [rad] of the worst-case searches the settings ask for."""
-    if settings.box == "trajectory":
-        return trajectory_box(trajectory, settings.box_margin_deg)
-    return joint_limit_box(true_model)
+    """The joint box [rad, m for a prismatic joint] of the worst-case searches the settings
+    ask for.
+
+    The trajectory's box is widened by ``box_margin_deg`` (a prismatic joint's by the same
+    number of mm) and kept inside the joint limits a URDF gives (a model file's
+    ``qlim_deg`` bound only the ``joint_limits`` box).
+    """
+    if settings.box != "trajectory":
+        return joint_limit_box(true_model)
+    box = trajectory_box(trajectory, settings.box_margin_deg)
+    arm = true_model.arm
+    links = (arm.links[j] for j in arm.active)
+    for k, (prismatic, link) in enumerate(zip(prismatic_joints(arm), links, strict=True)):
+        if prismatic:  # the margin in mm, not in rad
+            wide = np.radians(settings.box_margin_deg) - settings.box_margin_deg * 1e-3
+            box[k] += (wide, -wide)
+        lim = link.limits
+        if lim is not None:
+            box[k, 0] = max(box[k, 0], lim.lower) if lim.lower is not None else box[k, 0]
+            box[k, 1] = min(box[k, 1], lim.upper) if lim.upper is not None else box[k, 1]
+    return box
 
 
 class UncertaintyStore:

@@ -194,6 +194,8 @@ DESIGN_OPTION_DESTS = tuple(option.dest for option in DESIGN_OPTIONS)
 
 #: design options only the analysis reads (the worst-case searches of Assumptions 3.1-3.2)
 ANALYSIS_ONLY = ("box", "box_margin_deg", "search_samples")
+#: the task's files (the arm, its locked joints, the true arm, the reference): every run uses them
+TASK_FILES = ("arm", "locked", "true_arm", "reference")
 
 
 def note_unused_options(args, sim, experiments) -> list[str]:
@@ -207,7 +209,7 @@ def note_unused_options(args, sim, experiments) -> list[str]:
     notes = []
     for option in DESIGN_OPTIONS:
         name = option.name
-        if getattr(args, option.dest, None) is None:
+        if getattr(args, option.dest, None) is None or name in TASK_FILES:
             continue
         if name in ANALYSIS_ONLY:
             used, why = False, "only the analysis' worst-case searches read it (analyze, report)"

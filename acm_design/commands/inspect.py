@@ -21,6 +21,7 @@ from acm_design.limits import check_entries, check_number
 def cmd_model(args) -> int:
     """``acm-design model``: D, N, gravity and hand position at one state."""
     from acm_design.model.robot import load_model
+    from acm_design.model.trajectory_limits import prismatic_joints
     from acm_design.model.urdf import parse_locked
 
     payload = check_number(args.payload, "payload", "--payload")
@@ -38,7 +39,10 @@ def cmd_model(args) -> int:
         model = model.with_payload(payload)
     if digits is not None:
         model = model.rounded(digits)
-    q, qdot = np.radians(q_deg), np.radians(qdot_deg)
+    # a prismatic joint's entries are in m and m/s, the others' in deg and deg/s
+    prismatic = np.array(prismatic_joints(model.arm))
+    to_si = np.where(prismatic, 1.0, np.pi / 180)
+    q, qdot = q_deg * to_si, qdot_deg * to_si
     D = model.inertia(q)
     N = model.bias(q, qdot)
     G = model.gravity(q)
@@ -57,8 +61,12 @@ def cmd_model(args) -> int:
         )
         return 0
     print(f"model: {model.describe()}")
-    print(f"q    [deg]   = {np.round(q_deg, 6).tolist()}")
-    print(f"qdot [deg/s] = {np.round(qdot_deg, 6).tolist()}")
+    metres = ", ".join(str(k + 1) for k in np.flatnonzero(prismatic))
+    word = "joints" if "," in metres else "joint"
+    q_unit = f"deg; {word} {metres} in m" if metres else "deg"
+    qd_unit = f"deg/s; {word} {metres} in m/s" if metres else "deg/s"
+    print(f"q    [{q_unit}]   = {np.round(q_deg, 6).tolist()}")
+    print(f"qdot [{qd_unit}] = {np.round(qdot_deg, 6).tolist()}")
     print("D(q) [kg m^2]                          (3.1)")
     print(format_matrix(D))
     print("N(q, qdot) [N m]  Coriolis+centrifugal+gravity (3.1)")

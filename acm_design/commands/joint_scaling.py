@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 from acm_design.commands.common import print_json, save_plot, stderr_progress
 from acm_design.files import IMAGE_FORMATS, check_output_file
 from acm_design.limits import check_number
@@ -20,6 +22,13 @@ def cmd_joint_scaling(args) -> int:
     """``acm-design joint-scaling``: parameters estimated, states and hand errors per arm."""
     plot_path = None if args.plot is None else check_output_file(args.plot, "--plot", IMAGE_FORMATS)
     names = parse_designs(args.designs)
+    if args.counts_only:
+        for key in ("step", "horizon"):  # nothing is run: say so rather than drop it quietly
+            if getattr(args, key) != args.defaults.get(key, getattr(args, key)):
+                print(
+                    f"acm-design: note: --{key} does not apply with --counts-only: no run is made",
+                    file=sys.stderr,
+                )
     settings = SimSettings(
         step=check_number(args.step, "step", "--step"),
         horizon=check_number(args.horizon, "horizon", "--horizon"),

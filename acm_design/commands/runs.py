@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import sys
+from pathlib import Path
 
 from acm_design.commands.common import (
     DESIGN_OPTION_DESTS,
@@ -52,15 +53,16 @@ def cmd_simulate(args) -> int:
 
         save_figure(plot_run(result), plot_path)
     if args.json:
-        print_json(_run_summary(sim, result, continuous, paper))
+        print_json(_run_summary(sim, experiment, result, continuous, paper))
     else:
         _print_run(sim, result, continuous, paper)
     return 0
 
 
-def _run_summary(sim, result, continuous, paper) -> dict:
+def _run_summary(sim, experiment, result, continuous, paper) -> dict:
     """``simulate --json``: the run's document (:meth:`SimResult.to_json`) with the command's
-    keys around it (delay, step, horizon, design set, the paper's values, the continuous run)."""
+    keys around it (delay, step, horizon, design set, the arms and the reference, the paper's
+    values, the continuous run)."""
     run = result.to_json()
     cont = None if continuous is None else continuous.to_json()
     return {
@@ -74,12 +76,20 @@ def _run_summary(sim, result, continuous, paper) -> dict:
         "step": sim.settings.step,
         "horizon": sim.settings.horizon,
         "design_set": sim.design.adaptive.name,
+        "arms": _arms(sim, experiment),
+        "reference": Path(str(sim.trajectory.source)).name,
         "friction": run["friction"],
         "sampling": run["sampling"],
         "continuous": None
         if cont is None
         else {"status": cont["status"], "metrics": cont["metrics"]},
     }
+
+
+def _arms(sim, experiment) -> dict:
+    """The run's true arm and the designer's model, described (``RobotModel.describe``)."""
+    true, nominal = sim.models(experiment)
+    return {"true": true.describe(), "nominal": nominal.describe()}
 
 
 def _print_run(sim, result, continuous, paper) -> None:

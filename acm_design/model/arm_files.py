@@ -86,7 +86,9 @@ def load_arm(name_or_path: str | Path, locked: dict | None = None) -> ArmData:
 def _perturbation_file(data: dict, path: Path, locked: dict | None) -> ArmData:
     """A perturbation file: its ``arm`` (a path beside it, or a shipped name), perturbed."""
     where = path.name
-    base = data.get("arm")
+    if "arm" not in data:
+        raise InputError(f"{where}: missing field 'arm' (the designer's arm it perturbs)")
+    base = data["arm"]
     if not isinstance(base, str) or not base.strip():
         raise InputError(f"{where}: arm = {base!r}: expected the nominal arm's file (name or path)")
     beside = path.parent / base

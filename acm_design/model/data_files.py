@@ -77,6 +77,17 @@ def model_path(name_or_path: str | Path, kind: str = "model") -> Path:
     return Path(str(shipped))
 
 
+def beside(folder: Path, value):
+    """``value`` (a file's name or path, as a file field gives it) resolved beside the file
+    that names it (``folder``) when a file of that name is there; else unchanged (a shipped
+    name, or a path from the working folder)."""
+    if isinstance(value, str) and value.strip() and not Path(value).is_absolute():
+        there = Path(folder) / value
+        if there.is_file():
+            return str(there)
+    return value
+
+
 def available_files(kind: str = "model") -> list[str]:
     """Names of the shipped data files of one kind in ``models/``."""
     markers = FILE_KINDS[kind]

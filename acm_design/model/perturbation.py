@@ -27,10 +27,12 @@ Positive factors and point masses keep every body as physical as the nominal's
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 
 from acm_design.errors import InputError
+from acm_design.limits import check_entries, check_number
 from acm_design.model.friction import parse_friction
 from acm_design.model.params import ArmData, Fields, section
 from acm_design.model.variants import lump_point_mass
@@ -74,9 +76,7 @@ def _factors(table: dict, key: str, bodies: int, where: str) -> tuple[float, ...
         )
     f = Fields({str(i): v for i, v in enumerate(items)}, f"{where}.{key}")
     out = [f.number(str(i)) for i in range(len(items))]
-    for x in out:
-        if not x > 0:
-            raise InputError(f"{where}.{key} = {value!r}: factors must be > 0")
+    check_entries(out, "perturbation_scale", f"{where}.{key}")
     return tuple(out * bodies if len(out) == 1 else out)
 
 
@@ -100,8 +100,9 @@ def parse_perturbation(table: dict, bodies: int, where: str) -> Perturbation:
         if isinstance(body, bool) or not isinstance(body, int) or not 1 <= body <= bodies:
             raise InputError(f"{label}.body = {body!r}: expected a body from 1 to {bodies}")
         f = Fields(entry, label)
-        mass = f.number("mass", minimum=0.0)
+        mass = check_number(f.number("mass"), "body_mass", f"{label}.mass")
         offset = f.vector("offset", 3, default=[0.0, 0.0, 0.0])
+        check_entries(offset, "body_offset", f"{label}.offset")
         payloads.append((body - 1, mass, offset))
     return Perturbation(
         mass_scale=_factors(table, "mass_scale", bodies, where),
@@ -143,7 +144,7 @@ def perturbed_arm(data: dict, where: str, nominal: ArmData) -> ArmData:
     source = {**nominal.source, **section(data, "source", where, False, PERTURBATION_FILE_FIELDS)}
     return replace(
         nominal,
-        name=str(data.get("name", f"{nominal.name}, perturbed")),
+        name=str(data.get("name", Path(where).stem)),
         description=str(data.get("description", nominal.description)),
         links=perturbed_links(nominal, p),
         friction=(

@@ -81,7 +81,8 @@ class PiecewiseTrajectory(ReferenceCalls):
             raise InputError(f"{self.source}: the trajectory's pieces are not finite")
         if not np.isfinite(self.hold_until) or self.hold_until < b[-1]:
             raise InputError(
-                f"trajectory hold_until = {self.hold_until!r}: must be >= the final time {b[-1]}"
+                f"{self.source}: trajectory hold_until = {self.hold_until!r}: must be >= the "
+                f"final time {b[-1]:g}"
             )
         object.__setattr__(self, "coefficients", c)
         object.__setattr__(self, "breaks", tuple(float(x) for x in b))
@@ -234,7 +235,14 @@ def _knots(t0: float, tf: float, spacing: float, degree: int) -> np.ndarray:
 
 
 def fitted_samples(
-    samples_t, samples_q, knot_spacing: float, tolerance, hold_until=None, source="-", names=None
+    samples_t,
+    samples_q,
+    knot_spacing: float,
+    tolerance,
+    hold_until=None,
+    source="-",
+    names=None,
+    shown=None,
 ):
     """Samples smoothed into a quintic B-spline, zero velocity at both ends (module doc).
 
@@ -256,6 +264,9 @@ def fitted_samples(
         The file (messages).
     names : sequence of str, optional
         The joints' column names (messages; default ``q1..qn``).
+    shown : tuple, optional
+        ``(factors, units)``: each joint's unit in its file and its factor to SI,
+        so that a message shows the file's values (default: SI, no unit named).
 
     Raises
     ------
@@ -273,7 +284,7 @@ def fitted_samples(
         raise InputError(f"{source}: knot_spacing = {knot_spacing!r} s: must be >= {MIN_SPACING}")
     knots = _knots(t[0], t[-1], knot_spacing, degree)
     n_coef = knots.size - degree - 1
-    if n_coef - 1 - degree > MAX_PIECES:
+    if n_coef - degree > MAX_PIECES:
         raise InputError(
             f"{source}: knot_spacing = {knot_spacing:g} s gives {n_coef - degree} pieces "
             f"(at most {MAX_PIECES}: a larger spacing)"
@@ -303,11 +314,13 @@ def fitted_samples(
     bad = miss > tol
     if np.any(bad):
         i, j = np.unravel_index(np.argmax(np.where(bad, miss / tol, -1.0)), miss.shape)
+        factors, units = shown if shown is not None else (np.ones(n), [""] * n)
+        f, u = float(factors[j]), f" {units[j]}" if units[j] else ""
         raise InputError(
             f"{source}: {names[j]} at t = {t[i]:g} s: the smoothed reference is "
-            f"{spline(t[i])[j]:.6g}, the sample {q[i, j]:.6g} (off by {miss[i, j]:.3g} > tolerance "
-            f"{tol[j]:.3g}): the samples must start and end at rest and be smooth on the scale "
-            f"of knot_spacing = {knot_spacing:g} s"
+            f"{spline(t[i])[j] / f:.6g}{u}, the sample {q[i, j] / f:.6g}{u} (off by "
+            f"{miss[i, j] / f:.3g} > tolerance {tol[j] / f:.3g}{u}): the samples must start "
+            f"and end at rest and be smooth on the scale of knot_spacing = {knot_spacing:g} s"
         )
     breaks, coeffs = _pieces(spline)
     hold = float(t[-1] if hold_until is None else hold_until)

@@ -136,27 +136,7 @@ class RobotModel:
             joint count, joint geometry, gravity or hand point (``label`` names
             the option in the message).
         """
-        ours, theirs = self.arm.geometry_key(), nominal.geometry_key()
-        if ours != theirs:
-            parts = (
-                "the joints' geometry",
-                "gravity",
-                "the driven joints",
-                "the frozen joints",
-                "the hand link",
-                "the tool offset",
-            )
-            what = next(p for p, a, b in zip(parts, ours, theirs, strict=True) if a != b)
-            raise InputError(
-                f"{label} = {Path(self.arm.path).name}: {what} differs from the arm "
-                f"{Path(nominal.path).name}'s (a true arm may differ from the designer's in "
-                "inertial parameters and friction only)"
-            )
-        if len(self.arm.links) != len(nominal.links):
-            raise InputError(
-                f"{label} = {Path(self.arm.path).name}: {len(self.arm.links)} bodies, the arm "
-                f"{Path(nominal.path).name} has {len(nominal.links)}"
-            )
+        check_same_joints(self.arm, nominal, label)
         return replace(self, nominal_arm=nominal)
 
     def with_armature(self, on: bool) -> RobotModel:
@@ -202,7 +182,10 @@ class RobotModel:
         """One-line description of the variant."""
         parts = [self.arm.name]
         if self.nominal_arm is not None:
-            parts[0] += f" (the designer's model: {self.nominal_arm.name})"
+            mine, theirs = self.arm.name, self.nominal_arm.name
+            if mine == theirs:  # two files of one arm: name the files
+                mine, theirs = Path(self.arm.path).name, Path(self.nominal_arm.path).name
+            parts[0] = f"{mine} (the designer's model: {theirs})"
         parts.append(
             "true parameters" if self.digits is None else f"rounded to {self.digits} sig. digits"
         )
@@ -312,6 +295,39 @@ class RobotModel:
             lambda q: self.inertia(q) - other.inertia(q),
             lambda q, qdot: self.bias(q, qdot) - other.bias(q, qdot),
         )
+
+
+def check_same_joints(true: _params.ArmData, nominal: _params.ArmData, label: str) -> None:
+    """A true arm may differ from the designer's in inertial parameters and friction only.
+
+    Raises
+    ------
+    InputError
+        One line naming ``label`` (the option or file field of the true arm),
+        both files, and what differs: the driven joints' count, the bodies'
+        count, the joints' geometry, gravity, the frozen joints or the hand point.
+    """
+    mine, theirs = Path(true.path).name, Path(nominal.path).name
+    if true.n_active != nominal.n_active or len(true.links) != len(nominal.links):
+        raise InputError(
+            f"{label} = {mine}: {true.n_active} driven joints and {len(true.links)} bodies, the "
+            f"arm {theirs} has {nominal.n_active} and {len(nominal.links)} (a true arm may differ "
+            "from the designer's in inertial parameters and friction only)"
+        )
+    parts = (
+        "the joints' geometry",
+        "gravity",
+        "the driven joints",
+        "the frozen joints",
+        "the hand link",
+        "the tool offset",
+    )
+    for what, a, b in zip(parts, true.geometry_key(), nominal.geometry_key(), strict=True):
+        if a != b:
+            raise InputError(
+                f"{label} = {mine}: {what} of the arm {theirs} and of this one differ (a true "
+                "arm may differ from the designer's in inertial parameters and friction only)"
+            )
 
 
 def _to_numpy(out):

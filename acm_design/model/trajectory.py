@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -136,22 +137,23 @@ class Trajectory(ReferenceCalls):
     units: tuple[str, ...] = ()
 
     def __post_init__(self):
+        where = "trajectory" if self.source == "-" else f"{Path(self.source).name}: trajectory"
         t = np.asarray(self.times, dtype=float)
         if t.shape != (4,) or not np.all(np.isfinite(t)):
-            raise InputError(f"trajectory times = {list(self.times)}: expected 4 finite numbers")
+            raise InputError(f"{where} times = {list(self.times)}: expected 4 finite numbers")
         if np.any(np.diff(t) < MIN_SPACING):
             raise InputError(
-                f"trajectory times = {t.tolist()}: must increase by at least {MIN_SPACING} s "
+                f"{where} times = {t.tolist()}: must increase by at least {MIN_SPACING} s "
                 "from point to point"
             )
         pos = np.asarray(self.positions, dtype=float)
         if pos.ndim != 2 or pos.shape[0] != 4 or not np.all(np.isfinite(pos)):
             raise InputError(
-                "trajectory positions: expected 4 rows (one per point) of finite numbers"
+                f"{where} positions: expected 4 rows (one per point) of finite numbers"
             )
         if not np.isfinite(self.hold_until) or self.hold_until < t[-1]:
             raise InputError(
-                f"trajectory hold_until = {self.hold_until!r}: must be >= the final time {t[-1]}"
+                f"{where} hold_until = {self.hold_until!r}: must be >= the final time {t[-1]}"
             )
         object.__setattr__(self, "positions", pos)
 

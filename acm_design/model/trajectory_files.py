@@ -29,6 +29,7 @@ compiled loops are cached by key).
 from __future__ import annotations
 
 import csv
+import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -40,6 +41,7 @@ from acm_design.model.data_files import model_path, read_toml
 from acm_design.model.params import Fields
 from acm_design.model.piecewise import (
     DEGREES,
+    MIN_SPACING,
     PiecewiseTrajectory,
     fitted_samples,
     piecewise_function,
@@ -97,7 +99,7 @@ def load_trajectory(name_or_path: str | Path = "paper_trajectory"):
         path = Path(text)
         if not path.is_file():
             raise InputError(f"trajectory file not found: {text}")
-        return _csv_reference(path, ("rad",), KNOT_SPACING_S, None, None, path.name)
+        return _csv_reference(path, "rad", KNOT_SPACING_S, None, None, path.name, bare=True)
     path = model_path(name_or_path, "trajectory")
     data = read_toml(path)
     where = path.name
@@ -154,6 +156,8 @@ def _times(f: Fields, table: dict, where: str, count: int | None) -> tuple[float
 def _unit_list(value, n: int, label: str) -> tuple[str, ...]:
     """``units``: one unit for every joint or one per joint (:data:`UNITS`)."""
     units = [value] * n if isinstance(value, str) else value
+    if isinstance(units, list | tuple) and len(units) == 1:
+        units = list(units) * n
     if not isinstance(units, list | tuple) or len(units) != n:
         raise InputError(
             f"{label} = {value!r}: expected one unit or {n} (one per joint) of {', '.join(UNITS)}"
@@ -212,7 +216,7 @@ def _csv_file(table: dict, f: Fields, path: Path, hold):
     csv_path = path.parent / name
     if not csv_path.is_file():
         raise InputError(f"{where}: trajectory.file = {name!r}: no such file ({csv_path})")
-    spacing = f.number("knot_spacing", default=KNOT_SPACING_S, minimum=0.0)
+    spacing = f.number("knot_spacing", default=KNOT_SPACING_S, minimum=MIN_SPACING)
     units = table.get("units", "rad")
     tolerance = table.get("tolerance")
     if tolerance is not None:
@@ -232,7 +236,7 @@ def read_samples(path: Path, where: str) -> tuple[np.ndarray, np.ndarray, list[s
         (naming its row and column), fewer than two rows.
     """
     try:
-        with open(path, newline="", encoding="utf-8") as fh:
+        with open(path, newline="", encoding="utf-8-sig") as fh:  # a BOM is not a header
             rows = [r for r in csv.reader(fh) if r and any(c.strip() for c in r)]
     except UnicodeDecodeError:
         raise InputError(f"{where}: not UTF-8 text (expected a CSV of t, q1..qn)") from None
@@ -255,7 +259,7 @@ def read_samples(path: Path, where: str) -> tuple[np.ndarray, np.ndarray, list[s
             raise InputError(f"{where}: row {line} has {len(row)} columns, expected {width}")
         for j, cell in enumerate(row):
             try:
-                values[i, j] = float(cell)
+                values[i, j] = float(cell) if "_" not in cell else np.nan
             except ValueError:
                 values[i, j] = np.nan
             if not np.isfinite(values[i, j]):
@@ -269,13 +273,13 @@ def read_samples(path: Path, where: str) -> tuple[np.ndarray, np.ndarray, list[s
     return values[:, 0], values[:, 1:], names
 
 
-def _csv_reference(path: Path, units, spacing, tolerance, hold, where: str):
-    """The smoothed reference of a CSV of samples in ``units``."""
+def _csv_reference(path: Path, units, spacing, tolerance, hold, where: str, bare: bool = False):
+    """The smoothed reference of a CSV of samples in ``units`` (``bare``: a CSV path given
+    directly, in SI units with the default smoothing)."""
     t, q, names = read_samples(path, where)
     n = q.shape[1]
-    units = _unit_list(
-        units if not isinstance(units, tuple) or len(units) != 1 else units[0], n, f"{where}: units"
-    )
+    units = _unit_list(units, n, f"{where}: units")
+    _check_header_units(names, units, where, bare)
     scale = np.array([UNITS[u][0] for u in units])
     check_entries(t, "t", f"{where}: t")
     check_entries(_as_degrees(q, units), "q_deg", f"{where}: positions")
@@ -289,5 +293,35 @@ def _csv_reference(path: Path, units, spacing, tolerance, hold, where: str):
         )
     if np.any(tol_si <= 0):
         raise InputError(f"{where}: tolerance = {tol_si.tolist()}: must be > 0")
-    out = fitted_samples(t, q * scale, spacing, tol_si, hold, source=where, names=names)
+    try:
+        out = fitted_samples(
+            t, q * scale, spacing, tol_si, hold, source=where, names=names, shown=(scale, units)
+        )
+    except InputError as exc:
+        if not bare:
+            raise
+        raise InputError(
+            f"{exc} (a CSV given directly is fitted with knot_spacing = {KNOT_SPACING_S} s and "
+            f'tolerance = {TOLERANCE_SI} rad or m; a trajectory file of kind = "csv" sets both)'
+        ) from None
     return _with_units(out, units)
+
+
+#: a unit named at the end of a CSV column's name: ``q1_deg``, ``elbow [rad]``, ``x (mm)``
+HEADER_UNIT = re.compile(r"(?:^|[_\s\[(])(deg|rad|mm|m)[\])]?$", re.IGNORECASE)
+
+
+def _check_header_units(names, units, where: str, bare: bool) -> None:
+    """A column whose name says its unit must be in that unit (a bare CSV: in rad or m)."""
+    for name, unit in zip(names, units, strict=True):
+        said = HEADER_UNIT.search(name.strip())
+        if said and said.group(1).lower() != unit:
+            fix = (
+                "a CSV given directly is in rad and m: write a trajectory file with "
+                'kind = "csv" and its units'
+                if bare
+                else "give the trajectory file's units as the columns are"
+            )
+            raise InputError(
+                f"{where}: column {name!r} is in {said.group(1)}, read as {unit}: {fix}"
+            )

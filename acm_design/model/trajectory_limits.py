@@ -14,7 +14,8 @@ reference whose
 
 Limits an arm's file does not give are not checked (the paper's PUMA 560
 model file gives none).  The reference is sampled every
-:data:`SAMPLE_STEP_S` and at its pieces' boundaries.
+:data:`SAMPLE_STEP_S` (at most :data:`MAX_SAMPLES` points: a longer one more
+coarsely) and at its pieces' boundaries.
 """
 
 from __future__ import annotations
@@ -27,8 +28,12 @@ from acm_design.errors import InputError
 from acm_design.model.dynamics import build_functions
 from acm_design.model.trajectory_files import reference_function
 
-#: the sampling of the reference for the checks [s]
+#: the sampling of the reference for the checks [s] ...
 SAMPLE_STEP_S = 1e-3
+#: ... or this many points over a longer reference (about 200 s)
+MAX_SAMPLES = 200_001
+#: points per mapped call (the memory of one call stays small)
+CHUNK = 20_000
 #: room for round-off at a limit (relative): a reference that ends exactly on a limit passes
 SLACK = 1e-9
 
@@ -70,11 +75,26 @@ def check_units(arm, trajectory, where: str) -> None:
 
 
 def sample_times(boundaries) -> np.ndarray:
-    """Every :data:`SAMPLE_STEP_S` over the motion, and its pieces' ``boundaries`` [s]."""
+    """Every :data:`SAMPLE_STEP_S` over the motion (at most :data:`MAX_SAMPLES` points),
+    and its pieces' ``boundaries`` [s]."""
     b = np.asarray(boundaries, dtype=float)
     t0, tf = b[0], b[-1]
-    grid = np.linspace(t0, tf, max(2, int(np.ceil((tf - t0) / SAMPLE_STEP_S)) + 1))
-    return np.unique(np.concatenate([grid, b]))
+    count = min(MAX_SAMPLES, max(2, int(np.ceil((tf - t0) / SAMPLE_STEP_S)) + 1))
+    return np.unique(np.concatenate([np.linspace(t0, tf, count), b]))
+
+
+def _mapped(fn, *columns) -> list[np.ndarray]:
+    """``fn`` at every column of ``columns`` (those as wide as the first; a one-column
+    array is the same for all), :data:`CHUNK` at a time; its outputs side by side."""
+    width = columns[0].shape[1]
+    parts = []
+    for start in range(0, width, CHUNK):
+        stop = min(width, start + CHUNK)
+        out = fn.map(stop - start)(
+            *(c[:, start:stop] if c.shape[1] == width else c for c in columns)
+        )
+        parts.append([np.asarray(o) for o in (out if isinstance(out, tuple) else (out,))])
+    return [np.hstack([p[k] for p in parts]) for k in range(len(parts[0]))]
 
 
 def check_reference(model, trajectory, where: str) -> None:
@@ -124,10 +144,7 @@ def _first_problem(
     Cached by everything it depends on: a simulator checks its reference once.
     """
     times = sample_times(boundaries)
-    q, qd, qdd = (
-        np.asarray(v)
-        for v in reference_function(trajectory_key).map(times.size)(times.reshape(1, -1))
-    )
+    q, qd, qdd = _mapped(reference_function(trajectory_key), times.reshape(1, -1))
     unit = ["m" if p else "rad" for p in prismatic]
     for j, lim in enumerate(limits):
         if lim is None:
@@ -154,8 +171,9 @@ def _first_problem(
     )
     if np.all(np.isinf(efforts)):
         return None
-    fn = build_functions(geometry_key, n_params)["inverse_dynamics"].map(times.size)
-    tau = np.asarray(fn(q, qd, qdd, np.frombuffer(p_bytes)))  # (3.1) along q_d
+    fn = build_functions(geometry_key, n_params)["inverse_dynamics"]
+    p = np.frombuffer(p_bytes).reshape(-1, 1)
+    (tau,) = _mapped(fn, q, qd, qdd, p)  # (3.1) along q_d
     ratio = np.abs(tau) / efforts[:, None]
     if np.max(ratio) <= 1 + SLACK:
         return None

@@ -264,6 +264,8 @@ def parse_locked(text, label: str = "--locked") -> dict[str, float]:
             number = math.nan
         if isinstance(value, bool) or not math.isfinite(number):
             raise InputError(f"{label}: {name} = {value!r}: expected a finite number (rad or m)")
+        if str(name) in out:
+            raise InputError(f"{label}: {name} is given twice (once per joint)")
         out[str(name)] = number
     return out
 

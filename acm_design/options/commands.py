@@ -118,8 +118,19 @@ MODEL_OPTIONS = (
         default="puma560",
     ),
     design_field("locked"),
-    Option("q", "--q", "text", "joint angles [deg], comma-separated", required=True),
-    Option("qdot", "--qdot", "text", "joint velocities [deg/s], comma-separated (default 0)"),
+    Option(
+        "q",
+        "--q",
+        "text",
+        "joint angles [deg] (a prismatic joint's position [m]), comma-separated",
+        required=True,
+    ),
+    Option(
+        "qdot",
+        "--qdot",
+        "text",
+        "joint velocities [deg/s] (a prismatic joint's [m/s]), comma-separated (default 0)",
+    ),
     design_field("payload").but(help="point-mass payload at the hand [kg]", default=0.0),
     design_field("digits").but(
         help="nominal model: round inertial parameters to N significant digits (or 'none')"

@@ -259,7 +259,8 @@ DESIGN_FIELDS = (
         "box_margin_deg",
         "--box-margin",
         "float",
-        "margin around the trajectory box [deg]",
+        "margin around the trajectory box [deg] (a prismatic joint's: the same number in mm); "
+        "the box stays inside a URDF's joint limits",
         "",
         "deg",
         valid=Range(
