@@ -669,5 +669,12 @@ def test_simulate_json_holds_the_runs_document(sim, table, capsys):
         "step",
         "horizon",
         "design_set",
+        "arms",
+        "reference",
         "continuous",
     }
+    assert printed["arms"] == {
+        "true": "puma560, true parameters, payload 5 kg, armature on",
+        "nominal": "puma560, true parameters, armature on",
+    }
+    assert printed["reference"] == "paper_trajectory.toml"
