@@ -242,16 +242,28 @@ def plot_joint_scaling(data: dict, ax_counts, ax_errors=None) -> list:
     ax_counts.grid(alpha=0.3)
     ax_counts.legend(fontsize=8)
     if ax_errors is not None and data["errors_measured"]:
-        for k, m in enumerate(data["methods"]):
+        methods = data["methods"]
+        dodge = 0.09  # the methods side by side at each n, so that none hides another
+        shift = {m: (k - (len(methods) - 1) / 2) * dodge for k, m in enumerate(methods)}
+        for k, m in enumerate(methods):
             pe = [np.nan if v is None else v for v in data["findings"]["max_pe"][m]]
-            (line,) = ax_errors.semilogy(ns, pe, "o", color=f"C{k}", label=m)
+            (line,) = ax_errors.semilogy(ns + shift[m], pe, "o", color=f"C{k}", label=m)
             artists.append(line)
-        for a in data["arms"]:
+        first = methods[0]
+        for a in data["arms"]:  # the arm's name left of its group, at the proposed method's error
+            y = a["methods"][data["proposed"]]["max_pe"] or 1.0
             artists.append(
                 ax_errors.annotate(
-                    a["arm"], (a["n"], a["methods"][data["proposed"]]["max_pe"] or 1.0), fontsize=7
+                    a["arm"],
+                    (a["n"] + shift[first], y),
+                    xytext=(-7, 0),
+                    textcoords="offset points",
+                    ha="right",
+                    va="center",
+                    fontsize=7,
                 )
             )
+        ax_errors.set_xlim(min(ns) - 1.0, max(ns) + 0.5)
         ax_errors.set_xticks(sorted(set(ns)))
         ax_errors.set_xlabel("driven joints n")
         ax_errors.set_ylabel(f"max P_e on {data['environment']} [mm]")
