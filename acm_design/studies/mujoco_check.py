@@ -23,7 +23,12 @@ loop.  With Coulomb friction they do not model the same thing: the toolkit's
 friction is a smooth sign ``tanh(qdot / v_s)`` with no stiction (and an
 asymmetric ``Tc+ != -Tc-``), MuJoCo's ``frictionloss`` a symmetric dry-friction
 constraint solved each step (soft, with stiction); the difference measures that
-modelling choice, not an error (:attr:`MujocoCase.note`).
+modelling choice, not an error (:attr:`MujocoCase.note`).  To show it, a
+case with Coulomb friction also runs MuJoCo with ``frictionloss`` off and the
+toolkit's smooth Coulomb term added to ``qfrc_passive`` by MuJoCo's
+``mjcb_passive`` callback (at every RK4 stage, written here in NumPy):
+:attr:`MujocoCase.mujoco_smooth` agrees with the toolkit as the runs without
+Coulomb friction do.
 
 MuJoCo is the optional extra ``mujoco`` (``pip install ".[mujoco]"``).
 """
@@ -37,6 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
+from acm_design.model.friction import FrictionMode
 from acm_design.simulation.mjcf import build_mjcf, mujoco_model, require_mujoco
 
 #: Random states of the D/N check per case
@@ -85,6 +91,11 @@ class MujocoCase:
         ``|max_pe_mujoco - max_pe_toolkit| / max_pe_toolkit``.
     within_target : bool
         Relative difference <= :data:`TARGET`.
+    mujoco_smooth : dict or None
+        With Coulomb friction: MuJoCo's figures with the toolkit's smooth Coulomb
+        term (``mjcb_passive``) instead of ``frictionloss`` (module doc); else None.
+    relative_difference_smooth : float or None
+        Its relative difference of max P_e to the toolkit's.
     dynamics : DynamicsAgreement
     mapping : dict
         ``armature``, ``damping``, ``frictionloss``, ``coulomb_offset`` per joint,
@@ -104,6 +115,8 @@ class MujocoCase:
     mujoco: dict
     relative_difference: float | None
     within_target: bool
+    mujoco_smooth: dict | None
+    relative_difference_smooth: float | None
     dynamics: DynamicsAgreement
     mapping: dict
     note: str
@@ -190,7 +203,25 @@ def _figures(ts, pe, taus) -> dict:
     }
 
 
-def mujoco_loop(mj_model, controller, t0: float, q0, qdot0, reference, steps: int) -> dict:
+def smooth_coulomb(loss, offset, v_s: float):
+    """An ``mjcb_passive`` callback adding the toolkit's smooth Coulomb friction to ``qfrc_passive``.
+
+    ``-(loss s + offset s^2)``, ``s = tanh(qdot / v_s)``: the Coulomb part of
+    :mod:`acm_design.model.friction`'s ``tau_f`` (``loss = |G| (Tc+ - Tc-) / 2``,
+    ``offset = |G| (Tc+ + Tc-) / 2``).
+    """
+    loss, offset = np.asarray(loss, dtype=float), np.asarray(offset, dtype=float)
+
+    def passive(_model, data):
+        s = np.tanh(data.qvel / v_s)
+        data.qfrc_passive[:] -= loss * s + offset * s * s
+
+    return passive
+
+
+def mujoco_loop(
+    mj_model, controller, t0: float, q0, qdot0, reference, steps: int, passive=None
+) -> dict:
     """The exported controller around MuJoCo for ``steps`` steps of h (module doc, item 3).
 
     Parameters
@@ -207,6 +238,8 @@ def mujoco_loop(mj_model, controller, t0: float, q0, qdot0, reference, steps: in
         ``reference(ts) -> q_d`` (n x len(ts)).
     steps : int
         Steps of h.
+    passive : callable, optional
+        MuJoCo's ``mjcb_passive`` during the loop (:func:`smooth_coulomb`); reset after.
 
     Returns
     -------
@@ -220,15 +253,13 @@ def mujoco_loop(mj_model, controller, t0: float, q0, qdot0, reference, steps: in
     qs, taus = np.zeros((n, steps + 1)), np.zeros((n, steps + 1))
     data.qpos[:], data.qvel[:], data.time = q0, qdot0, t0
     state, tau = controller.new_state(), np.zeros(n)
-    for j in range(steps + 1):
-        if j % M == 0:
-            tau = controller.step(state, ts[j], data.qpos, data.qvel)
-        qs[:, j], taus[:, j] = data.qpos, tau
-        if not (np.all(np.isfinite(data.qvel)) and np.abs(data.qvel).max() < DIVERGED):
-            return {"diverged_at": float(ts[j])}
-        if j < steps:
-            data.qfrc_applied[:] = tau
-            mj.mj_step(mj_model, data)
+    mj.set_mjcb_passive(passive)
+    try:
+        figures = _run(mj, mj_model, data, controller, state, tau, ts, qs, taus, M)
+    finally:
+        mj.set_mjcb_passive(None)
+    if figures is not None:
+        return figures
     hands = []
     for q in (np.asarray(reference(ts)), qs):
         points = np.zeros((3, steps + 1))
@@ -241,6 +272,21 @@ def mujoco_loop(mj_model, controller, t0: float, q0, qdot0, reference, steps: in
     return _figures(ts, pe, taus)
 
 
+def _run(mj, mj_model, data, controller, state, tau, ts, qs, taus, M):
+    """The stepping of :func:`mujoco_loop`: None, or ``{"diverged_at": t}``."""
+    steps = len(ts) - 1
+    for j in range(steps + 1):
+        if j % M == 0:
+            tau = controller.step(state, ts[j], data.qpos, data.qvel)
+        qs[:, j], taus[:, j] = data.qpos, tau
+        if not (np.all(np.isfinite(data.qvel)) and np.abs(data.qvel).max() < DIVERGED):
+            return {"diverged_at": float(ts[j])}
+        if j < steps:
+            data.qfrc_applied[:] = tau
+            mj.mj_step(mj_model, data)
+    return None
+
+
 def _reference(sim):
     traj = sim.trajectory.function()
 
@@ -248,6 +294,13 @@ def _reference(sim):
         return np.asarray(traj.map(len(ts))(np.asarray(ts)[None, :])[0])
 
     return q_d
+
+
+def _relative(ours: dict | None, theirs: dict) -> float | None:
+    """|max P_e ours - theirs| / theirs (None when either is missing)."""
+    if ours is None or not theirs["max_pe"] or ours.get("max_pe") is None:
+        return None
+    return abs(ours["max_pe"] - theirs["max_pe"]) / theirs["max_pe"]
 
 
 def check_case(sim, design: str, experiment: str, controller_for, rate_hz: float, folder, rng):
@@ -268,6 +321,15 @@ def check_case(sim, design: str, experiment: str, controller_for, rate_hz: float
         mj_model, ctrl, spec.t0, spec.initial_state["q"], spec.initial_state["qdot"],
         _reference(sim), steps,
     )
+    smooth = None
+    if any(arm.frictionloss):
+        viscous = FrictionMode.parse(friction).viscous
+        plain = mujoco_model(build_mjcf(true, h, "viscous" if viscous else "none"))
+        v_s = spec.friction_info["v_s"]
+        smooth = mujoco_loop(
+            plain, ctrl, spec.t0, spec.initial_state["q"], spec.initial_state["qdot"],
+            _reference(sim), steps, smooth_coulomb(arm.frictionloss, arm.coulomb_offset, v_s),
+        )
     looped = time.perf_counter()
     res = sim.run(exp, sample_rate=rate_hz)
     done = time.perf_counter()
@@ -275,9 +337,7 @@ def check_case(sim, design: str, experiment: str, controller_for, rate_hz: float
     theirs = {"max_pe": None, "pe_1": None, "pe_2": None, "tau_max": None}
     if m is not None:
         theirs = {"max_pe": m.max_pe, "pe_1": m.pe_1, "pe_2": m.pe_2, "tau_max": list(m.tau_max)}
-    rel = None
-    if theirs["max_pe"] and ours.get("max_pe") is not None:
-        rel = abs(ours["max_pe"] - theirs["max_pe"]) / theirs["max_pe"]
+    rel, rel_smooth = _relative(ours, theirs), _relative(smooth, theirs)
     coulomb = any(arm.frictionloss)
     note = (
         "Coulomb friction: the toolkit's smooth sign tanh(qdot/v_s) without stiction "
@@ -296,6 +356,8 @@ def check_case(sim, design: str, experiment: str, controller_for, rate_hz: float
         mujoco=ours,
         relative_difference=rel,
         within_target=rel is not None and rel <= TARGET,
+        mujoco_smooth=smooth,
+        relative_difference_smooth=rel_smooth,
         dynamics=dyn,
         mapping={
             "armature": list(arm.armature),
