@@ -41,6 +41,7 @@ from acm_design.options import (
     MODEL_OPTIONS,
     MONTECARLO_OPTIONS,
     MONTECARLO_OUTPUT_OPTIONS,
+    MUJOCO_CHECK_OPTIONS,
     PLOT,
     RATE_SWEEP_OPTIONS,
     REPORT_OPTIONS,
@@ -253,6 +254,12 @@ SUBCOMMANDS = (
         "robustness over drawn true arms: failure probability",
         None,
         (MONTECARLO_OPTIONS, (JSON,), MONTECARLO_OUTPUT_OPTIONS),
+    ),
+    (
+        "mujoco-check",
+        "the exported C controller closed around MuJoCo, beside the toolkit's own run",
+        None,
+        (MUJOCO_CHECK_OPTIONS, DESIGN, RUN, FRICTION, (JSON,)),
     ),
     (
         "report",

@@ -6,7 +6,7 @@ parser and the error handling are in :mod:`acm_design.cli`.  The commands are
 grouped by what they do: :mod:`.inspect` (model, trajectory, analyze,
 export-c), :mod:`.runs` (simulate, table, rate-sweep, report), :mod:`.bench` (bench),
 :mod:`.explore` (sweep, explore), :mod:`.studies` (reproduce,
-delay-sweep), :mod:`.joint_scaling` (joint-scaling); :mod:`.common` holds the shared
+delay-sweep), :mod:`.joint_scaling` (joint-scaling), :mod:`.mujoco_check` (mujoco-check); :mod:`.common` holds the shared
 option handling.
 ``getattr(commands, "cmd_x")`` imports only the module it needs.
 """
@@ -32,6 +32,7 @@ COMMANDS = {
     "cmd_delay_sweep": "studies",
     "cmd_joint_scaling": "joint_scaling",
     "cmd_explore": "explore",
+    "cmd_mujoco_check": "mujoco_check",
 }
 
 

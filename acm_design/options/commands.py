@@ -75,6 +75,16 @@ ANALYZE_OPTIONS = (
     JSON,
 )
 
+#: the exported controller's sampling rate (export-c, mujoco-check)
+RATE = Option(
+    "rate",
+    "--rate",
+    "float",
+    "sampling rate [Hz] (default %(default)s)",
+    unit="Hz",
+    default=1000.0,
+)
+
 #: ``export-c``'s own options (its design options: DESIGN_OPTIONS)
 EXPORT_C_OPTIONS = (
     OUT.but(help="folder to write (new, or empty, or --force)", required=True),
@@ -85,14 +95,7 @@ EXPORT_C_OPTIONS = (
         "method of the experiments file (default %(default)s)",
         default="ACM",
     ),
-    Option(
-        "rate",
-        "--rate",
-        "float",
-        "sampling rate [Hz] (default %(default)s)",
-        unit="Hz",
-        default=1000.0,
-    ),
+    RATE,
     DISCRETIZATION,
     EXPORT_TRAJECTORY,
     Option("prefix", "--prefix", "text", "C symbol prefix NAME (default: the method, lower case)"),
@@ -211,6 +214,12 @@ RATE_SWEEP_OPTIONS = (
         "text",
         "comma-separated rates [Hz] (default 20,50,100,200,500,1000,2000)",
     ),
+)
+
+#: ``mujoco-check``'s own options (its design, run and friction options: the shared sets)
+MUJOCO_CHECK_OPTIONS = (
+    RATE.but(help="sampling rate of the exported controller [Hz] (default %(default)s)"),
+    METHODS.but(help="comma-separated methods exported and checked (default ACM,CTM)"),
 )
 
 #: ``reproduce``'s own options
