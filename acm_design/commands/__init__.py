@@ -6,8 +6,8 @@ parser and the error handling are in :mod:`acm_design.cli`.  The commands are
 grouped by what they do: :mod:`.inspect` (model, trajectory, analyze,
 export-c), :mod:`.runs` (simulate, table, rate-sweep, report), :mod:`.bench` (bench),
 :mod:`.explore` (sweep, explore), :mod:`.studies` (reproduce,
-delay-sweep), :mod:`.joint_scaling` (joint-scaling), :mod:`.mujoco_check` (mujoco-check); :mod:`.common` holds the shared
-option handling.
+delay-sweep), :mod:`.joint_scaling` (joint-scaling), :mod:`.mujoco_check`
+(mujoco-check); :mod:`.common` holds the shared option handling.
 ``getattr(commands, "cmd_x")`` imports only the module it needs.
 """
 

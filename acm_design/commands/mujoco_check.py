@@ -35,7 +35,9 @@ def cmd_mujoco_check(args) -> int:
         urdf = Simulator(design=design, settings=sim.settings, toolchain=sim.toolchain)
         runs += [(name, urdf, f"{m}/{ENVIRONMENT}") for m in urdf_methods]
     with tempfile.TemporaryDirectory(prefix="acm-mujoco-") as tmp:
-        result = mujoco_check(runs, exported_controller, tmp, rate_hz=args.rate)  # export-c checks it
+        result = mujoco_check(
+            runs, exported_controller, tmp, rate_hz=args.rate
+        )  # export-c checks it
     data = result.to_json()
     if args.json:
         print_json(data)

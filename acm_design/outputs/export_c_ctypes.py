@@ -91,7 +91,10 @@ class CtypesController:
         tau = np.zeros(self.n)
         dp = ctypes.POINTER(ctypes.c_double)
         status = getattr(self.dll, f"{self.name}_shim_step")(
-            state, ctypes.c_double(t), q.ctypes.data_as(dp), qdot.ctypes.data_as(dp),
+            state,
+            ctypes.c_double(t),
+            q.ctypes.data_as(dp),
+            qdot.ctypes.data_as(dp),
             tau.ctypes.data_as(dp),
         )
         if status != 0:
@@ -99,7 +102,9 @@ class CtypesController:
         return tau
 
 
-def exported_controller(sim, method: str, environment: str, rate_hz: float, folder) -> CtypesController:
+def exported_controller(
+    sim, method: str, environment: str, rate_hz: float, folder
+) -> CtypesController:
     """Export ``method`` (``export-c``), build it as a shared library in ``folder`` and load it.
 
     Parameters

@@ -1,4 +1,4 @@
-"""The text of ``acm-design mujoco-check`` (:func:`acm_design.studies.mujoco_check.mujoco_check`)."""
+"""The text of ``acm-design mujoco-check`` (:mod:`acm_design.studies.mujoco_check`)."""
 
 from __future__ import annotations
 
@@ -34,12 +34,15 @@ def format_mujoco_check(data: dict) -> str:
         mj = c["mujoco"]
         got = mj.get("max_pe")
         if got is None and "diverged_at" in mj:
-            notes.append(f"{c['experiment']} ({c['arm']}): MuJoCo's loop diverged at {mj['diverged_at']:g} s")
+            notes.append(
+                f"{c['experiment']} ({c['arm']}): MuJoCo's loop diverged at {mj['diverged_at']:g} s"
+            )
         smooth = c["relative_difference_smooth"]
         lines.append(
             f"{c['experiment']:<11} {c['arm'] + ' (' + c['design'] + ')':<22} {c['friction']:<8} "
             f"{_mm(c['toolkit']['max_pe']):>10} {_mm(got):>10} {_rel(c['relative_difference']):>9} "
-            f"{_rel(smooth):>9} {_rel(c['dynamics']['inertia']):>8} {_rel(c['dynamics']['bias']):>8}"
+            f"{_rel(smooth):>9} {_rel(c['dynamics']['inertia']):>8} "
+            f"{_rel(c['dynamics']['bias']):>8}"
         )
         if c["note"] and c["note"] not in notes:
             notes.append(c["note"])

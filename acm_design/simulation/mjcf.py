@@ -160,8 +160,11 @@ def quaternion(R) -> tuple:
     return tuple(float(x) for x in (q if q[0] >= 0 else -q))
 
 
-def _body(name, R, t, joint, axis, link, Rf=np.eye(3), tf=np.zeros(3)) -> MjcfBody:
+def _body(name, R, t, joint, axis, link, Rf=None, tf=None) -> MjcfBody:
     """A body at ``(R, t)`` in its parent; the link's data in frame ``Rf x + tf`` of the body."""
+    com = np.asarray(link.com, dtype=float)
+    Rf = np.eye(com.size) if Rf is None else Rf
+    tf = np.zeros_like(com) if tf is None else tf
     inertia = Rf @ np.asarray(link.inertia, dtype=float) @ Rf.T
     return MjcfBody(
         name=name,
@@ -170,7 +173,7 @@ def _body(name, R, t, joint, axis, link, Rf=np.eye(3), tf=np.zeros(3)) -> MjcfBo
         joint=joint,
         axis=tuple(float(x) for x in axis),
         mass=float(link.mass),
-        com=tuple(float(x) for x in Rf @ np.asarray(link.com, dtype=float) + tf),
+        com=tuple(float(x) for x in Rf @ com + tf),
         inertia=tuple(tuple(float(x) for x in row) for row in (inertia + inertia.T) / 2),
     )
 
@@ -181,7 +184,8 @@ def _dh_bodies(model: RobotModel) -> tuple[list, np.ndarray]:
     frozen = dict(
         zip([i for i in range(arm.n_links) if i not in arm.active], arm.frozen_rad, strict=True)
     )
-    bodies, R_prev, t_prev = [], np.eye(3), np.zeros(3)  # F_{i-1}: (Rx(alpha), (a, 0, d))
+    bodies, R_prev = [], _rx(0.0)  # F_{i-1}: (Rx(alpha), (a, 0, d)); the base: identity
+    t_prev = np.zeros_like(arm.tool_offset, dtype=float)
     hand = None
     for i, link in enumerate(links):
         driven = i in arm.active
@@ -225,8 +229,10 @@ def joint_friction(model: RobotModel, friction: str) -> dict:
     damping = B * G**2 if mode.viscous else np.zeros(n)
     loss = G * (tp - tm) / 2 if mode.coulomb else np.zeros(n)
     offset = G * (tp + tm) / 2 if mode.coulomb else np.zeros(n)
-    return {k: tuple(float(x) for x in v) for k, v in
-            (("damping", damping), ("frictionloss", loss), ("coulomb_offset", offset))}
+    return {
+        k: tuple(float(x) for x in v)
+        for k, v in (("damping", damping), ("frictionloss", loss), ("coulomb_offset", offset))
+    }
 
 
 def _proxy(body: MjcfBody) -> tuple[float, np.ndarray, bool]:
@@ -236,7 +242,7 @@ def _proxy(body: MjcfBody) -> tuple[float, np.ndarray, bool]:
     delta = max(lam[2] - lam[0] - lam[1], PROXY_MOMENT - lam[0], 0.0)
     delta = delta + PROXY_MOMENT if delta > 0 else 0.0
     mass = body.mass if body.mass > 0 else PROXY_MASS
-    return mass, inertia + delta * np.eye(3), bool(delta > 0 or mass != body.mass)
+    return mass, inertia + delta * np.eye(len(inertia)), bool(delta > 0 or mass != body.mass)
 
 
 def _fmt(values) -> str:
@@ -267,30 +273,7 @@ def build_mjcf(model: RobotModel, step: float, friction: str = "none") -> MjcfAr
     jm = [model.arm.links[j].motor_inertia for j in model.arm.active]
     armature = tuple(float(m * g) if model.armature else 0.0 for m, g in zip(jm, G2, strict=True))
     names = tuple(f"joint{k + 1}" for k in range(model.n))
-    lines, proxies, k = [], [], 0
-    for depth, body in enumerate(bodies):
-        pad = "  " * (depth + 2)
-        lines.append(f'{pad}<body name="{body.name}" pos="{_fmt(body.pos)}" quat="{_fmt(body.quat)}">')
-        if body.joint is not None:
-            lines.append(
-                f'{pad}  <joint name="{names[k]}" type="{body.joint}" axis="{_fmt(body.axis)}" '
-                f'limited="false" armature="{armature[k]!r}" damping="{fr["damping"][k]!r}" '
-                f'frictionloss="{fr["frictionloss"][k]!r}"/>'
-            )
-            k += 1
-        mass, inertia, proxy = _proxy(body)
-        if proxy:
-            proxies.append(body.name)
-            lines.append(f"{pad}  <!-- proxy inertial: the exact one is set in mjModel -->")
-        full = (inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2],
-                inertia[1, 2])
-        lines.append(
-            f'{pad}  <inertial pos="{_fmt(body.com)}" mass="{mass!r}" fullinertia="{_fmt(full)}"/>'
-        )
-        if depth == model.arm.hand_frame:
-            lines.append(f'{pad}  <site name="hand" pos="{_fmt(hand)}"/>')
-    for depth in reversed(range(len(bodies))):
-        lines.append("  " * (depth + 2) + "</body>")
+    lines, proxies = _body_lines(bodies, names, armature, fr, model.arm.hand_frame, hand)
     xml = "\n".join(
         [
             f"<mujoco model={quoteattr(model.arm.name)}>",
@@ -318,6 +301,43 @@ def build_mjcf(model: RobotModel, step: float, friction: str = "none") -> MjcfAr
         step=float(step),
         friction=str(FrictionMode.parse(friction).value),
     )
+
+
+def _body_lines(bodies, names, armature, fr, hand_frame: int, hand) -> tuple[list, list]:
+    """The nested ``<body>`` elements of the MJCF and the bodies given a proxy inertial."""
+    lines, proxies, k = [], [], 0
+    for depth, body in enumerate(bodies):
+        pad = "  " * (depth + 2)
+        lines.append(
+            f'{pad}<body name="{body.name}" pos="{_fmt(body.pos)}" quat="{_fmt(body.quat)}">'
+        )
+        if body.joint is not None:
+            lines.append(
+                f'{pad}  <joint name="{names[k]}" type="{body.joint}" axis="{_fmt(body.axis)}" '
+                f'limited="false" armature="{armature[k]!r}" damping="{fr["damping"][k]!r}" '
+                f'frictionloss="{fr["frictionloss"][k]!r}"/>'
+            )
+            k += 1
+        mass, inertia, proxy = _proxy(body)
+        if proxy:
+            proxies.append(body.name)
+            lines.append(f"{pad}  <!-- proxy inertial: the exact one is set in mjModel -->")
+        full = (
+            inertia[0, 0],
+            inertia[1, 1],
+            inertia[2, 2],
+            inertia[0, 1],
+            inertia[0, 2],
+            inertia[1, 2],
+        )
+        lines.append(
+            f'{pad}  <inertial pos="{_fmt(body.com)}" mass="{mass!r}" fullinertia="{_fmt(full)}"/>'
+        )
+        if depth == hand_frame:
+            lines.append(f'{pad}  <site name="hand" pos="{_fmt(hand)}"/>')
+    for depth in reversed(range(len(bodies))):
+        lines.append("  " * (depth + 2) + "</body>")
+    return lines, proxies
 
 
 def require_mujoco():

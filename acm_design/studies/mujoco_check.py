@@ -49,6 +49,12 @@ from acm_design.simulation.mjcf import build_mjcf, mujoco_model, require_mujoco
 STATES = 50
 #: |qdot| [rad/s] beyond which the MuJoCo loop counts as diverged
 DIVERGED = 1e3
+#: Why the engines differ with Coulomb friction
+COULOMB_NOTE = (
+    "Coulomb friction: the toolkit's smooth sign tanh(qdot/v_s) without stiction "
+    "(asymmetric Tc+/Tc-) vs MuJoCo's symmetric frictionloss constraint with stiction; "
+    "not the same friction model, so not expected within the target"
+)
 #: The agreement target without Coulomb friction (relative difference of max P_e)
 TARGET = 0.01
 
@@ -176,7 +182,7 @@ def dynamics_agreement(model, mj_model, rng, states: int = STATES) -> DynamicsAg
     data = mj.MjData(mj_model)
     n = model.n
     M = np.zeros((n, n))
-    worst = np.zeros(3)
+    worst = None
     for _ in range(states):
         q, qdot = rng.uniform(-math.pi, math.pi, n), rng.uniform(-3.0, 3.0, n)
         data.qpos[:], data.qvel[:] = q, qdot
@@ -190,7 +196,7 @@ def dynamics_agreement(model, mj_model, rng, states: int = STATES) -> DynamicsAg
             np.abs(data.qfrc_bias - N).max() / max(np.abs(N).max(), 1e-300),
             np.abs(data.site("hand").xpos - hand).max(),
         )
-        worst = np.maximum(worst, errors)
+        worst = np.asarray(errors) if worst is None else np.maximum(worst, errors)
     return DynamicsAgreement(states, float(worst[0]), float(worst[1]), float(worst[2]))
 
 
@@ -204,7 +210,7 @@ def _figures(ts, pe, taus) -> dict:
 
 
 def smooth_coulomb(loss, offset, v_s: float):
-    """An ``mjcb_passive`` callback adding the toolkit's smooth Coulomb friction to ``qfrc_passive``.
+    """An ``mjcb_passive`` callback: the toolkit's smooth Coulomb friction into ``qfrc_passive``.
 
     ``-(loss s + offset s^2)``, ``s = tanh(qdot / v_s)``: the Coulomb part of
     :mod:`acm_design.model.friction`'s ``tau_f`` (``loss = |G| (Tc+ - Tc-) / 2``,
@@ -296,6 +302,13 @@ def _reference(sim):
     return q_d
 
 
+def _toolkit_figures(m) -> dict:
+    """``max_pe``, ``pe_1``, ``pe_2``, ``tau_max`` of the toolkit's Metrics (None: unstable)."""
+    if m is None:
+        return {"max_pe": None, "pe_1": None, "pe_2": None, "tau_max": None}
+    return {"max_pe": m.max_pe, "pe_1": m.pe_1, "pe_2": m.pe_2, "tau_max": list(m.tau_max)}
+
+
 def _relative(ours: dict | None, theirs: dict) -> float | None:
     """|max P_e ours - theirs| / theirs (None when either is missing)."""
     if ours is None or not theirs["max_pe"] or ours.get("max_pe") is None:
@@ -318,8 +331,13 @@ def check_case(sim, design: str, experiment: str, controller_for, rate_hz: float
     spec = sim.spec(exp)
     steps = int(round(sim.settings.horizon / h))
     ours = mujoco_loop(
-        mj_model, ctrl, spec.t0, spec.initial_state["q"], spec.initial_state["qdot"],
-        _reference(sim), steps,
+        mj_model,
+        ctrl,
+        spec.t0,
+        spec.initial_state["q"],
+        spec.initial_state["qdot"],
+        _reference(sim),
+        steps,
     )
     smooth = None
     if any(arm.frictionloss):
@@ -327,25 +345,21 @@ def check_case(sim, design: str, experiment: str, controller_for, rate_hz: float
         plain = mujoco_model(build_mjcf(true, h, "viscous" if viscous else "none"))
         v_s = spec.friction_info["v_s"]
         smooth = mujoco_loop(
-            plain, ctrl, spec.t0, spec.initial_state["q"], spec.initial_state["qdot"],
-            _reference(sim), steps, smooth_coulomb(arm.frictionloss, arm.coulomb_offset, v_s),
+            plain,
+            ctrl,
+            spec.t0,
+            spec.initial_state["q"],
+            spec.initial_state["qdot"],
+            _reference(sim),
+            steps,
+            smooth_coulomb(arm.frictionloss, arm.coulomb_offset, v_s),
         )
     looped = time.perf_counter()
     res = sim.run(exp, sample_rate=rate_hz)
     done = time.perf_counter()
-    m = res.metrics
-    theirs = {"max_pe": None, "pe_1": None, "pe_2": None, "tau_max": None}
-    if m is not None:
-        theirs = {"max_pe": m.max_pe, "pe_1": m.pe_1, "pe_2": m.pe_2, "tau_max": list(m.tau_max)}
+    theirs = _toolkit_figures(res.metrics)
     rel, rel_smooth = _relative(ours, theirs), _relative(smooth, theirs)
-    coulomb = any(arm.frictionloss)
-    note = (
-        "Coulomb friction: the toolkit's smooth sign tanh(qdot/v_s) without stiction "
-        "(asymmetric Tc+/Tc-) vs MuJoCo's symmetric frictionloss constraint with stiction; "
-        "not the same friction model, so not expected within the target"
-        if coulomb
-        else ""
-    )
+    note = COULOMB_NOTE if any(arm.frictionloss) else ""
     return MujocoCase(
         design=design,
         arm=true.arm.name,
