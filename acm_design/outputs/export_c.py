@@ -183,14 +183,14 @@ def export_sources(
     )
     generator = f"acm-design {__version__} (CasADi {ca.__version__})"
     files, step_fn = _casadi_files(plan)
-    layout = _layout(plan, step_fn, generator)
+    layout = c_layout(plan, step_fn, generator)
     files.update(_hand_written(layout))
     _check_allocations(files)
     command = _command(plan, out_name)
     manifest = _manifest(plan, files, generator, command)
     files["README.md"] = readme(layout, _file_roles(plan.name), command)
     manifest["files"] = {f: len(files[f].encode()) for f in sorted(files)}
-    files["export.json"] = _json_lines(manifest)
+    files["export.json"] = json_lines(manifest)
     return files, manifest
 
 
@@ -247,7 +247,7 @@ def _io_fields(ctrl, trajectory: str) -> tuple[list, list]:
     return inputs, outputs
 
 
-def _layout(plan: ExportPlan, step_fn: ca.Function, generator: str) -> CLayout:
+def c_layout(plan: ExportPlan, step_fn: ca.Function, generator: str) -> CLayout:
     """What the hand-written C and the README need to know of the export.
 
     Parameters
@@ -360,7 +360,7 @@ def _manifest(plan: ExportPlan, files: dict, generator: str, command: str) -> di
     }
 
 
-def _json_lines(manifest: dict) -> str:
+def json_lines(manifest: dict) -> str:
     """JSON with one top-level entry per line (matrices stay on their line)."""
     rows = [f"  {dumps(key)}: {dumps(value)}" for key, value in manifest.items()]
     return "{\n" + ",\n".join(rows) + "\n}\n"
@@ -475,14 +475,14 @@ def export_c(
         sim,
         out_name=out.name,
     )
-    closed_loop = _closed_loop(sim, manifest, rate_hz, discretization, allow_unstable)
-    manifest = {**manifest, "closed_loop": closed_loop}
-    files = {**files, "export.json": _json_lines(manifest)}
+    verdict = closed_loop(sim, manifest, rate_hz, discretization, allow_unstable)
+    manifest = {**manifest, "closed_loop": verdict}
+    files = {**files, "export.json": json_lines(manifest)}
     install(files, out)
     return ExportResult.of(out, files, manifest)
 
 
-def _closed_loop(sim, manifest: dict, rate_hz, discretization: str, allow_unstable: bool) -> dict:
+def closed_loop(sim, manifest: dict, rate_hz, discretization: str, allow_unstable: bool) -> dict:
     """The verdict on the sampled-data loop the example runs (``closed_loop`` of ``export.json``).
 
     Parameters
