@@ -35,6 +35,7 @@ from acm_design.options import (
     DISCRETIZATION,
     EXPLORE_OPTIONS,
     EXPORT_C_OPTIONS,
+    EXPORT_FMU_OPTIONS,
     FRICTION_OPTIONS,
     JOINT_SCALING_OPTIONS,
     JSON,
@@ -211,6 +212,12 @@ SUBCOMMANDS = (
         "a designed controller as a standalone sampled-data C99 library",
         None,
         (EXPORT_C_OPTIONS, DESIGN, (JSON,)),
+    ),
+    (
+        "export-fmu",
+        "a designed controller as an FMI 2.0 Co-Simulation FMU (the export-c C inside)",
+        None,
+        (EXPORT_FMU_OPTIONS, DESIGN, (JSON,)),
     ),
     (
         "explore",

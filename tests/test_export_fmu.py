@@ -38,6 +38,7 @@ from acm_design.simulation.toolchain import find_compiler
 
 fmpy = pytest.importorskip("fmpy", reason="FMPy is not installed (pip install '.[fmu]')")
 from fmpy import extract, read_model_description  # noqa: E402
+from fmpy.fmi1 import FMICallException  # noqa: E402
 from fmpy.fmi2 import (  # noqa: E402
     FMU2Slave,
     fmi2CallbackAllocateMemoryTYPE,
@@ -45,7 +46,7 @@ from fmpy.fmi2 import (  # noqa: E402
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
 )
-from fmpy.fmi1 import FMICallException  # noqa: E402
+from fmpy.logging import addLoggerProxy  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
 
 RATE = 1000.0
@@ -81,8 +82,6 @@ class _Slave:
         self.callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
         self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(self._calloc)
         self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(self._free)
-        from fmpy.logging import addLoggerProxy
-
         addLoggerProxy(ctypes.byref(self.callbacks))
         self.fmu = FMU2Slave(
             guid=self.md.guid,
@@ -325,3 +324,23 @@ def test_bad_out_files(sim, acm, tmp_path):
     assert existing.read_text() == "keep" and sorted(os.listdir(tmp_path)) == ["old.fmu"]
     res = export_fmu(existing, simulator=sim, force=True)
     assert zipfile.is_zipfile(res.out) and sorted(os.listdir(tmp_path)) == ["old.fmu"]
+
+
+def test_a_stateless_controller_and_the_command_line(sim, tmp_path, capsys):
+    """CTM (no controller states) from ``acm-design export-fmu``: it validates and its
+    co-simulation equals the Python loop; an existing file without --force is exit 2."""
+    from acm_design.cli import main
+
+    out = tmp_path / "ctm.fmu"
+    assert main(["export-fmu", "--out", str(out), "--method", "CTM", "--json"]) == 0
+    assert '"name": "ctm"' in capsys.readouterr().out
+    assert validate_fmu(str(out)) == []
+    slave = _Slave(out, tmp_path / "u")
+    slave.start(0.0)
+    try:
+        got = sampled_loop(sim, fmu_controller(slave, sim.model.n, 1.0 / RATE), "CTM")
+    finally:
+        slave.close()
+    _agree(got, sampled_loop(sim, casadi_controller(sim, "CTM"), "CTM"))
+    assert main(["export-fmu", "--out", str(out), "--method", "CTM"]) == 2
+    assert "the file exists (use --force)" in capsys.readouterr().err

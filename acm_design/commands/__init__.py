@@ -4,7 +4,7 @@ Each ``cmd_*`` checks every option before any computation (one-line
 :class:`~acm_design.errors.InputError`) and returns the exit status; the
 parser and the error handling are in :mod:`acm_design.cli`.  The commands are
 grouped by what they do: :mod:`.inspect` (model, trajectory, analyze,
-export-c), :mod:`.runs` (simulate, table, rate-sweep, report), :mod:`.bench` (bench),
+export-c, export-fmu), :mod:`.runs` (simulate, table, rate-sweep, report), :mod:`.bench` (bench),
 :mod:`.explore` (sweep, explore), :mod:`.studies` (reproduce,
 delay-sweep), :mod:`.joint_scaling` (joint-scaling); :mod:`.common` holds the shared
 option handling.
@@ -21,6 +21,7 @@ COMMANDS = {
     "cmd_trajectory": "inspect",
     "cmd_analyze": "inspect",
     "cmd_export_c": "inspect",
+    "cmd_export_fmu": "inspect",
     "cmd_simulate": "runs",
     "cmd_table": "runs",
     "cmd_rate_sweep": "runs",

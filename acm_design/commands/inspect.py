@@ -216,3 +216,51 @@ def cmd_export_c(args) -> int:
     )
     print(f"  build and run the closed-loop example: make -C {res.out} run")
     return 0
+
+
+def cmd_export_fmu(args) -> int:
+    """``acm-design export-fmu``: a designed controller as an FMI 2.0 Co-Simulation FMU."""
+    from acm_design.outputs.export_fmu import export_fmu
+    from acm_design.simulation.simulate import Simulator
+
+    design = design_from_args(args)  # every option is checked before anything is written
+    sim = Simulator(design=design, progress=stderr_progress)
+    try:
+        res = export_fmu(
+            args.out,
+            method=args.method,
+            rate_hz=check_number(args.rate, "sample_rate", "--rate"),
+            discretization=args.discretization,
+            prefix=args.prefix,
+            environment=args.environment,
+            force=args.force,
+            simulator=sim,
+            allow_unstable=args.allow_unstable,
+        )
+    except CheckFailed as exc:  # the command line's way past the check
+        raise CheckFailed(f"{exc}, or anyway with --allow-unstable") from None
+    verdict = res.manifest["closed_loop"]
+    if verdict["verdict"] != "stable":
+        print(
+            f"acm-design: warning: the exported closed loop is {verdict['status']}",
+            file=sys.stderr,
+        )
+    if args.json:
+        print_json(
+            {
+                "out": str(res.out),
+                "name": res.name,
+                "platform": res.platform,
+                "sample_time": res.sample_time,
+                "variables": res.variables,
+                "entries": res.entries,
+            }
+        )
+        return 0
+    print(
+        f"exported {args.method.upper()} as the FMU {res.out} (FMI 2.0 Co-Simulation, model "
+        f"identifier {res.name}, binary {res.platform}, communication step "
+        f"{res.sample_time:g} s): {res.variables} variables, "
+        f"{res.out.stat().st_size / 1024:.0f} kB"
+    )
+    return 0

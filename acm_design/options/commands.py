@@ -108,6 +108,25 @@ EXPORT_C_OPTIONS = (
 )
 
 
+def _export_c_option(name: str) -> Option:
+    """The declaration of ``export-c``'s option ``name`` (``export-fmu`` reuses it)."""
+    return next(o for o in EXPORT_C_OPTIONS if o.name == name)
+
+
+#: ``export-fmu``'s own options: export-c's (the reference always inside), the file to write
+EXPORT_FMU_OPTIONS = (
+    OUT.but(help="the .fmu file to write (new, or --force)", required=True),
+    *(_export_c_option(name) for name in ("method", "rate", "discretization", "prefix")),
+    ENVIRONMENT.but(
+        help="nominal model built in, true arm of the closed-loop check (no delay)", default="L"
+    ),
+    _export_c_option("force").but(help="replace an existing file"),
+    _export_c_option("allow_unstable").but(
+        help="export even when the sampled-data closed loop is not stable (refused otherwise, "
+        "exit 1)"
+    ),
+)
+
 #: ``model``'s own options
 MODEL_OPTIONS = (
     Option(
