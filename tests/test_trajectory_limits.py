@@ -45,6 +45,27 @@ def pendulum(tmp_path, effort=30.0, velocity=100.0):
     return path
 
 
+def slider(tmp_path):
+    """One prismatic joint along x carrying 1 kg: the hand is at q [m] along x."""
+    path = tmp_path / "slider.urdf"
+    path.write_text(
+        textwrap.dedent("""\
+        <robot name="slider">
+          <link name="base"/>
+          <joint name="slide" type="prismatic">
+            <parent link="base"/><child link="cart"/><axis xyz="1 0 0"/>
+            <limit lower="-1" upper="1" effort="100" velocity="2"/>
+          </joint>
+          <link name="cart">
+            <inertial><mass value="1"/>
+              <inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>
+          </link>
+        </robot>
+        """)
+    )
+    return path
+
+
 def closed_form_torque(tr, times):
     q, _qd, qdd = (np.asarray(v).ravel() for v in zip(*[tr(t) for t in times], strict=True))
     return M * L**2 * qdd + M * G * L * np.cos(q)
@@ -96,22 +117,7 @@ def test_the_papers_arm_has_no_limits_to_check():
 
 def test_a_prismatic_joint_needs_a_length(tmp_path):
     """The URDF's prismatic joint given in degrees is refused, in m accepted."""
-    path = tmp_path / "slider.urdf"
-    path.write_text(
-        textwrap.dedent("""\
-        <robot name="slider">
-          <link name="base"/>
-          <joint name="slide" type="prismatic">
-            <parent link="base"/><child link="cart"/><axis xyz="1 0 0"/>
-            <limit lower="-1" upper="1" effort="100" velocity="2"/>
-          </joint>
-          <link name="cart">
-            <inertial><mass value="1"/>
-              <inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>
-          </link>
-        </robot>
-        """)
-    )
+    path = slider(tmp_path)
     deg = tmp_path / "deg.toml"
     deg.write_text('[trajectory]\nkind = "cubic"\ntimes = [0, 1]\npositions_deg = [[0], [10]]\n')
     mm = tmp_path / "mm.toml"
@@ -174,22 +180,7 @@ def test_a_long_reference_is_checked_in_bounded_memory(tmp_path, monkeypatch):
 
 def test_model_reads_a_prismatic_joint_in_metres(tmp_path, capsys):
     """``model --q``: a prismatic joint's entry is its position in m (the hand moves by it)."""
-    path = tmp_path / "slider.urdf"
-    path.write_text(
-        textwrap.dedent("""\
-        <robot name="slider">
-          <link name="base"/>
-          <joint name="slide" type="prismatic">
-            <parent link="base"/><child link="cart"/><axis xyz="1 0 0"/>
-            <limit lower="-1" upper="1" effort="100" velocity="2"/>
-          </joint>
-          <link name="cart">
-            <inertial><mass value="1"/>
-              <inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>
-          </link>
-        </robot>
-        """)
-    )
+    path = slider(tmp_path)
     assert main(["model", "--model", str(path), "--q", "0.25", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["hand_position_m"][0] == pytest.approx(0.25, abs=1e-12)

@@ -191,12 +191,7 @@ def cmd_export_c(args) -> int:
         res = _export(args, sim)
     except CheckFailed as exc:  # the command line's way past the check
         raise CheckFailed(f"{exc}, or anyway with --allow-unstable") from None
-    verdict = res.manifest["closed_loop"]
-    if verdict["verdict"] != "stable":  # exported on request: say it loudly, once
-        print(
-            f"acm-design: warning: the exported closed loop is {verdict['status']}",
-            file=sys.stderr,
-        )
+    _warn_if_unstable(res.manifest)
     if args.json:
         print_json(
             {
@@ -216,6 +211,16 @@ def cmd_export_c(args) -> int:
     )
     print(f"  build and run the closed-loop example: make -C {res.out} run")
     return 0
+
+
+def _warn_if_unstable(manifest: dict) -> None:
+    """An export made with --allow-unstable: its closed loop's status said loudly, once."""
+    verdict = manifest["closed_loop"]
+    if verdict["verdict"] != "stable":
+        print(
+            f"acm-design: warning: the exported closed loop is {verdict['status']}",
+            file=sys.stderr,
+        )
 
 
 def cmd_export_fmu(args) -> int:
@@ -239,12 +244,7 @@ def cmd_export_fmu(args) -> int:
         )
     except CheckFailed as exc:  # the command line's way past the check
         raise CheckFailed(f"{exc}, or anyway with --allow-unstable") from None
-    verdict = res.manifest["closed_loop"]
-    if verdict["verdict"] != "stable":
-        print(
-            f"acm-design: warning: the exported closed loop is {verdict['status']}",
-            file=sys.stderr,
-        )
+    _warn_if_unstable(res.manifest)
     if args.json:
         print_json(
             {
