@@ -41,6 +41,7 @@ SECTIONS = [
     "Baselines",
     "Independent of the number of joints?",
     "Implementation",
+    "In a second physics engine",
     "Robustness",
     "Sensitivity",
     "Which interpretation fits",
@@ -473,6 +474,22 @@ def expected_tables(r):
         }
         for a in js["arms"]
     }
+    engine = r["second_engine"]  # the exported controller around MuJoCo (test extra)
+
+    def agreement(x):  # round-off shown as such (outputs/mujoco_check.py), else a percentage
+        return "round-off" if x < 1e-9 else f"{x:.2%}"
+
+    ex["The exported controller in MuJoCo"] = {
+        c["experiment"]: {
+            "toolkit max P_e [mm]": f"{c['toolkit_max_pe']:.4g}",
+            "MuJoCo max P_e [mm]": f"{c['mujoco_max_pe']:.4g}",
+            "relative difference": agreement(c["agreement"]["max_pe"]),
+            "within target": "yes" if c["within_target"] else "no",
+            "D vs MuJoCo": agreement(c["agreement"]["inertia"]),
+            "N vs MuJoCo": agreement(c["agreement"]["bias"]),
+        }
+        for c in engine["cases"]
+    }
     return ex
 
 
@@ -629,6 +646,11 @@ ROUNDOFF = {
     ("remark_3_5", "coefficient_error"): 1e-9,  # compensator.check_remark_3_5 tol
     ("remark_3_5", "pole_error"): "pole_tolerance",  # multiple roots: max(tol, 10 eps^(1/m))
     ("optimization", "residual"): 1e-9,  # ||A^T P + P A + Q|| / ||Q|| at the optimised Q
+    # the exported controller in MuJoCo against the toolkit (studies/mujoco_check.py):
+    # max P_e within the target; the MJCF's D and N equal the toolkit's to round-off
+    ("agreement", "max_pe"): 0.01,
+    ("agreement", "inertia"): 1e-9,
+    ("agreement", "bias"): 1e-9,
 }
 # Quantities a last-bit change moves far more than RTOL, by (parent key, key) -> rtol:
 # the time a diverging run leaves the divergence limits (round-off grows exponentially

@@ -53,3 +53,69 @@ def format_mujoco_check(data: dict) -> str:
             "in the MJCF text, the exact values written into mjModel"
         )
     return "\n".join(lines + [f"note: {n}" for n in notes])
+
+
+#: below this a relative difference is round-off: the report says so instead of its digits
+ROUNDOFF = 1e-9
+
+
+def _agreement(value) -> str:
+    """A relative difference for a reader: "round-off" below :data:`ROUNDOFF` (its digits
+    change from machine to machine), else a percentage."""
+    if value is None:
+        return "-"
+    return "round-off" if value < ROUNDOFF else f"{value:.2%}"
+
+
+def _sig(value) -> str:
+    """A report table's figure: 4 significant digits."""
+    return "-" if value is None else f"{value:.4g}"
+
+
+def mujoco_section(doc, data: dict) -> None:
+    """The report's section: the exported controller around MuJoCo against the toolkit's
+    own sampled-data run (:func:`acm_design.studies.mujoco_check.report_section`)."""
+    doc.heading("In a second physics engine")
+    if not data["ran"]:
+        doc.paragraph(
+            f"Not run: {data['why_not']}. `acm-design mujoco-check` closes the exported C "
+            "controller around MuJoCo's model of the same arm."
+        )
+        return
+    doc.paragraph(
+        f"The exported C controller (`acm-design export-c`, {data['rate_hz']:g} Hz, loaded "
+        f"through ctypes) closed around MuJoCo {data['mujoco_version']}: the true arm built as "
+        "MJCF from this toolkit's model (one body per link, the payload merged, Jm G^2 as "
+        "`armature`), integrated by MuJoCo's RK4 at the toolkit's step. Before the runs, "
+        "MuJoCo's mass matrix and bias forces are compared with D(q) and N(q, qdot) of (3.1) "
+        f"at random states. Target: max P_e within {data['target']:.0%} of the toolkit's; "
+        f"a relative difference below {ROUNDOFF:g} is shown as round-off."
+    )
+    rows = [
+        [
+            c["experiment"],
+            _sig(c["toolkit_max_pe"]),
+            _sig(c["mujoco_max_pe"]),
+            _agreement(c["agreement"]["max_pe"]),
+            "yes" if c["within_target"] else "no",
+            _agreement(c["agreement"]["inertia"]),
+            _agreement(c["agreement"]["bias"]),
+        ]
+        for c in data["cases"]
+    ]
+    doc.table(
+        [
+            "experiment",
+            "toolkit max P_e [mm]",
+            "MuJoCo max P_e [mm]",
+            "relative difference",
+            "within target",
+            "D vs MuJoCo",
+            "N vs MuJoCo",
+        ],
+        rows,
+        caption="The exported controller in MuJoCo against the toolkit's sampled-data run",
+    )
+    notes = sorted({c["note"] for c in data["cases"] if c["note"]})
+    if notes:
+        doc.paragraph(" ".join(notes))

@@ -52,6 +52,11 @@ Markdown, HTML and PNGs.  Keys:
   (the 3- and 6-joint PUMA 560, UR5, Panda): the parameters each method estimates and
   its states per arm; the regressor's rank and the maximum hand errors only with
   ``--joint-scaling`` (``errors_measured``);
+* ``second_engine`` -- :func:`acm_design.studies.mujoco_check.report_section`: the
+  exported controller around MuJoCo for the proposed method and the baseline on the
+  payload environment (``ran``, ``why_not``, ``mujoco_version``, ``rate_hz``,
+  ``target``, per case the two max P_e, their relative difference, ``within_target``
+  and the MJCF's D and N against the toolkit's);
 * ``figures`` -- the PNG file names;
 * ``environment`` -- ``command``, ``versions``, ``platform`` (system,
   architecture, C library; not the kernel build) and ``artifact``
@@ -131,6 +136,7 @@ import numpy as np
 from acm_design.analysis.design import Design
 from acm_design.errors import InputError
 from acm_design.files import check_output_dir, dumps, write_text
+from acm_design.outputs.export_c_ctypes import exported_controller
 from acm_design.outputs.report_figures import draw_figures
 from acm_design.outputs.report_install import (
     install,
@@ -193,7 +199,7 @@ def write_report(
     """
     out = prepare_out(out)
     wall = time.perf_counter()
-    report, runs = compute_results(design, progress, settings, scaling)
+    report, runs = compute_results(design, progress, settings, scaling, exported_controller)
     results = report.to_json()
     say = progress or (lambda _m: None)
     target = Path(os.path.realpath(out))

@@ -36,6 +36,7 @@ MuJoCo is the optional extra ``mujoco`` (``pip install ".[mujoco]"``).
 from __future__ import annotations
 
 import math
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -43,6 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from acm_design.model.friction import FrictionMode
+from acm_design.simulation import mjcf
 from acm_design.simulation.mjcf import build_mjcf, mujoco_model, require_mujoco
 
 #: Random states of the D/N check per case
@@ -437,3 +439,64 @@ def mujoco_check(runs, controller_for, folder, rate_hz: float = 1000.0, seed: in
             "torque": "qfrc_applied, held between samples (zero-order hold)",
         },
     )
+
+
+def report_section(sim, methods, environment: str, controller_for, rate_hz: float = 1000.0):
+    """The report's "second physics engine": ``methods`` on ``environment`` in MuJoCo.
+
+    Parameters
+    ----------
+    sim : Simulator
+        The report's simulator (its design, arm and settings).
+    methods : sequence of str
+        The methods to check (the report's proposed method and its baseline).
+    environment : str
+        An environment without delay (the export's sampled-data loop).
+    controller_for : callable or None
+        As :func:`mujoco_check`'s (the report's writer passes the exported-C
+        loader); None: not run.
+    rate_hz : float
+        The exported controller's rate [Hz].
+
+    Returns
+    -------
+    tuple
+        ``(section, seconds)``: the section's data for ``results.json`` -- ``ran``,
+        ``why_not`` (None when it ran), ``mujoco_version``, ``rate_hz``,
+        ``target`` and per case ``experiment``, ``toolkit_max_pe``,
+        ``mujoco_max_pe`` [mm], ``within_target``, ``agreement`` (relative
+        differences: ``max_pe``, and ``inertia``, ``bias`` of the MJCF's D and N
+        against the toolkit's), ``note`` -- and the wall time [s] (for
+        ``run.json``).
+    """
+    start = time.perf_counter()
+    if mjcf.mujoco is None or controller_for is None:
+        why = mjcf.MISSING if mjcf.mujoco is None else "no exported-controller loader given"
+        return {"ran": False, "why_not": why, "target": TARGET, "cases": []}, 0.0
+    runs = [("report", sim, f"{m}/{environment}") for m in methods]
+    with tempfile.TemporaryDirectory(prefix="acm-mujoco-") as folder:
+        result = mujoco_check(runs, controller_for, folder, rate_hz=rate_hz).to_json()
+    cases = [
+        {
+            "experiment": c["experiment"],
+            "toolkit_max_pe": c["toolkit"]["max_pe"],
+            "mujoco_max_pe": c["mujoco"]["max_pe"],
+            "within_target": c["within_target"],
+            "agreement": {  # relative differences: round-off when the engines agree
+                "max_pe": c["relative_difference"],
+                "inertia": c["dynamics"]["inertia"],
+                "bias": c["dynamics"]["bias"],
+            },
+            "note": c["note"],
+        }
+        for c in result["cases"]
+    ]
+    section = {
+        "ran": True,
+        "why_not": None,
+        "mujoco_version": result["mujoco_version"],
+        "rate_hz": float(rate_hz),
+        "target": result["target"],
+        "cases": cases,
+    }
+    return section, time.perf_counter() - start

@@ -41,6 +41,7 @@ from acm_design.studies.joint_scaling import (
 from acm_design.studies.montecarlo import local_study_jobs, make_context, run_study
 from acm_design.studies.montecarlo_stats import summary_document
 from acm_design.studies.montecarlo_study import load_study, study_with
+from acm_design.studies.mujoco_check import report_section as mujoco_report_section
 from acm_design.studies.rate_sweep import RateSweep, rate_sweep, rate_sweep_jobs
 from acm_design.studies.report_sections import (
     baselines_results,
@@ -91,6 +92,7 @@ class ReportResults(JsonDocument):
     tightest_guarantee: dict
     robustness: dict
     joint_scaling: dict | None = None
+    second_engine: dict | None = None
 
 
 @dataclass
@@ -161,13 +163,19 @@ def report_jobs(sim: Simulator, roles: Roles, papers: bool, scaling: bool = Fals
     return jobs
 
 
-def compute_results(design: Design, progress=None, settings=None, scaling: bool = False):
+def compute_results(
+    design: Design, progress=None, settings=None, scaling: bool = False, engine=None
+):
     """Everything the report shows, as (:class:`ReportResults`, :class:`ReportRuns`).
 
     Each section's results come from a function of its own, called in the
     report's order (the design analysis first, the sampling-rate study, then the
     joint-scaling study last: its counts only, unless ``scaling`` -- then every
     method's run on each reference arm too, whose libraries take minutes to compile).
+    ``engine``: the exported-C loader of the second physics engine's check
+    (:func:`acm_design.studies.mujoco_check.report_section`; the report's writer
+    passes it, a study never imports ``outputs/``); None: that section says it
+    was not run.
 
     Raises
     ------
@@ -208,6 +216,10 @@ def compute_results(design: Design, progress=None, settings=None, scaling: bool 
     tight = _tightest_guarantee(sim, store, say, timings)
     rates = timed("rate_sweep_s", _rate_study, sim, roles, say)
     scaled = timed("joint_scaling_s", _joint_scaling, sim, scaling, say)
+    say("the exported controller in MuJoCo")
+    engine_section, timings["second_engine_s"] = mujoco_report_section(
+        sim, [roles.proposed, roles.baseline], roles.payload_env, engine
+    )
     results_dict = {
         "design": design_section(design, papers),
         "roles": roles.to_json(sim.suite),
@@ -234,6 +246,7 @@ def compute_results(design: Design, progress=None, settings=None, scaling: bool 
         "tightest_guarantee": tight,
         "robustness": robust,
         "joint_scaling": scaled.to_json(),
+        "second_engine": engine_section,
     }
     results_dict["claims"] = claims(results_dict) if papers else []  # about the paper's design
     report = ReportResults(**results_dict)
