@@ -1050,7 +1050,9 @@ def test_a_second_computation_gives_the_same_numbers(report):
 
     first, _ = _COMPUTED["paper"]
     with another_machine():  # as the first computation
-        again, _ = report_mod.compute_results(load_design(), None, None)
+        again, _ = report_mod.compute_results(
+            load_design(), None, None, False, report_mod.exported_controller
+        )
     assert dumps(again.to_json(), sort_keys=True) == dumps(first.to_json(), sort_keys=True)
 
 
@@ -1071,7 +1073,7 @@ def fast(monkeypatch, computed):
     monkeypatch.setattr(
         report_mod,
         "compute_results",
-        lambda _d, _p=None, _s=None, _scaling=False: (copy.deepcopy(results), runs),
+        lambda _d, _p=None, _s=None, _scaling=False, _engine=None: (copy.deepcopy(results), runs),
     )
 
     def draws_nothing(*_args, **_kw):
@@ -1250,7 +1252,9 @@ def test_a_non_finite_figure_is_null(fast, computed, monkeypatch, tmp_path):
     bad["simulation"]["rows"][2]["pe_1"] = float("nan")
     bad = ReportResults(**bad)
     monkeypatch.setattr(
-        report_mod, "compute_results", lambda _d, _p=None, _s=None, _scaling=False: (bad, runs)
+        report_mod,
+        "compute_results",
+        lambda _d, _p=None, _s=None, _scaling=False, _engine=None: (bad, runs),
     )
     fast(tmp_path / "out")
 
