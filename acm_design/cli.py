@@ -45,6 +45,7 @@ from acm_design.options import (
     MUJOCO_CHECK_OPTIONS,
     PLOT,
     RATE_SWEEP_OPTIONS,
+    REALISM_OPTIONS,
     REPORT_OPTIONS,
     REPRODUCE_OPTIONS,
     RUN_OPTIONS,
@@ -156,6 +157,7 @@ def add_sim_options(p: argparse.ArgumentParser) -> None:
     add_run_options(g)
     add_friction_options(g)
     add_options(g, SAMPLING_OPTIONS)
+    add_options(p.add_argument_group("actuators and sensors (with --sample-rate)"), REALISM_OPTIONS)
 
 
 class _Parser(argparse.ArgumentParser):

@@ -11,7 +11,7 @@ from acm_design.errors import InputError
 from acm_design.files import (
     dumps,
 )
-from acm_design.limits import check_number
+from acm_design.limits import check_number, number_list
 from acm_design.model.friction import FRICTION_MODES, FrictionMode, check_mode
 from acm_design.options import DESIGN_OPTIONS
 from acm_design.simulation.delay_mode import DelayMode
@@ -156,9 +156,15 @@ def sampling_from_args(args, sim, experiment=None) -> dict:
     ``experiment`` (simulate's): one with a computational delay is refused with
     ``--sample-rate`` (the sampled-data loop has no delay of its own to add).
     """
+    realism = realism_from_args(args, sim)
     if args.sample_rate is None:
         if args.discretization != "euler":
             raise InputError("--discretization: only with --sample-rate")
+        if realism is not None:
+            raise InputError(
+                "actuator and sensor options (--torque-limit, --encoder-counts, ...) model the "
+                "digital controller: give its rate, --sample-rate HZ"
+            )
         return {}
     from acm_design.simulation.sampled import refuse_delayed, sample_steps
 
@@ -171,7 +177,61 @@ def sampling_from_args(args, sim, experiment=None) -> dict:
     if experiment is not None and experiment.environment.delay:
         without = [e.name for e in sim.suite.environments.values() if not e.delay]
         refuse_delayed(f"--sample-rate with {experiment.name}", sim.suite.delay_seconds, without)
-    return {"sample_rate": args.sample_rate, "discretization": args.discretization}
+    return {
+        "sample_rate": args.sample_rate,
+        "discretization": args.discretization,
+        **({} if realism is None else {"realism": realism}),
+    }
+
+
+def realism_from_args(args, sim):
+    """The :class:`~acm_design.simulation.realism.Realism` of the actuator and sensor options
+    (:data:`acm_design.options.REALISM_OPTIONS`), None when none is given (one-line errors)."""
+    from acm_design.simulation.realism import realism_for
+
+    given = {
+        name: getattr(args, name, None)
+        for name in (
+            "torque_limit",
+            "torque_rate",
+            "encoder_counts",
+            "q_noise",
+            "qdot_noise",
+            "velocity_cutoff",
+            "drop_probability",
+        )
+    }
+    if all(v is None for v in given.values()):
+        return None
+    limit = given["torque_limit"]
+    if limit is not None and limit.strip() != "effort":
+        limit = number_list(limit, "--torque-limit", "torques [N m]")
+    rate = given["torque_rate"]
+    if rate is not None:
+        rate = number_list(rate, "--torque-rate", "torque rates [N m/s]")
+    for key, flag in (
+        ("q_noise", "q_noise"),
+        ("qdot_noise", "qdot_noise"),
+        ("velocity_cutoff", "velocity_cutoff"),
+        ("drop_probability", "drop_probability"),
+        ("encoder_counts", "encoder_counts"),
+    ):
+        if given[key] is not None:
+            check_number(given[key], flag, f"--{key.replace('_', '-')}")
+    return realism_for(
+        sim.model.arm,
+        torque_limit=None
+        if limit is None
+        else (limit.strip() if isinstance(limit, str) else limit),
+        torque_rate=rate,
+        encoder_counts=given["encoder_counts"],
+        q_noise=given["q_noise"] or 0.0,
+        qdot_noise=given["qdot_noise"] or 0.0,
+        velocity_cutoff_hz=given["velocity_cutoff"],
+        drop_probability=given["drop_probability"] or 0.0,
+        anti_windup=getattr(args, "anti_windup", "hold") or "hold",
+        seed=getattr(args, "realism_seed", 0) or 0,
+    )
 
 
 def stderr_progress(message: str) -> None:

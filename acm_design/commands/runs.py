@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from acm_design.commands.common import (
@@ -43,7 +44,8 @@ def cmd_simulate(args) -> int:
     note_unused_options(args, sim, [experiment])
     result = sim.run(experiment, **sampling)
     continuous = sim.run(experiment) if sampling else None  # reported beside the sampled run
-    paper = sim.suite.paper_value(experiment)
+    # the paper's figures are of its ideal controller: not beside a run with actuator limits
+    paper = None if "realism" in sampling else sim.suite.paper_value(experiment)
     if csv_path:
         from acm_design.outputs.plots import write_csv
 
@@ -86,6 +88,31 @@ def _run_summary(sim, experiment, result, continuous, paper) -> dict:
     }
 
 
+def realism_text(r: dict, counts: bool = True) -> str:
+    """One line of a run's actuator and sensor settings and (``counts``) what they did."""
+    parts = []
+    if r["torque_limit"] is not None:
+        parts.append(f"torque limit {', '.join(f'{x:g}' for x in r['torque_limit'])} N m")
+    if r["torque_rate"] is not None:
+        parts.append(f"rate limit {', '.join(f'{x:g}' for x in r['torque_rate'])} N m/s")
+    if r["anti_windup"] is not None:
+        parts.append(f"anti-windup {r['anti_windup']}")
+    if r["encoder_resolution_rad"] is not None:
+        parts.append(f"encoder count {max(r['encoder_resolution_rad']):.3g} rad at most")
+    if r["q_noise"] or r["qdot_noise"]:
+        parts.append(f"noise {r['q_noise']:g} rad, {r['qdot_noise']:g} rad/s (seed {r['seed']})")
+    if r["velocity_cutoff_hz"] is not None:
+        parts.append(f"qdot estimated ({r['velocity_cutoff_hz']:g} Hz)")
+    if r["drop_probability"]:
+        parts.append(f"drops p = {r['drop_probability']:g} (seed {r['seed']})")
+    if not counts:
+        return "; ".join(parts)
+    done = f"{r['samples_limited']} of {r['samples']} samples limited"
+    if r["drop_probability"]:
+        done += f", {r['samples_dropped']} dropped"
+    return "; ".join(parts) + f" -- {done}"
+
+
 def _arms(sim, experiment) -> dict:
     """The run's true arm and the designer's model, described (``RobotModel.describe``)."""
     true, nominal = sim.models(experiment)
@@ -104,6 +131,9 @@ def _print_run(sim, result, continuous, paper) -> None:
         f"{result.name}: {result.status} (delay mode: {result.delay_mode}{delay}, "
         f"h = {sim.settings.step:g} s, design set {sim.design.adaptive.name}{fr})"
     )
+    realism = (result.sampling or {}).get("realism")
+    if realism is not None:
+        print(f"  actuators and sensors: {realism_text(realism)}")
     m = result.metrics
     if m is not None:
         for key, label, pkey in (
@@ -263,6 +293,8 @@ def cmd_table(args) -> int:
         experiments = [e for e in experiments if not e.environment.delay]
     note_unused_options(args, sim, experiments)
     results = [sim.run(exp, **sampling) for exp in experiments]
+    if "realism" in sampling:  # the paper's Table 2 is of its ideal controller
+        suite = replace(suite, table2={})
     rows = table_rows(suite, results)
     ratios = method_ratios(rows, suite.proposed, suite.baseline)
     if args.json:
@@ -286,6 +318,12 @@ def cmd_table(args) -> int:
         how = (
             f"sampled-data at {sampling['sample_rate']:g} Hz ({sampling['discretization']}), "
             "the environments without a computational delay"
+            + (
+                "; actuators and sensors: "
+                + realism_text(results[0].sampling["realism"], counts=False)
+                if "realism" in sampling and results
+                else ""
+            )
             if sampling
             else f"delay mode {s.delay_mode} (T = {suite.delay_seconds:g} s, delay environments)"
         )

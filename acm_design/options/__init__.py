@@ -68,6 +68,7 @@ from acm_design.options.simulation import (
     DELAY_OPTIONS,
     DISCRETIZATION,
     FRICTION_OPTIONS,
+    REALISM_OPTIONS,
     RUN_OPTIONS,
     SAMPLING_OPTIONS,
 )
@@ -106,6 +107,7 @@ __all__ = [
     "REPRODUCE_OPTIONS",
     "RUN_OPTIONS",
     "Range",
+    "REALISM_OPTIONS",
     "SAMPLING_OPTIONS",
     "SEED_RANGE",
     "SIMULATE_OPTIONS",

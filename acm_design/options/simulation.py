@@ -109,3 +109,100 @@ SAMPLING_OPTIONS = (
     ),
     DISCRETIZATION,
 )
+
+#: actuators and sensors of a sampled-data run (acm_design/simulation/realism.py), off by
+#: default; they need --sample-rate
+REALISM_OPTIONS = (
+    Option(
+        "torque_limit",
+        "--torque-limit",
+        "text",
+        "saturate the applied torque: 'effort' (the arm's URDF effort limits) or N m, one "
+        "value or one per joint (comma-separated)",
+        unit="N m",
+    ),
+    Option(
+        "torque_rate",
+        "--torque-rate",
+        "text",
+        "limit the applied torque's rate of change [N m/s], one value or one per joint",
+        unit="N m/s",
+    ),
+    Option(
+        "anti_windup",
+        "--anti-windup",
+        "choice",
+        "while a torque limit binds: 'hold' the controller's states (conditional "
+        "integration of x_f and theta_hat) or 'none'",
+        choices=("hold", "none"),
+        default="hold",
+    ),
+    Option(
+        "encoder_counts",
+        "--encoder-counts",
+        "int",
+        "quantise the sampled q to encoder counts per motor revolution (through each "
+        "joint's gear ratio G: one count is 2 pi / (counts |G|) rad)",
+        valid=Range(
+            1,
+            2**31,
+            integer=True,
+            why="encoder counts per motor revolution",
+            where="`--encoder-counts`",
+        ),
+    ),
+    Option(
+        "q_noise",
+        "--q-noise",
+        "float",
+        "Gaussian noise on the sampled q: its standard deviation [rad]",
+        unit="rad",
+        valid=Range(0, 1, unit="rad", why="noise on the sampled q", where="`--q-noise`"),
+    ),
+    Option(
+        "qdot_noise",
+        "--qdot-noise",
+        "float",
+        "Gaussian noise on the sampled qdot: its standard deviation [rad/s]",
+        unit="rad/s",
+        valid=Range(0, 100, unit="rad/s", why="noise on the sampled qdot", where="`--qdot-noise`"),
+    ),
+    Option(
+        "velocity_cutoff",
+        "--velocity-cutoff",
+        "float",
+        "estimate qdot from the sampled q (backward difference through a first-order "
+        "low-pass of this cutoff [Hz]) instead of reading it",
+        unit="Hz",
+        valid=Range(
+            0,
+            1e5,
+            low_open=True,
+            unit="Hz",
+            why="cutoff of the velocity estimate's filter",
+            where="`--velocity-cutoff`",
+        ),
+    ),
+    Option(
+        "drop_probability",
+        "--drop-probability",
+        "float",
+        "probability that a sample is dropped (the torque and the controller's states are "
+        "held one more period)",
+        valid=Range(0, 0.99, why="probability of a dropped sample", where="`--drop-probability`"),
+    ),
+    Option(
+        "realism_seed",
+        "--realism-seed",
+        "int",
+        "seed of the noise and the dropped samples (default %(default)s)",
+        default=0,
+        valid=Range(
+            0,
+            2**63 - 1,
+            integer=True,
+            why="seed of the sensor noise and the drops",
+            where="`--realism-seed`",
+        ),
+    ),
+)

@@ -22,7 +22,9 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
+from acm_design.controllers.base import Field, Layout
 from acm_design.controllers.discrete import discrete_step
+from acm_design.controllers.hardware import hardware_step
 from acm_design.errors import InputError
 from acm_design.integrators import rk4_step
 from acm_design.limits import check_number
@@ -32,6 +34,7 @@ from acm_design.model.trajectory_files import reference_function
 from acm_design.simulation.closed_loop import LoopLayout, true_arm_acceleration
 from acm_design.simulation.codegen import STORE, toolchain_key
 from acm_design.simulation.metrics import SimResult, find_divergence, metrics
+from acm_design.simulation.realism import Realism
 
 ARM_SIGNALS = ("t", "q", "qdot", "e", "edot", "hand_error")
 ARM_CHUNK = 10  # arm steps per compiled call at most (a divisor of the sampling period)
@@ -165,7 +168,9 @@ PERIOD_INPUTS = ("T", "params", "p_nom", "t0", "h", "p_true", "friction")
 """The inputs of one sampling period besides ``z`` and ``t_k`` (the same every period)."""
 
 
-def periods_function(disc, arm, controller, repeats: int, periods: int) -> ca.Function:
+def periods_function(
+    disc, arm, controller, repeats: int, periods: int, realism: Realism | None = None
+) -> ca.Function:
     """``periods`` sampling periods in one call: the discrete step, then ``repeats``
     calls of the held-torque arm Function per period (``mapaccum``, on CasADi's VM).
 
@@ -175,16 +180,23 @@ def periods_function(disc, arm, controller, repeats: int, periods: int) -> ca.Fu
     ``arm_signals`` (:data:`ARM_SIGNALS` rows, one column per step) and ``held``
     (tau, the controller's states and its diagnostics at each sample, one column
     per period).  The same calls in the same order as one period at a time.
+
+    With an active ``realism`` (:mod:`acm_design.simulation.realism`): ``z`` also
+    holds the hardware's ``io`` state after the controller's states, the inputs
+    ``noise`` (2n x periods) and ``dropped`` (1 x periods) are each sample's draws,
+    and ``held`` adds :data:`REALISM_SIGNALS`.
     """
     sym = ca.MX.sym
-    one = _sampled_period(disc, arm, controller, repeats)
+    one = _sampled_period(disc, arm, controller, repeats, realism)
     chain = one.mapaccum("sampled_periods_acc", periods, [0], [0])
-    ins = {"z": sym("z", one.sparsity_in("z")), "t_k": sym("t_k", 1, periods)}
+    per_sample = ("t_k", *(("noise", "dropped") if _active(realism) else ()))
+    ins = {"z": sym("z", one.sparsity_in("z"))}
+    ins.update({k: sym(k, one.sparsity_in(k).size1(), periods) for k in per_sample})
     ins.update({k: sym(k, one.sparsity_in(k)) for k in PERIOD_INPUTS})
     out = chain.call(
         {
             "z": ins["z"],
-            "t_k": ins["t_k"],
+            **{k: ins[k] for k in per_sample},
             **{k: ca.repmat(ins[k], 1, periods) for k in PERIOD_INPUTS},
         }
     )
@@ -197,7 +209,23 @@ def periods_function(disc, arm, controller, repeats: int, periods: int) -> ca.Fu
     )
 
 
-def _sampled_period(disc, arm, controller, repeats: int) -> ca.Function:
+#: the signals a realistic sampled-data run adds, held from each sample: the controller's
+#: command before the limits, the position and velocity it used, whether a limit bound,
+#: whether the sample was dropped
+REALISM_SIGNALS = (
+    ("tau_command", "n", "Nm"),
+    ("q_seen", "n", "rad"),
+    ("qdot_seen", "n", "rad_s"),
+    ("limited", 1, "-"),
+    ("dropped", 1, "-"),
+)
+
+
+def _active(realism) -> bool:
+    return realism is not None and realism.active
+
+
+def _sampled_period(disc, arm, controller, repeats: int, realism=None) -> ca.Function:
     """One sampling period: the discrete step at t_k, then the arm under its held torque.
 
     Parameters
@@ -211,14 +239,19 @@ def _sampled_period(disc, arm, controller, repeats: int) -> ca.Function:
         The controller (joints n, its states' size, its diagnostics' names).
     repeats : int
         Calls of ``arm`` per period.
+    realism : Realism, optional
+        Sensors and hardware (:func:`periods_function`).
 
     Returns
     -------
     casadi.Function
-        ``sampled_period``: inputs ``z``, ``t_k`` and :data:`PERIOD_INPUTS`,
-        outputs ``z_next``, ``arm_signals`` (one column per step) and ``held``
-        (as :func:`periods_function`'s, for one period).
+        ``sampled_period``: inputs ``z``, ``t_k`` (with realism: ``noise``,
+        ``dropped``) and :data:`PERIOD_INPUTS`, outputs ``z_next``, ``arm_signals``
+        (one column per step) and ``held`` (as :func:`periods_function`'s, for one
+        period).
     """
+    if _active(realism):
+        return _realistic_period(disc, arm, controller, repeats, realism)
     n, nx = controller.n, controller.states.size
     sym = ca.MX.sym
     z, t_k = sym("z", nx + 1 + 2 * n), sym("t_k")
@@ -236,17 +269,7 @@ def _sampled_period(disc, arm, controller, repeats: int) -> ca.Function:
             **{k: fixed[k] for k in ("T", "params", "p_nom")},
         }
     )
-    parts = []
-    for _ in range(repeats):
-        res = arm.call(
-            {
-                "acc": acc,
-                "tau": step["tau"],  # held over the period (zero-order hold)
-                **{k: fixed[k] for k in ("t0", "h", "p_true", "friction")},
-            }
-        )
-        parts.append(res["signals"])
-        acc = res["acc_next"]
+    acc, parts = _hold(arm, acc, step["tau"], fixed, repeats)
     held = ca.vertcat(step["tau"], x_c, *[ca.vec(step[d]) for d in controller.diagnostics.names])
     return ca.Function(
         "sampled_period",
@@ -257,8 +280,81 @@ def _sampled_period(disc, arm, controller, repeats: int) -> ca.Function:
     )
 
 
+def _hold(arm, acc, tau, fixed: dict, repeats: int):
+    """The arm over one period under the held ``tau``: (accumulator after it, signal blocks)."""
+    parts = []
+    for _ in range(repeats):
+        res = arm.call(
+            {
+                "acc": acc,
+                "tau": tau,  # held over the period (zero-order hold)
+                **{k: fixed[k] for k in ("t0", "h", "p_true", "friction")},
+            }
+        )
+        parts.append(res["signals"])
+        acc = res["acc_next"]
+    return acc, parts
+
+
+def _realistic_period(disc, arm, controller, repeats: int, realism) -> ca.Function:
+    """:func:`_sampled_period` with sensors and hardware (:mod:`acm_design.simulation.realism`).
+
+    The arm's q and q̇ at t_k are sampled through the sensors (noise, then the encoder's
+    quantisation to the nearest count), the discrete step runs inside the hardware
+    (:func:`~acm_design.controllers.hardware.hardware_step`), and the applied torque is
+    held.  A dropped sample runs nothing: the torque applied, the controller's and the
+    hardware's states stay as they were.
+    """
+    n, nx = controller.n, controller.states.size
+    sym = ca.MX.sym
+    z, t_k = sym("z", nx + 3 * n + 1 + 2 * n), sym("t_k")
+    noise, dropped = sym("noise", 2 * n), sym("dropped")
+    fixed = {
+        k: sym(k, disc.sparsity_in(k) if k in disc.name_in() else arm.sparsity_in(k))
+        for k in PERIOD_INPUTS
+    }
+    x_c, io, acc = z[:nx], z[nx : nx + 3 * n], z[nx + 3 * n :]
+    q_seen = acc[1 : 1 + n] + noise[:n]
+    if realism.sensors.resolution is not None:
+        r = ca.DM(realism.sensors.resolution)
+        q_seen = r * ca.floor(q_seen / r + 0.5)  # the encoder: to the nearest count
+    qdot_seen = acc[1 + n :] + noise[n:]
+    step = hardware_step(disc, controller, realism.hardware).call(
+        {
+            "state": x_c,
+            "io": io,
+            "t": t_k,
+            "q": q_seen,
+            "qdot": qdot_seen,
+            **{k: fixed[k] for k in ("T", "params", "p_nom")},
+        }
+    )
+    tau_prev = io[2 * n :]
+    tau = ca.if_else(dropped, tau_prev, step["tau"])
+    x_next = ca.if_else(dropped, x_c, step["state_next"])
+    io_next = ca.if_else(dropped, io, step["io_next"])
+    acc, parts = _hold(arm, acc, tau, fixed, repeats)
+    held = ca.vertcat(
+        tau,
+        x_c,
+        *[ca.vec(step[d]) for d in controller.diagnostics.names],
+        step["tau_command"],
+        q_seen,
+        step["qdot_used"],
+        ca.if_else(dropped, 0, step["limited"]),
+        dropped,
+    )
+    return ca.Function(
+        "sampled_period",
+        [z, t_k, noise, dropped, *fixed.values()],
+        [ca.vertcat(x_next, io_next, acc), ca.horzcat(*parts), held],
+        ["z", "t_k", "noise", "dropped", *PERIOD_INPUTS],
+        ["z_next", "arm_signals", "held"],
+    )
+
+
 def execute_sampled(
-    spec, trajectory, rate_hz: float, discretization: str, toolchain, progress=None
+    spec, trajectory, rate_hz: float, discretization: str, toolchain, progress=None, realism=None
 ):
     """Run ``spec`` as a sampled-data loop at ``rate_hz`` (module doc); returns a SimResult.
 
@@ -274,16 +370,36 @@ def execute_sampled(
         How the controller's states advance over a period.
     toolchain : Toolchain or None
         Compiler, flags, cache (None: CasADi's VM).
+    realism : Realism, optional
+        Actuators and sensors (:mod:`acm_design.simulation.realism`; None or all off:
+        the ideal loop, bit for bit as without).
     """
     s, controller = spec.settings, spec.controller
+    realism = realism if _active(realism) else None
     M = sample_steps(rate_hz, s.step)
     T = M * s.step
     P = max(1, CALL_STEPS // M)  # sampling periods per call
-    chain = _load_periods(controller, trajectory, discretization, M, P, toolchain, progress)
-    lay = LoopLayout(controller)
+    chain = _load_periods(
+        controller, trajectory, discretization, M, P, toolchain, progress, realism
+    )
+    lay = sampled_layout(controller, realism)
     steps = s.n_steps + 1
-    signals = _run_periods(chain, spec, lay, T, M, P, steps)
-    return _sampled_result(spec, lay, lay.signals.unpack(signals[:, :steps]), T, discretization)
+    signals = _run_periods(chain, spec, lay, T, M, P, steps, realism)
+    rows = lay.signals.unpack(signals[:, :steps])
+    return _sampled_result(spec, lay, rows, T, discretization, realism)
+
+
+def sampled_layout(controller, realism=None) -> LoopLayout:
+    """The loop's layout, its signals with :data:`REALISM_SIGNALS` after them when
+    ``realism`` is active."""
+    lay = LoopLayout(controller)
+    if realism is not None:
+        n = controller.n
+        extra = [
+            Field(name, n if size == "n" else size, unit=u) for name, size, u in REALISM_SIGNALS
+        ]
+        lay.signals = Layout([*lay.signals.fields, *extra])
+    return lay
 
 
 def sampled_jobs(controller, trajectory, discretization: str, M: int) -> list[tuple]:
@@ -310,14 +426,14 @@ def sampled_jobs(controller, trajectory, discretization: str, M: int) -> list[tu
     ]
 
 
-def _load_periods(controller, trajectory, discretization, M, P, toolchain, progress):
+def _load_periods(controller, trajectory, discretization, M, P, toolchain, progress, realism=None):
     """The periods Function of :func:`periods_function` around the two compiled Functions.
 
     The discrete step (``T`` an input: one artifact per controller and
     discretization) and the held-torque arm (K = gcd(M, :data:`ARM_CHUNK`)
     steps per call, a divisor of the period of M steps) are loaded through the
     store (compiled with ``toolchain``); the glue of ``P`` periods per call runs
-    on the VM.
+    on the VM (with ``realism``: the sensors and the hardware too, keyed by them).
     """
     traj_key = trajectory.key()
     (disc_key, disc_build), (arm_key, arm_build) = sampled_jobs(
@@ -326,23 +442,15 @@ def _load_periods(controller, trajectory, discretization, M, P, toolchain, progr
     disc = STORE.load(disc_key, disc_build, toolchain, progress).function
     arm = STORE.load(arm_key, arm_build, toolchain, progress).function
     K = math.gcd(M, ARM_CHUNK)
+    key = ("sampled_periods", controller, traj_key, discretization, K, M, P)
     return STORE.load(  # the VM's glue around the two compiled Functions: nothing to compile
-        (
-            "sampled_periods",
-            controller,
-            traj_key,
-            discretization,
-            K,
-            M,
-            P,
-            toolchain_key(toolchain),
-        ),
-        lambda: periods_function(disc, arm, controller, M // K, P),
+        (*key, toolchain_key(toolchain), *(() if realism is None else (realism,))),
+        lambda: periods_function(disc, arm, controller, M // K, P, realism),
         None,
     ).function
 
 
-def _run_periods(chain, spec, lay: LoopLayout, T: float, M: int, P: int, steps: int):
+def _run_periods(chain, spec, lay: LoopLayout, T: float, M: int, P: int, steps: int, realism=None):
     """Every step's signals of the run, ``P`` sampling periods of ``M`` steps per call.
 
     Returns
@@ -359,7 +467,15 @@ def _run_periods(chain, spec, lay: LoopLayout, T: float, M: int, P: int, steps: 
     held_rows = ["tau", *controller.states.names, *controller.diagnostics.names]
     params = controller.parameters.pack(spec.parameters)
     x_c = controller.states.pack({k: spec.initial_state[k] for k in controller.states.names})
-    z = np.r_[x_c, 0.0, spec.initial_state["q"], spec.initial_state["qdot"]]
+    q0, qd0 = spec.initial_state["q"], spec.initial_state["qdot"]
+    n = controller.n
+    if realism is not None:
+        held_rows += [name for name, _size, _unit in REALISM_SIGNALS]
+        # the hardware's state: the last sampled position, the velocity estimate, the
+        # last applied torque (the motors start at rest, unpowered)
+        x_c = np.r_[x_c, q0, np.zeros(n), np.zeros(n)]
+        noise, dropped = realism.sensors.draws(n, 0, calls * P)
+    z = np.r_[x_c, 0.0, q0, qd0]
     fixed = {
         "T": T,
         "params": params,
@@ -372,7 +488,11 @@ def _run_periods(chain, spec, lay: LoopLayout, T: float, M: int, P: int, steps: 
     for c in range(calls):
         j0 = c * P * M
         t_k = spec.t0 + (np.arange(c * P, (c + 1) * P) * M) * s.step
-        out = chain(z=z, t_k=t_k.reshape(1, -1), **fixed)
+        draws = {}
+        if realism is not None:
+            cols = slice(c * P, (c + 1) * P)
+            draws = {"noise": noise[:, cols], "dropped": dropped[:, cols]}
+        out = chain(z=z, t_k=t_k.reshape(1, -1), **draws, **fixed)
         held = np.repeat(np.asarray(out["held"]), M, axis=1)  # each sample's, held M steps
         columns = slice(j0, j0 + P * M)
         _place_rows(signals, lay, ARM_SIGNALS, np.asarray(out["arm_signals"]), columns)
@@ -382,6 +502,19 @@ def _run_periods(chain, spec, lay: LoopLayout, T: float, M: int, P: int, steps: 
             signals[:, j0 + P * M :] = np.nan
             break
     return signals
+
+
+def _realism_record(realism, rows: dict, T: float) -> dict:
+    """The run's realism settings and what they did: samples whose torque a limit changed,
+    samples dropped (each sample's flags are held over its period: one in every M steps)."""
+    t = rows["t"][0]
+    first = np.r_[True, np.diff(np.floor((t - t[0]) / T + 1e-9)) > 0]  # each sample's step
+    return {
+        **realism.to_json(),
+        "samples": int(first.sum()),
+        "samples_limited": int(rows["limited"][0][first].sum()),
+        "samples_dropped": int(rows["dropped"][0][first].sum()),
+    }
 
 
 def _place_rows(signals, lay: LoopLayout, names, block, columns: slice) -> None:
@@ -394,7 +527,7 @@ def _place_rows(signals, lay: LoopLayout, names, block, columns: slice) -> None:
         i += size
 
 
-def _sampled_result(spec, lay: LoopLayout, rows: dict, T: float, discretization: str):
+def _sampled_result(spec, lay: LoopLayout, rows: dict, T: float, discretization: str, realism=None):
     """The SimResult of a sampled-data run's signals (those before a divergence only)."""
     controller = spec.controller
     bad = find_divergence(rows)
@@ -409,6 +542,11 @@ def _sampled_result(spec, lay: LoopLayout, rows: dict, T: float, discretization:
         metrics=None if bad is not None else metrics(rows, controller.states.names),
         delay_mode="sampled",
         units={f.name: f.unit for f in lay.signals.fields},
-        sampling={"rate_hz": 1.0 / T, "period_s": T, "discretization": discretization},
+        sampling={
+            "rate_hz": 1.0 / T,
+            "period_s": T,
+            "discretization": discretization,
+            **({} if realism is None else {"realism": _realism_record(realism, rows, T)}),
+        },
         friction=dict(spec.friction_info),
     )

@@ -26,6 +26,7 @@ import numpy as np
 from acm_design.analysis.design import Design, check_task, load_design
 from acm_design.analysis.environments import environment_models
 from acm_design.controllers import make_controller
+from acm_design.errors import InputError
 from acm_design.model.robot import RobotModel
 from acm_design.model.trajectory_files import Reference, load_trajectory
 from acm_design.simulation.closed_loop import chunk_function
@@ -33,6 +34,7 @@ from acm_design.simulation.codegen import STORE, Artifact, Toolchain
 from acm_design.simulation.delay_mode import DELAY_MODES
 from acm_design.simulation.experiments import Experiment, ExperimentSuite, load_experiments
 from acm_design.simulation.metrics import SimResult, find_divergence, metrics
+from acm_design.simulation.realism import Realism
 from acm_design.simulation.runspec import RunSpec, SimSettings, build_run_spec
 from acm_design.simulation.sampled import (
     execute_sampled,
@@ -360,6 +362,7 @@ class Simulator:
         sample_rate: float | None = None,
         discretization: str = "euler",
         friction: str | None = None,
+        realism: Realism | None = None,
     ) -> SimResult:
         """Simulate one experiment (or a ready :class:`RunSpec`).
 
@@ -383,6 +386,9 @@ class Simulator:
             How a sampled-data controller's states advance over a period.
         friction : {"none", "viscous", "coulomb", "full"}, optional
             Override the settings' friction of the true arm (same artifact).
+        realism : Realism, optional
+            Actuators and sensors of the sampled-data loop
+            (:mod:`acm_design.simulation.realism`); they need ``sample_rate``.
         """
         spec = (
             experiment
@@ -390,8 +396,15 @@ class Simulator:
             else self.spec(experiment, adaptive, delay_mode, step, design, friction)
         )
         sampling = self._sampling(spec, sample_rate, discretization)
+        if realism is not None and realism.active and sample_rate is None:
+            raise InputError(
+                "actuator and sensor settings (--torque-limit, --encoder-counts, ...) model the "
+                "digital controller: give its rate, --sample-rate HZ"
+            )
         if sampling is not None:
-            return execute_sampled(spec, self.trajectory, *sampling, self.toolchain, self._progress)
+            return execute_sampled(
+                spec, self.trajectory, *sampling, self.toolchain, self._progress, realism
+            )
         return execute(spec, self._artifact)
 
     def _sampling(self, spec: RunSpec, sample_rate, discretization: str):

@@ -1,0 +1,190 @@
+"""Actuators and sensors of a real arm in the sampled-data loop: what the controller sees and
+what the motors give.
+
+A :class:`Realism` has two parts:
+
+* the controller's side, :class:`~acm_design.controllers.hardware.Hardware` (torque
+  saturation, a rate limit, anti-windup, the velocity estimate -- what the exported C
+  would carry);
+* the sensors', :class:`Sensors` (simulation only): encoder quantisation (counts per
+  motor revolution through the joint's gear ratio G, so one count is ``2 pi / (counts
+  |G|)`` rad of the joint), Gaussian noise on the sampled q and q̇ (seeded,
+  reproducible), and dropped samples (with that probability the controller does not run
+  at a sample: its torque and states are held one more period).
+
+The sampled position is ``q_seen = r round((q + n_q) / r)`` (to the nearest count, r
+the resolution), the velocity ``q̇ + n_qd`` (or the controller's estimate from q_seen).
+Every setting is off by default; a run records them in its metadata
+(``SimResult.sampling["realism"]``).  Sample-time jitter is not modelled yet.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from acm_design.controllers.hardware import Hardware
+from acm_design.errors import InputError
+from acm_design.model.trajectory_limits import joint_names, prismatic_joints
+
+
+@dataclass(frozen=True)
+class Sensors:
+    """The sensor model (module doc); zero or None: off.
+
+    Attributes
+    ----------
+    resolution : tuple of float or None
+        One encoder count of each joint [rad].
+    q_noise, qdot_noise : float
+        Standard deviation of the noise on the sampled q [rad] and q̇ [rad/s].
+    drop_probability : float
+        Probability that a sample is dropped, in [0, 1).
+    seed : int
+        Seed of the noise and the drops.
+    """
+
+    resolution: tuple[float, ...] | None = None
+    q_noise: float = 0.0
+    qdot_noise: float = 0.0
+    drop_probability: float = 0.0
+    seed: int = 0
+
+    @property
+    def active(self) -> bool:
+        """Whether the controller sees anything but the arm's exact state at every sample."""
+        return bool(
+            self.resolution is not None or self.q_noise or self.qdot_noise or self.drop_probability
+        )
+
+    def draws(self, n: int, first: int, count: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(noise (2n x count), dropped (1 x count))`` of samples ``first .. first+count-1``.
+
+        The same sample always draws the same numbers (a generator per run, drawn in
+        order), whatever the calls' sizes.
+        """
+        rng = np.random.default_rng(self.seed)
+        total = first + count
+        noise = rng.standard_normal((total, 2 * n))[first:].T
+        noise[:n] *= self.q_noise
+        noise[n:] *= self.qdot_noise
+        dropped = (rng.random(total) < self.drop_probability)[first:].astype(float)
+        dropped[: max(0, 1 - first)] = 0.0  # the first sample is never dropped
+        return noise, dropped.reshape(1, -1)
+
+
+@dataclass(frozen=True)
+class Realism:
+    """Actuators and sensors of one sampled-data run (module doc)."""
+
+    hardware: Hardware = field(default_factory=Hardware)
+    sensors: Sensors = field(default_factory=Sensors)
+
+    @property
+    def active(self) -> bool:
+        """Whether anything differs from the ideal sampled-data loop."""
+        return self.hardware.active or self.sensors.active
+
+    def to_json(self) -> dict:
+        """The settings as plain JSON types."""
+        s = self.sensors
+        return {
+            **self.hardware.to_json(),
+            "encoder_resolution_rad": None if s.resolution is None else list(s.resolution),
+            "q_noise": s.q_noise,
+            "qdot_noise": s.qdot_noise,
+            "drop_probability": s.drop_probability,
+            "seed": s.seed,
+        }
+
+
+def _per_joint(values, n: int, label: str) -> tuple[float, ...] | None:
+    if values is None:
+        return None
+    values = tuple(float(x) for x in values)
+    if len(values) == 1:
+        values = values * n
+    if len(values) != n:
+        raise InputError(f"{label} = {list(values)}: expected one value or {n} (one per joint)")
+    return values
+
+
+def effort_limits(arm, label: str = "--torque-limit") -> tuple[float, ...]:
+    """The driven joints' effort limits of the arm's file (URDF ``<limit effort>``)."""
+    out = []
+    for name, j in zip(joint_names(arm), arm.active, strict=True):
+        lim = arm.links[j].limits
+        if lim is None or lim.effort is None or not lim.effort > 0:
+            raise InputError(
+                f"{label} = effort: {arm.name} gives no effort limit for {name} "
+                "(a URDF's <limit effort>); give the limits in N m per joint"
+            )
+        out.append(float(lim.effort))
+    return tuple(out)
+
+
+def encoder_resolution(arm, counts: int, label: str = "--encoder-counts") -> tuple[float, ...]:
+    """One count of each driven joint [rad]: ``2 pi / (counts |G|)`` (counts per motor turn)."""
+    if isinstance(counts, bool) or not isinstance(counts, int) or counts < 1:
+        raise InputError(f"{label} = {counts!r}: expected a whole number of counts >= 1")
+    out = []
+    for name, j, prismatic in zip(joint_names(arm), arm.active, prismatic_joints(arm), strict=True):
+        if prismatic:
+            raise InputError(
+                f"{label}: joint {name} is prismatic (counts per motor turn need a lead; "
+                "not modelled)"
+            )
+        out.append(2 * math.pi / (counts * abs(arm.links[j].gear_ratio)))
+    return tuple(out)
+
+
+def realism_for(
+    arm,
+    torque_limit=None,
+    torque_rate=None,
+    encoder_counts=None,
+    q_noise=0.0,
+    qdot_noise=0.0,
+    velocity_cutoff_hz=None,
+    drop_probability=0.0,
+    anti_windup="hold",
+    seed=0,
+) -> Realism:
+    """A :class:`Realism` for ``arm`` (its joints, gear ratios and effort limits).
+
+    ``torque_limit``: ``"effort"`` (:func:`effort_limits`), one value or one per joint
+    [N m]; ``torque_rate``: one or per joint [N m/s]; ``encoder_counts``: per motor
+    revolution; the others as :class:`Sensors` and
+    :class:`~acm_design.controllers.hardware.Hardware`.
+    """
+    n = arm.n_active
+    if isinstance(torque_limit, str):
+        if torque_limit != "effort":
+            raise InputError(
+                f"--torque-limit = {torque_limit!r}: expected 'effort' or N m per joint"
+            )
+        limit = effort_limits(arm)
+    else:
+        limit = _per_joint(torque_limit, n, "--torque-limit")
+    if not 0 <= drop_probability < 1:
+        raise InputError(f"--drop-probability = {drop_probability!r}: must be in [0, 1)")
+    for label, value in (("--q-noise", q_noise), ("--qdot-noise", qdot_noise)):
+        if not (math.isfinite(value) and value >= 0):
+            raise InputError(f"{label} = {value!r}: must be finite and >= 0")
+    return Realism(
+        hardware=Hardware(
+            torque_limit=limit,
+            torque_rate=_per_joint(torque_rate, n, "--torque-rate"),
+            velocity_cutoff_hz=velocity_cutoff_hz,
+            anti_windup=anti_windup,
+        ),
+        sensors=Sensors(
+            resolution=None if encoder_counts is None else encoder_resolution(arm, encoder_counts),
+            q_noise=float(q_noise),
+            qdot_noise=float(qdot_noise),
+            drop_probability=float(drop_probability),
+            seed=int(seed),
+        ),
+    )
