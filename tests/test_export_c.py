@@ -24,6 +24,7 @@ from __future__ import annotations
 import ctypes
 import json
 import os
+import re
 import shlex
 import shutil
 import subprocess
@@ -644,3 +645,53 @@ def test_panda_export_compiles_strictly_and_equals_the_python_loop(tmp_path):
     for k in ("max_pe", "pe_1", "pe_2"):
         assert got[k] == pytest.approx(want[k], rel=1e-9), k
     np.testing.assert_allclose(got["tau_max"], want["tau_max"], rtol=1e-9)
+
+
+def test_step_returns_its_status_and_keeps_the_state(sim, exports, tmp_path):
+    """The status enum of NAME.h: a NaN or infinite input is NAME_NONFINITE_INPUT, a torque
+    that overflows is NAME_DIVERGED; either way the state is as before the call."""
+    res = exports["ACM"]
+    controller, fn = _step_function(sim, *CASES["ACM"], name=f"{res.name}_discrete")
+    dll = _shared_library(res.out, res.name, tmp_path)
+    header = (res.out / f"{res.name}.h").read_text()
+    M = res.name.upper()
+    codes = {name: int(v) for name, v in re.findall(rf"({M}_[A-Z_]+) = (\d+)", header)}
+    assert codes == {
+        f"{M}_OK": 0,
+        f"{M}_NONFINITE_INPUT": 1,
+        f"{M}_STEP_FAILED": 2,
+        f"{M}_DIVERGED": 3,
+    }
+    assert "Conventions. The joints, in the order of q, qdot and tau" in header
+    work = res.manifest["work"]
+    sizes_in = [(k, fn.numel_in(k)) for k in fn.name_in() if k != "state"]
+    sizes_out = [(k, fn.numel_out(k)) for k in fn.name_out() if k != "state_next"]
+    states = [(f.name, f.size) for f in controller.states.fields]
+    work_members = [
+        ("iw", ctypes.c_int * max(work["sz_iw"], 1)),
+        ("w", ctypes.c_double * max(work["sz_w"], 1)),
+    ]
+    c_in, c_out = _struct("In", sizes_in), _struct("Out", sizes_out)
+    c_state = _struct("State", states, work_members)
+    step = getattr(dll, f"{res.name}_step")
+    step.restype = ctypes.c_int
+    state = c_state()
+    getattr(dll, f"{res.name}_initialize")(ctypes.byref(state))
+    before = [v for k, _ in states for v in _get(state, k)]
+    cases = {
+        "nan q": (("q", [np.nan, 0.0, 0.0]), codes[f"{M}_NONFINITE_INPUT"]),
+        "inf t": (("t", [np.inf]), codes[f"{M}_NONFINITE_INPUT"]),
+        "huge qdot": (("qdot", [1e200, 0.0, 0.0]), codes[f"{M}_DIVERGED"]),
+    }
+    for label, ((key, value), code) in cases.items():
+        cin, cout = c_in(), c_out()
+        _set(cin, "t", [0.5])
+        _set(cin, "q", [0.1, 0.7, 0.9])
+        _set(cin, "qdot", [0.0, 0.0, 0.0])
+        _set(cin, key, value)
+        assert step(ctypes.byref(state), ctypes.byref(cin), ctypes.byref(cout)) == code, label
+        assert [v for k, _ in states for v in _get(state, k)] == before, label
+    cin, cout = c_in(), c_out()  # a good sample afterwards works
+    _set(cin, "t", [0.5])
+    _set(cin, "q", [0.1, 0.7, 0.9])
+    assert step(ctypes.byref(state), ctypes.byref(cin), ctypes.byref(cout)) == 0

@@ -41,7 +41,7 @@ EXPORT_TRAJECTORY = Option(
     "trajectory",
     "--trajectory",
     "choice",
-    "the 4-3-4 reference inside the step, or q_d, qdot_d, qddot_d as inputs",
+    "the reference inside the step, or q_d, qdot_d, qddot_d as inputs",
     choices=("embedded", "input"),
     default="embedded",
 )

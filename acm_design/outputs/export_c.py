@@ -16,7 +16,7 @@ name in lower case):
     ``NAME_input``, ``NAME_output``, ``NAME_state`` (the work arrays live in
     the state: reentrant, no globals that change), ``NAME_SAMPLE_TIME``.
 ``NAME_reference.c/.h``
-    The 4-3-4 reference trajectory ``NAME_reference(t) -> (q_d, qdot_d,
+    The reference trajectory ``NAME_reference(t) -> (q_d, qdot_d,
     qddot_d)`` (CasADi-generated; with ``trajectory="embedded"`` the step
     already contains it).
 ``NAME_arm.c/.h``
@@ -60,6 +60,7 @@ from acm_design.controllers.discrete import discrete_step
 from acm_design.errors import CheckFailed
 from acm_design.files import dumps
 from acm_design.model.dynamics import build_functions
+from acm_design.model.trajectory_limits import joint_names, prismatic_joints
 from acm_design.outputs.export_c_example import example_source, readme
 from acm_design.outputs.export_c_folder import SCHEMA, check_out, install
 from acm_design.outputs.export_c_plan import ExportPlan, plan_export
@@ -188,7 +189,7 @@ def export_sources(
     _check_allocations(files)
     command = _command(plan, out_name)
     manifest = _manifest(plan, files, generator, command)
-    files["README.md"] = readme(layout, _file_roles(plan.name), command)
+    files["README.md"] = readme(layout, _file_roles(plan.name, plan.sim.trajectory.kind), command)
     manifest["files"] = {f: len(files[f].encode()) for f in sorted(files)}
     files["export.json"] = json_lines(manifest)
     return files, manifest
@@ -288,7 +289,14 @@ def c_layout(plan: ExportPlan, step_fn: ca.Function, generator: str) -> CLayout:
         trajectory=plan.trajectory,
         generator=generator,
         parameters=ctrl.parameters.names,
+        joints=_joints(plan.sim.model.arm),
     )
+
+
+def _joints(arm) -> tuple:
+    """``(name, kind)`` of each driven joint, base to tip (the order of q and tau)."""
+    kinds = ["prismatic" if p else "revolute" for p in prismatic_joints(arm)]
+    return tuple(zip(joint_names(arm), kinds, strict=True))
 
 
 def _hand_written(layout: CLayout) -> dict:
@@ -393,14 +401,15 @@ def _arm_functions(ctrl, p_true, name: str) -> list:
     ]
 
 
-def _file_roles(name: str) -> dict:
-    """File name -> what it is, in the order of the README's table of files."""
+def _file_roles(name: str, kind: str) -> dict:
+    """File name -> what it is, in the order of the README's table of files (``kind``: the
+    reference's, ``4-3-4``, ``quintic``, ...)."""
     return {
         f"{name}.h": "the library's interface: structs with units, sizes, the three calls",
         f"{name}.c": f"`{name}_initialize`, `{name}_step`, `{name}_terminate`",
         f"{name}_discrete.c": "the step, CasADi-generated, the design's numbers built in",
         f"{name}_discrete.h": "its declarations and size macros",
-        f"{name}_reference.c": "the 4-3-4 reference trajectory (CasADi-generated)",
+        f"{name}_reference.c": f"the reference trajectory ({kind}, CasADi-generated)",
         f"{name}_reference.h": "its declarations",
         f"{name}_arm.c": "the true arm (example only): forward dynamics (3.1), hand position",
         f"{name}_arm.h": "its declarations",

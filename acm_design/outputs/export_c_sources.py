@@ -74,6 +74,7 @@ class CLayout:
     trajectory: str
     generator: str
     parameters: tuple = ()
+    joints: tuple = ()  # (name, "revolute" or "prismatic"), base to tip
 
     @property
     def baked(self) -> str:
@@ -121,7 +122,9 @@ def wrapper_header(c: CLayout) -> str:
         macro=c.macro,
         method=c.method,
         about="\n".join(comment_lines(_header_about(c))),
-        usage="\n".join(comment_lines(_header_usage(c))),
+        usage="\n".join(
+            [*comment_lines(_header_usage(c)), " *", *comment_lines(_header_conventions(c))]
+        ),
         step_fn=c.step_fn,
         sample_time=c_number(c.sample_time),
         rate_hz=c_number(c.rate_hz),
@@ -186,6 +189,23 @@ def _header_usage(c: CLayout) -> str:
         "hold output.tau until the next sample (zero-order hold). Reentrant: everything that "
         f"changes lives in the caller's {N}_state (one per controller instance); no global "
         "variable changes, nothing is allocated."
+    )
+
+
+def _header_conventions(c: CLayout) -> str:
+    """The header comment's third paragraph: the joints, their units, sign and zero; the
+    reference after its end."""
+    joints = ", ".join(
+        f"{k + 1}: {name} ({kind}, q in {'m' if kind == 'prismatic' else 'rad'})"
+        for k, (name, kind) in enumerate(c.joints)
+    )
+    return (
+        f"Conventions. The joints, in the order of q, qdot and tau (base to tip): {joints}. "
+        "Each q is the joint coordinate of the arm's model file: its zero and its positive "
+        "sense are the file's (a DH model's theta_i, a URDF joint's position along or about "
+        "its <axis>); qdot in rad/s (m/s), tau in N m (N) acting in the sense of positive q. "
+        "t is the time of the reference, from its start; after the reference's end q_d holds "
+        "its final point (zero qdot_d, qddot_d)."
     )
 
 
@@ -294,15 +314,38 @@ def _step_function(c: CLayout) -> list[str]:
     list of str
         The lines of C.
     """
-    N = c.name
+    N, M = c.name, c.macro
+    finite = "(v - v == 0.0)"  # false for NaN and +-inf, without <math.h>
+    nx = c.n_state
     return [
         f"int {N}_step({N}_state* state, const {N}_input* input, {N}_output* output) {{",
         *_step_locals(c),
+        "    /* every input finite, else nothing is computed (the input struct: doubles only) */",
+        f"    for (k = 0; k < (int) (sizeof({N}_input) / sizeof(double)); ++k) {{",
+        "        double v = ((const double*) input)[k];",
+        f"        if (!{finite}) return {M}_NONFINITE_INPUT;",
+        "    }",
         *_pack(c.state_fields, "x", "state", into_vector=True),
         *_step_pointers(c),
         f"    status = {c.step_fn}(arg, res, state->iw, state->w, 0);",
+        f"    if (status != 0) return {M}_STEP_FAILED;",
+        "    /* the torque and the next state finite, else the state is kept */",
+        f"    for (k = 0; k < (int) (sizeof({N}_output) / sizeof(double)); ++k) {{",
+        "        double v = ((const double*) output)[k];",
+        f"        if (!{finite}) return {M}_DIVERGED;",
+        "    }",
+        *(
+            [
+                f"    for (k = 0; k < {nx}; ++k) {{",
+                "        double v = x_next[k];",
+                f"        if (!{finite}) return {M}_DIVERGED;",
+                "    }",
+            ]
+            if nx
+            else []
+        ),
         *_pack(c.state_fields, "x_next", "state", into_vector=False),
-        "    return status;",
+        f"    return {M}_OK;",
         "}",
     ]
 
@@ -331,6 +374,7 @@ def _step_locals(c: CLayout) -> list[str]:
             f"    casadi_real x_next[{nx}]; /* x_(k+1), packed */",
         ]
     lines.append("    int status;")
+    lines.append("    int k; /* the finiteness checks' counter */")
     if any(f.size > 1 for f in c.state_fields):  # a copy loop needs its counter
         lines.append("    int i;")
     return lines

@@ -44,8 +44,18 @@ ${state_fields}
 /* Set the states to the design's initial values (before the first sample). */
 void ${name}_initialize(${name}_state* state);
 
+/* What ${name}_step returns. */
+typedef enum {
+    ${macro}_OK = 0,               /* output holds the torque to apply; the state advanced */
+    ${macro}_NONFINITE_INPUT = 1,  /* an input is NaN or infinite: nothing written, state kept */
+    ${macro}_STEP_FAILED = 2,      /* the generated ${step_fn} returned an error: state kept */
+    ${macro}_DIVERGED = 3          /* the torque or the next state is not finite: state kept;
+                                    * stop the arm (the design's guarantee no longer holds) */
+} ${name}_status;
+
 /* One sample: output <- tau(t_k, x_k, q_k, qdot_k), state x_k <- x_{k+1}.
- * Returns 0 on success (the return value of ${step_fn}). */
+ * Returns a ${name}_status (${macro}_OK = 0); on any other value output.tau must not be
+ * applied (it may be partly written) and the state is as before the call. */
 int ${name}_step(${name}_state* state, const ${name}_input* input, ${name}_output* output);
 
 /* End of use: clears the state (there is nothing to release). */
