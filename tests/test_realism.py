@@ -181,3 +181,23 @@ def test_effort_limits_of_a_urdf_arm():
     assert r.hardware.torque_limit == (150.0, 150.0, 150.0, 28.0, 28.0, 28.0)
     with pytest.raises(InputError, match="drop-probability"):
         realism_for(arm, drop_probability=1.0)
+
+
+def test_velocity_estimate_across_dropped_samples(sim):
+    """After a dropped sample the difference is over the time since the last sample the
+    controller ran (2 T, 3 T, ...), as the filter's coefficient."""
+    cutoff = 50.0
+    s = samples(run(sim, velocity_cutoff_hz=cutoff, drop_probability=0.2, seed=5))
+    dropped = s["dropped"][0] > 0
+    assert dropped.sum() > 10
+    T = 1 / RATE
+    q, t = s["q_seen"], s["t"][0]
+    v, previous, t_prev = np.zeros(3), q[:, 0], t[0] - T
+    for k in range(q.shape[1]):
+        if dropped[k]:
+            continue
+        dt = t[k] - t_prev
+        a = 1 - np.exp(-2 * np.pi * cutoff * dt)
+        v = v + a * ((q[:, k] - previous) / dt - v)
+        previous, t_prev = q[:, k], t[k]
+        np.testing.assert_allclose(s["qdot_seen"][:, k], v, rtol=1e-9, atol=1e-9)

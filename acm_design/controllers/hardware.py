@@ -6,21 +6,23 @@ velocity estimate from positions -- around the discrete step, as a real-time tar
 generates) in what stands between it and the motors and encoders:
 
 * **velocity estimate** (``velocity_cutoff_hz``): q̇ is not read but estimated from the
-  sampled positions, a backward difference ``(q_k - q_(k-1)) / T`` through a first-order
+  sampled positions, a backward difference ``(q_k - q_(k-1)) / dt`` through a first-order
   low-pass filter of that cutoff, discretised exactly: ``v_k = v_(k-1) + a (d_k -
-  v_(k-1))``, ``a = 1 - exp(-2 pi f_c T)``;
+  v_(k-1))``, ``a = 1 - exp(-2 pi f_c dt)``, dt the time since the last sample the
+  controller ran (T, or a multiple after dropped samples);
 * **torque saturation** (``torque_limit``, N m per joint): the torque applied is the
   command clipped to ``[-limit, limit]`` (the arm's URDF effort limits, or given);
 * **torque-rate limit** (``torque_rate``, N m/s per joint): the applied torque moves by at
-  most ``rate T`` from one sample to the next;
+  most ``rate dt`` from one sample to the next;
 * **anti-windup** (``anti_windup``): ``"hold"`` -- while the applied torque differs from
   the command (a limit binds), the controller's states keep their values (conditional
   integration: the filter state x_f of (3.11), whose pole alpha = 0.01 makes it nearly
   an integrator, and the ACM's estimate theta_hat of (2.7) stop integrating an error the
   actuator cannot act on); ``"none"`` -- they integrate as if the command were applied.
 
-The wrapper's own state ``io = [q_prev, v, tau_prev]`` (3n) holds the last sampled
-position, the velocity estimate and the last applied torque.  Everything off (no limit,
+The wrapper's own state ``io = [q_prev, v, tau_prev, t_prev]`` (3n + 1) holds the last
+sampled position, the velocity estimate, the last applied torque and the time of that
+sample (start with ``t_prev = t_0 - T``).  Everything off (no limit,
 no estimate) is the discrete step unchanged.
 """
 
@@ -32,6 +34,12 @@ from dataclasses import dataclass
 import casadi as ca
 
 from acm_design.errors import InputError
+
+
+def io_size(n: int) -> int:
+    """The size of the hardware's state ``io`` for n joints (module doc)."""
+    return 3 * n + 1
+
 
 #: the anti-windup rules while a torque limit binds (module doc)
 ANTI_WINDUP = ("hold", "none")
@@ -116,7 +124,7 @@ def hardware_step(disc: ca.Function, controller, hw: Hardware) -> ca.Function:
     Returns
     -------
     casadi.Function
-        ``hardware_step``: inputs ``state``, ``io`` (3n), ``t``, ``q``, ``qdot`` (the
+        ``hardware_step``: inputs ``state``, ``io`` (3n + 1), ``t``, ``q``, ``qdot`` (the
         sampled ones; ``qdot`` unused with a velocity estimate), ``T``, ``params``,
         ``p_nom``; outputs ``tau`` (applied), ``tau_command``, ``state_next``,
         ``io_next``, ``limited`` (1 when a limit made them differ), ``qdot_used`` and
@@ -127,14 +135,15 @@ def hardware_step(disc: ca.Function, controller, hw: Hardware) -> ca.Function:
     _check_size(hw.torque_rate, n, "torque_rate")
     sym = ca.MX.sym
     ins = {k: sym(k, disc.sparsity_in(k)) for k in disc.name_in()}
-    io = sym("io", 3 * n)
-    q_prev, v_prev, tau_prev = io[:n], io[n : 2 * n], io[2 * n :]
-    q, T = ins["q"], ins["T"]
+    io = sym("io", io_size(n))
+    q_prev, v_prev, tau_prev, t_prev = io[:n], io[n : 2 * n], io[2 * n : 3 * n], io[3 * n]
+    q, t = ins["q"], ins["t"]
+    dt = t - t_prev  # T, or a multiple of it after dropped samples
     if hw.velocity_cutoff_hz is None:
         qdot, v = ins["qdot"], v_prev
     else:
-        a = 1 - ca.exp(-2 * math.pi * hw.velocity_cutoff_hz * T)  # the filter, exactly
-        v = v_prev + a * ((q - q_prev) / T - v_prev)
+        a = 1 - ca.exp(-2 * math.pi * hw.velocity_cutoff_hz * dt)  # the filter, exactly
+        v = v_prev + a * ((q - q_prev) / dt - v_prev)
         qdot = v
     out = disc.call({**ins, "qdot": qdot})
     command = out["tau"]
@@ -143,7 +152,7 @@ def hardware_step(disc: ca.Function, controller, hw: Hardware) -> ca.Function:
         lim = ca.DM(hw.torque_limit)
         tau = ca.fmin(ca.fmax(tau, -lim), lim)
     if hw.torque_rate is not None:
-        step = ca.DM(hw.torque_rate) * T
+        step = ca.DM(hw.torque_rate) * dt
         tau = tau_prev + ca.fmin(ca.fmax(tau - tau_prev, -step), step)
     limited = ca.mmax(ca.fabs(tau - command)) > 0 if hw.limits_torque else ca.MX(0)
     state_next = out["state_next"]
@@ -151,9 +160,9 @@ def hardware_step(disc: ca.Function, controller, hw: Hardware) -> ca.Function:
         state_next = ca.if_else(limited, ins["state"], state_next)  # conditional integration
     diagnostics = [k for k in disc.name_out() if k not in ("tau", "state_next")]
     names_in = ["state", "io", "t", "q", "qdot", "T", "params", "p_nom"]
-    values_in = [ins["state"], io, ins["t"], q, ins["qdot"], T, ins["params"], ins["p_nom"]]
+    values_in = [ins["state"], io, t, q, ins["qdot"], ins["T"], ins["params"], ins["p_nom"]]
     names_out = ["tau", "tau_command", "state_next", "io_next", "limited", "qdot_used"]
-    values_out = [tau, command, state_next, ca.vertcat(q, v, tau), limited, qdot]
+    values_out = [tau, command, state_next, ca.vertcat(q, v, tau, t), limited, qdot]
     return ca.Function(
         "hardware_step",
         values_in,

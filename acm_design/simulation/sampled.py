@@ -24,7 +24,7 @@ import numpy as np
 
 from acm_design.controllers.base import Field, Layout
 from acm_design.controllers.discrete import discrete_step
-from acm_design.controllers.hardware import hardware_step
+from acm_design.controllers.hardware import hardware_step, io_size
 from acm_design.errors import InputError
 from acm_design.integrators import rk4_step
 from acm_design.limits import check_number
@@ -307,13 +307,14 @@ def _realistic_period(disc, arm, controller, repeats: int, realism) -> ca.Functi
     """
     n, nx = controller.n, controller.states.size
     sym = ca.MX.sym
-    z, t_k = sym("z", nx + 3 * n + 1 + 2 * n), sym("t_k")
+    m = io_size(n)
+    z, t_k = sym("z", nx + m + 1 + 2 * n), sym("t_k")
     noise, dropped = sym("noise", 2 * n), sym("dropped")
     fixed = {
         k: sym(k, disc.sparsity_in(k) if k in disc.name_in() else arm.sparsity_in(k))
         for k in PERIOD_INPUTS
     }
-    x_c, io, acc = z[:nx], z[nx : nx + 3 * n], z[nx + 3 * n :]
+    x_c, io, acc = z[:nx], z[nx : nx + m], z[nx + m :]
     q_seen = acc[1 : 1 + n] + noise[:n]
     if realism.sensors.resolution is not None:
         r = ca.DM(realism.sensors.resolution)
@@ -329,7 +330,7 @@ def _realistic_period(disc, arm, controller, repeats: int, realism) -> ca.Functi
             **{k: fixed[k] for k in ("T", "params", "p_nom")},
         }
     )
-    tau_prev = io[2 * n :]
+    tau_prev = io[2 * n : 3 * n]
     tau = ca.if_else(dropped, tau_prev, step["tau"])
     x_next = ca.if_else(dropped, x_c, step["state_next"])
     io_next = ca.if_else(dropped, io, step["io_next"])
@@ -472,8 +473,8 @@ def _run_periods(chain, spec, lay: LoopLayout, T: float, M: int, P: int, steps: 
     if realism is not None:
         held_rows += [name for name, _size, _unit in REALISM_SIGNALS]
         # the hardware's state: the last sampled position, the velocity estimate, the
-        # last applied torque (the motors start at rest, unpowered)
-        x_c = np.r_[x_c, q0, np.zeros(n), np.zeros(n)]
+        # last applied torque (the motors start at rest, unpowered), that sample's time
+        x_c = np.r_[x_c, q0, np.zeros(n), np.zeros(n), spec.t0 - T]
         noise, dropped = realism.sensors.draws(n, 0, calls * P)
     z = np.r_[x_c, 0.0, q0, qd0]
     fixed = {
