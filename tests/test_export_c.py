@@ -182,8 +182,9 @@ def _call_generated(dll, fn, work, inputs, count) -> dict:
     return got
 
 
-def _call_wrapper(dll, name, fn, controller, work, inputs, count) -> dict:
-    """``NAME_step`` on ctypes mirrors of ``NAME_input``, ``NAME_output``, ``NAME_state``."""
+def _mirrors(fn, controller, work):
+    """The input, output and state fields of ``NAME_step`` and ctypes mirrors of its structs:
+    ``(sizes_in, sizes_out, states, (c_in, c_out, c_state))``."""
     sizes_in = [(k, fn.numel_in(k)) for k in fn.name_in() if k != "state"]
     sizes_out = [(k, fn.numel_out(k)) for k in fn.name_out() if k != "state_next"]
     states = [(f.name, f.size) for f in controller.states.fields]
@@ -192,7 +193,12 @@ def _call_wrapper(dll, name, fn, controller, work, inputs, count) -> dict:
         ("w", ctypes.c_double * max(work["sz_w"], 1)),
     ]
     c_in, c_out = _struct("In", sizes_in), _struct("Out", sizes_out)
-    c_state = _struct("State", states, work_members)
+    return sizes_in, sizes_out, states, (c_in, c_out, _struct("State", states, work_members))
+
+
+def _call_wrapper(dll, name, fn, controller, work, inputs, count) -> dict:
+    """``NAME_step`` on ctypes mirrors of ``NAME_input``, ``NAME_output``, ``NAME_state``."""
+    sizes_in, sizes_out, states, (c_in, c_out, c_state) = _mirrors(fn, controller, work)
     mirror = [ctypes.sizeof(c) for c in (c_in, c_out, c_state)]
     assert [dll.shim_sizeof(k) for k in range(3)] == mirror, "ctypes mirror != the header"
     step = getattr(dll, f"{name}_step")
@@ -663,16 +669,7 @@ def test_step_returns_its_status_and_keeps_the_state(sim, exports, tmp_path):
         f"{M}_DIVERGED": 3,
     }
     assert "Conventions. The joints, in the order of q, qdot and tau" in header
-    work = res.manifest["work"]
-    sizes_in = [(k, fn.numel_in(k)) for k in fn.name_in() if k != "state"]
-    sizes_out = [(k, fn.numel_out(k)) for k in fn.name_out() if k != "state_next"]
-    states = [(f.name, f.size) for f in controller.states.fields]
-    work_members = [
-        ("iw", ctypes.c_int * max(work["sz_iw"], 1)),
-        ("w", ctypes.c_double * max(work["sz_w"], 1)),
-    ]
-    c_in, c_out = _struct("In", sizes_in), _struct("Out", sizes_out)
-    c_state = _struct("State", states, work_members)
+    _in, _out, states, (c_in, c_out, c_state) = _mirrors(fn, controller, res.manifest["work"])
     step = getattr(dll, f"{res.name}_step")
     step.restype = ctypes.c_int
     state = c_state()
