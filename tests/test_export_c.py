@@ -692,3 +692,26 @@ def test_step_returns_its_status_and_keeps_the_state(sim, exports, tmp_path):
     _set(cin, "t", [0.5])
     _set(cin, "q", [0.1, 0.7, 0.9])
     assert step(ctypes.byref(state), ctypes.byref(cin), ctypes.byref(cout)) == 0
+
+
+def test_exported_hardware_equals_the_python_loop(sim, tmp_path):
+    """Saturation, anti-windup and the velocity estimate inside the exported step: the C
+    closed loop (make run) equals the Python sampled-data loop with the same hardware to
+    1e-9, its strict-flags build and no-malloc check hold, and a limit binds."""
+    from acm_design.controllers.hardware import Hardware
+    from acm_design.simulation.realism import Realism
+
+    hw = Hardware(torque_limit=(60.0, 100.0, 40.0), velocity_cutoff_hz=200.0)
+    res = export_c(tmp_path / "hw", "ACM", rate_hz=RATE, simulator=sim, hardware=hw)
+    assert res.manifest["hardware"]["torque_limit"] == [60.0, 100.0, 40.0]
+    header = (res.out / f"{res.name}.h").read_text()
+    assert "tau_command" in header and "v_estimate" in header
+    strict = [*_compiler(), *STRICT, "-std=c99", "-c"]
+    for source in (f"{res.name}.c", f"{res.name}_discrete.c", "example.c"):
+        subprocess.run([*strict, source, "-o", str(tmp_path / "x.o")], cwd=res.out, check=True)
+    proc = subprocess.run(["make", "-s", "run"], cwd=res.out, capture_output=True, text=True)
+    got = json.loads([line for line in proc.stdout.splitlines() if line.startswith("{")][-1])
+    want = Simulator().run("ACM/L", sample_rate=RATE, realism=Realism(hardware=hw))
+    assert got["max_pe"] == pytest.approx(want.metrics.max_pe, rel=1e-9)
+    np.testing.assert_allclose(got["tau_max"], np.abs(want.signals["tau"]).max(axis=1), rtol=1e-9)
+    assert max(got["tau_max"]) <= 100.0 and got["tau_max"][2] == pytest.approx(40.0)

@@ -164,6 +164,15 @@ def cmd_analyze(args) -> int:
     return 0
 
 
+def _export_hardware(args, sim):
+    """The :class:`~acm_design.controllers.hardware.Hardware` of export-c's actuator options
+    (None when none is given)."""
+    from acm_design.commands.common import realism_from_args
+
+    realism = realism_from_args(args, sim)
+    return None if realism is None else realism.hardware
+
+
 def _export(args, sim):
     from acm_design.outputs.export_c import export_c
 
@@ -178,6 +187,7 @@ def _export(args, sim):
         force=args.force,
         simulator=sim,
         allow_unstable=args.allow_unstable,
+        hardware=_export_hardware(args, sim),
     )
 
 

@@ -41,6 +41,50 @@ def io_size(n: int) -> int:
     return 3 * n + 1
 
 
+#: the parts of the hardware's state ``io``, in order: (name, size in joints or 1, unit, doc)
+IO_FIELDS = (
+    ("q_prev", "n", "rad", "the last sampled position the controller ran on"),
+    ("v_estimate", "n", "rad_s", "the velocity estimate"),
+    ("tau_prev", "n", "Nm", "the last applied torque"),
+    ("t_prev", 1, "s", "the time of that sample"),
+)
+
+
+def initial_io(q0, t0: float, T: float):
+    """The hardware's state before the first sample: at rest at ``q0``, motors unpowered,
+    the last sample one period before ``t0``."""
+    n = len(q0)
+    return [*map(float, q0), *([0.0] * n), *([0.0] * n), float(t0 - T)]
+
+
+def with_hardware(disc: ca.Function, controller, hw: Hardware, name: str) -> ca.Function:
+    """:func:`hardware_step` with ``io`` inside the state: ``state = [controller states, io]``
+    -- the shape of a discrete step (inputs ``state`` and the others, outputs ``tau``,
+    ``state_next``, then ``tau_command``, ``limited``, ``qdot_used`` and the diagnostics),
+    as an export generates it."""
+    hs = hardware_step(disc, controller, hw)
+    nx = controller.states.size
+    n = controller.n
+    state = ca.MX.sym("state", nx + io_size(n))
+    others = [k for k in hs.name_in() if k not in ("state", "io")]
+    ins = {k: ca.MX.sym(k, hs.sparsity_in(k)) for k in others}
+    out = hs.call({"state": state[:nx], "io": state[nx:], **ins})
+    extra = ["tau_command", "limited", "qdot_used"]
+    diagnostics = [k for k in hs.name_out() if k not in ("tau", "state_next", "io_next", *extra)]
+    return ca.Function(
+        name,
+        [state, *ins.values()],
+        [
+            out["tau"],
+            ca.vertcat(out["state_next"], out["io_next"]),
+            *(out[k] for k in extra),
+            *(out[d] for d in diagnostics),
+        ],
+        ["state", *others],
+        ["tau", "state_next", *extra, *diagnostics],
+    )
+
+
 #: the anti-windup rules while a torque limit binds (module doc)
 ANTI_WINDUP = ("hold", "none")
 
@@ -114,8 +158,9 @@ def hardware_step(disc: ca.Function, controller, hw: Hardware) -> ca.Function:
     Parameters
     ----------
     disc : casadi.Function
-        The controller's discrete step: inputs ``state``, ``t``, ``q``, ``qdot``, ``T``,
-        ``params``, ``p_nom``; outputs ``tau``, ``state_next`` and the diagnostics.
+        The controller's discrete step: inputs ``state``, ``t``, ``q``, ``qdot`` and any
+        others (``T``, ``params``, ``p_nom`` of the simulation's; the reference of an
+        export's), passed through; outputs ``tau``, ``state_next`` and the diagnostics.
     controller : Controller
         Its controller (joints n).
     hw : Hardware
@@ -124,9 +169,9 @@ def hardware_step(disc: ca.Function, controller, hw: Hardware) -> ca.Function:
     Returns
     -------
     casadi.Function
-        ``hardware_step``: inputs ``state``, ``io`` (3n + 1), ``t``, ``q``, ``qdot`` (the
-        sampled ones; ``qdot`` unused with a velocity estimate), ``T``, ``params``,
-        ``p_nom``; outputs ``tau`` (applied), ``tau_command``, ``state_next``,
+        ``hardware_step``: inputs ``state``, ``io`` (3n + 1), then the discrete step's
+        others (``t``, ``q``, ``qdot`` -- the sampled ones; ``qdot`` unused with a
+        velocity estimate -- ...); outputs ``tau`` (applied), ``tau_command``, ``state_next``,
         ``io_next``, ``limited`` (1 when a limit made them differ), ``qdot_used`` and
         the discrete step's diagnostics.
     """
@@ -159,8 +204,9 @@ def hardware_step(disc: ca.Function, controller, hw: Hardware) -> ca.Function:
     if hw.limits_torque and hw.anti_windup == "hold":
         state_next = ca.if_else(limited, ins["state"], state_next)  # conditional integration
     diagnostics = [k for k in disc.name_out() if k not in ("tau", "state_next")]
-    names_in = ["state", "io", "t", "q", "qdot", "T", "params", "p_nom"]
-    values_in = [ins["state"], io, t, q, ins["qdot"], ins["T"], ins["params"], ins["p_nom"]]
+    others = [k for k in disc.name_in() if k != "state"]  # t, q, qdot, then T, params, ...
+    names_in = ["state", "io", *others]
+    values_in = [ins["state"], io, *(ins[k] for k in others)]
     names_out = ["tau", "tau_command", "state_next", "io_next", "limited", "qdot_used"]
     values_out = [tau, command, state_next, ca.vertcat(q, v, tau, t), limited, qdot]
     return ca.Function(

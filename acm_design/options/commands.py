@@ -8,6 +8,7 @@ from acm_design.options.simulation import (
     DELAY_OPTIONS,
     DISCRETIZATION,
     FRICTION_OPTIONS,
+    REALISM_OPTIONS,
     RUN_OPTIONS,
 )
 
@@ -86,6 +87,9 @@ RATE = Option(
 )
 
 #: ``export-c``'s own options (its design options: DESIGN_OPTIONS)
+#: the actuator options an exported step carries (the sensors are the caller's hardware)
+HARDWARE_OPTION_NAMES = ("torque_limit", "torque_rate", "anti_windup", "velocity_cutoff")
+
 EXPORT_C_OPTIONS = (
     OUT.but(help="folder to write (new, or empty, or --force)", required=True),
     Option(
@@ -108,6 +112,9 @@ EXPORT_C_OPTIONS = (
         "export even when the closed-loop example is not stable (unstable or marginal; "
         "refused otherwise, exit 1)",
     ),
+    # the controller's side of the hardware, inside the exported step (declared once:
+    # acm_design.options.simulation.REALISM_OPTIONS)
+    *(o for o in REALISM_OPTIONS if o.name in HARDWARE_OPTION_NAMES),
 )
 
 

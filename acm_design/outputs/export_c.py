@@ -57,6 +57,7 @@ import numpy as np
 
 from acm_design import __version__
 from acm_design.controllers.discrete import discrete_step
+from acm_design.controllers.hardware import IO_FIELDS, with_hardware
 from acm_design.errors import CheckFailed
 from acm_design.files import dumps
 from acm_design.model.dynamics import build_functions
@@ -71,6 +72,7 @@ from acm_design.outputs.export_c_sources import (
     wrapper_header,
     wrapper_source,
 )
+from acm_design.simulation.realism import Realism
 from acm_design.simulation.simulate import Simulator
 
 ALLOCATION = re.compile(r"\b(malloc|calloc|realloc|free)\s*\(")
@@ -171,6 +173,7 @@ def export_sources(
     environment: str = "L",
     simulator=None,
     out_name: str | None = None,
+    hardware=None,
 ) -> tuple[dict, dict]:
     """Every file of an export as text, nothing written (arguments as :func:`export_c`).
 
@@ -180,7 +183,15 @@ def export_sources(
         File name -> text, and the manifest (``export.json``'s content).
     """
     plan = plan_export(
-        method, design, rate_hz, discretization, trajectory, prefix, environment, simulator
+        method,
+        design,
+        rate_hz,
+        discretization,
+        trajectory,
+        prefix,
+        environment,
+        simulator,
+        hardware,
     )
     generator = f"acm-design {__version__} (CasADi {ca.__version__})"
     files, step_fn = _casadi_files(plan)
@@ -215,6 +226,8 @@ def _casadi_files(plan: ExportPlan) -> tuple[dict, ca.Function]:
         plan.trajectory,
         f"{name}_discrete",
     )
+    if plan.hardware.active:  # saturation, anti-windup, velocity estimate around the step
+        step_fn = with_hardware(step_fn, plan.ctrl, plan.hardware, f"{name}_discrete")
     reference = _renamed(traj, f"{name}_reference")
     dyn = _arm_functions(plan.ctrl, spec.p_true, name)
     files = {}
@@ -224,7 +237,7 @@ def _casadi_files(plan: ExportPlan) -> tuple[dict, ca.Function]:
     return files, step_fn
 
 
-def _io_fields(ctrl, trajectory: str) -> tuple[list, list]:
+def _io_fields(ctrl, trajectory: str, hardware: bool = False) -> tuple[list, list]:
     """The members of ``NAME_input`` (the sample; the reference too if an input) and
     ``NAME_output`` (the torque, then the controller's diagnostics).
 
@@ -244,6 +257,12 @@ def _io_fields(ctrl, trajectory: str) -> tuple[list, list]:
             CField("qddot_d", ctrl.n, unit="rad_s2", doc="reference acceleration qddot_d(t_k)"),
         ]
     outputs = [CField("tau", ctrl.n, unit="Nm", doc="joint torques, held until the next sample")]
+    if hardware:
+        outputs += [
+            CField("tau_command", ctrl.n, unit="Nm", doc="the controller's torque before limits"),
+            CField("limited", 1, unit="-", doc="1: a torque limit made tau differ from it"),
+            CField("qdot_used", ctrl.n, unit="rad_s", doc="the velocity the step used"),
+        ]
     outputs += list(_c_fields(ctrl.diagnostics.fields))
     return inputs, outputs
 
@@ -264,7 +283,13 @@ def c_layout(plan: ExportPlan, step_fn: ca.Function, generator: str) -> CLayout:
     CLayout
     """
     ctrl = plan.ctrl
-    inputs, outputs = _io_fields(ctrl, plan.trajectory)
+    inputs, outputs = _io_fields(ctrl, plan.trajectory, plan.hardware.active)
+    states = _c_fields(ctrl.states.fields)
+    if plan.hardware.active:
+        states += tuple(
+            CField(name, ctrl.n if size == "n" else size, unit=unit, doc=f"hardware: {doc}")
+            for name, size, unit, doc in IO_FIELDS
+        )
     return CLayout(
         name=plan.name,
         step_fn=f"{plan.name}_discrete",
@@ -272,7 +297,7 @@ def c_layout(plan: ExportPlan, step_fn: ca.Function, generator: str) -> CLayout:
         outputs=tuple(step_fn.name_out()),
         input_fields=tuple(inputs),
         output_fields=tuple(outputs),
-        state_fields=_c_fields(ctrl.states.fields),
+        state_fields=states,
         x0=tuple(float(v) for v in plan.x0),
         n=ctrl.n,
         sample_time=plan.sample_time,
@@ -357,6 +382,7 @@ def _manifest(plan: ExportPlan, files: dict, generator: str, command: str) -> di
         "horizon": plan.sim.settings.horizon,
         "discretization": plan.discretization,
         "trajectory": plan.trajectory,
+        "hardware": plan.hardware.to_json() if plan.hardware.active else None,
         "work": _work(files[f"{plan.name}_discrete.h"], f"{plan.name}_discrete"),
         "state": {f.name: list(f.shape) for f in ctrl.states.fields},
         "initial_state": plan.x0,
@@ -432,6 +458,7 @@ def export_c(
     force: bool = False,
     simulator=None,
     allow_unstable: bool = False,
+    hardware=None,
 ) -> ExportResult:
     """Write the exported C controller into ``out_dir`` (module doc).
 
@@ -459,6 +486,9 @@ def export_c(
         Design, model, settings (h, horizon) to use (default: ``Simulator(design)``).
     allow_unstable : bool
         Export even when the closed-loop example is not stable (see Raises).
+    hardware : Hardware, optional
+        Torque saturation, rate limit, anti-windup and velocity estimate inside the step
+        (:mod:`acm_design.controllers.hardware`; their state joins the controller's).
 
     Returns
     -------
@@ -483,15 +513,18 @@ def export_c(
         environment,
         sim,
         out_name=out.name,
+        hardware=hardware,
     )
-    verdict = closed_loop(sim, manifest, rate_hz, discretization, allow_unstable)
+    verdict = closed_loop(sim, manifest, rate_hz, discretization, allow_unstable, hardware)
     manifest = {**manifest, "closed_loop": verdict}
     files = {**files, "export.json": json_lines(manifest)}
     install(files, out)
     return ExportResult.of(out, files, manifest)
 
 
-def closed_loop(sim, manifest: dict, rate_hz, discretization: str, allow_unstable: bool) -> dict:
+def closed_loop(
+    sim, manifest: dict, rate_hz, discretization: str, allow_unstable: bool, hardware=None
+) -> dict:
     """The verdict on the sampled-data loop the example runs (``closed_loop`` of ``export.json``).
 
     Parameters
@@ -518,7 +551,10 @@ def closed_loop(sim, manifest: dict, rate_hz, discretization: str, allow_unstabl
         to replay it).
     """
     run = f"{manifest['method']}/{manifest['environment']}"
-    _res, verdict = sim.judge(run, sample_rate=rate_hz, discretization=discretization)
+    realism = None if hardware is None else Realism(hardware=hardware)
+    _res, verdict = sim.judge(
+        run, sample_rate=rate_hz, discretization=discretization, realism=realism
+    )
     if verdict.verdict != "stable" and not allow_unstable:
         replay = f"simulate {run} --sample-rate {rate_hz:g}" + (
             f" --discretization {discretization}" if discretization != "euler" else ""

@@ -12,11 +12,12 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from acm_design.controllers.discrete import DISCRETIZATIONS, TRAJECTORY_MODES
+from acm_design.controllers.hardware import Hardware, initial_io
 from acm_design.errors import InputError
 from acm_design.simulation.runspec import SimSettings
 from acm_design.simulation.simulate import Simulator
@@ -96,6 +97,9 @@ class ExportPlan:
         The integration step h [s].
     discretization, trajectory : str
         As :func:`~acm_design.outputs.export_c.export_c`.
+    hardware : Hardware
+        Torque limits, anti-windup and the velocity estimate around the step
+        (:mod:`acm_design.controllers.hardware`; default: none).
     """
 
     sim: object
@@ -110,6 +114,7 @@ class ExportPlan:
     step: float
     discretization: str
     trajectory: str
+    hardware: Hardware = field(default_factory=Hardware)
 
     @property
     def ctrl(self):
@@ -118,10 +123,13 @@ class ExportPlan:
 
     @property
     def x0(self):
-        """The design's initial controller state, packed."""
-        return self.ctrl.states.pack(
-            {s: self.spec.initial_state[s] for s in self.ctrl.states.names}
-        )
+        """The design's initial controller state, packed (with hardware: its ``io`` after
+        it, at rest on the reference's first point)."""
+        x0 = self.ctrl.states.pack({s: self.spec.initial_state[s] for s in self.ctrl.states.names})
+        if not self.hardware.active:
+            return x0
+        io = initial_io(self.spec.initial_state["q"], self.spec.t0, self.sample_time)
+        return np.r_[x0, io]
 
     @property
     def environment_text(self) -> str:
@@ -138,7 +146,15 @@ class ExportPlan:
 
 
 def plan_export(
-    method, design, rate_hz, discretization, trajectory, prefix, environment, simulator
+    method,
+    design,
+    rate_hz,
+    discretization,
+    trajectory,
+    prefix,
+    environment,
+    simulator,
+    hardware: Hardware | None = None,
 ) -> ExportPlan:
     """The export's options checked, the run they name resolved (arguments as
     :func:`~acm_design.outputs.export_c.export_c`).
@@ -177,6 +193,7 @@ def plan_export(
         step=step,
         discretization=discretization,
         trajectory=trajectory,
+        hardware=hardware or Hardware(),
     )
 
 

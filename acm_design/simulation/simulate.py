@@ -445,6 +445,7 @@ class Simulator:
         experiment: Experiment | str | RunSpec,
         sample_rate: float | None = None,
         discretization: str = "euler",
+        realism: Realism | None = None,
         **options,
     ) -> tuple[SimResult, Verdict]:
         """:meth:`run` and its stability verdict with a margin
@@ -452,7 +453,10 @@ class Simulator:
         true arm is perturbed by 1e-9).  ``options`` are :meth:`spec`'s."""
         spec = experiment if isinstance(experiment, RunSpec) else self.spec(experiment, **options)
         return judge(
-            lambda s: self.run(s, sample_rate=sample_rate, discretization=discretization), spec
+            lambda s: self.run(
+                s, sample_rate=sample_rate, discretization=discretization, realism=realism
+            ),
+            spec,
         )
 
     def run_all(self, methods=None, adaptive=None, delay_mode: str | None = None) -> list:
