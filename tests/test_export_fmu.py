@@ -344,3 +344,27 @@ def test_a_stateless_controller_and_the_command_line(sim, tmp_path, capsys):
     _agree(got, sampled_loop(sim, casadi_controller(sim, "CTM"), "CTM"))
     assert main(["export-fmu", "--out", str(out), "--method", "CTM"]) == 2
     assert "the file exists (use --force)" in capsys.readouterr().err
+
+
+def test_an_fmu_with_hardware_cosimulates_as_the_toolkit(sim, tmp_path):
+    """Saturation, anti-windup and the velocity estimate inside the FMU: its co-simulation
+    gives the toolkit's sampled-data run with the same hardware (max P_e, peak torque,
+    1e-9), and the limit binds."""
+    from acm_design.controllers.hardware import Hardware
+    from acm_design.simulation.realism import Realism
+
+    hw = Hardware(torque_limit=(60.0, 100.0, 40.0), velocity_cutoff_hz=200.0)
+    res = export_fmu(tmp_path / "hw.fmu", "ACM", simulator=sim, hardware=hw)
+    assert validate_fmu(str(res.out)) == []
+    slave = _Slave(res.out, tmp_path / "unzipped")
+    spec = sim.spec("ACM/L")
+    slave.start(spec.t0)
+    try:
+        got = sampled_loop(sim, fmu_controller(slave, spec.controller.n, 1.0 / RATE))
+    finally:
+        slave.close()
+    want = Simulator().run("ACM/L", sample_rate=RATE, realism=Realism(hardware=hw))
+    assert got["pe"].max() == pytest.approx(want.metrics.max_pe, rel=1e-9)
+    peak = np.abs(got["tau"]).max(axis=1)
+    np.testing.assert_allclose(peak, np.abs(want.signals["tau"]).max(axis=1), rtol=1e-9)
+    assert peak[2] == pytest.approx(40.0)

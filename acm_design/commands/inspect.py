@@ -251,6 +251,7 @@ def cmd_export_fmu(args) -> int:
             force=args.force,
             simulator=sim,
             allow_unstable=args.allow_unstable,
+            hardware=_export_hardware(args, sim),
         )
     except CheckFailed as exc:  # the command line's way past the check
         raise CheckFailed(f"{exc}, or anyway with --allow-unstable") from None

@@ -135,6 +135,7 @@ EXPORT_FMU_OPTIONS = (
         help="export even when the sampled-data closed loop is not stable (refused otherwise, "
         "exit 1)"
     ),
+    *(_export_c_option(name) for name in HARDWARE_OPTION_NAMES),
 )
 
 #: ``model``'s own options

@@ -43,6 +43,7 @@ from importlib import resources
 from pathlib import Path
 
 from acm_design.controllers.discrete import discrete_step
+from acm_design.controllers.hardware import with_hardware
 from acm_design.errors import InputError
 from acm_design.files import check_output_file, write_bytes
 from acm_design.outputs.export_c import c_layout, closed_loop, export_sources, json_lines
@@ -130,6 +131,7 @@ def export_fmu(
     force: bool = False,
     simulator=None,
     allow_unstable: bool = False,
+    hardware=None,
 ) -> FmuResult:
     """Write the controller as an FMI 2.0 Co-Simulation FMU ``out_file`` (module doc).
 
@@ -141,6 +143,8 @@ def export_fmu(
         As :func:`~acm_design.outputs.export_c.export_c` (the reference is embedded).
     force : bool
         Replace an existing file.
+    hardware : Hardware, optional
+        The controller's hardware inside the step, as ``export-c``'s.
 
     Returns
     -------
@@ -157,15 +161,23 @@ def export_fmu(
     out = _check_out(out_file, force)
     sim = simulator or Simulator(design=design, compile=False)
     plan = plan_export(
-        method, design, rate_hz, discretization, "embedded", prefix, environment, sim
+        method, design, rate_hz, discretization, "embedded", prefix, environment, sim, hardware
     )
     headers = fmi2_headers()
     compiler = _compiler()
     folder, suffix = fmi2_platform()
     files, manifest = export_sources(
-        method, design, rate_hz, discretization, "embedded", prefix, environment, sim
+        method,
+        design,
+        rate_hz,
+        discretization,
+        "embedded",
+        prefix,
+        environment,
+        sim,
+        hardware=hardware,
     )
-    verdict = closed_loop(sim, manifest, rate_hz, discretization, allow_unstable)
+    verdict = closed_loop(sim, manifest, rate_hz, discretization, allow_unstable, hardware)
     manifest = {**manifest, "closed_loop": verdict, "fmu": {"platform": folder}}
     entries = _entries(plan, files, headers, manifest)
     name = plan.name
@@ -260,7 +272,7 @@ def _guid(text: dict, variables) -> str:
 
 def _step_function(plan):
     """The generated step ``NAME_discrete`` again (as :func:`export_sources` builds it)."""
-    return discrete_step(
+    step = discrete_step(
         plan.ctrl,
         plan.sim.trajectory.function(),
         plan.sample_time,
@@ -270,6 +282,9 @@ def _step_function(plan):
         "embedded",
         f"{plan.name}_discrete",
     )
+    if plan.hardware.active:
+        step = with_hardware(step, plan.ctrl, plan.hardware, f"{plan.name}_discrete")
+    return step
 
 
 def _dependencies(n: int, fn) -> dict:
