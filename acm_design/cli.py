@@ -46,6 +46,7 @@ from acm_design.options import (
     PLOT,
     RATE_SWEEP_OPTIONS,
     REALISM_OPTIONS,
+    REALISM_STUDY_OPTIONS,
     REPORT_OPTIONS,
     REPRODUCE_OPTIONS,
     RUN_OPTIONS,
@@ -251,6 +252,12 @@ SUBCOMMANDS = (
         "the delay claim over T: max P_e against the delay, per delay mode",
         None,
         (DELAY_SWEEP_OPTIONS, DESIGN, RUN, FRICTION, OUTPUT),
+    ),
+    (
+        "realism",
+        "actuators and sensors: each setting alone and all together, every method, noise seeds",
+        None,
+        (REALISM_STUDY_OPTIONS, DESIGN, RUN, (JSON,)),
     ),
     (
         "joint-scaling",

@@ -32,6 +32,7 @@ COMMANDS = {
     "cmd_montecarlo": "montecarlo",
     "cmd_delay_sweep": "studies",
     "cmd_joint_scaling": "joint_scaling",
+    "cmd_realism": "realism",
     "cmd_explore": "explore",
     "cmd_mujoco_check": "mujoco_check",
 }

@@ -447,6 +447,18 @@ JOINT_SCALING_OPTIONS = (
     ),
 )
 
+#: ``realism``'s own options
+REALISM_STUDY_OPTIONS = (
+    Option(
+        "seeds",
+        "--seeds",
+        "int",
+        "noise seeds of the Monte Carlo with every setting on (default %(default)s)",
+        default=50,
+        valid=Range(1, 100000, integer=True, why="noise seeds", where="`realism --seeds`"),
+    ),
+)
+
 #: ``bench``'s own options
 BENCH_OPTIONS = (
     Option(

@@ -1,0 +1,46 @@
+"""The text of ``acm-design realism`` (:mod:`acm_design.studies.realism_study`)."""
+
+from __future__ import annotations
+
+
+def _pe(r: dict) -> str:
+    if r["max_pe"] is None:
+        return r["status"]
+    ratio = "" if r["ratio"] is None else f" (x{r['ratio']:.3g})"
+    return f"{r['max_pe']:.4g}{ratio}"
+
+
+def format_realism_study(data: dict) -> str:
+    """Max P_e of every method per scenario (and over the ideal sampled run), what each
+    setting breaks, and the Monte Carlo over the noise seed."""
+    runs = data["runs"]
+    methods = list(runs["ideal"])
+    width = max(len(s) for s in runs) + 2
+    lines = [
+        f"{data['arm']}, {data['environment']} sampled at {data['rate_hz']:g} Hz: max P_e [mm] "
+        "(x the ideal sampled run's)",
+        f"{'scenario':<{width}}" + "".join(f"{m:>22}" for m in methods),
+    ]
+    for scenario, by_method in runs.items():
+        lines.append(f"{scenario:<{width}}" + "".join(f"{_pe(by_method[m]):>22}" for m in methods))
+    lines.append("")
+    for name, level in data["levels"].items():
+        if level["options"] is None:
+            lines.append(f"{name}: not run ({level['why_not']})")
+        else:
+            opts = ", ".join(f"{k} = {v}" for k, v in level["options"].items())
+            lines.append(f"{name} ({opts}): breaks that {level['breaks']}")
+    s = data["seeds"]
+    lo, hi = s["failure_ci95"]
+    lines += [
+        "",
+        f"{s['method']} with every setting on, {s['samples']} noise seeds: {s['failures']} failed "
+        f"(diverged or max P_e > {s['failure_factor']:g} x the ideal run's): P(failure) = "
+        f"{s['failure_probability']:.3g}, 95 % CI [{lo:.3g}, {hi:.3g}]",
+    ]
+    if s["max_pe"]:
+        q = s["max_pe"]
+        lines.append(
+            f"  max P_e quantiles [mm]: 5%: {q['q5']:.4g}, 50%: {q['q50']:.4g}, 95%: {q['q95']:.4g}"
+        )
+    return "\n".join(lines)

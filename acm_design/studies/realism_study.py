@@ -1,0 +1,185 @@
+"""What actuators and sensors do to the design: each realism setting alone and all together,
+on every method, and a Monte Carlo over the noise seed -- ``acm-design realism``.
+
+The settings (:mod:`acm_design.simulation.realism`) at a documented, realistic level
+(:data:`LEVELS`): the arm's effort limits (where its model file gives them), a 12-bit
+encoder per motor turn, 0.1 mrad of noise on q, q̇ estimated through a 200 Hz filter, 1 %
+of the samples dropped.  Every method of the experiments file runs the payload
+environment (no delay) sampled at :data:`RATE_HZ`; each result carries its status and
+the samples a limit changed or that were dropped.  Then the proposed method with every
+setting on, over :data:`SEEDS` noise seeds: the failure probability (diverged, or max P_e
+above :data:`FAILURE_FACTOR` times the ideal sampled run's) with its Clopper-Pearson
+interval.
+
+Which assumption of Theorem 2.1 each setting breaks is stated with it
+(:data:`BREAKS`): the theorem is about the continuous loop with the torque applied as
+computed and the state measured exactly.  Sample-time jitter is not modelled.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from acm_design.errors import InputError
+from acm_design.files import JsonDocument
+from acm_design.simulation.realism import realism_for
+from acm_design.studies.montecarlo_stats import clopper_pearson
+
+#: the controller's rate of every run [Hz] (the export's default)
+RATE_HZ = 1000.0
+#: each setting alone at its level, then all together ("all")
+LEVELS = {
+    "saturation": {"torque_limit": "effort"},
+    "encoder": {"encoder_counts": 4096},
+    "noise": {"q_noise": 1e-4},
+    "velocity": {"velocity_cutoff_hz": 200.0},
+    "drops": {"drop_probability": 0.01},
+}
+#: what each setting breaks of Theorem 2.1 (Section 2) and of the arm's model (Section 3)
+BREAKS = {
+    "saturation": "the torque (3.7) is applied as computed: the feedback linearisation "
+    "and so the error system (3.16)-(3.17) hold only while no limit binds",
+    "encoder": "the state x of (2.1) is measured exactly: quantisation adds a bounded "
+    "measurement error the bounds (2.11)-(2.20) do not include",
+    "noise": "the state x of (2.1) is measured exactly: noise adds a measurement error the "
+    "bounds do not include",
+    "velocity": "qdot is measured: the estimate's lag and noise enter the error system as "
+    "an unmodelled disturbance",
+    "drops": "the controller runs every period: a dropped sample holds the torque and the "
+    "states one more period",
+}
+#: noise seeds of the Monte Carlo with every setting on
+SEEDS = 50
+#: a run fails when it diverged or its max P_e exceeds this factor times the ideal run's
+FAILURE_FACTOR = 2.0
+
+
+@dataclass(frozen=True)
+class RealismStudy(JsonDocument):
+    """:func:`realism_study`'s result (the ``--json`` document; no NaN).
+
+    Attributes
+    ----------
+    arm : str
+        The arm's name.
+    environment : str
+        The environment every run uses.
+    rate_hz : float
+        The controller's rate.
+    levels : dict
+        Setting -> its options (:data:`LEVELS`), or None when the arm cannot have it
+        (no effort limits in its file), with ``breaks`` (:data:`BREAKS`).
+    runs : dict
+        Scenario (``ideal``, each setting, ``all``) -> method -> ``status``, ``max_pe``
+        [mm] (None unless stable), ``ratio`` (over the ideal run's), ``samples_limited``,
+        ``samples_dropped``.
+    seeds : dict
+        The Monte Carlo with every setting on: ``method``, ``samples``, ``failures``,
+        ``failure_probability``, ``failure_ci95``, ``failure_factor``, ``max_pe``
+        quantiles [mm].
+    """
+
+    arm: str
+    environment: str
+    rate_hz: float
+    levels: dict
+    runs: dict
+    seeds: dict
+
+
+def _levels(arm) -> dict:
+    """The settings this arm can have: saturation needs effort limits in its file."""
+    out = {}
+    for name, options in LEVELS.items():
+        try:
+            realism_for(arm, **options)
+        except InputError as exc:
+            out[name] = {"options": None, "why_not": str(exc), "breaks": BREAKS[name]}
+            continue
+        out[name] = {"options": dict(options), "why_not": None, "breaks": BREAKS[name]}
+    return out
+
+
+def _run(sim, method: str, env: str, options: dict, seed: int = 0) -> dict:
+    res = sim.run(
+        f"{method}/{env}",
+        sample_rate=RATE_HZ,
+        realism=realism_for(sim.model.arm, seed=seed, **options),
+    )
+    record = (res.sampling or {}).get("realism", {})
+    stable = res.metrics is not None and res.unstable_at is None
+    return {
+        "status": res.status,
+        "max_pe": float(res.metrics.max_pe) if stable else None,
+        "samples_limited": record.get("samples_limited", 0),
+        "samples_dropped": record.get("samples_dropped", 0),
+    }
+
+
+def realism_study(sim, seeds: int = SEEDS, progress=None) -> RealismStudy:
+    """Every method under each realism setting alone and all together (module doc).
+
+    Parameters
+    ----------
+    sim : Simulator
+        The design, its arm and settings.
+    seeds : int
+        Noise seeds of the Monte Carlo with every setting on (>= 1).
+    progress : callable, optional
+        ``progress(message)`` before each part.
+    """
+    say = progress or (lambda _m: None)
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
+        raise InputError(f"--seeds = {seeds!r}: expected a whole number >= 1")
+    suite = sim.suite
+    env = next(
+        (e.name for e in suite.environments.values() if e.payload and not e.delay),
+        None,
+    )
+    if env is None:
+        raise InputError("the experiments file has no environment with a payload and no delay")
+    levels = _levels(sim.model.arm)
+    usable = {k: v["options"] for k, v in levels.items() if v["options"] is not None}
+    scenarios = {
+        "ideal": {},
+        **usable,
+        "all": {k: v for o in usable.values() for k, v in o.items()},
+    }
+    runs = {}
+    for scenario, options in scenarios.items():
+        say(f"realism: {scenario}")
+        runs[scenario] = {m: _run(sim, m, env, options) for m in suite.methods}
+    for by_method in runs.values():
+        for m, r in by_method.items():
+            ideal = runs["ideal"][m]["max_pe"]
+            r["ratio"] = None if r["max_pe"] is None or not ideal else r["max_pe"] / ideal
+    say(f"realism: {seeds} noise seeds with every setting on")
+    proposed = suite.proposed
+    ideal = runs["ideal"][proposed]["max_pe"]
+    pes = [_run(sim, proposed, env, scenarios["all"], seed=s)["max_pe"] for s in range(seeds)]
+    failures = sum(1 for pe in pes if pe is None or ideal is None or pe > FAILURE_FACTOR * ideal)
+    stable = np.array([pe for pe in pes if pe is not None], dtype=float)
+    lo, hi = clopper_pearson(failures, seeds)
+    quantiles = (
+        {f"q{int(q * 100)}": float(np.quantile(stable, q)) for q in (0.05, 0.5, 0.95)}
+        if stable.size
+        else None
+    )
+    return RealismStudy(
+        arm=sim.model.arm.name,
+        environment=env,
+        rate_hz=RATE_HZ,
+        levels=levels,
+        runs=runs,
+        seeds={
+            "method": proposed,
+            "samples": seeds,
+            "failures": failures,
+            "failure_probability": failures / seeds,
+            "failure_ci95": [float(lo), float(hi)],
+            "failure_factor": FAILURE_FACTOR,
+            "max_pe": quantiles,
+        },
+    )

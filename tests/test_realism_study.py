@@ -1,0 +1,83 @@
+"""realism_study.py: each setting alone and all together on every method, and the Monte
+Carlo over the noise seed, against runs and an interval computed here."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from scipy.stats import beta
+
+from acm_design import load_model
+from acm_design.cli import main
+from acm_design.simulation.realism import realism_for
+from acm_design.simulation.simulate import Simulator
+from acm_design.studies.realism_study import FAILURE_FACTOR, LEVELS, _levels, realism_study
+
+
+@pytest.fixture(scope="module")
+def sim():
+    return Simulator()
+
+
+@pytest.fixture(scope="module")
+def study(sim):
+    return realism_study(sim, seeds=4).to_json()
+
+
+def test_every_scenario_and_method(sim, study):
+    assert list(study["runs"]) == ["ideal", "encoder", "noise", "velocity", "drops", "all"]
+    assert study["levels"]["saturation"]["options"] is None  # the PUMA file has no limits
+    assert "no effort limit" in study["levels"]["saturation"]["why_not"]
+    for by_method in study["runs"].values():
+        assert list(by_method) == list(sim.suite.methods)
+        for m, r in by_method.items():
+            ideal = study["runs"]["ideal"][m]["max_pe"]
+            if r["max_pe"] is not None:
+                assert r["ratio"] == pytest.approx(r["max_pe"] / ideal, rel=1e-12)
+            else:
+                assert r["status"].startswith("unstable") and r["ratio"] is None
+    # a scenario's run is the simulator's own run with those settings
+    encoder = sim.run(
+        "ACM/L", sample_rate=1000, realism=realism_for(sim.model.arm, **LEVELS["encoder"])
+    )
+    assert study["runs"]["encoder"]["ACM"]["max_pe"] == pytest.approx(
+        encoder.metrics.max_pe, rel=1e-12
+    )
+    assert study["runs"]["drops"]["ACM"]["samples_dropped"] > 0
+
+
+def test_the_seeds_failure_probability_and_interval(sim, study):
+    s = study["seeds"]
+    ideal = study["runs"]["ideal"]["ACM"]["max_pe"]
+    failures = 0
+    for seed in range(s["samples"]):  # the runs again, judged here
+        options = {k: v for o in LEVELS.values() for k, v in o.items() if k != "torque_limit"}
+        r = sim.run(
+            "ACM/L", sample_rate=1000, realism=realism_for(sim.model.arm, seed=seed, **options)
+        )
+        failures += (
+            r.metrics is None
+            or r.unstable_at is not None
+            or r.metrics.max_pe > FAILURE_FACTOR * ideal
+        )
+    assert s["failures"] == failures and s["failure_probability"] == failures / s["samples"]
+    n, k = s["samples"], failures  # Clopper-Pearson from the beta distribution
+    lo = 0.0 if k == 0 else beta.ppf(0.025, k, n - k + 1)
+    hi = 1.0 if k == n else beta.ppf(0.975, k + 1, n - k)
+    np.testing.assert_allclose(s["failure_ci95"], [lo, hi], atol=1e-9)
+
+
+def test_an_arm_with_effort_limits_has_the_saturation_scenario():
+    levels = _levels(load_model("ur5").arm)
+    assert levels["saturation"]["options"] == {"torque_limit": "effort"}
+    assert all(v["breaks"] for v in levels.values())
+
+
+def test_command(capsys):
+    assert main(["realism", "--seeds", "2", "--json"]) == 0
+    out = capsys.readouterr().out
+    assert "NaN" not in out and "Infinity" not in out
+    assert json.loads(out)["seeds"]["samples"] == 2
+    assert main(["realism", "--seeds", "0"]) == 2
