@@ -293,19 +293,15 @@ def _code_lines(path: Path) -> list[str]:
 
 def test_no_literal_joint_count():
     """n comes from the arm: no number of joints is written in the library (issue 20)."""
+    found = literal_joint_counts(PACKAGE)
     unexplained = [
         (rel, code)
-        for rel, code in literal_joint_counts(PACKAGE)
+        for rel, code in found
         if not any(rel == m and snippet in code for m, snippet in NOT_A_JOINT_COUNT)
     ]
     assert not unexplained, unexplained
     # every allowance is still used: a stale one would hide a new literal on its line
-    used = {
-        (m, s)
-        for m, s in NOT_A_JOINT_COUNT
-        for rel, code in literal_joint_counts(PACKAGE)
-        if rel == m and s in code
-    }
+    used = {(m, s) for m, s in NOT_A_JOINT_COUNT for rel, code in found if rel == m and s in code}
     assert used == set(NOT_A_JOINT_COUNT), set(NOT_A_JOINT_COUNT) - used
 
 
