@@ -474,11 +474,31 @@ def _child_env():
     return dict(os.environ, PYTHONUNBUFFERED="1")
 
 
+def _wait_until_computing(proc, cpu_seconds: float = 2.0, timeout: float = 60.0) -> None:
+    """Until the child has used ``cpu_seconds`` of CPU (its imports take well under one):
+    past start-up whatever the machine's load (a fixed wall-clock wait is not, on a busy
+    machine).  Without /proc (not Linux), three seconds."""
+    stat = Path(f"/proc/{proc.pid}/stat")
+    if not stat.exists():
+        time.sleep(3.0)
+        return
+    ticks = os.sysconf("SC_CLK_TCK")
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and proc.poll() is None:
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:  # it ended meanwhile
+            return
+        if (int(fields[11]) + int(fields[12])) / ticks >= cpu_seconds:  # utime + stime
+            return
+        time.sleep(0.05)
+
+
 @pytest.mark.parametrize(
     "sig,status,word", [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminated")]
 )
 def test_signal_ends_in_one_line(tmp_path, sig, status, word):
-    # a long computation (~20 s: 10^6 samples per worst-case search), interrupted after 3 s
+    # a long computation (~20 s: 10^6 samples per worst-case search), interrupted in it
     proc = subprocess.Popen(
         [*ACM, "analyze", "--search-samples", "1000000"],
         stdout=subprocess.PIPE,
@@ -487,7 +507,7 @@ def test_signal_ends_in_one_line(tmp_path, sig, status, word):
         env=_child_env(),
         cwd=tmp_path,
     )
-    time.sleep(3.0)
+    _wait_until_computing(proc)
     assert proc.poll() is None, "finished before the signal"
     proc.send_signal(sig)
     out, err = proc.communicate(timeout=60)
