@@ -42,6 +42,7 @@ SECTIONS = [
     "Independent of the number of joints?",
     "Implementation",
     "In a second physics engine",
+    "Actuators and sensors",
     "Robustness",
     "Sensitivity",
     "Which interpretation fits",
@@ -473,6 +474,15 @@ def expected_tables(r):
             "SL states": str(a["methods"]["SL"]["states"]),
         }
         for a in js["arms"]
+    }
+    realism = r["realism"]  # every method with actuators and sensors
+
+    def pe_cell(run):
+        return run["status"] if run["max_pe"] is None else f"{run['max_pe']:.4g}"
+
+    ex["Maximum hand error with actuators and sensors"] = {
+        scenario: {f"{m} max P_e [mm]": pe_cell(run) for m, run in by_method.items()}
+        for scenario, by_method in realism["runs"].items()
     }
     engine = r["second_engine"]  # the exported controller around MuJoCo (test extra)
 

@@ -57,6 +57,9 @@ Markdown, HTML and PNGs.  Keys:
   payload environment (``ran``, ``why_not``, ``mujoco_version``, ``rate_hz``,
   ``target``, per case the two max P_e, their relative difference, ``within_target``
   and the MJCF's D and N against the toolkit's);
+* ``realism`` -- :func:`acm_design.studies.realism_study.realism_study` (every method
+  with each actuator and sensor setting alone and all together, and the proposed
+  method over noise seeds);
 * ``figures`` -- the PNG file names;
 * ``environment`` -- ``command``, ``versions``, ``platform`` (system,
   architecture, C library; not the kernel build) and ``artifact``

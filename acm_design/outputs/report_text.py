@@ -10,6 +10,7 @@ from __future__ import annotations
 from acm_design.outputs.document import Document
 from acm_design.outputs.joint_scaling import joint_scaling_section
 from acm_design.outputs.mujoco_check import mujoco_section
+from acm_design.outputs.realism_study import realism_section
 from acm_design.outputs.report_arm import arm_name, hand_text, is_paper_arm, joints_text
 from acm_design.outputs.report_fidelity import (
     delay_section,
@@ -53,6 +54,8 @@ def build_document(r: dict, figures: dict) -> Document:
     implementation_section(doc, r, figures)
     if r.get("second_engine"):  # the exported controller around MuJoCo
         mujoco_section(doc, r["second_engine"])
+    if r.get("realism"):  # what actuators and sensors do to the design
+        realism_section(doc, r["realism"])
     robustness_section(doc, r, figures)
     _sensitivity(doc, r)
     if r.get("interpretations"):  # the paper's design: which reading of the paper fits

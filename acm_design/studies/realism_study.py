@@ -89,6 +89,20 @@ class RealismStudy(JsonDocument):
     seeds: dict
 
 
+def payload_environment(suite) -> str:
+    """The study's environment: the first with a payload and no delay (one-line error)."""
+    env = next((e.name for e in suite.environments.values() if e.payload and not e.delay), None)
+    if env is None:
+        raise InputError("the experiments file has no environment with a payload and no delay")
+    return env
+
+
+def realism_jobs(sim) -> list[tuple]:
+    """``(key, build)`` of the compiled Functions the study runs (every method, sampled)."""
+    env = payload_environment(sim.suite)
+    return [job for m in sim.suite.methods for job in sim.jobs(f"{m}/{env}", sample_rate=RATE_HZ)]
+
+
 def _levels(arm) -> dict:
     """The settings this arm can have: saturation needs effort limits in its file."""
     out = {}
@@ -134,12 +148,7 @@ def realism_study(sim, seeds: int = SEEDS, progress=None) -> RealismStudy:
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         raise InputError(f"--seeds = {seeds!r}: expected a whole number >= 1")
     suite = sim.suite
-    env = next(
-        (e.name for e in suite.environments.values() if e.payload and not e.delay),
-        None,
-    )
-    if env is None:
-        raise InputError("the experiments file has no environment with a payload and no delay")
+    env = payload_environment(suite)
     levels = _levels(sim.model.arm)
     usable = {k: v["options"] for k, v in levels.items() if v["options"] is not None}
     scenarios = {

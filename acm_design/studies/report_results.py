@@ -43,6 +43,7 @@ from acm_design.studies.montecarlo_stats import summary_document
 from acm_design.studies.montecarlo_study import load_study, study_with
 from acm_design.studies.mujoco_check import report_section as mujoco_report_section
 from acm_design.studies.rate_sweep import RateSweep, rate_sweep, rate_sweep_jobs
+from acm_design.studies.realism_study import realism_jobs, realism_study
 from acm_design.studies.report_sections import (
     baselines_results,
     design_section,
@@ -62,6 +63,8 @@ REPORT_RATES = (20.0, 50.0, 100.0, 200.0, 500.0, 1000.0)  # Hz: the paper's 20 H
 REPORT_DELAYS = (0.002, 0.004, 0.01, 0.05)  # s: the delay claim over T
 #: drawn arms of the report's robustness study: one batch of the command's default size
 REPORT_MC_SAMPLES = 100
+#: noise seeds of the report's actuator-and-sensor Monte Carlo (acm-design realism: 50)
+REPORT_REALISM_SEEDS = 20
 REPORT_MAX_CONDITION = 10.0  # kappa(Q) of the report's optimised Q: the loop stays non-stiff
 
 
@@ -93,6 +96,7 @@ class ReportResults(JsonDocument):
     robustness: dict
     joint_scaling: dict | None = None
     second_engine: dict | None = None
+    realism: dict | None = None
 
 
 @dataclass
@@ -155,6 +159,7 @@ def report_jobs(sim: Simulator, roles: Roles, papers: bool, scaling: bool = Fals
     jobs += local_study_jobs(robustness_context(sim), batch=REPORT_MC_SAMPLES)
     methods = [roles.proposed, roles.baseline]
     jobs += rate_sweep_jobs(sim, roles.payload_env, methods, REPORT_RATES, "euler")
+    jobs += realism_jobs(sim)
     if scaling:
         sims = simulators(
             default_designs(), compile=sim.toolchain is not None, toolchain=sim.toolchain
@@ -216,6 +221,8 @@ def compute_results(
     tight = _tightest_guarantee(sim, store, say, timings)
     rates = timed("rate_sweep_s", _rate_study, sim, roles, say)
     scaled = timed("joint_scaling_s", _joint_scaling, sim, scaling, say)
+    say("actuators and sensors")
+    realism = timed("realism_s", realism_study, sim, REPORT_REALISM_SEEDS, say)
     say("the exported controller in MuJoCo")
     engine_section, timings["second_engine_s"] = mujoco_report_section(
         sim, [roles.proposed, roles.baseline], roles.payload_env, engine
@@ -247,6 +254,7 @@ def compute_results(
         "robustness": robust,
         "joint_scaling": scaled.to_json(),
         "second_engine": engine_section,
+        "realism": realism.to_json(),
     }
     results_dict["claims"] = claims(results_dict) if papers else []  # about the paper's design
     report = ReportResults(**results_dict)
