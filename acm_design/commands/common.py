@@ -204,20 +204,16 @@ def realism_from_args(args, sim):
     if all(v is None for v in given.values()):
         return None
     limit = given["torque_limit"]
-    if limit is not None and limit.strip() != "effort":
-        limit = number_list(limit, "--torque-limit", "torques [N m]")
+    if limit is not None:
+        limit = limit.strip()
+        if limit != "effort":
+            limit = number_list(limit, "--torque-limit", "torques [N m]")
     rate = given["torque_rate"]
     if rate is not None:
         rate = number_list(rate, "--torque-rate", "torque rates [N m/s]")
-    for key, flag in (
-        ("q_noise", "q_noise"),
-        ("qdot_noise", "qdot_noise"),
-        ("velocity_cutoff", "velocity_cutoff"),
-        ("drop_probability", "drop_probability"),
-        ("encoder_counts", "encoder_counts"),
-    ):
+    for key in ("q_noise", "qdot_noise", "velocity_cutoff", "drop_probability", "encoder_counts"):
         if given[key] is not None:
-            check_number(given[key], flag, f"--{key.replace('_', '-')}")
+            check_number(given[key], key, f"--{key.replace('_', '-')}")
     return realism_for(
         sim.model.arm,
         torque_limit=None

@@ -173,22 +173,25 @@ def _export_hardware(args, sim):
     return None if realism is None else realism.hardware
 
 
+def _export_options(args, sim) -> dict:
+    """The keywords export-c and export-fmu share, from their (shared) options."""
+    return {
+        "method": args.method,
+        "rate_hz": check_number(args.rate, "sample_rate", "--rate"),
+        "discretization": args.discretization,
+        "prefix": args.prefix,
+        "environment": args.environment,
+        "force": args.force,
+        "simulator": sim,
+        "allow_unstable": args.allow_unstable,
+        "hardware": _export_hardware(args, sim),
+    }
+
+
 def _export(args, sim):
     from acm_design.outputs.export_c import export_c
 
-    return export_c(
-        args.out,
-        method=args.method,
-        rate_hz=check_number(args.rate, "sample_rate", "--rate"),
-        discretization=args.discretization,
-        trajectory=args.trajectory,
-        prefix=args.prefix,
-        environment=args.environment,
-        force=args.force,
-        simulator=sim,
-        allow_unstable=args.allow_unstable,
-        hardware=_export_hardware(args, sim),
-    )
+    return export_c(args.out, trajectory=args.trajectory, **_export_options(args, sim))
 
 
 def cmd_export_c(args) -> int:
@@ -241,18 +244,7 @@ def cmd_export_fmu(args) -> int:
     design = design_from_args(args)  # every option is checked before anything is written
     sim = Simulator(design=design, progress=stderr_progress)
     try:
-        res = export_fmu(
-            args.out,
-            method=args.method,
-            rate_hz=check_number(args.rate, "sample_rate", "--rate"),
-            discretization=args.discretization,
-            prefix=args.prefix,
-            environment=args.environment,
-            force=args.force,
-            simulator=sim,
-            allow_unstable=args.allow_unstable,
-            hardware=_export_hardware(args, sim),
-        )
+        res = export_fmu(args.out, **_export_options(args, sim))
     except CheckFailed as exc:  # the command line's way past the check
         raise CheckFailed(f"{exc}, or anyway with --allow-unstable") from None
     _warn_if_unstable(res.manifest)
