@@ -416,10 +416,10 @@ def test_failing_design_prints_every_check_then_exits_1(capsys):
 
 def test_failing_design_json_carries_the_same(capsys):
     code = main(
-        ["analyze", "--search-samples", "500", "--payload", "50", "--box", "joint_limits", "--json"]
+        ["analyze", "--search-samples", "500", "--payload", "10", "--box", "joint_limits", "--json"]
     )
     out, err = capsys.readouterr()
-    assert code == 1 and "Assumption 3.1 fails (c = -0.36" in err
+    assert code == 1 and "Assumption 3.1 fails (c = -0.06" in err
     data = json.loads(out, parse_constant=_no_constants)
     assert data["passed"] is False and "Assumption 3.1 fails" in data["status"]
     checks = {c["ref"]: c for c in data["checks"]}

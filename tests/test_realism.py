@@ -3,6 +3,7 @@ the run's own signals against a plain NumPy recomputation; all off is the ideal 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -143,9 +144,11 @@ def test_command_line(tmp_path, capsys):
     code = main(["simulate", "ACM/L", "--torque-limit", "60"])
     err = capsys.readouterr().err
     assert code == 2 and "give its rate, --sample-rate HZ" in err and err.count("\n") == 1
-    code = main(["simulate", "ACM/L", "--sample-rate", "1000", "--torque-limit", "effort"])
-    err = capsys.readouterr().err
-    assert code == 2 and "gives no effort limit for joint 1" in err
+    code = main(
+        ["simulate", "ACM/L", "--sample-rate", "1000", "--torque-limit", "effort", "--json"]
+    )
+    record = json.loads(capsys.readouterr().out)["sampling"]["realism"]
+    assert code == 0 and record["torque_limit"] == [97.6, 186.4, 89.4]  # puma560.toml's [WEB]
     code = main(["simulate", "ACM/L", "--sample-rate", "1000", "--torque-limit", "1,2"])
     assert code == 2 and "expected one value or 3" in capsys.readouterr().err
     code = main(
@@ -181,6 +184,12 @@ def test_effort_limits_of_a_urdf_arm():
     assert r.hardware.torque_limit == (150.0, 150.0, 150.0, 28.0, 28.0, 28.0)
     with pytest.raises(InputError, match="drop-probability"):
         realism_for(arm, drop_probability=1.0)
+    puma = load_model("puma560").arm
+    assert realism_for(puma, torque_limit="effort").hardware.torque_limit == (97.6, 186.4, 89.4)
+    links = list(puma.links)
+    links[1] = dataclasses.replace(links[1], limits=None)  # a model file without joint 2's
+    with pytest.raises(InputError, match="gives no effort limit for joint 2"):
+        realism_for(dataclasses.replace(puma, links=tuple(links)), torque_limit="effort")
 
 
 def test_velocity_estimate_across_dropped_samples(sim):
@@ -201,3 +210,52 @@ def test_velocity_estimate_across_dropped_samples(sim):
         v = v + a * ((q[:, k] - previous) / dt - v)
         previous, t_prev = q[:, k], t[k]
         np.testing.assert_allclose(s["qdot_seen"][:, k], v, rtol=1e-9, atol=1e-9)
+
+
+def test_jitter_samples_late_and_splits_the_step(sim, ideal):
+    """Each sample is taken delta_k late (uniform in [0, jitter T]): q and qdot seen are the
+    arm's at t_k + delta_k under the torque held so far, and the arm reaches the next grid
+    point under the new torque -- both recomputed by SciPy's DOP853 from the run's own
+    grid states."""
+    from scipy.integrate import solve_ivp
+
+    jitter = 0.3
+    result = run(sim, jitter=jitter, seed=3)
+    s = samples(result)
+    delay = s["sample_delay"][0]
+    T, h = 1 / RATE, sim.settings.step
+    assert np.all(delay >= 0) and np.all(delay <= jitter * T)
+    assert delay.max() > 0.9 * jitter * T and abs(delay.mean() / (jitter * T) - 0.5) < 0.05
+    assert result.sampling["realism"]["max_sample_delay_s"] == pytest.approx(delay.max())
+    assert not np.array_equal(result.signals["hand_error"], ideal.signals["hand_error"])
+    true, _nominal = sim.models(sim.suite.get("ACM/L"))
+
+    def arm(tau):
+        def rhs(_t, y):
+            n = len(tau)
+            return np.r_[y[n:], true.forward_dynamics(y[:n], y[n:], tau)]
+
+        return rhs
+
+    t = result.signals["t"][0]
+    for k in (1, 250, 1200):  # a sample; its grid point is at step 2 k
+        j = int(round((t[0] + k * T - t[0]) / h))
+        assert t[j] == pytest.approx(t[0] + k * T, abs=1e-12)
+        x_grid = np.r_[result.signals["q"][:, j], result.signals["qdot"][:, j]]
+        before = solve_ivp(
+            arm(s["tau"][:, k - 1]), (0, delay[k]), x_grid, "DOP853", rtol=1e-12, atol=1e-14
+        )
+        np.testing.assert_allclose(s["q_seen"][:, k], before.y[:3, -1], atol=1e-10)
+        np.testing.assert_allclose(s["qdot_seen"][:, k], before.y[3:, -1], atol=1e-9)
+        after = solve_ivp(
+            arm(s["tau"][:, k]), (delay[k], h), before.y[:, -1], "DOP853", rtol=1e-12, atol=1e-14
+        )
+        np.testing.assert_allclose(result.signals["q"][:, j + 1], after.y[:3, -1], atol=1e-10)
+    again = run(sim, jitter=jitter, seed=3)
+    assert np.array_equal(again.signals["sample_delay"], result.signals["sample_delay"])
+
+
+def test_jitter_beyond_one_step_is_refused(capsys):
+    assert main(["simulate", "ACM/L", "--sample-rate", "1000", "--jitter", "0.6"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--jitter = 0.6" in err[0] and "h / T = 0.5" in err[0]

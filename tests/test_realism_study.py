@@ -3,6 +3,7 @@ Carlo over the noise seed, against runs and an interval computed here."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -11,9 +12,16 @@ from scipy.stats import beta
 
 from acm_design import load_model
 from acm_design.cli import main
+from acm_design.simulation.guarantees import theorem_check
 from acm_design.simulation.realism import realism_for
 from acm_design.simulation.simulate import Simulator
-from acm_design.studies.realism_study import FAILURE_FACTOR, LEVELS, _levels, realism_study
+from acm_design.studies.realism_study import (
+    FAILURE_FACTOR,
+    LEVELS,
+    LIMITED_SHARE,
+    _levels,
+    realism_study,
+)
 
 
 @pytest.fixture(scope="module")
@@ -27,9 +35,17 @@ def study(sim):
 
 
 def test_every_scenario_and_method(sim, study):
-    assert list(study["runs"]) == ["ideal", "encoder", "noise", "velocity", "drops", "all"]
-    assert study["levels"]["saturation"]["options"] is None  # the PUMA file has no limits
-    assert "no effort limit" in study["levels"]["saturation"]["why_not"]
+    assert list(study["runs"]) == [
+        "ideal",
+        "saturation",
+        "encoder",
+        "noise",
+        "velocity",
+        "drops",
+        "jitter",
+        "all",
+    ]
+    assert study["levels"]["saturation"]["options"] == {"torque_limit": "effort"}  # [WEB]'s
     for by_method in study["runs"].values():
         assert list(by_method) == list(sim.suite.methods)
         for m, r in by_method.items():
@@ -53,14 +69,18 @@ def test_the_seeds_failure_probability_and_interval(sim, study):
     ideal = study["runs"]["ideal"]["ACM"]["max_pe"]
     failures = 0
     for seed in range(s["samples"]):  # the runs again, judged here
-        options = {k: v for o in LEVELS.values() for k, v in o.items() if k != "torque_limit"}
+        options = {k: v for o in LEVELS.values() for k, v in o.items()}
         r = sim.run(
             "ACM/L", sample_rate=1000, realism=realism_for(sim.model.arm, seed=seed, **options)
         )
+        t = r.signals["t"][0]
+        first = np.r_[True, np.diff(np.floor((t - t[0]) * 1000 + 1e-9)) > 0]
+        limited = r.signals["limited"][0][first] > 0  # each sample's flag, from the signals
         failures += (
             r.metrics is None
             or r.unstable_at is not None
             or r.metrics.max_pe > FAILURE_FACTOR * ideal
+            or limited.sum() > LIMITED_SHARE * first.sum()
         )
     assert s["failures"] == failures and s["failure_probability"] == failures / s["samples"]
     n, k = s["samples"], failures  # Clopper-Pearson from the beta distribution
@@ -73,6 +93,43 @@ def test_an_arm_with_effort_limits_has_the_saturation_scenario():
     levels = _levels(load_model("ur5").arm)
     assert levels["saturation"]["options"] == {"torque_limit": "effort"}
     assert all(v["breaks"] for v in levels.values())
+    puma = load_model("puma560").arm
+    links = tuple(dataclasses.replace(link, limits=None) for link in puma.links)
+    none = _levels(dataclasses.replace(puma, links=links))  # a model file without efforts
+    assert none["saturation"]["options"] is None
+    assert "no effort limit" in none["saturation"]["why_not"]
+
+
+def test_the_envelope_verdict_and_its_margin(sim, study):
+    """The proposed method's margin is the smallest envelope-to-norm ratio of (2.17)-(2.18)
+    over the run, the envelopes written here from the paper's formula; other methods have
+    none."""
+    r = study["runs"]["jitter"]
+    assert r["CTM"]["envelope"] is None
+    run = sim.run("ACM/L", sample_rate=1000, realism=realism_for(sim.model.arm, **LEVELS["jitter"]))
+    chk = theorem_check(sim, "ACM/L", run)
+    b, theta = chk.bounds, chk.constants.theta
+    sig = run.signals
+    x = np.linalg.norm(np.vstack([sig["e"], sig["edot"], sig["xf"]]), axis=0)
+    th = np.linalg.norm(sig["theta_hat"] - theta[:, None], axis=0)
+    t = sig["t"][0] - sig["t"][0, 0]
+    z0 = np.hypot(x[0], th[0])
+
+    def paper(d):  # (2.17) with d = d1, (2.18) with d = d2
+        if z0 <= b.d0:
+            return np.full_like(t, d)
+        return d * np.sqrt(1 + (z0**2 / b.d0**2 - 1) * np.exp(-2 * b.mu * t))
+
+    with np.errstate(divide="ignore"):  # x(0) = 0: the run starts on the reference
+        ratio = np.minimum(paper(b.d1) / x, paper(b.d2) / th)
+    env = r["ACM"]["envelope"]
+    assert env["margin"] == pytest.approx(ratio.min(), rel=1e-9)
+    with np.errstate(divide="ignore"):
+        assert env["x_margin"] == pytest.approx(np.min(paper(b.d1) / x), rel=1e-9)
+    assert env["theta_margin"] == pytest.approx(np.min(paper(b.d2) / th), rel=1e-9)
+    assert env["at_s"] == pytest.approx(sig["t"][0, np.argmin(ratio)])
+    assert env["verdict"] == ("held" if ratio.min() > 1 + 1e-6 else "broken")
+    assert study["seeds"]["envelope_held"] <= study["seeds"]["samples"]
 
 
 def test_command(capsys):

@@ -475,15 +475,27 @@ def expected_tables(r):
         }
         for a in js["arms"]
     }
-    realism = r["realism"]  # every method with actuators and sensors
 
     def pe_cell(run):
-        return run["status"] if run["max_pe"] is None else f"{run['max_pe']:.4g}"
+        if run["max_pe"] is None:
+            return run["status"]
+        k, n = run["samples_limited"], run["samples"]
+        return f"{run['max_pe']:.4g}" + (f" ({k} of {n} samples limited)" if k else "")
 
-    ex["Maximum hand error with actuators and sensors"] = {
-        scenario: {f"{m} max P_e [mm]": pe_cell(run) for m, run in by_method.items()}
-        for scenario, by_method in realism["runs"].items()
-    }
+    def envelope_cell(env):
+        if env["margin"] is None:
+            return env["verdict"]
+        return f"{env['verdict']} (x: {env['x_margin']:.4g}x, theta: {env['theta_margin']:.4g}x)"
+
+    for realism in (r["realism"], r["realism_urdf"]):  # the paper's arm, then the UR5's
+        proposed = realism["seeds"]["method"]
+        ex[f"Maximum hand error with actuators and sensors ({realism['arm']})"] = {
+            scenario: {
+                **{f"{m} max P_e [mm]": pe_cell(run) for m, run in by_method.items()},
+                f"{proposed} envelope": envelope_cell(by_method[proposed]["envelope"]),
+            }
+            for scenario, by_method in realism["runs"].items()
+        }
     engine = r["second_engine"]  # the exported controller around MuJoCo (test extra)
 
     def agreement(x):  # round-off shown as such (outputs/mujoco_check.py), else a percentage
@@ -1288,9 +1300,9 @@ def test_a_non_finite_figure_is_null(fast, computed, monkeypatch, tmp_path):
         (["--kp", "-400"], 1, "acm-design: check failed: (3.11) fails"),
         (["--format", "pdf"], 2, "acm-design: error: --format = 'pdf'"),
         (
-            ["--payload", "50", "--box", "joint_limits", "--search-samples", "500"],
+            ["--payload", "10", "--box", "joint_limits", "--search-samples", "500"],
             1,
-            "acm-design: check failed: Assumption 3.1 fails (c = -0.3",
+            "acm-design: check failed: Assumption 3.1 fails (c = -0.06",
         ),
     ],
 )

@@ -199,6 +199,7 @@ def realism_from_args(args, sim):
             "qdot_noise",
             "velocity_cutoff",
             "drop_probability",
+            "jitter",
         )
     }
     if all(v is None for v in given.values()):
@@ -211,7 +212,14 @@ def realism_from_args(args, sim):
     rate = given["torque_rate"]
     if rate is not None:
         rate = number_list(rate, "--torque-rate", "torque rates [N m/s]")
-    for key in ("q_noise", "qdot_noise", "velocity_cutoff", "drop_probability", "encoder_counts"):
+    for key in (
+        "q_noise",
+        "qdot_noise",
+        "velocity_cutoff",
+        "drop_probability",
+        "jitter",
+        "encoder_counts",
+    ):
         if given[key] is not None:
             check_number(given[key], key, f"--{key.replace('_', '-')}")
     return realism_for(
@@ -225,6 +233,7 @@ def realism_from_args(args, sim):
         qdot_noise=given["qdot_noise"] or 0.0,
         velocity_cutoff_hz=given["velocity_cutoff"],
         drop_probability=given["drop_probability"] or 0.0,
+        jitter=given["jitter"] or 0.0,
         anti_windup=getattr(args, "anti_windup", "hold") or "hold",
         seed=getattr(args, "realism_seed", 0) or 0,
     )

@@ -105,11 +105,15 @@ def realism_text(r: dict, counts: bool = True) -> str:
         parts.append(f"qdot estimated ({r['velocity_cutoff_hz']:g} Hz)")
     if r["drop_probability"]:
         parts.append(f"drops p = {r['drop_probability']:g} (seed {r['seed']})")
+    if r.get("jitter"):
+        parts.append(f"jitter {r['jitter']:g} T, late only (seed {r['seed']})")
     if not counts:
         return "; ".join(parts)
     done = f"{r['samples_limited']} of {r['samples']} samples limited"
     if r["drop_probability"]:
         done += f", {r['samples_dropped']} dropped"
+    if r.get("jitter"):
+        done += f", latest {r['max_sample_delay_s'] * 1e6:.3g} us late"
     return "; ".join(parts) + f" -- {done}"
 
 

@@ -270,6 +270,7 @@ BOUNDS = {
     "G": 1e5,  # |gear ratio|
     "gravity": 1e3,  # |entries| [m/s^2]
     "angle_deg": 3600.0,  # |joint limits| [deg]
+    "effort": 1e6,  # a joint's torque limit [N m]
 }
 SECTIONS = {  # top-level table -> its known fields
     "source": None,  # free-form provenance notes
@@ -313,7 +314,19 @@ def section(data: dict, key: str, where: str, required: bool, sections: dict = S
     return table
 
 
-LINK_FIELDS = ("a", "d", "alpha", "mass", "com", "inertia", "Jm", "G", "qlim_deg", "inertia_waiver")
+LINK_FIELDS = (
+    "a",
+    "d",
+    "alpha",
+    "mass",
+    "com",
+    "inertia",
+    "Jm",
+    "G",
+    "qlim_deg",
+    "effort",
+    "inertia_waiver",
+)
 
 
 def parse_link(table: dict, where: str) -> Link:
@@ -339,6 +352,11 @@ def parse_link(table: dict, where: str) -> Link:
     qlim = _bounded(f.vector("qlim_deg", 2), BOUNDS["angle_deg"], f"{where}.qlim_deg", "deg")
     if qlim[0] >= qlim[1]:
         raise InputError(f"{where}.qlim_deg = {list(qlim)}: lower limit must be below upper")
+    effort = table.get("effort")
+    if effort is not None:
+        effort = _bounded(f.number("effort"), BOUNDS["effort"], f"{where}.effort", "N m")
+        if not effort > 0:
+            raise InputError(f"{where}.effort = {effort!r}: a torque limit must be > 0 N m")
     length = BOUNDS["length"]
     return Link(
         a=_bounded(f.number("a"), length, f"{where}.a", "m"),
@@ -350,6 +368,7 @@ def parse_link(table: dict, where: str) -> Link:
         motor_inertia=_bounded(f.number("Jm", minimum=0.0), BOUNDS["Jm"], f"{where}.Jm", "kg m^2"),
         gear_ratio=_bounded(f.number("G"), BOUNDS["G"], f"{where}.G", ""),
         qlim_deg=qlim,
+        limits=None if effort is None else JointLimits(effort=effort),
     )
 
 

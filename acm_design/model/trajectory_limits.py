@@ -157,13 +157,13 @@ def _first_problem(
                 k = int(np.argmax(over))
                 side = "lower" if below else "upper"
                 return (
-                    f"joint {names[j]} at t = {times[k]:.4g} s is at {q[j, k]:.5g} {unit[j]}, "
+                    f"{names[j]} at t = {times[k]:.4g} s is at {q[j, k]:.5g} {unit[j]}, "
                     f"beyond its {side} limit {bound:.5g} {unit[j]}"
                 )
         if lim.velocity is not None and np.max(np.abs(qd[j])) > lim.velocity * (1 + SLACK):
             k = int(np.argmax(np.abs(qd[j])))
             return (
-                f"joint {names[j]} at t = {times[k]:.4g} s moves at {abs(qd[j, k]):.5g} "
+                f"{names[j]} at t = {times[k]:.4g} s moves at {abs(qd[j, k]):.5g} "
                 f"{unit[j]}/s, beyond its velocity limit {lim.velocity:.5g} {unit[j]}/s"
             )
     efforts = np.array(
@@ -180,7 +180,7 @@ def _first_problem(
     j, k = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
     force = "N" if prismatic[j] else "N m"
     return (
-        f"joint {names[j]} at t = {times[k]:.4g} s needs {abs(tau[j, k]):.5g} {force} to follow "
+        f"{names[j]} at t = {times[k]:.4g} s needs {abs(tau[j, k]):.5g} {force} to follow "
         f"the reference ({described}), beyond its effort limit {efforts[j]:.5g} {force}: "
         "give a slower reference"
     )

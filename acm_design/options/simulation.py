@@ -192,16 +192,25 @@ REALISM_OPTIONS = (
         valid=Range(0, 0.99, why="probability of a dropped sample", where="`--drop-probability`"),
     ),
     Option(
+        "jitter",
+        "--jitter",
+        "float",
+        "sample-time jitter as a fraction of the period T: each sample is taken late by a "
+        "uniform draw in [0, jitter T] (at most one step h); the controller keeps its nominal "
+        "clock",
+        valid=Range(0, 0.99, why="sample-time jitter (fraction of T)", where="`--jitter`"),
+    ),
+    Option(
         "realism_seed",
         "--realism-seed",
         "int",
-        "seed of the noise and the dropped samples (default %(default)s)",
+        "seed of the noise, the dropped samples and the jitter (default %(default)s)",
         default=0,
         valid=Range(
             0,
             2**63 - 1,
             integer=True,
-            why="seed of the sensor noise and the drops",
+            why="seed of the sensor noise, the drops and the jitter",
             where="`--realism-seed`",
         ),
     ),

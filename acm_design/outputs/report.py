@@ -58,8 +58,11 @@ Markdown, HTML and PNGs.  Keys:
   ``target``, per case the two max P_e, their relative difference, ``within_target``
   and the MJCF's D and N against the toolkit's);
 * ``realism`` -- :func:`acm_design.studies.realism_study.realism_study` (every method
-  with each actuator and sensor setting alone and all together, and the proposed
-  method over noise seeds);
+  with each actuator and sensor setting alone and all together, the proposed method's
+  envelope verdict with its margin, and the proposed method over noise seeds);
+* ``realism_urdf`` -- the same study on the URDF arm of
+  :data:`acm_design.studies.realism_study.URDF_DESIGN` (the UR5), when the design's arm
+  is not read from URDF; else null;
 * ``figures`` -- the PNG file names;
 * ``environment`` -- ``command``, ``versions``, ``platform`` (system,
   architecture, C library; not the kernel build) and ``artifact``

@@ -55,7 +55,7 @@ def build_document(r: dict, figures: dict) -> Document:
     if r.get("second_engine"):  # the exported controller around MuJoCo
         mujoco_section(doc, r["second_engine"])
     if r.get("realism"):  # what actuators and sensors do to the design
-        realism_section(doc, r["realism"])
+        realism_section(doc, r["realism"], r.get("realism_urdf"))
     robustness_section(doc, r, figures)
     _sensitivity(doc, r)
     if r.get("interpretations"):  # the paper's design: which reading of the paper fits

@@ -9,13 +9,17 @@ A :class:`Realism` has two parts:
 * the sensors', :class:`Sensors` (simulation only): encoder quantisation (counts per
   motor revolution through the joint's gear ratio G, so one count is ``2 pi / (counts
   |G|)`` rad of the joint), Gaussian noise on the sampled q and q̇ (seeded,
-  reproducible), and dropped samples (with that probability the controller does not run
-  at a sample: its torque and states are held one more period).
+  reproducible), dropped samples (with that probability the controller does not run
+  at a sample: its torque and states are held one more period) and sample-time jitter
+  (each sample taken late by ``delta_k``, uniform in ``[0, jitter T]``: the latency of a
+  loop woken by a timer, which never runs early; the controller keeps its nominal clock
+  ``t_k = k T``, so its velocity estimate and its states' update assume T, and the arm
+  feels the old torque until the late sample -- :mod:`acm_design.simulation.sampled_realism`).
 
 The sampled position is ``q_seen = r round((q + n_q) / r)`` (to the nearest count, r
 the resolution), the velocity ``q̇ + n_qd`` (or the controller's estimate from q_seen).
 Every setting is off by default; a run records them in its metadata
-(``SimResult.sampling["realism"]``).  Sample-time jitter is not modelled yet.
+(``SimResult.sampling["realism"]``).
 """
 
 from __future__ import annotations
@@ -42,28 +46,37 @@ class Sensors:
         Standard deviation of the noise on the sampled q [rad] and q̇ [rad/s].
     drop_probability : float
         Probability that a sample is dropped, in [0, 1).
+    jitter : float
+        Sample-time jitter as a fraction of the period T: each sample is taken
+        ``delta_k`` late, uniform in ``[0, jitter T]`` (at most one integration step).
     seed : int
-        Seed of the noise and the drops.
+        Seed of the noise, the drops and the jitter.
     """
 
     resolution: tuple[float, ...] | None = None
     q_noise: float = 0.0
     qdot_noise: float = 0.0
     drop_probability: float = 0.0
+    jitter: float = 0.0
     seed: int = 0
 
     @property
     def active(self) -> bool:
         """Whether the controller sees anything but the arm's exact state at every sample."""
         return bool(
-            self.resolution is not None or self.q_noise or self.qdot_noise or self.drop_probability
+            self.resolution is not None
+            or self.q_noise
+            or self.qdot_noise
+            or self.drop_probability
+            or self.jitter
         )
 
-    def draws(self, n: int, first: int, count: int) -> tuple[np.ndarray, np.ndarray]:
-        """``(noise (2n x count), dropped (1 x count))`` of samples ``first .. first+count-1``.
+    def draws(self, n: int, first: int, count: int, period: float) -> dict[str, np.ndarray]:
+        """Samples ``first .. first+count-1``'s draws: ``noise`` (2n x count), ``dropped``
+        (1 x count) and, with jitter, ``delay`` (1 x count, [s]; ``period`` is T).
 
         The same sample always draws the same numbers (a generator per run, drawn in
-        order), whatever the calls' sizes.
+        order: the noise, the drops, then the delays), whatever the calls' sizes.
         """
         rng = np.random.default_rng(self.seed)
         total = first + count
@@ -72,7 +85,11 @@ class Sensors:
         noise[n:] *= self.qdot_noise
         dropped = (rng.random(total) < self.drop_probability)[first:].astype(float)
         dropped[: max(0, 1 - first)] = 0.0  # the first sample is never dropped
-        return noise, dropped.reshape(1, -1)
+        out = {"noise": noise, "dropped": dropped.reshape(1, -1)}
+        if self.jitter:
+            delay = rng.random(total)[first:] * (self.jitter * period)
+            out["delay"] = delay.reshape(1, -1)
+        return out
 
 
 @dataclass(frozen=True)
@@ -96,6 +113,7 @@ class Realism:
             "q_noise": s.q_noise,
             "qdot_noise": s.qdot_noise,
             "drop_probability": s.drop_probability,
+            "jitter": s.jitter,
             "seed": s.seed,
         }
 
@@ -151,6 +169,7 @@ def realism_for(
     drop_probability=0.0,
     anti_windup="hold",
     seed=0,
+    jitter=0.0,
 ) -> Realism:
     """A :class:`Realism` for ``arm`` (its joints, gear ratios and effort limits).
 
@@ -170,6 +189,8 @@ def realism_for(
         limit = _per_joint(torque_limit, n, "--torque-limit")
     if not 0 <= drop_probability < 1:
         raise InputError(f"--drop-probability = {drop_probability!r}: must be in [0, 1)")
+    if not 0 <= jitter < 1:
+        raise InputError(f"--jitter = {jitter!r}: a fraction of the period, in [0, 1)")
     for label, value in (("--q-noise", q_noise), ("--qdot-noise", qdot_noise)):
         if not (math.isfinite(value) and value >= 0):
             raise InputError(f"{label} = {value!r}: must be finite and >= 0")
@@ -185,6 +206,7 @@ def realism_for(
             q_noise=float(q_noise),
             qdot_noise=float(qdot_noise),
             drop_probability=float(drop_probability),
+            jitter=float(jitter),
             seed=int(seed),
         ),
     )

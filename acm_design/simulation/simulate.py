@@ -423,6 +423,7 @@ class Simulator:
         experiment: Experiment | str | RunSpec,
         sample_rate: float | None = None,
         discretization: str = "euler",
+        realism: Realism | None = None,
         **options,
     ) -> list[tuple]:
         """``(key, build)`` of the compiled Functions :meth:`run` needs for this run.
@@ -437,7 +438,8 @@ class Simulator:
         if sampling is not None:
             rate, disc = sampling
             M = sample_steps(rate, spec.settings.step)
-            return sampled_jobs(spec.controller, self.trajectory, disc, M)
+            jitter = realism is not None and bool(realism.sensors.jitter)
+            return sampled_jobs(spec.controller, self.trajectory, disc, M, jitter)
         return [loop_job(spec.controller, self.trajectory, spec.settings.chunk)]
 
     def judge(

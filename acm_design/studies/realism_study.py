@@ -4,16 +4,22 @@ on every method, and a Monte Carlo over the noise seed -- ``acm-design realism``
 The settings (:mod:`acm_design.simulation.realism`) at a documented, realistic level
 (:data:`LEVELS`): the arm's effort limits (where its model file gives them), a 12-bit
 encoder per motor turn, 0.1 mrad of noise on q, q̇ estimated through a 200 Hz filter, 1 %
-of the samples dropped.  Every method of the experiments file runs the payload
-environment (no delay) sampled at :data:`RATE_HZ`; each result carries its status and
-the samples a limit changed or that were dropped.  Then the proposed method with every
-setting on, over :data:`SEEDS` noise seeds: the failure probability (diverged, or max P_e
-above :data:`FAILURE_FACTOR` times the ideal sampled run's) with its Clopper-Pearson
+of the samples dropped, samples up to 5 % of T late.  Every method of the experiments
+file runs the payload environment (no delay) sampled at :data:`RATE_HZ`; each result
+carries its status and the samples a limit changed or that were dropped.  Then the
+proposed method with every setting on, over :data:`SEEDS` noise seeds: the failure
+probability (diverged, max P_e above :data:`FAILURE_FACTOR` times the ideal sampled
+run's, or a torque limit binding on more than :data:`LIMITED_SHARE` of the samples: a loop
+chattering between its motors' limits, held only by them) with its Clopper-Pearson
 interval.
 
 Which assumption of Theorem 2.1 each setting breaks is stated with it
 (:data:`BREAKS`): the theorem is about the continuous loop with the torque applied as
-computed and the state measured exactly.  Sample-time jitter is not modelled.
+computed and the state measured exactly.  Whether the proposed method's run still stayed
+inside the envelopes (2.17)-(2.18) is checked for every scenario and seed
+(:func:`~acm_design.simulation.guarantees.theorem_check`), with its margin: the smallest
+ratio of envelope to norm over the run (> 1: held; within :data:`MARGINAL` of 1:
+marginal, not a verdict).
 """
 
 from __future__ import annotations
@@ -22,9 +28,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from acm_design.analysis.design_files import load_design_file
+from acm_design.analysis.environments import UncertaintyStore
 from acm_design.errors import InputError
 from acm_design.files import JsonDocument
+from acm_design.simulation.guarantees import theorem_check
 from acm_design.simulation.realism import realism_for
+from acm_design.simulation.simulate import Simulator
 from acm_design.studies.montecarlo_stats import clopper_pearson
 
 #: the controller's rate of every run [Hz] (the export's default)
@@ -36,6 +46,7 @@ LEVELS = {
     "noise": {"q_noise": 1e-4},
     "velocity": {"velocity_cutoff_hz": 200.0},
     "drops": {"drop_probability": 0.01},
+    "jitter": {"jitter": 0.05},
 }
 #: what each setting breaks of Theorem 2.1 (Section 2) and of the arm's model (Section 3)
 BREAKS = {
@@ -49,11 +60,20 @@ BREAKS = {
     "an unmodelled disturbance",
     "drops": "the controller runs every period: a dropped sample holds the torque and the "
     "states one more period",
+    "jitter": "the controller runs exactly every T (its discrete step and velocity estimate "
+    "assume it): a late sample holds the old torque longer, a varying delay the bounds do not "
+    "include",
 }
 #: noise seeds of the Monte Carlo with every setting on
 SEEDS = 50
 #: a run fails when it diverged or its max P_e exceeds this factor times the ideal run's
 FAILURE_FACTOR = 2.0
+#: a run also fails when a torque limit binds on more than this share of its samples
+LIMITED_SHARE = 0.1
+#: the shipped design whose URDF arm the report also studies when its own arm is not one
+URDF_DESIGN = "ur5_design"
+#: an envelope margin within this of 1 is marginal (round-off), not held or broken
+MARGINAL = 1e-6
 
 
 @dataclass(frozen=True)
@@ -74,11 +94,17 @@ class RealismStudy(JsonDocument):
     runs : dict
         Scenario (``ideal``, each setting, ``all``) -> method -> ``status``, ``max_pe``
         [mm] (None unless stable), ``ratio`` (over the ideal run's), ``samples_limited``,
-        ``samples_dropped``.
+        ``samples_dropped``, ``samples``, ``envelope`` (the proposed method's only, else None:
+        ``verdict`` held / broken / marginal / diverged, ``margin``, the smallest
+        envelope-to-norm ratio of (2.17)-(2.18) over the run, ``at_s``, its time,
+        ``x_margin`` and ``theta_margin``, those of (2.17) and (2.18) alone; None when
+        diverged).
     seeds : dict
         The Monte Carlo with every setting on: ``method``, ``samples``, ``failures``,
-        ``failure_probability``, ``failure_ci95``, ``failure_factor``, ``max_pe``
-        quantiles [mm].
+        ``failure_probability``, ``failure_ci95``, ``failure_factor``, ``limited_share``,
+        ``max_pe``
+        quantiles [mm], ``envelope_held`` (seeds whose run stayed inside the envelopes,
+        margin above 1 + :data:`MARGINAL`).
     """
 
     arm: str
@@ -100,7 +126,12 @@ def payload_environment(suite) -> str:
 def realism_jobs(sim) -> list[tuple]:
     """``(key, build)`` of the compiled Functions the study runs (every method, sampled)."""
     env = payload_environment(sim.suite)
-    return [job for m in sim.suite.methods for job in sim.jobs(f"{m}/{env}", sample_rate=RATE_HZ)]
+    jitter = realism_for(sim.model.arm, **LEVELS["jitter"])  # the split step's Functions too
+    return [
+        job
+        for m in sim.suite.methods
+        for job in sim.jobs(f"{m}/{env}", sample_rate=RATE_HZ, realism=jitter)
+    ]
 
 
 def _levels(arm) -> dict:
@@ -116,11 +147,11 @@ def _levels(arm) -> dict:
     return out
 
 
-def _run(sim, method: str, env: str, options: dict, seed: int = 0) -> dict:
+def _run(sim, method: str, env: str, options: dict, seed: int = 0, store=None) -> dict:
+    """One run's record (:attr:`RealismStudy.runs`); with ``store`` its envelope check."""
+    name = f"{method}/{env}"
     res = sim.run(
-        f"{method}/{env}",
-        sample_rate=RATE_HZ,
-        realism=realism_for(sim.model.arm, seed=seed, **options),
+        name, sample_rate=RATE_HZ, realism=realism_for(sim.model.arm, seed=seed, **options)
     )
     record = (res.sampling or {}).get("realism", {})
     stable = res.metrics is not None and res.unstable_at is None
@@ -129,10 +160,50 @@ def _run(sim, method: str, env: str, options: dict, seed: int = 0) -> dict:
         "max_pe": float(res.metrics.max_pe) if stable else None,
         "samples_limited": record.get("samples_limited", 0),
         "samples_dropped": record.get("samples_dropped", 0),
+        "samples": record.get("samples", 0),
+        "envelope": None if store is None else _envelope(sim, name, res, stable, store),
     }
 
 
-def realism_study(sim, seeds: int = SEEDS, progress=None) -> RealismStudy:
+def failed(record: dict, ideal_pe: float | None) -> bool:
+    """Whether a run failed (module doc): diverged, max P_e over :data:`FAILURE_FACTOR` x
+    the ideal run's, or limited on more than :data:`LIMITED_SHARE` of its samples."""
+    pe = record["max_pe"]
+    if pe is None or ideal_pe is None or pe > FAILURE_FACTOR * ideal_pe:
+        return True
+    return record["samples_limited"] > LIMITED_SHARE * max(record["samples"], 1)
+
+
+def _envelope(sim, name: str, res, stable: bool, store) -> dict:
+    """Whether the run stayed inside (2.17)-(2.18), and by what margin (module doc)."""
+    if not stable:
+        return {
+            "verdict": "diverged",
+            "margin": None,
+            "at_s": None,
+            "x_margin": None,
+            "theta_margin": None,
+        }
+    chk = theorem_check(sim, name, res, store=store)
+    x_ratio = chk.x_bound / np.maximum(chk.x_norm, 1e-300)  # (2.17)
+    theta_ratio = chk.theta_bound / np.maximum(chk.theta_error_norm, 1e-300)  # (2.18)
+    ratio = np.minimum(x_ratio, theta_ratio)
+    k = int(np.argmin(ratio))
+    margin = float(ratio[k])
+    if abs(margin - 1) <= MARGINAL:
+        verdict = "marginal"
+    else:
+        verdict = "held" if margin > 1 else "broken"
+    return {
+        "verdict": verdict,
+        "margin": margin,
+        "at_s": float(chk.t[k]),
+        "x_margin": float(np.min(x_ratio)),
+        "theta_margin": float(np.min(theta_ratio)),
+    }
+
+
+def realism_study(sim, seeds: int = SEEDS, progress=None, store=None) -> RealismStudy:
     """Every method under each realism setting alone and all together (module doc).
 
     Parameters
@@ -143,11 +214,14 @@ def realism_study(sim, seeds: int = SEEDS, progress=None) -> RealismStudy:
         Noise seeds of the Monte Carlo with every setting on (>= 1).
     progress : callable, optional
         ``progress(message)`` before each part.
+    store : UncertaintyStore, optional
+        The uncertainty constants of the envelope checks, if already computed.
     """
     say = progress or (lambda _m: None)
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         raise InputError(f"--seeds = {seeds!r}: expected a whole number >= 1")
     suite = sim.suite
+    store = store or UncertaintyStore()
     env = payload_environment(suite)
     levels = _levels(sim.model.arm)
     usable = {k: v["options"] for k, v in levels.items() if v["options"] is not None}
@@ -159,7 +233,10 @@ def realism_study(sim, seeds: int = SEEDS, progress=None) -> RealismStudy:
     runs = {}
     for scenario, options in scenarios.items():
         say(f"realism: {scenario}")
-        runs[scenario] = {m: _run(sim, m, env, options) for m in suite.methods}
+        runs[scenario] = {
+            m: _run(sim, m, env, options, store=store if m == suite.proposed else None)
+            for m in suite.methods
+        }
     for by_method in runs.values():
         for m, r in by_method.items():
             ideal = runs["ideal"][m]["max_pe"]
@@ -167,8 +244,9 @@ def realism_study(sim, seeds: int = SEEDS, progress=None) -> RealismStudy:
     say(f"realism: {seeds} noise seeds with every setting on")
     proposed = suite.proposed
     ideal = runs["ideal"][proposed]["max_pe"]
-    pes = [_run(sim, proposed, env, scenarios["all"], seed=s)["max_pe"] for s in range(seeds)]
-    failures = sum(1 for pe in pes if pe is None or ideal is None or pe > FAILURE_FACTOR * ideal)
+    seeded = [_run(sim, proposed, env, scenarios["all"], s, store) for s in range(seeds)]
+    pes = [r["max_pe"] for r in seeded]
+    failures = sum(1 for r in seeded if failed(r, ideal))
     stable = np.array([pe for pe in pes if pe is not None], dtype=float)
     lo, hi = clopper_pearson(failures, seeds)
     quantiles = (
@@ -189,6 +267,22 @@ def realism_study(sim, seeds: int = SEEDS, progress=None) -> RealismStudy:
             "failure_probability": failures / seeds,
             "failure_ci95": [float(lo), float(hi)],
             "failure_factor": FAILURE_FACTOR,
+            "limited_share": LIMITED_SHARE,
             "max_pe": quantiles,
+            "envelope_held": sum(1 for r in seeded if r["envelope"]["verdict"] == "held"),
         },
+    )
+
+
+def urdf_simulator(sim) -> Simulator | None:
+    """The simulator of :data:`URDF_DESIGN`'s arm (read from URDF) beside ``sim``'s, with
+    its settings and toolchain; None when ``sim``'s arm is itself read from URDF (the
+    report's study is then on it already)."""
+    if sim.model.arm.chain is not None:
+        return None
+    return Simulator(
+        design=load_design_file(URDF_DESIGN),
+        settings=sim.settings,
+        toolchain=sim.toolchain,
+        compile=sim.toolchain is not None,
     )

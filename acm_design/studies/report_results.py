@@ -43,7 +43,7 @@ from acm_design.studies.montecarlo_stats import summary_document
 from acm_design.studies.montecarlo_study import load_study, study_with
 from acm_design.studies.mujoco_check import report_section as mujoco_report_section
 from acm_design.studies.rate_sweep import RateSweep, rate_sweep, rate_sweep_jobs
-from acm_design.studies.realism_study import realism_jobs, realism_study
+from acm_design.studies.realism_study import realism_jobs, realism_study, urdf_simulator
 from acm_design.studies.report_sections import (
     baselines_results,
     design_section,
@@ -97,6 +97,7 @@ class ReportResults(JsonDocument):
     joint_scaling: dict | None = None
     second_engine: dict | None = None
     realism: dict | None = None
+    realism_urdf: dict | None = None
 
 
 @dataclass
@@ -139,9 +140,13 @@ def robustness_study(sim):
     return run_study(robustness_context(sim), engine="local", batch=REPORT_MC_SAMPLES)
 
 
-def report_jobs(sim: Simulator, roles: Roles, papers: bool, scaling: bool = False) -> list[tuple]:
+def report_jobs(
+    sim: Simulator, roles: Roles, papers: bool, scaling: bool = False, urdf=None
+) -> list[tuple]:
     """``(key, build)`` of every compiled Function the report runs, in the order it needs them
-    (``scaling``: also the runs of the joint-scaling study, last).
+    (``scaling``: also the runs of the joint-scaling study, last; ``urdf``: the simulator of
+    the URDF arm's actuator-and-sensor study,
+    :func:`~acm_design.studies.realism_study.urdf_simulator`).
 
     :func:`compute_results` hands them to
     :meth:`~acm_design.simulation.codegen.ArtifactStore.prefetch` first, so the
@@ -160,6 +165,8 @@ def report_jobs(sim: Simulator, roles: Roles, papers: bool, scaling: bool = Fals
     methods = [roles.proposed, roles.baseline]
     jobs += rate_sweep_jobs(sim, roles.payload_env, methods, REPORT_RATES, "euler")
     jobs += realism_jobs(sim)
+    if urdf is not None:
+        jobs += realism_jobs(urdf)
     if scaling:
         sims = simulators(
             default_designs(), compile=sim.toolchain is not None, toolchain=sim.toolchain
@@ -199,7 +206,8 @@ def compute_results(
     t0 = time.perf_counter()
     papers = is_papers_design(design)
     on_demand, logged = len(STORE.built_on_demand), len(STORE.compile_log)
-    jobs = report_jobs(sim, roles, papers, scaling)
+    urdf = urdf_simulator(sim)  # the actuator-and-sensor study on a URDF arm too
+    jobs = report_jobs(sim, roles, papers, scaling, urdf)
     ahead = STORE.prefetch(jobs, sim.toolchain, say)  # in the background
     artifact = _build_artifacts(sim, roles)
     timings["build_s"] = time.perf_counter() - t0
@@ -222,7 +230,12 @@ def compute_results(
     rates = timed("rate_sweep_s", _rate_study, sim, roles, say)
     scaled = timed("joint_scaling_s", _joint_scaling, sim, scaling, say)
     say("actuators and sensors")
-    realism = timed("realism_s", realism_study, sim, REPORT_REALISM_SEEDS, say)
+    realism = timed("realism_s", realism_study, sim, REPORT_REALISM_SEEDS, say, store)
+    realism_urdf = (
+        None
+        if urdf is None
+        else timed("realism_urdf_s", realism_study, urdf, REPORT_REALISM_SEEDS, say)
+    )
     say("the exported controller in MuJoCo")
     engine_section, timings["second_engine_s"] = mujoco_report_section(
         sim, [roles.proposed, roles.baseline], roles.payload_env, engine
@@ -255,6 +268,7 @@ def compute_results(
         "joint_scaling": scaled.to_json(),
         "second_engine": engine_section,
         "realism": realism.to_json(),
+        "realism_urdf": None if realism_urdf is None else realism_urdf.to_json(),
     }
     results_dict["claims"] = claims(results_dict) if papers else []  # about the paper's design
     report = ReportResults(**results_dict)
