@@ -42,6 +42,7 @@ from acm_design.options import (
     MODEL_OPTIONS,
     MONTECARLO_OPTIONS,
     MONTECARLO_OUTPUT_OPTIONS,
+    MONTECARLO_SAMPLING_OPTIONS,
     MUJOCO_CHECK_OPTIONS,
     PLOT,
     RATE_SWEEP_OPTIONS,
@@ -269,7 +270,7 @@ SUBCOMMANDS = (
         "montecarlo",
         "robustness over drawn true arms: failure probability",
         None,
-        (MONTECARLO_OPTIONS, (JSON,), MONTECARLO_OUTPUT_OPTIONS),
+        (MONTECARLO_OPTIONS, MONTECARLO_SAMPLING_OPTIONS, (JSON,), MONTECARLO_OUTPUT_OPTIONS),
     ),
     (
         "mujoco-check",

@@ -804,3 +804,107 @@ def test_the_sampled_check_equals_a_numpy_reduction_for_three_and_six_joints(nam
         ref["lemma_3_1"] = min(ref["lemma_3_1"], 1 + np.linalg.eigvalsh(-0.5 * (M + M.T))[0])
     for key, value in ref.items():
         assert got[key] == pytest.approx(value, rel=1e-9, abs=1e-12), key
+
+
+# --------------------------------------------------------------------- sampled-data study
+SAMPLED_REALISM = {
+    "q_noise": 1e-4,
+    "encoder_counts": 4096,
+    "jitter": 0.05,
+    "torque_limit": "effort",
+}
+
+
+@pytest.fixture(scope="module")
+def sampled_ctx():
+    study = study_with(
+        load_study(),
+        samples=3,
+        horizon=HORIZON,
+        methods=("ACM",),
+        sample_rate=1000.0,
+        realism=tuple(sorted(SAMPLED_REALISM.items())),
+    )
+    return make_context(study)
+
+
+def test_a_sampled_study_runs_each_sample_as_the_simulator_would(sampled_ctx):
+    """Each sample is the sampled-data loop with the study's actuators and sensors and a seed
+    of its own: its figures equal the simulator's run of the same drawn arm with that seed,
+    and its envelope ratio is (2.17)-(2.18) recomputed here from that run's signals."""
+    from acm_design.simulation.realism import realism_for
+    from acm_design.studies.montecarlo import sample_spec
+    from acm_design.studies.montecarlo_evaluate import StudyEvaluator
+    from acm_design.studies.montecarlo_sampled import sample_seed
+
+    result = run_study(sampled_ctx, engine="local", workers=1, batch=3)
+    res = result.of("ACM")
+    assert [s.index for s in res] == [0, 1, 2]
+    seeds = {sample_seed(sampled_ctx.study.seed, i) for i in range(3)}
+    assert len(seeds) == 3  # every sample its own noise
+    for i in (0, 2):
+        spec, sim = sample_spec(sampled_ctx, i, "ACM")
+        realism = realism_for(
+            sim.model.arm, seed=sample_seed(sampled_ctx.study.seed, i), **SAMPLED_REALISM
+        )
+        alone = sim.run(spec, sample_rate=1000.0, realism=realism)
+        assert res[i].max_pe == pytest.approx(alone.metrics.max_pe, rel=ROUND_OFF)
+        assert res[i].tau_max == pytest.approx(alone.metrics.tau_max, rel=ROUND_OFF)
+        assert alone.sampling["realism"]["jitter"] == 0.05
+        assert np.max(np.abs(alone.signals["tau"][1])) <= 186.4 + 1e-9  # the effort limit
+        again = rerun_sample(sampled_ctx, i, "ACM")
+        assert np.array_equal(again.signals["hand_error"], alone.signals["hand_error"])
+        ev = StudyEvaluator(sampled_ctx, 1, 1)
+        arm = sample_arm(sampled_ctx.study, ev.base, i)
+        env = ev.envelope(spec, ev.constants([arm])[0])
+        e = dict(zip(["active", "d1", "d2", "a", "mu", "t0"], np.asarray(env)[:6], strict=True))
+        theta = np.asarray(env)[6:]
+        sig = alone.signals
+        t = sig["t"][0]
+        grow = np.sqrt(1 + e["a"] * np.exp(-2 * e["mu"] * (t - e["t0"])))
+        x = np.linalg.norm(np.vstack([sig["e"], sig["edot"], sig["xf"]]), axis=0)
+        th = np.linalg.norm(sig["theta_hat"] - theta[:, None], axis=0)
+        ratio = max(np.max(x / (e["d1"] * grow)), np.max(th / (e["d2"] * grow)))
+        assert res[i].envelope_ratio == pytest.approx(ratio, rel=1e-12)
+        assert res[i].envelope_held == bool(ratio <= 1)
+    doc = summary_document(result)  # montecarlo.json
+    assert doc["study"]["sampling"] == {"rate_hz": 1000.0, "discretization": "euler"}
+    assert doc["study"]["realism"]["jitter"] == 0.05
+
+
+def test_a_sampled_study_folder_reads_back(tmp_path, capsys):
+    from acm_design.cli import main
+
+    out = tmp_path / "mc"
+    argv = ["montecarlo", "--samples", "2", "--horizon", "0.1", "--methods", "ACM"]
+    argv += ["--sample-rate", "1000", "--torque-limit", "60,100,40", "--q-noise", "1e-4"]
+    assert main([*argv, "--out", str(out)]) == 0
+    assert "sampled-data at 1000 Hz (euler): anti_windup = hold, q_noise" in capsys.readouterr().out
+    back = load_study(out / "study.toml")  # the folder's study file is valid TOML
+    assert back.sample_rate == 1000.0
+    assert dict(back.realism) == {
+        "anti_windup": "hold",
+        "q_noise": 1e-4,
+        "torque_limit": (60.0, 100.0, 40.0),
+    }
+    assert main(["simulate", "ACM", "--from-sample", f"{out}:1", "--json"]) == 0
+    rerun = json.loads(capsys.readouterr().out)  # the sample alone: sampled, its own noise
+    assert rerun["metrics"]["max_pe"] == pytest.approx(rerun["recorded_max_pe_mm"], rel=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--q-noise", "1e-4"], "give its rate, --sample-rate HZ"),
+        (["--sample-rate", "1000", "--delay", "0.05"], "a sampled-data study has no delay"),
+        (["--sample-rate", "333"], "sampling.rate_hz = 333"),
+        (["--discretization", "rk4"], "--discretization: only with --sample-rate"),
+        (["--sample-rate", "1000", "--jitter", "0.7"], "--jitter"),
+    ],
+)
+def test_sampled_study_options_are_checked_in_one_line(argv, message, capsys):
+    from acm_design.cli import main
+
+    assert main(["montecarlo", "--samples", "2", "--horizon", "0.1", *argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err

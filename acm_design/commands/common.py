@@ -189,6 +189,15 @@ def realism_from_args(args, sim):
     (:data:`acm_design.options.REALISM_OPTIONS`), None when none is given (one-line errors)."""
     from acm_design.simulation.realism import realism_for
 
+    given = realism_options(args)
+    if given is None:
+        return None
+    return realism_for(sim.model.arm, **given, seed=getattr(args, "realism_seed", 0) or 0)
+
+
+def realism_options(args) -> dict | None:
+    """The keywords of :func:`~acm_design.simulation.realism.realism_for` that the actuator
+    and sensor options give (their values checked, one-line errors), None when none is."""
     given = {
         name: getattr(args, name, None)
         for name in (
@@ -222,21 +231,18 @@ def realism_from_args(args, sim):
     ):
         if given[key] is not None:
             check_number(given[key], key, f"--{key.replace('_', '-')}")
-    return realism_for(
-        sim.model.arm,
-        torque_limit=None
-        if limit is None
-        else (limit.strip() if isinstance(limit, str) else limit),
-        torque_rate=rate,
-        encoder_counts=given["encoder_counts"],
-        q_noise=given["q_noise"] or 0.0,
-        qdot_noise=given["qdot_noise"] or 0.0,
-        velocity_cutoff_hz=given["velocity_cutoff"],
-        drop_probability=given["drop_probability"] or 0.0,
-        jitter=given["jitter"] or 0.0,
-        anti_windup=getattr(args, "anti_windup", "hold") or "hold",
-        seed=getattr(args, "realism_seed", 0) or 0,
-    )
+    out = {
+        "torque_limit": limit,
+        "torque_rate": rate,
+        "encoder_counts": given["encoder_counts"],
+        "q_noise": given["q_noise"] or 0.0,
+        "qdot_noise": given["qdot_noise"] or 0.0,
+        "velocity_cutoff_hz": given["velocity_cutoff"],
+        "drop_probability": given["drop_probability"] or 0.0,
+        "jitter": given["jitter"] or 0.0,
+        "anti_windup": getattr(args, "anti_windup", "hold") or "hold",
+    }
+    return out
 
 
 def stderr_progress(message: str) -> None:

@@ -10,6 +10,7 @@ from acm_design.commands.common import (
     design_from_args,
     method_list,
     print_json,
+    realism_options,
 )
 from acm_design.errors import InputError
 from acm_design.files import check_output_dir
@@ -25,6 +26,7 @@ from acm_design.studies.montecarlo_study import (
     load_study,
     parse_factor,
     parse_value,
+    realism_items,
     study_with,
 )
 
@@ -141,7 +143,34 @@ def study_from_args(args):
     for key in ("step", "horizon"):
         if getattr(args, key, None) is not None:
             changes[key] = _float(str(getattr(args, key)), f"--{key}")
+    changes.update(_sampling_changes(args, study))
     return study_with(study, **changes)
+
+
+def _sampling_changes(args, study) -> dict:
+    """``--sample-rate``, ``--discretization`` and the actuator and sensor options as the
+    study's ``sampling`` and ``realism`` (one-line errors)."""
+    changes = {}
+    if getattr(args, "sample_rate", None) is not None:
+        changes["sample_rate"] = check_number(args.sample_rate, "sample_rate", "--sample-rate")
+        changes["discretization"] = args.discretization
+    elif getattr(args, "discretization", "euler") != "euler":
+        raise InputError("--discretization: only with --sample-rate (or [montecarlo.sampling])")
+    given = realism_options(args)
+    if given is not None:
+        if changes.get("sample_rate", study.sample_rate) is None:
+            raise InputError(
+                "actuator and sensor options (--torque-limit, --encoder-counts, ...) model the "
+                "digital controller: give its rate, --sample-rate HZ"
+            )
+        limited = given["torque_limit"] is not None or given["torque_rate"] is not None
+        table = {
+            k: v
+            for k, v in given.items()
+            if v not in (None, 0.0) and (k != "anti_windup" or limited)
+        }
+        changes["realism"] = realism_items(table, "montecarlo")
+    return changes
 
 
 def _design(args):
@@ -179,6 +208,14 @@ def _print_text(doc: dict, run: dict) -> None:
         f"{', '.join(doc['methods'])}, tolerance {st['tolerance_mm']:g} mm, horizon "
         f"{st['horizon']:g} s"
     )
+    if st.get("sampling"):
+        sp = st["sampling"]
+        extra = st.get("realism") or {}
+        what = ", ".join(f"{k} = {v}" for k, v in extra.items()) or "ideal sensors and motors"
+        print(
+            f"sampled-data at {sp['rate_hz']:g} Hz ({sp['discretization']}): {what} (each "
+            "sample's noise, drops and jitter from its own seed)"
+        )
     for method, s in doc["methods"].items():
         lo, hi = s["failure_ci95"]
         print(

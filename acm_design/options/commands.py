@@ -10,6 +10,7 @@ from acm_design.options.simulation import (
     FRICTION_OPTIONS,
     REALISM_OPTIONS,
     RUN_OPTIONS,
+    SAMPLING_OPTIONS,
 )
 
 #: machine-readable output of a command
@@ -408,6 +409,17 @@ MONTECARLO_OPTIONS = (
     design_field("locked"),
     design_field("true_arm"),
     design_field("reference"),
+)
+
+#: ``montecarlo``'s sampled-data study: every sample at the controller's rate, with
+#: actuators and sensors (each sample draws its own noise: no --realism-seed)
+MONTECARLO_SAMPLING_OPTIONS = (
+    SAMPLING_OPTIONS[0].but(
+        help="run every sample sampled-data at this controller rate [Hz] (the exported C's "
+        "loop, one run at a time, not the compiled batches); [montecarlo.sampling] rate_hz"
+    ),
+    *SAMPLING_OPTIONS[1:],
+    *(o for o in REALISM_OPTIONS if o.name != "realism_seed"),
 )
 
 #: ``montecarlo``'s output folder (after its --json)

@@ -118,6 +118,20 @@ class Realism:
         }
 
 
+#: the keywords of :func:`realism_for` a study file may set (``[montecarlo.realism]``)
+REALISM_KEYS = (
+    "torque_limit",
+    "torque_rate",
+    "anti_windup",
+    "encoder_counts",
+    "q_noise",
+    "qdot_noise",
+    "velocity_cutoff_hz",
+    "drop_probability",
+    "jitter",
+)
+
+
 def _per_joint(values, n: int, label: str) -> tuple[float, ...] | None:
     if values is None:
         return None

@@ -63,6 +63,7 @@ from acm_design.studies.montecarlo_evaluate import (
     check_document,
     evaluate_samples,
 )
+from acm_design.studies.montecarlo_sampled import seeded, study_realism
 from acm_design.studies.montecarlo_study import Study
 
 __all__ = [
@@ -419,6 +420,14 @@ def sample_spec(ctx: StudyContext, index: int, method: str | None = None):
 
 
 def rerun_sample(ctx: StudyContext, index: int, method: str | None = None):
-    """Sample ``index`` run alone with every step's signals (``Simulator.run``): a SimResult."""
+    """Sample ``index`` run alone with every step's signals (``Simulator.run``): a SimResult
+    (a sampled-data study's at its rate, with its actuators and sensors and the sample's
+    seed)."""
     spec, sim = sample_spec(ctx, index, method)
-    return sim.run(spec)
+    st = ctx.study
+    if st.sample_rate is None:
+        return sim.run(spec)
+    realism = seeded(st, study_realism(st, ctx.model.arm), index)
+    return sim.run(
+        spec, sample_rate=st.sample_rate, discretization=st.discretization, realism=realism
+    )

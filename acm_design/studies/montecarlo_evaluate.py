@@ -39,6 +39,12 @@ from acm_design.studies.montecarlo_checks import (
     sampled_constants,
 )
 from acm_design.studies.montecarlo_draws import SampleArm, sample_arm
+from acm_design.studies.montecarlo_sampled import (
+    check_sampling,
+    run_sampled,
+    sampled_study_jobs,
+    study_realism,
+)
 
 if TYPE_CHECKING:  # the context is built in acm_design.studies.montecarlo
     from acm_design.studies.montecarlo import StudyContext
@@ -272,6 +278,8 @@ class StudyEvaluator:
         self._checks = {}
         self._friction_q = None
         self.runner = BatchRunner(self.sim.trajectory, ctx.toolchain, batch, threads)
+        check_sampling(st)  # a sampled-data study: its rate fits the step, its realism the arm
+        self.realism = study_realism(st, self.base.arm)
         self.lyapunov = {}  # lambda_m(P), lambda_m(P^-1 Q) of (2.5), ||x(t0)||, theta_hat(t0)
         for method, spec in self.specs.items():
             if spec.controller.theorem_2_1:
@@ -304,7 +312,12 @@ class StudyEvaluator:
         """``(key, build)`` of every compiled Function the study runs, for the artifact store."""
         friction = next(iter(self.specs.values())).friction is not None
         path = [self._path_job] if friction else []
-        return [self._check_job, *path, *self.runner.jobs(self.specs.values())]
+        st = self.ctx.study
+        if st.sample_rate is not None:
+            runs = sampled_study_jobs(st, self.specs.values(), self.sim.trajectory, self.realism)
+        else:
+            runs = self.runner.jobs(self.specs.values())
+        return [self._check_job, *path, *runs]
 
     def constants(self, arms) -> list[SampledConstants]:
         """The sampled uncertainty constants of each arm: one compiled call for all.
@@ -404,18 +417,37 @@ class StudyEvaluator:
         for method in st.methods:
             specs = [self.spec(method, arm) for arm in arms]
             envs = [self.envelope(s, c) for s, c in zip(specs, consts, strict=True)]
+            if st.sample_rate is not None:  # sampled-data runs, here in the caller's thread
+                runs = [
+                    run_sampled(
+                        st,
+                        spec,
+                        arm.index,
+                        self.sim.trajectory,
+                        self.ctx.toolchain,
+                        self.realism,
+                        env,
+                    )
+                    for spec, arm, env in zip(specs, arms, envs, strict=True)
+                ]
+                work.append((arms, consts, envs, runs))
+                continue
             work.append((arms, consts, envs, self.runner.plan(specs, envs)))
         return work
 
     def compute(self, work) -> list:
-        """The compiled calls of :meth:`prepare`'s work (they run without the GIL)."""
+        """The compiled calls of :meth:`prepare`'s work (they run without the GIL); nothing
+        for a sampled-data study (its runs are :meth:`prepare`'s: CasADi's VM glue is not
+        thread-safe)."""
+        if self.ctx.study.sample_rate is not None:
+            return [None for _ in work]
         return [[self.runner.execute(call) for call in calls] for *_, calls in work]
 
     def finish(self, work, outputs) -> list[SampleResult]:
         """The :class:`SampleResult` of each sample and method from :meth:`compute`'s outputs."""
         out = []
         for (arms, consts, envs, calls), raw in zip(work, outputs, strict=True):
-            runs = self.runner.results(calls, raw, len(arms))
+            runs = calls if raw is None else self.runner.results(calls, raw, len(arms))
             for arm, const, env, res in zip(arms, consts, envs, runs, strict=True):
                 out.append(_sample_result(self.ctx.study, arm, const, env, res))
         return out

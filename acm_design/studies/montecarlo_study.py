@@ -48,11 +48,13 @@ from pathlib import Path
 import numpy as np
 from scipy.special import ndtri
 
+from acm_design.controllers.discrete import DISCRETIZATIONS
 from acm_design.errors import InputError
 from acm_design.limits import check_number
 from acm_design.model.data_files import models_dir, read_toml
 from acm_design.model.friction import FrictionMode, check_mode
 from acm_design.simulation.delay_mode import DelayMode
+from acm_design.simulation.realism import REALISM_KEYS
 
 DISTRIBUTIONS = ("fixed", "uniform", "normal", "log-uniform")
 GROUPS = ("mass", "com", "inertia", "armature")
@@ -74,11 +76,15 @@ KNOWN = {
         "parameters",
         "friction",
         "delay",
+        "sampling",
+        "realism",
     ),
     "payload": ("mass", "position"),
     "parameters": GROUPS,
     "friction": ("mode", "spread", "v_s"),
     "delay": ("seconds", "mode"),
+    "sampling": ("rate_hz", "discretization"),
+    "realism": REALISM_KEYS,
 }
 VALUE_FIELDS = {
     "fixed": ("value",),
@@ -287,6 +293,15 @@ class Study:
         Computational delay T [s] (0: none).
     delay_mode : str
         ``model`` or ``loop`` (how the delay acts, as ``simulate``'s).
+    sample_rate : float or None
+        The controller's rate [Hz] of a sampled-data study (``[montecarlo.sampling]
+        rate_hz``; None: the continuous loop, compiled in batches).
+    discretization : str
+        How a sampled controller's states advance over a period (``euler``, ``rk4``).
+    realism : tuple of (str, value)
+        Actuators and sensors of a sampled-data study (``[montecarlo.realism]``: the
+        keywords of :func:`~acm_design.simulation.realism.realism_for`, each sample
+        drawing its noise, drops and jitter from its own seed); empty: none.
     source : str
         The file the study came from (and ``+ command line`` when overridden).
     """
@@ -316,6 +331,9 @@ class Study:
     friction_vs: float | None = None
     delay: float = 0.0
     delay_mode: str = "model"
+    sample_rate: float | None = None
+    discretization: str = "euler"
+    realism: tuple = ()
     source: str = ""
 
     def __post_init__(self):
@@ -345,6 +363,27 @@ class Study:
             )
         if sorted(self.parameters) != sorted(GROUPS):
             raise InputError(f"parameters: expected the groups {', '.join(GROUPS)}")
+        if self.sample_rate is not None:
+            check_number(self.sample_rate, "sample_rate", "sampling.rate_hz")
+            if self.delay != 0:
+                raise InputError(
+                    f"sampling.rate_hz = {self.sample_rate:g} with delay.seconds = "
+                    f"{self.delay:g}: a sampled-data study has no delay of its own to add "
+                    "(the sampling is the delay); give one or the other"
+                )
+        if self.discretization not in DISCRETIZATIONS:
+            raise InputError(
+                f"sampling.discretization = {self.discretization!r}: expected one of "
+                f"{', '.join(DISCRETIZATIONS)}"
+            )
+        unknown = sorted({k for k, _v in self.realism} - set(REALISM_KEYS))
+        if unknown:
+            raise InputError(f"realism: unknown key(s) {', '.join(unknown)}")
+        if self.realism and self.sample_rate is None:
+            raise InputError(
+                "realism: actuators and sensors model the digital controller: give its rate "
+                "(sampling.rate_hz, montecarlo --sample-rate HZ)"
+            )
 
     def to_json(self) -> dict:
         """The study as the ``[montecarlo]`` table (JSON- and TOML-ready)."""
@@ -368,6 +407,21 @@ class Study:
                 **({} if self.friction_vs is None else {"v_s": self.friction_vs}),
             },
             "delay": {"seconds": self.delay, "mode": self.delay_mode},
+            **(
+                {}
+                if self.sample_rate is None
+                else {
+                    "sampling": {
+                        "rate_hz": self.sample_rate,
+                        "discretization": self.discretization,
+                    }
+                }
+            ),
+            **(
+                {"realism": {k: list(v) if isinstance(v, tuple) else v for k, v in self.realism}}
+                if self.realism
+                else {}
+            ),
         }
 
 
@@ -394,6 +448,8 @@ def parse_study(data: dict, where: str) -> Study:
     position = pay.get("position", d.payload_position.to_json())
     mode = fr.get("mode", "none")
     delay_mode = dl.get("mode", "model")
+    sp = _table(mc.get("sampling", {}), f"{lab}.sampling", KNOWN["sampling"])
+    re_ = _table(mc.get("realism", {}), f"{lab}.realism", KNOWN["realism"])
     return Study(
         samples=check_number(mc.get("samples", d.samples), "mc_samples", f"{lab}.samples"),
         seed=check_number(mc.get("seed", d.seed), "seed", f"{lab}.seed"),
@@ -422,8 +478,41 @@ def parse_study(data: dict, where: str) -> Study:
         else check_number(fr["v_s"], "friction_vs", f"{lab}.friction.v_s"),
         delay=_delay(dl.get("seconds", 0.0), f"{lab}.delay.seconds"),
         delay_mode=_choice(delay_mode, f"{lab}.delay.mode", STUDY_DELAY_MODES),
+        sample_rate=None
+        if sp.get("rate_hz") is None
+        else check_number(sp["rate_hz"], "sample_rate", f"{lab}.sampling.rate_hz"),
+        discretization=_choice(
+            sp.get("discretization", "euler"), f"{lab}.sampling.discretization", DISCRETIZATIONS
+        ),
+        realism=realism_items(re_, f"{lab}.realism"),
         source=where,
     )
+
+
+def realism_items(table: dict, label: str) -> tuple:
+    """``[montecarlo.realism]`` as sorted (key, value) pairs, each value's type checked (its
+    range is checked against the arm by :func:`~acm_design.simulation.realism.realism_for`)."""
+    out = []
+    for key in sorted(table):
+        value = table[key]
+        if key in ("torque_limit", "torque_rate"):
+            if key == "torque_limit" and value == "effort":
+                out.append((key, value))
+                continue
+            values = list(value) if isinstance(value, (list, tuple)) else [value]
+            if not values or not all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) for v in values
+            ):
+                raise InputError(f"{label}.{key} = {value!r}: expected N m (one or per joint)")
+            out.append((key, tuple(float(v) for v in values)))
+        elif key == "anti_windup":
+            out.append((key, _choice(value, f"{label}.{key}", ("hold", "none"))))
+        elif key == "encoder_counts":
+            out.append((key, check_number(value, "encoder_counts", f"{label}.{key}")))
+        else:
+            limit = {"velocity_cutoff_hz": "velocity_cutoff"}.get(key, key)
+            out.append((key, float(check_number(value, limit, f"{label}.{key}"))))
+    return tuple(out)
 
 
 def _choice(value, label: str, known) -> str:

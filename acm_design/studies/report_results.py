@@ -229,13 +229,7 @@ def compute_results(
     tight = _tightest_guarantee(sim, store, say, timings)
     rates = timed("rate_sweep_s", _rate_study, sim, roles, say)
     scaled = timed("joint_scaling_s", _joint_scaling, sim, scaling, say)
-    say("actuators and sensors")
-    realism = timed("realism_s", realism_study, sim, REPORT_REALISM_SEEDS, say, store)
-    realism_urdf = (
-        None
-        if urdf is None
-        else timed("realism_urdf_s", realism_study, urdf, REPORT_REALISM_SEEDS, say)
-    )
+    realism, realism_urdf = _realism(timed, sim, urdf, store, say)
     say("the exported controller in MuJoCo")
     engine_section, timings["second_engine_s"] = mujoco_report_section(
         sim, [roles.proposed, roles.baseline], roles.payload_env, engine
@@ -267,8 +261,8 @@ def compute_results(
         "robustness": robust,
         "joint_scaling": scaled.to_json(),
         "second_engine": engine_section,
-        "realism": realism.to_json(),
-        "realism_urdf": None if realism_urdf is None else realism_urdf.to_json(),
+        "realism": realism,
+        "realism_urdf": realism_urdf,
     }
     results_dict["claims"] = claims(results_dict) if papers else []  # about the paper's design
     report = ReportResults(**results_dict)
@@ -297,6 +291,17 @@ def compute_results(
         builds=builds,
     )
     return report, runs
+
+
+def _realism(timed, sim: Simulator, urdf, store, say) -> tuple[dict, dict | None]:
+    """The actuator-and-sensor study of the design's arm and (``urdf``) of the URDF arm's
+    design, as their JSON documents (``realism``, ``realism_urdf`` of ``results.json``)."""
+    say("actuators and sensors")
+    realism = timed("realism_s", realism_study, sim, REPORT_REALISM_SEEDS, say, store)
+    if urdf is None:
+        return realism.to_json(), None
+    other = timed("realism_urdf_s", realism_study, urdf, REPORT_REALISM_SEEDS, say)
+    return realism.to_json(), other.to_json()
 
 
 def _timed(timings: dict, key: str, fn, *args):
