@@ -715,3 +715,44 @@ def test_exported_hardware_equals_the_python_loop(sim, tmp_path):
     assert got["max_pe"] == pytest.approx(want.metrics.max_pe, rel=1e-9)
     np.testing.assert_allclose(got["tau_max"], np.abs(want.signals["tau"]).max(axis=1), rtol=1e-9)
     assert max(got["tau_max"]) <= 100.0 and got["tau_max"][2] == pytest.approx(40.0)
+
+
+def test_exported_step_with_every_realism_setting_equals_the_python_loop(sim, tmp_path):
+    """Every realism setting on (saturation, rate limit, anti-windup, velocity estimate;
+    encoder counts, noise, dropped samples and jitter on the sensors' side): the exported
+    step, fed each sample's q the Python loop's controller saw at its nominal time and not
+    called at a dropped sample (as a real loop would skip it), gives the torque the Python
+    loop applied, to 1e-9."""
+    from acm_design.outputs.export_c_ctypes import exported_controller
+    from acm_design.simulation.realism import realism_for
+
+    realism = realism_for(
+        sim.model.arm,
+        torque_limit=[60.0, 100.0, 40.0],
+        torque_rate=[5e4],
+        velocity_cutoff_hz=200.0,
+        encoder_counts=4096,
+        q_noise=1e-5,
+        drop_probability=0.02,
+        jitter=0.05,
+        seed=11,
+    )
+    run = sim.run("ACM/L", sample_rate=RATE, realism=realism)
+    record = run.sampling["realism"]
+    assert record["samples_limited"] > 0 and record["samples_dropped"] > 0
+    ctl = exported_controller(sim, "ACM", "L", RATE, tmp_path, hardware=realism.hardware)
+    state = ctl.new_state()
+    sig = run.signals
+    t = sig["t"][0]
+    first = np.flatnonzero(np.r_[True, np.diff(np.floor((t - t[0]) * RATE + 1e-9)) > 0])
+    scale = np.abs(sig["tau"]).max()
+    worst, called = 0.0, 0
+    for k, j in enumerate(first):
+        if sig["dropped"][0, j]:
+            continue  # the loop missed this sample: the C is not called, its torque held
+        t_k = t[0] + k / RATE  # the controller's nominal clock
+        tau = ctl.step(state, t_k, sig["q_seen"][:, j], np.zeros(3))  # qdot: estimated
+        worst = max(worst, float(np.max(np.abs(tau - sig["tau"][:, j]))))
+        called += 1
+    assert called == record["samples"] - record["samples_dropped"]
+    assert worst <= 1e-9 * scale, worst

@@ -84,6 +84,13 @@ def test_rate_limit(sim):
     steps = np.abs(np.diff(np.c_[np.zeros(3), s["tau"]], axis=1))  # from rest, unpowered
     assert steps.max() <= rate / RATE + 1e-12
     assert s["limited"].sum() > 0
+    # where the rate does not bind, the torque is the command bit for bit and the sample
+    # is not flagged (a flag from round-off would hold the states: the anti-windup)
+    prev = np.c_[np.zeros(3), s["tau"][:, :-1]]
+    free = (np.abs(s["tau_command"] - prev) <= rate / RATE * (1 - 1e-9)).all(axis=0)
+    assert free.sum() > 100
+    np.testing.assert_array_equal(s["tau"][:, free], s["tau_command"][:, free])
+    assert not s["limited"][0, free].any()
 
 
 def test_encoder_quantisation(sim, ideal):

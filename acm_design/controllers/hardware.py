@@ -193,13 +193,21 @@ def hardware_step(disc: ca.Function, controller, hw: Hardware) -> ca.Function:
     out = disc.call({**ins, "qdot": qdot})
     command = out["tau"]
     tau = command
+    # each limit acts only where it binds, found by comparison (never by the round-off of
+    # a difference): a torque no limit binds is the command bit for bit
+    binds = ca.MX.zeros(n)
     if hw.torque_limit is not None:
         lim = ca.DM(hw.torque_limit)
-        tau = ca.fmin(ca.fmax(tau, -lim), lim)
+        over = ca.fabs(tau) > lim
+        tau = over * (ca.sign(tau) * lim) + (1 - over) * tau  # one term is exactly 0
+        binds = ca.fmax(binds, over)
     if hw.torque_rate is not None:
         step = ca.DM(hw.torque_rate) * dt
-        tau = tau_prev + ca.fmin(ca.fmax(tau - tau_prev, -step), step)
-    limited = ca.mmax(ca.fabs(tau - command)) > 0 if hw.limits_torque else ca.MX(0)
+        change = tau - tau_prev
+        fast = ca.fabs(change) > step
+        tau = fast * (tau_prev + ca.sign(change) * step) + (1 - fast) * tau
+        binds = ca.fmax(binds, fast)
+    limited = ca.mmax(binds) > 0 if hw.limits_torque else ca.MX(0)
     state_next = out["state_next"]
     if hw.limits_torque and hw.anti_windup == "hold":
         state_next = ca.if_else(limited, ins["state"], state_next)  # conditional integration

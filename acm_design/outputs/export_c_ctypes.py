@@ -103,7 +103,7 @@ class CtypesController:
 
 
 def exported_controller(
-    sim, method: str, environment: str, rate_hz: float, folder
+    sim, method: str, environment: str, rate_hz: float, folder, hardware=None
 ) -> CtypesController:
     """Export ``method`` (``export-c``), build it as a shared library in ``folder`` and load it.
 
@@ -117,6 +117,9 @@ def exported_controller(
         Sampling rate [Hz].
     folder : path-like
         A folder to write into (the export in ``folder/c``, the library beside it).
+    hardware : Hardware, optional
+        The controller's side of the hardware in the exported step (``export-c
+        --torque-limit ...``; :class:`~acm_design.controllers.hardware.Hardware`).
 
     Raises
     ------
@@ -127,7 +130,14 @@ def exported_controller(
     if cc is None:
         raise RuntimeError("no C compiler (set CC or install gcc): the exported C cannot be built")
     folder = Path(folder)
-    res = export_c(folder / "c", method, rate_hz=rate_hz, environment=environment, simulator=sim)
+    res = export_c(
+        folder / "c",
+        method,
+        rate_hz=rate_hz,
+        environment=environment,
+        simulator=sim,
+        hardware=hardware,
+    )
     name, src = res.name, res.out
     shim = folder / f"{name}_shim.c"
     shim.write_text(SHIM.format(name=name, macro=name.upper()), encoding="utf-8")
