@@ -709,6 +709,8 @@ def test_exported_hardware_equals_the_python_loop(sim, tmp_path):
     strict = [*_compiler(), *STRICT, "-std=c99", "-c"]
     for source in (f"{res.name}.c", f"{res.name}_discrete.c", "example.c"):
         subprocess.run([*strict, source, "-o", str(tmp_path / "x.o")], cwd=res.out, check=True)
+    for source in (f"{res.name}.c", f"{res.name}_discrete.c"):  # no allocation in the step
+        assert find_allocations((res.out / source).read_text()) == [], source
     proc = subprocess.run(["make", "-s", "run"], cwd=res.out, capture_output=True, text=True)
     got = json.loads([line for line in proc.stdout.splitlines() if line.startswith("{")][-1])
     want = Simulator().run("ACM/L", sample_rate=RATE, realism=Realism(hardware=hw))

@@ -103,6 +103,10 @@ def test_encoder_quantisation(sim, ideal):
     np.testing.assert_allclose(ticks, np.round(ticks), atol=1e-6)  # whole counts
     assert np.abs(s["q_seen"] - s["q"]).max() <= 0.5 * resolution.max() * (1 + 1e-9)
     assert not np.array_equal(result.signals["hand_error"], ideal.signals["hand_error"])
+    on_joint = samples(run(sim, encoder_counts=counts, encoder_side="joint"))  # 2 pi / counts
+    ticks = on_joint["q_seen"] / (2 * np.pi / counts)
+    np.testing.assert_allclose(ticks, np.round(ticks), atol=1e-6)
+    assert np.abs(on_joint["q_seen"] - on_joint["q"]).max() > 0.5 * resolution.max()
 
 
 def test_noise_is_seeded_and_of_its_size(sim):

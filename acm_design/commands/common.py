@@ -241,6 +241,7 @@ def realism_options(args) -> dict | None:
         "drop_probability": given["drop_probability"] or 0.0,
         "jitter": given["jitter"] or 0.0,
         "anti_windup": getattr(args, "anti_windup", "hold") or "hold",
+        "encoder_side": getattr(args, "encoder_side", "motor") or "motor",
     }
     return out
 

@@ -167,7 +167,9 @@ def _sampling_changes(args, study) -> dict:
         table = {
             k: v
             for k, v in given.items()
-            if v not in (None, 0.0) and (k != "anti_windup" or limited)
+            if v not in (None, 0.0)
+            and (k != "anti_windup" or limited)
+            and (k != "encoder_side" or given["encoder_counts"] is not None)
         }
         changes["realism"] = realism_items(table, "montecarlo")
     return changes

@@ -152,6 +152,15 @@ REALISM_OPTIONS = (
         ),
     ),
     Option(
+        "encoder_side",
+        "--encoder-side",
+        "choice",
+        "where the encoder counts: on the 'motor' (its counts through each joint's gear ratio) "
+        "or on the 'joint' (counts per joint revolution)",
+        choices=("motor", "joint"),
+        default="motor",
+    ),
+    Option(
         "q_noise",
         "--q-noise",
         "float",

@@ -8,9 +8,10 @@ A :class:`Realism` has two parts:
   would carry);
 * the sensors', :class:`Sensors` (simulation only): encoder quantisation (counts per
   motor revolution through the joint's gear ratio G, so one count is ``2 pi / (counts
-  |G|)`` rad of the joint), Gaussian noise on the sampled q and q̇ (seeded,
-  reproducible), dropped samples (with that probability the controller does not run
-  at a sample: its torque and states are held one more period) and sample-time jitter
+  |G|)`` rad of the joint; or counts per joint revolution, an encoder on the joint),
+  Gaussian noise on the sampled q and q̇ (seeded, reproducible), dropped samples (with
+  that probability the controller does not run at a sample: its torque and states are
+  held one more period) and sample-time jitter
   (each sample taken late by ``delta_k``, uniform in ``[0, jitter T]``: the latency of a
   loop woken by a timer, which never runs early; the controller keeps its nominal clock
   ``t_k = k T``, so its velocity estimate and its states' update assume T, and the arm
@@ -124,6 +125,7 @@ REALISM_KEYS = (
     "torque_rate",
     "anti_windup",
     "encoder_counts",
+    "encoder_side",
     "q_noise",
     "qdot_noise",
     "velocity_cutoff_hz",
@@ -157,18 +159,27 @@ def effort_limits(arm, label: str = "--torque-limit") -> tuple[float, ...]:
     return tuple(out)
 
 
-def encoder_resolution(arm, counts: int, label: str = "--encoder-counts") -> tuple[float, ...]:
-    """One count of each driven joint [rad]: ``2 pi / (counts |G|)`` (counts per motor turn)."""
+#: where an encoder sits: on the motor (its counts through the gear ratio G) or on the joint
+ENCODER_SIDES = ("motor", "joint")
+
+
+def encoder_resolution(
+    arm, counts: int, label: str = "--encoder-counts", side: str = "motor"
+) -> tuple[float, ...]:
+    """One count of each driven joint [rad]: ``2 pi / (counts |G|)`` with ``counts`` per motor
+    turn (``side = "motor"``), ``2 pi / counts`` with ``counts`` per joint turn (``"joint"``)."""
     if isinstance(counts, bool) or not isinstance(counts, int) or counts < 1:
         raise InputError(f"{label} = {counts!r}: expected a whole number of counts >= 1")
+    if side not in ENCODER_SIDES:
+        raise InputError(f"--encoder-side = {side!r}: expected one of {', '.join(ENCODER_SIDES)}")
     out = []
     for name, j, prismatic in zip(joint_names(arm), arm.active, prismatic_joints(arm), strict=True):
         if prismatic:
             raise InputError(
-                f"{label}: joint {name} is prismatic (counts per motor turn need a lead; "
-                "not modelled)"
+                f"{label}: joint {name} is prismatic (counts per turn need a lead; not modelled)"
             )
-        out.append(2 * math.pi / (counts * abs(arm.links[j].gear_ratio)))
+        gear = abs(arm.links[j].gear_ratio) if side == "motor" else 1.0
+        out.append(2 * math.pi / (counts * gear))
     return tuple(out)
 
 
@@ -184,12 +195,14 @@ def realism_for(
     anti_windup="hold",
     seed=0,
     jitter=0.0,
+    encoder_side="motor",
 ) -> Realism:
     """A :class:`Realism` for ``arm`` (its joints, gear ratios and effort limits).
 
     ``torque_limit``: ``"effort"`` (:func:`effort_limits`), one value or one per joint
     [N m]; ``torque_rate``: one or per joint [N m/s]; ``encoder_counts``: per motor
-    revolution; the others as :class:`Sensors` and
+    revolution (``encoder_side = "motor"``) or per joint revolution (``"joint"``); the
+    others as :class:`Sensors` and
     :class:`~acm_design.controllers.hardware.Hardware`.
     """
     n = arm.n_active
@@ -216,7 +229,9 @@ def realism_for(
             anti_windup=anti_windup,
         ),
         sensors=Sensors(
-            resolution=None if encoder_counts is None else encoder_resolution(arm, encoder_counts),
+            resolution=None
+            if encoder_counts is None
+            else encoder_resolution(arm, encoder_counts, side=encoder_side),
             q_noise=float(q_noise),
             qdot_noise=float(qdot_noise),
             drop_probability=float(drop_probability),

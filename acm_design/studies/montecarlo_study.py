@@ -507,6 +507,8 @@ def realism_items(table: dict, label: str) -> tuple:
             out.append((key, tuple(float(v) for v in values)))
         elif key == "anti_windup":
             out.append((key, _choice(value, f"{label}.{key}", ("hold", "none"))))
+        elif key == "encoder_side":
+            out.append((key, _choice(value, f"{label}.{key}", ("motor", "joint"))))
         elif key == "encoder_counts":
             out.append((key, check_number(value, "encoder_counts", f"{label}.{key}")))
         else:
