@@ -1,9 +1,10 @@
-"""Measure the figures README quotes and write them into its *Measured* block.
+"""Measure the figures README and docs/ quote and write them into the *Measured* block.
 
-    python scripts/measure.py            # measure, rewrite README.md's block
-    python scripts/measure.py --check    # exit 1 if README's block is not in the form written here
+    python scripts/measure.py            # measure, rewrite the block of docs/measured.md
+    python scripts/measure.py --check    # exit 1 if the block is not in the form written here
 
-Every time, size and count README gives comes from this block: the test suite
+Every time, size and count README and docs/ give comes from this block (in
+``docs/measured.md``): the test suite
 (``python -m pytest`` with an empty compile cache: its count, wall time and
 slowest test) and ``acm-design bench --json`` (compile cost per controller, one
 run compiled, on the VM and in a Python loop over roboticstoolbox, the exported
@@ -30,7 +31,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-README = ROOT / "README.md"
+#: the page that holds the measured block
+PAGE = ROOT / "docs" / "measured.md"
 BEGIN = "<!-- measured: written by scripts/measure.py; do not edit by hand -->"
 END = "<!-- /measured -->"
 BIN = Path(sys.executable).parent
@@ -238,19 +240,19 @@ def _dask_row(mc: dict) -> str:
 def replace_block(text: str, new: str) -> str:
     start, end = text.find(BEGIN), text.find(END)
     if start < 0 or end < start:
-        raise SystemExit(f"README.md has no block {BEGIN!r} ... {END!r}")
+        raise SystemExit(f"{PAGE.name} has no block {BEGIN!r} ... {END!r}")
     return text[:start] + new + text[end + len(END) :]
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--check", action="store_true", help="only check README's block")
+    parser.add_argument("--check", action="store_true", help="only check the block")
     args = parser.parse_args()
-    text = README.read_text(encoding="utf-8")
+    text = PAGE.read_text(encoding="utf-8")
     if args.check:
         start, end = text.find(BEGIN), text.find(END)
         ok = 0 <= start < end and MEASURED_BY in text[start:end]
-        print("README's measured block: " + ("present" if ok else "missing or malformed"))
+        print(f"{PAGE.name}'s measured block: " + ("present" if ok else "missing or malformed"))
         return 0 if ok else 1
     machine = {
         "date": time.strftime("%Y-%m-%d"),
@@ -261,14 +263,14 @@ def main() -> int:
     }
     # while measuring, the block names the machine and says so (the suite checks its form)
     pending = f"{BEGIN}\n*Measured on {machine['date']}: measurement under way*\n{END}"
-    README.write_text(replace_block(text, pending), encoding="utf-8")
+    PAGE.write_text(replace_block(text, pending), encoding="utf-8")
     try:
         s, b, a = suite(), bench(), analyze()
     except BaseException:
-        README.write_text(text, encoding="utf-8")  # as it was
+        PAGE.write_text(text, encoding="utf-8")  # as it was
         raise
     machine["load_after"] = _load()
-    README.write_text(replace_block(text, block(s, b, a, machine)), encoding="utf-8")
+    PAGE.write_text(replace_block(text, block(s, b, a, machine)), encoding="utf-8")
     print(block(s, b, a, machine))
     return 0
 
