@@ -1,6 +1,6 @@
 """Command-line interface: ``acm-design <command>``.
 
-Exit status (README, "Errors and exit codes"):
+Exit status (docs/errors.md):
 
 * 0 -- done;
 * 1 -- a check of the paper's assumptions failed (``analyze`` prints the whole

@@ -4,7 +4,7 @@ One table, :data:`RANGES`, holds every range: an option's is declared with the
 option (:attr:`acm_design.options.Option.valid`), a file field's that is no
 option in :data:`FIELD_RANGES` here.  The command-line options, the
 experiments file and the Python API all validate through :func:`check_number`,
-and the README's "Valid ranges" table lists the same entries (a test keeps the
+and the docs' "Valid ranges" table lists the same entries (a test keeps the
 two equal).  The ranges are wide -- well beyond any
 sensible design of this arm -- and exist so that absurd values (1e308, a
 29-digit rounding, a 10^9-step horizon) stop with one line naming the field
@@ -90,7 +90,7 @@ RANGES: dict[str, Range] = {**declared_ranges(), **FIELD_RANGES}
 
 
 def ranges_table() -> str:
-    """The README's "Valid ranges" table (Markdown), generated from :data:`RANGES`."""
+    """The docs' "Valid ranges" table (Markdown), generated from :data:`RANGES`."""
     lines = ["| option / file field | valid range | meaning |", "|---|---|---|"]
     for rng in RANGES.values():
         unit = f" {rng.unit}" if rng.unit else ""

@@ -15,7 +15,7 @@ moments, inertias about the link origins, armatures:
 designer's nominal model.  ``Gamma`` is diagonal, one gain per parameter.
 
 The defaults (``[methods.SL]`` of the experiments file) were chosen so that
-SL needs no more peak torque than the ACM on ACM/L; see the README ("Baselines").
+SL needs no more peak torque than the ACM on ACM/L; see docs/results.md ("Baselines").
 """
 
 from __future__ import annotations

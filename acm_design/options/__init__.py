@@ -16,11 +16,11 @@ each one come the command line's ``--flag`` (those in :data:`DESIGN_OPTIONS`),
 the keyword of ``load_design``, the field of a design file (read and written),
 the experiments file's field (:attr:`Option.table`), the range checked
 (:attr:`Option.valid`, collected in :data:`acm_design.limits.RANGES`), the
-value when no file gives one (:attr:`Option.fallback`) and README's tables.
+value when no file gives one (:attr:`Option.fallback`) and the docs' tables.
 
 Adding a design option takes its :class:`Option` here and its field on the
-Design's dataclass in :mod:`acm_design.analysis.design` (README, "Adding an
-option"); ``tests/test_options.py`` checks that the two agree.
+Design's dataclass in :mod:`acm_design.analysis.design` (docs/extending.md, "Adding
+an option"); ``tests/test_options.py`` checks that the two agree.
 """
 
 from __future__ import annotations

@@ -25,7 +25,7 @@ class Range:
     why : str
         The assumption or reason behind the bound, shown in messages.
     where : str
-        The options and file fields it applies to (for the README).
+        The options and file fields it applies to (for the docs' valid ranges).
     """
 
     low: float
@@ -60,7 +60,7 @@ class Option:
         a whole number or ``none`` (``digits``); ``flag``: on when
         given; ``append``: text, repeatable (a list).
     help : str
-        One line for ``--help`` and README.
+        One line for ``--help`` and the docs.
     symbol : str
         The paper's symbol and equation, where it has one.
     unit : str

@@ -335,7 +335,7 @@ def design_field(name: str) -> Option:
 
 
 def options_table(options=DESIGN_FIELDS) -> str:
-    """README's table of the design fields (Markdown), generated from the declarations:
+    """The docs' table of the design fields (Markdown), generated from the declarations:
     the command line's flag, the design file's key, the kind, the paper's symbol."""
     lines = [
         "| option | design file | value | paper | meaning |",
