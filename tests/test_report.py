@@ -683,6 +683,13 @@ SENSITIVE = {
     ("*", "unstable_at"): 0.05,
     ("*", "status"): 0.05,  # "unstable at t = 0.9685 s"
     ("after", "pe_2"): 2e-3,
+    # every realism setting on (studies/realism_study.py): the loops chatter between their
+    # torque limits, and a 1e-12 change of the initial state moves max P_e by ~1e-6, the
+    # samples limited by ~0.1 % and the envelope margin of x by ~1 % (measured: the fresh
+    # report of this test against the committed one); their verdicts (failed: limited on
+    # over 74 % of the samples against the 10 % threshold) are far from their edges
+    ("runs", "all"): 0.05,
+    ("seeds", "max_pe"): 0.05,
 }
 # A number printed inside a text ("residual 2.32e-13, lambda_m(P) = 0.00407268") agrees to
 # RTOL or one unit of its last printed digit; printed round-off (both below this) is bounded.

@@ -27,6 +27,16 @@ def _envelope(r: dict) -> str:
     return f"{env['verdict']} (x: {env['x_margin']:.4g}x, theta: {env['theta_margin']:.4g}x)"
 
 
+def _level_text(level: dict) -> str:
+    """A level's options and what they are on this arm (one count, the limits)."""
+    text = ", ".join(f"{k} = {v}" for k, v in level["options"].items())
+    if level.get("count_rad"):
+        text += f": one count is {max(level['count_rad']):.4g} rad at most"
+    if level.get("torque_limit"):
+        text += f": {', '.join(f'{x:g}' for x in level['torque_limit'])} N m"
+    return text
+
+
 def format_realism_study(data: dict) -> str:
     """Max P_e of every method per scenario (and over the ideal sampled run), what each
     setting breaks, and the Monte Carlo over the noise seed."""
@@ -55,7 +65,7 @@ def format_realism_study(data: dict) -> str:
         if level["options"] is None:
             lines.append(f"{name}: not run ({level['why_not']})")
         else:
-            opts = ", ".join(f"{k} = {v}" for k, v in level["options"].items())
+            opts = _level_text(level)
             lines.append(f"{name} ({opts}): breaks that {level['breaks']}")
     s = data["seeds"]
     lo, hi = s["failure_ci95"]
@@ -108,7 +118,7 @@ def realism_section(doc, data: dict, urdf: dict | None = None) -> None:
         if level["options"] is None:
             notes.append(f"{name}: not run ({level['why_not']}).")
         else:
-            opts = ", ".join(f"{k} = {v}" for k, v in level["options"].items())
+            opts = _level_text(level)
             notes.append(f"{name} ({opts}): it breaks that {level['breaks']}.")
     doc.bullets(notes)
     _seeds_paragraph(doc, data)

@@ -90,7 +90,9 @@ class RealismStudy(JsonDocument):
         The controller's rate.
     levels : dict
         Setting -> its options (:data:`LEVELS`), or None when the arm cannot have it
-        (no effort limits in its file), with ``breaks`` (:data:`BREAKS`).
+        (no effort limits in its file), with ``breaks`` (:data:`BREAKS`); the encoder's
+        ``count_rad`` (one count of each joint [rad]: through its gear ratio, 1 when the
+        arm's file gives none) and the saturation's ``torque_limit`` [N m].
     runs : dict
         Scenario (``ideal``, each setting, ``all``) -> method -> ``status``, ``max_pe``
         [mm] (None unless stable), ``ratio`` (over the ideal run's), ``samples_limited``,
@@ -139,11 +141,15 @@ def _levels(arm) -> dict:
     out = {}
     for name, options in LEVELS.items():
         try:
-            realism_for(arm, **options)
+            realism = realism_for(arm, **options)
         except InputError as exc:
             out[name] = {"options": None, "why_not": str(exc), "breaks": BREAKS[name]}
             continue
         out[name] = {"options": dict(options), "why_not": None, "breaks": BREAKS[name]}
+        if realism.sensors.resolution is not None:  # what a count is on this arm's joints
+            out[name]["count_rad"] = list(realism.sensors.resolution)
+        if realism.hardware.torque_limit is not None:
+            out[name]["torque_limit"] = list(realism.hardware.torque_limit)
     return out
 
 
