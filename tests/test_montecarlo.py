@@ -174,7 +174,7 @@ def test_local_study_reproduces_single_runs(local, ctx):
 #: a study result's document as StudyResult.as_dict wrote it before to_json (the same keys)
 SAMPLE_KEYS = ["index", "method", "status", "unstable_at", "max_pe", "pe_1", "pe_2", "tau_max"]
 SAMPLE_KEYS += ["tau_rms", "failed", "c", "assumption_3_1", "assumption_2_2", "envelope_held"]
-SAMPLE_KEYS += ["envelope_ratio", "envelope_confirmed", "drawn"]
+SAMPLE_KEYS += ["envelope_ratio", "envelope_confirmed", "limited_share", "drawn"]
 RUN_KEYS = ["engine", "workers", "batch", "scheduler", "seconds", "runs", "runs_per_second"]
 RUN_KEYS += ["seconds_per_run", "compiler", "cflags"]
 
@@ -867,6 +867,11 @@ def test_a_sampled_study_runs_each_sample_as_the_simulator_would(sampled_ctx):
         ratio = max(np.max(x / (e["d1"] * grow)), np.max(th / (e["d2"] * grow)))
         assert res[i].envelope_ratio == pytest.approx(ratio, rel=1e-12)
         assert res[i].envelope_held == bool(ratio <= 1)
+        first = np.r_[True, np.diff(np.floor((t - t[0]) * 1000 + 1e-9)) > 0]  # each sample's
+        share = np.mean(sig["limited"][0][first] > 0)  # limited samples, from the signals
+        assert res[i].limited_share == pytest.approx(share, abs=1e-12)
+        tol = sampled_ctx.study.tolerance_mm
+        assert res[i].failed == bool(res[i].max_pe > tol or share > 0.1)
     doc = summary_document(result)  # montecarlo.json
     assert doc["study"]["sampling"] == {"rate_hz": 1000.0, "discretization": "euler"}
     assert doc["study"]["realism"]["jitter"] == 0.05

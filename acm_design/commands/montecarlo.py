@@ -17,6 +17,7 @@ from acm_design.files import check_output_dir
 from acm_design.limits import check_number
 from acm_design.model.friction import FrictionMode, check_mode
 from acm_design.simulation.delay_mode import DelayMode
+from acm_design.simulation.realism import LIMITED_SHARE
 from acm_design.studies.montecarlo import ENGINES, make_context, run_study
 from acm_design.studies.montecarlo_stats import summary_document
 from acm_design.studies.montecarlo_study import (
@@ -224,6 +225,11 @@ def _print_text(doc: dict, run: dict) -> None:
             f"\n{method}: {s['failures']}/{s['samples']} failed (unstable {s['unstable']}): "
             f"P(failure) = {s['failure_probability']:.4g}, 95 % CI [{lo:.4g}, {hi:.4g}]"
         )
+        if s.get("limited") is not None:
+            print(
+                f"  failed by a torque limit binding on more than {100 * LIMITED_SHARE:g} % of "
+                f"the samples (a loop chattering between its limits): {s['limited']}"
+            )
         for key, label, unit in (("max_pe", "max P_e", " mm"), ("peak_tau", "peak |tau|", " N m")):
             q = s["quantiles"][key]
             if q:

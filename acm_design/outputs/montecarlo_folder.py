@@ -45,7 +45,7 @@ def samples_csv(result) -> str:
     head = ["sample", "method", "status", "unstable_at_s", "max_pe_mm", "pe_1_mm", "pe_2_mm"]
     head += [f"tau_max{j + 1}_Nm" for j in range(n)] + [f"tau_rms{j + 1}_Nm" for j in range(n)]
     head += ["failed", "c_sampled", "assumption_3_1", "assumption_2_2", "envelope_held"]
-    head += ["envelope_ratio", "envelope_confirmed", *drawn]
+    head += ["envelope_ratio", "envelope_confirmed", "limited_share", *drawn]
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(head)
@@ -56,6 +56,7 @@ def samples_csv(result) -> str:
         line = [s.index, s.method, "stable" if s.stable else "unstable", s.unstable_at]
         line += [s.max_pe, s.pe_1, s.pe_2, *taus, s.failed, s.c, s.assumption_3_1]
         line += [s.assumption_2_2, s.envelope_held, s.envelope_ratio, s.envelope_confirmed]
+        line += [s.limited_share]
         line += [s.drawn[k] for k in drawn]
         w.writerow([_cell(v) for v in line])
     return buf.getvalue()

@@ -68,6 +68,9 @@ class RunMetrics:
         The run's delay mode.
     friction : dict
         The true arm's friction (``mode``, ``v_s``), as :class:`SimResult`.
+    limited_share : float or None
+        The share of the samples whose torque a limit changed (a sampled-data run with
+        torque limits, :mod:`acm_design.simulation.realism`); None otherwise.
     """
 
     name: str
@@ -77,6 +80,7 @@ class RunMetrics:
     envelope: dict | None = None
     delay_mode: str = "none"
     friction: dict = field(default_factory=lambda: {"mode": "none", "v_s": None})
+    limited_share: float | None = None
 
     @property
     def status(self) -> str:
@@ -94,6 +98,7 @@ class RunMetrics:
             "envelope": self.envelope,
             "delay_mode": self.delay_mode,
             "friction": dict(self.friction),
+            "limited_share": self.limited_share,
         }
 
 

@@ -119,6 +119,10 @@ class Realism:
         }
 
 
+#: a run whose torque a limit changed on more than this share of its samples fails: a loop
+#: chattering between its motors' limits, held by them (the realism study, Monte Carlo)
+LIMITED_SHARE = 0.1
+
 #: the keywords of :func:`realism_for` a study file may set (``[montecarlo.realism]``)
 REALISM_KEYS = (
     "torque_limit",

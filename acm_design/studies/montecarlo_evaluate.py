@@ -26,6 +26,7 @@ from acm_design.files import JsonDocument, finite
 from acm_design.model.friction import check_step
 from acm_design.simulation.batch import BatchRunner, envelope_input
 from acm_design.simulation.codegen import STORE
+from acm_design.simulation.realism import LIMITED_SHARE
 from acm_design.simulation.runspec import SimSettings, build_run_spec
 from acm_design.simulation.simulate import Simulator
 from acm_design.studies.montecarlo_checks import (
@@ -118,6 +119,10 @@ class SampleResult(JsonDocument):
         to Theorem 2.1; False: the sampled constants were too tight, or the
         guaranteed check finds an assumption failing);
         :mod:`acm_design.studies.montecarlo_confirm`.  None otherwise.
+    limited_share : float or None
+        A sampled-data study with torque limits: the share of the samples whose torque
+        a limit changed (above :data:`~acm_design.simulation.realism.LIMITED_SHARE`:
+        ``failed``); None otherwise.
     """
 
     index: int
@@ -136,6 +141,7 @@ class SampleResult(JsonDocument):
     envelope_held: bool | None
     envelope_ratio: float | None
     envelope_confirmed: bool | None = None
+    limited_share: float | None = None
 
     def __post_init__(self):  # plain numbers as in the document; the torques stay tuples
         for f in fields(self):
@@ -176,6 +182,7 @@ class SampleResult(JsonDocument):
             "envelope_held": self.envelope_held,
             "envelope_ratio": self.envelope_ratio,
             "envelope_confirmed": self.envelope_confirmed,
+            "limited_share": self.limited_share,
             "drawn": dict(self.drawn),
         }
 
@@ -475,12 +482,15 @@ def _sample_result(study, arm, const, env, res) -> SampleResult:
         pe_2=None if m is None else m.pe_2,
         tau_max=None if m is None else m.tau_max,
         tau_rms=None if m is None else m.tau_rms,
-        failed=m is None or m.max_pe > study.tolerance_mm,
+        failed=m is None
+        or m.max_pe > study.tolerance_mm
+        or (res.limited_share is not None and res.limited_share > LIMITED_SHARE),
         c=const.c,
         assumption_3_1=const.assumption_3_1,
         assumption_2_2=const.assumption_2_2,
         envelope_held=held,
         envelope_ratio=ratio,
+        limited_share=res.limited_share,
     )
 
 

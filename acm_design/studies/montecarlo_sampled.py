@@ -7,7 +7,10 @@ C's loop) instead of the compiled continuous-time batches; ``[montecarlo.realism
 the motors' limits and the encoders', noise, drops and jitter, each sample drawing them
 from its own seed (:func:`sample_seed`), so a sample is reproducible alone.  Each run's
 figures become a :class:`~acm_design.simulation.batch.RunMetrics` as the batches' do, its
-envelope check of (2.17)-(2.18) computed from its signals (:func:`envelope_stats`).
+envelope check of (2.17)-(2.18) computed from its signals (:func:`envelope_stats`) and,
+with torque limits, the share of its samples they changed (a sample limited on more than
+:data:`~acm_design.simulation.realism.LIMITED_SHARE` of them fails: a loop chattering
+between its motors' limits).
 """
 
 from __future__ import annotations
@@ -78,6 +81,10 @@ def run_sampled(study, spec, index: int, trajectory, toolchain, realism, envelop
     stats = None
     if envelope is not None and res.metrics is not None:
         stats = envelope_stats(spec.controller, res.signals, envelope)
+    record = (res.sampling or {}).get("realism")
+    share = None
+    if record is not None and realism.hardware.limits_torque:
+        share = record["samples_limited"] / max(record["samples"], 1)
     return RunMetrics(
         name=spec.name,
         method=spec.controller.name,
@@ -86,6 +93,7 @@ def run_sampled(study, spec, index: int, trajectory, toolchain, realism, envelop
         envelope=stats,
         delay_mode="sampled",
         friction=dict(spec.friction_info),
+        limited_share=share,
     )
 
 

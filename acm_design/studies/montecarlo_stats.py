@@ -46,6 +46,7 @@ from scipy.stats import beta
 from acm_design.controllers import make_controller
 from acm_design.errors import InputError
 from acm_design.model.data_files import models_dir
+from acm_design.simulation.realism import LIMITED_SHARE
 from acm_design.studies.montecarlo_checks import envelope_applies
 
 SCHEMA = "acm-design-montecarlo/1"
@@ -174,6 +175,11 @@ def method_summary(results, tolerance_mm: float, envelope_checked: bool = False)
             "tau_max": [quantiles(s.tau_max[j] for s in stable) for j in range(n_joints)],
         },
         "worst": worst_sample(results),
+        # a sampled-data study with torque limits: samples failed by a limit binding on
+        # more than LIMITED_SHARE of their samples (None: no limits)
+        "limited": None
+        if all(s.limited_share is None for s in results)
+        else sum(s.limited_share is not None and s.limited_share > LIMITED_SHARE for s in results),
         "assumptions_held": sum(s.assumptions_hold for s in results),
         "envelope": envelope,
     }

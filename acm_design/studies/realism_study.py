@@ -33,7 +33,7 @@ from acm_design.analysis.environments import UncertaintyStore
 from acm_design.errors import InputError
 from acm_design.files import JsonDocument
 from acm_design.simulation.guarantees import theorem_check
-from acm_design.simulation.realism import realism_for
+from acm_design.simulation.realism import LIMITED_SHARE, realism_for
 from acm_design.simulation.simulate import Simulator
 from acm_design.studies.montecarlo_stats import clopper_pearson
 
@@ -68,8 +68,6 @@ BREAKS = {
 SEEDS = 50
 #: a run fails when it diverged or its max P_e exceeds this factor times the ideal run's
 FAILURE_FACTOR = 2.0
-#: a run also fails when a torque limit binds on more than this share of its samples
-LIMITED_SHARE = 0.1
 #: the shipped design whose URDF arm the report also studies when its own arm is not one
 URDF_DESIGN = "ur5_design"
 #: an envelope margin within this of 1 is marginal (round-off), not held or broken
