@@ -143,3 +143,25 @@ def another_machine():
         mp.setattr(simulate_mod, "build_run_spec", build_shifted)
         mp.setenv("ACM_DESIGN_MARCH", "native")
         yield
+
+
+#: a design that is not the paper's -- other gains (Theorem 3.1's Lambda), another gamma,
+#: another epsilon of (2.9), a Q of its own for (2.5) -- for the tests that check that every
+#: output shows the design it was given
+CUSTOM_DESIGN = {
+    "Lambda": [12.0, 10.0, 10.0],
+    "gamma": 40.0,
+    "eps": 0.2,
+    "Q": [2.0, 2.0, 2.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0],
+}
+
+
+def custom_design_file(folder, **more):
+    """:data:`CUSTOM_DESIGN` (and ``more`` fields) written as a design file in ``folder``."""
+    from pathlib import Path
+
+    fields = {**CUSTOM_DESIGN, **more}
+    text = "".join(f"{k} = {v!r}\n" for k, v in fields.items())
+    path = Path(folder) / "custom.toml"
+    path.write_text(text)
+    return path

@@ -182,3 +182,48 @@ def test_lambda_moves_over_a_design_with_kp_and_kv(sim):
     state = ex.set(Lambda=12.0)
     assert state.design.gains.kv[0, 0] == 24.0 and state.design.gains.gamma == 50.0
     assert ex.set(kp=100.0, kv=20.0).design.gains.kp[0, 0] == 100.0
+
+
+def test_the_explorer_starts_from_the_simulator_s_design():
+    """``Explorer(Simulator(design=mine))`` explores mine (README's API example): its poles,
+    bounds and runs are those of ``analyze`` and of another Simulator of the same design."""
+    from conftest import CUSTOM_DESIGN
+
+    from acm_design.analysis.design_files import design_file_text
+
+    mine = load_design(**CUSTOM_DESIGN)
+    ex = Explorer(Simulator(design=mine))
+    state = ex.state
+    assert state.design.gains.gamma == 40.0 and state.design.adaptive.eps == 0.2
+    assert np.array_equal(state.design.adaptive.Q, mine.adaptive.Q)
+    a = analyze(mine)
+    assert state.slowest_pole == pytest.approx(a.poles.max_real, rel=1e-12)
+    assert state.bounds.d1 == pytest.approx(a.bounds.d1, rel=1e-12)
+    ours = Simulator(design=load_design(**CUSTOM_DESIGN)).run("ACM/L").metrics
+    assert state.metrics["ACM"].max_pe == pytest.approx(ours.max_pe, rel=1e-12)
+    assert ex.starting_design().gains.gamma == 40.0
+    moved = ex.set(gamma=50.0)  # a change keeps the rest of the simulator's design
+    assert moved.design.adaptive.eps == 0.2 and moved.design.gains.kp[0, 0] == 144.0
+    assert design_file_text(moved.design) == design_file_text(
+        load_design(**{**CUSTOM_DESIGN, "gamma": 50.0})
+    )
+    assert ex.reset().design.gains.gamma == 100.0  # reset: the paper's design, as documented
+    back = ex.undo()
+    assert design_file_text(back.design) == design_file_text(moved.design)
+
+
+def test_base_options_apply_over_the_simulator_s_design_or_are_refused():
+    from acm_design.errors import InputError
+
+    sim = Simulator(design=load_design(gamma=77.0))
+    ex = Explorer(sim, base={"eps": 0.05})  # a field the design leaves at the file's value
+    assert (ex.state.design.gains.gamma, ex.state.design.adaptive.eps) == (77.0, 0.05)
+    assert Explorer(sim, base={"gamma": 77.0}).state.design.gains.gamma == 77.0  # the same
+    with pytest.raises(InputError, match=r"gamma = 50.0 given beside a design whose gamma is 77"):
+        Explorer(sim, base={"gamma": 50.0})
+    lam = Simulator(design=load_design(Lambda=25.0))
+    with pytest.raises(InputError, match=r"Lambda = 20.0 given beside a design whose kp is 625 I"):
+        Explorer(lam, base={"Lambda": 20.0})
+    eps = Simulator(design=load_design(eps=0.3))
+    with pytest.raises(InputError, match=r"design_set = '\+' given beside a design whose eps"):
+        Explorer(eps, base={"design_set": "+"})

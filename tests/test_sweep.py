@@ -105,3 +105,57 @@ def test_a_sweep_is_its_json_document_and_reads_back_equal(capsys):
         InputError, match=r"sweep.json: not a Sweep document \(missing key\(s\) rows"
     ):
         Sweep.from_json({k: v for k, v in document.items() if k != "rows"}, "sweep.json")
+
+
+def test_a_sweep_varies_the_simulator_s_design():
+    """The fields a sweep does not vary are the simulator's design's (not the paper's)."""
+    from acm_design.analysis.checks import analyze
+    from acm_design.analysis.design import load_design
+
+    sim = Simulator(design=load_design(eps=0.05, search_samples=500))
+    data = sweep(sim, {"gamma": np.array([50.0, 100.0])}, "CTM/L")
+    for row in data.rows:
+        design = load_design(eps=0.05, search_samples=500, gamma=row["values"]["gamma"])
+        assert row["d1"] == pytest.approx(analyze(design).bounds.d1, rel=1e-12)
+    with pytest.raises(InputError, match=r"sweep: eps = 0.1 given beside a design whose eps"):
+        sweep(sim, {"gamma": np.array([50.0])}, "CTM/L", base={"eps": 0.1})
+    with pytest.raises(InputError, match=r"sweep gamma: both swept and in base="):
+        sweep(sim, {"gamma": np.array([50.0])}, "CTM/L", base={"gamma": 1.0})
+
+
+def test_save_design_writes_the_best_point_of_a_custom_design(capsys, tmp_path):
+    """sweep --save-design: the point of the stated criterion, printed, written as a design
+    file; analyze and simulate --design of it give that point's numbers again."""
+    from conftest import CUSTOM_DESIGN, custom_design_file
+
+    from acm_design.analysis.design import load_design
+    from acm_design.analysis.design_files import design_file_text, load_design_file
+    from acm_design.studies.sweep import BEST_POINT
+
+    mine = custom_design_file(tmp_path, search_samples=500)
+    saved = tmp_path / "best.toml"
+    argv = ["sweep", "L=100:1000:3", "--design", str(mine), "--save-design", str(saved)]
+    assert main([*argv, "--json"]) == 0
+    out, err = capsys.readouterr()
+    rows = json.loads(out)["rows"]  # --json: the document alone on stdout, the rest on stderr
+    good = [r for r in rows if r["passed"] and r["max_pe"] is not None]
+    best = min(good, key=lambda r: r["max_pe"])
+    assert f"best point ({BEST_POINT}): L = {best['values']['L']:g}" in err
+    assert f"design written to {saved}" in err
+    expected = load_design(**CUSTOM_DESIGN, search_samples=500, L=best["values"]["L"])
+    assert design_file_text(load_design_file(saved)) == design_file_text(expected)
+    assert main(["simulate", "ACM/L", "--design", str(saved), "--json"]) == 0
+    again = json.loads(capsys.readouterr().out)["metrics"]["max_pe"]
+    assert again == pytest.approx(best["max_pe"], rel=1e-12)
+    assert main(["analyze", "--design", str(saved), "--json"]) == 0
+    d1 = json.loads(capsys.readouterr().out)["theorem_2_1"]["d1"]
+    assert d1 == pytest.approx(best["d1"], rel=1e-12)
+
+
+def test_no_design_is_saved_when_no_point_qualifies(capsys, tmp_path):
+    saved = tmp_path / "best.toml"
+    argv = ["sweep", "gamma=0:1:2", "--search-samples", "500", "--save-design", str(saved)]
+    assert main(argv) == 1  # both points diverge (the stiff loop of gamma ~ 0)
+    out, err = capsys.readouterr()
+    assert "sweep of gamma" in out and not saved.exists()
+    assert err.startswith("acm-design: check failed: sweep: no grid point passes every check")

@@ -95,3 +95,31 @@ def test_the_study_is_its_json_document_and_reads_back_equal(capsys):
     assert list(section) == KEYS and section["after"] == document["after"]
     with pytest.raises(InputError, match=r"q.json: not a TightenStudy document \(unknown key"):
         TightenStudy.from_json({**document, "extra": 1}, "q.json")
+
+
+def test_the_optimised_q_is_saved_as_a_design_file_every_command_reads(capsys, tmp_path):
+    """analyze --optimize-Q --save-design on a custom design: analyze --design of the file
+    finds the optimised Q and its d1 again (from scratch), with the rest of the design."""
+    from conftest import CUSTOM_DESIGN, custom_design_file
+
+    from acm_design.analysis.design_files import design_file_text, load_design_file
+
+    mine = custom_design_file(tmp_path, search_samples=500)
+    saved = tmp_path / "tight.toml"
+    argv = ["analyze", "--design", str(mine), "--optimize-Q", "diagonal", "--max-condition", "10"]
+    assert main([*argv, "--save-design", str(saved), "--json"]) == 0
+    out, _ = capsys.readouterr()
+    opt = json.loads(out)["optimize_q"]["optimization"]
+    Q = np.array(opt["Q_optimal"])
+    design = load_design_file(saved)
+    assert np.array_equal(design.adaptive.Q, Q)  # exact, through the file's text
+    expected = load_design(**{**CUSTOM_DESIGN, "Q": Q.tolist()}, search_samples=500)
+    assert design_file_text(design) == design_file_text(expected)
+    assert main(["analyze", "--design", str(saved), "--json"]) == 0
+    d1 = json.loads(capsys.readouterr().out)["theorem_2_1"]["d1"]
+    assert d1 == pytest.approx(opt["objective_optimal"], rel=1e-9)
+    assert main(["analyze", "--design", str(mine), "--save-design", str(saved)]) == 0
+    assert "design written to" in capsys.readouterr().out  # without --optimize-Q: as analysed
+    assert design_file_text(load_design_file(saved)) == design_file_text(
+        load_design(**CUSTOM_DESIGN, search_samples=500)
+    )

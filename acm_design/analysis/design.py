@@ -112,7 +112,7 @@ def check_spd(mat: np.ndarray, name: str, why: str) -> None:
         )
 
 
-def _short(mat: np.ndarray) -> str:
+def matrix_text(mat: np.ndarray) -> str:
     """Compact text of a matrix: 'a I', 'diag(...)' or the rows."""
     n = mat.shape[0]
     if np.allclose(mat, mat[0, 0] * np.eye(n), rtol=0, atol=0):
@@ -179,8 +179,8 @@ class Gains:
     def describe(self) -> dict:
         """Human-readable summary of the gains."""
         return {
-            "Kp": _short(self.kp),
-            "Kv": _short(self.kv),
+            "Kp": matrix_text(self.kp),
+            "Kv": matrix_text(self.kv),
             "filter_pole (alpha)": self.filter_pole,
             "beta": self.beta,
             "gamma": self.gamma,
@@ -241,8 +241,8 @@ class AdaptiveParameters:
             "design set": self.name,
             "eps": self.eps,
             "leakage (lambda)": self.leakage,
-            "L": _short(self.L),
-            "Q": _short(self.Q),
+            "L": matrix_text(self.L),
+            "Q": matrix_text(self.Q),
             "theta0": self.theta0.tolist(),
         }
 

@@ -11,6 +11,8 @@ import json
 from dataclasses import fields, replace
 from pathlib import Path
 
+import numpy as np
+
 from acm_design.analysis.design import (
     OVERRIDES,
     THETA_SIZE,
@@ -21,10 +23,12 @@ from acm_design.analysis.design import (
     _has_non_number,
     digits_value,
     field_value,
+    is_diagonal,
     load_design,
     load_design_options,
+    matrix_text,
 )
-from acm_design.analysis.experiments_file import renamed
+from acm_design.analysis.experiments_file import read_experiments, renamed
 from acm_design.errors import InputError
 from acm_design.limits import check_number
 from acm_design.model.data_files import beside, models_dir, read_toml
@@ -138,10 +142,9 @@ def _toml_value(option: Option, value) -> str:
     return repr(value)
 
 
-def design_file_text(design: Design) -> str:
-    """A design file that reproduces ``design``: every stored design field, in the
-    declarations' order (:data:`acm_design.options.DESIGN_FIELDS`)."""
-    lines = ["# acm-design design file: reproduces this design with --design FILE"]
+def stored_fields(design: Design):
+    """``(option, value)`` of every stored design field of ``design``, in the declarations'
+    order (:data:`acm_design.options.DESIGN_FIELDS`; no ``true_arm`` for the arm itself)."""
     for option in DESIGN_FIELDS:
         part = STORED.get(option.name)
         if option.name in FILES:
@@ -152,8 +155,122 @@ def design_file_text(design: Design) -> str:
             value = getattr(getattr(design, part), option.name)
         else:
             continue
+        yield option, value
+
+
+def design_file_text(design: Design) -> str:
+    """A design file that reproduces ``design``: every stored design field, in the
+    declarations' order (:data:`acm_design.options.DESIGN_FIELDS`)."""
+    lines = ["# acm-design design file: reproduces this design with --design FILE"]
+    for option, value in stored_fields(design):
         lines.append(f"{option.name} = {_toml_value(option, value)}")
     return "\n".join(lines) + "\n"
+
+
+def _option_value(option: Option, value):
+    """A stored field's value as :func:`load_design` takes it, compactly: a matrix as a
+    number (x I) or its diagonal where it is one, else lists; ``"none"`` for no rounding."""
+    if option.kind == "matrix":
+        mat = np.asarray(value, float)
+        diag = np.diag(mat)
+        if is_diagonal(mat):
+            return float(diag[0]) if np.all(diag == diag[0]) else diag.tolist()
+        return mat.tolist()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if option.kind == "whole_or_none" and value is None:
+        return "none"
+    return value
+
+
+def _shown(option: Option, value) -> str:
+    """A stored field's value in a message: a matrix compactly (``625 I``, ``diag(...)``)."""
+    if option.kind == "matrix":
+        return matrix_text(np.asarray(value))
+    return repr(_option_value(option, value))
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return np.shape(a) == np.shape(b) and bool(np.array_equal(a, b))
+    return a == b
+
+
+def _design_set_of(design: Design, data: dict) -> str:
+    """The design set a design's adaptive parameters start from (``"+ (modified)"``: ``+``)."""
+    name = design.adaptive.name.split(" (")[0]
+    if name in data.get("design_sets", {}):
+        return name
+    return data.get("analysis", {}).get("design_set", DESIGN_SOURCES[2].fallback)
+
+
+def design_overrides(design: Design) -> dict:
+    """The options that give ``design`` from its experiments file, and no more.
+
+    ``design_set`` when it is not the file's own, and each stored design field
+    whose value differs from that set's design; :func:`load_design_options` of
+    ``design.source`` with them is ``design`` again (its :func:`design_file_text`).
+    The paper's design gives ``{}``.
+    """
+    data, _path = read_experiments(design.source)
+    default_set = data.get("analysis", {}).get("design_set", DESIGN_SOURCES[2].fallback)
+    set_name = _design_set_of(design, data)
+    out = {} if set_name == default_set else {"design_set": set_name}
+    paper = load_design(design.source, design_set=set_name)
+    reference = {o.name: v for o, v in stored_fields(paper)}
+    for option, value in stored_fields(design):
+        if option.name not in reference or not _same(value, reference[option.name]):
+            out[option.name] = _option_value(option, value)
+    return out
+
+
+def options_over(design: Design, options: dict | None, who: str) -> dict:
+    """``options`` (design options by name) over ``design``'s own (:func:`design_overrides`).
+
+    An option that sets a field ``design`` already sets (away from its
+    experiments file's value) to another value is refused, in one line naming
+    both: it would be given twice.  ``Lambda`` sets ``kp`` and ``kv``, a
+    ``design_set`` its ``eps``, ``leakage`` and ``L``.  Every other option is
+    applied over the design.
+
+    Parameters
+    ----------
+    design : Design
+        The design given first (a Simulator's).
+    options : dict or None
+        The design options given beside it (``base=``).
+    who : str
+        How messages name the call (``"Explorer"``, ``"sweep"``).
+
+    Returns
+    -------
+    dict
+        The options of :func:`load_design_options` for the combined design.
+    """
+    own = design_overrides(design)
+    options = renamed(dict(options or {}), who)
+    mine = {o.name: v for o, v in stored_fields(design)}
+    files = {k: v for k, v in own.items() if k in FILES}  # the arm sizes Lambda, kp, ...
+    for key, value in options.items():
+        if key == "design_set" and own.get("design_set", value) != value:
+            raise InputError(
+                f"{who}: design_set = {value!r} given beside a design of design set "
+                f"{own['design_set']!r}: give each design option once"
+            )
+        alone = load_design_options(design.source, {**files, key: value})
+        for option, set_to in stored_fields(alone):
+            name = option.name
+            if name in own and name in SETS.get(key, (key,)) and not _same(set_to, mine[name]):
+                raise InputError(
+                    f"{who}: {key} = {value!r} given beside a design whose {name} is "
+                    f"{_shown(option, mine[name])}: give each design option once "
+                    "(in the design or beside it)"
+                )
+    return merged_options(own, options)
+
+
+#: the stored fields an option sets besides its own (Theorem 3.1; a design set of Table 1)
+SETS = {"Lambda": ("kp", "kv"), "design_set": ("eps", "leakage", "L")}
 
 
 #: the settings of how the analysis searches (not part of "the paper's design")
@@ -169,6 +286,20 @@ def is_papers_design(design: Design) -> bool:
     paper = load_design(design.source)
     same = replace(paper.settings, **{k: getattr(design.settings, k) for k in SEARCH_SETTINGS})
     return design_file_text(design) == design_file_text(replace(paper, settings=same))
+
+
+def papers_design_beside(design: Design) -> Design | None:
+    """The paper's design to set beside ``design``: its experiments file's gains and design
+    parameters on ``design``'s arm, reference and settings (payload, rounding, searches).
+
+    None when ``design`` is that design (the paper's own, or the paper's gains in other
+    experiments: the runs would be its own again).
+    """
+    paper = load_design(design.source, arm=design.model, reference=design.trajectory)
+    reference = replace(paper, settings=design.settings)  # on your arm, with your reference
+    if is_papers_design(design) or design_file_text(reference) == design_file_text(design):
+        return None
+    return reference
 
 
 def load_design_file(path, experiments="paper_experiments", **options) -> Design:

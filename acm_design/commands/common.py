@@ -9,7 +9,10 @@ import numpy as np
 
 from acm_design.errors import InputError
 from acm_design.files import (
+    check_distinct,
+    check_output_file,
     dumps,
+    write_text,
 )
 from acm_design.limits import check_number, number_list
 from acm_design.model.friction import FRICTION_MODES, FrictionMode, check_mode
@@ -294,3 +297,26 @@ def save_plot(path, size, draw, *data, **kwargs) -> None:
     fig = new_figure(size)
     styled(draw)(*data, fig, **kwargs)
     save_figure(fig, path)
+
+
+def save_design_target(args, option: str = "--save-design"):
+    """The ``--save-design`` file, checked before any computation (a ``.toml`` that
+    ``--design`` reads back, not the design file read); None when not given."""
+    path = getattr(args, "save_design", None)
+    if path is None:
+        return None
+    target = check_output_file(path, option, ("toml",))
+    check_distinct({option: target}, inputs=[getattr(args, "design", None)])
+    return target
+
+
+def write_design(path, design, what: str, json: bool = False) -> None:
+    """Write ``design`` as a design file and say so in one line (``what`` it is; on stderr
+    with ``json``: stdout is the document)."""
+    from acm_design.analysis.design_files import design_file_text
+
+    write_text(path, design_file_text(design))
+    print(
+        f"design written to {path} ({what}; use it with --design {path})",
+        file=sys.stderr if json else sys.stdout,
+    )

@@ -9,11 +9,13 @@ from acm_design.commands.common import (
     design_options,
     method_list,
     print_json,
+    save_design_target,
     save_plot,
     simulator_from_args,
     stderr_progress,
+    write_design,
 )
-from acm_design.errors import InputError
+from acm_design.errors import CheckFailed, InputError
 from acm_design.files import (
     IMAGE_FORMATS,
     check_distinct,
@@ -26,9 +28,11 @@ from acm_design.files import (
 def cmd_sweep(args) -> int:
     """``acm-design sweep NAME=START:STOP:N ...``: the design analysed and simulated on a grid."""
     from acm_design.outputs.sweep import format_sweep, plot_sweep
-    from acm_design.studies.sweep import parse_range, sweep
+    from acm_design.studies.sweep import BEST_POINT, best_point, parse_range, point_design, sweep
 
     plot_path = None if args.plot is None else check_output_file(args.plot, "--plot", IMAGE_FORMATS)
+    save = save_design_target(args)
+    check_distinct({"--plot": plot_path, "--save-design": save})
     ranges = dict(parse_range(text, args.log) for text in args.ranges)
     if len(ranges) != len(args.ranges):
         raise InputError("sweep: a parameter is named twice")
@@ -37,13 +41,26 @@ def cmd_sweep(args) -> int:
         if name in base:
             raise InputError(f"sweep {name}: also given as an option or in the design file")
     sim = simulator_from_args(args, progress=stderr_progress)
-    result = sweep(sim, ranges, args.experiment, base)
+    result = sweep(sim, ranges, args.experiment)  # around the design of the options
     if plot_path:
         save_plot(plot_path, (11, 4), plot_sweep, result)
+    best = best_point(result)
     if args.json:
         print_json(result.to_json())
     else:
         print(format_sweep(result))
+    if save is not None:
+        out = sys.stderr if args.json else sys.stdout  # --json: stdout is the document
+        if best is None:
+            sys.stdout.flush()
+            raise CheckFailed(
+                f"sweep: no grid point passes every check with a stable run; no design written "
+                f"to {save}"
+            )
+        values = ", ".join(f"{k} = {v:g}" for k, v in best["values"].items())
+        print(f"best point ({BEST_POINT}): {values}, max P_e {best['max_pe']:.4g} mm", file=out)
+        design = point_design(sim, best["values"])
+        write_design(save, design, f"the best point, {values}", args.json)
     return 0
 
 
@@ -56,9 +73,8 @@ def cmd_explore(args) -> int:
         if args.snapshot is None
         else check_output_file(args.snapshot, "--snapshot", IMAGE_FORMATS)
     )
-    save = (
-        None if args.save_design is None else check_output_file(args.save_design, "--save-design")
-    )
+    save = save_design_target(args)
+    at_exit = save is not None  # given: the window also writes the sliders' design as it closes
     if snapshot is None:  # the window's targets, checked before anything runs
         export_dir = check_output_dir(args.export_dir, "--export-dir")
         save = save or check_output_file("explore_design.toml", "save design (explore_design.toml)")
@@ -97,10 +113,10 @@ def cmd_explore(args) -> int:
             f"--delay-mode = {args.delay_mode!r}: environment {env.name} has no delay (the "
             "snapshot would not use it)"
         )
-    explorer = Explorer(sim, environment, base=base, methods=methods, delay_mode=args.delay_mode)
+    explorer = Explorer(sim, environment, methods=methods, delay_mode=args.delay_mode)
     state = explorer.set(**changes) if changes else explorer.state
     if snapshot is None:
-        return _explore_window(pyplot, explorer, save, export_dir)
+        return _explore_window(pyplot, explorer, save, export_dir, at_exit)
     from acm_design.outputs.explorer_window import SIZE, ExplorerWindow
     from acm_design.outputs.plots import new_figure, save_figure
 
@@ -108,7 +124,7 @@ def cmd_explore(args) -> int:
     ExplorerWindow(explorer, fig)
     save_figure(fig, snapshot, tight=False)
     if save is not None:
-        write_text(save, explorer.design_file())
+        write_design(save, state.design, "the explorer's design")
     m = state.metrics
     summary = ", ".join(
         f"{k} max P_e {v.max_pe:.4g} mm" if v is not None else f"{k} unstable" for k, v in m.items()
@@ -147,8 +163,9 @@ def _interactive_pyplot():
     return plt
 
 
-def _explore_window(plt, explorer, save, export_dir) -> int:
-    """Open the window; save design / export C go to ``save`` / ``export_dir``."""
+def _explore_window(plt, explorer, save, export_dir, at_exit: bool = False) -> int:
+    """Open the window; save design / export C go to ``save`` / ``export_dir``; with
+    ``at_exit`` (``--save-design`` given) the sliders' design is written when it closes."""
     from acm_design.outputs.explorer_window import SIZE, ExplorerWindow
     from acm_design.outputs.plots import DPI
 
@@ -175,4 +192,6 @@ def _explore_window(plt, explorer, save, export_dir) -> int:
     window = ExplorerWindow(explorer, fig, on_save=on_save, on_export=on_export, show_timing=True)
     fig._acm_design_window = window  # widgets are held weakly: keep them alive with the figure
     plt.show()
+    if at_exit:  # the sliders as the window closed
+        write_design(save, explorer.state.design, "the sliders' design as the window closed")
     return 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from dataclasses import replace
 
 import numpy as np
 
@@ -12,7 +13,9 @@ from acm_design.commands.common import (
     format_matrix,
     parse_floats,
     print_json,
+    save_design_target,
     stderr_progress,
+    write_design,
 )
 from acm_design.errors import CheckFailed, InputError
 from acm_design.limits import check_entries, check_number
@@ -123,6 +126,7 @@ def cmd_analyze(args) -> int:
     from acm_design.analysis import analyze, format_text
     from acm_design.analysis.checks_text import format_stages
 
+    save = save_design_target(args)  # checked before the analysis runs
     design = design_from_args(args)
     kappa = getattr(args, "max_condition", None)
     if kappa is not None and not args.optimize_q:
@@ -158,9 +162,19 @@ def cmd_analyze(args) -> int:
             from acm_design.outputs.tighten_study import format_tighten
 
             print(format_tighten(tight))
+    if save is not None and result.passed:
+        if tight is None:
+            write_design(save, design, "the design analysed", args.json)
+        else:
+            q = np.array(tight.optimization["Q_optimal"])  # exact floats (tolist, back)
+            best = replace(design, adaptive=replace(design.adaptive, Q=q))
+            what = f"the design with the optimised Q ({args.optimize_q})"
+            write_design(save, best, what, args.json)
     if not result.passed:  # the whole table is out; then one line and exit 1
         sys.stdout.flush()
-        raise CheckFailed(result.failure())
+        raise CheckFailed(
+            result.failure() + ("" if save is None else f"; no design written to {save}")
+        )
     return 0
 
 

@@ -279,7 +279,9 @@ def _recorded_envelope(row) -> dict | None:
 
 def cmd_table(args) -> int:
     """``acm-design table``: all twelve experiments beside the paper's Table 2."""
-    from acm_design.outputs.table import format_table
+    from acm_design.analysis.design_files import is_papers_design, papers_design_beside
+    from acm_design.outputs.table import design_text, format_table
+    from acm_design.studies.report_sections import design_section, figures_of
     from acm_design.studies.table import method_ratios, table_rows
 
     sim = simulator_from_args(args, progress=stderr_progress)
@@ -297,6 +299,12 @@ def cmd_table(args) -> int:
         suite = replace(suite, table2={})
     rows = table_rows(suite, results)
     ratios = method_ratios(rows, suite.proposed, suite.baseline)
+    papers = is_papers_design(sim.design)  # else: your design, beside the paper's design
+    reference = None if papers else papers_design_beside(sim.design)
+    beside = None
+    if reference is not None:
+        ref = sim.variant(design=reference)
+        beside = {exp.name: figures_of(ref.run(exp, **sampling)) for exp in experiments}
     if args.json:
         print_json(
             {
@@ -308,6 +316,8 @@ def cmd_table(args) -> int:
                 "step": sim.settings.step,
                 "horizon": sim.settings.horizon,
                 "design_set": sim.design.adaptive.name,
+                "design": design_section(sim.design, papers),
+                "papers_design": beside,
                 "friction": results[0].friction
                 if results
                 else {"mode": sim.settings.friction, "v_s": sim.settings.friction_vs},
@@ -332,7 +342,10 @@ def cmd_table(args) -> int:
             f"design set {sim.design.adaptive.name}"
             + ("" if s.friction == "none" else f"; friction {s.friction} in the true arm")
         )
-        print(format_table(rows, ratios, suite.proposed, suite.baseline))
+        if not papers:
+            whose = "your design" if beside is not None else "the paper's gains and parameters"
+            print(f"{whose}: {design_text(sim.design)}")
+        print(format_table(rows, ratios, suite.proposed, suite.baseline, beside, papers))
     return 0
 
 

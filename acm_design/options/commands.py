@@ -24,6 +24,13 @@ EXPERIMENT = Option("experiment", "--experiment", "text", "METHOD/ENV of the exp
 ENVIRONMENT = Option("environment", "--environment", "text", "environment of the experiments file")
 #: the folder a command writes
 OUT = Option("out", "--out", "text", "folder to write")
+#: a design a command arrives at, written as a design file (``--design FILE`` reads it back)
+SAVE_DESIGN = Option(
+    "save_design",
+    "--save-design",
+    "text",
+    "write the design as a design file (TOML) that --design FILE reads back",
+)
 
 #: declared once: its choices are also OPTIMIZE_Q.choices where the code needs them
 OPTIMIZE_Q = Option(
@@ -72,6 +79,10 @@ ANALYZE_OPTIONS = (
             why="kappa(Q) = lambda_M/lambda_m bound of the Q searched",
             where="`analyze --max-condition`",
         ),
+    ),
+    SAVE_DESIGN.but(
+        help="write the design analysed as a design file (TOML) for --design FILE; with "
+        "--optimize-Q, the design with the optimised Q"
     ),
     JSON,
 )
@@ -209,12 +220,10 @@ EXPLORE_OPTIONS = (
         "text",
         "no window: write the explorer's figure (png, pdf or svg) and exit",
     ),
-    Option(
-        "save_design",
-        "--save-design",
-        "text",
-        "write the design as a design file (TOML); in the window, where 'save design' "
-        "writes (default explore_design.toml)",
+    SAVE_DESIGN.but(
+        help="write the design as a design file (TOML) for --design FILE: the snapshot's; in "
+        "the window, where 'save design' writes (default explore_design.toml) and, when "
+        "given, the sliders' design as the window closes"
     ),
     Option(
         "export_dir",
@@ -229,6 +238,10 @@ EXPLORE_OPTIONS = (
 SWEEP_OPTIONS = (
     EXPERIMENT.but(help="METHOD/ENV simulated (default %(default)s)", default="ACM/L"),
     Option("log", "--log", "flag", "log-spaced values"),
+    SAVE_DESIGN.but(
+        help="write the best grid point as a design file (TOML) for --design FILE: the "
+        "smallest max P_e among the points that pass every check with a stable run"
+    ),
 )
 
 #: ``rate-sweep``'s own options

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from acm_design.analysis.design import load_design_options
-from acm_design.analysis.design_files import design_file_text, merged_options
+from acm_design.analysis.design_files import design_file_text, merged_options, options_over
 from acm_design.analysis.environments import UncertaintyStore
 from acm_design.analysis.experiments_file import current_name
 from acm_design.errors import InputError
@@ -131,11 +131,13 @@ class Explorer:
     Parameters
     ----------
     simulator : Simulator
-        Experiments file, model, settings (its design is the starting point).
+        Experiments file, model, settings, and the starting design: its design.
     environment : str, optional
         The environment simulated (default: the payload one, the paper's L).
     base : dict, optional
-        Design options of the starting design (command line, design file);
+        Design options applied over the simulator's design to start from
+        (:func:`~acm_design.analysis.design_files.options_over`: one that
+        contradicts a value the simulator's design sets is refused in one line);
         :meth:`set` changes are applied on top of them.
     methods : sequence of str, optional
         Methods compared (default: the proposed one and its baseline).
@@ -144,8 +146,8 @@ class Explorer:
 
     Examples
     --------
-    >>> ex = Explorer(Simulator())                        # doctest: +SKIP
-    >>> ex.set(gamma=50).metrics["ACM"].max_pe            # doctest: +SKIP
+    >>> ex = Explorer(Simulator(design=load_design(eps=0.05)))   # doctest: +SKIP
+    >>> ex.set(gamma=50).metrics["ACM"].max_pe                   # doctest: +SKIP
     """
 
     def __init__(
@@ -158,7 +160,9 @@ class Explorer:
     ):
         self.sim = simulator
         suite = simulator.suite
-        self.base = dict(base or {})  # the starting design's options, kept under every change
+        # the starting design's options (the simulator's design, base= over it), kept under
+        # every change
+        self.base = options_over(simulator.design, base, "Explorer")
         self.start = dict(self.base)
         methods = list(methods or (suite.proposed, suite.baseline))
         self.methods = tuple(dict.fromkeys(suite.check_methods(methods)))

@@ -64,7 +64,7 @@ from acm_design.model.dynamics import build_functions
 from acm_design.model.trajectory_limits import joint_names, prismatic_joints
 from acm_design.outputs.export_c_example import example_source, readme
 from acm_design.outputs.export_c_folder import SCHEMA, check_out, install
-from acm_design.outputs.export_c_plan import ExportPlan, plan_export
+from acm_design.outputs.export_c_plan import ExportPlan, check_one_design, plan_export
 from acm_design.outputs.export_c_sources import (
     CField,
     CLayout,
@@ -469,7 +469,8 @@ def export_c(
     method : str
         A method of the experiments file (``ACM``, ``CTM``, ``PID``, ``SL``).
     design : Design, optional
-        Gains and design parameters (default: the paper's); ignored with ``simulator``.
+        Gains and design parameters (default: the paper's; with ``simulator``: its design,
+        and another one given here is refused).
     rate_hz : float
         Sampling rate [Hz]; its period must be a whole multiple of h (0.5 ms: 2000/k Hz).
     discretization : {"euler", "rk4"}
@@ -502,6 +503,7 @@ def export_c(
         stable, unless ``allow_unstable``; then the verdict is in ``export.json``.
     """
     out = check_out(out_dir, force)
+    check_one_design(design, simulator)
     sim = simulator or Simulator(design=design, compile=False)
     files, manifest = export_sources(
         method,

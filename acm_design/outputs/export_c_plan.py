@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from acm_design.analysis.design_files import design_file_text
 from acm_design.controllers.discrete import DISCRETIZATIONS, TRAJECTORY_MODES
 from acm_design.controllers.hardware import Hardware, initial_io
 from acm_design.errors import InputError
@@ -172,6 +173,7 @@ def plan_export(
         rate or prefix, or an environment with a computational delay.
     """
     check_modes(discretization, trajectory)
+    check_one_design(design, simulator)
     step = simulator.settings.step if simulator is not None else SimSettings().step
     T, M = check_rate(rate_hz, step)
     if prefix is not None:
@@ -195,6 +197,18 @@ def plan_export(
         trajectory=trajectory,
         hardware=hardware or Hardware(),
     )
+
+
+def check_one_design(design, simulator) -> None:
+    """``design=`` and ``simulator=`` name the same design, or only one is given (one line:
+    the simulator's design would be exported, the other ignored)."""
+    if design is None or simulator is None:
+        return
+    if design_file_text(design) != design_file_text(simulator.design):
+        raise InputError(
+            "export: design= differs from the design of simulator=; give one of them "
+            "(simulator.variant(design=...) exports that design with the simulator's settings)"
+        )
 
 
 def check_modes(discretization: str, trajectory: str) -> None:

@@ -47,7 +47,7 @@ from acm_design.controllers.hardware import with_hardware
 from acm_design.errors import InputError
 from acm_design.files import check_output_file, write_bytes
 from acm_design.outputs.export_c import c_layout, closed_loop, export_sources, json_lines
-from acm_design.outputs.export_c_plan import plan_export
+from acm_design.outputs.export_c_plan import check_one_design, plan_export
 from acm_design.outputs.export_fmu_sources import fmi2_source, fmu_variables
 from acm_design.outputs.export_fmu_xml import model_description
 from acm_design.simulation.simulate import Simulator
@@ -159,6 +159,7 @@ def export_fmu(
         The sampled-data closed loop is not stable (as ``export-c``).
     """
     out = _check_out(out_file, force)
+    check_one_design(design, simulator)
     sim = simulator or Simulator(design=design, compile=False)
     plan = plan_export(
         method, design, rate_hz, discretization, "embedded", prefix, environment, sim, hardware

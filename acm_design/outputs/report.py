@@ -131,14 +131,18 @@ import os
 import platform
 import shutil
 import time
+from dataclasses import fields
 from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
 
 from acm_design.analysis.design import Design
+from acm_design.analysis.design_files import design_overrides
+from acm_design.analysis.experiments_file import read_experiments
 from acm_design.errors import InputError
 from acm_design.files import check_output_dir, dumps, write_text
+from acm_design.options import DESIGN_SOURCES
 from acm_design.outputs.export_c_ctypes import exported_controller
 from acm_design.outputs.report_figures import draw_figures
 from acm_design.outputs.report_install import (
@@ -150,6 +154,7 @@ from acm_design.outputs.report_install import (
     signals_held,
 )
 from acm_design.outputs.report_text import build_document
+from acm_design.simulation.runspec import SimSettings
 from acm_design.studies.report_results import compute_results
 
 SCHEMA = "acm-design-report/4"
@@ -182,7 +187,7 @@ def write_report(
     out,
     formats=FORMATS,
     progress=None,
-    command: str = "",
+    command: str | None = None,
     settings=None,
     scaling: bool = False,
 ) -> dict:
@@ -194,12 +199,19 @@ def write_report(
     folder behind.
 
     ``settings`` (:class:`~acm_design.simulation.runspec.SimSettings`) sets the
-    true arm's friction (default: none, the paper's model); ``scaling``
-    (``--joint-scaling``) adds the joint-scaling study's runs to its counts.
+    true arm's friction (default: none, the paper's model); its other fields must
+    keep their defaults (the report's studies run at Section 4's step and horizon:
+    another value is refused, not ignored).  ``scaling`` (``--joint-scaling``)
+    adds the joint-scaling study's runs to its counts.  ``command`` is what the
+    report records as the command that made it (``acm-design report ...``);
+    None (a call from Python) records the call, :func:`api_call`.
 
     Returns the results dict as written to ``results.json``, plus ``"run"``:
     the contents of ``run.json`` (date, timings, wall time, cache use).
     """
+    check_report_settings(settings)
+    if command is None:
+        command = api_call(design, out, formats, settings, scaling)
     out = prepare_out(out)
     wall = time.perf_counter()
     report, runs = compute_results(design, progress, settings, scaling, exported_controller)
@@ -238,6 +250,39 @@ def write_report(
         raise
     results["run"] = run
     return results
+
+
+def check_report_settings(settings) -> None:
+    """Only the friction fields of ``settings`` may differ from the defaults (one line)."""
+    if settings is None:
+        return
+    default = SimSettings(friction=settings.friction, friction_vs=settings.friction_vs)
+    for f in fields(SimSettings):
+        if getattr(settings, f.name) != getattr(default, f.name):
+            raise InputError(
+                f"write_report: settings.{f.name} = {getattr(settings, f.name)!r}: the report "
+                f"runs its studies at the default {f.name} ({getattr(default, f.name)!r}); "
+                "only the friction settings are used (the others would be ignored)"
+            )
+
+
+def api_call(design: Design, out, formats=FORMATS, settings=None, scaling=False) -> str:
+    """The Python call that makes this report, as the report records it (``Command``):
+    ``acm_design.write_report(acm_design.load_design(gamma=40.0), 'my-report')``."""
+    options = design_overrides(design)
+    source = Path(design.source)
+    paper = read_experiments(DESIGN_SOURCES[0].default)[1]  # the default experiments file
+    args = [] if source.resolve() == Path(paper).resolve() else [repr(str(source))]
+    args += [f"{k}={v!r}" for k, v in options.items()]
+    call = [f"acm_design.load_design({', '.join(args)})", repr(str(out))]
+    if tuple(formats) != FORMATS:
+        call.append(f"formats={tuple(formats)!r}")
+    if settings is not None and settings.friction != "none":
+        vs = "" if settings.friction_vs is None else f", friction_vs={settings.friction_vs!r}"
+        call.append(f"settings=SimSettings(friction={settings.friction!r}{vs})")
+    if scaling:
+        call.append("scaling=True")
+    return f"acm_design.write_report({', '.join(call)})"
 
 
 def environment_section(command: str, runs: dict) -> dict:

@@ -301,3 +301,37 @@ def _dist(d, unit: str) -> str:
     if kind in ("uniform", "log-uniform"):
         return f"{num(d.get('low'))}-{num(d.get('high'))} {unit} ({kind})"
     return f"{num(d.get('mean'))} +- {num(d.get('std'))} {unit} ({kind})"
+
+
+def sensitivity_section(doc, r):
+    """The proposed method's rows with each design set of Table 1, your design's own first."""
+    doc.heading("Sensitivity")
+    body = []
+    for name, ds in r["sensitivity"].items():
+        for exp, f in ds["runs"].items():
+            body.append(
+                [
+                    f"{exp} ({name})",
+                    num(ds["eps"]),
+                    num(ds["leakage"]),
+                    num(ds["L"]) if isinstance(ds["L"], (int, float)) else ds["L"],
+                    run_status(f),
+                    num(f["max_pe"]),
+                    num(f["pe_1"]),
+                    num(f["pe_2"]),
+                ]
+            )
+    p = r["roles"]["proposed"]
+    yours = "yours" in r["sensitivity"]
+    gains = "the paper's gains" if r["design"].get("is_papers_design", True) else "your gains"
+    doc.table(
+        ["experiment (design set)", "eps", "lambda", "L", "status", "max P_e", "P_e(1)", "P_e(2)"],
+        body,
+        caption=(
+            f"Table 2's {p} rows with your design's eps, lambda, L (yours) and the three "
+            f"design sets of Table 1 (*, +, #), {gains} and Q kept"
+            if yours
+            else f"Table 2's {p} rows for the three design sets of Table 1 (*, +, #), {gains} "
+            "and Q kept"
+        ),
+    )

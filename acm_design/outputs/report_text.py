@@ -31,6 +31,7 @@ from acm_design.outputs.report_studies import (
     headline_yours,
     implementation_section,
     robustness_section,
+    sensitivity_section,
     table_yours,
 )
 from acm_design.studies.claims import claim
@@ -57,7 +58,7 @@ def build_document(r: dict, figures: dict) -> Document:
     if r.get("realism"):  # what actuators and sensors do to the design
         realism_section(doc, r["realism"])
     robustness_section(doc, r, figures)
-    _sensitivity(doc, r)
+    sensitivity_section(doc, r)
     if r.get("interpretations"):  # the paper's design: which reading of the paper fits
         interpretation_section(doc, r, figures)
         delay_section(doc, r, figures)
@@ -70,6 +71,11 @@ def build_document(r: dict, figures: dict) -> Document:
 def _papers(r) -> bool:
     """The experiments file's own design (False: the user's, shown beside the paper's design)."""
     return r["design"].get("is_papers_design", True)
+
+
+def _api(env) -> bool:
+    """The report was made by a Python call (its ``command`` is the call)."""
+    return env["command"].startswith("acm_design.")
 
 
 def _verdict(ok: bool) -> str:
@@ -452,30 +458,6 @@ def _friction_text(s) -> str:
     )
 
 
-def _sensitivity(doc, r):
-    doc.heading("Sensitivity")
-    body = []
-    for name, ds in r["sensitivity"].items():
-        for exp, f in ds["runs"].items():
-            body.append(
-                [
-                    f"{exp} ({name})",
-                    num(ds["eps"]),
-                    num(ds["leakage"]),
-                    num(ds["L"]),
-                    run_status(f),
-                    num(f["max_pe"]),
-                    num(f["pe_1"]),
-                    num(f["pe_2"]),
-                ]
-            )
-    doc.table(
-        ["experiment (design set)", "eps", "lambda", "L", "status", "max P_e", "P_e(1)", "P_e(2)"],
-        body,
-        caption="Table 2's ACM rows for the three design sets of Table 1 (*, +, #)",
-    )
-
-
 def _deviations(doc, r):
 
     doc.heading("Assumptions and deviations")
@@ -560,7 +542,7 @@ def _reproducibility(doc, r):
     doc.heading("Reproducibility")
     doc.bullets(
         [
-            f"Command: `{env['command']}`",
+            ("Made through the Python API: " if _api(env) else "Command: ") + f"`{env['command']}`",
             f"Platform: {env['platform']}",
             "Versions: " + ", ".join(f"{k} {v}" for k, v in env["versions"].items()),
             "Closed loop: "

@@ -14,22 +14,75 @@ def _cell(value, fmt="{:.4g}") -> str:
     return fmt.format(value)
 
 
-def format_table(rows: list[dict], ratios: dict, proposed: str, baseline: str) -> str:
-    """Aligned text of the reproduced Table 2 (without the paper's columns when no row has
-    a paper value: another arm or task than the paper's)."""
+def design_text(design) -> str:
+    """One line of a design's gains and design parameters (what a table of it is of)."""
+    g, a = design.gains.describe(), design.adaptive.describe()
+    return (
+        f"Kp = {g['Kp']}, Kv = {g['Kv']}, alpha = {g['filter_pole (alpha)']:g}, "
+        f"beta = {g['beta']:g}, gamma = {g['gamma']:g}; eps = {a['eps']:g}, "
+        f"lambda = {a['leakage (lambda)']:g}, L = {a['L']}, Q = {a['Q']}, "
+        f"theta0 = {', '.join(f'{x:g}' for x in a['theta0'])}"
+    )
+
+
+def format_table(
+    rows: list[dict],
+    ratios: dict,
+    proposed: str,
+    baseline: str,
+    papers_design: dict | None = None,
+    is_papers: bool = True,
+) -> str:
+    """Aligned text of the reproduced Table 2.
+
+    The paper's columns only for the paper's design (and where a row has a paper
+    value: not on another arm or task than the paper's).  Your design
+    (``is_papers`` False) is set beside ``papers_design`` (experiment -> figures of
+    the paper's design on the same runs), never beside the paper's published numbers.
+    """
     width = max([11, *(len(r["experiment"]) + 1 for r in rows)])
-    papers = any(r.get(f"paper_{key}") is not None for r in rows for key, _, _ in FIGURES)
-    columns = [(name, "paper", "ratio") for name in ("max P_e", "P_e(1)", "P_e(2)")]
+    papers = is_papers and any(
+        r.get(f"paper_{key}") is not None for r in rows for key, _, _ in FIGURES
+    )
+    beside = None if is_papers else papers_design
+    if beside is not None:  # the paper's design's figures in the paper columns, and ratios
+        rows = [
+            {
+                **r,
+                **{f"paper_{k}": beside[r["experiment"]][k] for k, _, _ in FIGURES},
+                **{
+                    f"ratio_{k}": None
+                    if r[k] is None or not beside[r["experiment"]][k]
+                    else r[k] / beside[r["experiment"]][k]
+                    for k, _, _ in FIGURES
+                },
+            }
+            for r in rows
+        ]
+    compared = papers or beside is not None
+    other = "paper's" if beside is not None else "paper"
+    columns = [(name, other, "ratio") for name in ("max P_e", "P_e(1)", "P_e(2)")]
     head = f"{'experiment':{width}s} " + " ".join(
-        f"{ours:>10s} {paper:>9s} {ratio:>7s}" if papers else f"{ours:>10s}"
+        f"{ours:>10s} {paper:>9s} {ratio:>7s}" if compared else f"{ours:>10s}"
         for ours, paper, ratio in columns
     )
-    title = (
-        "Table 2 reproduced: position errors of the hand [mm] (ours, paper, ours/paper)"
-        if papers
-        else "Position errors of the hand [mm] (the experiments file's Table 2 is of its own arm "
-        "and reference, not of these: no paper columns)"
-    )
+    if papers:
+        title = "Table 2 reproduced: position errors of the hand [mm] (ours, paper, ours/paper)"
+    elif beside is not None:
+        title = (
+            "Your design: position errors of the hand [mm] beside the paper's design on the same "
+            "runs (yours, the paper's design, yours/paper's); the paper's Table 2 is of its design"
+        )
+    elif not is_papers:
+        title = (
+            "Position errors of the hand [mm] of the paper's gains and design parameters in "
+            "other experiments (payload, rounding): the paper's Table 2 does not apply"
+        )
+    else:
+        title = (
+            "Position errors of the hand [mm] (the experiments file's Table 2 is of its own arm "
+            "and reference, not of these: no paper columns)"
+        )
     lines = [title, head]
     for r in rows:
         if r["max_pe"] is None:
@@ -38,7 +91,7 @@ def format_table(rows: list[dict], ratios: dict, proposed: str, baseline: str) -
         cells = []
         for key, _, _ in FIGURES:
             cells.append(_cell(r[key], "{:10.4g}"))
-            if papers:
+            if compared:
                 cells += [_cell(r[f"paper_{key}"], "{:9.4g}"), _cell(r[f"ratio_{key}"], "{:7.3g}")]
         lines.append(f"{r['experiment']:{width}s} " + " ".join(cells))
     notes = sorted({n for r in rows for n in r.get("notes", [])})

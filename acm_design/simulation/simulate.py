@@ -390,11 +390,14 @@ class Simulator:
             Actuators and sensors of the sampled-data loop
             (:mod:`acm_design.simulation.realism`); they need ``sample_rate``.
         """
-        spec = (
-            experiment
-            if isinstance(experiment, RunSpec)
-            else self.spec(experiment, adaptive, delay_mode, step, design, friction)
-        )
+        options = {
+            "adaptive": adaptive,
+            "delay_mode": delay_mode,
+            "step": step,
+            "design": design,
+            "friction": friction,
+        }
+        spec = self._spec_of(experiment, options)
         sampling = self._sampling(spec, sample_rate, discretization)
         if realism is not None and realism.active and sample_rate is None:
             raise InputError(
@@ -406,6 +409,20 @@ class Simulator:
                 spec, self.trajectory, *sampling, self.toolchain, self._progress, realism
             )
         return execute(spec, self._artifact)
+
+    def _spec_of(self, experiment, options: dict) -> RunSpec:
+        """The run spec of an experiment with :meth:`spec`'s ``options``, or a ready spec
+        (which holds them already: an option given beside it is refused, not ignored)."""
+        if not isinstance(experiment, RunSpec):
+            return self.spec(experiment, **options)
+        given = sorted(k for k, v in options.items() if v is not None)
+        if given:
+            raise ValueError(
+                f"{experiment.name}: a RunSpec holds its design, step, delay mode and "
+                f"friction; {', '.join(given)} given beside it would be ignored (build the spec "
+                "with them: Simulator.spec)"
+            )
+        return experiment
 
     def _sampling(self, spec: RunSpec, sample_rate, discretization: str):
         """``(rate [Hz], discretization)`` of a sampled-data run of ``spec``; None: continuous."""
@@ -432,7 +449,7 @@ class Simulator:
         can start before the run.  Arguments as :meth:`run`'s (``options``:
         :meth:`spec`'s).
         """
-        spec = experiment if isinstance(experiment, RunSpec) else self.spec(experiment, **options)
+        spec = self._spec_of(experiment, options)
         sampling = self._sampling(spec, sample_rate, discretization)
         if sampling is not None:
             rate, disc = sampling
@@ -451,7 +468,7 @@ class Simulator:
         """:meth:`run` and its stability verdict with a margin
         (:func:`~acm_design.simulation.verdict.judge`: the run beside a twin whose
         true arm is perturbed by 1e-9).  ``options`` are :meth:`spec`'s."""
-        spec = experiment if isinstance(experiment, RunSpec) else self.spec(experiment, **options)
+        spec = self._spec_of(experiment, options)
         return judge(
             lambda s: self.run(
                 s, sample_rate=sample_rate, discretization=discretization, realism=realism

@@ -21,8 +21,8 @@ from functools import partial
 import numpy as np
 
 from acm_design.analysis import analyze
-from acm_design.analysis.design import Design, load_design
-from acm_design.analysis.design_files import design_file_text, is_papers_design
+from acm_design.analysis.design import Design, load_design, matrix_text
+from acm_design.analysis.design_files import is_papers_design, papers_design_beside
 from acm_design.analysis.environments import UncertaintyStore
 from acm_design.errors import CheckFailed
 from acm_design.files import JsonDocument
@@ -398,9 +398,8 @@ def _papers_design_runs(sim: Simulator, design: Design, papers: bool, say) -> di
     The paper's gains and design parameters with your experiments' settings
     (payload, rounding); None for the paper's own design or one that equals it.
     """
-    paper = load_design(design.source, arm=design.model, reference=design.trajectory)
-    reference = replace(paper, settings=design.settings)  # on your arm, with your reference
-    if papers or design_file_text(reference) == design_file_text(design):
+    reference = None if papers else papers_design_beside(design)
+    if reference is None:
         return None
     say("the paper's design, for comparison")  # your design beside it, same experiments
     ref = sim.variant(design=reference)
@@ -431,23 +430,45 @@ def _delay_modes(sim: Simulator, roles: Roles, say):
 def _sensitivity(sim: Simulator, design: Design, roles: Roles, say) -> dict:
     """The proposed method's runs with each design set of Table 1 (the ``sensitivity`` section).
 
-    The design's own Q and theta_0 are kept; eps, lambda and L are the set's.
+    The design's own gains, Q and theta_0 are kept; eps, lambda and L are the set's.
+    A design whose eps, lambda and L are none of the sets' comes first, as ``yours``
+    (its own values), so that the table starts from the design the report is of.
     """
     say("design-set sensitivity")
+    sets = {name: load_design(design.source, design_set=name).adaptive for name in DESIGN_SETS}
+    own = design.adaptive
+    if not any(_same_set(own, a) for a in sets.values()):
+        sets = {YOURS: own, **sets}
     sensitivity = {}
-    for name in DESIGN_SETS:
-        a = load_design(design.source, design_set=name).adaptive
-        a = replace(a, Q=design.adaptive.Q, theta0=design.adaptive.theta0)
+    for name, a in sets.items():
+        a = replace(a, Q=own.Q, theta0=own.theta0)
         sensitivity[name] = {
             "eps": a.eps,
             "leakage": a.leakage,
-            "L": float(np.diag(a.L)[0]),
+            "L": _gain_value(a.L),
             "runs": {
                 e.name: figures_of(sim.run(e, adaptive=a))
                 for e in sim.suite.experiments([roles.proposed])
             },
         }
     return sensitivity
+
+
+#: the sensitivity row of a design whose eps, lambda, L are none of Table 1's sets
+YOURS = "yours"
+
+
+def _same_set(a, b) -> bool:
+    """The same eps, lambda and L (a design set of Table 1, with any gains and Q)."""
+    return a.eps == b.eps and a.leakage == b.leakage and np.array_equal(a.L, b.L)
+
+
+def _gain_value(L):
+    """L as the report shows it: a number for L = l I, else its text (``diag(...)``)."""
+    d = np.diag(L)
+    if np.array_equal(L, d[0] * np.eye(len(d))):
+        return float(d[0])
+    return matrix_text(L)
 
 
 def _what_if(sim: Simulator, design: Design, roles: Roles, say) -> list:

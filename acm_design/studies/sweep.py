@@ -20,7 +20,7 @@ import numpy as np
 
 from acm_design.analysis.checks import analyze
 from acm_design.analysis.design import OVERRIDES, load_design_options
-from acm_design.analysis.design_files import merged_options
+from acm_design.analysis.design_files import merged_options, options_over
 from acm_design.analysis.environments import UncertaintyStore
 from acm_design.analysis.experiments_file import current_name
 from acm_design.errors import InputError
@@ -107,14 +107,17 @@ def sweep(sim, ranges: dict, experiment: str, base: dict | None = None) -> Sweep
     Parameters
     ----------
     sim : Simulator
-        For the experiments file, the model, the settings.
+        For the experiments file, the model, the settings, and the design swept
+        around: every field the sweep does not vary keeps its value.
     ranges : dict of str to ndarray
-        The swept parameters and their values.
+        The swept parameters and their values (they replace the simulator
+        design's).
     experiment : str
         ``METHOD/ENV`` simulated at every point.
     base : dict, optional
-        The other design options, fixed (as given on the command line / in a
-        design file; ``design_set`` among them).
+        Design options applied over the simulator's design, fixed
+        (:func:`~acm_design.analysis.design_files.options_over`: one that
+        contradicts the simulator's design, or is also swept, is refused).
 
     Returns
     -------
@@ -125,13 +128,17 @@ def sweep(sim, ranges: dict, experiment: str, base: dict | None = None) -> Sweep
     if points > MAX_POINTS:
         raise InputError(f"sweep: {points} grid points, more than {MAX_POINTS}")
     sim.suite.get(experiment)  # a known experiment, or one line
+    twice = sorted(set(ranges) & set(base or {}))
+    if twice:
+        raise InputError(f"sweep {twice[0]}: both swept and in base= (give it once)")
+    fixed = options_over(sim.design, base, "sweep")
     store = UncertaintyStore()
     rows = []
     for combo in itertools.product(*ranges.values()):
         values = {
             k: (int(v) if k in WHOLE else float(v)) for k, v in zip(ranges, combo, strict=True)
         }
-        design = load_design_options(sim.design.source, merged_options(base or {}, values))
+        design = point_design(sim, values, fixed)
         a = analyze(design, store=store)
         row = _analysis_row(values, a)
         row.update(_simulated_figures(sim, experiment, design, a))
@@ -142,6 +149,24 @@ def sweep(sim, ranges: dict, experiment: str, base: dict | None = None) -> Sweep
         friction=sim.settings.friction,
         rows=rows,
     )
+
+
+def point_design(sim, values: dict, fixed: dict | None = None):
+    """The design of one grid point: ``values`` over ``fixed`` (default: the simulator's
+    design's own options, :func:`~acm_design.analysis.design_files.options_over`)."""
+    fixed = options_over(sim.design, None, "sweep") if fixed is None else fixed
+    return load_design_options(sim.design.source, merged_options(fixed, values))
+
+
+#: how a sweep's best point is chosen (``sweep --save-design``), as its output states it
+BEST_POINT = "the smallest max P_e among the points that pass every check with a stable run"
+
+
+def best_point(data: Sweep) -> dict | None:
+    """The grid point of :data:`BEST_POINT` (the first of equals), or None when no point
+    passes every check with a stable run."""
+    good = [r for r in data.rows if r["passed"] and r["max_pe"] is not None]
+    return min(good, key=lambda r: r["max_pe"]) if good else None
 
 
 def _analysis_row(values: dict, a) -> dict:
