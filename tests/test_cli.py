@@ -101,6 +101,39 @@ def test_table_json(capsys):
     assert code == 0 and "unstable at t = " in out and "nan" not in out.lower()
 
 
+def test_table_of_a_custom_design_shows_it_beside_the_paper_s_design(capsys, tmp_path):
+    """table --design FILE: your figures beside the paper's design on the same runs, never
+    beside the paper's published Table 2; the header line names your design."""
+    from conftest import CUSTOM_DESIGN, custom_design_file
+
+    from acm_design.analysis.design import load_design
+    from acm_design.simulation.simulate import Simulator
+
+    mine = custom_design_file(tmp_path)
+    code, out, _ = run(capsys, "table", "--design", str(mine), "--json")
+    assert code == 0
+    data = json.loads(out)
+    assert data["design"]["is_papers_design"] is False
+    assert data["design"]["gains"]["gamma"] == 40.0 and data["design"]["adaptive"]["eps"] == 0.2
+    yours, papers = Simulator(design=load_design(**CUSTOM_DESIGN)), Simulator()
+    for row in data["rows"]:
+        name = row["experiment"]
+        assert row["max_pe"] == pytest.approx(yours.run(name).metrics.max_pe, rel=1e-12)
+        ref = data["papers_design"][name]["max_pe"]
+        assert ref == pytest.approx(papers.run(name).metrics.max_pe, rel=1e-12)
+    code, out, _ = run(capsys, "table", "--design", str(mine))
+    lines = out.splitlines()
+    assert lines[1].startswith("your design: Kp = diag(144, 100, 100), Kv = diag(24, 20, 20)")
+    assert "gamma = 40; eps = 0.2" in lines[1] and "Q = diag(2, 2, 2, 1, 1, 1, 1, 1, 1)" in lines[1]
+    assert "Table 2 reproduced" not in out and lines[2].startswith("Your design: position errors")
+    acm_l = next(line for line in lines if line.startswith("ACM/L "))
+    by_name = {r["experiment"]: r for r in data["rows"]}
+    ours, ref = by_name["ACM/L"]["max_pe"], data["papers_design"]["ACM/L"]["max_pe"]
+    assert acm_l.split()[1:4] == [f"{ours:.4g}", f"{ref:.4g}", f"{ours / ref:.3g}"]
+    published = by_name["ACM/L"]["paper_max_pe"]  # the paper's Table 2: not in the text
+    assert f"{published:.4g}" not in acm_l
+
+
 def test_table_of_every_method(capsys):
     code, out, _ = run(capsys, "table", "--methods", "acm,PID,sl", "--json")
     assert code == 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -81,3 +82,64 @@ def test_the_paper_s_design_is_recognised_and_a_design_file_loads_through_the_ap
     # the command line's merge rule: a Lambda replaces the file's kp/kv (not an error)
     assert np.allclose(load_design_file(path, Lambda=25.0).gains.kp, 625.0 * np.eye(3))
     assert np.array_equal(load_design(Q=2 * np.eye(9)).adaptive.Q, 2 * np.eye(9))  # NumPy input
+
+
+@pytest.mark.parametrize(
+    "options",
+    [
+        {},
+        {"gamma": 77.0},
+        {"Lambda": [12.0, 10.0, 10.0], "eps": 0.2, "Q": [2.0] * 3 + [1.0] * 6},
+        {"design_set": "+"},
+        {"design_set": "#", "eps": 0.3, "theta0": [1.0, 2.0, 3.0]},
+        {
+            "digits": "none",
+            "payload": 3.0,
+            "kp": [[400.0, 1.0, 0.0], [1.0, 400.0, 0.0], [0, 0, 9.0]],
+        },
+    ],
+)
+def test_a_design_s_overrides_give_it_back_and_no_more(options):
+    """design_overrides: the options that reproduce a design from its experiments file."""
+    from acm_design.analysis.design import load_design_options
+    from acm_design.analysis.design_files import design_overrides
+
+    design = load_design_options("paper_experiments", options)
+    own = design_overrides(design)
+    again = load_design_options(design.source, own)
+    assert design_file_text(again) == design_file_text(design)
+    assert again.adaptive.name == design.adaptive.name
+    paper = load_design(design_set=own.get("design_set"))
+    for key in own:  # each one differs from the file's design
+        if key != "design_set":
+            ours = getattr(getattr(design, STORED_IN[key]), key)
+            theirs = getattr(getattr(paper, STORED_IN[key]), key)
+            assert not np.array_equal(np.asarray(ours), np.asarray(theirs)), key
+    assert set(own) <= set(options) | {"kp", "kv"}  # Lambda is stored as kp and kv
+
+
+#: where a field lives on a Design (its dataclass), for the test above
+STORED_IN = {
+    **dict.fromkeys(("kp", "kv", "gamma"), "gains"),
+    **dict.fromkeys(("eps", "leakage", "L", "Q", "theta0"), "adaptive"),
+    **dict.fromkeys(("digits", "payload"), "settings"),
+}
+
+
+def test_options_over_a_design_apply_or_are_refused():
+    from acm_design.analysis.design_files import options_over
+    from acm_design.errors import InputError
+
+    design = load_design(gamma=77.0, design_set="+")
+    assert options_over(design, {"eps": 0.5}, "X") == {
+        "design_set": "+",
+        "gamma": 77.0,
+        "eps": 0.5,
+    }
+    assert options_over(design, {"gamma": 77.0, "design_set": "+"}, "X")["gamma"] == 77.0
+    for options, message in (
+        ({"gamma": 50.0}, "X: gamma = 50.0 given beside a design whose gamma is 77.0"),
+        ({"design_set": "*"}, "X: design_set = '*' given beside a design of design set '+'"),
+    ):
+        with pytest.raises(InputError, match=re.escape(message)):
+            options_over(design, options, "X")

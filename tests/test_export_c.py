@@ -480,6 +480,20 @@ def test_bad_input_is_one_line_and_writes_nothing(sim, tmp_path, kwargs, message
     assert os.listdir(tmp_path) == []
 
 
+def test_a_design_beside_another_simulator_s_is_refused(sim, tmp_path):
+    """export_c(design=mine, simulator=sim) would export sim's design: refused, not ignored."""
+    from conftest import CUSTOM_DESIGN
+
+    from acm_design.analysis.design import load_design
+
+    mine = load_design(**CUSTOM_DESIGN)
+    with pytest.raises(InputError, match=r"design= differs from the design of simulator="):
+        export_c(tmp_path / "out", design=mine, simulator=sim)
+    with pytest.raises(InputError, match=r"design= differs"):
+        export_sources(design=mine, simulator=sim)
+    assert os.listdir(tmp_path) == []
+
+
 def test_bad_out_folders(sim, tmp_path):
     busy = tmp_path / "busy"
     busy.mkdir()

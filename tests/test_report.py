@@ -1407,3 +1407,62 @@ def test_the_report_s_studies_read_back_and_are_its_sections(computed, results, 
         assert ours == written, path
         diffs = compare_results(golden, ours, path)
         assert not diffs, "\n".join(diffs[:20])
+
+
+@pytest.fixture(scope="module")
+def custom_report(tmp_path_factory):
+    """A report of a design of one's own (other gains, eps, Q), made through the Python API."""
+    from conftest import CUSTOM_DESIGN
+
+    from acm_design import write_report
+
+    out = tmp_path_factory.mktemp("custom") / "mine"
+    results = write_report(load_design(**CUSTOM_DESIGN), out)
+    return out, results, (out / "design-report.md").read_text(encoding="utf-8")
+
+
+def test_a_custom_design_is_custom_in_every_table_of_the_report(custom_report):
+    from conftest import CUSTOM_DESIGN
+
+    _, results, md = custom_report
+    tables = {t[0]: t for t in markdown_tables(md) if t[0]}
+    summary = md.split("## Summary\n\n", 1)[1].split("\n", 1)[0]  # its first paragraph
+    assert "Kp = diag(144, 100, 100), Kv = diag(24, 20, 20)" in summary
+    assert "gamma = 40.0" in summary and "eps = 0.2" in summary
+    assert any(c.startswith("Lyapunov equation (2.5) with Q = diag(2, 2, 2, 1,") for c in tables)
+    sens = next(t for c, t in tables.items() if c.startswith("Table 2's ACM rows with your"))
+    yours = {row[0]: row for row in sens[2] if row[0].endswith("(yours)")}
+    assert len(yours) == 6 and all(row[1] == "0.2" for row in yours.values())  # your eps
+    sim = Simulator(design=load_design(**CUSTOM_DESIGN))  # the same runs, computed here
+    for name, row in yours.items():
+        experiment = name.split(" ")[0]
+        assert row[5] == num(sim.run(experiment).metrics.max_pe)
+    assert [c for c in tables if "Table 2 reproduced" in c] == []
+    assert "not checked for yours" in md  # the step claim is the paper's design's
+    why = results["theorem_check"]["ACM/L"]["why"]
+    assert why and "docs/choices.md#conservative-envelope" in why and why in md
+
+
+def test_a_report_made_through_the_api_records_the_call(custom_report):
+    from conftest import CUSTOM_DESIGN
+
+    import acm_design
+    from acm_design.analysis.design_files import design_file_text
+
+    out, results, md = custom_report
+    call = results["environment"]["command"]
+    assert call.startswith("acm_design.write_report(acm_design.load_design(kp=[144.0, 100.0")
+    assert call.endswith(f", {str(out)!r})") and f"- Made through the Python API: `{call}`" in md
+    design_call = call.removeprefix("acm_design.write_report(").rsplit(", ", 1)[0]
+    again = eval(design_call, {"acm_design": acm_design})  # the call, run again
+    assert design_file_text(again) == design_file_text(load_design(**CUSTOM_DESIGN))
+
+
+def test_report_settings_it_would_not_use_are_refused(tmp_path):
+    from acm_design import write_report
+    from acm_design.simulation.runspec import SimSettings
+
+    for settings, field in ((SimSettings(step=0.001), "step"), (SimSettings(horizon=1.0), "hor")):
+        with pytest.raises(InputError, match=rf"write_report: settings\.{field}"):
+            write_report(load_design(), tmp_path / "r", settings=settings)
+    assert list(tmp_path.iterdir()) == []

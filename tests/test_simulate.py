@@ -678,3 +678,16 @@ def test_simulate_json_holds_the_runs_document(sim, table, capsys):
         "nominal": "puma560, true parameters, armature on",
     }
     assert printed["reference"] == "paper_trajectory.toml"
+
+
+def test_options_beside_a_run_spec_are_refused(sim):
+    """A RunSpec holds its design, step, delay mode and friction: more beside it is refused."""
+    spec = sim.spec("ACM/L")
+    assert sim.run(spec).metrics.max_pe == sim.run("ACM/L").metrics.max_pe
+    for option in ({"step": 0.001}, {"delay_mode": "loop"}, {"friction": "full"}):
+        with pytest.raises(ValueError, match=r"ACM/L: a RunSpec holds .* would be ignored"):
+            sim.run(spec, **option)
+        with pytest.raises(ValueError, match=r"would be ignored"):
+            sim.judge(spec, **option)
+    with pytest.raises(ValueError, match=r"design given beside it would be ignored"):
+        sim.jobs(spec, design=sim.design)

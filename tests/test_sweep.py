@@ -17,7 +17,7 @@ from acm_design.studies.sweep import Sweep, sweep
 #: the document's keys as ``acm-design sweep --json`` wrote them before Sweep (a plain dict)
 KEYS = ["experiment", "parameters", "friction", "rows"]
 ROW_KEYS = ["values", "poles", "slowest_pole", "lambda_min_P", "mu", "d0", "d1", "d2", "passed"]
-ROW_KEYS += ["failure", "status", "max_pe", "pe_1", "pe_2", "tau_max"]
+ROW_KEYS += ["failure", "status", "max_pe", "pe_1", "pe_2", "tau_max", "why"]
 
 
 def test_slowest_pole_follows_the_closed_forms(capsys):

@@ -16,7 +16,7 @@ from acm_design.studies.tighten_study import TightenStudy, tighten_study
 #: the document's keys as the study wrote them before TightenStudy (a plain dict)
 KEYS = ["optimization", "experiment", "before", "after"]
 RUN_KEYS = ["status", "max_pe", "pe_2", "step", "d1", "mu", "d2", "max_x_norm", "conservatism"]
-RUN_KEYS += ["envelope_holds"]
+RUN_KEYS += ["envelope_holds", "why"]
 
 
 def test_the_optimised_q_is_simulated_as_its_own_design(capsys):

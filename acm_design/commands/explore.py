@@ -135,6 +135,8 @@ def cmd_explore(args) -> int:
         f"{state.slowest_pole:.4g}; {summary or 'not simulated (A is not Hurwitz)'}"
         + ("" if fr == "none" else f" (friction {fr} in the true arm)")
     )
+    for note in state.notes:
+        print(f"  note: {note}")
     return 0
 
 

@@ -28,6 +28,7 @@ from acm_design.analysis.environments import UncertaintyStore
 from acm_design.analysis.experiments_file import current_name
 from acm_design.errors import InputError
 from acm_design.simulation.delay_mode import ACTING, DelayMode
+from acm_design.simulation.surprises import why_envelope_far, why_unstable
 from acm_design.studies.sweep import SWEEPABLE, WHOLE
 
 DELAY_MODES = ACTING  # the modes a delay acts in
@@ -53,6 +54,11 @@ class ExplorerState:
         (2.17)-(2.18) against the proposed method's run, when both exist.
     seconds : float
         Time the update took (analysis and simulations).
+    methods : tuple of str
+        The methods compared.
+    notes : tuple of str
+        What would surprise, explained (:mod:`acm_design.simulation.surprises`): a run
+        that diverges although every check passes; an envelope far above the error.
     """
 
     design: object
@@ -64,6 +70,7 @@ class ExplorerState:
     envelope: object = None
     seconds: float = 0.0
     methods: tuple = field(default=())
+    notes: tuple = field(default=())
 
     @property
     def poles(self) -> np.ndarray:
@@ -114,6 +121,7 @@ class ExplorerState:
             else {k: getattr(b, k) for k in ("mu", "eps_bar", "d0", "d1", "d2")},
             "x_max": self.x_max,
             "envelope_holds": None if self.envelope is None else self.envelope.holds,
+            "notes": list(self.notes),
             "runs": {
                 m: {
                     "status": r.status,
@@ -284,7 +292,27 @@ class Explorer:
             envelope=envelope,
             seconds=time.perf_counter() - start,
             methods=self.methods,
+            notes=self._notes(a, runs, envelope, design),
         )
+
+    def _notes(self, a, runs: dict, envelope, design) -> tuple:
+        """The state's surprises explained (:mod:`acm_design.simulation.surprises`)."""
+        notes = []
+        if a.passed:
+            for method, res in runs.items():
+                why = why_unstable(self.sim, f"{method}/{self.environment}", res, design)
+                notes += [why] if why else []
+        if envelope is not None:
+            far = why_envelope_far(
+                envelope.bounds,
+                float(envelope.x_norm.max()),
+                design.adaptive.leakage,
+                envelope.constants.c,
+                envelope.constants.theta,
+                f"{self.sim.suite.proposed}/{self.environment}",
+            )
+            notes += [far] if far else []
+        return tuple(notes)
 
 
 def parse_set(items) -> dict:

@@ -24,8 +24,9 @@ Markdown, HTML and PNGs.  Keys:
   experiments file): ``proposed``, ``baseline``, ``methods``, ``payload_env``,
   ``rounded_env``, ``delay_env``, ``no_delay``, ``delay_twins``;
 * ``theorem_check`` -- per no-delay experiment of the proposed method: holds,
-  conservatism, d0, d1, d2, mu, c, theta, peaks (an unstable run: ``holds``
-  false and a ``note``);
+  conservatism, d0, d1, d2, mu, c, theta, peaks, ``why`` (the envelope far above
+  the error: why, in a sentence; else null) (an unstable run: ``holds`` false and
+  a ``note``);
 * ``simulation`` -- settings, ``rows`` of Table 2 (each with ``method`` and
   ``environment``; a figure of an unstable run is null, its ``status`` says
   why), ``ratio`` (per environment: max P_e of the proposed method / of the
@@ -61,8 +62,10 @@ Markdown, HTML and PNGs.  Keys:
   with each actuator and sensor setting alone and all together, and the proposed
   method over noise seeds);
 * ``figures`` -- the PNG file names;
-* ``environment`` -- ``command``, ``versions``, ``platform`` (system,
-  architecture, C library; not the kernel build) and ``artifact``
+* ``environment`` -- ``command`` (the command line, or for a report made from
+  Python the call that makes it again: ``acm_design.write_report(...)``),
+  ``versions``, ``platform`` (system, architecture, C library; not the kernel
+  build) and ``artifact``
   (``compiled``: compiled C or CasADi's VM, ``library``: its file name, a hash
   of the code, compiler and flags).  Stable on one machine; it describes the
   machine, so a comparison across machines leaves it out.

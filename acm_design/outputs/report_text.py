@@ -300,8 +300,10 @@ def _theorem_check_table(doc, r, figures):
         rows,
         caption="Simulated error state and parameter error against Theorem 2.1",
     )
+    p_run = f"{r['roles']['proposed']}/{r['roles']['payload_env']}"
+    if r["theorem_check"].get(p_run, {}).get("why"):  # far above the error: why, in a sentence
+        doc.paragraph(r["theorem_check"][p_run]["why"] + ".")
     if "theorem" in figures:
-        p_run = f"{r['roles']['proposed']}/{r['roles']['payload_env']}"
         doc.figure(
             figures["theorem"], f"{p_run}: simulated norms against the envelopes (2.17)-(2.18)."
         )
@@ -480,7 +482,12 @@ def _deviations(doc, r):
             f"Armature inertia Jm G^2 {'included' if m['armature'] else 'excluded'}; "
             + hand_text(r)[0].lower()
             + hand_text(r)[1:],
-            f"Integration: {s['integrator']}, h = {s['step']} s (halving h changes Table 2 by < 0.1 %).",
+            f"Integration: {s['integrator']}, h = {s['step']} s "
+            + (
+                "(halving h changes Table 2 by < 0.1 %)."
+                if _papers(r)
+                else "(for the paper's design halving h changes Table 2 by < 0.1 %; not checked for yours: `acm-design simulate --step`)."
+            ),
             f"Friction: {_friction_text(s)}.",
             *([fit_sentence(r)] if r.get("interpretations") else []),
         ]

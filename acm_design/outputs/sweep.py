@@ -29,6 +29,10 @@ def format_sweep(data: Sweep) -> str:
             f"{cell(r['d2'])} {'PASS' if r['passed'] else 'FAIL':>6s} {cell(r['max_pe'])}  "
             f"{r['status']}"
         )
+    for r in data.rows:  # a surprise (a run diverging although its checks pass): why
+        if r.get("why"):
+            point = ", ".join(f"{n} = {r['values'][n]:g}" for n in names)
+            lines.append(f"  note ({point}): {r['why']}")
     return "\n".join(lines)
 
 

@@ -37,4 +37,6 @@ def format_tighten(data: TightenStudy) -> str:
                 f"{stiff['step']:g} s)"
             )
         )
+    if data.before.get("why"):  # the design's bound far above its run: why
+        lines.append(f"  note: {data.before['why']}")
     return "\n".join(lines)

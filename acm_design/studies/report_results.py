@@ -388,7 +388,7 @@ def _theorem_checks(sim: Simulator, roles: Roles, by_name: dict, store, say):
             continue
         chk = theorem_check(sim, name, res, store=store)
         check_objects[name] = chk
-        checks[name] = theorem_section(chk)
+        checks[name] = theorem_section(chk, sim.design.adaptive.leakage, name)
     return checks, check_objects
 
 

@@ -14,6 +14,7 @@ import numpy as np
 from acm_design.analysis.design import Design
 from acm_design.simulation.experiments import Roles
 from acm_design.simulation.simulate import Simulator
+from acm_design.simulation.surprises import why_envelope_far
 from acm_design.studies.reproduce import Reproduction
 from acm_design.studies.table import method_ratios
 
@@ -38,9 +39,14 @@ def figures_of(res, verdict=None) -> dict:
     return {**out, "max_pe": m and m.max_pe, "pe_1": m and m.pe_1, "pe_2": m and m.pe_2}
 
 
-def theorem_section(chk) -> dict:
+def theorem_section(chk, leakage: float, name: str) -> dict:
     """A run's check of Theorem 2.1 (:func:`~acm_design.simulation.guarantees.theorem_check`)
-    as the ``theorem_check`` section's entry: the bounds, the constants, the peaks."""
+    as the ``theorem_check`` section's entry: the bounds, the constants, the peaks, and
+    ``why`` the envelope is far above the error when it is
+    (:func:`~acm_design.simulation.surprises.why_envelope_far`; ``leakage``: lambda of (2.7),
+    ``name``: the run)."""
+    c, theta = chk.constants.c, chk.constants.theta
+    why = why_envelope_far(chk.bounds, float(chk.x_norm.max()), leakage, c, theta, name)
     return {
         "holds": chk.holds,
         "conservatism": chk.conservatism,
@@ -53,6 +59,7 @@ def theorem_section(chk) -> dict:
         "theta_norm": float(np.linalg.norm(chk.constants.theta)),
         "max_x_norm": float(chk.x_norm.max()),
         "max_theta_error": float(chk.theta_error_norm.max()),
+        "why": why,
     }
 
 

@@ -27,6 +27,7 @@ from acm_design.errors import InputError
 from acm_design.files import JsonDocument
 from acm_design.limits import check_number
 from acm_design.options import DESIGN_FIELDS
+from acm_design.simulation.surprises import why_unstable
 
 #: parameters a sweep can vary: the scalar design options (matrices as a scalar x I)
 SWEEPABLE = tuple(k for k in OVERRIDES if k not in ("theta0", "box", "refine_starts", "seed"))
@@ -92,7 +93,9 @@ class Sweep(JsonDocument):
         units), ``passed`` and ``failure`` (every check; the first failing one
         or None), ``status`` of the run, ``max_pe``, ``pe_1``, ``pe_2`` [mm]
         and ``tau_max`` (peak |tau_i| [N m]); null where there is no Lyapunov
-        solution, no bounds, or no stable run.
+        solution, no bounds, or no stable run; ``why``: for a run that diverges
+        although every check passes, the one-sentence reason
+        (:func:`~acm_design.simulation.surprises.why_unstable`), else null.
     """
 
     experiment: str
@@ -209,7 +212,7 @@ def _simulated_figures(sim, experiment: str, design, a) -> dict:
     -------
     dict
         ``status``, ``max_pe``, ``pe_1``, ``pe_2``, ``tau_max`` (None when
-        unstable or not simulated).
+        unstable or not simulated), ``why`` (a diverging run whose checks pass: why).
     """
     if not a.poles.holds:
         return {
@@ -218,6 +221,7 @@ def _simulated_figures(sim, experiment: str, design, a) -> dict:
             "pe_1": None,
             "pe_2": None,
             "tau_max": None,
+            "why": None,
         }
     res = sim.run(experiment, design=design)
     m = res.metrics
@@ -227,4 +231,5 @@ def _simulated_figures(sim, experiment: str, design, a) -> dict:
         "pe_1": m and m.pe_1,
         "pe_2": m and m.pe_2,
         "tau_max": None if m is None else list(m.tau_max),
+        "why": why_unstable(sim, experiment, res, design) if a.passed else None,
     }

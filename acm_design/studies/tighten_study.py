@@ -21,6 +21,7 @@ from acm_design.analysis.tighten import MAX_CONDITION, optimize_q
 from acm_design.errors import InputError
 from acm_design.files import JsonDocument
 from acm_design.simulation.guarantees import theorem_check
+from acm_design.simulation.surprises import why_envelope_far
 
 #: a diverging run is retried once with the step divided by this (a stiff loop, not an unstable one)
 STIFF_RETRY = 5
@@ -47,7 +48,8 @@ class TightenStudy(JsonDocument):
         ``step`` (h of the run [s]), ``max_pe``, ``pe_2`` [mm] (None when
         unstable) and, for a stable run, Theorem 2.1 along it: ``d1``, ``mu``,
         ``d2`` (with the environment's constants), ``max_x_norm`` (max ||x||),
-        ``conservatism`` (d1 / max ||x||, dimensionless), ``envelope_holds``.
+        ``conservatism`` (d1 / max ||x||, dimensionless), ``envelope_holds``,
+        ``why`` (d1 far above max ||x||: why, in a sentence; else null).
         ``after`` may add ``stiff`` (``step`` [s], ``status``: the run at the
         setting's step diverged, the finer one did not) or ``also_at`` (the
         finer step diverged too).
@@ -96,6 +98,14 @@ def tighten_study(sim, mode: str = "diagonal", store=None, max_condition=None) -
                 max_x_norm=x_max,
                 conservatism=chk.bounds.d1 / x_max,
                 envelope_holds=chk.holds,
+                why=why_envelope_far(
+                    chk.bounds,
+                    x_max,
+                    design.adaptive.leakage,
+                    chk.constants.c,
+                    chk.constants.theta,
+                    name,
+                ),
             )
         out[key] = row
     return TightenStudy(**out)
