@@ -227,3 +227,36 @@ def test_base_options_apply_over_the_simulator_s_design_or_are_refused():
     eps = Simulator(design=load_design(eps=0.3))
     with pytest.raises(InputError, match=r"design_set = '\+' given beside a design whose eps"):
         Explorer(eps, base={"design_set": "+"})
+
+
+def test_save_design_writes_the_sliders_as_the_window_closes(capsys, tmp_path, sim):
+    """explore --save-design FILE (a window): the design of the sliders when it closes is
+    written; analyze --design FILE reads it back with the slider's value and the rest."""
+    from conftest import CUSTOM_DESIGN
+
+    from acm_design.analysis.design_files import design_file_text, load_design_file
+    from acm_design.commands.explore import _explore_window
+
+    class Pyplot:  # the window's pyplot: show() is the user moving a slider, then closing
+        figures = []
+
+        @classmethod
+        def figure(cls, figsize, dpi):
+            fig = new_figure(figsize)
+            _IdleCanvas(fig)
+            cls.figures.append(fig)
+            return fig
+
+        @classmethod
+        def show(cls):
+            cls.figures[-1]._acm_design_window.sliders["gamma"].set_val(50.0)
+
+    ex = Explorer(Simulator(design=load_design(**CUSTOM_DESIGN)))
+    saved = tmp_path / "closed.toml"
+    assert _explore_window(Pyplot, ex, saved, tmp_path / "export", at_exit=True) == 0
+    assert f"design written to {saved}" in capsys.readouterr().out
+    expected = load_design(**{**CUSTOM_DESIGN, "gamma": 50.0})
+    assert design_file_text(load_design_file(saved)) == design_file_text(expected)
+    assert main(["analyze", "--design", str(saved), "--search-samples", "500", "--json"]) == 0
+    gains = json.loads(capsys.readouterr().out)["design"]["gains"]
+    assert gains["gamma"] == 50.0 and gains["Kp"] == "diag(144, 100, 100)"
