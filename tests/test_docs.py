@@ -223,3 +223,14 @@ def test_paper_to_code_names_exist():
             break
         else:
             raise AssertionError(f"{name}: no such module")
+
+
+def test_every_docs_pointer_in_the_code_resolves():
+    """The one-sentence explanations point at a docs page and heading that exist."""
+    pointers = set()
+    for path in (ROOT / "acm_design").rglob("*.py"):
+        pointers |= set(re.findall(r"docs/([\w-]+\.md)#([\w-]+)", path.read_text(encoding="utf-8")))
+    assert len(pointers) >= 3
+    for page, anchor in sorted(pointers):
+        assert (ROOT / "docs" / page).is_file(), page
+        assert anchor in anchors(ROOT / "docs" / page), (page, anchor)

@@ -23,11 +23,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from acm_design.analysis.design import load_design_options
-from acm_design.analysis.design_files import design_file_text, merged_options
+from acm_design.analysis.design_files import design_file_text, merged_options, options_over
 from acm_design.analysis.environments import UncertaintyStore
 from acm_design.analysis.experiments_file import current_name
 from acm_design.errors import InputError
 from acm_design.simulation.delay_mode import ACTING, DelayMode
+from acm_design.simulation.surprises import why_envelope_far, why_unstable
 from acm_design.studies.sweep import SWEEPABLE, WHOLE
 
 DELAY_MODES = ACTING  # the modes a delay acts in
@@ -53,6 +54,11 @@ class ExplorerState:
         (2.17)-(2.18) against the proposed method's run, when both exist.
     seconds : float
         Time the update took (analysis and simulations).
+    methods : tuple of str
+        The methods compared.
+    notes : tuple of str
+        What would surprise, explained (:mod:`acm_design.simulation.surprises`): a run
+        that diverges although every check passes; an envelope far above the error.
     """
 
     design: object
@@ -64,6 +70,7 @@ class ExplorerState:
     envelope: object = None
     seconds: float = 0.0
     methods: tuple = field(default=())
+    notes: tuple = field(default=())
 
     @property
     def poles(self) -> np.ndarray:
@@ -114,6 +121,7 @@ class ExplorerState:
             else {k: getattr(b, k) for k in ("mu", "eps_bar", "d0", "d1", "d2")},
             "x_max": self.x_max,
             "envelope_holds": None if self.envelope is None else self.envelope.holds,
+            "notes": list(self.notes),
             "runs": {
                 m: {
                     "status": r.status,
@@ -131,11 +139,13 @@ class Explorer:
     Parameters
     ----------
     simulator : Simulator
-        Experiments file, model, settings (its design is the starting point).
+        Experiments file, model, settings, and the starting design: its design.
     environment : str, optional
         The environment simulated (default: the payload one, the paper's L).
     base : dict, optional
-        Design options of the starting design (command line, design file);
+        Design options applied over the simulator's design to start from
+        (:func:`~acm_design.analysis.design_files.options_over`: one that
+        contradicts a value the simulator's design sets is refused in one line);
         :meth:`set` changes are applied on top of them.
     methods : sequence of str, optional
         Methods compared (default: the proposed one and its baseline).
@@ -144,8 +154,8 @@ class Explorer:
 
     Examples
     --------
-    >>> ex = Explorer(Simulator())                        # doctest: +SKIP
-    >>> ex.set(gamma=50).metrics["ACM"].max_pe            # doctest: +SKIP
+    >>> ex = Explorer(Simulator(design=load_design(eps=0.05)))   # doctest: +SKIP
+    >>> ex.set(gamma=50).metrics["ACM"].max_pe                   # doctest: +SKIP
     """
 
     def __init__(
@@ -158,7 +168,9 @@ class Explorer:
     ):
         self.sim = simulator
         suite = simulator.suite
-        self.base = dict(base or {})  # the starting design's options, kept under every change
+        # the starting design's options (the simulator's design, base= over it), kept under
+        # every change
+        self.base = options_over(simulator.design, base, "Explorer")
         self.start = dict(self.base)
         methods = list(methods or (suite.proposed, suite.baseline))
         self.methods = tuple(dict.fromkeys(suite.check_methods(methods)))
@@ -280,7 +292,27 @@ class Explorer:
             envelope=envelope,
             seconds=time.perf_counter() - start,
             methods=self.methods,
+            notes=self._notes(a, runs, envelope, design),
         )
+
+    def _notes(self, a, runs: dict, envelope, design) -> tuple:
+        """The state's surprises explained (:mod:`acm_design.simulation.surprises`)."""
+        notes = []
+        if a.passed:
+            for method, res in runs.items():
+                why = why_unstable(self.sim, f"{method}/{self.environment}", res, design)
+                notes += [why] if why else []
+        if envelope is not None:
+            far = why_envelope_far(
+                envelope.bounds,
+                float(envelope.x_norm.max()),
+                design.adaptive.leakage,
+                envelope.constants.c,
+                envelope.constants.theta,
+                f"{self.sim.suite.proposed}/{self.environment}",
+            )
+            notes += [far] if far else []
+        return tuple(notes)
 
 
 def parse_set(items) -> dict:

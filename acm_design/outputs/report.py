@@ -24,8 +24,9 @@ Markdown, HTML and PNGs.  Keys:
   experiments file): ``proposed``, ``baseline``, ``methods``, ``payload_env``,
   ``rounded_env``, ``delay_env``, ``no_delay``, ``delay_twins``;
 * ``theorem_check`` -- per no-delay experiment of the proposed method: holds,
-  conservatism, d0, d1, d2, mu, c, theta, peaks (an unstable run: ``holds``
-  false and a ``note``);
+  conservatism, d0, d1, d2, mu, c, theta, peaks, ``why`` (the envelope far above
+  the error: why, in a sentence; else null) (an unstable run: ``holds`` false and
+  a ``note``);
 * ``simulation`` -- settings, ``rows`` of Table 2 (each with ``method`` and
   ``environment``; a figure of an unstable run is null, its ``status`` says
   why), ``ratio`` (per environment: max P_e of the proposed method / of the
@@ -64,8 +65,10 @@ Markdown, HTML and PNGs.  Keys:
   :data:`acm_design.studies.realism_study.URDF_DESIGN` (the UR5), when the design's arm
   is not read from URDF; else null;
 * ``figures`` -- the PNG file names;
-* ``environment`` -- ``command``, ``versions``, ``platform`` (system,
-  architecture, C library; not the kernel build) and ``artifact``
+* ``environment`` -- ``command`` (the command line, or for a report made from
+  Python the call that makes it again: ``acm_design.write_report(...)``),
+  ``versions``, ``platform`` (system, architecture, C library; not the kernel
+  build) and ``artifact``
   (``compiled``: compiled C or CasADi's VM, ``library``: its file name, a hash
   of the code, compiler and flags).  Stable on one machine; it describes the
   machine, so a comparison across machines leaves it out.
@@ -134,14 +137,18 @@ import os
 import platform
 import shutil
 import time
+from dataclasses import fields
 from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
 
 from acm_design.analysis.design import Design
+from acm_design.analysis.design_files import design_overrides
+from acm_design.analysis.experiments_file import read_experiments
 from acm_design.errors import InputError
 from acm_design.files import check_output_dir, dumps, write_text
+from acm_design.options import DESIGN_SOURCES
 from acm_design.outputs.export_c_ctypes import exported_controller
 from acm_design.outputs.report_figures import draw_figures
 from acm_design.outputs.report_install import (
@@ -153,6 +160,7 @@ from acm_design.outputs.report_install import (
     signals_held,
 )
 from acm_design.outputs.report_text import build_document
+from acm_design.simulation.runspec import SimSettings
 from acm_design.studies.report_results import compute_results
 
 SCHEMA = "acm-design-report/4"
@@ -185,7 +193,7 @@ def write_report(
     out,
     formats=FORMATS,
     progress=None,
-    command: str = "",
+    command: str | None = None,
     settings=None,
     scaling: bool = False,
 ) -> dict:
@@ -197,12 +205,19 @@ def write_report(
     folder behind.
 
     ``settings`` (:class:`~acm_design.simulation.runspec.SimSettings`) sets the
-    true arm's friction (default: none, the paper's model); ``scaling``
-    (``--joint-scaling``) adds the joint-scaling study's runs to its counts.
+    true arm's friction (default: none, the paper's model); its other fields must
+    keep their defaults (the report's studies run at Section 4's step and horizon:
+    another value is refused, not ignored).  ``scaling`` (``--joint-scaling``)
+    adds the joint-scaling study's runs to its counts.  ``command`` is what the
+    report records as the command that made it (``acm-design report ...``);
+    None (a call from Python) records the call, :func:`api_call`.
 
     Returns the results dict as written to ``results.json``, plus ``"run"``:
     the contents of ``run.json`` (date, timings, wall time, cache use).
     """
+    check_report_settings(settings)
+    if command is None:
+        command = api_call(design, out, formats, settings, scaling)
     out = prepare_out(out)
     wall = time.perf_counter()
     report, runs = compute_results(design, progress, settings, scaling, exported_controller)
@@ -241,6 +256,39 @@ def write_report(
         raise
     results["run"] = run
     return results
+
+
+def check_report_settings(settings) -> None:
+    """Only the friction fields of ``settings`` may differ from the defaults (one line)."""
+    if settings is None:
+        return
+    default = SimSettings(friction=settings.friction, friction_vs=settings.friction_vs)
+    for f in fields(SimSettings):
+        if getattr(settings, f.name) != getattr(default, f.name):
+            raise InputError(
+                f"write_report: settings.{f.name} = {getattr(settings, f.name)!r}: the report "
+                f"runs its studies at the default {f.name} ({getattr(default, f.name)!r}); "
+                "only the friction settings are used (the others would be ignored)"
+            )
+
+
+def api_call(design: Design, out, formats=FORMATS, settings=None, scaling=False) -> str:
+    """The Python call that makes this report, as the report records it (``Command``):
+    ``acm_design.write_report(acm_design.load_design(gamma=40.0), 'my-report')``."""
+    options = design_overrides(design)
+    source = Path(design.source)
+    paper = read_experiments(DESIGN_SOURCES[0].default)[1]  # the default experiments file
+    args = [] if source.resolve() == Path(paper).resolve() else [repr(str(source))]
+    args += [f"{k}={v!r}" for k, v in options.items()]
+    call = [f"acm_design.load_design({', '.join(args)})", repr(str(out))]
+    if tuple(formats) != FORMATS:
+        call.append(f"formats={tuple(formats)!r}")
+    if settings is not None and settings.friction != "none":
+        vs = "" if settings.friction_vs is None else f", friction_vs={settings.friction_vs!r}"
+        call.append(f"settings=SimSettings(friction={settings.friction!r}{vs})")
+    if scaling:
+        call.append("scaling=True")
+    return f"acm_design.write_report({', '.join(call)})"
 
 
 def environment_section(command: str, runs: dict) -> dict:
