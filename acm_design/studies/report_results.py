@@ -15,13 +15,11 @@ written here.  The JSON-ready results are a dict laid out as documented in
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from functools import partial
 
-import numpy as np
-
 from acm_design.analysis import analyze
-from acm_design.analysis.design import Design, load_design, matrix_text
+from acm_design.analysis.design import Design
 from acm_design.analysis.design_files import is_papers_design, papers_design_beside
 from acm_design.analysis.environments import UncertaintyStore
 from acm_design.errors import CheckFailed
@@ -53,11 +51,11 @@ from acm_design.studies.report_sections import (
     simulation_section,
     theorem_section,
 )
+from acm_design.studies.report_variations import sensitivity_section, what_if_section
 from acm_design.studies.reproduce import Interpretation, Reproduction, parse_grid, reproduce
 from acm_design.studies.table import table_rows
 from acm_design.studies.tighten_study import tightest_for_report
 
-DESIGN_SETS = ("*", "+", "#")
 DELAY_MODES_SHOWN = ("none", "model", "loop", "sampled")
 REPORT_RATES = (20.0, 50.0, 100.0, 200.0, 500.0, 1000.0)  # Hz: the paper's 20 Hz up to 1 kHz
 REPORT_DELAYS = (0.002, 0.004, 0.01, 0.05)  # s: the delay claim over T
@@ -222,8 +220,8 @@ def compute_results(
     )
     papers_runs = timed("papers_design_s", _papers_design_runs, sim, design, papers, say)
     delay, delay_runs = timed("delay_modes_s", _delay_modes, sim, roles, say)
-    sensitivity = timed("sensitivity_s", _sensitivity, sim, design, roles, say)
-    what_if = timed("what_if_s", _what_if, sim, design, roles, say)
+    sensitivity = timed("sensitivity_s", sensitivity_section, sim, design, roles, say)
+    what_if = timed("what_if_s", what_if_section, sim, design, roles, say)
     fit, delays = timed("papers_choices_s", _papers_choices, sim, say) if papers else (None, None)
     robust, robust_result = _robustness(sim, say, timings)
     tight = _tightest_guarantee(sim, store, say, timings)
@@ -444,84 +442,6 @@ def _delay_modes(sim: Simulator, roles: Roles, say):
         mode: {n: figures_of(r, v) for n, (r, v) in runs.items()} for mode, runs in judged.items()
     }
     return delay, delay_runs
-
-
-def _sensitivity(sim: Simulator, design: Design, roles: Roles, say) -> dict:
-    """The proposed method's runs with each design set of Table 1 (the ``sensitivity`` section).
-
-    The design's own gains, Q and theta_0 are kept; eps, lambda and L are the set's.
-    A design whose eps, lambda and L are none of the sets' comes first, as ``yours``
-    (its own values), so that the table starts from the design the report is of.
-    """
-    say("design-set sensitivity")
-    sets = {name: load_design(design.source, design_set=name).adaptive for name in DESIGN_SETS}
-    own = design.adaptive
-    if not any(_same_set(own, a) for a in sets.values()):
-        sets = {YOURS: own, **sets}
-    sensitivity = {}
-    for name, a in sets.items():
-        a = replace(a, Q=own.Q, theta0=own.theta0)
-        sensitivity[name] = {
-            "eps": a.eps,
-            "leakage": a.leakage,
-            "L": _gain_value(a.L),
-            "runs": {
-                e.name: figures_of(sim.run(e, adaptive=a))
-                for e in sim.suite.experiments([roles.proposed])
-            },
-        }
-    return sensitivity
-
-
-#: the sensitivity row of a design whose eps, lambda, L are none of Table 1's sets
-YOURS = "yours"
-
-
-def _same_set(a, b) -> bool:
-    """The same eps, lambda and L (a design set of Table 1, with any gains and Q)."""
-    return a.eps == b.eps and a.leakage == b.leakage and np.array_equal(a.L, b.L)
-
-
-def _gain_value(L):
-    """L as the report shows it: a number for L = l I, else its text (``diag(...)``)."""
-    d = np.diag(L)
-    if np.array_equal(L, d[0] * np.eye(len(d))):
-        return float(d[0])
-    return matrix_text(L)
-
-
-def _what_if(sim: Simulator, design: Design, roles: Roles, say) -> list:
-    """The rounded and payload runs under each rounding rule and armature choice.
-
-    Returns
-    -------
-    list of dict
-        One per (digits, armature): the choices and the runs' figures (the
-        ``what_if`` section).
-    """
-    say("what-if: rounding rule and armature inertia")
-    what_if_names = [
-        f"{m}/{env}"
-        for env in (roles.rounded_env, roles.payload_env)
-        for m in (roles.proposed, roles.baseline)
-    ]
-    what_if = []
-    for digits in (2, 1):
-        for armature in (True, False):
-            d = replace(design, settings=replace(design.settings, digits=digits))
-            w = Simulator(
-                design=d,
-                settings=sim.settings,
-                model=design.true_arm().with_armature(armature),
-            )
-            what_if.append(
-                {
-                    "digits": digits,
-                    "armature": armature,
-                    "runs": {n: figures_of(w.run(n)) for n in what_if_names},
-                }
-            )
-    return what_if
 
 
 def _papers_choices(sim: Simulator, say):
