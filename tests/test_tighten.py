@@ -274,7 +274,7 @@ def test_not_hurwitz_names_assumption_2_1(store):
 
 
 def test_c_not_positive_names_assumption_3_1(store):
-    d = load_design(search_samples=SAMPLES, payload=50.0, box="joint_limits")  # c < 0
+    d = load_design(search_samples=SAMPLES, payload=10.0, box="joint_limits")  # c < 0
     with pytest.raises(InputError, match="Assumption 3.1") as err:
         optimize_q(d, store=store)
     assert "\n" not in str(err.value)

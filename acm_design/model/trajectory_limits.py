@@ -45,6 +45,11 @@ def joint_names(arm) -> list[str]:
     return [f"joint {j + 1}" for j in arm.active]
 
 
+def _joint(name: str) -> str:
+    """``joint NAME`` of a URDF joint, the name itself of a DH arm's (``joint 3``)."""
+    return name if name.startswith("joint ") else f"joint {name}"
+
+
 def prismatic_joints(arm) -> list[bool]:
     """Which driven joints translate (q in m)."""
     if arm.chain is None:
@@ -157,13 +162,13 @@ def _first_problem(
                 k = int(np.argmax(over))
                 side = "lower" if below else "upper"
                 return (
-                    f"{names[j]} at t = {times[k]:.4g} s is at {q[j, k]:.5g} {unit[j]}, "
+                    f"{_joint(names[j])} at t = {times[k]:.4g} s is at {q[j, k]:.5g} {unit[j]}, "
                     f"beyond its {side} limit {bound:.5g} {unit[j]}"
                 )
         if lim.velocity is not None and np.max(np.abs(qd[j])) > lim.velocity * (1 + SLACK):
             k = int(np.argmax(np.abs(qd[j])))
             return (
-                f"{names[j]} at t = {times[k]:.4g} s moves at {abs(qd[j, k]):.5g} "
+                f"{_joint(names[j])} at t = {times[k]:.4g} s moves at {abs(qd[j, k]):.5g} "
                 f"{unit[j]}/s, beyond its velocity limit {lim.velocity:.5g} {unit[j]}/s"
             )
     efforts = np.array(
@@ -180,7 +185,7 @@ def _first_problem(
     j, k = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
     force = "N" if prismatic[j] else "N m"
     return (
-        f"{names[j]} at t = {times[k]:.4g} s needs {abs(tau[j, k]):.5g} {force} to follow "
+        f"{_joint(names[j])} at t = {times[k]:.4g} s needs {abs(tau[j, k]):.5g} {force} to follow "
         f"the reference ({described}), beyond its effort limit {efforts[j]:.5g} {force}: "
         "give a slower reference"
     )
