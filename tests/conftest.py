@@ -143,3 +143,59 @@ def another_machine():
         mp.setattr(simulate_mod, "build_run_spec", build_shifted)
         mp.setenv("ACM_DESIGN_MARCH", "native")
         yield
+
+
+# ------------------------------------------------------------------ figure checks
+
+
+def drawn_texts(fig) -> list:
+    """Every non-empty Text artist ``fig`` draws, rendered with the Agg canvas: titles,
+    axis labels, legends, annotations, figure texts and the tick labels inside each axis'
+    view (a Tick outside it exists but is not drawn)."""
+    import math
+
+    import matplotlib.text
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    if not hasattr(fig.canvas, "get_renderer"):
+        FigureCanvasAgg(fig)
+    fig.canvas.draw()
+    ticks, shown = set(), []
+    for ax in fig.axes:
+        for axis in ax._axis_map.values():
+            lo, hi = sorted(axis.get_view_interval())
+            span = hi - lo
+            for tick in (*axis.get_major_ticks(), *axis.get_minor_ticks()):
+                labels = (tick.label1, tick.label2)
+                ticks.update(id(t) for t in labels)
+                loc = tick.get_loc()
+                if loc is None or not math.isfinite(loc):
+                    continue
+                if lo - 1e-9 * span <= loc <= hi + 1e-9 * span:
+                    shown += [t for t in labels if t.get_visible()]
+    others = [
+        t
+        for t in fig.findobj(matplotlib.text.Text)
+        if id(t) not in ticks and t.get_visible() and t.get_figure() is not None
+    ]
+    return [t for t in [*others, *shown] if t.get_text().strip()]
+
+
+def text_overlaps(fig, tolerance: float = 1.0) -> list[tuple[str, str]]:
+    """Pairs of drawn texts (:func:`drawn_texts`) whose boxes overlap by more than
+    ``tolerance`` pixels each way."""
+    texts = drawn_texts(fig)
+    renderer = fig.canvas.get_renderer()
+    import matplotlib.text
+
+    # the text's own box (an Annotation's would include its connecting line)
+    boxes = [matplotlib.text.Text.get_window_extent(t, renderer) for t in texts]
+    pairs = []
+    for i in range(len(texts)):
+        for j in range(i + 1, len(texts)):
+            a, b = boxes[i], boxes[j]
+            dx = min(a.x1, b.x1) - max(a.x0, b.x0)
+            dy = min(a.y1, b.y1) - max(a.y0, b.y0)
+            if dx > tolerance and dy > tolerance:
+                pairs.append((texts[i].get_text(), texts[j].get_text()))
+    return pairs

@@ -94,7 +94,7 @@ def test_the_panels_show_the_state(explorer):
     poles, bounds, errors, envelope, torque, checks = w.axes
     assert "margin" in poles.get_title() and f"{-state.slowest_pole:.4g}" in poles.get_title()
     heights = [p.get_height() for p in bounds.patches]  # the shown environment's constants
-    assert heights[3] == pytest.approx(state.envelope.bounds.d1)
+    assert heights[1] == pytest.approx(state.envelope.bounds.d1)  # d0, d1, simulated max ||x||
     assert heights[-1] == pytest.approx(state.x_max) and "(L)" in bounds.get_title()
     labels = [t.get_text() for t in errors.get_legend().get_texts()]
     assert f"ACM: max {state.metrics['ACM'].max_pe:.4g} mm" in labels

@@ -27,7 +27,7 @@ from acm_design.analysis.design import (
 from acm_design.analysis.experiments_file import renamed
 from acm_design.errors import InputError
 from acm_design.limits import check_number
-from acm_design.model.data_files import beside, models_dir, read_toml
+from acm_design.model.data_files import beside, models_dir, read_toml, shown_path
 from acm_design.model.urdf import locked_text, parse_locked
 from acm_design.options import DESIGN_FIELDS, DESIGN_SOURCES, Option, design_field
 
@@ -196,3 +196,22 @@ def merged_options(base: dict, changes: dict) -> dict:
     if "kp" in changes or "kv" in changes:
         base.pop("Lambda", None)
     return {**base, **changes}
+
+
+def files_in_use(design: Design, design_file=None) -> dict:
+    """The files a design is made of, as outputs name them (:func:`shown_path`): the
+    experiments file, the arm, the true arm (when it is another file), the reference and
+    the design file (``design_file``, when one is given)."""
+    files = {"experiments": shown_path(design.source, "experiments")}
+    if design_file is not None:
+        files["design"] = str(design_file)
+    files["arm"] = shown_path(design.model, "model")
+    if design.true_model:
+        files["true arm"] = shown_path(design.true_model, "model")
+    files["reference"] = shown_path(design.trajectory, "trajectory")
+    return files
+
+
+def files_text(files: dict) -> str:
+    """``files: experiments models/paper_experiments.toml, arm models/puma560.toml, ...``"""
+    return "files: " + ", ".join(f"{kind} {path}" for kind, path in files.items())

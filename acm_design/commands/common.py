@@ -38,6 +38,34 @@ def print_json(obj) -> None:
     print(dumps(obj, indent=2))
 
 
+def files_of(design, args=None) -> dict:
+    """The files a command's design is made of (experiments, design file, arm, true arm,
+    reference), as every output names them (:func:`~acm_design.analysis.design_files.
+    files_in_use`)."""
+    from acm_design.analysis.design_files import files_in_use
+
+    return files_in_use(design, getattr(args, "design", None))
+
+
+def print_footer(design, args, written=(), in_json: bool = False) -> None:
+    """The last lines of a command: the files in use and one ``written to PATH`` line per
+    file or folder written.  With ``--json`` both go to stderr (stdout stays one JSON
+    document), the files not at all when the document has them (``in_json``: its
+    ``input_files``); a study's document is its ``to_json()``, so its files go to stderr."""
+    from acm_design.analysis.design_files import files_text
+
+    as_json = bool(getattr(args, "json", False))
+    if design is not None and not (as_json and in_json):
+        print(files_text(files_of(design, args)), file=sys.stderr if as_json else sys.stdout)
+    print_written(written, as_json)
+
+
+def print_written(written, to_stderr: bool = False) -> None:
+    """``written to PATH`` for each path written (a folder with its trailing ``/``)."""
+    for path in written:
+        print(f"written to {path}", file=sys.stderr if to_stderr else sys.stdout)
+
+
 def format_matrix(mat, fmt: str = "{:12.6f}") -> str:
     """Rows of a matrix (or a vector as one row), aligned."""
     arr = np.atleast_2d(np.asarray(mat, dtype=float)) + 0.0  # no "-0.000000"

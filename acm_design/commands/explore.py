@@ -8,6 +8,7 @@ import sys
 from acm_design.commands.common import (
     design_options,
     method_list,
+    print_footer,
     print_json,
     save_plot,
     simulator_from_args,
@@ -44,6 +45,7 @@ def cmd_sweep(args) -> int:
         print_json(result.to_json())
     else:
         print(format_sweep(result))
+    print_footer(sim.design, args, [plot_path] if plot_path else [])
     return 0
 
 
@@ -119,6 +121,7 @@ def cmd_explore(args) -> int:
         f"{state.slowest_pole:.4g}; {summary or 'not simulated (A is not Hurwitz)'}"
         + ("" if fr == "none" else f" (friction {fr} in the true arm)")
     )
+    print_footer(sim.design, args, [p for p in (snapshot, save) if p is not None])
     return 0
 
 

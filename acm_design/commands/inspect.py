@@ -9,13 +9,16 @@ import numpy as np
 from acm_design.analysis.design import digits_value
 from acm_design.commands.common import (
     design_from_args,
+    files_of,
     format_matrix,
     parse_floats,
+    print_footer,
     print_json,
     stderr_progress,
 )
 from acm_design.errors import CheckFailed, InputError
 from acm_design.limits import check_entries, check_number
+from acm_design.model.data_files import shown_path
 
 
 def cmd_model(args) -> int:
@@ -51,6 +54,7 @@ def cmd_model(args) -> int:
         print_json(
             {
                 "model": model.describe(),
+                "input_files": {"arm": shown_path(args.model)},
                 "q_deg": q_deg,
                 "qdot_deg_s": qdot_deg,
                 "D": D,
@@ -60,7 +64,7 @@ def cmd_model(args) -> int:
             }
         )
         return 0
-    print(f"model: {model.describe()}")
+    print(f"model: {model.describe()} (file {shown_path(args.model)})")
     metres = ", ".join(str(k + 1) for k in np.flatnonzero(prismatic))
     word = "joints" if "," in metres else "joint"
     q_unit = f"deg; {word} {metres} in m" if metres else "deg"
@@ -158,6 +162,8 @@ def cmd_analyze(args) -> int:
             from acm_design.outputs.tighten_study import format_tighten
 
             print(format_tighten(tight))
+        print()
+    print_footer(design, args)  # with --json on stderr: the document is the analysis
     if not result.passed:  # the whole table is out; then one line and exit 1
         sys.stdout.flush()
         raise CheckFailed(result.failure())
@@ -214,8 +220,10 @@ def cmd_export_c(args) -> int:
                 "sample_time": res.sample_time,
                 "steps_per_sample": res.steps_per_sample,
                 "work": res.work,
+                "input_files": files_of(design, args),
             }
         )
+        print_footer(design, args, [f"{res.out}/"], in_json=True)
         return 0
     total = sum(res.files.values()) / 1024
     print(
@@ -223,6 +231,7 @@ def cmd_export_c(args) -> int:
         f"({args.discretization}) into {res.out}/: {len(res.files)} files, {total:.0f} kB"
     )
     print(f"  build and run the closed-loop example: make -C {res.out} run")
+    print_footer(design, args, [f"{res.out}/"])
     return 0
 
 
@@ -257,8 +266,10 @@ def cmd_export_fmu(args) -> int:
                 "sample_time": res.sample_time,
                 "variables": res.variables,
                 "entries": res.entries,
+                "input_files": files_of(design, args),
             }
         )
+        print_footer(design, args, [res.out], in_json=True)
         return 0
     print(
         f"exported {args.method.upper()} as the FMU {res.out} (FMI 2.0 Co-Simulation, model "
@@ -266,4 +277,5 @@ def cmd_export_fmu(args) -> int:
         f"{res.sample_time:g} s): {res.variables} variables, "
         f"{res.out.stat().st_size / 1024:.0f} kB"
     )
+    print_footer(design, args, [res.out])
     return 0

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import sys
 
-from acm_design.commands.common import print_json, save_plot, stderr_progress
+from acm_design.analysis.design_files import files_in_use, files_text
+from acm_design.commands.common import print_json, print_written, save_plot, stderr_progress
 from acm_design.files import IMAGE_FORMATS, check_output_file
 from acm_design.limits import check_number
+from acm_design.model.data_files import shown_path
 from acm_design.outputs.joint_scaling import format_joint_scaling, plot_joint_scaling
 from acm_design.simulation.runspec import SimSettings
-from acm_design.studies.joint_scaling import joint_scaling, parse_designs
+from acm_design.studies.joint_scaling import PAPERS, joint_scaling, load_named, parse_designs
 
 
 def _draw(data: dict, fig) -> None:
@@ -39,8 +41,15 @@ def cmd_joint_scaling(args) -> int:
     data = result.to_json()
     if plot_path:
         save_plot(plot_path, (11, 4) if data["errors_measured"] else (6, 4), _draw, data)
+    files = {
+        name: files_in_use(load_named(name), None if name == PAPERS else shown_path(name))
+        for name in names
+    }
     if args.json:
         print_json(data)
     else:
         print(format_joint_scaling(data))
+    for name, used in files.items():  # on stderr with --json: stdout is the document
+        print(f"{name}: {files_text(used)}", file=sys.stderr if args.json else sys.stdout)
+    print_written([plot_path] if plot_path else [], to_stderr=args.json)
     return 0

@@ -9,11 +9,13 @@ from acm_design.commands.common import (
     DESIGN_OPTION_DESTS,
     design_from_args,
     method_list,
+    print_footer,
     print_json,
 )
 from acm_design.errors import InputError
 from acm_design.files import check_output_dir
 from acm_design.limits import check_number
+from acm_design.model.data_files import shown_path
 from acm_design.model.friction import FrictionMode, check_mode
 from acm_design.simulation.delay_mode import DelayMode
 from acm_design.studies.montecarlo import ENGINES, make_context, run_study
@@ -25,6 +27,7 @@ from acm_design.studies.montecarlo_study import (
     load_study,
     parse_factor,
     parse_value,
+    study_path,
     study_with,
 )
 
@@ -240,7 +243,8 @@ def cmd_montecarlo(args) -> int:
 
         _dask()  # Dask installed, or one line now
     study = study_from_args(args)
-    ctx = make_context(study, _design(args))
+    design = _design(args)
+    ctx = make_context(study, design)
     batch = getattr(args, "batch", None)
     result = run_study(
         ctx,
@@ -253,6 +257,7 @@ def cmd_montecarlo(args) -> int:
     doc = summary_document(result)
     if out is not None:
         write_study(result, out)
+    study_file = shown_path(study_path("montecarlo" if args.study is None else args.study))
     if getattr(args, "json", False):  # the same study, the same JSON: timings go to stderr
         print_json(doc)
         r = result.run
@@ -263,4 +268,7 @@ def cmd_montecarlo(args) -> int:
         )
     else:
         _print_text(doc, result.run)
+    as_json = getattr(args, "json", False)  # the document is the study's: files on stderr
+    print(f"study {study_file}", file=sys.stderr if as_json else sys.stdout)
+    print_footer(design, args, [] if out is None else [f"{out}/"])
     return 0

@@ -5,7 +5,12 @@ from __future__ import annotations
 import tempfile
 
 from acm_design.analysis.design_files import load_design_file
-from acm_design.commands.common import method_list, print_json, simulator_from_args
+from acm_design.commands.common import (
+    method_list,
+    print_footer,
+    print_json,
+    simulator_from_args,
+)
 from acm_design.errors import InputError
 from acm_design.outputs.export_c_ctypes import exported_controller
 from acm_design.outputs.mujoco_check import format_mujoco_check
@@ -43,4 +48,5 @@ def cmd_mujoco_check(args) -> int:
         print_json(data)
     else:
         print(format_mujoco_check(data))
+    print_footer(sim.design, args)
     return 0

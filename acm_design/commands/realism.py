@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
-from acm_design.commands.common import print_json, simulator_from_args, stderr_progress
+from acm_design.commands.common import (
+    print_footer,
+    print_json,
+    simulator_from_args,
+    stderr_progress,
+)
 from acm_design.outputs.realism_study import format_realism_study
 from acm_design.studies.realism_study import realism_study
 
@@ -15,4 +20,5 @@ def cmd_realism(args) -> int:
         print_json(data)
     else:
         print(format_realism_study(data))
+    print_footer(sim.design, args)
     return 0

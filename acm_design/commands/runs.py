@@ -10,10 +10,13 @@ from pathlib import Path
 from acm_design.commands.common import (
     DESIGN_OPTION_DESTS,
     design_from_args,
+    files_of,
     friction_from_args,
     method_list,
     note_unused_options,
+    print_footer,
     print_json,
+    print_written,
     sampling_from_args,
     save_plot,
     simulator_from_args,
@@ -55,9 +58,15 @@ def cmd_simulate(args) -> int:
 
         save_figure(plot_run(result), plot_path)
     if args.json:
-        print_json(_run_summary(sim, experiment, result, continuous, paper))
+        print_json(
+            {
+                **_run_summary(sim, experiment, result, continuous, paper),
+                "input_files": files_of(sim.design, args),
+            }
+        )
     else:
         _print_run(sim, result, continuous, paper)
+    print_footer(sim.design, args, [p for p in (csv_path, plot_path) if p], in_json=True)
     return 0
 
 
@@ -229,8 +238,10 @@ def _simulate_sample(args, csv_path, plot_path) -> int:
         else float(recorded["max_pe_mm"]),
         "recorded_envelope": _recorded_envelope(recorded),
     }
+    written = [p for p in (csv_path, plot_path) if p]
     if args.json:
         print_json(summary)
+        print_written(written, to_stderr=True)
         return 0
     print(f"sample {index} of {folder} with {result.method}: {result.status}")
     if m is not None:
@@ -255,6 +266,8 @@ def _simulate_sample(args, csv_path, plot_path) -> int:
                 else f"left ({confirmed[env['confirmed']]} with analyze's constants)"
             )
         )
+    print(f"files: the study folder {folder}/ (its design.toml, study.toml, samples.csv)")
+    print_written(written)
     return 0
 
 
@@ -311,6 +324,7 @@ def cmd_table(args) -> int:
                 "friction": results[0].friction
                 if results
                 else {"mode": sim.settings.friction, "v_s": sim.settings.friction_vs},
+                "input_files": files_of(sim.design, args),
             }
         )
     else:
@@ -333,6 +347,7 @@ def cmd_table(args) -> int:
             + ("" if s.friction == "none" else f"; friction {s.friction} in the true arm")
         )
         print(format_table(rows, ratios, suite.proposed, suite.baseline))
+    print_footer(sim.design, args, in_json=True)
     return 0
 
 
@@ -365,6 +380,7 @@ def cmd_rate_sweep(args) -> int:
         print_json(sweep.to_json())
     else:
         print(format_rate_sweep(sweep))
+    print_footer(sim.design, args, [plot_path] if plot_path else [])
     return 0
 
 
@@ -397,7 +413,6 @@ def cmd_report(args) -> int:
     compile_s = t.get("compile_s", 0.0)
     written = [f"design-report.{f}" for f in formats] + ["results.json", "run.json"]
     written += results["figures"]
-    print(f"report written to {out}/: {', '.join(written)}")
     verdicts = [c for c in results["analysis"]["checks"] if not c["passed"]]
     claims = (
         f"claims confirmed: {sum(c['confirmed'] for c in results['claims'])} of "
@@ -417,6 +432,7 @@ def cmd_report(args) -> int:
         else "every library from the compile cache"
     )
     print(f"time: {total:.1f} s ({built}; figures {t.get('figures_s', 0.0):.1f} s)")
+    print_footer(design, args, [f"{out}/ ({', '.join(written)})"])
     return 0
 
 

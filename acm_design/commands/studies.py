@@ -7,6 +7,7 @@ import sys
 
 from acm_design.commands.common import (
     method_list,
+    print_footer,
     print_json,
     save_plot,
     simulator_from_args,
@@ -78,6 +79,7 @@ def cmd_reproduce(args) -> int:
         print(f"reproduce: {fit.seconds:.1f} s", file=sys.stderr)
     else:
         print(format_reproduce(fit, top=args.top))
+    print_footer(sim.design, args, [plot_path] if plot_path else [])
     return 0
 
 
@@ -96,10 +98,12 @@ def cmd_delay_sweep(args) -> int:
     sweep = delay_sweep(sim, parse_delays(args.delays, sim.settings.step), modes, methods)
     if plot_path:
         from acm_design.outputs.delay_sweep import plot_delay_sweep
+        from acm_design.outputs.plots import SIZES
 
-        save_plot(plot_path, (7, 4), plot_delay_sweep, sweep)
+        save_plot(plot_path, SIZES["delay_sweep"], plot_delay_sweep, sweep)
     if args.json:
         print_json(sweep.to_json())
     else:
         print(format_delay_sweep(sweep))
+    print_footer(sim.design, args, [plot_path] if plot_path else [])
     return 0

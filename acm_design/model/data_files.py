@@ -77,6 +77,16 @@ def model_path(name_or_path: str | Path, kind: str = "model") -> Path:
     return Path(str(shipped))
 
 
+def shown_path(name_or_path: str | Path, kind: str = "model") -> str:
+    """How outputs name a data file in use: ``models/<file>`` for a shipped one, else its
+    path as given (:func:`model_path` resolves it; a missing file is its one-line error)."""
+    path = model_path(name_or_path, kind)
+    try:
+        return f"models/{path.resolve().relative_to(models_dir().resolve()).as_posix()}"
+    except ValueError:  # not a shipped file
+        return str(path)
+
+
 def beside(folder: Path, value):
     """``value`` (a file's name or path, as a file field gives it) resolved beside the file
     that names it (``folder``) when a file of that name is there; else unchanged (a shipped

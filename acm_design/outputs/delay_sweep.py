@@ -7,28 +7,38 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.ticker import FuncFormatter
 
+from acm_design.outputs.text_table import aligned
 from acm_design.studies.delay_sweep import CLAIM, DelaySweep
 
 
 def format_delay_sweep(sweep: DelaySweep) -> str:
-    """The sweep as text: max P_e and growth per method, mode and T."""
+    """The sweep as text: max P_e and growth per method, mode and T, in aligned columns
+    (:func:`~acm_design.outputs.text_table.aligned`)."""
     env, ref = sweep.environment, sweep.reference
     fr = sweep.friction
     lines = [
-        f"max P_e [mm] of METHOD/{env} against the delay T; growth = / METHOD/{ref}"
+        f"max P_e [mm] of METHOD/{env} against the delay T (growth: x max P_e of METHOD/{ref})"
         + ("" if fr == "none" else f"; friction {fr} in the true arm")
     ]
-    head = "  ".join(f"{T:>14g}" for T in sweep.delays)
+    header = ["method, delay mode", *(f"T = {T:g} s" for T in sweep.delays)]
+    rows = []
     for method, m in sweep.methods.items():
-        lines.append(f"{method} (no delay: {_n(m['reference_max_pe'])} mm)   T [s]: {head}")
+        rows.append(
+            [f"{method} (no delay: {_n(m['reference_max_pe'])} mm)", *([""] * len(sweep.delays))]
+        )
         for mode, runs in m["modes"].items():
-            cells = "  ".join(
-                f"{r['verdict']:>14}"
-                if r["max_pe"] is None
-                else f"{_n(r['max_pe']):>7} (x{_n(r['growth'])})".rjust(14)
-                for r in runs
+            rows.append(
+                [
+                    f"  {mode}",
+                    *(
+                        r["verdict"]
+                        if r["max_pe"] is None
+                        else f"{_n(r['max_pe'])} (x{_n(r['growth'])})"
+                        for r in runs
+                    ),
+                ]
             )
-            lines.append(f"  {mode:<8}{' ' * 22}{cells}")
+    lines += aligned(header, rows)
     lines.append(sweep.claim["statement"])
     return "\n".join(lines)
 
@@ -74,11 +84,12 @@ def plot_delay_sweep(sweep: DelaySweep, fig):
     for (k, method, mode, verdict), T in sorted(unstable.items()):
         if T.size:  # on the lower edge, one row per method and mode so that none hides another
             row = k * len(rows) + (rows.index(mode) if mode in rows else 0)
-            edge = verdict == "marginal"  # at the edge of stability: a hollow circle
+            edge = verdict == "marginal"  # at the edge of stability: a hollow square (a
+            # circle is a stable run's growth, on its line)
             ax.scatter(
                 T,
                 np.full(T.size, low * 1.05**row),
-                marker="o" if edge else marks.get(mode, "x"),
+                marker="s" if edge else marks.get(mode, "x"),
                 facecolors="none" if edge else None,
                 edgecolors=f"C{k}" if edge else None,
                 color=None if edge else f"C{k}",
@@ -105,8 +116,7 @@ def plot_delay_sweep(sweep: DelaySweep, fig):
         [handles[i] for i in rank],
         [labels[i] for i in rank],
         fontsize=7,
-        ncol=2,
-        loc="upper right",
-        bbox_to_anchor=(1.0, 0.9),
+        loc="upper left",
+        bbox_to_anchor=(1.01, 1.0),  # beside the axes: over no line, mark or band
     )
     return [ax]

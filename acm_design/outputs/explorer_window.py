@@ -32,6 +32,7 @@ from matplotlib.widgets import Button, RadioButtons, Slider
 from acm_design.controllers.base import ESTIMATE_STATE
 from acm_design.errors import CheckFailed, InputError
 from acm_design.outputs.explorer import DELAY_MODES
+from acm_design.outputs.plot_labels import label_poles
 
 SIZE = (14.2, 8.8)  # [in]: 1562 x 968 px at the toolkit's 110 dpi, fits a 1080p screen
 STYLE = {"font.size": 8, "axes.titlesize": 9}
@@ -111,20 +112,10 @@ def _pole_panel(state, ax):
     ax.axvspan(min(slowest, 0), max(slowest, 0), color="C2" if ok else "C3", alpha=0.12, lw=0)
     ax.axvline(0, color="k", lw=0.8)
     artists = [ax.scatter(p.real, p.imag, marker="x", s=40, color="C3", zorder=3)]
-    values, counts = np.unique(np.round(p.real, 3), return_counts=True)
-    for k, (v, c) in enumerate(zip(values, counts, strict=True)):
-        label = f"{v:.4g}" + (f" (×{c})" if c > 1 else "")
-        ax.annotate(
-            label,
-            (v, 0),
-            textcoords="offset points",
-            xytext=(0, 10 if k % 2 else -16),
-            ha="center",
-            fontsize=7,
-        )
     ax.set_xlim(lo, hi)
-    span = max(1.0, np.abs(p.imag).max() * 1.4)
+    span = max(1.0, np.abs(p.imag).max() * 1.6)
     ax.set_ylim(-span, span)
+    label_poles(ax, p, fontsize=7)  # each pole (pair) once, no label over another
     t31 = {True: "Kv = 2Λ, Kp = Λ² (stable)", False: "gains not of its form", None: "—"}
     verdict = f"margin {-slowest:.4g} 1/s" if ok else f"UNSTABLE: max Re = {slowest:.4g}"
     ax.set_title(
@@ -137,9 +128,22 @@ def _pole_panel(state, ax):
     return artists
 
 
+#: units of the Theorem 2.1 norms: x = [e, edot, x_f] of (3.16) in rad and rad/s; theta of
+#: (2.4) (the ACM's estimate) is dimensionless here, as the report's Fig. 3 shows it
+X_NORM = "‖x‖, ‖z‖ [rad, rad/s]"
+THETA_NORM = "‖θ̃‖ [-]"
+
+
 def _bounds_panel(state, ax):
+    """d0, d1 (bounds on ||z(t0)||, ||x||) beside the simulated max ||x|| on the left axis,
+    d2 (on ||theta_tilde||) beside the simulated max on a right one: one norm per axis;
+    mu [1/s] and eps-bar, which are not norms, in the title."""
     env = state.envelope
     b = state.bounds if env is None else env.bounds  # the shown environment's constants
+    old = getattr(ax, "_acm_design_twin", None)
+    if old is not None:  # the right axis of the last redraw (cla() leaves a twin in place)
+        old.remove()
+        ax._acm_design_twin = None
     if b is None:
         ax.text(
             0.5,
@@ -154,33 +158,40 @@ def _bounds_panel(state, ax):
         ax.set_xticks([])
         ax.set_yticks([])
         return []
-    names = ["μ", "ε̄", "d0", "d1 (‖x‖)", "d2 (‖θ̃‖)"]
-    values = [b.mu, b.eps_bar, b.d0, b.d1, b.d2]
-    x = np.arange(len(values))
-    artists = list(ax.bar(x, values, 0.6, color="C0", label="Theorem 2.1 (2.12)-(2.16)"))
     where = state.environment if env is not None else "the analysis' environment"
-    title = f"Theorem 2.1 constants ({where})"
+    title = f"Theorem 2.1 ({where}): μ = {b.mu:.3g} 1/s, ε̄ = {b.eps_bar:.3g}"
+    simulated = f"simulated max ({state.environment})"
+    right = ax.twinx()
+    ax._acm_design_twin = right
+    bars = {ax: [(0.0, b.d0, "C0", "bound of Theorem 2.1"), (1.0, b.d1, "C0", None)], right: []}
     if state.x_max is not None:
-        artists += list(
-            ax.bar(
-                [3.45],
-                [state.x_max],
-                0.3,
-                color="C1",
-                label=f"simulated max ‖x‖ ({state.environment})",
-            )
-        )
-        title += f": d1 / max ‖x‖ = {b.d1 / state.x_max:.3g}"
-    ax.set_xticks(x, names)
-    _plain_log(ax)
+        bars[ax].append((1.45, state.x_max, "C1", simulated))
+        title += f"; d1 / max ‖x‖ = {b.d1 / state.x_max:.3g}"
+    bars[right].append((2.5, b.d2, "C0", None))
+    if env is not None:
+        bars[right].append((2.95, float(np.max(env.theta_error_norm)), "C1", None))
+    artists = []
+    for axis, label in ((ax, X_NORM), (right, THETA_NORM)):
+        values = [v for _, v, _, _ in bars[axis]]
+        for x, v, color, name in bars[axis]:
+            width = 0.6 if color == "C0" else 0.3
+            artists += list(axis.bar([x], [v], width, color=color, label=name))
+            artists.append(axis.text(x, v, f"{v:.3g}", ha="center", va="bottom", fontsize=6))
+        _plain_log(axis)
+        low = 10.0 ** np.floor(np.log10(max(min(values), 1e-300)))
+        axis.set_ylim(low, 10.0 ** np.ceil(np.log10(max(values) * 30.0)))  # room: legend
+        axis.set_ylabel(label)
+    ax.set_xticks([0, 1, 2.5], ["d0 (2.14)\n‖z(t0)‖", "d1 (2.15)\n‖x‖", "d2 (2.16)\n‖θ̃‖"])
+    ax.set_xlim(-0.5, 3.4)
+    ax.axvline(1.95, color="0.5", lw=0.8)
     ax.set_title(title)
-    ax.legend(fontsize=7, loc="upper left")
+    ax.legend(fontsize=7, loc="upper left", ncol=2)
     ax.grid(alpha=0.3, axis="y", which="major")
     return artists
 
 
 def _hand_error_panel(state, ax, previous):
-    artists = []
+    artists, dashed = [], False
     for k, (method, run) in enumerate(state.runs.items()):
         t, pe = decimated(run.signals["t"][0][1:], run.signals["hand_error"][0][1:])
         (line,) = ax.plot(
@@ -191,6 +202,7 @@ def _hand_error_panel(state, ax, previous):
         if old is not None and old is not run:
             t0, pe0 = decimated(old.signals["t"][0][1:], old.signals["hand_error"][0][1:])
             ax.plot(t0, np.maximum(pe0, 1e-9), "--", color=f"C{k}", lw=0.8, alpha=0.6)
+            dashed = True
     if not state.runs:
         ax.text(
             0.5,
@@ -202,7 +214,12 @@ def _hand_error_panel(state, ax, previous):
             color="C3",
         )
     else:
-        ax.legend(fontsize=7, loc="lower right", title="dashed: previous design", title_fontsize=7)
+        ax.legend(  # "previous design" only once there is one (not in the first frame)
+            fontsize=7,
+            loc="lower right",
+            title="dashed: previous design" if dashed else None,
+            title_fontsize=7,
+        )
     _plain_log(ax)
     delay = "" if state.delay_mode == "none" else f", delay mode {state.delay_mode}"
     ax.set_title(f"hand error P_e(t) [mm], environment {state.environment}{delay}")
@@ -251,7 +268,7 @@ def _envelope_panel(state, ax):
 
 
 def _torque_panel(state, ax, previous):
-    artists = []
+    artists, dashed = [], False
     width = 0.8 / max(1, len(state.runs))
     n = None
     for k, (method, run) in enumerate(state.runs.items()):
@@ -271,25 +288,38 @@ def _torque_panel(state, ax, previous):
                 edgecolor="k",
                 lw=0.8,
                 ls="--",
-                label="previous design" if k == 0 else None,
+                label="previous design" if not dashed else None,
             )
+            dashed = True
     if n is not None:
         ax.set_ylim(0, ax.get_ylim()[1] * 1.3)  # room for the legend
         ax.set_xticks(np.arange(n) + 0.4 - width / 2, [f"joint {j + 1}" for j in range(n)])
         ax.legend(fontsize=7, ncol=3, loc="upper center")
-    ax.set_title("peak |τ_i| [N m] (dashed: previous design)")
+    ax.set_title("peak |τ_i| per joint" + (" (dashed: previous design)" if dashed else ""))
+    ax.set_ylabel("peak |τ_i| [N m]")
     ax.grid(alpha=0.3, axis="y")
     return artists
+
+
+#: width of a monospace character as a fraction of the font size (measured: 0.644)
+MONO_WIDTH = 0.66
 
 
 def _checks_panel(state, ax):
     ax.axis("off")
     lines = []
+    fig = ax.get_figure()  # a line runs to the figure's right edge at most, never past it
+    room = (1.0 - ax.get_position().x0) * fig.get_size_inches()[0] * 72.0
+    width = int(room / (MONO_WIDTH * 7)) - 7  # 7 pt text, less "PASS  " and a margin
     for ref, _, ok, detail in state.checks:
         detail = detail.split("; ")[0].split(", max ||")[0]  # the figure, without the hints
         text = f"{ref}: {detail}"
         lines.append(
-            (ok, ("PASS  " if ok else "FAIL  ") + (text if len(text) <= 72 else text[:71] + "…"))
+            (
+                ok,
+                ("PASS  " if ok else "FAIL  ")
+                + (text if len(text) <= width else text[: width - 1] + "…"),
+            )
         )
     artists = []
     for ok, color in ((True, "C2"), (False, "C3")):  # one text per colour, the others blanked
@@ -369,7 +399,7 @@ class ExplorerWindow:
     def _build(self):
         fig = self.fig
         gs = fig.add_gridspec(
-            2, 3, left=0.05, right=0.985, top=0.915, bottom=0.38, hspace=0.45, wspace=0.22
+            2, 3, left=0.05, right=0.985, top=0.915, bottom=0.38, hspace=0.45, wspace=0.3
         )
         self.axes = [fig.add_subplot(gs[i, j]) for i in range(2) for j in range(3)]
         values = current_values(self.explorer.state.design)

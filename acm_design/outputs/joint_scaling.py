@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from acm_design.outputs.report_format import num
+from acm_design.outputs.text_table import aligned
 
 #: where the full study comes from when a report shows the counts only
 FULL_TABLE = "`acm-design joint-scaling` (or `acm-design report --joint-scaling`)"
@@ -177,30 +178,18 @@ def _error_verdict(data: dict) -> list[str]:
     return out
 
 
-def _aligned(header: list, rows: list) -> list[str]:
-    """A table as text lines: the first column left-aligned, the others right-aligned."""
-    widths = [max(len(str(c)) for c in col) for col in zip(header, *rows, strict=True)]
-    return [
-        "  ".join(
-            f"{c:<{w}}" if i == 0 else f"{c:>{w}}"
-            for i, (c, w) in enumerate(zip(cells, widths, strict=True))
-        )
-        for cells in (header, *rows)
-    ]
-
-
 def format_joint_scaling(data: dict) -> str:
     """The study as aligned text: the counts, the hand errors (when run), the verdict."""
     lines = [
         "Parameters estimated (adaptive states) and controller states per arm; Y: "
         "Slotine-Li's regressor",
-        *_aligned(*count_table(data)),
+        *aligned(*count_table(data)),
     ]
     if data["errors_measured"]:
         lines += [
             "",
             f"Maximum hand error on {data['environment']} (x {data['proposed']}'s)",
-            *_aligned(*error_table(data)),
+            *aligned(*error_table(data)),
         ]
     return "\n".join([*lines, "", "Verdict:", *(f"  {s}" for s in verdict(data))])
 

@@ -10,7 +10,7 @@ legend says how many samples of each method diverged.
 from __future__ import annotations
 
 import numpy as np
-from matplotlib.ticker import NullFormatter
+from matplotlib.ticker import MaxNLocator, NullFormatter
 
 from acm_design.outputs.plots import new_figure, styled
 
@@ -78,7 +78,7 @@ def draw_ecdf(by_method: dict, metric: str, ax, tolerance: float | None = None) 
         _log_axis(ax)
     ax.grid(alpha=0.3)
     if artists:
-        ax.legend(loc="lower right")
+        ax.legend(loc="best")  # where it covers the fewest steps
     return artists
 
 
@@ -101,16 +101,20 @@ def draw_histogram(by_method: dict, metric: str, ax, bins: int = 30) -> list:
         _log_axis(ax)
     else:
         edges = np.linspace(lo, hi if hi > lo else lo + 1.0, bins + 1)
+    top = 0.0
     for method, x in values.items():
         if x.size:
-            _, _, patches = ax.hist(
+            counts, _, patches = ax.hist(
                 x, bins=edges, alpha=0.6, label=_label(method, by_method[method])
             )
             artists += list(patches)
+            top = max(top, float(np.max(counts)))
+    ax.set_ylim(0, np.ceil(top * 1.45))  # room above the bars for the legend
     ax.set_xlabel(METRICS[metric][0])
     ax.set_ylabel("samples")
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))  # a count: no 0.25 of a sample
     ax.grid(alpha=0.3)
-    ax.legend()
+    ax.legend(loc="best")
     return artists
 
 

@@ -19,10 +19,11 @@ from pathlib import Path
 import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
-from matplotlib.ticker import LogFormatterSciNotation, LogLocator
+from matplotlib.ticker import FuncFormatter, LogFormatterSciNotation, LogLocator
 
 from acm_design.errors import InputError
 from acm_design.files import write_bytes, write_text
+from acm_design.outputs.plot_labels import label_poles
 
 # units of the simulation signals, for the CSV header (SI; angles in rad)
 SIGNAL_UNITS = {
@@ -51,6 +52,7 @@ SIZES = {  # figure sizes [in] of the report's figures
     "torque_bars": (10, 3.8),
     "baseline_bars": (11, 3.9),
     "rate_sweep": (7, 4),
+    "delay_sweep": (9, 4),  # the legend beside the axes
 }
 
 
@@ -142,15 +144,15 @@ def plot_run(result, fig=None):
     for i in range(sig["e"].shape[0]):
         axes[1].plot(t, np.degrees(sig["e"][i]), label=f"joint {i + 1}")
     axes[1].set_ylabel("position error e [deg]")
-    axes[1].legend(loc="upper right", fontsize=8)
+    axes[1].legend(loc="best", fontsize=8)
     if estimates:
         key, symbol = estimates
         rows = sig[key]
         for i in range(rows.shape[0]):
             axes[2].plot(t, rows[i], lw=1.0, label=rf"${symbol}_{{{i + 1}}}$")
-        axes[2].set_ylabel(rf"estimate ${symbol}$")
+        axes[2].set_ylabel(rf"estimate ${symbol}$" + (" [-]" if key == "theta_hat" else ""))
         if rows.shape[0] <= 6:
-            axes[2].legend(loc="upper right", fontsize=8)
+            axes[2].legend(loc="best", fontsize=8)
     axes[-1].set_xlabel("time t [s]")
     for ax in axes:
         ax.grid(alpha=0.3)
@@ -233,30 +235,28 @@ def save_figure(fig, path, tight: bool = True) -> Path:
 
 @styled
 def pole_map(poles, fig):
-    """The poles of A (3.17) in the complex plane."""
+    """The poles of A (3.17) in the complex plane, each distinct pole (pair) labelled once
+    where no label covers another (:func:`~acm_design.outputs.plot_labels.label_poles`)."""
     ax = fig.subplots()
     poles = np.asarray(poles)
-    ax.scatter(poles.real, poles.imag, marker="x", s=70, color="C3", zorder=3)
-    values, counts = np.unique(np.round(poles.real, 4), return_counts=True)
-    for k, (v, c) in enumerate(zip(values, counts, strict=True)):
-        up = k % 2 == 0  # alternate above/below so that close poles stay readable
-        ax.annotate(
-            f"{v:.2f} (x{c})",
-            (v, 0),
-            textcoords="offset points",
-            xytext=(0, 14 if up else -20),
-            ha="center",
-            fontsize=8,
-            arrowprops={"arrowstyle": "-", "color": "0.6", "lw": 0.6},
-        )
+    ax.scatter(poles.real, poles.imag, marker="x", s=70, color="C3", zorder=3, label="pole of A")
     ax.axvline(0, color="k", lw=0.8)
     ax.set_xlabel("Re(s) [1/s]")
     ax.set_ylabel("Im(s) [rad/s]")
-    ax.set_title("Poles of A (3.17): all in the left half-plane (Assumption 2.1)")
-    ax.set_xlim(min(poles.real.min() * 1.1, -1), max(5.0, -0.05 * poles.real.min()))
-    span = max(1.0, np.abs(poles.imag).max() * 1.5)
+    ok = bool(np.all(poles.real < 0))
+    ax.set_title(
+        "Poles of A (3.17): "
+        + ("all in the left half-plane" if ok else "NOT all in the left half-plane")
+        + " (Assumption 2.1)"
+    )
+    ax.set_xlim(
+        min(poles.real.min() * 1.1, -1),
+        max(5.0, -0.05 * poles.real.min(), 1.1 * poles.real.max()),
+    )
+    span = max(1.0, np.abs(poles.imag).max() * 1.6)
     ax.set_ylim(-span, span)
     ax.grid(alpha=0.3)
+    label_poles(ax, poles, fontsize=8)
     return fig.axes
 
 
@@ -307,11 +307,17 @@ def theorem_envelopes(check, name: str, fig):
     a2.semilogy(check.t, check.theta_error_norm, label="simulated ||theta_hat - theta||")
     a2.semilogy(check.t, check.theta_bound, "--", color="C3", label="bound (2.18)")
     a2.set_title(f"{name}: parameter error")
+    a1.set_ylabel("||x(t)||, x = [e, edot, x_f] [rad, rad/s]")
+    a2.set_ylabel("||theta_hat(t) - theta|| [-]")
     a1.legend(fontsize=8, loc="lower right")
     a2.legend(fontsize=8, loc="center right")
     for ax in (a1, a2):
         ax.set_xlabel("time t [s]")
         ax.grid(alpha=0.3, which="both")
+        lo, hi = ax.get_ylim()
+        if hi < 100 * lo:  # under two decades: label the 2s and 5s too, in plain numbers
+            ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _p: f"{v:.6g}"))
+            ax.yaxis.set_minor_formatter(FuncFormatter(lambda v, _p: f"{v:.6g}"))
     return fig.axes
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from acm_design.outputs.text_table import aligned
+
 
 def _pe(r: dict) -> str:
     if r["max_pe"] is None:
@@ -15,14 +17,14 @@ def format_realism_study(data: dict) -> str:
     setting breaks, and the Monte Carlo over the noise seed."""
     runs = data["runs"]
     methods = list(runs["ideal"])
-    width = max(len(s) for s in runs) + 2
     lines = [
         f"{data['arm']}, {data['environment']} sampled at {data['rate_hz']:g} Hz: max P_e [mm] "
         "(x the ideal sampled run's)",
-        f"{'scenario':<{width}}" + "".join(f"{m:>22}" for m in methods),
+        *aligned(
+            ["scenario", *methods],
+            [[s, *(_pe(by_method[m]) for m in methods)] for s, by_method in runs.items()],
+        ),
     ]
-    for scenario, by_method in runs.items():
-        lines.append(f"{scenario:<{width}}" + "".join(f"{_pe(by_method[m]):>22}" for m in methods))
     lines.append("")
     for name, level in data["levels"].items():
         if level["options"] is None:

@@ -165,7 +165,7 @@ def _study_figures(out: Path, results: dict, runs) -> dict:
     if runs.delay_sweep is not None:  # the paper's design only
         f["delay_sweep"] = _save(
             out / "delay-over-t.png",
-            (7, 4),
+            plots.SIZES["delay_sweep"],
             plots.styled(plot_delay_sweep),
             runs.delay_sweep,
         )

@@ -140,7 +140,8 @@ def _model(doc, r):
         )
     else:
         doc.paragraph(
-            f"Parameters from `models/{m['file']}`: {m['source'].get('inertial', '')}; "
+            f"Parameters from `{m.get('path', 'models/' + m['file'])}`: "
+            f"{m['source'].get('inertial', '')}; "
             f"kinematics: {m['source'].get('kinematics', '')}; motors: "
             f"{m['source'].get('motor', '')}."
         )
@@ -561,6 +562,8 @@ def _reproducibility(doc, r):
     doc.bullets(
         [
             f"Command: `{env['command']}`",
+            "Files: "
+            + ", ".join(f"{kind} `{path}`" for kind, path in r["design"]["input_files"].items()),
             f"Platform: {env['platform']}",
             "Versions: " + ", ".join(f"{k} {v}" for k, v in env["versions"].items()),
             "Closed loop: "

@@ -12,6 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from acm_design.analysis.design import Design
+from acm_design.analysis.design_files import files_in_use
+from acm_design.model.data_files import shown_path
 from acm_design.simulation.experiments import Roles
 from acm_design.simulation.simulate import Simulator
 from acm_design.studies.reproduce import Reproduction
@@ -81,6 +83,7 @@ def design_section(design: Design, papers: bool) -> dict:
         },
         "settings": {k: getattr(design.settings, k) for k in design.settings.__dataclass_fields__},
         "experiments_file": Path(design.source).name,
+        "input_files": files_in_use(design),
         "is_papers_design": papers,
     }
 
@@ -134,6 +137,7 @@ def model_section(sim: Simulator, analysis) -> dict:
         "n_driven": arm.n_active,
         "urdf": arm.chain is not None,
         "file": Path(arm.path).name,
+        "path": shown_path(arm.path),
         "source": arm.source,
         "variants": {
             "true": sim.model.describe(),
