@@ -199,3 +199,33 @@ def text_overlaps(fig, tolerance: float = 1.0) -> list[tuple[str, str]]:
             if dx > tolerance and dy > tolerance:
                 pairs.append((texts[i].get_text(), texts[j].get_text()))
     return pairs
+
+
+def texts_outside(fig) -> list[str]:
+    """Drawn texts (:func:`drawn_texts`) that reach past the figure's edge (cut off)."""
+    import matplotlib.text
+
+    texts = drawn_texts(fig)
+    renderer = fig.canvas.get_renderer()
+    W, H = fig.bbox.width, fig.bbox.height
+    out = []
+    for t in texts:
+        b = matplotlib.text.Text.get_window_extent(t, renderer)
+        if b.x0 < -1 or b.y0 < -1 or b.x1 > W + 1 or b.y1 > H + 1:
+            out.append(t.get_text())
+    return out
+
+
+def unaligned_rows(lines: list[str]) -> list[str]:
+    """Rows of a text table whose right-aligned columns (all but the first) do not end where
+    the header's (``lines[0]``) do; cells are runs of text separated by two or more blanks,
+    and a row with another number of cells (a group's title row) is not compared."""
+    import re
+
+    def edges(line):
+        return [m.end() for m in re.finditer(r"\S+(?: \S+)*", line)]
+
+    head = edges(lines[0])
+    return [
+        line for line in lines[1:] if len(edges(line)) == len(head) and edges(line)[1:] != head[1:]
+    ]

@@ -181,3 +181,139 @@ def test_montecarlo_runs_on_the_six_joint_arm(capsys, tmp_path):
     assert "Assumptions 3.1/2.2 held (sampled): 3/3" in text
     header = (out / "samples.csv").read_text().splitlines()[0].split(",")
     assert "tau_max6_Nm" in header and "tau_max7_Nm" not in header  # six joints' torques
+
+
+# ------------------------------------------------- where did my files go (issue 22, item 6)
+
+
+@pytest.fixture(scope="module")
+def own_files(tmp_path_factory):
+    """An experiments file of one's own (the paper's, copied elsewhere) and a design file
+    (other gains, eps, L): every output must name these, not the shipped ones."""
+    from acm_design.model.data_files import models_dir
+
+    folder = tmp_path_factory.mktemp("own")
+    experiments = folder / "my_experiments.toml"
+    experiments.write_text((models_dir() / "paper_experiments.toml").read_text())
+    design = folder / "my_design.toml"
+    design.write_text("kp = 900.0\nkv = 60.0\neps = 0.1\nL = 500.0\n")
+    return experiments, design
+
+
+#: every command that writes files, with a cheap run of it: argv after the command and the
+#: files or folders it writes (OUT stands for the test's folder)
+WRITERS = {
+    "simulate": (
+        ["ACM/L", "--csv", "OUT/run.csv", "--plot", "OUT/run.png"],
+        ["run.csv", "run.png"],
+    ),
+    "sweep": (["gamma=50:100:2", "--search-samples", "500", "--plot", "OUT/s.png"], ["s.png"]),
+    "rate-sweep": (["--rates", "1000", "--methods", "ACM", "--plot", "OUT/r.png"], ["r.png"]),
+    "delay-sweep": (
+        ["--delays", "0.01", "--delay-modes", "loop", "--methods", "ACM", "--plot", "OUT/d.svg"],
+        ["d.svg"],
+    ),
+    "reproduce": (
+        ["--grid-digits", "2", "--grid-armature", "on", "--grid-frictions", "none"]
+        + ["--grid-delay-modes", "model", "--top", "1", "--plot", "OUT/fit.png"],
+        ["fit.png"],
+    ),
+    "explore": (
+        ["--snapshot", "OUT/ex.png", "--save-design", "OUT/ex.toml"],
+        ["ex.png", "ex.toml"],
+    ),
+    "montecarlo": (["--samples", "2", "--horizon", "0.3", "--out", "OUT/mc"], ["mc/"]),
+    "export-c": (["--out", "OUT/c"], ["c/"]),
+    "export-fmu": (["--out", "OUT/acm.fmu"], ["acm.fmu"]),
+}
+
+
+@pytest.mark.parametrize("command", sorted(WRITERS))
+def test_a_command_says_what_it_wrote_and_which_files_it_read(capsys, tmp_path, own_files, command):
+    """One ``written to PATH`` line per file or folder written, each of which exists; the
+    experiments file and the design file given (one's own, not the shipped ones) named on
+    stdout, beside the arm and the reference in use; nothing said twice."""
+    experiments, design = own_files
+    argv, written = WRITERS[command]
+    argv = [a.replace("OUT", str(tmp_path)) for a in argv]
+    if command == "montecarlo":  # a study takes the design's files, not its gains
+        files = ["--experiments", str(experiments)]
+    else:
+        files = ["--experiments", str(experiments), "--design", str(design)]
+    assert main([command, *argv, *files]) == 0
+    out = capsys.readouterr().out
+    lines = out.splitlines()
+    for name in written:
+        path = tmp_path / name
+        assert path.exists(), name
+        assert lines.count(f"written to {str(tmp_path)}/{name}") == 1, (name, out[-600:])
+    assert sum(line.startswith("written to ") for line in lines) == len(written)
+    (used,) = [line for line in lines if line.startswith("files: ")]
+    assert f"experiments {experiments}" in used and "models/paper_experiments" not in used
+    assert "arm models/puma560.toml" in used and "reference models/paper_trajectory" in used
+    if command != "montecarlo":
+        assert f"design {design}" in used
+
+
+def test_with_json_stdout_is_the_document_and_the_rest_goes_to_stderr(capsys, tmp_path, own_files):
+    """``simulate --json``: stdout parses as one document that names its input files;
+    ``written to`` goes to stderr.  ``analyze --json``: the analysis' document, the files on
+    stderr."""
+    experiments, design = own_files
+    png = tmp_path / "run.png"
+    argv = ["simulate", "ACM/L", "--json", "--plot", str(png), "--experiments", str(experiments)]
+    assert main([*argv, "--design", str(design)]) == 0
+    out, err = capsys.readouterr()
+    doc = json.loads(out)
+    assert doc["input_files"] == {
+        "experiments": str(experiments),
+        "design": str(design),
+        "arm": "models/puma560.toml",
+        "reference": "models/paper_trajectory.toml",
+    }
+    assert f"written to {png}" in err.splitlines()
+    assert (
+        main(["analyze", "--search-samples", "500", "--json", "--experiments", str(experiments)])
+        == 0
+    )
+    out, err = capsys.readouterr()
+    json.loads(out)
+    assert f"files: experiments {experiments}, arm models/puma560.toml" in err
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["analyze", "--search-samples", "500"],
+        ["table", "--methods", "ACM"],
+        ["realism", "--seeds", "1"],
+    ],
+)
+def test_a_command_that_writes_nothing_names_the_files_it_read(capsys, own_files, argv):
+    experiments, _ = own_files
+    assert main([*argv, "--experiments", str(experiments)]) == 0
+    out = capsys.readouterr().out
+    assert f"files: experiments {experiments}, arm models/puma560.toml" in out
+    assert "written to" not in out
+
+
+def test_the_model_and_joint_scaling_name_their_files(capsys, tmp_path):
+    assert main(["model", "--q", "0,45,45"]) == 0
+    assert "(file models/puma560.toml)" in capsys.readouterr().out.splitlines()[0]
+    png = tmp_path / "js.png"
+    assert (
+        main(
+            ["joint-scaling", "--counts-only", "--designs", "paper,ur5_design", "--plot", str(png)]
+        )
+        == 0
+    )
+    lines = capsys.readouterr().out.splitlines()
+    assert (
+        "paper: files: experiments models/paper_experiments.toml, arm models/puma560.toml"
+        in "\n".join(lines)
+    )
+    assert any(
+        line.startswith("ur5_design: files:") and "design models/ur5_design.toml" in line
+        for line in lines
+    )
+    assert lines[-1] == f"written to {png}"

@@ -182,3 +182,47 @@ def test_lambda_moves_over_a_design_with_kp_and_kv(sim):
     state = ex.set(Lambda=12.0)
     assert state.design.gains.kv[0, 0] == 24.0 and state.design.gains.gamma == 50.0
     assert ex.set(kp=100.0, kv=20.0).design.gains.kp[0, 0] == 100.0
+
+
+def _texts(fig) -> str:
+    from conftest import drawn_texts
+
+    return "\n".join(t.get_text() for t in drawn_texts(fig))
+
+
+def test_the_first_frame_shows_the_current_design_only_and_its_bars_have_units(sim):
+    """The window as it opens: no dashed previous design and no word of one (there is none
+    yet); after a move, both.  The Theorem 2.1 bars: d0, d1 beside the simulated max ||x||
+    on an axis of ||x|| with its unit, d2 beside the simulated max ||theta_tilde|| on a
+    right axis of its own, labelled; every redraw replaces that right axis (not one more
+    per move).  No two texts overlap and none runs past the figure's edge, before or after."""
+    from conftest import text_overlaps, texts_outside
+
+    explorer = Explorer(sim)
+    w = _window(explorer)
+    poles, bounds, errors, envelope, torque, checks = w.axes
+    first = _texts(w.fig)
+    assert "previous" not in first
+    assert errors.get_legend().get_title().get_text() == ""
+    assert all(line.get_linestyle() == "-" for line in errors.get_lines())
+    assert "[N m]" in torque.get_ylabel()
+    (right,) = [
+        ax for ax in w.fig.axes if ax is not bounds and ax.bbox.bounds == bounds.bbox.bounds
+    ]
+    assert "‖x‖" in bounds.get_ylabel() and "[rad, rad/s]" in bounds.get_ylabel()
+    assert right.get_ylabel() == "‖θ̃‖ [-]"
+    ticks = [t.get_text() for t in bounds.get_xticklabels()]
+    assert [t.split()[0] for t in ticks] == ["d0", "d1", "d2"]
+    b, env = explorer.state.envelope.bounds, explorer.state.envelope
+    assert [p.get_height() for p in right.patches] == pytest.approx(
+        [b.d2, env.theta_error_norm.max()]
+    )
+    assert "μ =" in bounds.get_title() and "1/s" in bounds.get_title()
+    assert text_overlaps(w.fig) == [] and texts_outside(w.fig) == []
+    axes_before = len(w.fig.axes)
+    w.sliders["gamma"].set_val(50.0)
+    assert len(w.fig.axes) == axes_before
+    moved = _texts(w.fig)
+    assert "dashed: previous design" in moved and "previous design" in torque.get_title()
+    assert any(line.get_linestyle() == "--" for line in errors.get_lines())
+    assert text_overlaps(w.fig) == [] and texts_outside(w.fig) == []

@@ -418,6 +418,32 @@ def test_figures_draw_into_given_axes(local):
     assert ax3.get_title().endswith("8 samples, seed 2024, horizon 0.3 s")
 
 
+def test_a_histogram_counts_whole_samples_and_its_legend_covers_no_bar(local, tmp_path):
+    """Its y axis is a count: whole-number ticks only (no 0.25 of a sample); the axis leaves
+    room above the highest bar, and the legend, where matplotlib puts it ("best"), covers
+    none of the bars; no texts overlap."""
+    from conftest import text_overlaps
+
+    from acm_design.outputs.plots import new_figure, save_figure
+
+    by = {m: local.of(m) for m in ("ACM", "CTM")}
+    for metric in ("max_pe", "peak_tau"):
+        fig = new_figure((6.5, 3.8))
+        ax = fig.subplots()
+        bars = draw_histogram(by, metric, ax)
+        save_figure(fig, tmp_path / f"{metric}.png")
+        ticks = [v for v in ax.get_yticks() if ax.get_ylim()[0] <= v <= ax.get_ylim()[1]]
+        assert ticks and all(float(v).is_integer() for v in ticks), ticks
+        assert text_overlaps(fig) == []
+        renderer = fig.canvas.get_renderer()
+        legend = ax.get_legend().get_window_extent(renderer)
+        tallest = max(b.get_height() for b in bars)
+        assert ax.get_ylim()[1] >= 1.4 * tallest
+        for bar in bars:
+            if bar.get_height() > 0:
+                assert not legend.overlaps(bar.get_window_extent(renderer)), metric
+
+
 # --------------------------------------------------------------------------- statistics
 
 

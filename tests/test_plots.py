@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import os
+import re
 
 import matplotlib
 import numpy as np
 import pytest
+from conftest import text_overlaps, texts_outside
 
 from acm_design.analysis.design import load_design
-from acm_design.outputs import plots
+from acm_design.outputs import plot_labels, plots
 from acm_design.simulation.simulate import Simulator
 
 
@@ -103,3 +105,92 @@ def test_log_axes_are_labelled_in_plain_text_as_matplotlib_chooses(tmp_path):
     assert "3×10⁻¹" in labels(narrow.yaxis, minor=True)
     assert isinstance(own.yaxis.get_minor_locator(), matplotlib.ticker.NullLocator)
     assert not any("⁻" in s for s in labels(own.yaxis))
+
+
+# ------------------------------------------------------- figures that read at a glance
+
+#: a design of one's own: other gains, another eps, L and a diagonal Q (issue 22)
+CUSTOM = {
+    "kp": 900.0,
+    "kv": 60.0,
+    "gamma": 50.0,
+    "beta": 0.999,
+    "eps": 0.1,
+    "L": 500.0,
+    "Q": [1.0, 1.0, 1.0, 2.0, 2.0, 2.0, 5.0, 5.0, 5.0],
+}
+
+
+@pytest.fixture(scope="module")
+def custom():
+    design = load_design(**CUSTOM)
+    return design, Simulator(design=design)
+
+
+def test_pole_groups_name_a_complex_pair_once_with_its_multiplicity():
+    """By hand: -1 once, -2 +- 3j three times (its conjugates not counted again)."""
+    poles = np.array([-1.0, *([-2 + 3j] * 3), *([-2 - 3j] * 3)])
+    assert plot_labels.pole_groups(poles) == [(-2.0, 3.0, "-2 ± 3j (×3)"), (-1.0, 0.0, "-1")]
+    assert plot_labels.pole_groups([-19.557758] * 3) == [(-19.56, 0.0, "-19.56 (×3)")]
+
+
+def test_pole_labels_name_every_pole_once_and_cover_no_other_text(custom, tmp_path):
+    """The report's pole map for the paper's design, a design of one's own (a complex pair
+    beside a real triple), poles crowded within 3 1/s, and an unstable design: one label per
+    distinct pole (pair), no two texts overlapping (boxes of the rendered Text artists), none
+    cut off by the figure's edge, and the title saying whether A is stable."""
+    from acm_design.analysis import analyze
+
+    design, _ = custom
+    cases = {
+        "paper": analyze(load_design()).poles.poles,
+        "custom": analyze(design).poles.poles,
+        "crowded": np.array([-20, -20.5, -21, -19.7, -19.4, -22, -5 + 3j, -5 - 3j, -5.2 + 2.8j]),
+        "unstable": np.array([0.5, -1, -2 + 0.1j, -2 - 0.1j, -100]),
+    }
+    for name, poles in cases.items():
+        fig = plots.new_figure(plots.SIZES["pole_map"])
+        (ax,) = plots.pole_map(poles, fig=fig)
+        plots.save_figure(fig, tmp_path / f"{name}.png")  # laid out as saved
+        labels = [t.get_text() for t in ax.texts]
+        assert labels == [g[2] for g in plot_labels.pole_groups(poles)], name
+        assert text_overlaps(fig) == [], name
+        assert texts_outside(fig) == [], name
+        stable = bool(np.all(np.real(poles) < 0))
+        assert ("NOT all" in ax.get_title()) is not stable, name
+    custom_labels = plot_labels.pole_groups(cases["custom"])
+    assert any("±" in text and "(×3)" in text for *_, text in custom_labels)
+
+
+def _data_axes(fig):
+    return [ax for ax in fig.axes if ax.has_data()]
+
+
+def test_every_axis_of_a_design_s_figures_is_one_quantity_with_its_unit(custom, runs, tmp_path):
+    """The run figure, Theorem 2.1's envelopes and the Bode plot of the paper's design and of
+    one's own: every y axis with data says what it is and its unit in brackets, the bottom
+    axes their time or frequency, and no two texts overlap."""
+    from acm_design.simulation.guarantees import theorem_check
+
+    design, sim_custom = custom
+    sim, by = runs
+    for s, d in ((sim, load_design()), (sim_custom, design)):
+        run = by["ACM/L"] if s is sim else s.run("ACM/L")
+        figures = [
+            plots.plot_run(run, fig=plots.new_figure(plots.SIZES["run"])),
+            plots.styled(plots.theorem_envelopes)(
+                theorem_check(s, "ACM/L", run),
+                "ACM/L",
+                fig=plots.new_figure(plots.SIZES["theorem_envelopes"]),
+            )[0].get_figure(),
+            plots.bode_compensator(d.gains, fig=plots.new_figure(plots.SIZES["bode_compensator"]))[
+                0
+            ].get_figure(),
+        ]
+        for fig in figures:
+            axes = _data_axes(fig)
+            for ax in axes:
+                assert re.search(r"\[[^\]]+\]", ax.get_ylabel()), ax.get_ylabel()
+            assert re.search(r"\[(s|rad/s)\]", axes[-1].get_xlabel()), axes[-1].get_xlabel()
+            plots.save_figure(fig, tmp_path / "figure.png")
+            assert text_overlaps(fig) == [], [ax.get_title() for ax in axes]

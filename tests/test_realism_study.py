@@ -75,6 +75,18 @@ def test_an_arm_with_effort_limits_has_the_saturation_scenario():
     assert all(v["breaks"] for v in levels.values())
 
 
+def test_the_table_s_columns_line_up(study):
+    """A run that diverges ('unstable at t = ...', wider than a number) widens its column."""
+    from conftest import unaligned_rows
+
+    from acm_design.outputs.realism_study import format_realism_study
+
+    lines = format_realism_study(study).splitlines()
+    table = lines[1 : 2 + len(study["runs"])]
+    assert table[0].split()[0] == "scenario" and len(table) == 7
+    assert unaligned_rows(table) == []
+
+
 def test_command(capsys):
     assert main(["realism", "--seeds", "2", "--json"]) == 0
     out = capsys.readouterr().out

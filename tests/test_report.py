@@ -606,6 +606,49 @@ def test_pngs_are_valid_and_not_blank(report, results):
         assert np.std(img[..., :3]) > 0.02, png.name  # not a blank canvas
 
 
+def test_no_figure_of_the_report_has_overlapping_or_cut_off_texts(computed, tmp_path, monkeypatch):
+    """Every figure of the report, as it is saved (each one drawn again from the report's runs
+    and kept as saving it): the boxes of the rendered Text artists (titles, axis and tick
+    labels, legends, annotations) overlap nowhere and none runs past the figure's edge."""
+    from conftest import text_overlaps, texts_outside
+
+    from acm_design.outputs.report_figures import draw_figures
+
+    results, runs = computed
+    kept, save = [], plots.save_figure
+
+    def keep(fig, path, tight=True):
+        kept.append((Path(path).name, fig))
+        return save(fig, path, tight=tight)
+
+    monkeypatch.setattr(plots, "save_figure", keep)
+    draw_figures(tmp_path, copy.deepcopy(results), runs, runs.simulator.design)
+    assert sorted(name for name, _ in kept) == sorted(results["figures"])
+    for name, fig in kept:
+        assert text_overlaps(fig) == [], name
+        assert texts_outside(fig) == [], name
+
+
+def test_the_report_command_says_where_it_wrote_and_which_files_it_read(fast, capsys, tmp_path):
+    """One line for the folder written (its files listed), one naming the experiments file,
+    the arm and the reference; the report's Reproducibility section names them too."""
+    out = tmp_path / "rep"
+    assert main(["report", "--out", str(out)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    (written,) = [line for line in lines if line.startswith("written to ")]
+    assert written.startswith(f"written to {out}/ (design-report.md, design-report.html, ")
+    files = (
+        "experiments models/paper_experiments.toml, arm models/puma560.toml, reference "
+        "models/paper_trajectory.toml"
+    )
+    assert f"files: {files}" in lines
+    md = (out / "design-report.md").read_text(encoding="utf-8")
+    assert (
+        "- Files: experiments `models/paper_experiments.toml`, arm `models/puma560.toml`, "
+        "reference `models/paper_trajectory.toml`" in md.splitlines()
+    )
+
+
 class _Collector(HTMLParser):
     def __init__(self):
         super().__init__()

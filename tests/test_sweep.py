@@ -105,3 +105,43 @@ def test_a_sweep_is_its_json_document_and_reads_back_equal(capsys):
         InputError, match=r"sweep.json: not a Sweep document \(missing key\(s\) rows"
     ):
         Sweep.from_json({k: v for k, v in document.items() if k != "rows"}, "sweep.json")
+
+
+def test_the_figure_puts_d1_and_max_pe_on_their_own_labelled_axes(tmp_path):
+    """The sweep's figure: d1 on the left axis and max P_e on a right one, each labelled with
+    its unit and holding its own column of the rows; the poles coloured by the parameter with
+    a labelled colour bar; a point without a run (gamma = 0 diverges) an x on the lower edge
+    (axes coordinates: not a value of either axis), named in the legend; no texts overlap."""
+    from conftest import text_overlaps, texts_outside
+
+    from acm_design.outputs.plots import new_figure, save_figure, styled
+    from acm_design.outputs.sweep import plot_sweep
+
+    data = sweep(Simulator(), {"gamma": np.array([0.0, 100.0, 200.0])}, "ACM/L", {})
+    fig = new_figure((11, 4))
+    poles, left, right = styled(plot_sweep)(data, fig)
+    save_figure(fig, tmp_path / "sweep.png")
+    assert "d1" in left.get_ylabel() and "[" in left.get_ylabel()
+    assert right.get_ylabel() == "max P_e [mm]" and left.get_xlabel() == "gamma"
+    (d1,) = left.get_lines()
+    (pe,) = right.get_lines()
+    np.testing.assert_array_equal(d1.get_ydata(), [r["d1"] for r in data.rows])
+    assert np.isnan(pe.get_ydata()[0]) and pe.get_ydata()[1] == data.rows[1]["max_pe"]
+    (bar,) = [ax for ax in fig.axes if ax not in (poles, left, right)]  # the colour bar
+    assert bar.get_ylabel() == "gamma"
+    (marks,) = left.collections
+    assert marks.get_offset_transform() == left.get_xaxis_transform()
+    np.testing.assert_array_equal(marks.get_offsets(), [[0.0, 0.0]])  # gamma 0, lower edge
+    labels = [t.get_text() for t in left.get_legend().get_texts()]
+    assert labels == ["d1 (2.15)", "max P_e [mm]", "unstable or not simulated (1)"]
+    assert text_overlaps(fig) == [] and texts_outside(fig) == []
+
+
+def test_the_table_s_columns_line_up():
+    from conftest import unaligned_rows
+
+    from acm_design.outputs.sweep import format_sweep
+
+    data = sweep(Simulator(), {"gamma": np.array([0.0, 100.0])}, "ACM/L", {})
+    lines = format_sweep(data).splitlines()[1:]
+    assert len(lines) == 3 and unaligned_rows(lines) == []

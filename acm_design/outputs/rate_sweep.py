@@ -10,6 +10,8 @@ from matplotlib.ticker import FuncFormatter, NullFormatter
 from acm_design.outputs.text_table import aligned
 from acm_design.studies.rate_sweep import RateSweep
 
+#: height of each method's row of not-stable marks above the lower edge [axes fraction]
+EDGE_ROW = 0.035
 #: P_e labels as plain numbers (20, 1.3), not 2×10¹
 PLAIN = FuncFormatter(lambda v, _p: f"{v:.6g}")
 
@@ -86,7 +88,7 @@ def plot_rate_sweep(sweep: RateSweep, ax):
             artists.append(
                 ax.scatter(
                     rates[unstable],
-                    np.zeros(unstable.sum()),
+                    np.full(unstable.sum(), EDGE_ROW * k),  # a row per method: none hidden
                     transform=ax.get_xaxis_transform(),  # x: the rate; y: the lower edge
                     marker="x",
                     s=50,
