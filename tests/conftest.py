@@ -216,16 +216,23 @@ def texts_outside(fig) -> list[str]:
     return out
 
 
-def unaligned_rows(lines: list[str]) -> list[str]:
-    """Rows of a text table whose right-aligned columns (all but the first) do not end where
-    the header's (``lines[0]``) do; cells are runs of text separated by two or more blanks,
-    and a row with another number of cells (a group's title row) is not compared."""
+def unaligned_rows(lines: list[str], left: int = 1) -> list[str]:
+    """Rows of a text table whose columns do not line up with the header's (``lines[0]``): a
+    left-aligned column (the first ``left``, names) must start where its header starts, from
+    the second on, a right-aligned one (numbers) end where its header ends; cells are runs
+    of text separated by two or more blanks, and a row with another number of cells (a
+    group's title row, a status across the row) is not compared."""
     import re
 
-    def edges(line):
-        return [m.end() for m in re.finditer(r"\S+(?: \S+)*", line)]
+    def cells(line):
+        return [(m.start(), m.end()) for m in re.finditer(r"\S+(?: \S+)*", line)]
 
-    head = edges(lines[0])
+    def key(spans):
+        return [s if i < left else e for i, (s, e) in enumerate(spans)][1:]
+
+    head = cells(lines[0])
     return [
-        line for line in lines[1:] if len(edges(line)) == len(head) and edges(line)[1:] != head[1:]
+        line
+        for line in lines[1:]
+        if len(cells(line)) == len(head) and key(cells(line)) != key(head)
     ]

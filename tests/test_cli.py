@@ -317,3 +317,16 @@ def test_the_model_and_joint_scaling_name_their_files(capsys, tmp_path):
         for line in lines
     )
     assert lines[-1] == f"written to {png}"
+
+
+def test_the_table_s_columns_line_up(capsys):
+    """Table 2 with runs that diverge (their status across the row) and methods without the
+    paper's figures ('-'): every column ends where its header does, two blanks apart."""
+    from conftest import unaligned_rows
+
+    assert main(["table", "--methods", "ACM,SL", "--delay-mode", "loop"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("experiment"))
+    table = lines[start : start + 13]
+    assert unaligned_rows(table) == [] and sum("unstable at t = " in x for x in table) >= 2
+    assert all("  " in line for line in table)

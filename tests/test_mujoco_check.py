@@ -100,3 +100,35 @@ def test_mjcf_refuses_a_bad_step():
 
     with pytest.raises(InputError, match="step"):
         build_mjcf(load_model("puma560"), 0.0)
+
+
+def test_the_table_s_columns_line_up_with_a_design_file_s_path():
+    """A case named by a long design-file path widens its column, not the row."""
+    from conftest import unaligned_rows
+
+    from acm_design.outputs.mujoco_check import format_mujoco_check
+
+    def case(design, pe):
+        return {
+            "experiment": "ACM/L",
+            "arm": "puma560",
+            "design": design,
+            "friction": "none",
+            "toolkit": {"max_pe": pe},
+            "mujoco": {"max_pe": pe * 1.0001},
+            "relative_difference": 1e-4,
+            "relative_difference_smooth": None,
+            "dynamics": {"inertia": 3e-16, "bias": 2e-15},
+            "note": "",
+            "mapping": {"proxy_inertials": []},
+        }
+
+    data = {
+        "mujoco_version": "3.1.0",
+        "step": 0.0005,
+        "target": 0.01,
+        "cases": [case("paper", 1.28), case("/home/someone/designs/my_own_design.toml", 0.9)],
+    }
+    lines = format_mujoco_check(data).splitlines()
+    table = [lines[1], *lines[3:5]]
+    assert set(lines[2]) == {"-"} and unaligned_rows(table, left=3) == []

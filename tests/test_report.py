@@ -622,8 +622,8 @@ def test_no_figure_of_the_report_has_overlapping_or_cut_off_texts(computed, tmp_
         return save(fig, path, tight=tight)
 
     monkeypatch.setattr(plots, "save_figure", keep)
-    draw_figures(tmp_path, copy.deepcopy(results), runs, runs.simulator.design)
-    assert sorted(name for name, _ in kept) == sorted(results["figures"])
+    drawn = draw_figures(tmp_path, copy.deepcopy(results).to_json(), runs, runs.simulator.design)
+    assert sorted(name for name, _ in kept) == sorted(p.name for p in drawn.values())
     for name, fig in kept:
         assert text_overlaps(fig) == [], name
         assert texts_outside(fig) == [], name

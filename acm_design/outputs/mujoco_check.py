@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from acm_design.outputs.text_table import aligned
+
 
 def _mm(value) -> str:
     return "-" if value is None else f"{value:.6f}"
@@ -19,17 +21,9 @@ def format_mujoco_check(data: dict) -> str:
     difference (and, with Coulomb friction, MuJoCo's with the toolkit's smooth
     Coulomb term), the D and N agreement of the MJCF; then the notes.
     """
-    head = (
-        f"{'experiment':<11} {'arm (design)':<22} {'friction':<8} {'toolkit':>10} "
-        f"{'MuJoCo':>10} {'rel. diff':>9} {'smooth':>9} {'D rel':>8} {'N rel':>8}"
-    )
-    lines = [
-        f"exported C (ctypes) around MuJoCo {data['mujoco_version']} (RK4, h = {data['step']:g} s) "
-        f"vs the toolkit's sampled-data run; max P_e [mm], target {data['target']:.0%}",
-        head,
-        "-" * len(head),
-    ]
-    notes = []
+    header = ["experiment", "arm (design)", "friction", "toolkit", "MuJoCo", "rel. diff"]
+    header += ["smooth", "D rel", "N rel"]
+    rows, notes = [], []
     for c in data["cases"]:
         mj = c["mujoco"]
         got = mj.get("max_pe")
@@ -37,15 +31,29 @@ def format_mujoco_check(data: dict) -> str:
             notes.append(
                 f"{c['experiment']} ({c['arm']}): MuJoCo's loop diverged at {mj['diverged_at']:g} s"
             )
-        smooth = c["relative_difference_smooth"]
-        lines.append(
-            f"{c['experiment']:<11} {c['arm'] + ' (' + c['design'] + ')':<22} {c['friction']:<8} "
-            f"{_mm(c['toolkit']['max_pe']):>10} {_mm(got):>10} {_rel(c['relative_difference']):>9} "
-            f"{_rel(smooth):>9} {_rel(c['dynamics']['inertia']):>8} "
-            f"{_rel(c['dynamics']['bias']):>8}"
+        rows.append(
+            [
+                c["experiment"],
+                f"{c['arm']} ({c['design']})",
+                c["friction"],
+                _mm(c["toolkit"]["max_pe"]),
+                _mm(got),
+                _rel(c["relative_difference"]),
+                _rel(c["relative_difference_smooth"]),
+                _rel(c["dynamics"]["inertia"]),
+                _rel(c["dynamics"]["bias"]),
+            ]
         )
         if c["note"] and c["note"] not in notes:
             notes.append(c["note"])
+    table = aligned(header, rows, left=3)  # a design file's path widens its column
+    lines = [
+        f"exported C (ctypes) around MuJoCo {data['mujoco_version']} (RK4, h = {data['step']:g} s) "
+        f"vs the toolkit's sampled-data run; max P_e [mm], target {data['target']:.0%}",
+        table[0],
+        "-" * len(table[0]),
+        *table[1:],
+    ]
     proxies = sorted({p for c in data["cases"] for p in c["mapping"]["proxy_inertials"]})
     if proxies:
         notes.append(

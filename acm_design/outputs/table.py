@@ -3,6 +3,7 @@ artists out; nothing here computes a study or writes a file)."""
 
 from __future__ import annotations
 
+from acm_design.outputs.text_table import aligned
 from acm_design.studies.table import FIGURES
 
 
@@ -19,28 +20,32 @@ def format_table(rows: list[dict], ratios: dict, proposed: str, baseline: str) -
     a paper value: another arm or task than the paper's)."""
     width = max([11, *(len(r["experiment"]) + 1 for r in rows)])
     papers = any(r.get(f"paper_{key}") is not None for r in rows for key, _, _ in FIGURES)
-    columns = [(name, "paper", "ratio") for name in ("max P_e", "P_e(1)", "P_e(2)")]
-    head = f"{'experiment':{width}s} " + " ".join(
-        f"{ours:>10s} {paper:>9s} {ratio:>7s}" if papers else f"{ours:>10s}"
-        for ours, paper, ratio in columns
-    )
+    first = max(len("experiment"), *(len(r["experiment"]) for r in rows))
+    header = ["experiment".ljust(first)]  # the first column as wide as every row's name
+    for name in ("max P_e", "P_e(1)", "P_e(2)"):
+        header += [name, "paper", "ratio"] if papers else [name]
     title = (
         "Table 2 reproduced: position errors of the hand [mm] (ours, paper, ours/paper)"
         if papers
         else "Position errors of the hand [mm] (the experiments file's Table 2 is of its own arm "
         "and reference, not of these: no paper columns)"
     )
-    lines = [title, head]
+    stable = []
     for r in rows:
         if r["max_pe"] is None:
-            lines.append(f"{r['experiment']:{width}s} {r['status']}")
             continue
-        cells = []
+        cells = [r["experiment"]]
         for key, _, _ in FIGURES:
-            cells.append(_cell(r[key], "{:10.4g}"))
+            cells.append(_cell(r[key]))
             if papers:
-                cells += [_cell(r[f"paper_{key}"], "{:9.4g}"), _cell(r[f"ratio_{key}"], "{:7.3g}")]
-        lines.append(f"{r['experiment']:{width}s} " + " ".join(cells))
+                cells += [_cell(r[f"paper_{key}"]), _cell(r[f"ratio_{key}"], "{:.3g}")]
+        stable.append(cells)
+    table = iter(aligned(header, stable))  # columns as wide as their widest cell
+    lines = [title, next(table)]
+    for r in rows:  # a run without figures: its status across the row
+        lines.append(
+            next(table) if r["max_pe"] is not None else f"{r['experiment']:{width}s} {r['status']}"
+        )
     notes = sorted({n for r in rows for n in r.get("notes", [])})
     lines += [f"  note: {n}" for n in notes]
     if ratios:
