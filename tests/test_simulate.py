@@ -672,7 +672,9 @@ def test_simulate_json_holds_the_runs_document(sim, table, capsys):
         "arms",
         "reference",
         "continuous",
+        "input_files",  # the experiments file, the arm, the reference in use (issue 22)
     }
+    assert printed["input_files"]["experiments"] == "models/paper_experiments.toml"
     assert printed["arms"] == {
         "true": "puma560, true parameters, payload 5 kg, armature on",
         "nominal": "puma560, true parameters, armature on",
