@@ -8,6 +8,7 @@ import sys
 from acm_design.commands.common import (
     design_options,
     method_list,
+    print_footer,
     print_json,
     save_design_target,
     save_plot,
@@ -61,6 +62,7 @@ def cmd_sweep(args) -> int:
         print(f"best point ({BEST_POINT}): {values}, max P_e {best['max_pe']:.4g} mm", file=out)
         design = point_design(sim, best["values"])
         write_design(save, design, f"the best point, {values}", args.json)
+    print_footer(sim.design, args, [plot_path] if plot_path else [])
     return 0
 
 
@@ -137,6 +139,7 @@ def cmd_explore(args) -> int:
     )
     for note in state.notes:
         print(f"  note: {note}")
+    print_footer(sim.design, args, [snapshot])  # the design file: write_design says it
     return 0
 
 

@@ -9,12 +9,14 @@ from acm_design.commands.common import (
     DESIGN_OPTION_DESTS,
     design_from_args,
     method_list,
+    print_footer,
     print_json,
     realism_options,
 )
 from acm_design.errors import InputError
 from acm_design.files import check_output_dir
 from acm_design.limits import check_number
+from acm_design.model.data_files import shown_path
 from acm_design.model.friction import FrictionMode, check_mode
 from acm_design.simulation.delay_mode import DelayMode
 from acm_design.simulation.realism import LIMITED_SHARE
@@ -28,6 +30,7 @@ from acm_design.studies.montecarlo_study import (
     parse_factor,
     parse_value,
     realism_items,
+    study_path,
     study_with,
 )
 
@@ -285,7 +288,8 @@ def cmd_montecarlo(args) -> int:
 
         _dask()  # Dask installed, or one line now
     study = study_from_args(args)
-    ctx = make_context(study, _design(args))
+    design = _design(args)
+    ctx = make_context(study, design)
     batch = getattr(args, "batch", None)
     result = run_study(
         ctx,
@@ -298,6 +302,7 @@ def cmd_montecarlo(args) -> int:
     doc = summary_document(result)
     if out is not None:
         write_study(result, out)
+    study_file = shown_path(study_path("montecarlo" if args.study is None else args.study))
     if getattr(args, "json", False):  # the same study, the same JSON: timings go to stderr
         print_json(doc)
         r = result.run
@@ -308,4 +313,7 @@ def cmd_montecarlo(args) -> int:
         )
     else:
         _print_text(doc, result.run)
+    as_json = getattr(args, "json", False)  # the document is the study's: files on stderr
+    print(f"study {study_file}", file=sys.stderr if as_json else sys.stdout)
+    print_footer(design, args, [] if out is None else [f"{out}/"])
     return 0

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from acm_design.outputs.text_table import aligned
+
 
 def _limited(r: dict) -> str:
     """`` limited N %`` when a torque limit changed some samples, else nothing."""
@@ -43,23 +45,17 @@ def format_realism_study(data: dict) -> str:
     runs = data["runs"]
     methods = list(runs["ideal"])
     proposed = data["seeds"]["method"]
-    header = ["scenario", *methods, f"{proposed} envelope"]
-    rows = [
-        [scenario, *(_pe(by_method[m]) for m in methods), _envelope(by_method[proposed])]
-        for scenario, by_method in runs.items()
-    ]
-    widths = [max(len(r[i]) for r in (header, *rows)) for i in range(len(header))]
     lines = [
         f"{data['arm']}, {data['environment']} sampled at {data['rate_hz']:g} Hz: max P_e [mm] "
         f"(x the ideal sampled run's); {proposed}'s envelopes (2.17)-(2.18) (x their margin)",
+        *aligned(
+            ["scenario", *methods, f"{proposed} envelope"],
+            [
+                [s, *(_pe(by_method[m]) for m in methods), _envelope(by_method[proposed])]
+                for s, by_method in runs.items()
+            ],
+        ),
     ]
-    for r in (header, *rows):
-        lines.append(
-            "  ".join(
-                c.ljust(w) if i == 0 else c.rjust(w)
-                for i, (c, w) in enumerate(zip(r, widths, strict=True))
-            )
-        )
     lines.append("")
     for name, level in data["levels"].items():
         if level["options"] is None:

@@ -146,7 +146,8 @@ def _model(doc, r):
         )
     else:
         doc.paragraph(
-            f"Parameters from `models/{m['file']}`: {m['source'].get('inertial', '')}; "
+            f"Parameters from `{m.get('path', 'models/' + m['file'])}`: "
+            f"{m['source'].get('inertial', '')}; "
             f"kinematics: {m['source'].get('kinematics', '')}; motors: "
             f"{m['source'].get('motor', '')}."
         )
@@ -550,6 +551,8 @@ def _reproducibility(doc, r):
     doc.bullets(
         [
             ("Made through the Python API: " if _api(env) else "Command: ") + f"`{env['command']}`",
+            "Files: "
+            + ", ".join(f"{kind} `{path}`" for kind, path in r["design"]["input_files"].items()),
             f"Platform: {env['platform']}",
             "Versions: " + ", ".join(f"{k} {v}" for k, v in env["versions"].items()),
             "Closed loop: "
@@ -574,9 +577,12 @@ def _reproducibility(doc, r):
             "until then)"
             + (
                 "; so does P_e late in the run of the tightened design, whose robust term chatters "
-                "from ~0.85 s (both measured with an FMA build: ~2 % and ~2e-4 relative)."
+                "from ~0.85 s (both measured with an FMA build: ~2 % and ~2e-4 relative)"
                 if _papers(r)
-                else "."
-            ),
+                else ""
+            )
+            + "; and so do the actuator-and-sensor runs with every setting on, which chatter "
+            "between their torque limits (max P_e ~1e-6 relative, the samples limited ~0.1 %, "
+            "the margin of x ~1 %).",
         ]
     )

@@ -3,6 +3,7 @@ artists out; nothing here computes a study or writes a file)."""
 
 from __future__ import annotations
 
+from acm_design.outputs.text_table import aligned
 from acm_design.studies.table import FIGURES
 
 
@@ -33,7 +34,7 @@ def format_table(
     papers_design: dict | None = None,
     is_papers: bool = True,
 ) -> str:
-    """Aligned text of the reproduced Table 2.
+    """Aligned text of the reproduced Table 2 (every column as wide as its widest cell).
 
     The paper's columns only for the paper's design (and where a row has a paper
     value: not on another arm or task than the paper's).  Your design
@@ -61,11 +62,10 @@ def format_table(
         ]
     compared = papers or beside is not None
     other = "paper's" if beside is not None else "paper"
-    columns = [(name, other, "ratio") for name in ("max P_e", "P_e(1)", "P_e(2)")]
-    head = f"{'experiment':{width}s} " + " ".join(
-        f"{ours:>10s} {paper:>9s} {ratio:>7s}" if compared else f"{ours:>10s}"
-        for ours, paper, ratio in columns
-    )
+    first = max(len("experiment"), *(len(r["experiment"]) for r in rows))
+    header = ["experiment".ljust(first)]  # the first column as wide as every row's name
+    for name in ("max P_e", "P_e(1)", "P_e(2)"):
+        header += [name, other, "ratio"] if compared else [name]
     if papers:
         title = "Table 2 reproduced: position errors of the hand [mm] (ours, paper, ours/paper)"
     elif beside is not None:
@@ -83,17 +83,22 @@ def format_table(
             "Position errors of the hand [mm] (the experiments file's Table 2 is of its own arm "
             "and reference, not of these: no paper columns)"
         )
-    lines = [title, head]
+    stable = []
     for r in rows:
         if r["max_pe"] is None:
-            lines.append(f"{r['experiment']:{width}s} {r['status']}")
             continue
-        cells = []
+        cells = [r["experiment"]]
         for key, _, _ in FIGURES:
-            cells.append(_cell(r[key], "{:10.4g}"))
+            cells.append(_cell(r[key]))
             if compared:
-                cells += [_cell(r[f"paper_{key}"], "{:9.4g}"), _cell(r[f"ratio_{key}"], "{:7.3g}")]
-        lines.append(f"{r['experiment']:{width}s} " + " ".join(cells))
+                cells += [_cell(r[f"paper_{key}"]), _cell(r[f"ratio_{key}"], "{:.3g}")]
+        stable.append(cells)
+    table = iter(aligned(header, stable))  # columns as wide as their widest cell
+    lines = [title, next(table)]
+    for r in rows:  # a run without figures: its status across the row
+        lines.append(
+            next(table) if r["max_pe"] is not None else f"{r['experiment']:{width}s} {r['status']}"
+        )
     notes = sorted({n for r in rows for n in r.get("notes", [])})
     lines += [f"  note: {n}" for n in notes]
     if ratios:
