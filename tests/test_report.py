@@ -488,6 +488,8 @@ def expected_tables(r):
         return f"{env['verdict']} (x: {env['x_margin']:.4g}x, theta: {env['theta_margin']:.4g}x)"
 
     for realism in (r["realism"], r["realism_urdf"]):  # the paper's arm, then the UR5's
+        if realism is None:  # the UR5's only with --realism-urdf
+            continue
         proposed = realism["seeds"]["method"]
         ex[f"Maximum hand error with actuators and sensors ({realism['arm']})"] = {
             scenario: {

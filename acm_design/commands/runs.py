@@ -424,6 +424,7 @@ def cmd_report(args) -> int:
         command=command,
         settings=settings,
         scaling=args.joint_scaling,
+        realism_urdf=args.realism_urdf,
     )
     total = time.perf_counter() - start
     t = results["run"]["timings"]

@@ -453,6 +453,13 @@ REPORT_OPTIONS = (
         "also run every method on each shipped arm for the section on the number of joints "
         "(without it: the counts only; its libraries take minutes to compile once)",
     ),
+    Option(
+        "realism_urdf",
+        "--realism-urdf",
+        "flag",
+        "also run the actuator-and-sensor study on a URDF arm (the shipped ur5_design) beside "
+        "the design's (its libraries double a cold report's compile time)",
+    ),
 )
 
 #: ``joint-scaling``'s own options (with the run options and --json, --plot)

@@ -118,7 +118,14 @@ def realism_section(doc, data: dict, urdf: dict | None = None) -> None:
             notes.append(f"{name} ({opts}): it breaks that {level['breaks']}.")
     doc.bullets(notes)
     _seeds_paragraph(doc, data)
-    if urdf is not None:
+    if urdf is None:
+        doc.paragraph(
+            "On an arm read from URDF: `acm-design realism --design ur5_design`, or "
+            "`acm-design report --realism-urdf` for the same study in this section (off by "
+            "default: its libraries double a cold report's compile time); the toolkit's "
+            "docs/realism.md gives its findings."
+        )
+    else:
         doc.paragraph(
             f"The same study on {urdf['arm']}, an arm read from URDF (its shipped design), "
             "with its URDF's effort limits:"

@@ -61,9 +61,10 @@ Markdown, HTML and PNGs.  Keys:
 * ``realism`` -- :func:`acm_design.studies.realism_study.realism_study` (every method
   with each actuator and sensor setting alone and all together, the proposed method's
   envelope verdict with its margin, and the proposed method over noise seeds);
-* ``realism_urdf`` -- the same study on the URDF arm of
+* ``realism_urdf`` -- with ``--realism-urdf``, the same study on the URDF arm of
   :data:`acm_design.studies.realism_study.URDF_DESIGN` (the UR5), when the design's arm
-  is not read from URDF; else null;
+  is not read from URDF; else null (its libraries would double a cold report's compile
+  time);
 * ``figures`` -- the PNG file names;
 * ``environment`` -- ``command`` (the command line, or for a report made from
   Python the call that makes it again: ``acm_design.write_report(...)``),
@@ -196,6 +197,7 @@ def write_report(
     command: str | None = None,
     settings=None,
     scaling: bool = False,
+    realism_urdf: bool = False,
 ) -> dict:
     """Compute everything and write the report files into ``out``.
 
@@ -208,7 +210,9 @@ def write_report(
     true arm's friction (default: none, the paper's model); its other fields must
     keep their defaults (the report's studies run at Section 4's step and horizon:
     another value is refused, not ignored).  ``scaling`` (``--joint-scaling``)
-    adds the joint-scaling study's runs to its counts.  ``command`` is what the
+    adds the joint-scaling study's runs to its counts; ``realism_urdf``
+    (``--realism-urdf``) the actuator-and-sensor study of a URDF arm (the UR5) beside the
+    design's.  ``command`` is what the
     report records as the command that made it (``acm-design report ...``);
     None (a call from Python) records the call, :func:`api_call`.
 
@@ -217,10 +221,12 @@ def write_report(
     """
     check_report_settings(settings)
     if command is None:
-        command = api_call(design, out, formats, settings, scaling)
+        command = api_call(design, out, formats, settings, scaling, realism_urdf)
     out = prepare_out(out)
     wall = time.perf_counter()
-    report, runs = compute_results(design, progress, settings, scaling, exported_controller)
+    report, runs = compute_results(
+        design, progress, settings, scaling, exported_controller, realism_urdf
+    )
     results = report.to_json()
     say = progress or (lambda _m: None)
     target = Path(os.path.realpath(out))
@@ -272,7 +278,9 @@ def check_report_settings(settings) -> None:
             )
 
 
-def api_call(design: Design, out, formats=FORMATS, settings=None, scaling=False) -> str:
+def api_call(
+    design: Design, out, formats=FORMATS, settings=None, scaling=False, realism_urdf=False
+) -> str:
     """The Python call that makes this report, as the report records it (``Command``):
     ``acm_design.write_report(acm_design.load_design(gamma=40.0), 'my-report')``."""
     options = design_overrides(design)
@@ -288,6 +296,8 @@ def api_call(design: Design, out, formats=FORMATS, settings=None, scaling=False)
         call.append(f"settings=SimSettings(friction={settings.friction!r}{vs})")
     if scaling:
         call.append("scaling=True")
+    if realism_urdf:
+        call.append("realism_urdf=True")
     return f"acm_design.write_report({', '.join(call)})"
 
 

@@ -24,6 +24,8 @@ marginal, not a verdict).
 
 from __future__ import annotations
 
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,6 +34,7 @@ from acm_design.analysis.design_files import load_design_file
 from acm_design.analysis.environments import UncertaintyStore
 from acm_design.errors import InputError
 from acm_design.files import JsonDocument
+from acm_design.simulation.codegen import STORE
 from acm_design.simulation.guarantees import theorem_check
 from acm_design.simulation.realism import LIMITED_SHARE, realism_for
 from acm_design.simulation.simulate import Simulator
@@ -278,15 +281,63 @@ def realism_study(sim, seeds: int = SEEDS, progress=None, store=None) -> Realism
     )
 
 
-def urdf_simulator(sim) -> Simulator | None:
-    """The simulator of :data:`URDF_DESIGN`'s arm (read from URDF) beside ``sim``'s, with
-    its settings and toolchain; None when ``sim``'s arm is itself read from URDF (the
-    report's study is then on it already)."""
-    if sim.model.arm.chain is not None:
-        return None
-    return Simulator(
-        design=load_design_file(URDF_DESIGN),
-        settings=sim.settings,
-        toolchain=sim.toolchain,
-        compile=sim.toolchain is not None,
-    )
+def study_documents(
+    design, settings, toolchain, seeds: int, urdf: bool = False
+) -> tuple[dict, dict | None]:
+    """:func:`realism_study` of ``design``'s arm and (``urdf``), when that arm is not read
+    from URDF, of :data:`URDF_DESIGN`'s (the UR5, read from URDF), as their JSON documents:
+    what the
+    report computes in a process of its own, beside its other sections
+    (:func:`start_studies`)."""
+
+    def simulator(d):
+        return Simulator(
+            design=d, settings=settings, toolchain=toolchain, compile=toolchain is not None
+        )
+
+    sims = [simulator(design)]
+    if urdf and sims[0].model.arm.chain is None:
+        sims.append(simulator(load_design_file(URDF_DESIGN)))
+    # their libraries compiled ahead, one compiler per CPU, while the first study runs
+    STORE.prefetch([job for sim in sims for job in realism_jobs(sim)], toolchain)
+    docs = [realism_study(sim, seeds).to_json() for sim in sims]
+    return docs[0], (docs[1] if len(docs) > 1 else None)
+
+
+class StudyWorker:
+    """:func:`study_documents` started in a worker process (spawned: nothing of the
+    caller's CasADi objects is shared), a context manager: :meth:`result` waits for the
+    documents, leaving the context (or :meth:`close`) stops it -- on an error or a signal
+    of the caller's too."""
+
+    def __init__(self, design, settings, toolchain, seeds: int, urdf: bool = False):
+        self._pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
+        self._future = self._pool.submit(study_documents, design, settings, toolchain, seeds, urdf)
+
+    def __enter__(self) -> StudyWorker:
+        return self
+
+    def __exit__(self, *_exc) -> None:
+        self.close()
+
+    def result(self) -> tuple[dict, dict | None]:
+        """The studies' documents (the worker's error raised here, as it was raised there)."""
+        try:
+            return self._future.result()
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        """Stop the worker (a no-op once it has finished)."""
+        self._future.cancel()
+        for proc in list((getattr(self._pool, "_processes", None) or {}).values()):
+            if proc.is_alive():
+                proc.terminate()
+        self._pool.shutdown(wait=False, cancel_futures=True)
+
+
+def start_studies(sim, seeds: int, urdf: bool = False) -> StudyWorker:
+    """The actuator-and-sensor studies of ``sim``'s design (and, with ``urdf``, a URDF
+    arm's) started in a worker process, with ``sim``'s settings and toolchain
+    (:func:`study_documents`)."""
+    return StudyWorker(sim.design, sim.settings, sim.toolchain, seeds, urdf)

@@ -41,7 +41,7 @@ from acm_design.studies.montecarlo_stats import summary_document
 from acm_design.studies.montecarlo_study import load_study, study_with
 from acm_design.studies.mujoco_check import report_section as mujoco_report_section
 from acm_design.studies.rate_sweep import RateSweep, rate_sweep, rate_sweep_jobs
-from acm_design.studies.realism_study import realism_jobs, realism_study, urdf_simulator
+from acm_design.studies.realism_study import start_studies
 from acm_design.studies.report_sections import (
     baselines_results,
     design_section,
@@ -138,13 +138,11 @@ def robustness_study(sim):
     return run_study(robustness_context(sim), engine="local", batch=REPORT_MC_SAMPLES)
 
 
-def report_jobs(
-    sim: Simulator, roles: Roles, papers: bool, scaling: bool = False, urdf=None
-) -> list[tuple]:
+def report_jobs(sim: Simulator, roles: Roles, papers: bool, scaling: bool = False) -> list[tuple]:
     """``(key, build)`` of every compiled Function the report runs, in the order it needs them
-    (``scaling``: also the runs of the joint-scaling study, last; ``urdf``: the simulator of
-    the URDF arm's actuator-and-sensor study,
-    :func:`~acm_design.studies.realism_study.urdf_simulator`).
+    (``scaling``: also the runs of the joint-scaling study, last).  The actuator-and-sensor
+    studies compile theirs in their own process
+    (:func:`~acm_design.studies.realism_study.start_studies`).
 
     :func:`compute_results` hands them to
     :meth:`~acm_design.simulation.codegen.ArtifactStore.prefetch` first, so the
@@ -162,9 +160,6 @@ def report_jobs(
     jobs += local_study_jobs(robustness_context(sim), batch=REPORT_MC_SAMPLES)
     methods = [roles.proposed, roles.baseline]
     jobs += rate_sweep_jobs(sim, roles.payload_env, methods, REPORT_RATES, "euler")
-    jobs += realism_jobs(sim)
-    if urdf is not None:
-        jobs += realism_jobs(urdf)
     if scaling:
         sims = simulators(
             default_designs(), compile=sim.toolchain is not None, toolchain=sim.toolchain
@@ -174,7 +169,12 @@ def report_jobs(
 
 
 def compute_results(
-    design: Design, progress=None, settings=None, scaling: bool = False, engine=None
+    design: Design,
+    progress=None,
+    settings=None,
+    scaling: bool = False,
+    engine=None,
+    realism_urdf: bool = False,
 ):
     """Everything the report shows, as (:class:`ReportResults`, :class:`ReportRuns`).
 
@@ -204,102 +204,96 @@ def compute_results(
     t0 = time.perf_counter()
     papers = is_papers_design(design)
     on_demand, logged = len(STORE.built_on_demand), len(STORE.compile_log)
-    urdf = urdf_simulator(sim)  # the actuator-and-sensor study on a URDF arm too
-    jobs = report_jobs(sim, roles, papers, scaling, urdf)
-    ahead = STORE.prefetch(jobs, sim.toolchain, say)  # in the background
-    artifact = _build_artifacts(sim, roles)
-    timings["build_s"] = time.perf_counter() - t0
+    # the actuator-and-sensor studies (the design's arm, a URDF arm) in a process of their
+    # own, beside the other sections (stopped on an error or a signal)
+    with start_studies(sim, REPORT_REALISM_SEEDS, realism_urdf) as worker:
+        jobs = report_jobs(sim, roles, papers, scaling)
+        ahead = STORE.prefetch(jobs, sim.toolchain, say)  # in the background
+        artifact = _build_artifacts(sim, roles)
+        timings["build_s"] = time.perf_counter() - t0
 
-    t0 = time.perf_counter()
-    comparison = _comparison_runs(sim, roles, say)
-    timings["simulations_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        comparison = _comparison_runs(sim, roles, say)
+        timings["simulations_s"] = time.perf_counter() - t0
 
-    timed = partial(_timed, timings)  # every phase's wall time goes to run.json
-    checks, check_objects = timed(
-        "theorem_checks_s", _theorem_checks, sim, roles, comparison.by_name, store, say
-    )
-    papers_runs = timed("papers_design_s", _papers_design_runs, sim, design, papers, say)
-    delay, delay_runs = timed("delay_modes_s", _delay_modes, sim, roles, say)
-    sensitivity = timed("sensitivity_s", sensitivity_section, sim, design, roles, say)
-    what_if = timed("what_if_s", what_if_section, sim, design, roles, say)
-    fit, delays = timed("papers_choices_s", _papers_choices, sim, say) if papers else (None, None)
-    robust, robust_result = _robustness(sim, say, timings)
-    tight = _tightest_guarantee(sim, store, say, timings)
-    rates = timed("rate_sweep_s", _rate_study, sim, roles, say)
-    scaled = timed("joint_scaling_s", _joint_scaling, sim, scaling, say)
-    realism, realism_urdf = _realism(timed, sim, urdf, store, say)
-    say("the exported controller in MuJoCo")
-    engine_section, timings["second_engine_s"] = mujoco_report_section(
-        sim, [roles.proposed, roles.baseline], roles.payload_env, engine
-    )
-    results_dict = {
-        "design": design_section(design, papers),
-        "roles": roles.to_json(sim.suite),
-        "model": model_section(sim, analysis),
-        "analysis": analysis.to_json(),
-        "theorem_check": checks,
-        "simulation": simulation_section(
-            sim,
-            roles,
-            comparison.rows,
-            comparison.by_name[f"{roles.proposed}/{roles.payload_env}"].friction,
-            papers_runs,
-        ),
-        "baselines": baselines_results(comparison.baseline_rows, roles, sim),
-        "implementation": {
-            "rate_sweep": rates.to_json(),
-            "paper_sampling_period_s": sim.suite.delay_seconds,
-        },
-        "delay_modes": delay,
-        "sensitivity": sensitivity,
-        "what_if": what_if,
-        "interpretations": None if fit is None else fit_section(fit),
-        "delay_sweep": None if delays is None else delays.to_json(),
-        "tightest_guarantee": tight,
-        "robustness": robust,
-        "joint_scaling": scaled.to_json(),
-        "second_engine": engine_section,
-        "realism": realism,
-        "realism_urdf": realism_urdf,
-    }
-    results_dict["claims"] = claims(results_dict) if papers else []  # about the paper's design
-    report = ReportResults(**results_dict)
-    timings["total_s"] = time.perf_counter() - start
-    compiled_now = STORE.compile_log[logged:]
-    timings["compile_s"] = sum(seconds for _name, seconds in compiled_now)  # beside the phases
-    builds = {
-        "compiled_ahead": ahead,
-        "compiled_on_demand": STORE.built_on_demand[on_demand:],
-        "compiled": len(compiled_now),
-    }
-    runs = ReportRuns(
-        results=comparison.by_name,
-        baselines=comparison.every,
-        checks=check_objects,
-        delay=delay_runs,
-        analysis=analysis,
-        artifact=artifact,
-        timings=timings,
-        simulator=sim,
-        robustness=robust_result,
-        roles=roles,
-        rate_sweep=rates,
-        delay_sweep=delays,
-        reproduction=fit,
-        builds=builds,
-    )
-    return report, runs
-
-
-def _realism(timed, sim: Simulator, urdf, store, say) -> tuple[dict, dict | None]:
-    """The actuator-and-sensor study of the design's arm and (``urdf``) of the URDF arm's
-    design, as their JSON documents (``realism``, ``realism_urdf`` of ``results.json``)."""
-    say("actuators and sensors")
-    realism = timed("realism_s", realism_study, sim, REPORT_REALISM_SEEDS, say, store)
-    if urdf is None:
-        return realism.to_json(), None
-    other = timed("realism_urdf_s", realism_study, urdf, REPORT_REALISM_SEEDS, say)
-    return realism.to_json(), other.to_json()
+        timed = partial(_timed, timings)  # every phase's wall time goes to run.json
+        checks, check_objects = timed(
+            "theorem_checks_s", _theorem_checks, sim, roles, comparison.by_name, store, say
+        )
+        papers_runs = timed("papers_design_s", _papers_design_runs, sim, design, papers, say)
+        delay, delay_runs = timed("delay_modes_s", _delay_modes, sim, roles, say)
+        sensitivity = timed("sensitivity_s", sensitivity_section, sim, design, roles, say)
+        what_if = timed("what_if_s", what_if_section, sim, design, roles, say)
+        fit, delays = (
+            timed("papers_choices_s", _papers_choices, sim, say) if papers else (None, None)
+        )
+        robust, robust_result = _robustness(sim, say, timings)
+        tight = _tightest_guarantee(sim, store, say, timings)
+        rates = timed("rate_sweep_s", _rate_study, sim, roles, say)
+        scaled = timed("joint_scaling_s", _joint_scaling, sim, scaling, say)
+        say("actuators and sensors (in their own process)")
+        realism, realism_urdf = timed("realism_s", worker.result)
+        say("the exported controller in MuJoCo")
+        engine_section, timings["second_engine_s"] = mujoco_report_section(
+            sim, [roles.proposed, roles.baseline], roles.payload_env, engine
+        )
+        results_dict = {
+            "design": design_section(design, papers),
+            "roles": roles.to_json(sim.suite),
+            "model": model_section(sim, analysis),
+            "analysis": analysis.to_json(),
+            "theorem_check": checks,
+            "simulation": simulation_section(
+                sim,
+                roles,
+                comparison.rows,
+                comparison.by_name[f"{roles.proposed}/{roles.payload_env}"].friction,
+                papers_runs,
+            ),
+            "baselines": baselines_results(comparison.baseline_rows, roles, sim),
+            "implementation": {
+                "rate_sweep": rates.to_json(),
+                "paper_sampling_period_s": sim.suite.delay_seconds,
+            },
+            "delay_modes": delay,
+            "sensitivity": sensitivity,
+            "what_if": what_if,
+            "interpretations": None if fit is None else fit_section(fit),
+            "delay_sweep": None if delays is None else delays.to_json(),
+            "tightest_guarantee": tight,
+            "robustness": robust,
+            "joint_scaling": scaled.to_json(),
+            "second_engine": engine_section,
+            "realism": realism,
+            "realism_urdf": realism_urdf,
+        }
+        results_dict["claims"] = claims(results_dict) if papers else []  # about the paper's design
+        report = ReportResults(**results_dict)
+        timings["total_s"] = time.perf_counter() - start
+        compiled_now = STORE.compile_log[logged:]
+        timings["compile_s"] = sum(seconds for _name, seconds in compiled_now)  # beside the phases
+        builds = {
+            "compiled_ahead": ahead,
+            "compiled_on_demand": STORE.built_on_demand[on_demand:],
+            "compiled": len(compiled_now),
+        }
+        runs = ReportRuns(
+            results=comparison.by_name,
+            baselines=comparison.every,
+            checks=check_objects,
+            delay=delay_runs,
+            analysis=analysis,
+            artifact=artifact,
+            timings=timings,
+            simulator=sim,
+            robustness=robust_result,
+            roles=roles,
+            rate_sweep=rates,
+            delay_sweep=delays,
+            reproduction=fit,
+            builds=builds,
+        )
+        return report, runs
 
 
 def _timed(timings: dict, key: str, fn, *args):
