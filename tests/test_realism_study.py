@@ -140,7 +140,7 @@ def test_the_table_s_columns_line_up(study):
 
     lines = format_realism_study(study).splitlines()
     table = lines[1 : 2 + len(study["runs"])]
-    assert table[0].split()[0] == "scenario" and len(table) == 7
+    assert table[0].split()[0] == "scenario" and len(table) == 1 + len(study["runs"])
     assert unaligned_rows(table) == []
 
 

@@ -1147,7 +1147,7 @@ def fast(monkeypatch, computed):
     monkeypatch.setattr(
         report_mod,
         "compute_results",
-        lambda _d, _p=None, _s=None, _scaling=False, _engine=None: (copy.deepcopy(results), runs),
+        lambda *_a, **_k: (copy.deepcopy(results), runs),
     )
 
     def draws_nothing(*_args, **_kw):
@@ -1328,7 +1328,7 @@ def test_a_non_finite_figure_is_null(fast, computed, monkeypatch, tmp_path):
     monkeypatch.setattr(
         report_mod,
         "compute_results",
-        lambda _d, _p=None, _s=None, _scaling=False, _engine=None: (bad, runs),
+        lambda *_a, **_k: (bad, runs),
     )
     fast(tmp_path / "out")
 

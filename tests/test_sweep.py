@@ -198,4 +198,6 @@ def test_the_table_s_columns_line_up():
 
     data = sweep(Simulator(), {"gamma": np.array([0.0, 100.0])}, "ACM/L", {})
     lines = format_sweep(data).splitlines()[1:]
-    assert len(lines) == 3 and unaligned_rows(lines) == []
+    table = [line for line in lines if not line.startswith("  note")]  # gamma = 0's why
+    assert len(table) == 3 and unaligned_rows(table) == []
+    assert len(lines) == 4 and "although every check passes" in lines[3]

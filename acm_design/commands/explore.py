@@ -139,7 +139,7 @@ def cmd_explore(args) -> int:
     )
     for note in state.notes:
         print(f"  note: {note}")
-    print_footer(sim.design, args, [snapshot])  # the design file: write_design says it
+    print_footer(sim.design, args, [p for p in (snapshot, save) if p is not None])
     return 0
 
 

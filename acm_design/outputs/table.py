@@ -26,6 +26,27 @@ def design_text(design) -> str:
     )
 
 
+def _title(papers: bool, beside: bool, is_papers: bool) -> str:
+    """The table's title: the paper's Table 2 reproduced, your design beside the paper's, or
+    neither (another arm or task; the paper's gains in other experiments)."""
+    if papers:
+        return "Table 2 reproduced: position errors of the hand [mm] (ours, paper, ours/paper)"
+    if beside:
+        return (
+            "Your design: position errors of the hand [mm] beside the paper's design on the same "
+            "runs (yours, the paper's design, yours/paper's); the paper's Table 2 is of its design"
+        )
+    if not is_papers:
+        return (
+            "Position errors of the hand [mm] of the paper's gains and design parameters in "
+            "other experiments (payload, rounding): the paper's Table 2 does not apply"
+        )
+    return (
+        "Position errors of the hand [mm] (the experiments file's Table 2 is of its own arm "
+        "and reference, not of these: no paper columns)"
+    )
+
+
 def format_table(
     rows: list[dict],
     ratios: dict,
@@ -66,23 +87,7 @@ def format_table(
     header = ["experiment".ljust(first)]  # the first column as wide as every row's name
     for name in ("max P_e", "P_e(1)", "P_e(2)"):
         header += [name, other, "ratio"] if compared else [name]
-    if papers:
-        title = "Table 2 reproduced: position errors of the hand [mm] (ours, paper, ours/paper)"
-    elif beside is not None:
-        title = (
-            "Your design: position errors of the hand [mm] beside the paper's design on the same "
-            "runs (yours, the paper's design, yours/paper's); the paper's Table 2 is of its design"
-        )
-    elif not is_papers:
-        title = (
-            "Position errors of the hand [mm] of the paper's gains and design parameters in "
-            "other experiments (payload, rounding): the paper's Table 2 does not apply"
-        )
-    else:
-        title = (
-            "Position errors of the hand [mm] (the experiments file's Table 2 is of its own arm "
-            "and reference, not of these: no paper columns)"
-        )
+    title = _title(papers, beside is not None, is_papers)
     stable = []
     for r in rows:
         if r["max_pe"] is None:

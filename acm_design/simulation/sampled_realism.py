@@ -62,29 +62,16 @@ def realistic_period(
 ) -> ca.Function:
     """One sampling period with sensors and hardware (module doc).
 
-    The arm's q and q̇ at the sample are read through the sensors (noise, then the
-    encoder's quantisation to the nearest count), the discrete step runs inside the
-    hardware, and the applied torque is held.  A dropped sample runs nothing: the
-    torque applied, the controller's and the hardware's states stay as they were.
-
-    Parameters
-    ----------
-    disc, arm, controller, repeats
-        As :mod:`acm_design.simulation.sampled`'s period (``arm`` called ``repeats``
-        times; unused with ``jitter``).
-    realism : Realism
-        The settings.
-    jitter : JitterArm, optional
-        The arm's Functions of a jittered period (needed when ``realism`` has jitter).
-
-    Returns
-    -------
-    casadi.Function
-        ``sampled_period``: inputs ``z`` (controller states, ``io``, step counter, q,
-        q̇), ``t_k``, :func:`per_sample_inputs` (``noise`` 2n, ``dropped``, with jitter
-        ``delay`` [s]) and :data:`PERIOD_INPUTS`; outputs ``z_next``, ``arm_signals``
-        (one column per step) and ``held`` (tau, the controller's states, its
-        diagnostics, then :data:`REALISM_SIGNALS`).
+    The arm's q and q̇ at the sample are read through the sensors, the discrete step runs
+    inside the hardware, and the applied torque is held; a dropped sample runs nothing
+    (the torque applied, the controller's and the hardware's states stay as they were).
+    ``disc``, ``arm``, ``controller``, ``repeats`` as :mod:`acm_design.simulation.sampled`'s
+    period (``arm`` called ``repeats`` times; with ``jitter``, :class:`JitterArm`'s
+    instead).  Returns ``sampled_period``: inputs ``z`` (controller states, ``io``, step
+    counter, q, q̇), ``t_k``, :func:`per_sample_inputs` (``noise`` 2n, ``dropped``, with
+    jitter ``delay`` [s]) and :data:`PERIOD_INPUTS`; outputs ``z_next``, ``arm_signals``
+    (one column per step) and ``held`` (tau, the states, the diagnostics, then
+    :data:`REALISM_SIGNALS`).
     """
     n, nx = controller.n, controller.states.size
     sym = ca.MX.sym
@@ -98,26 +85,13 @@ def realistic_period(
     x_c, io, acc = z[:nx], z[nx : nx + m], z[nx + m :]
     tau_prev = io[2 * n : 3 * n]  # the torque applied since the last sample
     parts = []
-    if jitter is not None:
-        first = jitter.substep.call(
-            {
-                "x": acc[1:],
-                "t": fixed["t0"] + acc[0] * fixed["h"],  # the grid point, as arm_hold's
-                "dt": delay,
-                "tau": tau_prev,  # until the late sample
-                "p_true": fixed["p_true"],
-                "friction": fixed["friction"],
-            }
-        )
-        parts.append(first["signals"])
-        x_sample = first["x_next"]
+    if jitter is not None:  # the grid point (as arm_hold's time) to the late sample
+        grid = fixed["t0"] + acc[0] * fixed["h"]
+        x_sample, signals = _substep(jitter, acc[1:], grid, delay, tau_prev, fixed)
+        parts.append(signals)
     else:
         x_sample = acc[1:]
-    q_seen = x_sample[:n] + noise[:n]
-    if realism.sensors.resolution is not None:
-        r = ca.DM(realism.sensors.resolution)
-        q_seen = r * ca.floor(q_seen / r + 0.5)  # the encoder: to the nearest count
-    qdot_seen = x_sample[n:] + noise[n:]
+    q_seen, qdot_seen = _sensed(x_sample, noise, realism.sensors, n)
     step = hardware_step(disc, controller, realism.hardware).call(
         {
             "state": x_c,
@@ -131,18 +105,9 @@ def realistic_period(
     tau = ca.if_else(dropped, tau_prev, step["tau"])
     x_next = ca.if_else(dropped, x_c, step["state_next"])
     io_next = ca.if_else(dropped, io, step["io_next"])
-    if jitter is not None:
-        second = jitter.substep.call(
-            {
-                "x": x_sample,
-                "t": fixed["t0"],
-                "dt": fixed["h"] - delay,  # from the sample to the next grid point
-                "tau": tau,
-                "p_true": fixed["p_true"],
-                "friction": fixed["friction"],
-            }
-        )
-        acc = ca.vertcat(acc[0] + 1, second["x_next"])
+    if jitter is not None:  # from the sample to the next grid point, under the new torque
+        x_grid, _ = _substep(jitter, x_sample, fixed["t0"], fixed["h"] - delay, tau, fixed)
+        acc = ca.vertcat(acc[0] + 1, x_grid)
         arm, repeats = jitter.rest, jitter.rest_repeats
     acc, blocks = hold_torque(arm, acc, tau, fixed, repeats)
     held = ca.vertcat(
@@ -167,3 +132,28 @@ def realistic_period(
         list(inputs),
         ["z_next", "arm_signals", "held"],
     )
+
+
+def _substep(jitter: JitterArm, x, t, dt, tau, fixed: dict):
+    """The arm from ``x`` over ``dt`` under ``tau`` (the split step): (state, signals at t)."""
+    out = jitter.substep.call(
+        {
+            "x": x,
+            "t": t,
+            "dt": dt,
+            "tau": tau,
+            "p_true": fixed["p_true"],
+            "friction": fixed["friction"],
+        }
+    )
+    return out["x_next"], out["signals"]
+
+
+def _sensed(x, noise, sensors, n: int):
+    """q and q̇ as the sensors give them at the arm's state ``x``: noise added, then q to
+    the encoder's nearest count (module doc of :mod:`acm_design.simulation.realism`)."""
+    q_seen = x[:n] + noise[:n]
+    if sensors.resolution is not None:
+        r = ca.DM(sensors.resolution)
+        q_seen = r * ca.floor(q_seen / r + 0.5)  # the encoder: to the nearest count
+    return q_seen, x[n:] + noise[n:]

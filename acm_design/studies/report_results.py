@@ -178,19 +178,13 @@ def compute_results(
 ):
     """Everything the report shows, as (:class:`ReportResults`, :class:`ReportRuns`).
 
-    Each section's results come from a function of its own, called in the
-    report's order (the design analysis first, the sampling-rate study, then the
-    joint-scaling study last: its counts only, unless ``scaling`` -- then every
-    method's run on each reference arm too, whose libraries take minutes to compile).
-    ``engine``: the exported-C loader of the second physics engine's check
-    (:func:`acm_design.studies.mujoco_check.report_section`; the report's writer
-    passes it, a study never imports ``outputs/``); None: that section says it
-    was not run.
-
-    Raises
-    ------
-    CheckFailed
-        Before any simulation, if a check of the paper's assumptions fails.
+    Each section's results come from a function of its own, in the report's order
+    (the design analysis first; the joint-scaling study's counts only, unless
+    ``scaling``: every method's run on each reference arm too; ``realism_urdf``: the
+    actuator-and-sensor study on a URDF arm too).  ``engine``: the exported-C loader of
+    the second physics engine's check (:func:`acm_design.studies.mujoco_check.report_section`;
+    None: that section says it was not run).  Raises CheckFailed before any simulation
+    if a check of the paper's assumptions fails.
     """
     say = progress or (lambda _m: None)
     timings = {}
@@ -270,13 +264,7 @@ def compute_results(
         results_dict["claims"] = claims(results_dict) if papers else []  # about the paper's design
         report = ReportResults(**results_dict)
         timings["total_s"] = time.perf_counter() - start
-        compiled_now = STORE.compile_log[logged:]
-        timings["compile_s"] = sum(seconds for _name, seconds in compiled_now)  # beside the phases
-        builds = {
-            "compiled_ahead": ahead,
-            "compiled_on_demand": STORE.built_on_demand[on_demand:],
-            "compiled": len(compiled_now),
-        }
+        builds = _builds(timings, ahead, on_demand, logged)
         runs = ReportRuns(
             results=comparison.by_name,
             baselines=comparison.every,
@@ -294,6 +282,18 @@ def compute_results(
             builds=builds,
         )
         return report, runs
+
+
+def _builds(timings: dict, ahead: int, on_demand: int, logged: int) -> dict:
+    """The report's libraries: compiled ahead, on demand (none expected) and in all since the
+    store's logs had ``on_demand`` and ``logged`` entries; their compile time to ``timings``."""
+    compiled_now = STORE.compile_log[logged:]
+    timings["compile_s"] = sum(seconds for _name, seconds in compiled_now)  # beside the phases
+    return {
+        "compiled_ahead": ahead,
+        "compiled_on_demand": STORE.built_on_demand[on_demand:],
+        "compiled": len(compiled_now),
+    }
 
 
 def _timed(timings: dict, key: str, fn, *args):
