@@ -116,12 +116,9 @@ def _pole_panel(state, ax):
     span = max(1.0, np.abs(p.imag).max() * 1.6)
     ax.set_ylim(-span, span)
     label_poles(ax, p, fontsize=7)  # each pole (pair) once, no label over another
-    t31 = {True: "Kv = 2Λ, Kp = Λ² (stable)", False: "gains not of its form", None: "—"}
+    t31 = {True: "Kv = 2Λ, Kp = Λ²", False: "gains not of Theorem 3.1's form", None: "—"}
     verdict = f"margin {-slowest:.4g} 1/s" if ok else f"UNSTABLE: max Re = {slowest:.4g}"
-    ax.set_title(
-        f"poles of A (3.17): {verdict}; Theorem 3.1: {t31[a.theorem_3_1]}",
-        color="k" if ok else "C3",
-    )
+    ax.set_title(f"poles of A (3.17): {verdict}\n{t31[a.theorem_3_1]}", color="k" if ok else "C3")
     ax.set_xlabel("Re(s) [1/s] (shaded: the stability margin)")
     ax.set_ylabel("Im(s) [rad/s]")
     ax.grid(alpha=0.3)
@@ -222,8 +219,9 @@ def _hand_error_panel(state, ax, previous):
         )
     _plain_log(ax)
     delay = "" if state.delay_mode == "none" else f", delay mode {state.delay_mode}"
-    ax.set_title(f"hand error P_e(t) [mm], environment {state.environment}{delay}")
+    ax.set_title(f"hand error P_e(t), environment {state.environment}{delay}")
     ax.set_xlabel("time t [s]")
+    ax.set_ylabel("P_e [mm]")
     ax.grid(alpha=0.3, which="major")
     return artists
 
@@ -262,6 +260,7 @@ def _envelope_panel(state, ax):
         f"envelope (2.17), {state.environment}: {verdict}, min ratio {env.conservatism:.3g}"
     )
     ax.set_xlabel("time t [s]")
+    ax.set_ylabel("‖x‖ [rad, rad/s]")
     ax.legend(fontsize=7, loc="lower right")
     ax.grid(alpha=0.3, which="major")
     return [a1, a2]
@@ -399,7 +398,7 @@ class ExplorerWindow:
     def _build(self):
         fig = self.fig
         gs = fig.add_gridspec(
-            2, 3, left=0.05, right=0.985, top=0.915, bottom=0.38, hspace=0.45, wspace=0.3
+            2, 3, left=0.05, right=0.985, top=0.915, bottom=0.38, hspace=0.45, wspace=0.5
         )
         self.axes = [fig.add_subplot(gs[i, j]) for i in range(2) for j in range(3)]
         values = current_values(self.explorer.state.design)
