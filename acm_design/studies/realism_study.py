@@ -25,6 +25,7 @@ marginal, not a verdict).
 from __future__ import annotations
 
 import multiprocessing
+import signal
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
@@ -311,7 +312,9 @@ class StudyWorker:
     of the caller's too."""
 
     def __init__(self, design, settings, toolchain, seeds: int, urdf: bool = False):
-        self._pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
+        self._pool = ProcessPoolExecutor(
+            1, mp_context=multiprocessing.get_context("spawn"), initializer=_quiet_worker
+        )
         self._future = self._pool.submit(study_documents, design, settings, toolchain, seeds, urdf)
 
     def __enter__(self) -> StudyWorker:
@@ -334,6 +337,12 @@ class StudyWorker:
             if proc.is_alive():
                 proc.terminate()
         self._pool.shutdown(wait=False, cancel_futures=True)
+
+
+def _quiet_worker() -> None:
+    """The worker ignores SIGINT: a Ctrl-C reaches the whole process group, and the caller,
+    which prints the one line, stops the worker itself (:meth:`StudyWorker.close`)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def start_studies(sim, seeds: int, urdf: bool = False) -> StudyWorker:
