@@ -208,23 +208,26 @@ def _export_options(args, sim) -> dict:
     }
 
 
-def _export(args, sim):
-    from acm_design.outputs.export_c import export_c
-
-    return export_c(args.out, trajectory=args.trajectory, **_export_options(args, sim))
-
-
-def cmd_export_c(args) -> int:
-    """``acm-design export-c``: a designed controller as a standalone sampled-data C99 library."""
+def _exported(args, export, **more):
+    """``export(args.out, **options, **more)`` of the command line's design (export-c's or
+    export-fmu's): ``(design, its result)``, an unstable export said loudly."""
     from acm_design.simulation.simulate import Simulator
 
     design = design_from_args(args)  # every option is checked before anything is written
     sim = Simulator(design=design, progress=stderr_progress)
     try:
-        res = _export(args, sim)
+        res = export(args.out, **_export_options(args, sim), **more)
     except CheckFailed as exc:  # the command line's way past the check
         raise CheckFailed(f"{exc}, or anyway with --allow-unstable") from None
     _warn_if_unstable(res.manifest)
+    return design, res
+
+
+def cmd_export_c(args) -> int:
+    """``acm-design export-c``: a designed controller as a standalone sampled-data C99 library."""
+    from acm_design.outputs.export_c import export_c
+
+    design, res = _exported(args, export_c, trajectory=args.trajectory)
     if args.json:
         print_json(
             {
@@ -262,15 +265,8 @@ def _warn_if_unstable(manifest: dict) -> None:
 def cmd_export_fmu(args) -> int:
     """``acm-design export-fmu``: a designed controller as an FMI 2.0 Co-Simulation FMU."""
     from acm_design.outputs.export_fmu import export_fmu
-    from acm_design.simulation.simulate import Simulator
 
-    design = design_from_args(args)  # every option is checked before anything is written
-    sim = Simulator(design=design, progress=stderr_progress)
-    try:
-        res = export_fmu(args.out, **_export_options(args, sim))
-    except CheckFailed as exc:  # the command line's way past the check
-        raise CheckFailed(f"{exc}, or anyway with --allow-unstable") from None
-    _warn_if_unstable(res.manifest)
+    design, res = _exported(args, export_fmu)
     if args.json:
         print_json(
             {
